@@ -1,0 +1,32 @@
+"""rmfac: attack-resilient model-free adaptive control for nonlinear multi-agent systems.
+
+The reference implementation of shared/spec/ALGORITHM.md ("Observer-Based
+Data-Driven Consensus Control for Nonlinear Multi-Agent Systems against DoS
+and FDI attacks"), as python-control systems and a batched engine.
+
+Examples
+--------
+>>> import rmfac
+>>> res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=50), engine="batch")
+>>> res.y.shape, res.u.shape, res.phi_hat.shape
+((51, 6, 2), (50, 6, 2), (50, 6, 2, 2))
+"""
+from .attacks import FDI, DosBlock, DosSchedule, FunctionFDI, PaperFDI, random_dos
+from .errors import GraphError, ScenarioError
+from .graph import Graph
+from .plants import FunctionPlant, PaperPlant, SystemPlant, paper_agent
+from .scenario import Controller, Scenario, load_scenario, paper_scenario, scenario_from_dict
+from .signals import Leader, PaperDisturbance
+from .blocks import dos_observer, fdi_channel, neighborhood_block, resilient_controller
+from .network import build_closed_loop
+from .engines import simulate
+from .results import Result
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "FDI", "DosBlock", "DosSchedule", "FunctionFDI", "PaperFDI", "random_dos", "GraphError", "ScenarioError",
+    "Graph", "FunctionPlant", "PaperPlant", "SystemPlant", "paper_agent", "Controller", "Scenario",
+    "load_scenario", "paper_scenario", "scenario_from_dict", "Leader", "PaperDisturbance", "dos_observer",
+    "fdi_channel", "neighborhood_block", "resilient_controller", "build_closed_loop", "simulate", "Result",
+]

@@ -1,0 +1,10 @@
+"""Exception types of rmfac (thin subclasses of ValueError)."""
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario: the message names the file (if any), the key and
+    what was expected."""
+
+
+class GraphError(ScenarioError):
+    """A graph that breaks ALGORITHM.md's rules (shape, weights, Assumption 1)."""

@@ -1,0 +1,178 @@
+"""Result objects: the arrays of shared/spec/SCENARIO.md by name, metrics,
+``.save()`` (the ``.npz`` result file) and ``.plot()``.
+
+Examples
+--------
+>>> import rmfac
+>>> res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=300, attacks="none"))
+>>> sorted(res.metrics)[:3]
+['diverged_at', 'reset_count', 'settling_step']
+>>> res.diverged_at is None
+True
+"""
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+
+import numpy as np
+
+PER_STEP = ("u", "y0", "xi", "xi_measured", "dos", "chi", "phi_hat", "reset",
+            "chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
+OBSERVER_ARRAYS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
+DIVERGENCE_LIMIT = 1e6
+
+
+def divergence_step(y):
+    """The first k with a non-finite entry of y(k) or one with |y| > 1e6, else None."""
+    y = np.asarray(y)
+    bad = ~np.all(np.isfinite(y) & (np.abs(y) <= DIVERGENCE_LIMIT), axis=tuple(range(1, y.ndim)))
+    idx = np.flatnonzero(bad)
+    return int(idx[0]) if idx.size else None
+
+
+def mask_divergence(arrays: dict, k):
+    """NaN from step k on in y and every per-step array (reset: False)."""
+    if k is None:
+        return
+    for name, a in arrays.items():
+        if name == "y" or name in PER_STEP:
+            if a.dtype == bool:
+                a[k:] = False
+            else:
+                a[k:] = np.nan
+
+
+class Result:
+    """One simulation run.
+
+    Attributes
+    ----------
+    arrays : dict of ndarray
+        The arrays of SCENARIO.md (``y``, ``u``, ``xi``, ...), also reachable
+        as attributes (``res.y``).
+    meta : dict
+        The scenario as loaded, the package version, the engine and ``diverged_at``.
+    """
+
+    def __init__(self, arrays: dict, meta: dict):
+        self.arrays = arrays
+        self.meta = meta
+
+    def __getattr__(self, name):
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(f"Result has no array or attribute {name!r} (arrays: {sorted(arrays)})")
+
+    def __repr__(self):
+        T, N, n = self.arrays["xi"].shape
+        return (f"<rmfac.Result scheme={self.meta['scenario']['controller']['scheme']!r} T={T} N={N} n={n} "
+                f"engine={self.meta['engine']!r} diverged_at={self.diverged_at}>")
+
+    @property
+    def diverged_at(self):
+        return self.meta["diverged_at"]
+
+    @property
+    def steps(self) -> int:
+        return self.arrays["u"].shape[0]
+
+    @property
+    def leaderless(self) -> bool:
+        return "y0" not in self.arrays
+
+    # ------------------------------------------------------------------ metrics
+    def tracking_error(self):
+        """Per step and agent (T, N): ||y_i(k) - y0(k)|| with a leader, else the
+        disagreement ||y_i(k) - mean_j y_j(k)|| (leaderless consensus)."""
+        y = self.arrays["y"][:-1]
+        ref = y.mean(axis=1, keepdims=True) if self.leaderless else self.arrays["y0"][:, None, :]
+        return np.linalg.norm(y - ref, axis=-1)
+
+    def metric_values(self, tail=0.2, tol=0.2) -> dict:
+        """Metrics of the run.
+
+        Parameters
+        ----------
+        tail : float in (0, 1]
+            The tail is the last ``tail`` fraction of the steps.
+        tol : float
+            Settling threshold on the largest tracking error over agents.
+
+        Returns
+        -------
+        dict
+            ``tail_max_xi``, ``tail_rms_xi`` (true ||xi_i|| over the tail and
+            all agents), ``tail_max_tracking``, ``tail_rms_tracking``,
+            ``settling_step`` (first k after which the largest tracking error
+            stays <= tol to the end, or None), ``reset_count`` and
+            ``diverged_at``; the tail figures are NaN for a diverged run.
+        """
+        if not 0 < tail <= 1:
+            raise ValueError(f"tail: got {tail!r}, expected a fraction in (0, 1]")
+        T = self.steps
+        k0 = min(T - 1, int(np.floor(T * (1 - tail))))
+        xin = np.linalg.norm(self.arrays["xi"], axis=-1)[k0:]
+        te = self.tracking_error()
+        tt = te[k0:]
+        worst = te.max(axis=1)
+        above = np.flatnonzero(~(worst <= tol))
+        settle = 0 if above.size == 0 else (int(above[-1]) + 1 if above[-1] + 1 < T else None)
+        if self.diverged_at is not None:
+            settle = None
+        return {
+            "tail_max_xi": float(np.max(xin)), "tail_rms_xi": float(np.sqrt(np.mean(xin ** 2))),
+            "tail_max_tracking": float(np.max(tt)), "tail_rms_tracking": float(np.sqrt(np.mean(tt ** 2))),
+            "settling_step": settle, "reset_count": int(self.arrays["reset"].sum()),
+            "diverged_at": self.diverged_at,
+        }
+
+    @property
+    def metrics(self) -> dict:
+        """:meth:`metric_values` with the default tail (20 %) and tolerance (0.2)."""
+        return self.metric_values()
+
+    # ------------------------------------------------------------------ files
+    def save(self, path):
+        """Write the ``.npz`` result file of SCENARIO.md atomically (a temporary
+        file in the same folder, renamed into place; nothing is left on failure)."""
+        path = os.fspath(path)
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            raise FileNotFoundError(f"{path}: folder {folder} does not exist")
+        fd, tmp = tempfile.mkstemp(prefix=".rmfac-", suffix=".npz", dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, meta=np.array(json.dumps(self.meta)), **self.arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path) -> "Result":
+        """Read a result file written by :meth:`save`."""
+        with np.load(os.fspath(path)) as z:
+            arrays = {k: z[k] for k in z.files if k != "meta"}
+            meta = json.loads(str(z["meta"]))
+        return cls(arrays, meta)
+
+    # ------------------------------------------------------------------ figures
+    def plot(self, title=None):
+        """Figures of the run (matplotlib; nothing is shown).
+
+        Returns
+        -------
+        dict of matplotlib.figure.Figure
+            ``outputs`` (y_i against the leader or the consensus value),
+            ``errors`` (||xi_i|| true and measured), ``attacks`` (DoS flags and
+            the FDI's effect on xi) and, for the resilient scheme,
+            ``estimation`` (chi-tilde).
+        """
+        from . import plotting
+
+        return plotting.result_figures(self, title=title)
