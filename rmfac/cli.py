@@ -1,0 +1,99 @@
+"""The ``rmfac`` command line.
+
+    rmfac simulate FILE.toml --out RESULT.npz [--engine control|batch]
+    rmfac reproduce --out DIR [--steps T] [--engine batch|control]
+
+Bad input exits with status 2 and one line ``rmfac: error: ...`` naming the
+file and key; no output file is created or left half-written.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import warnings
+
+
+def _parser():
+    p = argparse.ArgumentParser(prog="rmfac", description=(
+        "Attack-resilient model-free adaptive control (MFAC) for nonlinear multi-agent systems: "
+        "simulate scenario files and reproduce the paper's figures."))
+    from . import __version__
+
+    p.add_argument("--version", action="version", version=f"rmfac {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    s = sub.add_parser("simulate", help="run one scenario file and write the result (.npz)",
+                       description="Run a scenario TOML file (shared/spec/SCENARIO.md) and write the result "
+                                   "file with the arrays of SCENARIO.md and a JSON meta entry.")
+    s.add_argument("file", metavar="FILE.toml", help="scenario file")
+    s.add_argument("--out", required=True, metavar="RESULT.npz", help="result file to write")
+    s.add_argument("--engine", choices=("control", "batch"), default="control",
+                   help="control: the python-control closed loop (default); batch: the direct kernel loop")
+    r = sub.add_parser("reproduce", help="both paper scenarios x three schemes, clean and attacked: figures + summary",
+                       description="Run the paper's two scenarios under the three schemes, clean and under "
+                                   "FDI + DoS; write PNG figures, summary.md and the result files to DIR.")
+    r.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
+    r.add_argument("--steps", type=int, default=1500, help="steps per run (default 1500)")
+    r.add_argument("--engine", choices=("control", "batch"), default="batch",
+                   help="engine (default batch; control gives the same numbers, slower)")
+    return p
+
+
+def _fail(msg):
+    print(f"rmfac: error: {msg}", file=sys.stderr)
+    return 2
+
+
+def _simulate(args):
+    from .engines import simulate
+    from .errors import ScenarioError
+    from .scenario import load_scenario
+
+    out = os.path.abspath(args.out)
+    if os.path.isdir(out):
+        return _fail(f"--out {args.out}: is a folder, expected a result file name")
+    if not os.path.isdir(os.path.dirname(out)):
+        return _fail(f"--out {args.out}: folder {os.path.dirname(out)} does not exist")
+    try:
+        sc = load_scenario(args.file)
+    except ScenarioError as e:
+        return _fail(str(e))
+    t = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RuntimeWarning)
+        res = simulate(sc, engine=args.engine)
+    for w in caught:
+        print(f"rmfac: warning: {w.message}", file=sys.stderr)
+    res.save(out)
+    m = res.metrics
+    print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, engine {args.engine}, "
+          f"{time.perf_counter() - t:.2f} s -> {args.out}")
+    print(f"  tail max ||xi|| = {m['tail_max_xi']:.4g}, tail RMS tracking = {m['tail_rms_tracking']:.4g}, "
+          f"settling step = {m['settling_step']}, diverged at = {m['diverged_at']}")
+    return 0
+
+
+def _reproduce(args):
+    from .reproduce import reproduce, stderr_log
+
+    if args.steps < 1:
+        return _fail(f"--steps {args.steps}: expected a positive number of steps")
+    try:
+        written = reproduce(args.out, steps=args.steps, engine=args.engine, log=stderr_log)
+    except (FileNotFoundError, NotADirectoryError) as e:
+        return _fail(str(e))
+    print(f"wrote {len(written)} files to {args.out} (summary: {os.path.join(args.out, 'summary.md')})")
+    return 0
+
+
+def main(argv=None):
+    args = _parser().parse_args(argv)
+    if args.command is None:
+        _parser().print_help()
+        return 2
+    return {"simulate": _simulate, "reproduce": _reproduce}[args.command](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
