@@ -12,15 +12,15 @@ Examples
 ((51, 6, 2), (50, 6, 2), (50, 6, 2, 2))
 """
 from .attacks import FDI, DosBlock, DosSchedule, FunctionFDI, PaperFDI, random_dos
+from .blocks import dos_observer, fdi_channel, neighborhood_block, resilient_controller
+from .engines import simulate
 from .errors import GraphError, ScenarioError
 from .graph import Graph
+from .network import build_closed_loop
 from .plants import FunctionPlant, PaperPlant, SystemPlant, paper_agent
+from .results import Result
 from .scenario import Controller, Scenario, load_scenario, paper_scenario, scenario_from_dict
 from .signals import Leader, PaperDisturbance
-from .blocks import dos_observer, fdi_channel, neighborhood_block, resilient_controller
-from .network import build_closed_loop
-from .engines import simulate
-from .results import Result
 
 __version__ = "0.1.0"
 

@@ -31,8 +31,8 @@ array([0.05, 0.1 ])
 """
 from __future__ import annotations
 
-import numpy as np
 import control as ct
+import numpy as np
 
 from . import kernel
 from .plants import names
@@ -160,7 +160,7 @@ def dos_observer(n, hold=True, name=None):
     >>> import numpy as np, control as ct
     >>> obs = dos_observer(1, name="dos0")
     >>> U = np.array([[1.0, 2.0, 3.0], [1.0, 0.0, 1.0]])   # xa, then h
-    >>> np.asarray(ct.input_output_response(obs, np.arange(3), U).outputs)
+    >>> np.asarray(ct.input_output_response(obs, np.arange(3), U).outputs).ravel()
     array([1., 1., 3.])
     """
     inputs = names("xa", n) + names("h", n)

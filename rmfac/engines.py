@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import warnings
 
-import numpy as np
 import control as ct
+import numpy as np
 
 from . import kernel
 from .network import OBSERVER_SIGNALS, build_closed_loop, input_signals

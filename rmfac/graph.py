@@ -13,10 +13,10 @@ array([[ 1.,  0., -1.],
        [ 0., -1.,  1.]])
 >>> ring.leaderless
 True
->>> Graph([[0, 0], [0, 0]], pinning=[1, 0])
+>>> Graph([[0, 0], [0, 0]], pinning=[1, 0])  # doctest: +ELLIPSIS
 Traceback (most recent call last):
 ...
-rmfac.errors.GraphError: graph: agents [1] are not reachable from the leader (Assumption 1: every agent must be reachable from the leader through the edges j -> i with a_ij > 0 and leader -> i with g_i > 0)
+rmfac.errors.GraphError: graph: agents [1] are not reachable from the leader (Assumption 1: ...)
 """
 from __future__ import annotations
 

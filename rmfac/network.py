@@ -17,16 +17,16 @@ Examples
 >>> sc = rmfac.paper_scenario("leaderless", steps=20)
 >>> sys = rmfac.build_closed_loop(sc)
 >>> sys.ninputs, len(sys.x0)
-(12, 78)
+(12, 66)
 >>> t, U = rmfac.network.input_signals(sc)
 >>> resp = ct.input_output_response(sys, t, U, X0=sys.x0)
->>> resp.outputs.shape      # all outputs at k = 0..T
-(87, 21)
+>>> resp.outputs.shape      # 25 outputs per agent, at k = 0..T
+(75, 21)
 """
 from __future__ import annotations
 
-import numpy as np
 import control as ct
+import numpy as np
 
 from .blocks import dos_observer, fdi_channel, gain_params, neighborhood_block, resilient_controller
 from .plants import names

@@ -26,8 +26,8 @@ array([2.5       , 2.22222222])
 """
 from __future__ import annotations
 
-import numpy as np
 import control as ct
+import numpy as np
 
 from .errors import ScenarioError
 

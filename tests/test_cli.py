@@ -1,0 +1,151 @@
+"""The rmfac command line: simulate, reproduce, errors."""
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import rmfac
+from rmfac.cli import main
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+EXAMPLES = os.path.join(HERE, "..", "examples", "scenarios")
+LF = os.path.join(EXAMPLES, "leader_follower.toml")
+
+SCENARIO_ARRAYS = {  # shared/spec/SCENARIO.md, with T, N, n, m symbolic
+    "y": ("T+1", "N", "n"), "u": ("T", "N", "m"), "y0": ("T", "n"), "xi": ("T", "N", "n"),
+    "xi_measured": ("T", "N", "n"), "dos": ("T", "N", "n"), "chi": ("T", "N", "n"),
+    "phi_hat": ("T", "N", "n", "m"), "reset": ("T", "N"), "chi_hat": ("T", "N", "n"),
+    "chi_tilde": ("T", "N", "n"), "theta_hat": ("T", "N", "n"), "d_hat": ("T", "N", "n"),
+    "delta_hat": ("T", "N", "n"),
+}
+
+
+def _short(tmp_path, src=LF, steps=40, **controller):
+    text = open(src).read().replace("steps = 1500", f"steps = {steps}")
+    for k, v in controller.items():
+        lines = [ln if not ln.startswith(f"{k} =") else f"{k} = {v}" for ln in text.splitlines()]
+        text = "\n".join(lines)
+    p = tmp_path / "sc.toml"
+    p.write_text(text)
+    return str(p)
+
+
+@pytest.mark.parametrize("scheme", ["resilient", "mfac", "dos-compensation"])
+@pytest.mark.parametrize("engine", ["control", "batch"])
+def test_simulate_writes_exactly_the_scenario_arrays(tmp_path, scheme, engine, capsys):
+    f = _short(tmp_path, scheme=f'"{scheme}"')
+    out = tmp_path / "r.npz"
+    assert main(["simulate", f, "--out", str(out), "--engine", engine]) == 0
+    z = np.load(out)
+    T, N, n, m = 40, 6, 2, 2
+    dims = {"T": T, "T+1": T + 1, "N": N, "n": n, "m": m}
+    expected = {k: v for k, v in SCENARIO_ARRAYS.items()
+                if scheme == "resilient" or k not in ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")}
+    assert set(z.files) == set(expected) | {"meta"}
+    for k, shape in expected.items():
+        assert z[k].shape == tuple(dims[s] for s in shape), k
+        assert z[k].dtype == (np.bool_ if k == "reset" else np.float64), k
+    meta = json.loads(str(z["meta"]))
+    assert meta["engine"] == engine and meta["diverged_at"] is None
+    assert meta["version"] == rmfac.__version__
+    sc = meta["scenario"]
+    assert sc["controller"]["scheme"] == scheme and sc["controller"]["eps1"] == 1e-5
+    assert sc["controller"]["phi0"] == [[-1.0, 0.0], [0.0, -1.0]] and sc["steps"] == 40
+    # the file's arrays are the run's arrays
+    res = rmfac.simulate(rmfac.load_scenario(f), engine=engine)
+    for k in expected:
+        np.testing.assert_array_equal(z[k], res.arrays[k])
+    assert "tail max" in capsys.readouterr().out
+
+
+def test_leaderless_result_has_no_y0(tmp_path):
+    f = _short(tmp_path, os.path.join(EXAMPLES, "leaderless.toml"))
+    out = tmp_path / "r.npz"
+    assert main(["simulate", f, "--out", str(out), "--engine", "batch"]) == 0
+    assert "y0" not in np.load(out).files
+
+
+BAD = [
+    ("missing file", None, "no such file"),
+    ("invalid toml", "steps = = 3\n", "invalid TOML"),
+    ("unknown key", "EXTRA", r"controller\.gamma: unknown key in \[controller\]"),
+    ("out of range", ("eta = 0.1", "eta = 1.5"), r"controller.eta = 1.5: expected a finite number in \(0, 1\]"),
+    ("no spanning tree", ("pinning = [1, 0, 0, 1, 0, 0]", "pinning = [0, 0, 0, 1, 0, 0]"),
+     r"agents \[0, 1, 2\] are not reachable from the leader"),
+    ("leader in leaderless", "LEADERLESS+LEADER", "leader: a leader block is refused in a leaderless scenario"),
+]
+
+
+@pytest.mark.parametrize("case,edit,message", BAD, ids=[b[0] for b in BAD])
+def test_bad_input_one_line_and_no_file(tmp_path, capsys, case, edit, message):
+    out = tmp_path / "r.npz"
+    if edit is None:
+        f = str(tmp_path / "nope.toml")
+    elif edit == "EXTRA":
+        f = _short(tmp_path)
+        open(f, "a").write("gamma = 3\n")
+    elif edit == "LEADERLESS+LEADER":
+        f = _short(tmp_path, os.path.join(EXAMPLES, "leaderless.toml"))
+        open(f, "a").write("\n[leader]\nstarts = [0]\nvalues = [[1, 1]]\n")
+    elif isinstance(edit, tuple):
+        f = _short(tmp_path)
+        text = open(f).read()
+        assert edit[0] in text
+        open(f, "w").write(text.replace(edit[0], edit[1]))
+    else:
+        f = str(tmp_path / "bad.toml")
+        open(f, "w").write(edit)
+    assert main(["simulate", f, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith(f"rmfac: error: {f}")
+    import re
+    assert re.search(message, err), err
+    assert not out.exists()
+    assert os.listdir(tmp_path) == [os.path.basename(f)] if os.path.exists(f) else os.listdir(tmp_path) == []
+
+
+def test_simulate_out_folder_missing(tmp_path, capsys):
+    f = _short(tmp_path)
+    assert main(["simulate", f, "--out", str(tmp_path / "no" / "r.npz")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_reproduce_short(tmp_path, capsys):
+    out = tmp_path / "rep"
+    assert main(["reproduce", "--out", str(out), "--steps", "60"]) == 0
+    files = set(os.listdir(out))
+    assert "summary.md" in files and "runs" in files
+    pngs = [f for f in files if f.endswith(".png")]
+    assert len(pngs) == 14
+    for p in pngs:
+        assert open(out / p, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
+    assert len(os.listdir(out / "runs")) == 12
+    summary = (out / "summary.md").read_text()
+    for s in ("leaderless", "leader-follower"):
+        for sch in ("resilient", "mfac", "dos-compensation"):
+            for a in ("none", "fdi+dos"):
+                assert f"| {s} | {sch} | {a} |" in summary
+    for p in pngs:
+        assert f"]({p})" in summary
+    # progress went to stderr, one line per run
+    assert capsys.readouterr().err.count("[") >= 12
+    # nothing left behind beside the output folder
+    assert os.listdir(tmp_path) == ["rep"]
+
+
+def test_reproduce_bad_parent(tmp_path, capsys):
+    assert main(["reproduce", "--out", str(tmp_path / "a" / "b")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+def test_console_script_help():
+    exe = shutil.which("rmfac") or os.path.join(os.path.dirname(sys.executable), "rmfac")
+    out = subprocess.run([exe, "--help"], capture_output=True, text=True, check=True).stdout
+    assert "simulate" in out and "reproduce" in out
+    out = subprocess.run([exe, "simulate", "--help"], capture_output=True, text=True, check=True).stdout
+    assert "--engine" in out and "--out" in out

@@ -1,0 +1,67 @@
+"""Every example runs (shortened); the hand-wired python-control example equals rmfac.simulate."""
+import importlib.util
+import os
+
+import numpy as np
+import pytest
+from helpers import assert_results_equal
+
+import rmfac
+
+EX = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples")
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, os.path.join(EX, f"{name}.py"))
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("name", ["leaderless", "leader_follower"])
+def test_paper_example_scripts(tmp_path, name):
+    runs = _load(name).main(steps=60, out=str(tmp_path))
+    assert sorted(runs) == ["dos-compensation", "mfac", "resilient"]
+    assert all(r.steps == 60 and r.diverged_at is None for r in runs.values())
+    pngs = sorted(os.listdir(tmp_path))
+    assert "resilient_outputs.png" in pngs and "mfac_attacks.png" in pngs
+
+
+@pytest.mark.parametrize("name,paper", [("leaderless", "leaderless"), ("leader_follower", "leader-follower")])
+def test_example_files_are_the_paper_scenarios(name, paper):
+    sc = rmfac.load_scenario(os.path.join(EX, "scenarios", f"{name}.toml"))
+    assert sc.to_dict() == rmfac.paper_scenario(paper).to_dict()
+    np.testing.assert_array_equal(sc.controller.l, [0.14, 0.97, 1.98, 0.53, 0.25, 1.90, 0.64, 0.80])
+
+
+def _custom_as_scenario(mod, steps):
+    """The custom example's loop described as an rmfac scenario with its python-control plants."""
+    t, U = mod.inputs(steps)
+    g = mod.GAINS
+    plant = rmfac.SystemPlant([mod.user_agent(f"a{i}") for i in range(3)], n_agents=3)
+    return rmfac.Scenario(
+        steps=steps, graph=mod.GRAPH, plant=plant, initial_output=np.array(mod.Y_INIT)[:, None],
+        controller=rmfac.Controller(eta=g["eta"], rho=g["rho"], lam=g["lambda"], mu=g["mu"],
+                                    l=[g[f"l{j}"] for j in range(1, 9)], phi0=[[-1.0]]),
+        leader=rmfac.Leader([0, steps // 2], [[1.0], [2.0]]),
+        disturbance=lambda k: 0.02 * np.sin(0.05 * k),
+        dos=[rmfac.DosBlock([[50, 80]], agents=[1])])
+
+
+@pytest.mark.parametrize("engine", ["control", "batch"])
+def test_custom_plant_example_equals_simulate(engine):
+    mod = _load("custom_plant")
+    steps = 300
+    resp = mod.main(steps)
+    res = rmfac.simulate(_custom_as_scenario(mod, steps), engine=engine)
+    y = np.asarray(resp.outputs[:3]).T
+    u = np.asarray(resp.outputs[3:6]).T
+    np.testing.assert_allclose(res.y[:, :, 0], y, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(res.u[:, :, 0], u[:steps], rtol=0, atol=1e-12)
+    assert res.metrics["tail_max_tracking"] < 0.05
+
+
+def test_system_plant_engines_agree():
+    mod = _load("custom_plant")
+    sc = _custom_as_scenario(mod, 80)
+    assert_results_equal(rmfac.simulate(sc, engine="control"), rmfac.simulate(sc, engine="batch"))
