@@ -93,10 +93,18 @@ class FunctionFDI(FDI):
         self.delta = delta
 
     def _fn(self, i):
-        return self.delta[i] if isinstance(self.delta, (list, tuple)) else self.delta
+        if not isinstance(self.delta, (list, tuple)):
+            return self.delta
+        if not 0 <= i < len(self.delta):
+            raise ValueError(f"fdi: no callable for agent {i} (the list has {len(self.delta)} entries, "
+                             "expected one per agent)")
+        return self.delta[i]
 
     def __call__(self, k, y):
         y = np.asarray(y, dtype=float)
+        if isinstance(self.delta, (list, tuple)) and len(self.delta) != y.shape[-2]:
+            raise ValueError(f"fdi: got {len(self.delta)} callables for {y.shape[-2]} agents "
+                             "(expected one per agent, None for an agent that is not attacked)")
         out = np.zeros_like(y)
         for i in range(y.shape[-2]):
             fn = self._fn(i)
@@ -209,8 +217,11 @@ def random_dos(steps: int, mean_on: float, mean_off: float, seed=None,
     >>> bool(0.02 < 1 - h.mean() < 0.25)
     True
     """
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ValueError(f"steps: expected an integer >= 1, got {steps!r}")
     for name, val in (("mean_on", mean_on), ("mean_off", mean_off)):
-        if not np.isfinite(val) or val < 1:
+        if (isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating))
+                or not np.isfinite(val) or val < 1):
             raise ValueError(f"{name}: expected a mean run length >= 1 step, got {val!r}")
     rng = np.random.default_rng(seed)
     k, ivs = 0, []

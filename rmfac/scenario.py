@@ -57,10 +57,9 @@ def check_matrix(value, key, shape):
     """A finite float array of the given shape (None in shape = any size)."""
     try:
         a = np.array(value, dtype=float)
-        if not isinstance(value, np.ndarray) and np.array(value, dtype=object).dtype == object and a.ndim != len(shape):
-            raise ValueError
     except (TypeError, ValueError):
-        raise ScenarioError(f"{key}: expected an array of numbers of shape {_shape_str(shape)}, got {value!r}") from None
+        raise ScenarioError(f"{key}: expected an array of numbers of shape {_shape_str(shape)}, "
+                            f"got {value!r}") from None
     if _contains_bool(value):
         raise ScenarioError(f"{key}: expected numbers, got booleans in {value!r}")
     if a.ndim != len(shape) or any(s is not None and s != t for s, t in zip(shape, a.shape)):
@@ -79,7 +78,7 @@ def _contains_bool(v):
 
 
 def _shape_str(shape):
-    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + ")"
+    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + (",)" if len(shape) == 1 else ")")
 
 
 @dataclass
@@ -108,7 +107,8 @@ class Controller:
         self.eps1 = check_number(self.eps1, f"{key}.eps1", 0)
         self.eps2 = check_number(self.eps2, f"{key}.eps2", 0)
         if self.matrix_norm not in kernel.MATRIX_NORMS:
-            raise ScenarioError(f"{key}.matrix_norm = {self.matrix_norm!r}: expected one of {list(kernel.MATRIX_NORMS)}")
+            raise ScenarioError(f"{key}.matrix_norm = {self.matrix_norm!r}: "
+                                f"expected one of {list(kernel.MATRIX_NORMS)}")
         if self.l is None:
             if self.scheme == "resilient":
                 raise ScenarioError(f"{key}.l: required for scheme \"resilient\" (8 numbers l1..l8)")

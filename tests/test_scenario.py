@@ -1,0 +1,573 @@
+"""Scenario TOML files (SCENARIO.md) and the paper's two scenarios (ALGORITHM.md)."""
+import math
+import re
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+import rmfac
+from rmfac import GraphError, ScenarioError
+from rmfac.attacks import FDI, PaperFDI
+from rmfac.signals import Disturbance, PaperDisturbance
+
+TOL = {"rtol": 1e-14, "atol": 1e-15}
+
+FULL = """\
+steps = 40                        # T
+
+[graph]
+adjacency = [[0,0,1],[1,0,0],[0,1,0]]
+pinning = [1,0,0]
+
+[leader]
+starts = [0, 10, 25]
+values = [[5,2],[2,4],[4,3]]
+
+[plant]
+model = "paper"
+weights = [[2,1,2,2,1],[2,1.5,2,2,1.25],[3,1,2,2.5,1]]
+initial_output = [[1,0.5],[3,2],[2,4]]
+
+[disturbance]
+model = "paper"
+period = 300
+
+[attack.fdi]
+model = "paper"
+period = 200
+
+[[attack.dos]]
+intervals = [[5,8],[30,50]]
+agents = "all"
+components = "all"
+
+[[attack.dos]]
+intervals = [[12,14]]
+agents = [1]
+components = [0]
+
+[controller]
+scheme = "resilient"
+eta = 0.2
+rho = 0.3
+lambda = 1.5
+mu = 0.5
+l = [0.1, 0.35, 1.8, 0.1, 0.005, 0.7, 0.26, 0.013]
+phi0 = [[-2,0],[0.5,-1]]
+eps1 = 1e-4
+eps2 = 2e-6
+matrix_norm = "fro"
+u_init = [[0,1],[2,3],[4,5]]
+"""
+
+MINIMAL = """\
+steps = 10
+
+[graph]
+adjacency = [[0,0,1],[1,0,0],[0,1,0]]
+
+[plant]
+initial_output = [[1,0.5],[3,2],[2,4]]
+
+[controller]
+scheme = "resilient"
+eta = 0.1
+rho = 0.1
+lambda = 1.0
+mu = 1.0
+l = [0.1, 0.35, 1.8, 0.1, 0.005, 0.7, 0.26, 0.013]
+"""
+
+
+def write(tmp_path, text, name="scenario.toml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def edit(text, old, new):
+    """Replace ``old`` (which must occur exactly once) by ``new``."""
+    assert text.count(old) == 1, old
+    return text.replace(old, new)
+
+
+def load_error(tmp_path, text, *fragments, exc=ScenarioError):
+    """Load ``text``; it must fail with a message starting with the file name and
+    containing every fragment (plain strings, not regexes)."""
+    path = write(tmp_path, text)
+    with pytest.raises(exc) as e:
+        rmfac.load_scenario(path)
+    msg = str(e.value)
+    assert msg.startswith(f"{path}: "), msg
+    for f in fragments:
+        assert f in msg, (f, msg)
+    assert "\n" not in msg
+    return msg
+
+
+# ----------------------------------------------------------------------------- valid files
+
+def test_full_file_values_as_written(tmp_path):
+    path = write(tmp_path, FULL)
+    sc = rmfac.load_scenario(path)
+    assert sc.source == str(path)
+    assert sc.steps == 40
+    assert (sc.n_agents, sc.n, sc.m) == (3, 2, 2)
+    assert_allclose(sc.graph.adjacency, [[0, 0, 1], [1, 0, 0], [0, 1, 0]], **TOL)
+    assert_allclose(sc.graph.pinning, [1, 0, 0], **TOL)
+    assert not sc.leaderless
+    assert sc.leader.starts == [0, 10, 25]
+    assert_allclose(sc.leader.values, [[5, 2], [2, 4], [4, 3]], **TOL)
+    y0 = sc.reference()
+    assert y0.shape == (40, 2)
+    assert_allclose(y0[[0, 9, 10, 24, 25, 39]], [[5, 2], [5, 2], [2, 4], [2, 4], [4, 3], [4, 3]], **TOL)
+    assert isinstance(sc.plant, rmfac.PaperPlant)
+    assert_allclose(sc.plant.weights, [[2, 1, 2, 2, 1], [2, 1.5, 2, 2, 1.25], [3, 1, 2, 2.5, 1]], **TOL)
+    assert_allclose(sc.initial_output, [[1, 0.5], [3, 2], [2, 4]], **TOL)
+    assert isinstance(sc.disturbance, PaperDisturbance) and sc.disturbance.period == 300
+    assert isinstance(sc.fdi, PaperFDI) and sc.fdi.period == 200
+    h = sc.dos_flags()
+    assert h.shape == (40, 3, 2)
+    expected = np.ones((40, 3, 2))
+    expected[5:8] = 0
+    expected[30:40] = 0            # [30, 50) clipped to steps = 40
+    expected[12:14, 1, 0] = 0
+    assert_array_equal(h, expected)
+    c = sc.controller
+    assert c.scheme == "resilient"
+    assert (c.eta, c.rho, c.lam, c.mu) == (0.2, 0.3, 1.5, 0.5)
+    assert_allclose(c.l, [0.1, 0.35, 1.8, 0.1, 0.005, 0.7, 0.26, 0.013], **TOL)
+    assert_allclose(c.phi0, [[-2, 0], [0.5, -1]], **TOL)
+    assert (c.eps1, c.eps2, c.matrix_norm) == (1e-4, 2e-6, "fro")
+    assert_allclose(c.u_init, [[0, 1], [2, 3], [4, 5]], **TOL)
+    g = c.gains()
+    assert (g.eta, g.rho, g.lam, g.mu, g.eps1, g.eps2, g.matrix_norm) == (0.2, 0.3, 1.5, 0.5, 1e-4, 2e-6, "fro")
+
+
+def test_full_file_disturbance_and_fdi_use_their_periods(tmp_path):
+    sc = rmfac.load_scenario(write(tmp_path, FULL))
+    d = sc.disturbance_array()
+    assert d.shape == (40, 3, 2)
+    # d1 = 0.1 cos(2 pi k/300), d2 = 0.1 sin(2 pi k/300), the same for every agent
+    for k in (0, 7, 39):
+        for i in range(3):
+            assert_allclose(d[k, i], [0.1 * math.cos(2 * math.pi * k / 300), 0.1 * math.sin(2 * math.pi * k / 300)],
+                            **TOL)
+    # FDI with T = 200 at k = 50: cos(5 pi/4), cos(pi) = -1, sin(pi/2) = 1; y = (pi/2, 0)
+    c54 = -math.sqrt(2) / 2
+    assert_allclose(sc.fdi(50, np.array([[math.pi / 2, 0.0]])), [[0.5 * c54 - 0.5, 0.5]], rtol=1e-14, atol=1e-15)
+
+
+def test_full_file_to_dict_round_trip(tmp_path):
+    sc = rmfac.load_scenario(write(tmp_path, FULL))
+    again = rmfac.scenario_from_dict(sc.to_dict())
+    assert again.to_dict() == sc.to_dict()
+
+
+def test_minimal_file_defaults_filled(tmp_path):
+    sc = rmfac.load_scenario(write(tmp_path, MINIMAL))
+    assert sc.leaderless and sc.leader is None and sc.reference() is None
+    assert_allclose(sc.graph.pinning, [0, 0, 0], **TOL)
+    c = sc.controller
+    assert_allclose(c.phi0, [[-1, 0], [0, -1]], **TOL)    # -I
+    assert c.eps1 == 1e-5 and c.eps2 == 1e-5
+    assert c.matrix_norm == "2"
+    assert_allclose(c.u_init, np.zeros((3, 2)), **TOL)
+    # weights w_i = (2, 1 + 0.1 (i-1), 2, 2, 1 + 0.05 (i-1)), i = 1..N (1-based)
+    assert_allclose(sc.plant.weights[0], [2, 1, 2, 2, 1], **TOL)
+    assert_allclose(sc.plant.weights[2], [2, 1.2, 2, 2, 1.1], **TOL)
+    assert_allclose(sc.plant.weights[1], [2, 1.1, 2, 2, 1.05], **TOL)
+    # no disturbance, no FDI, no DoS
+    assert type(sc.disturbance) is Disturbance
+    assert_array_equal(sc.disturbance_array(), np.zeros((10, 3, 2)))
+    assert type(sc.fdi) is FDI
+    assert_array_equal(sc.dos_flags(), np.ones((10, 3, 2)))
+    d = sc.to_dict()
+    assert d["controller"]["phi0"] == [[-1.0, 0.0], [0.0, -1.0]]
+    assert d["controller"]["eps1"] == 1e-5 and d["controller"]["eps2"] == 1e-5
+    assert d["controller"]["u_init"] == [[0.0, 0.0]] * 3
+    assert d["attack"] == {"fdi": {"model": "none"}, "dos": []}
+
+
+def test_baseline_scheme_needs_no_l(tmp_path):
+    text = edit(edit(MINIMAL, 'scheme = "resilient"', 'scheme = "mfac"'),
+                "l = [0.1, 0.35, 1.8, 0.1, 0.005, 0.7, 0.26, 0.013]\n", "")
+    sc = rmfac.load_scenario(write(tmp_path, text))
+    assert sc.controller.scheme == "mfac" and sc.controller.l is None
+
+
+@pytest.mark.parametrize("old, new", [
+    ("eta = 0.1", "eta = 1"),          # eta in (0, 1]: 1 is allowed
+    ("rho = 0.1", "rho = 1.0"),
+    ("mu = 1.0", "mu = 1e-9"),
+    ("lambda = 1.0", "lambda = 3"),    # integers are numbers
+])
+def test_boundary_values_accepted(tmp_path, old, new):
+    rmfac.load_scenario(write(tmp_path, edit(MINIMAL, old, new)))
+
+
+def test_eps_zero_accepted(tmp_path):
+    sc = rmfac.load_scenario(write(tmp_path, MINIMAL + "eps1 = 0\neps2 = 0.0\n"))
+    assert sc.controller.eps1 == 0.0 and sc.controller.eps2 == 0.0
+
+
+# ----------------------------------------------------------------------------- file-level errors
+
+def test_missing_file(tmp_path):
+    path = tmp_path / "nope.toml"
+    with pytest.raises(ScenarioError, match=re.escape(f"{path}: no such file")):
+        rmfac.load_scenario(path)
+
+
+def test_directory(tmp_path):
+    with pytest.raises(ScenarioError, match=re.escape(f"{tmp_path}: is a directory")):
+        rmfac.load_scenario(tmp_path)
+
+
+def test_invalid_toml(tmp_path):
+    load_error(tmp_path, "steps = = 3\n", "invalid TOML")
+    load_error(tmp_path, FULL + "\n[graph]\nadjacency = [[0]]\n", "invalid TOML")   # table defined twice
+
+
+def test_not_utf8(tmp_path):
+    path = tmp_path / "bin.toml"
+    path.write_bytes(b"steps = 1\n# \xff\xfe\n")
+    with pytest.raises(ScenarioError, match=re.escape(f"{path}: invalid TOML")):
+        rmfac.load_scenario(path)
+
+
+# ----------------------------------------------------------------------------- keys
+
+def test_unknown_top_level_key(tmp_path):
+    load_error(tmp_path, "colour = 1\n" + MINIMAL, "colour", "unknown key in top level", "expected one of")
+
+
+def test_unknown_key_in_controller(tmp_path):
+    load_error(tmp_path, edit(MINIMAL, "[controller]\n", "[controller]\ngain = 2\n"),
+               "controller.gain", "unknown key in [controller]", "'eta'")
+
+
+@pytest.mark.parametrize("table, key", [("graph", "weights"), ("plant", "x0"), ("leader", "times")])
+def test_unknown_key_in_other_tables(tmp_path, table, key):
+    text = edit(FULL, f"[{table}]\n", f"[{table}]\n{key} = 1\n")
+    load_error(tmp_path, text, f"{table}.{key}", f"unknown key in [{table}]")
+
+
+def test_unknown_key_in_dos_block(tmp_path):
+    load_error(tmp_path, edit(FULL, 'agents = [1]\n', 'agents = [1]\nchannels = [0]\n'),
+               "attack.dos.channels", "unknown key in [attack.dos]")
+
+
+def test_missing_steps(tmp_path):
+    load_error(tmp_path, edit(MINIMAL, "steps = 10\n", ""), "steps", "required key is missing")
+
+
+@pytest.mark.parametrize("line, key", [
+    ("eta = 0.1\n", "controller.eta"),
+    ("rho = 0.1\n", "controller.rho"),
+    ("lambda = 1.0\n", "controller.lambda"),
+    ("mu = 1.0\n", "controller.mu"),
+    ('scheme = "resilient"\n', "controller.scheme"),
+    ("initial_output = [[1,0.5],[3,2],[2,4]]\n", "plant.initial_output"),
+    ("adjacency = [[0,0,1],[1,0,0],[0,1,0]]\n", "graph.adjacency"),
+])
+def test_missing_required_key(tmp_path, line, key):
+    load_error(tmp_path, edit(MINIMAL, line, ""), key, "required key is missing")
+
+
+def test_missing_l_for_resilient(tmp_path):
+    load_error(tmp_path, edit(MINIMAL, "l = [0.1, 0.35, 1.8, 0.1, 0.005, 0.7, 0.26, 0.013]\n", ""),
+               "controller.l", 'required for scheme "resilient"', "8 numbers")
+
+
+@pytest.mark.parametrize("table", ["graph", "plant", "controller"])
+def test_missing_required_table(tmp_path, table):
+    # drop the table header and its keys by keeping only the other tables
+    parts = re.split(r"(?m)^(?=\[)", MINIMAL)
+    text = "".join(p for p in parts if not p.startswith(f"[{table}]"))
+    load_error(tmp_path, text, f"[{table}]", "required table is missing")
+
+
+# ----------------------------------------------------------------------------- values out of range
+
+@pytest.mark.parametrize("old, new, fragments", [
+    ("eta = 0.1", "eta = 0", ("controller.eta = 0", "expected a finite number in (0, 1]")),
+    ("eta = 0.1", "eta = 1.5", ("controller.eta = 1.5", "(0, 1]")),
+    ("eta = 0.1", "eta = -0.1", ("controller.eta = -0.1", "(0, 1]")),
+    ("eta = 0.1", "eta = nan", ("controller.eta = nan", "finite")),
+    ("eta = 0.1", 'eta = "0.1"', ("controller.eta = '0.1'", "a finite number")),
+    ("eta = 0.1", "eta = true", ("controller.eta = True", "a finite number")),
+    ("rho = 0.1", "rho = 0", ("controller.rho = 0", "(0, 1]")),
+    ("rho = 0.1", "rho = 2", ("controller.rho = 2", "(0, 1]")),
+    ("lambda = 1.0", "lambda = 0", ("controller.lambda = 0", "(0, inf)")),
+    ("lambda = 1.0", "lambda = inf", ("controller.lambda = inf", "finite")),
+    ("mu = 1.0", "mu = -1", ("controller.mu = -1", "(0, inf)")),
+    ("mu = 1.0", "mu = 0", ("controller.mu = 0", "(0, inf)")),
+    ("steps = 10", "steps = 0", ("steps = 0", "expected an integer in [1, inf)")),
+    ("steps = 10", "steps = -4", ("steps = -4", "an integer")),
+    ("steps = 10", "steps = 10.0", ("steps = 10.0", "an integer")),
+])
+def test_out_of_range(tmp_path, old, new, fragments):
+    load_error(tmp_path, edit(MINIMAL, old, new), *fragments)
+
+
+@pytest.mark.parametrize("key, value, fragments", [
+    ("eps1", "-1", ("controller.eps1 = -1", "[0, inf)")),
+    ("eps2", "-1e-9", ("controller.eps2 = -1e-09", "[0, inf)")),
+])
+def test_eps_out_of_range(tmp_path, key, value, fragments):
+    load_error(tmp_path, MINIMAL + f"{key} = {value}\n", *fragments)
+
+
+@pytest.mark.parametrize("old, new", [
+    ("period = 300", "period = 0"),
+    ("period = 200", "period = -1"),
+])
+def test_period_out_of_range(tmp_path, old, new):
+    key = "disturbance.period" if "300" in old else "attack.fdi.period"
+    load_error(tmp_path, edit(FULL, old, new), key, "(0, inf)")
+
+
+def test_unknown_scheme(tmp_path):
+    load_error(tmp_path, edit(MINIMAL, 'scheme = "resilient"', 'scheme = "pid"'),
+               "controller.scheme = 'pid'", "expected one of", "'resilient'", "'mfac'", "'dos-compensation'")
+
+
+@pytest.mark.parametrize("value, shown", [('"inf"', "'inf'"), ("2", "2"), ('"Fro"', "'Fro'")])
+def test_matrix_norm_choices(tmp_path, value, shown):
+    load_error(tmp_path, MINIMAL + f"matrix_norm = {value}\n", f"controller.matrix_norm = {shown}",
+               "expected one of", "'2'", "'fro'")
+
+
+@pytest.mark.parametrize("table, value", [("disturbance", "wind"), ("attack.fdi", "bias")])
+def test_unknown_signal_model(tmp_path, table, value):
+    load_error(tmp_path, MINIMAL + f'\n[{table}]\nmodel = "{value}"\n', f"{table}.model = '{value}'",
+               "expected one of")
+
+
+def test_unknown_plant_model(tmp_path):
+    load_error(tmp_path, edit(FULL, 'model = "paper"\nweights', 'model = "linear"\nweights'),
+               "plant.model = 'linear'", "expected")
+
+
+# ----------------------------------------------------------------------------- shapes
+
+@pytest.mark.parametrize("old, new, fragments", [
+    ("initial_output = [[1,0.5],[3,2],[2,4]]", "initial_output = [[1,0.5],[3,2]]",
+     ("plant.initial_output", "expected shape (3, 2), got (2, 2)")),
+    ("initial_output = [[1,0.5],[3,2],[2,4]]", "initial_output = [[1,0.5,0],[3,2,0],[2,4,0]]",
+     ("plant.initial_output", "expected shape (3, 2), got (3, 3)")),
+    ("l = [0.1, 0.35, 1.8, 0.1, 0.005, 0.7, 0.26, 0.013]", "l = [0.1, 0.35, 1.8, 0.1, 0.005, 0.7, 0.26]",
+     ("controller.l", "expected shape (8,)", "got (7,)")),
+    ("phi0 = [[-2,0],[0.5,-1]]", "phi0 = [[-1,0,0],[0,-1,0],[0,0,-1]]",
+     ("controller.phi0", "expected shape (2, 2), got (3, 3)")),
+    ("phi0 = [[-2,0],[0.5,-1]]", "phi0 = [-1, -1]",
+     ("controller.phi0", "(2, 2)")),
+    ("u_init = [[0,1],[2,3],[4,5]]", "u_init = [[0,1],[2,3]]",
+     ("controller.u_init", "expected shape (3, 2), got (2, 2)")),
+    ("weights = [[2,1,2,2,1],[2,1.5,2,2,1.25],[3,1,2,2.5,1]]", "weights = [[2,1,2,2],[2,1.5,2,2],[3,1,2,2.5]]",
+     ("plant.weights", "expected shape (3, 5), got (3, 4)")),
+    ("values = [[5,2],[2,4],[4,3]]", "values = [[5,2,1],[2,4,1],[4,3,1]]",
+     ("leader.values", "n = 2")),
+    ("values = [[5,2],[2,4],[4,3]]", "values = [[5,2],[2,4]]",
+     ("leader.starts", "expected 2 entries")),
+])
+def test_wrong_shapes(tmp_path, old, new, fragments):
+    load_error(tmp_path, edit(FULL, old, new), *fragments)
+
+
+def test_non_finite_initial_output(tmp_path):
+    load_error(tmp_path, edit(FULL, "[2,4]]\n\n[disturbance]", "[2,nan]]\n\n[disturbance]"),
+               "plant.initial_output", "finite")
+
+
+def test_boolean_matrix_entries(tmp_path):
+    load_error(tmp_path, edit(FULL, "phi0 = [[-2,0],[0.5,-1]]", "phi0 = [[true,0],[0,-1]]"),
+               "controller.phi0", "booleans")
+
+
+# ----------------------------------------------------------------------------- graph and leader
+
+def test_graph_without_spanning_tree(tmp_path):
+    text = edit(MINIMAL, "adjacency = [[0,0,1],[1,0,0],[0,1,0]]", "adjacency = [[0,0,0],[0,0,0],[1,1,0]]")
+    load_error(tmp_path, text, "graph: the digraph has no directed spanning tree", "agents [1]", exc=GraphError)
+
+
+def test_graph_unreachable_from_leader(tmp_path):
+    text = edit(edit(FULL, "adjacency = [[0,0,1],[1,0,0],[0,1,0]]", "adjacency = [[0,0,0],[1,0,0],[0,1,0]]"),
+                "pinning = [1,0,0]", "pinning = [0,0,1]")
+    load_error(tmp_path, text, "graph: agents [0, 1] are not reachable from the leader", exc=GraphError)
+
+
+@pytest.mark.parametrize("old, new, fragments", [
+    ("adjacency = [[0,0,1],[1,0,0],[0,1,0]]", "adjacency = [[0,0,1],[1,1,0],[0,1,0]]",
+     ("graph.adjacency", "self-loops at agents [1]")),
+    ("adjacency = [[0,0,1],[1,0,0],[0,1,0]]", "adjacency = [[0,0,1],[1,0,0],[0,-1,0]]",
+     ("graph.adjacency", "negative weights at [[2, 1]]")),
+    ("adjacency = [[0,0,1],[1,0,0],[0,1,0]]", "adjacency = [[0,0,1],[1,0,0]]",
+     ("graph.adjacency", "square")),
+    ("pinning = [1,0,0]", "pinning = [1,0]", ("graph.pinning", "expected 3 numbers")),
+    ("pinning = [1,0,0]", "pinning = [1,0,-2]", ("graph.pinning", "agents [2]")),
+])
+def test_graph_validation_in_file(tmp_path, old, new, fragments):
+    load_error(tmp_path, edit(FULL, old, new), *fragments, exc=GraphError)
+
+
+def test_leader_block_in_leaderless_file(tmp_path):
+    load_error(tmp_path, edit(FULL, "pinning = [1,0,0]", "pinning = [0,0,0]"),
+               "leader", "refused in a leaderless scenario")
+
+
+def test_missing_leader_in_pinned_file(tmp_path):
+    text = edit(FULL, "[leader]\nstarts = [0, 10, 25]\nvalues = [[5,2],[2,4],[4,3]]\n", "")
+    load_error(tmp_path, text, "leader", "required when some pinning gain is positive")
+
+
+@pytest.mark.parametrize("starts, fragment", [
+    ("[1, 10, 25]", "leader.starts: starts[0] must be 0, got 1"),
+    ("[0, 25, 10]", "leader.starts: must increase strictly, got [0, 25, 10]"),
+    ("[0, 10, 10]", "leader.starts: must increase strictly"),
+    ("[0, 10.5, 25]", "leader.starts: expected a list of integer steps"),
+])
+def test_leader_starts(tmp_path, starts, fragment):
+    load_error(tmp_path, edit(FULL, "starts = [0, 10, 25]", f"starts = {starts}"), fragment)
+
+
+# ----------------------------------------------------------------------------- DoS blocks
+
+@pytest.mark.parametrize("intervals", ["[[8,5]]", "[[5,5]]", "[[5,8],[30,30]]"])
+def test_dos_start_not_before_stop(tmp_path, intervals):
+    load_error(tmp_path, edit(FULL, "intervals = [[12,14]]", f"intervals = {intervals}"),
+               "attack.dos.intervals", "not valid [start, stop) intervals", "0 <= start < stop")
+
+
+def test_dos_intervals_not_integer_pairs(tmp_path):
+    load_error(tmp_path, edit(FULL, "intervals = [[12,14]]", "intervals = [[12.0,14]]"),
+               "attack.dos.intervals", "integer pairs")
+
+
+def test_dos_missing_intervals(tmp_path):
+    load_error(tmp_path, edit(FULL, "intervals = [[12,14]]\n", ""), "attack.dos.intervals", "required key is missing")
+
+
+@pytest.mark.parametrize("old, new, fragment", [
+    ("agents = [1]", "agents = [3]", "attack.dos.agents: indices [3] out of range (expected 0..2)"),
+    ("agents = [1]", "agents = [0, -1]", "attack.dos.agents: indices [-1] out of range"),
+    ("components = [0]", "components = [2]", "attack.dos.components: indices [2] out of range (expected 0..1)"),
+    ("agents = [1]", 'agents = "some"', 'attack.dos.agents: expected "all" or a list of integer indices'),
+])
+def test_dos_indices(tmp_path, old, new, fragment):
+    load_error(tmp_path, edit(FULL, old, new), fragment)
+
+
+def test_dos_single_table_instead_of_array(tmp_path):
+    load_error(tmp_path, MINIMAL + "\n[attack.dos]\nintervals = [[1,2]]\n", "attack.dos", "array of tables")
+
+
+# ----------------------------------------------------------------------------- the paper's scenarios
+
+def _edges(adj):
+    return sorted((int(i), int(j)) for i, j in zip(*np.nonzero(adj)))
+
+
+def test_paper_leaderless_values():
+    sc = rmfac.paper_scenario("leaderless")
+    assert (sc.n_agents, sc.n, sc.m, sc.steps) == (3, 2, 2, 1500)
+    assert sc.leaderless and sc.leader is None
+    # ring 1 -> 2 -> 3 -> 1: a_21 = a_32 = a_13 = 1 (1-based) = A[1,0], A[2,1], A[0,2]
+    assert _edges(sc.graph.adjacency) == [(0, 2), (1, 0), (2, 1)]
+    assert_allclose(sc.graph.adjacency[sc.graph.adjacency != 0], 1.0, **TOL)
+    assert_allclose(sc.graph.pinning, [0, 0, 0], **TOL)
+    assert_allclose(sc.initial_output, [[1, 0.5], [3, 2], [2, 4]], **TOL)
+    assert_allclose(sc.controller.u_init, [[0.8, 0.4], [2.5, 1.5], [1.6, 3.0]], **TOL)
+    for i in range(3):
+        assert_allclose(sc.plant.weights[i], [2, 1 + 0.1 * i, 2, 2, 1 + 0.05 * i], **TOL)
+
+
+def test_paper_leader_follower_values():
+    sc = rmfac.paper_scenario("leader-follower")
+    assert (sc.n_agents, sc.n, sc.m, sc.steps) == (6, 2, 2, 1500)
+    # edges 1->2, 2->3, 3->1, 4->5, 5->6, 6->4, 3->6: a_21, a_32, a_13, a_54, a_65, a_46, a_63 (1-based)
+    assert _edges(sc.graph.adjacency) == sorted([(1, 0), (2, 1), (0, 2), (4, 3), (5, 4), (3, 5), (5, 2)])
+    assert_allclose(sc.graph.adjacency[sc.graph.adjacency != 0], 1.0, **TOL)
+    assert_allclose(sc.graph.pinning, [1, 0, 0, 1, 0, 0], **TOL)
+    assert_allclose(sc.initial_output, [[1, 0.5], [0.5, 1], [1.5, 1], [1, 1.5], [0.8, 0.8], [1.2, 0.6]], **TOL)
+    assert_allclose(sc.controller.u_init, np.zeros((6, 2)), **TOL)
+    for i in (0, 2, 5):
+        assert_allclose(sc.plant.weights[i], [2, 1 + 0.1 * i, 2, 2, 1 + 0.05 * i], **TOL)
+    y0 = sc.reference()
+    assert y0.shape == (1500, 2)
+    for k, v in ((0, (5, 2)), (499, (5, 2)), (500, (2, 4)), (999, (2, 4)), (1000, (4, 3)), (1499, (4, 3))):
+        assert_allclose(y0[k], v, **TOL)
+
+
+@pytest.mark.parametrize("name", ["leaderless", "leader-follower"])
+def test_paper_common_values(name):
+    sc = rmfac.paper_scenario(name)
+    c = sc.controller
+    assert c.scheme == "resilient"
+    assert (c.eta, c.rho, c.lam, c.mu) == (0.1, 0.1, 1.0, 1.0)
+    assert c.l.shape == (8,)
+    assert_allclose(c.phi0, -np.eye(2), **TOL)
+    assert (c.eps1, c.eps2, c.matrix_norm) == (1e-5, 1e-5, "2")
+    # DoS: every agent and both components, [150,190), [420,440), [640,700), [880,900), [1150,1220), [1400,1420)
+    h = sc.dos_flags()
+    expected = np.ones(1500)
+    for a, b in ((150, 190), (420, 440), (640, 700), (880, 900), (1150, 1220), (1400, 1420)):
+        expected[a:b] = 0
+    for i in range(sc.n_agents):
+        for j in range(2):
+            assert_array_equal(h[:, i, j], expected)
+    assert int((h[:, 0, 0] == 0).sum()) == 40 + 20 + 60 + 20 + 70 + 20
+    assert h[149, 0, 0] == 1 and h[150, 0, 0] == 0 and h[189, 0, 0] == 0 and h[190, 0, 0] == 1
+    # disturbance d = 0.1 (cos(2 pi k/1500), sin(2 pi k/1500)) on every agent
+    d = sc.disturbance_array()
+    assert_allclose(d[0], np.tile([0.1, 0.0], (sc.n_agents, 1)), rtol=0, atol=1e-15)
+    assert_allclose(d[375], np.tile([0.0, 0.1], (sc.n_agents, 1)), rtol=0, atol=1e-15)
+    assert_allclose(d[750], np.tile([-0.1, 0.0], (sc.n_agents, 1)), rtol=0, atol=1e-15)
+    # FDI at k = 0, y = (pi/2, 0): (0.5 + 0.5, 0.5 cos(pi/2)) = (1, 0)
+    y = np.zeros((sc.n_agents, 2))
+    y[:, 0] = math.pi / 2
+    assert_allclose(sc.fdi(0, y), np.tile([1.0, 0.0], (sc.n_agents, 1)), rtol=0, atol=1e-15)
+    # k = 750, y = (pi/6, 0): cos(5pi/2) = 0, cos(2pi) = 1, sin(pi) = 0 -> (0.5 * 1/2 * 1, 0) = (0.25, 0)
+    y[:, 0] = math.pi / 6
+    assert_allclose(sc.fdi(750, y), np.tile([0.25, 0.0], (sc.n_agents, 1)), rtol=0, atol=1e-15)
+    # k = 1500, y = (pi/2, pi): cos(5pi) = -1, cos(4pi) = 1, sin(2pi) = 0
+    # d1 = -0.5 + 0.5 * 1 * (-1) = -1, d2 = -0.5 cos(pi/2) + 0 = 0
+    y[:, 0], y[:, 1] = math.pi / 2, math.pi
+    assert_allclose(sc.fdi(1500, y), np.tile([-1.0, 0.0], (sc.n_agents, 1)), rtol=0, atol=1e-14)
+
+
+def test_paper_attack_selection():
+    sc = rmfac.paper_scenario("leaderless", attacks="none")
+    assert_array_equal(sc.dos_flags(), 1.0)
+    assert_array_equal(sc.fdi(3, np.ones((3, 2))), 0.0)
+    assert isinstance(sc.disturbance, PaperDisturbance)     # the disturbance is always on
+    sc = rmfac.paper_scenario("leaderless", attacks="fdi")
+    assert_array_equal(sc.dos_flags(), 1.0)
+    assert isinstance(sc.fdi, PaperFDI)
+    sc = rmfac.paper_scenario("leaderless", attacks="dos")
+    assert sc.dos_flags()[150, 0, 0] == 0
+    assert type(sc.fdi) is FDI
+
+
+def test_paper_steps_scheme_and_l():
+    sc = rmfac.paper_scenario("leader-follower", scheme="mfac", steps=200, l=[0.0] * 8)
+    assert sc.steps == 200 and sc.controller.scheme == "mfac"
+    assert_allclose(sc.controller.l, np.zeros(8), **TOL)
+    h = sc.dos_flags()
+    assert h.shape == (200, 6, 2)
+    assert h[149, 0, 0] == 1 and h[150, 0, 0] == 0 and h[190, 0, 0] == 1
+    # the formulas' period stays 1500 whatever steps is
+    assert sc.disturbance.period == 1500 and sc.fdi.period == 1500
+    assert_allclose(sc.reference()[199], [5, 2], **TOL)
+
+
+def test_paper_bad_arguments():
+    with pytest.raises(ValueError, match="name"):
+        rmfac.paper_scenario("ring")
+    with pytest.raises(ValueError, match="attacks"):
+        rmfac.paper_scenario("leaderless", attacks="all")
+    with pytest.raises(ScenarioError, match="controller.scheme"):
+        rmfac.paper_scenario("leaderless", scheme="pid")
