@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import ScenarioError
+from .kernel import jit
 
 
 class FDI:
@@ -46,31 +47,51 @@ class FDI:
 NoFDI = FDI
 
 
+@jit
+def paper_fdi_lane(k, y, period, phase, out):
+    """delta(k, y) of the paper for one agent (n = 2), at time k + phase (compiled)."""
+    t = k + phase
+    s1 = np.sin(y[0])
+    s1c2 = s1 * np.cos(y[1])
+    c5 = np.cos(5 * np.pi * t / period)
+    out[0] = 0.5 * c5 * s1 + 0.5 * np.cos(4 * np.pi * t / period) * s1c2
+    out[1] = 0.5 * c5 * np.cos(y[0]) + 0.5 * np.sin(2 * np.pi * t / period) * s1c2
+
+
+@jit
+def _paper_fdi_lanes(k, y, period, phase, out):
+    for i in range(y.shape[0]):
+        paper_fdi_lane(k, y[i], period, phase, out[i])
+
+
 @dataclass
 class PaperFDI(FDI):
     """The paper's FDI signal (ALGORITHM.md), for n = 2, on every agent's own y.
 
     delta_1 = 0.5 cos(5 pi k/T) sin(y1) + 0.5 cos(4 pi k/T) sin(y1) cos(y2),
-    delta_2 = 0.5 cos(5 pi k/T) cos(y1) + 0.5 sin(2 pi k/T) sin(y1) cos(y2).
+    delta_2 = 0.5 cos(5 pi k/T) cos(y1) + 0.5 sin(2 pi k/T) sin(y1) cos(y2),
+
+    with k replaced by k + ``phase`` (default 0; Monte Carlo runs draw random phases).
     """
 
     period: float = 1500.0
+    phase: float = 0.0
     name = "paper"
 
     def __call__(self, k, y):
-        y = np.asarray(y, dtype=float)
+        y = np.asarray(y, dtype=np.float64)
         if y.shape[-1] != 2:
             raise ValueError(f"fdi: the paper's model needs n = 2 outputs, got n = {y.shape[-1]}")
-        T = self.period
-        y1, y2 = y[..., 0], y[..., 1]
-        s1c2 = np.sin(y1) * np.cos(y2)
-        c5 = np.cos(5 * np.pi * k / T)
-        d1 = 0.5 * c5 * np.sin(y1) + 0.5 * np.cos(4 * np.pi * k / T) * s1c2
-        d2 = 0.5 * c5 * np.cos(y1) + 0.5 * np.sin(2 * np.pi * k / T) * s1c2
-        return np.stack([d1, d2], axis=-1)
+        lanes = np.array(y, dtype=np.float64, order="C").reshape(-1, 2)
+        out = np.empty_like(lanes)
+        _paper_fdi_lanes(float(k), lanes, float(self.period), float(self.phase), out)
+        return out.reshape(y.shape)
 
     def describe(self):
-        return {"model": "paper", "period": self.period}
+        d = {"model": "paper", "period": self.period}
+        if self.phase:
+            d["phase"] = self.phase
+        return d
 
 
 class FunctionFDI(FDI):

@@ -1,10 +1,19 @@
-"""The step kernel: shared/spec/ALGORITHM.md steps 4-10, written once.
+"""The step kernel: shared/spec/ALGORITHM.md steps 2 and 4-10, written once.
 
-Every function here is pure and works over arbitrary leading batch axes
-(scenario, agent, ...): a vector quantity has shape ``(..., n)``, the PPJM
-``(..., n, m)``, a scalar gain ``(...)`` (or anything that broadcasts to it).
-Both drivers (the python-control blocks and the batched engine) call these
-functions; no other module repeats the algebra.
+The algebra lives in small compiled (numba) functions that work on one agent
+(a *lane*): :func:`controller_lane` (steps 5-10), :func:`hold_lane` (step 4),
+:func:`neighborhood_lane` (step 2) and :func:`singular_extremes` (the norms).
+Everything else calls them:
+
+- the NumPy-level functions below (:func:`controller_step`, :func:`step`,
+  :func:`dos_compensate`, :func:`neighborhood_error`, :func:`matrix_norm`),
+  pure and over arbitrary leading batch axes (scenario, agent, ...), used by
+  the python-control blocks and the tests;
+- the batched engine (:mod:`rmfac.batch`), which calls the lane functions
+  from its compiled loops.
+
+A vector quantity has shape ``(..., n)``, the PPJM ``(..., n, m)``, a scalar
+gain ``(...)`` (or anything that broadcasts to it), ``l`` ``(..., 8)``.
 
 Examples
 --------
@@ -25,12 +34,18 @@ True
 """
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
+import numba as nb
 import numpy as np
 
 SCHEMES = ("resilient", "mfac", "dos-compensation")
 MATRIX_NORMS = ("2", "fro")
+SCHEME_CODE = {s: j for j, s in enumerate(SCHEMES)}      # resilient 0, mfac 1, dos-compensation 2
+NORM_CODE = {s: j for j, s in enumerate(MATRIX_NORMS)}   # "2" 0, "fro" 1
+
+jit = nb.njit(cache=True, nogil=True)
 
 
 class Gains(NamedTuple):
@@ -82,9 +97,215 @@ class StepOutput(NamedTuple):
     delta_hat: np.ndarray
 
 
-def _s(x):
-    """A scalar gain as an array with two trailing unit axes ready."""
-    return np.asarray(x, dtype=float)
+# ============================================================================ compiled lanes
+
+@jit
+def singular_extremes(phi):
+    """(largest, smallest) singular value of an n x m matrix (the smallest of
+    its min(n, m) singular values). Closed forms for min(n, m) <= 2 (free of
+    cancellation where the two values are close), LAPACK's SVD otherwise;
+    NaN for a non-finite matrix."""
+    n, m = phi.shape
+    ss = 0.0
+    for p in range(n):
+        for q in range(m):
+            ss += phi[p, q] * phi[p, q]
+    if not math.isfinite(ss):
+        return math.nan, math.nan
+    if n == 1 or m == 1:
+        s = math.sqrt(ss)
+        return s, s
+    if n == 2 or m == 2:
+        # Gram matrix G (2 x 2) of the side of size 2
+        if n == 2:
+            a = b = c = 0.0
+            for q in range(m):
+                a += phi[0, q] * phi[0, q]
+                b += phi[1, q] * phi[1, q]
+                c += phi[0, q] * phi[1, q]
+        else:
+            a = b = c = 0.0
+            for p in range(n):
+                a += phi[p, 0] * phi[p, 0]
+                b += phi[p, 1] * phi[p, 1]
+                c += phi[p, 0] * phi[p, 1]
+        lmax = 0.5 * (a + b) + math.hypot(0.5 * (a - b), c)
+        if n == 2 and m == 2:
+            det = phi[0, 0] * phi[1, 1] - phi[0, 1] * phi[1, 0]
+            det2 = det * det
+        else:  # Cauchy-Binet: det G = sum of the squared 2 x 2 minors
+            det2 = 0.0
+            k = max(n, m)
+            for r in range(k):
+                for s in range(r + 1, k):
+                    if n == 2:
+                        mnr = phi[0, r] * phi[1, s] - phi[0, s] * phi[1, r]
+                    else:
+                        mnr = phi[r, 0] * phi[s, 1] - phi[s, 0] * phi[r, 1]
+                    det2 += mnr * mnr
+        smax = math.sqrt(lmax)
+        smin = math.sqrt(det2 / lmax) if lmax > 0.0 else 0.0
+        return smax, smin
+    sv = np.linalg.svd(np.ascontiguousarray(phi))[1]
+    return sv[0], sv[-1]
+
+
+@jit
+def norm_lane(phi, norm_kind):
+    """||Phi||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1)."""
+    if norm_kind == 1:
+        ss = 0.0
+        for p in range(phi.shape[0]):
+            for q in range(phi.shape[1]):
+                ss += phi[p, q] * phi[p, q]
+        return math.sqrt(ss)
+    return singular_extremes(phi)[0]
+
+
+@jit
+def _sign(x):
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    if x == 0.0:
+        return 0.0
+    return math.nan
+
+
+@jit
+def hold_lane(chi_prev, xa, h, hold, out):
+    """Step 4 for one agent: out = H xa + (I - H) chi(k-1) (``hold``), or H xa."""
+    for c in range(xa.shape[0]):
+        r = h[c] * xa[c]
+        out[c] = r + (1.0 - h[c]) * chi_prev[c] if hold else r
+
+
+@jit
+def neighborhood_lane(a, g, y, y0, leader, out):
+    """Step 2 for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
+    g_i (y0 - y_i); ``y`` (N, n); the pinning term only when ``leader``."""
+    N, n = y.shape
+    for i in range(N):
+        for c in range(n):
+            acc = 0.0
+            for j in range(N):
+                if a[i, j] != 0.0:
+                    acc += a[i, j] * (y[j, c] - y[i, c])
+            if leader and g[i] != 0.0:
+                acc += g[i] * (y0[c] - y[i, c])
+            out[i, c] = acc
+
+
+@jit
+def controller_lane(chi, u, du, phi, chi_prev, chih, thh, dh, deh,
+                    eta, rho, lam, mu, l, phi0, eps1, eps2, norm_kind, scheme, chit):
+    """Steps 5-10 for one agent at one step, given chi(k).
+
+    The state (u(k-1), du(k-1), Phi(k-1), chi(k-1) and the observer hats) is
+    updated in place to the values stored for step k+1; ``chit`` receives
+    chi-tilde(k). Returns whether the reset fired. ``scheme``: 0 resilient,
+    1 mfac, 2 dos-compensation (no observers: the law uses chi(k)).
+    """
+    n, m = phi.shape
+    # step 5: PPJM estimate, v = du(k-1), dchi = chi(k) - chi(k-1)
+    vv = 0.0
+    for q in range(m):
+        vv += du[q] * du[q]
+    den = lam + vv
+    for p in range(n):
+        pv = 0.0
+        for q in range(m):
+            pv += phi[p, q] * du[q]
+        resid = (chi[p] - chi_prev[p]) - pv
+        for q in range(m):
+            phi[p, q] = phi[p, q] + rho * resid * du[q] / den
+    # step 6: reset rule
+    flip = False
+    for p in range(n):
+        for q in range(m):
+            if phi0[p, q] != 0.0 and _sign(phi[p, q]) != _sign(phi0[p, q]):
+                flip = True
+    nrm = norm_lane(phi, norm_kind)
+    reset = nrm < eps1 or math.sqrt(vv) < eps2 or flip
+    if reset:
+        for p in range(n):
+            for q in range(m):
+                phi[p, q] = phi0[p, q]
+        nrm = norm_lane(phi, norm_kind)
+    # steps 7-8: observer error and control law
+    resilient = scheme == 0
+    l1, l2, l3, l4, l5, l6, l7, l8 = l[0], l[1], l[2], l[3], l[4], l[5], l[6], l[7]
+    bracket = np.empty(n)
+    for p in range(n):
+        if resilient:
+            chit[p] = chi[p] - chih[p]
+            bracket[p] = chih[p] + l3 * chit[p] + l1 * deh[p] + l2 * dh[p]
+        else:
+            chit[p] = 0.0
+            bracket[p] = chi[p]
+    dd = mu + nrm * nrm
+    for q in range(m):
+        acc = 0.0
+        for p in range(n):
+            acc += phi[p, q] * bracket[p]
+        unew = u[q] - eta * (acc / dd)
+        du[q] = unew - u[q]
+        u[q] = unew
+    # step 9: observer group (simultaneous update from the values at step k)
+    if resilient:
+        for p in range(n):
+            pr = 0.0
+            for q in range(m):
+                pr += phi[p, q] * du[q]
+            pr = pr + thh[p]
+            c0, t0, d0, e0 = chih[p], thh[p], dh[p], deh[p]
+            chih[p] = c0 + pr + l1 * e0 + l2 * d0 + l3 * chit[p]
+            thh[p] = t0 + l4 * d0 + l5 * e0 + l6 * chit[p]
+            dh[p] = d0 + l7 * pr
+            deh[p] = e0 + l8 * pr
+    # step 10: store chi(k)
+    for p in range(n):
+        chi_prev[p] = chi[p]
+    return reset
+
+
+@jit
+def _controller_lanes(chi, u, du, phi, chi_prev, chih, thh, dh, deh,
+                      eta, rho, lam, mu, l, phi0, eps1, eps2, norm_kind, scheme, chit, reset):
+    for i in range(u.shape[0]):
+        reset[i] = controller_lane(chi[i], u[i], du[i], phi[i], chi_prev[i], chih[i], thh[i], dh[i], deh[i],
+                                   eta[i], rho[i], lam[i], mu[i], l[i], phi0[i], eps1[i], eps2[i],
+                                   norm_kind, scheme, chit[i])
+
+
+@jit
+def _hold_lanes(chi_prev, xa, h, hold, out):
+    for i in range(xa.shape[0]):
+        hold_lane(chi_prev[i], xa[i], h[i], hold, out[i])
+
+
+@jit
+def _neighborhood_lanes(a, g, y, y0, leader, out):
+    for b in range(y.shape[0]):
+        neighborhood_lane(a, g, y[b], y0[b], leader, out[b])
+
+
+@jit
+def _norm_lanes(phi, norm_kind, out):
+    for i in range(phi.shape[0]):
+        out[i] = norm_lane(phi[i], norm_kind)
+
+
+# ============================================================================ NumPy-level API
+
+def _f64(x):
+    return np.asarray(x, dtype=np.float64)
+
+
+def _lanes(x, lead, tail):
+    """A fresh C-contiguous float copy of ``x`` broadcast to ``lead + tail``, as lanes."""
+    return np.array(np.broadcast_to(_f64(x), lead + tail), dtype=np.float64, order="C").reshape((-1,) + tail)
 
 
 def initial_state(gains: Gains, u_init, batch_shape=()) -> State:
@@ -94,9 +315,9 @@ def initial_state(gains: Gains, u_init, batch_shape=()) -> State:
     ``u_init`` has shape ``(..., m)``; the result broadcasts ``batch_shape``
     with the shapes of ``u_init`` and ``gains.phi0``.
     """
-    phi0 = np.asarray(gains.phi0, dtype=float)
+    phi0 = _f64(gains.phi0)
     n, m = phi0.shape[-2:]
-    u_init = np.asarray(u_init, dtype=float)
+    u_init = _f64(u_init)
     lead = np.broadcast_shapes(tuple(batch_shape), u_init.shape[:-1], phi0.shape[:-2])
     zn = np.zeros(lead + (n,))
     return State(
@@ -105,6 +326,12 @@ def initial_state(gains: Gains, u_init, batch_shape=()) -> State:
         phi=np.broadcast_to(phi0, lead + (n, m)).copy(),
         chi=zn.copy(), chih=zn.copy(), thh=zn.copy(), dh=zn.copy(), deh=zn.copy(),
     )
+
+
+def _norm_code(kind):
+    if kind not in NORM_CODE:
+        raise ValueError(f"matrix_norm: got {kind!r}, expected one of {MATRIX_NORMS}")
+    return NORM_CODE[kind]
 
 
 def matrix_norm(phi, kind: str = "2"):
@@ -117,16 +344,13 @@ def matrix_norm(phi, kind: str = "2"):
     >>> float(matrix_norm(np.array([[3.0, 0.0], [0.0, -4.0]]), "fro"))
     5.0
     """
-    phi = np.asarray(phi, dtype=float)
-    if kind == "fro":
-        return np.sqrt(np.sum(phi * phi, axis=(-2, -1)))
-    if kind != "2":
-        raise ValueError(f"matrix_norm: got {kind!r}, expected one of {MATRIX_NORMS}")
-    finite = np.all(np.isfinite(phi), axis=(-2, -1))
-    if np.all(finite):
-        return np.linalg.norm(phi, ord=2, axis=(-2, -1))
-    safe = np.where(finite[..., None, None], phi, 0.0)
-    return np.where(finite, np.linalg.norm(safe, ord=2, axis=(-2, -1)), np.nan)
+    code = _norm_code(kind)
+    phi = _f64(phi)
+    lead, tail = phi.shape[:-2], phi.shape[-2:]
+    lanes = _lanes(phi, lead, tail)
+    out = np.empty(lanes.shape[0])
+    _norm_lanes(lanes, code, out)
+    return out.reshape(lead)
 
 
 def neighborhood_error(adjacency, pinning, y, y0=None):
@@ -140,85 +364,74 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
     array([[2.],
            [2.]])
     """
-    a = np.asarray(adjacency, dtype=float)
-    g = np.asarray(pinning, dtype=float)
-    y = np.asarray(y, dtype=float)
-    xi = np.einsum("ij,...jc->...ic", a, y) - a.sum(axis=1)[:, None] * y
-    if y0 is not None and np.any(g != 0):
-        xi = xi + g[:, None] * (np.asarray(y0, dtype=float)[..., None, :] - y)
-    return xi
+    a = np.ascontiguousarray(_f64(adjacency))
+    g = np.ascontiguousarray(_f64(pinning))
+    y = _f64(y)
+    N, n = y.shape[-2:]
+    leader = y0 is not None and bool(np.any(g != 0))
+    lead = y.shape[:-2] if y0 is None else np.broadcast_shapes(y.shape[:-2], _f64(y0).shape[:-1])
+    ys = _lanes(y, lead, (N, n))
+    y0s = _lanes(np.zeros(n) if y0 is None else y0, lead, (n,))
+    out = np.empty_like(ys)
+    _neighborhood_lanes(a, g, ys, y0s, leader, out)
+    return out.reshape(lead + (N, n))
 
 
 def dos_compensate(chi_prev, xa, h, hold: bool):
     """Step 4: chi(k) = H xa + (I - H) chi(k-1) with the hold (``hold=True``),
     or chi(k) = H xa without compensation (the ``mfac`` baseline).
 
-    ``h`` holds the per-component flags (1 received, 0 jammed).
+    ``h`` holds the per-component flags (1 received, 0 jammed); without the
+    hold ``chi_prev`` is not used.
     """
-    h = np.asarray(h, dtype=float)
-    received = h * np.asarray(xa, dtype=float)
-    if not hold:
-        return received
-    return received + (1.0 - h) * np.asarray(chi_prev, dtype=float)
-
-
-def estimate_phi(phi_prev, dchi, v, gains: Gains):
-    """Steps 5-6: the PPJM update (eq10) and the reset rule (eq11).
-
-    Returns ``(phi, reset)``; ``v`` is du(k-1) and ``dchi`` chi(k) - chi(k-1).
-    """
-    rho = _s(gains.rho)[..., None, None]
-    lam = _s(gains.lam)
-    vv = np.sum(v * v, axis=-1)
-    resid = dchi - np.einsum("...nm,...m->...n", phi_prev, v)
-    phi = phi_prev + rho * resid[..., :, None] * v[..., None, :] / (lam + vv)[..., None, None]
-    phi0 = np.asarray(gains.phi0, dtype=float)
-    sign_flip = np.any((phi0 != 0) & (np.sign(phi) != np.sign(phi0)), axis=(-2, -1))
-    reset = (
-        (matrix_norm(phi, gains.matrix_norm) < _s(gains.eps1))
-        | (np.sqrt(vv) < _s(gains.eps2))
-        | sign_flip
-    )
-    phi = np.where(reset[..., None, None], phi0, phi)
-    return phi, reset
+    xa, h = _f64(xa), _f64(h)
+    chi_prev = _f64(chi_prev) if hold else np.zeros(xa.shape[-1:])
+    shape = np.broadcast_shapes(xa.shape, h.shape, chi_prev.shape)
+    lead, tail = shape[:-1], shape[-1:]
+    out = np.empty((int(np.prod(lead, dtype=int)),) + tail)
+    _hold_lanes(_lanes(chi_prev, lead, tail), _lanes(xa, lead, tail), _lanes(h, lead, tail), bool(hold), out)
+    return out.reshape(shape)
 
 
 def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient"):
     """Steps 5-10 for one step k, given chi(k) from :func:`dos_compensate`.
 
-    Returns ``(next_state, output)``. For the baselines (``mfac``,
-    ``dos-compensation``) there are no observers: the control law uses chi(k)
-    in place of the bracket and the observer fields stay zero.
+    Returns ``(next_state, output)`` (the inputs are not modified). For the
+    baselines (``mfac``, ``dos-compensation``) there are no observers: the
+    control law uses chi(k) in place of the bracket and the observer fields
+    stay as they are.
     """
     if scheme not in SCHEMES:
         raise ValueError(f"scheme: got {scheme!r}, expected one of {SCHEMES}")
-    chi = np.asarray(chi, dtype=float)
-    phi, reset = estimate_phi(state.phi, chi - state.chi, state.du, gains)
-    nrm = matrix_norm(phi, gains.matrix_norm)
-    eta = _s(gains.eta)[..., None]
-    mu = _s(gains.mu)
-    if scheme == "resilient":
-        l = np.asarray(gains.l, dtype=float)  # noqa: E741
-        l1, l2, l3, l4, l5, l6, l7, l8 = (l[..., j, None] for j in range(8))
-        chit = chi - state.chih
-        bracket = state.chih + l3 * chit + l1 * state.deh + l2 * state.dh
-    else:
-        chit = np.zeros_like(chi)
-        bracket = chi
-    step = np.einsum("...nm,...n->...m", phi, bracket) / (mu + nrm * nrm)[..., None]
-    u = state.u - eta * step
-    du = u - state.u
-    if scheme == "resilient":
-        p = np.einsum("...nm,...m->...n", phi, du) + state.thh
-        chih = state.chih + p + l1 * state.deh + l2 * state.dh + l3 * chit
-        thh = state.thh + l4 * state.dh + l5 * state.deh + l6 * chit
-        dh = state.dh + l7 * p
-        deh = state.deh + l8 * p
-    else:
-        chih, thh, dh, deh = state.chih, state.thh, state.dh, state.deh
-    out = StepOutput(u=u, phi=phi, reset=reset, chi_hat=state.chih, chi_tilde=chit,
-                     theta_hat=state.thh, d_hat=state.dh, delta_hat=state.deh)
-    nxt = State(u=u, du=du, phi=phi, chi=chi, chih=chih, thh=thh, dh=dh, deh=deh)
+    code = _norm_code(gains.matrix_norm)
+    phi_in = _f64(state.phi)
+    n, m = phi_in.shape[-2:]
+    chi = _f64(chi)
+    scal = [_f64(x) for x in (gains.eta, gains.rho, gains.lam, gains.mu, gains.eps1, gains.eps2)]
+    lvec, phi0 = _f64(gains.l), _f64(gains.phi0)
+    lead = np.broadcast_shapes(state.u.shape[:-1], phi_in.shape[:-2], chi.shape[:-1], lvec.shape[:-1],
+                               phi0.shape[:-2], *(s.shape for s in scal))
+    vec_n = (n,)
+    u, du = _lanes(state.u, lead, (m,)), _lanes(state.du, lead, (m,))
+    phi = _lanes(phi_in, lead, (n, m))
+    chi_prev, chih, thh, dh, deh = (_lanes(x, lead, vec_n) for x in
+                                    (state.chi, state.chih, state.thh, state.dh, state.deh))
+    used = (chih.copy(), thh.copy(), dh.copy(), deh.copy())
+    eta, rho, lam, mu, eps1, eps2 = (_lanes(s, lead, ()) for s in scal)
+    chit = np.empty_like(chih)
+    reset = np.empty(chih.shape[0], dtype=np.bool_)
+    _controller_lanes(_lanes(chi, lead, vec_n), u, du, phi, chi_prev, chih, thh, dh, deh,
+                      eta, rho, lam, mu, _lanes(lvec, lead, (8,)), _lanes(phi0, lead, (n, m)), eps1, eps2,
+                      code, SCHEME_CODE[scheme], chit, reset)
+
+    def back(x, tail):
+        return x.reshape(lead + tail)
+
+    nxt = State(u=back(u, (m,)), du=back(du, (m,)), phi=back(phi, (n, m)), chi=back(chi_prev, vec_n),
+                chih=back(chih, vec_n), thh=back(thh, vec_n), dh=back(dh, vec_n), deh=back(deh, vec_n))
+    out = StepOutput(u=nxt.u.copy(), phi=nxt.phi.copy(), reset=back(reset, ()),
+                     chi_hat=back(used[0], vec_n), chi_tilde=back(chit, vec_n), theta_hat=back(used[1], vec_n),
+                     d_hat=back(used[2], vec_n), delta_hat=back(used[3], vec_n))
     return nxt, out
 
 

@@ -30,6 +30,7 @@ import control as ct
 import numpy as np
 
 from .errors import ScenarioError
+from .kernel import jit
 
 
 def names(base: str, count: int) -> list[str]:
@@ -37,19 +38,37 @@ def names(base: str, count: int) -> list[str]:
     return [f"{base}[{j}]" for j in range(count)]
 
 
-def paper_f(y, u, w):
-    """The paper's benchmark agent without disturbance; broadcasts over leading axes.
+@jit
+def paper_plant_lane(y, u, w, d, out):
+    """One paper agent: out = f(y, u) + d with weights w = (w1..w5) (compiled)."""
+    a1 = abs(y[0])
+    out[0] = y[0] * u[0] / (1.0 + a1 ** w[0]) + w[1] * u[0] + d[0]
+    out[1] = y[1] * u[1] / (1.0 + a1 ** w[2] + abs(y[1]) ** w[3]) + w[4] * u[1] + d[1]
+
+
+@jit
+def _paper_plant_lanes(y, u, w, d, out):
+    for i in range(y.shape[0]):
+        paper_plant_lane(y[i], u[i], w[i], d[i], out[i])
+
+
+def paper_f(y, u, w, d=0.0):
+    """The paper's benchmark agent f(y, u) (+ d); broadcasts over leading axes.
 
     y1+ = y1 u1 / (1 + |y1|^w1) + w2 u1,  y2+ = y2 u2 / (1 + |y1|^w3 + |y2|^w4) + w5 u2.
+
+    >>> float(paper_f([1.0, 0.5], [1.0, 1.0], [2, 1, 2, 2, 1])[1])   # 0.5/(1+1+0.25) + 1
+    1.2222222222222223
     """
-    y = np.asarray(y, dtype=float)
-    u = np.asarray(u, dtype=float)
-    w = np.asarray(w, dtype=float)
-    y1, y2, u1, u2 = y[..., 0], y[..., 1], u[..., 0], u[..., 1]
-    a1 = np.abs(y1)
-    f1 = y1 * u1 / (1.0 + a1 ** w[..., 0]) + w[..., 1] * u1
-    f2 = y2 * u2 / (1.0 + a1 ** w[..., 2] + np.abs(y2) ** w[..., 3]) + w[..., 4] * u2
-    return np.stack([f1, f2], axis=-1)
+    y, u, w, d = (np.asarray(x, dtype=np.float64) for x in (y, u, w, d))
+    lead = np.broadcast_shapes(y.shape[:-1], u.shape[:-1], w.shape[:-1], d.shape[:-1] if d.ndim else ())
+
+    def lanes(x, k):
+        return np.array(np.broadcast_to(x, lead + (k,)), dtype=np.float64, order="C").reshape(-1, k)
+
+    out = np.empty((int(np.prod(lead, dtype=int)), 2))
+    _paper_plant_lanes(lanes(y, 2), lanes(u, 2), lanes(w, 5), lanes(d, 2), out)
+    return out.reshape(lead + (2,))
 
 
 def _function_system(f, n, m, name):
@@ -120,7 +139,7 @@ class PaperPlant(Plant):
                          np.full(n_agents, 2.0), 1 + 0.05 * i], axis=1)
 
     def update(self, k, x, u, d):
-        return paper_f(x, u, self.weights) + d
+        return paper_f(x, u, self.weights, d)
 
     def system(self, i, name):
         return paper_agent(self.weights[i], name=name)
