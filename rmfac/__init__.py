@@ -12,6 +12,7 @@ Examples
 ((51, 6, 2), (50, 6, 2), (50, 6, 2, 2))
 """
 from .attacks import FDI, DosBlock, DosSchedule, FunctionFDI, PaperFDI, random_dos
+from .batch import BatchResult, simulate_batch
 from .blocks import dos_observer, fdi_channel, neighborhood_block, resilient_controller
 from .engines import simulate
 from .errors import GraphError, ScenarioError
@@ -29,4 +30,5 @@ __all__ = [
     "Graph", "FunctionPlant", "PaperPlant", "SystemPlant", "paper_agent", "Controller", "Scenario",
     "load_scenario", "paper_scenario", "scenario_from_dict", "Leader", "PaperDisturbance", "dos_observer",
     "fdi_channel", "neighborhood_block", "resilient_controller", "build_closed_loop", "simulate", "Result",
+    "simulate_batch", "BatchResult",
 ]

@@ -48,14 +48,26 @@ NoFDI = FDI
 
 
 @jit
-def paper_fdi_lane(k, y, period, phase, out):
-    """delta(k, y) of the paper for one agent (n = 2), at time k + phase (compiled)."""
+def paper_fdi_time(k, period, phase):
+    """The time factors of the paper's FDI at t = k + phase: cos(5 pi t/T), cos(4 pi t/T), sin(2 pi t/T)."""
     t = k + phase
+    return np.cos(5 * np.pi * t / period), np.cos(4 * np.pi * t / period), np.sin(2 * np.pi * t / period)
+
+
+@jit
+def paper_fdi_apply(c5, c4, s2, y, out):
+    """delta(k, y) of the paper for one agent (n = 2) from the time factors (compiled)."""
     s1 = np.sin(y[0])
     s1c2 = s1 * np.cos(y[1])
-    c5 = np.cos(5 * np.pi * t / period)
-    out[0] = 0.5 * c5 * s1 + 0.5 * np.cos(4 * np.pi * t / period) * s1c2
-    out[1] = 0.5 * c5 * np.cos(y[0]) + 0.5 * np.sin(2 * np.pi * t / period) * s1c2
+    out[0] = 0.5 * c5 * s1 + 0.5 * c4 * s1c2
+    out[1] = 0.5 * c5 * np.cos(y[0]) + 0.5 * s2 * s1c2
+
+
+@jit
+def paper_fdi_lane(k, y, period, phase, out):
+    """delta(k, y) of the paper for one agent (n = 2), at time k + phase (compiled)."""
+    c5, c4, s2 = paper_fdi_time(k, period, phase)
+    paper_fdi_apply(c5, c4, s2, y, out)
 
 
 @jit

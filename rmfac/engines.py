@@ -2,8 +2,7 @@
 
 - ``engine="control"``: the closed loop of :func:`rmfac.build_closed_loop`,
   run with ``control.input_output_response``.
-- ``engine="batch"``: a direct loop over time applying :mod:`rmfac.kernel` to
-  all agents at once (the batched engine).
+- ``engine="batch"``: the batched engine (:mod:`rmfac.batch`) with one variant.
 
 Both return a :class:`~rmfac.results.Result` with the arrays of SCENARIO.md.
 
@@ -22,65 +21,17 @@ import warnings
 import control as ct
 import numpy as np
 
-from . import kernel
 from .network import OBSERVER_SIGNALS, build_closed_loop, input_signals
-from .results import OBSERVER_ARRAYS, Result, divergence_step, mask_divergence
+from .results import OBSERVER_ARRAYS, Result, mask_divergence
 
 ENGINES = ("control", "batch")
 
 
-def _allocate(sc):
-    T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
-    nan = np.nan
-    a = {"y": np.full((T + 1, N, n), nan), "u": np.full((T, N, m), nan)}
-    if not sc.leaderless:
-        a["y0"] = sc.reference().astype(float)
-    for k in ("xi", "xi_measured", "chi"):
-        a[k] = np.full((T, N, n), nan)
-    a["dos"] = sc.dos_flags()
-    a["phi_hat"] = np.full((T, N, n, m), nan)
-    a["reset"] = np.zeros((T, N), dtype=bool)
-    if sc.controller.scheme == "resilient":
-        for k in OBSERVER_ARRAYS:
-            a[k] = np.full((T, N, n), nan)
-    return a
-
-
-def _run_batch(sc, progress=None):
-    a = _allocate(sc)
-    T = sc.steps
-    gains = sc.controller.gains()
-    scheme = sc.controller.scheme
-    A, g = sc.graph.adjacency, sc.graph.pinning
-    y0 = sc.reference()
-    d = sc.disturbance_array()
-    h = a["dos"]
-    x = sc.plant.initial_state(sc.initial_output)
-    state = kernel.initial_state(gains, sc.controller.u_init)
-    observers = scheme == "resilient"
-    for k in range(T + 1):
-        yk = np.asarray(sc.plant.output(k, x), dtype=float)
-        a["y"][k] = yk
-        if divergence_step(yk[None]) is not None or k == T:
-            break
-        ref = None if y0 is None else y0[k]
-        yt = yk + sc.fdi(k, yk)
-        a["xi"][k] = kernel.neighborhood_error(A, g, yk, ref)
-        xa = kernel.neighborhood_error(A, g, yt, ref)
-        a["xi_measured"][k] = xa
-        state, out, chi = kernel.step(state, xa, h[k], gains, scheme)
-        a["chi"][k], a["u"][k], a["phi_hat"][k], a["reset"][k] = chi, out.u, out.phi, out.reset
-        if observers:
-            for name in OBSERVER_ARRAYS:
-                a[name][k] = getattr(out, name)
-        x = sc.plant.update(k, x, out.u, d[k])
-        if progress is not None:
-            progress(k + 1, T)
-    return a, divergence_step(a["y"])
-
-
 def _run_control(sc, progress=None):
-    a = _allocate(sc)
+    from .batch import _allocate
+
+    a = {k: (v if k == "y0" else v[0]) for k, v in _allocate(sc, 1).items()}
+    a["dos"] = sc.dos_flags()
     T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
     sys = build_closed_loop(sc, guard=True)
     t, U = input_signals(sc)
@@ -115,10 +66,10 @@ def simulate(scenario, engine="control", progress=None):
     scenario : Scenario
         For example from :func:`rmfac.load_scenario` or :func:`rmfac.paper_scenario`.
     engine : {"control", "batch"}
-        ``control``: the python-control closed loop; ``batch``: the direct
-        loop over the kernel. They agree to 1e-12.
-    progress : callable(done, total), optional
-        Called after each step by the batch engine.
+        ``control``: the python-control closed loop; ``batch``: the batched
+        engine (compiled). They agree to 1e-12.
+    progress : callable, optional
+        Unused for now (kept for API stability).
 
     Returns
     -------
@@ -134,10 +85,15 @@ def simulate(scenario, engine="control", progress=None):
         raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
     if engine not in ENGINES:
         raise ValueError(f"engine: got {engine!r}, expected one of {ENGINES}")
-    run = _run_control if engine == "control" else _run_batch
-    with np.errstate(all="ignore"):
-        arrays, diverged = run(scenario, progress)
-    mask_divergence(arrays, diverged)
+    if engine == "batch":
+        from .batch import simulate_batch
+
+        res = simulate_batch(scenario).result(0)
+        arrays, diverged = res.arrays, res.diverged_at
+    else:
+        with np.errstate(all="ignore"):
+            arrays, diverged = _run_control(scenario, progress)
+        mask_divergence(arrays, diverged)
     if diverged is not None:
         warnings.warn(f"the run diverged at step k = {diverged} (non-finite y or |y| > 1e6); "
                       "arrays hold NaN from there on", RuntimeWarning, stacklevel=2)

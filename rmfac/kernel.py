@@ -40,12 +40,17 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from . import _jitcache
+
+_jitcache.refresh()
+
 SCHEMES = ("resilient", "mfac", "dos-compensation")
 MATRIX_NORMS = ("2", "fro")
 SCHEME_CODE = {s: j for j, s in enumerate(SCHEMES)}      # resilient 0, mfac 1, dos-compensation 2
 NORM_CODE = {s: j for j, s in enumerate(MATRIX_NORMS)}   # "2" 0, "fro" 1
 
 jit = nb.njit(cache=True, nogil=True)
+lane = nb.njit(cache=True, nogil=True, inline="always")
 
 
 class Gains(NamedTuple):
@@ -99,7 +104,7 @@ class StepOutput(NamedTuple):
 
 # ============================================================================ compiled lanes
 
-@jit
+@lane
 def singular_extremes(phi):
     """(largest, smallest) singular value of an n x m matrix (the smallest of
     its min(n, m) singular values). Closed forms for min(n, m) <= 2 (free of
@@ -150,7 +155,7 @@ def singular_extremes(phi):
     return sv[0], sv[-1]
 
 
-@jit
+@lane
 def norm_lane(phi, norm_kind):
     """||Phi||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1)."""
     if norm_kind == 1:
@@ -162,7 +167,7 @@ def norm_lane(phi, norm_kind):
     return singular_extremes(phi)[0]
 
 
-@jit
+@lane
 def _sign(x):
     if x > 0.0:
         return 1.0
@@ -173,7 +178,7 @@ def _sign(x):
     return math.nan
 
 
-@jit
+@lane
 def hold_lane(chi_prev, xa, h, hold, out):
     """Step 4 for one agent: out = H xa + (I - H) chi(k-1) (``hold``), or H xa."""
     for c in range(xa.shape[0]):
@@ -181,7 +186,7 @@ def hold_lane(chi_prev, xa, h, hold, out):
         out[c] = r + (1.0 - h[c]) * chi_prev[c] if hold else r
 
 
-@jit
+@lane
 def neighborhood_lane(a, g, y, y0, leader, out):
     """Step 2 for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
     g_i (y0 - y_i); ``y`` (N, n); the pinning term only when ``leader``."""
@@ -197,7 +202,7 @@ def neighborhood_lane(a, g, y, y0, leader, out):
             out[i, c] = acc
 
 
-@jit
+@lane
 def controller_lane(chi, u, du, phi, chi_prev, chih, thh, dh, deh,
                     eta, rho, lam, mu, l, phi0, eps1, eps2, norm_kind, scheme, chit):
     """Steps 5-10 for one agent at one step, given chi(k).
@@ -236,19 +241,14 @@ def controller_lane(chi, u, du, phi, chi_prev, chih, thh, dh, deh,
     # steps 7-8: observer error and control law
     resilient = scheme == 0
     l1, l2, l3, l4, l5, l6, l7, l8 = l[0], l[1], l[2], l[3], l[4], l[5], l[6], l[7]
-    bracket = np.empty(n)
     for p in range(n):
-        if resilient:
-            chit[p] = chi[p] - chih[p]
-            bracket[p] = chih[p] + l3 * chit[p] + l1 * deh[p] + l2 * dh[p]
-        else:
-            chit[p] = 0.0
-            bracket[p] = chi[p]
+        chit[p] = chi[p] - chih[p] if resilient else 0.0
     dd = mu + nrm * nrm
     for q in range(m):
         acc = 0.0
         for p in range(n):
-            acc += phi[p, q] * bracket[p]
+            bracket = chih[p] + l3 * chit[p] + l1 * deh[p] + l2 * dh[p] if resilient else chi[p]
+            acc += phi[p, q] * bracket
         unew = u[q] - eta * (acc / dd)
         du[q] = unew - u[q]
         u[q] = unew

@@ -39,11 +39,19 @@ def names(base: str, count: int) -> list[str]:
 
 
 @jit
+def _pow(a, w):
+    """a ** w with the exact square for w = 2 (as NumPy's power does)."""
+    if w == 2.0:
+        return a * a
+    return a ** w
+
+
+@jit
 def paper_plant_lane(y, u, w, d, out):
     """One paper agent: out = f(y, u) + d with weights w = (w1..w5) (compiled)."""
     a1 = abs(y[0])
-    out[0] = y[0] * u[0] / (1.0 + a1 ** w[0]) + w[1] * u[0] + d[0]
-    out[1] = y[1] * u[1] / (1.0 + a1 ** w[2] + abs(y[1]) ** w[3]) + w[4] * u[1] + d[1]
+    out[0] = y[0] * u[0] / (1.0 + _pow(a1, w[0])) + w[1] * u[0] + d[0]
+    out[1] = y[1] * u[1] / (1.0 + _pow(a1, w[2]) + _pow(abs(y[1]), w[3])) + w[4] * u[1] + d[1]
 
 
 @jit

@@ -1,0 +1,670 @@
+"""The batched engine: many variants of a scenario through the one kernel.
+
+:func:`simulate_batch` runs B variants of a scenario (per-variant gains,
+initial values, DoS schedules, FDI phases) in one go. Each variant is a
+sequence of :func:`variant_step` calls (ALGORITHM.md steps 1-10 for all
+agents of that variant, built from the lane functions of :mod:`rmfac.kernel`)
+followed by the plant update:
+
+- the paper plant with the paper's FDI (or none) runs in one compiled loop,
+  variants in parallel (``numba.prange``);
+- any other plant or FDI (user functions, python-control systems) runs a
+  Python loop over time that calls the same compiled :func:`variant_step`.
+
+In metrics-only mode nothing per step is kept: the metrics are accumulated as
+the run goes (memory O(variants x agents)) and variants are processed in chunks.
+
+Examples
+--------
+>>> import numpy as np, rmfac
+>>> sc = rmfac.paper_scenario("leader-follower", steps=200)
+>>> out = rmfac.simulate_batch(sc, overrides={"eta": [0.05, 0.1, 0.2]}, metrics_only=True)
+>>> out.metrics["tail_max_xi"].shape
+(3,)
+>>> single = rmfac.simulate(sc.replace_controller(eta=0.2), engine="batch")
+>>> bool(np.isclose(out.metrics["tail_max_xi"][2], single.metrics["tail_max_xi"], rtol=1e-12))
+True
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numba as nb
+import numpy as np
+
+from .attacks import FDI, DosSchedule, PaperFDI, paper_fdi_apply, paper_fdi_time, random_dos
+from .errors import ScenarioError
+from .kernel import (
+    NORM_CODE,
+    SCHEME_CODE,
+    controller_lane,
+    hold_lane,
+    jit,
+    neighborhood_lane,
+    norm_lane,
+    singular_extremes,
+)
+from .plants import PaperPlant, paper_plant_lane
+from .results import DIVERGENCE_LIMIT, OBSERVER_ARRAYS, Result, mask_divergence
+
+GAIN_OVERRIDES = ("eta", "rho", "lambda", "mu", "eps1", "eps2") + tuple(f"l{j}" for j in range(1, 9))
+ARRAY_OVERRIDES = ("l", "phi0", "u_init", "initial_output")
+OTHER_OVERRIDES = ("dos", "fdi_phase")
+OVERRIDES = GAIN_OVERRIDES + ARRAY_OVERRIDES + OTHER_OVERRIDES
+
+# metric accumulator slots (per variant)
+(_XI_MAX, _XI_SUM, _XI_SQ, _CT_MAX, _CT_SUM, _CT_SQ, _TR_MAX, _TR_SUM, _TR_SQ, _COUNT, _LAST_BAD, _RESETS,
+ _GAMMA_MAX, _SIGMA_MIN, _DU_MAX, _DIVERGED, _NSLOTS) = range(17)
+
+METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_chit",
+           "tail_max_tracking", "tail_mean_tracking", "tail_rms_tracking", "settling_step", "diverged_at",
+           "reset_count", "max_gamma_radius", "min_sigma_phi", "max_du")
+
+
+# ============================================================================ compiled parts
+
+@jit
+def variant_step(k, y, yt, y0k, leader, a, g, h, scheme, hold, norm_kind,
+                 u, du, phi, chi_prev, chih, thh, dh, deh,
+                 eta, rho, lam, mu, l, phi0, eps1, eps2,
+                 xi, xa, chi, used, chit, reset):
+    """ALGORITHM.md steps 2-10 at step k for every agent of one variant.
+
+    ``y``/``yt``: true and attacked outputs (N, n); ``h``: DoS flags (N, n);
+    the controller state (u .. deh) is updated in place. Written out: ``xi``,
+    ``xa`` (true and measured neighborhood errors), ``chi``, ``used`` (4, N, n:
+    the observer hats used at step k), ``chit``, ``reset`` (N,).
+    """
+    neighborhood_lane(a, g, y, y0k, leader, xi)
+    neighborhood_lane(a, g, yt, y0k, leader, xa)
+    for i in range(y.shape[0]):
+        hold_lane(chi_prev[i], xa[i], h[i], hold, chi[i])
+        used[0, i] = chih[i]
+        used[1, i] = thh[i]
+        used[2, i] = dh[i]
+        used[3, i] = deh[i]
+        reset[i] = controller_lane(chi[i], u[i], du[i], phi[i], chi_prev[i], chih[i], thh[i], dh[i], deh[i],
+                                   eta, rho, lam, mu, l, phi0, eps1, eps2, norm_kind, scheme, chit[i])
+
+
+@jit
+def diverged(y):
+    """Whether y (N, n) has a non-finite entry or one with |y| > 1e6."""
+    for i in range(y.shape[0]):
+        for c in range(y.shape[1]):
+            v = y[i, c]
+            if not (abs(v) <= 1e6):
+                return True
+    return False
+
+
+@jit
+def accumulate(k, k0, tol, y, y0k, leader, xi, chit, phi, du, reset, eta, mu, norm_kind, acc):
+    """Fold step k of one variant into its metric accumulators ``acc``."""
+    N, n = y.shape
+    m = du.shape[1]
+    tail = k >= k0
+    worst = 0.0
+    for i in range(N):
+        sx = 0.0
+        st = 0.0
+        sc = 0.0
+        for c in range(n):
+            sx += xi[i, c] * xi[i, c]
+            sc += chit[i, c] * chit[i, c]
+            if leader:
+                ref = y0k[c]
+            else:  # leaderless: the disagreement from the mean output
+                ref = 0.0
+                for j in range(N):
+                    ref += y[j, c]
+                ref = ref / N
+            e = y[i, c] - ref
+            st += e * e
+        nx, nc, nt = math.sqrt(sx), math.sqrt(sc), math.sqrt(st)
+        worst = max(worst, nt)
+        if tail:
+            acc[_XI_MAX] = max(acc[_XI_MAX], nx)
+            acc[_XI_SUM] += nx
+            acc[_XI_SQ] += nx * nx
+            acc[_CT_MAX] = max(acc[_CT_MAX], nc)
+            acc[_CT_SUM] += nc
+            acc[_CT_SQ] += nc * nc
+            acc[_TR_MAX] = max(acc[_TR_MAX], nt)
+            acc[_TR_SUM] += nt
+            acc[_TR_SQ] += nt * nt
+            acc[_COUNT] += 1.0
+        if reset[i]:
+            acc[_RESETS] += 1.0
+        smax, smin = singular_extremes(phi[i])
+        nrm = smax if norm_kind == 0 else norm_lane(phi[i], 1)
+        slow = smin if n <= m else 0.0
+        dd = mu + nrm * nrm
+        gam = max(abs(1.0 - eta * smax * smax / dd), abs(1.0 - eta * slow * slow / dd))
+        acc[_GAMMA_MAX] = max(acc[_GAMMA_MAX], gam)
+        acc[_SIGMA_MIN] = min(acc[_SIGMA_MIN], smin)
+        sd = 0.0
+        for q in range(m):
+            sd += du[i, q] * du[i, q]
+        acc[_DU_MAX] = max(acc[_DU_MAX], math.sqrt(sd))
+    if not (worst <= tol):
+        acc[_LAST_BAD] = k
+
+
+@jit
+def _init_acc(acc):
+    acc[:] = 0.0
+    acc[_XI_MAX] = acc[_CT_MAX] = acc[_TR_MAX] = -np.inf
+    acc[_LAST_BAD] = -1.0
+    acc[_GAMMA_MAX] = acc[_DU_MAX] = -np.inf
+    acc[_SIGMA_MIN] = np.inf
+    acc[_DIVERGED] = -1.0
+
+
+@nb.njit(cache=True, parallel=True)
+def _run_paper(T, k0, tol, y_init, w, d, y0, leader, a, g, H, hidx, fdi_on, period, phase,
+               scheme, hold, norm_kind, u, du, phi, chi_prev, chih, thh, dh, deh,
+               eta, rho, lam, mu, l, phi0, eps1, eps2, acc, record,
+               Y, U, XI, XA, CHI, PHI, RESET, USED, CHIT):
+    """All variants of a paper-plant scenario, one compiled loop per variant."""
+    B, N, n = y_init.shape
+    for b in nb.prange(B):
+        y = y_init[b].copy()
+        yt = np.empty((N, n))
+        ynext = np.empty((N, n))
+        xi = np.empty((N, n))
+        xa = np.empty((N, n))
+        chi = np.empty((N, n))
+        used = np.empty((4, N, n))
+        chit = np.empty((N, n))
+        reset = np.empty(N, dtype=np.bool_)
+        _init_acc(acc[b])
+        for k in range(T + 1):
+            if record:
+                Y[b, k] = y
+            if diverged(y):
+                acc[b, _DIVERGED] = k
+                break
+            if k == T:
+                break
+            if fdi_on:
+                c5, c4, s2 = paper_fdi_time(k, period, phase[b])
+            for i in range(N):
+                if fdi_on:
+                    paper_fdi_apply(c5, c4, s2, y[i], yt[i])
+                    for c in range(n):
+                        yt[i, c] = y[i, c] + yt[i, c]
+                else:
+                    for c in range(n):
+                        yt[i, c] = y[i, c]
+            variant_step(k, y, yt, y0[k], leader, a, g, H[hidx[b], k], scheme, hold, norm_kind,
+                         u[b], du[b], phi[b], chi_prev[b], chih[b], thh[b], dh[b], deh[b],
+                         eta[b], rho[b], lam[b], mu[b], l[b], phi0[b], eps1[b], eps2[b],
+                         xi, xa, chi, used, chit, reset)
+            accumulate(k, k0, tol, y, y0[k], leader, xi, chit, phi[b], du[b], reset, eta[b], mu[b], norm_kind,
+                       acc[b])
+            if record:
+                U[b, k] = u[b]
+                XI[b, k] = xi
+                XA[b, k] = xa
+                CHI[b, k] = chi
+                PHI[b, k] = phi[b]
+                RESET[b, k] = reset
+                USED[b, k] = used
+                CHIT[b, k] = chit
+            for i in range(N):
+                paper_plant_lane(y[i], u[b, i], w[i], d[k, i], ynext[i])
+            y[:] = ynext
+
+
+@jit
+def _step_variants(k, k0, tol, alive, y, yt, y0k, leader, a, g, H, hidx, scheme, hold, norm_kind,
+                   u, du, phi, chi_prev, chih, thh, dh, deh, eta, rho, lam, mu, l, phi0, eps1, eps2, acc,
+                   xi, xa, chi, used, chit, reset):
+    """Step k of every live variant (the Python-loop path for user plants and FDI)."""
+    for b in range(y.shape[0]):
+        if alive[b]:
+            variant_step(k, y[b], yt[b], y0k, leader, a, g, H[hidx[b], k], scheme, hold, norm_kind,
+                         u[b], du[b], phi[b], chi_prev[b], chih[b], thh[b], dh[b], deh[b],
+                         eta[b], rho[b], lam[b], mu[b], l[b], phi0[b], eps1[b], eps2[b],
+                         xi[b], xa[b], chi[b], used[b], chit[b], reset[b])
+            accumulate(k, k0, tol, y[b], y0k, leader, xi[b], chit[b], phi[b], du[b], reset[b], eta[b], mu[b],
+                       norm_kind, acc[b])
+
+
+# ============================================================================ results
+
+class BatchResult:
+    """The outcome of :func:`simulate_batch`.
+
+    Attributes
+    ----------
+    metrics : dict of ndarray (B,)
+        See :data:`METRICS`; NaN where undefined (settling never reached, a
+        diverged variant's tail figures, ``diverged_at`` of a bounded run,
+        the chi-tilde figures of the baselines).
+    arrays : dict of ndarray or None
+        Per-variant arrays of SCENARIO.md with a leading axis B (None in
+        metrics-only mode).
+    overrides : dict
+        What was varied (after validation), including the DoS ``seeds``.
+    """
+
+    def __init__(self, scenario, metrics, arrays, overrides, seeds, settings):
+        self.scenario = scenario
+        self.metrics = metrics
+        self.arrays = arrays
+        self.overrides = overrides
+        self.seeds = seeds
+        self.settings = settings
+
+    def __len__(self):
+        return len(self.metrics["diverged_at"])
+
+    def __repr__(self):
+        return f"<rmfac.BatchResult B={len(self)} trajectories={self.arrays is not None}>"
+
+    def variant(self, b):
+        """The scenario of variant ``b`` (the base scenario with its overrides)."""
+        return variant_scenario(self.scenario, self.overrides, self.seeds, b, self.settings)
+
+    def result(self, b) -> Result:
+        """Variant ``b`` as a :class:`~rmfac.results.Result` (needs trajectories)."""
+        from . import __version__
+
+        if self.arrays is None:
+            raise ValueError("result: this batch was run with metrics_only=True; no trajectories were kept")
+        arrays = {k: v[b].copy() for k, v in self.arrays.items() if k != "y0"}
+        if "y0" in self.arrays:
+            arrays["y0"] = self.arrays["y0"].copy()
+        div = self.metrics["diverged_at"][b]
+        sc = self.variant(b)
+        meta = {"scenario": sc.to_dict(), "source": sc.source, "version": __version__, "engine": "batch",
+                "diverged_at": None if np.isnan(div) else int(div)}
+        return Result(arrays, meta)
+
+
+# ============================================================================ preparing variants
+
+def _check_values(name, values, B):
+    arr = np.asarray(values, dtype=float) if not isinstance(values, (list, tuple)) or name != "dos" else values
+    if name == "dos":
+        if len(values) != B or not all(isinstance(v, DosSchedule) for v in values):
+            raise ValueError(f"overrides['dos']: expected a list of {B} DosSchedule objects")
+        return list(values)
+    return arr
+
+
+def _batch_size(overrides, seeds):
+    sizes = {}
+    for k, v in overrides.items():
+        sizes[k] = len(v)
+    if seeds is not None:
+        sizes["seeds"] = len(seeds)
+    if not sizes:
+        return 1
+    vals = set(sizes.values())
+    if len(vals) != 1:
+        raise ValueError(f"overrides: every override (and seeds) needs the same number of variants, got {sizes}")
+    return vals.pop()
+
+
+def validate_overrides(scenario, overrides, seeds):
+    """Check names, lengths, shapes and ranges of ``overrides`` before any work.
+
+    Returns ``(overrides as arrays, seeds as int array or None, B)``.
+    """
+    from .scenario import check_matrix, check_number
+
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(OVERRIDES))
+    if unknown:
+        raise ValueError(f"overrides: unknown parameter {unknown[0]!r} (expected one of {list(OVERRIDES)})")
+    if seeds is not None:
+        seeds = np.asarray(seeds)
+        if seeds.ndim != 1 or not np.issubdtype(seeds.dtype, np.integer):
+            raise ValueError(f"seeds: expected a 1-D array of integers, got {seeds!r}")
+        if "dos" in overrides:
+            raise ValueError("seeds and overrides['dos'] both set DoS schedules; give one of them")
+    for k, v in list(overrides.items()):
+        if k == "dos":
+            continue
+        if np.ndim(v) == 0:
+            raise ValueError(f"overrides[{k!r}]: expected an array with one value per variant, got {v!r}")
+    B = _batch_size(overrides, seeds)
+    N, n, m = scenario.n_agents, scenario.n, scenario.m
+    ranges = {"eta": (0, 1, True), "rho": (0, 1, True), "lambda": (0, None, True), "mu": (0, None, True),
+              "eps1": (0, None, False), "eps2": (0, None, False)}
+    out = {}
+    for k, v in overrides.items():
+        if k == "dos":
+            out[k] = _check_values(k, v, B)
+            continue
+        if k in GAIN_OVERRIDES or k == "fdi_phase":
+            lo, hi, lo_open = ranges.get(k, (None, None, False))
+            arr = np.asarray(v, dtype=float) if _all_numbers(v) else None
+            if arr is None or arr.ndim != 1:
+                raise ValueError(f"overrides[{k!r}]: expected {B} numbers, got {v!r}")
+            for j, x in enumerate(arr):
+                try:
+                    check_number(float(x), f"overrides[{k!r}][{j}]", lo, hi, lo_open=lo_open)
+                except ScenarioError as e:
+                    raise ValueError(str(e)) from None
+            out[k] = arr
+        else:
+            shape = {"l": (8,), "phi0": (n, m), "u_init": (N, m), "initial_output": (N, n)}[k]
+            try:
+                out[k] = check_matrix(v, f"overrides[{k!r}]", (B,) + shape)
+            except ScenarioError as e:
+                raise ValueError(str(e)) from None
+    if "fdi_phase" in out and not isinstance(scenario.fdi, PaperFDI):
+        raise ValueError("overrides['fdi_phase']: only meaningful with the paper's FDI model")
+    if scenario.controller.scheme == "resilient" and scenario.controller.l is None and "l" not in out:
+        raise ValueError("overrides: the resilient scheme needs l1..l8")
+    return out, seeds, B
+
+
+def _all_numbers(v):
+    try:
+        arr = np.asarray(v)
+    except Exception:
+        return False
+    return arr.dtype.kind in "fiu"
+
+
+def variant_scenario(scenario, overrides, seeds, b, settings):
+    """The scenario of variant ``b``."""
+    ctrl = {}
+    names = {"eta": "eta", "rho": "rho", "lambda": "lam", "mu": "mu", "eps1": "eps1", "eps2": "eps2"}
+    for k, attr in names.items():
+        if k in overrides:
+            ctrl[attr] = float(overrides[k][b])
+    l = None if scenario.controller.l is None else np.array(scenario.controller.l, dtype=float)  # noqa: E741
+    if "l" in overrides:
+        l = overrides["l"][b].copy()  # noqa: E741
+    for j in range(1, 9):
+        if f"l{j}" in overrides:
+            l = np.zeros(8) if l is None else l  # noqa: E741
+            l[j - 1] = overrides[f"l{j}"][b]
+    if l is not None:
+        ctrl["l"] = l
+    for k in ("phi0", "u_init"):
+        if k in overrides:
+            ctrl[k] = overrides[k][b]
+    changes = {}
+    if ctrl:
+        changes["controller"] = dataclasses.replace(scenario.controller, **ctrl)
+    if "initial_output" in overrides:
+        changes["initial_output"] = overrides["initial_output"][b]
+    if "dos" in overrides:
+        changes["dos"] = overrides["dos"][b]
+    if seeds is not None:
+        changes["dos"] = random_dos(scenario.steps, settings["dos_mean_on"], settings["dos_mean_off"],
+                                    seed=int(seeds[b]))
+    if "fdi_phase" in overrides:
+        changes["fdi"] = PaperFDI(period=scenario.fdi.period, phase=float(overrides["fdi_phase"][b]))
+    return scenario.replace(**changes) if changes else scenario
+
+
+def _c(x):
+    """A fresh, writable, C-contiguous float64 copy."""
+    return np.array(x, dtype=np.float64, order="C")
+
+
+def _per_variant(scenario, overrides, B):
+    """Per-variant arrays of gains and initial values, shape (B, ...)."""
+    c = scenario.controller
+    N, n, m = scenario.n_agents, scenario.n, scenario.m
+
+    def scalar(name, base):
+        return _c(overrides[name] if name in overrides else np.full(B, float(base)))
+
+    gains = {k: scalar(k, v) for k, v in (("eta", c.eta), ("rho", c.rho), ("lambda", c.lam), ("mu", c.mu),
+                                           ("eps1", c.eps1), ("eps2", c.eps2))}
+    l = np.array(np.broadcast_to(np.zeros(8) if c.l is None else c.l, (B, 8)))  # noqa: E741
+    if "l" in overrides:
+        l = overrides["l"].copy()  # noqa: E741
+    for j in range(1, 9):
+        if f"l{j}" in overrides:
+            l[:, j - 1] = overrides[f"l{j}"]
+    gains["l"] = _c(l)
+    gains["phi0"] = _c(np.broadcast_to(overrides.get("phi0", c.phi0), (B, n, m)))
+    u_init = np.array(np.broadcast_to(overrides.get("u_init", c.u_init), (B, N, m)), dtype=float)
+    y_init = np.array(np.broadcast_to(overrides.get("initial_output", scenario.initial_output), (B, N, n)),
+                      dtype=float)
+    return gains, u_init, y_init
+
+
+def _dos_flags(scenario, overrides, seeds, lo, hi, settings):
+    """(H (S, T, N, n) uint8, hidx (B,)) for variants lo..hi-1."""
+    T, N, n = scenario.steps, scenario.n_agents, scenario.n
+    if seeds is None and "dos" not in overrides:
+        return scenario.dos_flags().astype(np.uint8)[None], np.zeros(hi - lo, dtype=np.int64)
+    H = np.empty((hi - lo, T, N, n), dtype=np.uint8)
+    for j, b in enumerate(range(lo, hi)):
+        sched = (overrides["dos"][b] if seeds is None else
+                 random_dos(T, settings["dos_mean_on"], settings["dos_mean_off"], seed=int(seeds[b])))
+        sched.validate(N, n)
+        H[j] = sched.flags(T, N, n)
+    return H, np.arange(hi - lo, dtype=np.int64)
+
+
+def _finish_metrics(acc, resilient):
+    cnt = acc[:, _COUNT]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = lambda s: acc[:, s] / cnt  # noqa: E731
+        rms = lambda s: np.sqrt(acc[:, s] / cnt)  # noqa: E731
+        T_last = acc[:, _LAST_BAD]
+        div = acc[:, _DIVERGED]
+        dead = div >= 0
+        m = {
+            "tail_max_xi": acc[:, _XI_MAX].copy(), "tail_mean_xi": mean(_XI_SUM), "tail_rms_xi": rms(_XI_SQ),
+            "tail_max_chit": acc[:, _CT_MAX].copy(), "tail_mean_chit": mean(_CT_SUM), "tail_rms_chit": rms(_CT_SQ),
+            "tail_max_tracking": acc[:, _TR_MAX].copy(), "tail_mean_tracking": mean(_TR_SUM),
+            "tail_rms_tracking": rms(_TR_SQ),
+        }
+    for k in m:
+        m[k][dead] = np.nan
+        if "chit" in k and not resilient:
+            m[k][:] = np.nan
+    return m, T_last, div, dead
+
+
+def _metrics_from_acc(acc, steps, resilient):
+    m, last_bad, div, dead = _finish_metrics(acc, resilient)
+    settle = np.where(last_bad < 0, 0.0, last_bad + 1.0)
+    settle[(last_bad + 1 >= steps) | dead] = np.nan
+    m["settling_step"] = settle
+    m["diverged_at"] = np.where(dead, div, np.nan)
+    m["reset_count"] = acc[:, _RESETS].copy()
+    for key, slot in (("max_gamma_radius", _GAMMA_MAX), ("min_sigma_phi", _SIGMA_MIN), ("max_du", _DU_MAX)):
+        v = acc[:, slot].copy()
+        v[~np.isfinite(v)] = np.nan
+        m[key] = v
+    return {k: m[k] for k in METRICS}
+
+
+# ============================================================================ the driver
+
+def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chunk_size=None, tail=0.2, tol=0.2,
+                   dos_mean_on=20.0, dos_mean_off=150.0, progress=None):
+    """Run many variants of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario.
+    overrides : dict, optional
+        Parameter name -> B values: ``eta``, ``rho``, ``lambda``, ``mu``,
+        ``eps1``, ``eps2``, ``l1`` .. ``l8`` (B,), ``l`` (B, 8), ``phi0``
+        (B, n, m), ``u_init`` (B, N, m), ``initial_output`` (B, N, n), ``dos``
+        (a list of B :class:`~rmfac.attacks.DosSchedule`), ``fdi_phase`` (B,)
+        (phase of the paper's FDI, in steps).
+    seeds : array of B ints, optional
+        One seeded random aperiodic DoS schedule per variant
+        (:func:`~rmfac.attacks.random_dos` with ``dos_mean_on`` /
+        ``dos_mean_off``, on every agent and component), replacing the
+        scenario's DoS.
+    metrics_only : bool
+        Keep no trajectories, only :data:`METRICS` (memory O(B x N)).
+    chunk_size : int, optional
+        Variants per chunk (default: all at once with trajectories, 2048 in
+        metrics-only mode). Results do not depend on it.
+    tail, tol : float
+        Tail fraction and settling threshold of the metrics (as in
+        :meth:`rmfac.Result.metric_values`).
+    progress : callable(done, total), optional
+        Called after each chunk with the number of variants done.
+
+    Returns
+    -------
+    BatchResult
+    """
+    from .scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
+    if not 0 < tail <= 1:
+        raise ValueError(f"tail: got {tail!r}, expected a fraction in (0, 1]")
+    overrides, seeds, B = validate_overrides(scenario, overrides, seeds)
+    if chunk_size is None:
+        chunk_size = 2048 if metrics_only else B
+    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
+        raise ValueError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
+    settings = {"dos_mean_on": float(dos_mean_on), "dos_mean_off": float(dos_mean_off), "tail": tail, "tol": tol}
+    if seeds is not None:
+        random_dos(2, dos_mean_on, dos_mean_off, seed=0)  # validates the means before any work
+    T = scenario.steps
+    gains, u_init, y_init = _per_variant(scenario, overrides, B)
+    resilient = scenario.controller.scheme == "resilient"
+    acc = np.empty((B, _NSLOTS))
+    base_phase = float(scenario.fdi.phase) if isinstance(scenario.fdi, PaperFDI) else 0.0
+    phases = _c(overrides.get("fdi_phase", np.full(B, base_phase)))
+    arrays = None if metrics_only else _allocate(scenario, B)
+    for lo in range(0, B, chunk_size):
+        hi = min(B, lo + chunk_size)
+        H, hidx = _dos_flags(scenario, overrides, seeds, lo, hi, settings)
+        part = slice(lo, hi)
+        rec = None if arrays is None else {k: v[part] for k, v in arrays.items() if k != "y0"}
+        phase = phases[part]
+        with np.errstate(all="ignore"):
+            _run_chunk(scenario, {k: v[part] for k, v in gains.items()}, u_init[part], y_init[part], H, hidx,
+                       phase, acc[part], rec, tail, tol)
+        if rec is not None:
+            rec["dos"][:] = H[hidx]
+        if progress is not None:
+            progress(hi, B)
+    metrics = _metrics_from_acc(acc, T, resilient)
+    if arrays is not None:
+        for b in range(B):
+            div = metrics["diverged_at"][b]
+            if not np.isnan(div):
+                mask_divergence({k: v[b] for k, v in arrays.items() if k != "y0"}, int(div))
+    return BatchResult(scenario, metrics, arrays, overrides, seeds, settings)
+
+
+def _allocate(sc, B):
+    T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
+    a = {"y": np.full((B, T + 1, N, n), np.nan), "u": np.full((B, T, N, m), np.nan)}
+    if not sc.leaderless:
+        a["y0"] = sc.reference().astype(float)
+    for k in ("xi", "xi_measured", "chi"):
+        a[k] = np.full((B, T, N, n), np.nan)
+    a["dos"] = np.empty((B, T, N, n))
+    a["phi_hat"] = np.full((B, T, N, n, m), np.nan)
+    a["reset"] = np.zeros((B, T, N), dtype=bool)
+    if sc.controller.scheme == "resilient":
+        for k in OBSERVER_ARRAYS:
+            a[k] = np.full((B, T, N, n), np.nan)
+    return a
+
+
+def _run_chunk(sc, gains, u_init, y_init, H, hidx, phase, acc, rec, tail, tol):
+    """Run variants of one chunk, writing metric accumulators (and trajectories)."""
+    T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
+    Bc = y_init.shape[0]
+    c = sc.controller
+    scheme, hold, norm = SCHEME_CODE[c.scheme], c.scheme != "mfac", NORM_CODE[c.matrix_norm]
+    k0 = min(T - 1, int(np.floor(T * (1 - tail))))
+    a, g = _c(sc.graph.adjacency), _c(sc.graph.pinning)
+    leader = not sc.leaderless
+    y0 = _c(sc.reference() if leader else np.zeros((T, n)))
+    d = _c(sc.disturbance_array())
+    u = _c(u_init)
+    du = np.zeros((Bc, N, m))
+    phi = _c(np.broadcast_to(gains["phi0"][:, None], (Bc, N, n, m)))
+    z = [np.zeros((Bc, N, n)) for _ in range(5)]
+    chi_prev, chih, thh, dh, deh = z
+    G = (gains["eta"], gains["rho"], gains["lambda"], gains["mu"], gains["l"], gains["phi0"], gains["eps1"],
+         gains["eps2"])
+    record = rec is not None
+    observers = "chi_hat" in (rec or {})
+    fast = isinstance(sc.plant, PaperPlant) and (type(sc.fdi) is FDI or isinstance(sc.fdi, PaperFDI))
+    if fast:
+        used = np.empty((Bc, T, 4, N, n)) if record else np.empty((0, 0, 4, N, n))
+        chit = np.empty((Bc, T, N, n)) if record else np.empty((0, 0, N, n))
+        if record:
+            Y, U, XI, XA, CHI, PHI, RST = (rec[k] for k in ("y", "u", "xi", "xi_measured", "chi", "phi_hat",
+                                                             "reset"))
+        else:
+            e4, e5 = np.empty((0, 0, N, n)), np.empty((0, 0, N, n, m))
+            Y, U, XI, XA, CHI, PHI, RST = e4, np.empty((0, 0, N, m)), e4, e4, e4, e5, np.empty((0, 0, N), bool)
+        period = float(sc.fdi.period) if isinstance(sc.fdi, PaperFDI) else 1.0
+        ph = _c(phase)
+        _run_paper(T, k0, tol, _c(y_init), _c(sc.plant.weights), d, y0, leader,
+                   a, g, H, hidx, isinstance(sc.fdi, PaperFDI), period, ph, scheme, hold, norm,
+                   u, du, phi, chi_prev, chih, thh, dh, deh, *G, acc, record, Y, U, XI, XA, CHI, PHI, RST, used, chit)
+        if observers:
+            for j, k in enumerate(("chi_hat", "theta_hat", "d_hat", "delta_hat")):
+                rec[k][:] = used[:, :, j]
+            rec["chi_tilde"][:] = chit
+        return
+    # Python loop over time for user plants / FDI, calling the same compiled variant_step
+    _init_rows(acc)
+    x = [sc.plant.initial_state(y_init[b]) for b in range(Bc)]
+    alive = np.ones(Bc, dtype=bool)
+    xi, xa, chi, chit = (np.empty((Bc, N, n)) for _ in range(4))
+    used = np.empty((Bc, 4, N, n))
+    reset = np.empty((Bc, N), dtype=bool)
+    fdis = [sc.fdi if not isinstance(sc.fdi, PaperFDI) else PaperFDI(sc.fdi.period, float(phase[b]))
+            for b in range(Bc)]
+    for k in range(T + 1):
+        y = np.zeros((Bc, N, n))
+        for b in range(Bc):
+            if alive[b]:
+                y[b] = np.asarray(sc.plant.output(k, x[b]), dtype=float)
+                if record:
+                    rec["y"][b, k] = y[b]
+                if diverged(y[b]):
+                    alive[b] = False
+                    acc[b, _DIVERGED] = k
+        if k == T or not alive.any():
+            break
+        yt = y.copy()
+        for b in range(Bc):
+            if alive[b]:
+                yt[b] = y[b] + fdis[b](k, y[b])
+        _step_variants(k, k0, tol, alive, y, yt, y0[k], leader, a, g, H, hidx, scheme, hold, norm,
+                       u, du, phi, chi_prev, chih, thh, dh, deh, *G, acc, xi, xa, chi, used, chit, reset)
+        if record:
+            live = alive
+            for key, src in (("u", u), ("xi", xi), ("xi_measured", xa), ("chi", chi), ("phi_hat", phi),
+                             ("reset", reset)):
+                rec[key][live, k] = src[live]
+            if observers:
+                for j, key in enumerate(("chi_hat", "theta_hat", "d_hat", "delta_hat")):
+                    rec[key][live, k] = used[live, j]
+                rec["chi_tilde"][live, k] = chit[live]
+        for b in range(Bc):
+            if alive[b]:
+                x[b] = sc.plant.update(k, x[b], u[b], d[k])
+
+
+@jit
+def _init_rows(acc):
+    for b in range(acc.shape[0]):
+        _init_acc(acc[b])
+
+
+__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step", "DIVERGENCE_LIMIT"]
