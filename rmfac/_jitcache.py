@@ -2,7 +2,7 @@
 
 numba invalidates a cached function only when *its own* source file changes,
 not when a compiled function it calls (in another module) does. At import,
-this module hashes the package's sources and, when the hash differs from the
+this module hashes the sources of the modules with compiled code and, when the hash differs from the
 one recorded beside the cache, removes rmfac's cached machine code so that it
 is compiled afresh (and cached again) on first use.
 """
@@ -11,12 +11,14 @@ import hashlib
 import os
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+# the modules that define compiled functions (add a module here when it gets one)
+JIT_MODULES = ("_jitcache.py", "kernel.py", "plants.py", "attacks.py", "batch.py")
 
 
 def refresh():
     digest = hashlib.sha256()
-    for path in sorted(glob.glob(os.path.join(HERE, "*.py"))):
-        with open(path, "rb") as fh:
+    for name in JIT_MODULES:
+        with open(os.path.join(HERE, name), "rb") as fh:
             digest.update(fh.read())
     stamp = digest.hexdigest()
     cache = os.path.join(HERE, "__pycache__")

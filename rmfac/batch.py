@@ -166,7 +166,7 @@ def _init_acc(acc):
 def _run_paper(T, k0, tol, y_init, w, d, y0, leader, a, g, H, hidx, fdi_on, period, phase,
                scheme, hold, norm_kind, u, du, phi, chi_prev, chih, thh, dh, deh,
                eta, rho, lam, mu, l, phi0, eps1, eps2, acc, record,
-               Y, U, XI, XA, CHI, PHI, RESET, USED, CHIT):
+               Y, U, XI, XA, CHI, PHI, RESET, CHIH, THH, DHH, DEH, CHIT):
     """All variants of a paper-plant scenario, one compiled loop per variant."""
     B, N, n = y_init.shape
     for b in nb.prange(B):
@@ -211,8 +211,12 @@ def _run_paper(T, k0, tol, y_init, w, d, y0, leader, a, g, H, hidx, fdi_on, peri
                 CHI[b, k] = chi
                 PHI[b, k] = phi[b]
                 RESET[b, k] = reset
-                USED[b, k] = used
-                CHIT[b, k] = chit
+                if scheme == 0:
+                    CHIH[b, k] = used[0]
+                    THH[b, k] = used[1]
+                    DHH[b, k] = used[2]
+                    DEH[b, k] = used[3]
+                    CHIT[b, k] = chit
             for i in range(N):
                 paper_plant_lane(y[i], u[b, i], w[i], d[k, i], ynext[i])
             y[:] = ynext
@@ -279,6 +283,8 @@ class BatchResult:
         if "y0" in self.arrays:
             arrays["y0"] = self.arrays["y0"].copy()
         div = self.metrics["diverged_at"][b]
+        if "y0" in arrays and not np.isnan(div):
+            arrays["y0"][int(div):] = np.nan
         sc = self.variant(b)
         meta = {"scenario": sc.to_dict(), "source": sc.source, "version": __version__, "engine": "batch",
                 "diverged_at": None if np.isnan(div) else int(div)}
@@ -602,23 +608,19 @@ def _run_chunk(sc, gains, u_init, y_init, H, hidx, phase, acc, rec, tail, tol):
     observers = "chi_hat" in (rec or {})
     fast = isinstance(sc.plant, PaperPlant) and (type(sc.fdi) is FDI or isinstance(sc.fdi, PaperFDI))
     if fast:
-        used = np.empty((Bc, T, 4, N, n)) if record else np.empty((0, 0, 4, N, n))
-        chit = np.empty((Bc, T, N, n)) if record else np.empty((0, 0, N, n))
+        e4 = np.empty((0, 0, N, n))
+        obs = [rec[k] if observers else e4 for k in ("chi_hat", "theta_hat", "d_hat", "delta_hat", "chi_tilde")]
         if record:
             Y, U, XI, XA, CHI, PHI, RST = (rec[k] for k in ("y", "u", "xi", "xi_measured", "chi", "phi_hat",
                                                              "reset"))
         else:
-            e4, e5 = np.empty((0, 0, N, n)), np.empty((0, 0, N, n, m))
+            e5 = np.empty((0, 0, N, n, m))
             Y, U, XI, XA, CHI, PHI, RST = e4, np.empty((0, 0, N, m)), e4, e4, e4, e5, np.empty((0, 0, N), bool)
         period = float(sc.fdi.period) if isinstance(sc.fdi, PaperFDI) else 1.0
         ph = _c(phase)
         _run_paper(T, k0, tol, _c(y_init), _c(sc.plant.weights), d, y0, leader,
                    a, g, H, hidx, isinstance(sc.fdi, PaperFDI), period, ph, scheme, hold, norm,
-                   u, du, phi, chi_prev, chih, thh, dh, deh, *G, acc, record, Y, U, XI, XA, CHI, PHI, RST, used, chit)
-        if observers:
-            for j, k in enumerate(("chi_hat", "theta_hat", "d_hat", "delta_hat")):
-                rec[k][:] = used[:, :, j]
-            rec["chi_tilde"][:] = chit
+                   u, du, phi, chi_prev, chih, thh, dh, deh, *G, acc, record, Y, U, XI, XA, CHI, PHI, RST, *obs)
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
     _init_rows(acc)

@@ -2,6 +2,7 @@
 
     rmfac simulate FILE.toml --out RESULT.npz [--engine control|batch]
     rmfac reproduce --out DIR [--steps T] [--engine batch|control]
+    rmfac montecarlo FILE.toml --seeds S --out MC.csv [--mean-on L] [--mean-off L] [--fdi-phase]
 
 Bad input exits with status 2 and one line ``rmfac: error: ...`` naming the
 file and key; no output file is created or left half-written.
@@ -37,6 +38,18 @@ def _parser():
     r.add_argument("--steps", type=int, default=1500, help="steps per run (default 1500)")
     r.add_argument("--engine", choices=("control", "batch"), default="batch",
                    help="engine (default batch; control gives the same numbers, slower)")
+    mc = sub.add_parser("montecarlo", help="S runs with random DoS schedules (seeded): distribution of the tail error",
+                        description="Run a scenario S times with seeded random aperiodic DoS schedules (and "
+                                    "optionally random phases of the paper's FDI) on the batched engine; write one "
+                                    "CSV row of metrics per run and print the distribution of the tail error "
+                                    "(the paper's mean notion E||xi||).")
+    mc.add_argument("file", metavar="FILE.toml", help="scenario file")
+    mc.add_argument("--seeds", type=int, required=True, metavar="S", help="number of runs (seeds seed0 .. seed0+S-1)")
+    mc.add_argument("--out", required=True, metavar="MC.csv", help="CSV file to write")
+    mc.add_argument("--seed0", type=int, default=0, help="first seed (default 0)")
+    mc.add_argument("--mean-on", type=float, default=20.0, help="mean jammed run length in steps (default 20)")
+    mc.add_argument("--mean-off", type=float, default=150.0, help="mean received run length in steps (default 150)")
+    mc.add_argument("--fdi-phase", action="store_true", help="also draw a random phase of the paper's FDI per run")
     return p
 
 
@@ -51,10 +64,9 @@ def _simulate(args):
     from .scenario import load_scenario
 
     out = os.path.abspath(args.out)
-    if os.path.isdir(out):
-        return _fail(f"--out {args.out}: is a folder, expected a result file name")
-    if not os.path.isdir(os.path.dirname(out)):
-        return _fail(f"--out {args.out}: folder {os.path.dirname(out)} does not exist")
+    bad = _check_out_file(args.out)
+    if bad:
+        return _fail(bad)
     try:
         sc = load_scenario(args.file)
     except ScenarioError as e:
@@ -87,12 +99,58 @@ def _reproduce(args):
     return 0
 
 
+def _check_out_file(out_arg):
+    out = os.path.abspath(out_arg)
+    if os.path.isdir(out):
+        return f"--out {out_arg}: is a folder, expected a file name"
+    if not os.path.isdir(os.path.dirname(out)):
+        return f"--out {out_arg}: folder {os.path.dirname(out)} does not exist"
+    return None
+
+
+def _montecarlo(args):
+    from .errors import ScenarioError
+    from .montecarlo import montecarlo
+    from .scenario import load_scenario
+
+    bad = _check_out_file(args.out)
+    if bad:
+        return _fail(bad)
+    if args.seeds < 1:
+        return _fail(f"--seeds {args.seeds}: expected a positive number of runs")
+    for name, v in (("--mean-on", args.mean_on), ("--mean-off", args.mean_off)):
+        if not v >= 1:
+            return _fail(f"{name} {v}: expected a mean run length >= 1 step")
+    try:
+        sc = load_scenario(args.file)
+    except ScenarioError as e:
+        return _fail(str(e))
+    from tqdm import tqdm
+
+    t = time.perf_counter()
+    with tqdm(total=args.seeds, unit="run", file=sys.stderr, desc="montecarlo",
+              mininterval=0.5) as bar:
+        def progress(done, total):
+            bar.update(done - bar.n)
+
+        try:
+            mc = montecarlo(sc, args.seeds, seed=args.seed0, mean_on=args.mean_on, mean_off=args.mean_off,
+                            fdi_phase=args.fdi_phase, progress=progress)
+        except ValueError as e:
+            return _fail(f"{args.file}: {e}")
+    mc.save_csv(args.out)
+    print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {args.seeds} runs in "
+          f"{time.perf_counter() - t:.2f} s -> {args.out}")
+    print(mc.report())
+    return 0
+
+
 def main(argv=None):
     args = _parser().parse_args(argv)
     if args.command is None:
         _parser().print_help()
         return 2
-    return {"simulate": _simulate, "reproduce": _reproduce}[args.command](args)
+    return {"simulate": _simulate, "reproduce": _reproduce, "montecarlo": _montecarlo}[args.command](args)
 
 
 if __name__ == "__main__":

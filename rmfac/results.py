@@ -6,7 +6,7 @@ Examples
 >>> import rmfac
 >>> res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=300, attacks="none"))
 >>> sorted(res.metrics)[:3]
-['diverged_at', 'reset_count', 'settling_step']
+['diverged_at', 'max_du', 'max_gamma_radius']
 >>> res.diverged_at is None
 True
 """
@@ -92,42 +92,68 @@ class Result:
         return np.linalg.norm(y - ref, axis=-1)
 
     def metric_values(self, tail=0.2, tol=0.2) -> dict:
-        """Metrics of the run.
+        """Metrics of the run, computed from the stored arrays with NumPy.
 
         Parameters
         ----------
         tail : float in (0, 1]
-            The tail is the last ``tail`` fraction of the steps.
+            The tail is the last ``tail`` fraction of the steps
+            (k >= floor(T (1 - tail))).
         tol : float
             Settling threshold on the largest tracking error over agents.
 
         Returns
         -------
         dict
-            ``tail_max_xi``, ``tail_rms_xi`` (true ||xi_i|| over the tail and
-            all agents), ``tail_max_tracking``, ``tail_rms_tracking``,
-            ``settling_step`` (first k after which the largest tracking error
-            stays <= tol to the end, or None), ``reset_count`` and
-            ``diverged_at``; the tail figures are NaN for a diverged run.
+            ``tail_max_xi``, ``tail_mean_xi``, ``tail_rms_xi`` (true ||xi_i||
+            over the tail and all agents), the same for ||chi-tilde_i||
+            (``*_chit``, NaN for the baselines) and for the tracking error
+            (``*_tracking``), ``settling_step`` (first k after which the
+            largest tracking error stays <= tol to the end, or None),
+            ``diverged_at``, ``reset_count``, and over all steps and agents
+            ``max_gamma_radius`` (spectral radius of gamma_i(k) = I - eta Phi
+            Phi^T / (mu + ||Phi||^2), eq18), ``min_sigma_phi`` (smallest
+            singular value of Phi_i(k)) and ``max_du`` (largest ||u_i(k) -
+            u_i(k-1)||). Tail figures are NaN for a diverged run.
         """
         if not 0 < tail <= 1:
             raise ValueError(f"tail: got {tail!r}, expected a fraction in (0, 1]")
         T = self.steps
         k0 = min(T - 1, int(np.floor(T * (1 - tail))))
-        xin = np.linalg.norm(self.arrays["xi"], axis=-1)[k0:]
+        live = T if self.diverged_at is None else min(T, self.diverged_at)
+        out = {}
+
+        def tail_stats(name, values):
+            v = values[k0:]
+            out[f"tail_max_{name}"] = float(np.max(v))
+            out[f"tail_mean_{name}"] = float(np.mean(v))
+            out[f"tail_rms_{name}"] = float(np.sqrt(np.mean(v ** 2)))
+
+        tail_stats("xi", np.linalg.norm(self.arrays["xi"], axis=-1))
+        ct = self.arrays.get("chi_tilde")
+        tail_stats("chit", np.full((T, 1), np.nan) if ct is None else np.linalg.norm(ct, axis=-1))
         te = self.tracking_error()
-        tt = te[k0:]
+        tail_stats("tracking", te)
         worst = te.max(axis=1)
         above = np.flatnonzero(~(worst <= tol))
         settle = 0 if above.size == 0 else (int(above[-1]) + 1 if above[-1] + 1 < T else None)
-        if self.diverged_at is not None:
-            settle = None
-        return {
-            "tail_max_xi": float(np.max(xin)), "tail_rms_xi": float(np.sqrt(np.mean(xin ** 2))),
-            "tail_max_tracking": float(np.max(tt)), "tail_rms_tracking": float(np.sqrt(np.mean(tt ** 2))),
-            "settling_step": settle, "reset_count": int(self.arrays["reset"].sum()),
-            "diverged_at": self.diverged_at,
-        }
+        out["settling_step"] = None if self.diverged_at is not None else settle
+        out["diverged_at"] = self.diverged_at
+        out["reset_count"] = int(self.arrays["reset"].sum())
+        c = self.meta["scenario"]["controller"]
+        phi = self.arrays["phi_hat"][:live]
+        if live == 0:
+            out.update(max_gamma_radius=float("nan"), min_sigma_phi=float("nan"), max_du=float("nan"))
+            return out
+        n = phi.shape[-2]
+        nrm = np.linalg.norm(phi, ord="fro" if c["matrix_norm"] == "fro" else 2, axis=(-2, -1))
+        gamma = np.eye(n) - c["eta"] * (phi @ np.swapaxes(phi, -1, -2)) / (c["mu"] + nrm ** 2)[..., None, None]
+        out["max_gamma_radius"] = float(np.max(np.abs(np.linalg.eigvals(gamma))))
+        out["min_sigma_phi"] = float(np.min(np.linalg.svd(phi, compute_uv=False)))
+        u = self.arrays["u"][:live]
+        u_prev = np.concatenate([np.asarray(c["u_init"], dtype=float)[None], u[:-1]])
+        out["max_du"] = float(np.max(np.linalg.norm(u - u_prev, axis=-1)))
+        return out
 
     @property
     def metrics(self) -> dict:

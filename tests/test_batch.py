@@ -1,0 +1,217 @@
+"""The batched engine: variants against single runs, chunking, metrics, divergence, Monte Carlo."""
+import csv
+import warnings
+
+import numpy as np
+import pytest
+from helpers import assert_results_equal
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from test_engines import EXAMPLES, scenarios
+
+import rmfac
+from rmfac.batch import METRICS
+from rmfac.cli import main
+from rmfac.kernel import SCHEMES
+from rmfac.montecarlo import montecarlo
+
+
+def _metric_equal(batch_value, single_value, rtol=1e-12):
+    if single_value is None:
+        assert np.isnan(batch_value)
+    elif isinstance(single_value, float) and np.isnan(single_value):
+        assert np.isnan(batch_value)
+    else:
+        np.testing.assert_allclose(batch_value, single_value, rtol=rtol, atol=1e-13)
+
+
+@st.composite
+def scenario_and_gains(draw):
+    sc = draw(scenarios())
+    B = draw(st.integers(1, 3))
+    ov = {"eta": [draw(st.floats(0.01, 1.0)) for _ in range(B)],
+          "l3": [draw(st.floats(0.0, 1.9)) for _ in range(B)],
+          "mu": [draw(st.floats(0.1, 5.0)) for _ in range(B)]}
+    if draw(st.booleans()):
+        ov["u_init"] = [[[draw(st.floats(-1, 1)) for _ in range(sc.m)] for _ in range(sc.n_agents)]
+                        for _ in range(B)]
+    return sc, ov
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenario_and_gains())
+def test_batch_of_variants_equals_single_control_runs(case):
+    sc, ov = case
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        batch = rmfac.simulate_batch(sc, overrides=ov)
+        for b in range(len(batch)):
+            v = batch.variant(b)
+            assert v.controller.eta == ov["eta"][b] and v.controller.mu == ov["mu"][b]
+            assert v.controller.l[2] == ov["l3"][b]
+            assert_results_equal(batch.result(b), rmfac.simulate(v, engine="control"))
+
+
+@pytest.mark.parametrize("name", ["leaderless", "leader-follower"])
+@pytest.mark.parametrize("scheme", SCHEMES)
+def test_metrics_only_equal_metrics_from_trajectories(name, scheme):
+    sc = rmfac.paper_scenario(name, scheme=scheme, steps=400)
+    ov = {"eta": [0.05, 0.1, 0.3], "rho": [0.1, 0.5, 1.0], "l": np.tile(rmfac.scenario.PAPER_L, (3, 1))}
+    fast = rmfac.simulate_batch(sc, overrides=ov, metrics_only=True)
+    full = rmfac.simulate_batch(sc, overrides=ov)
+    for b in range(3):
+        from_arrays = full.result(b).metric_values()          # NumPy, from the stored arrays
+        for k in METRICS:
+            _metric_equal(fast.metrics[k][b], from_arrays[k])
+            _metric_equal(full.metrics[k][b], from_arrays[k])
+
+
+def test_metrics_from_trajectories_user_plant_path():
+    """The Python-loop path (user plant) accumulates the same metrics as NumPy computes afterwards."""
+    plant = rmfac.FunctionPlant(lambda y, u: 0.5 * y + np.tanh(u), n=1, m=1, n_agents=2)
+    sc = rmfac.Scenario(steps=120, graph=rmfac.Graph([[0, 0], [1, 0]], [1, 0]), plant=plant,
+                        initial_output=[[0.0], [0.5]], leader=rmfac.Leader([0, 60], [[1.0], [0.5]]),
+                        controller=rmfac.Controller(eta=0.5, l=[0.1] * 8, phi0=[[-1.0]]),
+                        dos=[rmfac.DosBlock([[20, 40]], agents=[1])])
+    full = rmfac.simulate_batch(sc, overrides={"eta": [0.2, 0.6]})
+    fast = rmfac.simulate_batch(sc, overrides={"eta": [0.2, 0.6]}, metrics_only=True)
+    for b in range(2):
+        ref = full.result(b).metric_values()
+        for k in METRICS:
+            _metric_equal(fast.metrics[k][b], ref[k])
+
+
+def test_gamma_radius_by_hand():
+    """n = m = 1: gamma = 1 - eta phi^2 / (mu + phi^2); Phi stays at Phi0 = -2 when every step resets."""
+    plant = rmfac.FunctionPlant(lambda y, u: y, n=1, m=1, n_agents=1)   # u has no effect: du = 0 after k = 0
+    sc = rmfac.Scenario(steps=10, graph=rmfac.Graph([[0]]), plant=plant, initial_output=[[1.0]],
+                        controller=rmfac.Controller(scheme="mfac", eta=0.5, mu=2.0, phi0=[[-2.0]]))
+    m = rmfac.simulate_batch(sc, metrics_only=True).metrics
+    # leaderless single agent: xi = 0, u never moves, every step resets to Phi0 = -2
+    np.testing.assert_allclose(m["max_gamma_radius"][0], 1 - 0.5 * 4 / (2 + 4), rtol=1e-15)
+    np.testing.assert_allclose(m["min_sigma_phi"][0], 2.0, rtol=1e-15)
+    assert m["reset_count"][0] == 10 and m["max_du"][0] == 0.0
+
+
+@pytest.mark.parametrize("metrics_only", [True, False])
+def test_chunked_equals_unchunked(metrics_only):
+    sc = rmfac.paper_scenario("leader-follower", steps=300)
+    ov = {"eta": np.linspace(0.05, 0.3, 7), "l6": np.linspace(1.0, 1.9, 7)}
+    seeds = np.arange(7) + 11
+    a = rmfac.simulate_batch(sc, overrides=ov, seeds=seeds, metrics_only=metrics_only)
+    b = rmfac.simulate_batch(sc, overrides=ov, seeds=seeds, metrics_only=metrics_only, chunk_size=3)
+    for k in METRICS:
+        np.testing.assert_array_equal(a.metrics[k], b.metrics[k])
+    if not metrics_only:
+        for k in a.arrays:
+            np.testing.assert_array_equal(a.arrays[k], b.arrays[k])
+
+
+def test_seeds_give_random_dos_per_variant():
+    sc = rmfac.paper_scenario("leader-follower", steps=400)
+    out = rmfac.simulate_batch(sc, seeds=[5, 6], dos_mean_on=10, dos_mean_off=50)
+    for b, seed in enumerate([5, 6]):
+        ref = rmfac.random_dos(400, 10, 50, seed=seed).flags(400, 6, 2)
+        np.testing.assert_array_equal(out.result(b).dos, ref)
+        assert_results_equal(out.result(b), rmfac.simulate(out.variant(b), engine="control"))
+    assert not np.array_equal(out.arrays["dos"][0], out.arrays["dos"][1])
+
+
+def test_initial_output_and_phase_overrides_equal_single_runs():
+    sc = rmfac.paper_scenario("leader-follower", steps=150)
+    y0 = np.stack([sc.initial_output, sc.initial_output + 0.3])
+    out = rmfac.simulate_batch(sc, overrides={"initial_output": y0, "fdi_phase": [0.0, 400.0]})
+    for b in range(2):
+        assert_results_equal(out.result(b), rmfac.simulate(out.variant(b), engine="control"))
+    assert out.variant(1).fdi.phase == 400.0
+
+
+def _runaway_scenario():
+    # phi0 = +1 for a plant with a positive gain: the loop runs away unless eta is tiny
+    plant = rmfac.FunctionPlant(lambda y, u: 0.8 * y + 2.0 * u, n=1, m=1, n_agents=2)
+    return rmfac.Scenario(steps=300, graph=rmfac.Graph([[0, 1], [1, 0]]), plant=plant,
+                          initial_output=[[1.0], [-1.0]],
+                          controller=rmfac.Controller(scheme="mfac", eta=1.0, mu=0.1, phi0=[[1.0]], eps2=0.0))
+
+
+def _paper_runaway():
+    return rmfac.paper_scenario("leader-follower", scheme="mfac", steps=300).replace_controller(
+        phi0=np.eye(2), eps2=0.0)
+
+
+@pytest.mark.parametrize("make", [_runaway_scenario, _paper_runaway], ids=["user-plant", "paper-plant"])
+def test_diverging_variant_stops_alone(make):
+    sc = make()
+    eta = [1e-3, 1.0, 2e-3]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        out = rmfac.simulate_batch(sc, overrides={"eta": eta})
+        singles = [rmfac.simulate(sc.replace_controller(eta=e), engine="control") for e in eta]
+    assert np.isnan(out.metrics["diverged_at"][[0, 2]]).all()
+    k = out.metrics["diverged_at"][1]
+    assert not np.isnan(k) and k == singles[1].diverged_at
+    assert np.isnan(out.metrics["tail_max_xi"][1]) and not np.isnan(out.metrics["tail_max_xi"][[0, 2]]).any()
+    for b in range(3):
+        assert_results_equal(out.result(b), singles[b])
+
+
+@pytest.mark.parametrize("bad,msg", [
+    ({"gamma": [1.0]}, "unknown parameter 'gamma'"),
+    ({"eta": [0.1, 1.5]}, r"overrides\['eta'\]\[1\] = 1.5: expected a finite number in \(0, 1\]"),
+    ({"eta": [0.1, 0.2], "rho": [0.1]}, "same number of variants"),
+    ({"eta": 0.1}, "one value per variant"),
+    ({"u_init": np.zeros((2, 6, 3))}, r"overrides\['u_init'\]: expected shape \(2, 6, 2\)"),
+    ({"lambda": [0.0]}, r"overrides\['lambda'\]\[0\] = 0.0"),
+])
+def test_bad_overrides(bad, msg):
+    with pytest.raises(ValueError, match=msg):
+        rmfac.simulate_batch(rmfac.paper_scenario("leader-follower", steps=10), overrides=bad)
+
+
+def test_bad_batch_arguments():
+    sc = rmfac.paper_scenario("leader-follower", steps=10)
+    with pytest.raises(ValueError, match="seeds and overrides"):
+        rmfac.simulate_batch(sc, seeds=[1], overrides={"dos": [rmfac.DosSchedule()]})
+    with pytest.raises(ValueError, match="chunk_size"):
+        rmfac.simulate_batch(sc, chunk_size=0)
+    with pytest.raises(ValueError, match="metrics_only=True"):
+        rmfac.simulate_batch(sc, metrics_only=True).result(0)
+    with pytest.raises(ValueError, match="fdi_phase"):
+        rmfac.simulate_batch(rmfac.paper_scenario("leaderless", steps=10, attacks="dos"),
+                             overrides={"fdi_phase": [1.0]})
+
+
+def test_montecarlo_reproducible_and_seeded():
+    sc = rmfac.paper_scenario("leader-follower", steps=300)
+    a = montecarlo(sc, runs=6, seed=4, fdi_phase=True)
+    b = montecarlo(sc, runs=6, seed=4, fdi_phase=True)
+    c = montecarlo(sc, runs=6, seed=5, fdi_phase=True)
+    assert a.csv_text() == b.csv_text()
+    assert a.csv_text() != c.csv_text()
+    assert a.summary["runs"] == 6
+    x = np.array([r["tail_mean_xi"] for r in a.rows], dtype=float)
+    np.testing.assert_allclose(a.summary["E_tail_mean_xi"], x.mean(), rtol=1e-12)
+    np.testing.assert_allclose(a.summary["p50"], np.median(x), rtol=1e-12)
+
+
+def test_montecarlo_cli(tmp_path, capsys):
+    f = tmp_path / "lf.toml"
+    f.write_text(open("examples/scenarios/leader_follower.toml").read().replace("steps = 1500", "steps = 200"))
+    out = tmp_path / "mc.csv"
+    assert main(["montecarlo", str(f), "--seeds", "5", "--out", str(out), "--fdi-phase"]) == 0
+    rows = list(csv.DictReader(open(out)))
+    assert len(rows) == 5 and [r["seed"] for r in rows] == ["0", "1", "2", "3", "4"]
+    assert set(METRICS) <= set(rows[0])
+    cap = capsys.readouterr()
+    assert "E||xi||" in cap.out and "percentiles" in cap.out
+    assert "montecarlo" in cap.err and "5/5" in cap.err          # the progress bar
+    # same seeds, same file
+    out2 = tmp_path / "mc2.csv"
+    assert main(["montecarlo", str(f), "--seeds", "5", "--out", str(out2), "--fdi-phase"]) == 0
+    assert out.read_text() == out2.read_text()
+    # bad input: no file written
+    bad = tmp_path / "none.csv"
+    assert main(["montecarlo", str(f), "--seeds", "0", "--out", str(bad)]) == 2
+    assert main(["montecarlo", str(f), "--seeds", "3", "--mean-on", "0.5", "--out", str(bad)]) == 2
+    assert main(["montecarlo", str(tmp_path / "missing.toml"), "--seeds", "3", "--out", str(bad)]) == 2
+    assert not bad.exists()
