@@ -9,7 +9,7 @@ Examples
 >>> from rmfac.montecarlo import montecarlo
 >>> mc = montecarlo(rmfac.paper_scenario("leader-follower", steps=200), runs=8, seed=3)
 >>> len(mc.rows), sorted(mc.summary)[:2]
-(8, ['E_tail_mean_xi', 'diverged'])
+(8, ['E_tail_mean_xi', 'E_tail_rms_tracking'])
 """
 from __future__ import annotations
 
