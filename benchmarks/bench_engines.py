@@ -41,8 +41,9 @@ def worker(cfg):
         rmfac.simulate_batch(sc, metrics_only=True)     # first call: loads (or compiles) the compiled code
         out["first_call_s"] = time.perf_counter() - t
         eta = np.linspace(0.05, 0.15, B)
-        best = None
+        best, res = None, None
         for _ in range(cfg.get("repeat", 1)):
+            res = None                                   # free the previous repetition's arrays first
             t = time.perf_counter()
             res = rmfac.simulate_batch(sc, overrides={"eta": eta}, metrics_only=mo)
             dt = time.perf_counter() - t
