@@ -1,4 +1,33 @@
-"""Formal analysis of rmfac runs (contraction checks, gain regions, certificates).
+"""Formal analysis of rmfac runs: contraction checks along trajectories, cvxpy gain
+regions and verifiable certificates. This package imports :mod:`rmfac`, never the reverse.
 
-This package is built by the analysis issue; it imports :mod:`rmfac`, never the reverse.
+- :func:`gamma_checks`, :func:`induced_norm`, :func:`common_norm` (gamma_i(k) of eq18: Gershgorin
+  discs, spectral radius, Lemma 3's induced norm, one quadratic norm for the whole run);
+- :func:`ppjm_contraction` (eq14-eq15: eps1(k) and windowed products);
+- :func:`observer_error_map`, :func:`best_gains` (eq16 with eq7-eq9 for frozen Phi: spectrum,
+  the invariant mode, the reduced map) and :func:`observer_gain_box` (SDP over a box of l1..l8);
+- :func:`eta_mu_region`, :func:`largest_margin`, :func:`rho_lambda_region` (LP regions);
+- :func:`dos_assumptions` (Assumptions 6-7), :func:`graph_checks` (Assumption 1, L + G);
+- :func:`bound_estimate` (the ultimate bound of the proof from measured quantities);
+- :func:`certify` (all of it, per agent, as a JSON-able certificate).
+
+Examples
+--------
+>>> import analysis
+>>> round(analysis.observer_error_map([0.53, 0.53, 1.9, 0.26, 0.07, 1.35, 0.5, 0.25]).reduced_spectral_radius, 3)
+0.455
 """
+from .bounds import bound_estimate
+from .certify import Certificate, certify
+from .dos import dos_assumptions
+from .gainbox import observer_gain_box
+from .gamma import common_norm, gamma_checks, gamma_matrices, induced_norm
+from .graph import graph_checks
+from .observer import best_gains, observer_error_map, reduced_map, reduced_spectral_radius
+from .ppjm import ppjm_contraction
+from .regions import eta_mu_region, largest_margin, rho_lambda_region
+
+__all__ = ["bound_estimate", "Certificate", "certify", "dos_assumptions", "observer_gain_box", "common_norm",
+           "gamma_checks", "gamma_matrices", "induced_norm", "graph_checks", "best_gains", "observer_error_map",
+           "reduced_map", "reduced_spectral_radius", "ppjm_contraction", "eta_mu_region", "largest_margin",
+           "rho_lambda_region"]

@@ -50,12 +50,29 @@ def _parser():
     mc.add_argument("--mean-on", type=float, default=20.0, help="mean jammed run length in steps (default 20)")
     mc.add_argument("--mean-off", type=float, default=150.0, help="mean received run length in steps (default 150)")
     mc.add_argument("--fdi-phase", action="store_true", help="also draw a random phase of the paper's FDI per run")
+    for register in _plugins():
+        HANDLERS.update(register(sub))
     return p
 
 
-def _fail(msg):
+HANDLERS = {}
+
+
+def _plugins():
+    """Subcommands contributed by other packages (entry point group ``rmfac.commands``;
+    the ``analysis`` package adds ``certify``): each entry point is a function that
+    adds its subparsers and returns {command: handler}. rmfac itself never imports them."""
+    from importlib.metadata import entry_points
+
+    return [ep.load() for ep in entry_points(group="rmfac.commands")]
+
+
+def fail(msg):
+    """Print one error line and return the exit status for bad input (2)."""
     print(f"rmfac: error: {msg}", file=sys.stderr)
     return 2
+
+
 
 
 def _simulate(args):
@@ -64,13 +81,13 @@ def _simulate(args):
     from .scenario import load_scenario
 
     out = os.path.abspath(args.out)
-    bad = _check_out_file(args.out)
+    bad = check_out_file(args.out)
     if bad:
-        return _fail(bad)
+        return fail(bad)
     try:
         sc = load_scenario(args.file)
     except ScenarioError as e:
-        return _fail(str(e))
+        return fail(str(e))
     t = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RuntimeWarning)
@@ -90,16 +107,17 @@ def _reproduce(args):
     from .reproduce import reproduce, stderr_log
 
     if args.steps < 1:
-        return _fail(f"--steps {args.steps}: expected a positive number of steps")
+        return fail(f"--steps {args.steps}: expected a positive number of steps")
     try:
         written = reproduce(args.out, steps=args.steps, engine=args.engine, log=stderr_log)
     except (FileNotFoundError, NotADirectoryError) as e:
-        return _fail(str(e))
+        return fail(str(e))
     print(f"wrote {len(written)} files to {args.out} (summary: {os.path.join(args.out, 'summary.md')})")
     return 0
 
 
-def _check_out_file(out_arg):
+def check_out_file(out_arg):
+    """None if ``out_arg`` can be written as a file, else the error message."""
     out = os.path.abspath(out_arg)
     if os.path.isdir(out):
         return f"--out {out_arg}: is a folder, expected a file name"
@@ -113,18 +131,18 @@ def _montecarlo(args):
     from .montecarlo import montecarlo
     from .scenario import load_scenario
 
-    bad = _check_out_file(args.out)
+    bad = check_out_file(args.out)
     if bad:
-        return _fail(bad)
+        return fail(bad)
     if args.seeds < 1:
-        return _fail(f"--seeds {args.seeds}: expected a positive number of runs")
+        return fail(f"--seeds {args.seeds}: expected a positive number of runs")
     for name, v in (("--mean-on", args.mean_on), ("--mean-off", args.mean_off)):
         if not v >= 1:
-            return _fail(f"{name} {v}: expected a mean run length >= 1 step")
+            return fail(f"{name} {v}: expected a mean run length >= 1 step")
     try:
         sc = load_scenario(args.file)
     except ScenarioError as e:
-        return _fail(str(e))
+        return fail(str(e))
     from tqdm import tqdm
 
     t = time.perf_counter()
@@ -137,7 +155,7 @@ def _montecarlo(args):
             mc = montecarlo(sc, args.seeds, seed=args.seed0, mean_on=args.mean_on, mean_off=args.mean_off,
                             fdi_phase=args.fdi_phase, progress=progress)
         except ValueError as e:
-            return _fail(f"{args.file}: {e}")
+            return fail(f"{args.file}: {e}")
     mc.save_csv(args.out)
     print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {args.seeds} runs in "
           f"{time.perf_counter() - t:.2f} s -> {args.out}")
@@ -146,11 +164,13 @@ def _montecarlo(args):
 
 
 def main(argv=None):
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
     if args.command is None:
-        _parser().print_help()
+        parser.print_help()
         return 2
-    return {"simulate": _simulate, "reproduce": _reproduce, "montecarlo": _montecarlo}[args.command](args)
+    handlers = {"simulate": _simulate, "reproduce": _reproduce, "montecarlo": _montecarlo, **HANDLERS}
+    return handlers[args.command](args)
 
 
 if __name__ == "__main__":

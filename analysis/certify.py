@@ -1,0 +1,274 @@
+"""Certificates: every condition of the paper's proof checked on a run, per agent.
+
+:func:`certify` runs the analysis modules on a :class:`rmfac.Result` and
+collects their verdicts in a :class:`Certificate`: a list of conditions (name,
+agent or None for global ones, holds, margin, worst step, detail), the
+figures behind them, and the notes where the computation and the paper's
+scalar argument disagree. ``Certificate.to_json()`` is the ``rmfac certify``
+file (schema ``rmfac.certificate/1``, documented in the README).
+
+Examples
+--------
+>>> import rmfac
+>>> from analysis import certify
+>>> res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=300), engine="batch")
+>>> cert = certify(res, margin=0.01)
+>>> cert.verdict in ("certified", "not certified")
+True
+>>> sorted({c["name"] for c in cert.conditions})[:2]
+['bound estimate covers the tail', 'common quadratic norm (eq19-eq22)']
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .bounds import bound_estimate
+from .dos import dos_assumptions
+from .gainbox import observer_gain_box
+from .gamma import common_norm, gamma_checks
+from .graph import graph_checks
+from .observer import observer_error_map
+from .ppjm import ppjm_contraction
+from .regions import eta_mu_region, largest_margin
+
+SCHEMA = "rmfac.certificate/1"
+
+# the conditions whose failure makes the verdict "not certified"
+REQUIRED = ("no divergence", "Assumption 1 (graph)", "gamma spectral radius (eq21)",
+            "common quadratic norm (eq19-eq22)", "PPJM window contraction (eq14-eq15)",
+            "(eta, mu) in the certified region", "observer reduced map contraction (eq16)",
+            "observer gain box (SDP, verified)")
+
+
+def _f(x):
+    """JSON-friendly float (None for NaN / inf)."""
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+class Certificate:
+    """The outcome of :func:`certify`.
+
+    Attributes
+    ----------
+    conditions : list of dict
+        ``name``, ``agent`` (None: global), ``holds`` (bool), ``margin`` (float or None; >= the
+        required margin when it holds), ``worst_step`` (k or None), ``detail`` (str).
+    verdict : str
+        ``"certified"`` when every condition in :data:`REQUIRED` holds, else ``"not certified"``.
+    failing : list of str
+        The failing conditions (name and agent).
+    figures : dict
+        The numbers behind the conditions (observer map, gain box, DoS constants, bounds, ...).
+    notes : list of str
+        Where the computed figures and the paper's argument differ.
+    """
+
+    def __init__(self, conditions, figures, notes, settings, meta):
+        self.conditions = conditions
+        self.figures = figures
+        self.notes = notes
+        self.settings = settings
+        self.meta = meta
+        self.failing = [c["name"] + ("" if c["agent"] is None else f" (agent {c['agent']})")
+                        for c in conditions if c["name"] in REQUIRED and not c["holds"]]
+        self.verdict = "certified" if not self.failing else "not certified"
+
+    def holds(self, name, agent=None):
+        """Whether condition ``name`` holds (for ``agent``; all agents when None)."""
+        rows = [c for c in self.conditions if c["name"] == name and (agent is None or c["agent"] == agent)]
+        if not rows:
+            raise KeyError(f"name: no condition {name!r} (have {sorted({c['name'] for c in self.conditions})})")
+        return all(c["holds"] for c in rows)
+
+    def to_json(self) -> dict:
+        return {"schema": SCHEMA, "verdict": self.verdict, "failing": self.failing, "settings": self.settings,
+                "conditions": self.conditions, "figures": self.figures, "notes": self.notes,
+                "scenario": self.meta.get("scenario"), "rmfac_version": self.meta.get("version"),
+                "engine": self.meta.get("engine")}
+
+    def table(self) -> str:
+        """A per-agent text table: each condition holds / FAILS, its margin and worst step."""
+        names = list(dict.fromkeys(c["name"] for c in self.conditions))
+        agents = sorted({c["agent"] for c in self.conditions if c["agent"] is not None})
+        width = max(len(n) for n in names) + 2
+        head = "condition".ljust(width) + "".join(f"agent {i}".ljust(24) for i in agents) + "global"
+        lines = [head, "-" * len(head)]
+        for n in names:
+            row = n.ljust(width)
+            for i in agents + [None]:
+                c = next((c for c in self.conditions if c["name"] == n and c["agent"] == i), None)
+                if c is None:
+                    row += "".ljust(24) if i is not None else ""
+                    continue
+                cell = ("holds" if c["holds"] else "FAILS") + (
+                    "" if c["margin"] is None else f" {c['margin']:+.3g}") + (
+                    "" if c["worst_step"] is None else f" @k={c['worst_step']}")
+                row += cell.ljust(24) if i is not None else cell
+            lines.append(row)
+        lines += ["", f"verdict: {self.verdict}" + ("" if not self.failing else
+                                                    " (fails: " + "; ".join(self.failing) + ")")]
+        lines += ["", "notes:"] + [f"- {n}" for n in self.notes]
+        return "\n".join(lines)
+
+    def __repr__(self):
+        return f"<Certificate {self.verdict}: {len(self.conditions)} conditions, {len(self.failing)} failing>"
+
+
+def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=None):
+    """Check the conditions of the paper's proof along ``result`` (a resilient-scheme run).
+
+    Parameters
+    ----------
+    result : rmfac.Result
+    margin : float in [0, 1)
+        Required contraction margin c: a factor must be <= 1 - c.
+    window : int
+        Window length W of the PPJM persistent-excitation check.
+    tau_d, t_a : float
+        DoS frequency and duration parameters of Assumptions 6-7.
+    box_margin : float, optional
+        Margin of the observer gain box (default ``margin``).
+
+    Returns
+    -------
+    Certificate
+    """
+    if not 0 <= margin < 1:
+        raise ValueError(f"margin: got {margin!r}, expected a number in [0, 1)")
+    c = float(margin)
+    meta = result.meta
+    ctrl = meta["scenario"]["controller"]
+    if ctrl["scheme"] != "resilient":
+        raise ValueError(f"result: scheme {ctrl['scheme']!r}; certify needs the resilient scheme (the observers)")
+    T, N = result.arrays["reset"].shape
+    conds, figures, notes = [], {}, []
+
+    def add(name, agent, holds, margin_value=None, worst=None, detail=""):
+        conds.append({"name": name, "agent": agent, "holds": bool(holds), "margin": _f(margin_value),
+                      "worst_step": None if worst is None else int(worst), "detail": detail})
+
+    div = result.diverged_at
+    add("no divergence", None, div is None, detail="" if div is None else f"diverged at k = {div}")
+
+    g = meta["scenario"]["graph"]
+    gc = graph_checks(np.array(g["adjacency"]), np.array(g["pinning"]))
+    add("Assumption 1 (graph)", None, gc.holds, _f(gc.min_real), None, gc.message)
+    figures["graph"] = gc.summary()
+
+    gam = gamma_checks(result)
+    for i in range(N):
+        s = gam.spectral_radius[:, i]
+        ok = np.isfinite(s)
+        if not ok.any():
+            add("gamma spectral radius (eq21)", i, False, None, None, "no valid step")
+            continue
+        k = int(np.nanargmax(s))
+        add("gamma spectral radius (eq21)", i, 1 - s[k] >= c, 1 - s[k], k, f"max s(gamma) = {s[k]:.6g}")
+        gr = gam.gershgorin_radius[:, i]
+        kg = int(np.nanargmax(gr))
+        add("gamma Gershgorin discs (Lemma 2, eq20)", i, 1 - gr[kg] >= c, 1 - gr[kg], kg,
+            f"max |g_pp| + R_p = {gr[kg]:.6g}; certified at {np.mean(gam.gershgorin_certified[ok, i]):.4f} "
+            "of the steps")
+        cn = common_norm(gam.gammas[ok, i])
+        add("common quadratic norm (eq19-eq22)", i, cn.certified and cn.eps2 <= 1 - c, 1 - cn.eps2, None,
+            f"eps2 = {cn.eps2:.6g} in the norm x^T P x (P verified by numpy: {cn.certified})")
+    figures["gamma"] = gam.summary()
+    notes += gam.notes
+
+    one = ppjm_contraction(result, window=1)
+    win = ppjm_contraction(result, window=window)
+    for i in range(N):
+        f1 = one.factor[:, i]
+        k1 = int(np.nanargmax(f1)) if np.isfinite(f1).any() else None
+        add("PPJM one-step factor eps1(k) < 1 (eq14)", i, k1 is not None and f1[k1] < 1,
+            None if k1 is None else 1 - f1[k1], k1, "")
+        fw = win.factor[:, i]
+        kw = int(np.nanargmax(fw)) if np.isfinite(fw).any() else None
+        add("PPJM window contraction (eq14-eq15)", i, kw is not None and fw[kw] <= 1 - c,
+            None if kw is None else 1 - fw[kw], kw, f"window W = {window}")
+    figures["ppjm"] = {"one_step": one.summary(), "window": win.summary(), "paper_scalar": _f(one.paper_scalar)}
+    notes += one.notes + win.notes
+
+    eta, mu = ctrl["eta"], ctrl["mu"]
+    phis = result.arrays["phi_hat"]
+    for i in range(N):
+        p = phis[:, i][np.all(np.isfinite(phis[:, i]), axis=(-2, -1))]
+        reg = eta_mu_region(p, margin=c, matrix_norm=ctrl["matrix_norm"])
+        inside = reg.status == "optimal" and bool(reg.contains((eta, mu)))
+        add("(eta, mu) in the certified region", i, inside, None, None,
+            f"region {reg.status}" + (f": {reg.reason}" if getattr(reg, "reason", "") else ""))
+    p_all = phis[np.all(np.isfinite(phis), axis=(-2, -1))]
+    lm = largest_margin(p_all, matrix_norm=ctrl["matrix_norm"])
+    figures["eta_mu"] = {"largest_margin": _f(lm.margin), "status": lm.status,
+                         "chebyshev_center": _jsonable(lm.chebyshev_center)}
+
+    l = ctrl["l"]  # noqa: E741
+    om = observer_error_map(l, n=result.arrays["chi"].shape[-1])
+    add("observer reduced map contraction (eq16)", None, om.reduced_spectral_radius <= 1 - c,
+        1 - om.reduced_spectral_radius, None, f"spectral radius of the reduced map = {om.reduced_spectral_radius:.6g}")
+    q = l[7] * result.arrays["d_hat"] - l[6] * result.arrays["delta_hat"]
+    qmax = float(np.nanmax(np.abs(q))) if np.isfinite(q).any() else float("nan")
+    scale = max(1.0, float(np.nanmax(np.abs(result.arrays["d_hat"]))))
+    add("observer invariant mode at rest", None, qmax <= 1e-9 * scale, None, None,
+        f"the full error map has the eigenvalue 1 for every gain choice (l8 d-hat - l7 delta-hat is conserved); "
+        f"along the run max |l8 d-hat - l7 delta-hat| = {qmax:.3g}")
+    box = observer_gain_box(l, margin=c if box_margin is None else box_margin, domain=None)
+    if box.status == "certified":
+        box.verify()
+    add("observer gain box (SDP, verified)", None, box.status == "certified" and bool(box.verified),
+        box.halfwidth if box.status == "certified" else None, None,
+        f"status {box.status}" + (f": {box.reason}" if box.reason else "") +
+        ("" if box.status != "certified" else f"; half-width {box.halfwidth:.4g} around the gains"))
+    figures["observer"] = {"matrix": om.component.tolist(), "eigenvalues": [str(z) for z in om.eigenvalues],
+                           "reduced": om.reduced_component.tolist(),
+                           "reduced_spectral_radius": _f(om.reduced_spectral_radius),
+                           "invariant_modes": [m.describe() for m in om.invariant_modes]}
+    figures["gain_box"] = {"status": box.status, "reason": box.reason, "halfwidth": _f(box.halfwidth),
+                           "lower": None if box.lower is None else np.asarray(box.lower).tolist(),
+                           "upper": None if box.upper is None else np.asarray(box.upper).tolist(),
+                           "P": None if box.P is None else np.asarray(box.P).tolist(), "verified": bool(box.verified)}
+
+    dos = dos_assumptions(result.arrays["dos"], tau_d=tau_d, t_a=t_a)
+    for i in range(N):
+        add("DoS frequency (Assumption 6)", i, True, None, None,
+            f"kappa = {np.max(dos.kappa[i]):.4g} for tau_D = {tau_d:g}")
+        frac = float(np.max(dos.jammed_fraction[i]))
+        add("DoS duration (Assumption 7)", i, frac <= 1 / t_a, None, None,
+            f"Xi0 = {np.max(dos.xi0[i]):.4g} for T_a = {t_a:g}; jammed fraction {frac:.3f} "
+            f"{'<=' if frac <= 1 / t_a else '>'} 1/T_a = {1 / t_a:.3f}")
+    figures["dos"] = dos.summary()
+
+    if div is None:
+        be = bound_estimate(result)
+        for i in range(N):
+            ups = float(be.full.upsilon[i])
+            meas = float(be.tail_sup_chi[i])
+            add("bound estimate covers the tail", i, bool(be.within[i]), None if not math.isfinite(ups) else
+                ups - meas, None, f"Upsilon = {ups:.4g}, measured tail sup ||chi|| = {meas:.4g}")
+        figures["bounds"] = be.summary()
+        notes += be.notes
+    settings = {"margin": c, "window": int(window), "tau_d": float(tau_d), "t_a": float(t_a)}
+    return Certificate(conds, _jsonable(figures), list(dict.fromkeys(notes)), settings, meta)
+
+
+def _jsonable(x):
+    if isinstance(x, dict):
+        return {str(k): _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, np.ndarray):
+        return _jsonable(x.tolist())
+    if isinstance(x, (np.floating, float)):
+        return _f(x)
+    if isinstance(x, (np.integer,)):
+        return int(x)
+    if isinstance(x, (np.bool_,)):
+        return bool(x)
+    if isinstance(x, complex):
+        return str(x)
+    return x
