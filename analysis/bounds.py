@@ -21,8 +21,8 @@ Examples
 >>> from analysis.bounds import bound_estimate
 >>> res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=200), engine="batch")
 >>> est = bound_estimate(res)
->>> est.full.contraction                     # |1 - l3| with the interim l3 = 1.98
-0.98
+>>> round(est.full.contraction, 12)          # |1 - l3| with the default l3 = 1.9
+0.9
 >>> bool(est.within.all())                   # tail sup of ||chi_i|| <= Upsilon_i
 True
 """
@@ -173,8 +173,8 @@ class BoundEstimate:
         >>> import rmfac
         >>> res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=60), engine="batch")
         >>> s = bound_estimate(res).summary()
-        >>> s["contraction"], s["upsilon"] >= s["upsilon_tilde"]
-        (0.98, True)
+        >>> round(s["contraction"], 12), s["upsilon"] >= s["upsilon_tilde"]
+        (0.9, True)
         """
         f, t = self.full, self.tail_window
         return {

@@ -15,8 +15,8 @@ Examples
 >>> cert = certify(res, margin=0.01)
 >>> cert.verdict in ("certified", "not certified")
 True
->>> sorted({c["name"] for c in cert.conditions})[:2]
-['bound estimate covers the tail', 'common quadratic norm (eq19-eq22)']
+>>> cert.holds("observer reduced map contraction (eq16)")
+True
 """
 from __future__ import annotations
 

@@ -25,7 +25,7 @@ def user_agent(name):
 
 GRAPH = rmfac.Graph([[0, 0, 0], [1, 0, 0], [0, 1, 0]], pinning=[1, 0, 0])
 GAINS = {"eta": 0.3, "rho": 0.2, "lambda": 1.0, "mu": 1.0,
-         **{f"l{j + 1}": v for j, v in enumerate([0.14, 0.97, 1.98, 0.53, 0.25, 1.90, 0.64, 0.80])}}
+         **{f"l{j + 1}": v for j, v in enumerate(rmfac.scenario.PAPER_L)}}
 Y_INIT = [0.5, -0.3, 1.0]
 
 

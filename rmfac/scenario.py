@@ -27,7 +27,8 @@ from .graph import Graph
 from .plants import PaperPlant, Plant
 from .signals import Disturbance, Leader, PaperDisturbance, make_disturbance
 
-PAPER_L = (0.14, 0.97, 1.98, 0.53, 0.25, 1.90, 0.64, 0.80)
+# l1..l8 chosen with the analysis tools (examples/choose_gains.py, README "Default observer gains")
+PAPER_L = (0.53, 0.53, 1.90, 0.26, 0.07, 1.35, 0.50, 0.25)
 PAPER_DOS = ((150, 190), (420, 440), (640, 700), (880, 900), (1150, 1220), (1400, 1420))
 
 

@@ -161,7 +161,7 @@ def test_real_run_oracle_loop(short_run):
 def test_real_run_estimate_covers_tail(short_run):
     est = bound_estimate(short_run)
     f = est.full
-    # with the interim gains both factors are < 1, so the full-run estimate must hold
+    # with the default gains both factors are < 1, so the full-run estimate must hold
     assert f.contraction < 1 and (f.eps2 < 1).all() and not f.reasons
     assert np.isfinite(f.upsilon).all()
     assert est.within.all()
@@ -171,7 +171,8 @@ def test_real_run_estimate_covers_tail(short_run):
     assert (f.eps2 > 1 - 0.1).all()
     # tail-window sups are no larger than full-run sups
     assert (est.tail_window.psi1 <= f.psi1).all() and (est.tail_window.upsilon <= f.upsilon).all()
-    assert any("|1 - l3| = 0.98" in n for n in est.notes)
+    l3 = short_run.meta["scenario"]["controller"]["l"][2]
+    assert any(f"|1 - l3| = {abs(1 - l3):.4g}" in n for n in est.notes)
     assert any("problem statement asks" in n for n in est.notes)
 
 

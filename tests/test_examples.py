@@ -31,7 +31,7 @@ def test_paper_example_scripts(tmp_path, name):
 def test_example_files_are_the_paper_scenarios(name, paper):
     sc = rmfac.load_scenario(os.path.join(EX, "scenarios", f"{name}.toml"))
     assert sc.to_dict() == rmfac.paper_scenario(paper).to_dict()
-    np.testing.assert_array_equal(sc.controller.l, [0.14, 0.97, 1.98, 0.53, 0.25, 1.90, 0.64, 0.80])
+    np.testing.assert_array_equal(sc.controller.l, [0.53, 0.53, 1.90, 0.26, 0.07, 1.35, 0.50, 0.25])
 
 
 def _custom_as_scenario(mod, steps):
@@ -46,6 +46,12 @@ def _custom_as_scenario(mod, steps):
         leader=rmfac.Leader([0, steps // 2], [[1.0], [2.0]]),
         disturbance=lambda k: 0.02 * np.sin(0.05 * k),
         dos=[rmfac.DosBlock([[50, 80]], agents=[1])])
+
+
+def test_choose_gains_example():
+    l, radius, box, bounded = _load("choose_gains").main(starts=2, steps=200)
+    assert radius < 1 and box.status == "certified" and box.verified and bounded
+    assert all(0 < x <= 1 for x in l[[0, 1, 3, 4, 6, 7]]) and all(1 < x <= 1.9 for x in l[[2, 5]])
 
 
 @pytest.mark.parametrize("engine", ["control", "batch"])

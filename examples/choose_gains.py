@@ -1,0 +1,42 @@
+"""How the default observer gains l1..l8 of the paper scenarios were chosen
+(the paper gives no values; Section III's Theorem 3 gives ranges).
+
+1. Search the paper's ranges (l1, l2, l4, l5, l7, l8 in (0, 1]; l3, l6 in (1, 1.9], kept below 2
+   so that eq17's factor |1 - l3| stays below 1) for the gains with the smallest spectral radius
+   of the reduced observer error map (eq16 with eq7-eq9, frozen Phi): analysis.best_gains.
+2. Round to two decimals.
+3. Accept them only if a box of gains around them is certified at margin 0.05 by one common
+   quadratic Lyapunov function (analysis.observer_gain_box, an SDP re-verified with numpy), and
+   both paper scenarios stay bounded under all three schemes.
+
+    python examples/choose_gains.py
+"""
+import numpy as np
+
+import analysis
+import rmfac
+from analysis.observer import PAPER_RANGES
+
+
+def main(starts=6, steps=1500):
+    ranges = np.array(PAPER_RANGES, dtype=float)
+    ranges[[2, 5], 1] = 1.9
+    best = analysis.best_gains(ranges=ranges, starts=starts)
+    l = np.round(best.gains, 2)  # noqa: E741
+    radius = analysis.reduced_spectral_radius(l)
+    box = analysis.observer_gain_box(l, margin=0.05)
+    box.verify()
+    print(f"best gains {np.round(best.gains, 4).tolist()} (reduced radius {best.radius:.4f})")
+    print(f"rounded    {l.tolist()} (reduced radius {radius:.4f}); gain box at margin 0.05: {box.status}, "
+          f"half-width {box.halfwidth:.4f}, verified by numpy: {box.verified}")
+    bounded = True
+    for name in ("leaderless", "leader-follower"):
+        for scheme in ("resilient", "mfac", "dos-compensation"):
+            res = rmfac.simulate(rmfac.paper_scenario(name, scheme=scheme, l=l, steps=steps), engine="batch")
+            bounded &= res.diverged_at is None
+    print(f"both paper scenarios bounded under the three schemes: {bounded}")
+    return l, radius, box, bounded
+
+
+if __name__ == "__main__":
+    main()

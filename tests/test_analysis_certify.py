@@ -1,0 +1,100 @@
+"""certify() and `rmfac certify`: conditions, verdict, JSON, a deliberately bad gain choice."""
+import json
+
+import numpy as np
+import pytest
+
+import rmfac
+from analysis import certify
+from analysis.certify import REQUIRED, SCHEMA
+from analysis.observer import reduced_spectral_radius
+from rmfac.cli import main
+
+LF = "examples/scenarios/leader_follower.toml"
+
+
+@pytest.fixture(scope="module")
+def paper_cert():
+    res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=400), engine="batch")
+    return res, certify(res, margin=0.01)
+
+
+def test_conditions_and_verdict(paper_cert):
+    res, cert = paper_cert
+    names = {c["name"] for c in cert.conditions}
+    assert set(REQUIRED) <= names
+    per_agent = [c for c in cert.conditions if c["name"] == "gamma spectral radius (eq21)"]
+    assert sorted(c["agent"] for c in per_agent) == list(range(6))
+    # the margin reported is 1 - max s(gamma) of that agent, recomputed here from the arrays
+    c = res.meta["scenario"]["controller"]
+    phi = res.phi_hat[:, 2]
+    nrm = np.linalg.norm(phi, ord=2, axis=(-2, -1))
+    gam = np.eye(2) - c["eta"] * phi @ np.swapaxes(phi, -1, -2) / (c["mu"] + nrm ** 2)[:, None, None]
+    s = np.abs(np.linalg.eigvals(gam)).max(axis=-1)
+    row = next(x for x in per_agent if x["agent"] == 2)
+    np.testing.assert_allclose(row["margin"], 1 - s.max(), rtol=1e-10)
+    assert row["worst_step"] == int(np.argmax(s))
+    # the verdict follows the required conditions
+    failing = [x for x in cert.conditions if x["name"] in REQUIRED and not x["holds"]]
+    assert (cert.verdict == "certified") == (not failing)
+    assert len(cert.failing) == len(failing)
+    # m = 2: the one-step PPJM factor is 1, so that condition fails (and says so in the notes)
+    assert not cert.holds("PPJM one-step factor eps1(k) < 1 (eq14)")
+    assert any("rank 1" in n for n in cert.notes)
+    # the observer reduced map at the default gains contracts; the conserved mode is at rest
+    assert cert.holds("observer reduced map contraction (eq16)")
+    assert cert.holds("observer invariant mode at rest")
+
+
+def test_json_is_plain_and_complete(paper_cert):
+    _, cert = paper_cert
+    d = json.loads(json.dumps(cert.to_json()))
+    assert d["schema"] == SCHEMA and d["verdict"] == cert.verdict
+    assert {"conditions", "figures", "notes", "settings", "scenario"} <= set(d)
+    assert d["figures"]["gain_box"]["status"] in ("certified", "infeasible", "unverified")
+    assert len(d["figures"]["observer"]["reduced"]) == 3
+
+
+def test_bad_gain_choice_is_not_certified_and_named():
+    l = [0.14, 0.97, 0.2, 0.53, 0.25, 1.90, 0.64, 0.80]   # l3 = 0.2: the reduced observer map is unstable
+    assert reduced_spectral_radius(l) > 1
+    sc = rmfac.paper_scenario("leader-follower", steps=150, l=l)
+    with pytest.warns(RuntimeWarning, match="diverged"):
+        res = rmfac.simulate(sc, engine="batch")
+    cert = certify(res, margin=0.01)
+    assert cert.verdict == "not certified" and "no divergence" in cert.failing
+    assert "observer reduced map contraction (eq16)" in cert.failing
+    assert not cert.holds("observer gain box (SDP, verified)")
+
+
+def test_small_eta_fails_the_gamma_margin():
+    res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=150).replace_controller(eta=0.005),
+                         engine="batch")
+    cert = certify(res, margin=0.01)
+    assert any(f.startswith("gamma spectral radius (eq21)") for f in cert.failing)
+    # 1 - s(gamma) < eta: the margin reported is below the 0.01 asked for
+    rows = [c for c in cert.conditions if c["name"] == "gamma spectral radius (eq21)"]
+    assert all(c["margin"] < 0.01 for c in rows)
+
+
+def test_baseline_scheme_is_refused():
+    res = rmfac.simulate(rmfac.paper_scenario("leaderless", scheme="mfac", steps=20), engine="batch")
+    with pytest.raises(ValueError, match="needs the resilient scheme"):
+        certify(res)
+    with pytest.raises(ValueError, match="margin"):
+        certify(rmfac.simulate(rmfac.paper_scenario("leaderless", steps=20), engine="batch"), margin=1.5)
+
+
+def test_cli_certify(tmp_path, capsys):
+    f = tmp_path / "lf.toml"
+    f.write_text(open(LF).read().replace("steps = 1500", "steps = 200"))
+    out = tmp_path / "cert.json"
+    assert main(["certify", str(f), "--out", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["schema"] == SCHEMA and d["settings"]["margin"] == 0.01
+    text = capsys.readouterr().out
+    assert "gamma spectral radius (eq21)" in text and "verdict:" in text and "agent 5" in text
+    bad = tmp_path / "none.json"
+    assert main(["certify", str(tmp_path / "missing.toml"), "--out", str(bad)]) == 2
+    assert main(["certify", str(f), "--margin", "2", "--out", str(bad)]) == 2
+    assert not bad.exists()
