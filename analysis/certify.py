@@ -157,7 +157,7 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
 
     g = meta["scenario"]["graph"]
     gc = graph_checks(np.array(g["adjacency"]), np.array(g["pinning"]))
-    add("Assumption 1 (graph)", None, gc.holds, _f(gc.min_real), None, gc.message)
+    add("Assumption 1 (graph)", None, gc.holds, None if gc.leaderless else _f(gc.min_real), None, gc.message)
     figures["graph"] = gc.summary()
 
     gam = gamma_checks(result)
