@@ -23,6 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rmfac.graph import reachable, validate_arrays
+
 __all__ = ["GraphChecks", "graph_checks"]
 
 
@@ -84,21 +86,6 @@ class GraphChecks:
                 "message": self.message}
 
 
-def _reachable(a, sources):
-    """Mask of agents reachable from ``sources`` along edges j -> i (a_ij > 0)."""
-    n = a.shape[0]
-    seen = np.zeros(n, dtype=bool)
-    stack = list(sources)
-    seen[stack] = True
-    while stack:
-        j = stack.pop()
-        for i in np.flatnonzero(a[:, j] > 0):
-            if not seen[i]:
-                seen[i] = True
-                stack.append(int(i))
-    return seen
-
-
 def _arrays(adjacency, pinning):
     graph = getattr(adjacency, "graph", None)  # an rmfac.Scenario
     if graph is not None and hasattr(graph, "adjacency"):
@@ -107,37 +94,7 @@ def _arrays(adjacency, pinning):
         if pinning is not None:
             raise TypeError("pinning: give it only with a raw adjacency matrix, not with a Graph or Scenario")
         adjacency, pinning = adjacency.adjacency, adjacency.pinning
-    try:
-        a = np.array(adjacency, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(f"adjacency: expected a square matrix of numbers, an rmfac.Graph or an rmfac.Scenario, "
-                        f"got {type(adjacency).__name__}") from None
-    if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
-        raise ValueError(f"adjacency: expected a non-empty square N x N matrix, got shape {a.shape}")
-    n = a.shape[0]
-    if pinning is None:
-        g = np.zeros(n)
-    else:
-        try:
-            g = np.array(pinning, dtype=float)
-        except (TypeError, ValueError):
-            raise TypeError(f"pinning: expected {n} numbers, got {pinning!r}") from None
-        if g.shape != (n,):
-            raise ValueError(f"pinning: expected {n} numbers (one per agent), got shape {g.shape}")
-    bad = np.argwhere(~np.isfinite(a))
-    if bad.size:
-        raise ValueError(f"adjacency: non-finite entries at {bad.tolist()}")
-    bad = np.argwhere(a < 0)
-    if bad.size:
-        raise ValueError(f"adjacency: negative weights at {bad.tolist()} (expected a_ij >= 0)")
-    bad = np.flatnonzero(np.diag(a) != 0)
-    if bad.size:
-        raise ValueError(f"adjacency: self-loops at agents {bad.tolist()} (expected a_ii = 0)")
-    bad = np.flatnonzero(~np.isfinite(g) | (g < 0))
-    if bad.size:
-        raise ValueError(f"pinning: agents {bad.tolist()} have invalid gains {g[bad].tolist()} "
-                         "(expected finite g_i >= 0)")
-    return a, g
+    return validate_arrays(adjacency, pinning, key="graph")
 
 
 def graph_checks(adjacency, pinning=None) -> GraphChecks:
@@ -189,17 +146,17 @@ def graph_checks(adjacency, pinning=None) -> GraphChecks:
     min_real = float(np.min(ev.real))
     zero_mult = int(n - np.linalg.matrix_rank(m))
     if leaderless:
-        roots = [r for r in range(n) if _reachable(a, [r]).all()]
+        roots = [r for r in range(n) if reachable(a, [r]).all()]
         holds = bool(roots)
         if holds:
             unreachable = []
         else:
-            best = max((_reachable(a, [r]) for r in range(n)), key=lambda s: int(s.sum()))
+            best = max((reachable(a, [r]) for r in range(n)), key=lambda s: int(s.sum()))
             unreachable = np.flatnonzero(~best).tolist()
         spectral = zero_mult == 1
     else:
         roots = np.flatnonzero(g > 0).tolist()
-        seen = _reachable(a, roots)
+        seen = reachable(a, roots)
         unreachable = np.flatnonzero(~seen).tolist()
         holds = not unreachable
         spectral = bool(min_real > 0) and zero_mult == 0

@@ -25,7 +25,42 @@ import numpy as np
 from .errors import GraphError
 
 
-def _reachable(adjacency: np.ndarray, sources) -> np.ndarray:
+def validate_arrays(adjacency, pinning=None, key="graph"):
+    """Check adjacency (N x N, finite, >= 0, zero diagonal) and pinning (N, finite, >= 0);
+    return them as float arrays or raise :class:`GraphError` naming ``key`` and the entries."""
+    try:
+        a = np.array(adjacency, dtype=float)
+    except (TypeError, ValueError):
+        raise GraphError(f"{key}.adjacency: expected a square matrix of numbers, got {adjacency!r}") from None
+    if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
+        raise GraphError(f"{key}.adjacency: expected a non-empty square N x N matrix, got shape {a.shape}")
+    n = a.shape[0]
+    if pinning is None:
+        g = np.zeros(n)
+    else:
+        try:
+            g = np.array(pinning, dtype=float)
+        except (TypeError, ValueError):
+            raise GraphError(f"{key}.pinning: expected {n} numbers, got {pinning!r}") from None
+        if g.shape != (n,):
+            raise GraphError(f"{key}.pinning: expected {n} numbers (one per agent), got shape {g.shape}")
+    bad = np.argwhere(~np.isfinite(a))
+    if bad.size:
+        raise GraphError(f"{key}.adjacency: non-finite entries at {bad.tolist()}")
+    bad = np.argwhere(a < 0)
+    if bad.size:
+        raise GraphError(f"{key}.adjacency: negative weights at {bad.tolist()} (expected a_ij >= 0)")
+    bad = np.flatnonzero(np.diag(a) != 0)
+    if bad.size:
+        raise GraphError(f"{key}.adjacency: self-loops at agents {bad.tolist()} (expected a_ii = 0)")
+    bad = np.flatnonzero(~np.isfinite(g) | (g < 0))
+    if bad.size:
+        raise GraphError(f"{key}.pinning: agents {bad.tolist()} have invalid gains "
+                         f"{g[bad].tolist()} (expected finite g_i >= 0)")
+    return a, g
+
+
+def reachable(adjacency: np.ndarray, sources) -> np.ndarray:
     """Boolean mask of nodes reachable from ``sources`` along edges j -> i (a_ij > 0)."""
     n = adjacency.shape[0]
     seen = np.zeros(n, dtype=bool)
@@ -60,35 +95,7 @@ class Graph:
     """
 
     def __init__(self, adjacency, pinning=None, key: str = "graph"):
-        try:
-            a = np.array(adjacency, dtype=float)
-        except (TypeError, ValueError):
-            raise GraphError(f"{key}.adjacency: expected a square matrix of numbers, got {adjacency!r}") from None
-        if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
-            raise GraphError(f"{key}.adjacency: expected a non-empty square N x N matrix, got shape {a.shape}")
-        n = a.shape[0]
-        if pinning is None:
-            g = np.zeros(n)
-        else:
-            try:
-                g = np.array(pinning, dtype=float)
-            except (TypeError, ValueError):
-                raise GraphError(f"{key}.pinning: expected {n} numbers, got {pinning!r}") from None
-            if g.shape != (n,):
-                raise GraphError(f"{key}.pinning: expected {n} numbers (one per agent), got shape {g.shape}")
-        bad = np.argwhere(~np.isfinite(a))
-        if bad.size:
-            raise GraphError(f"{key}.adjacency: non-finite entries at {bad.tolist()}")
-        bad = np.argwhere(a < 0)
-        if bad.size:
-            raise GraphError(f"{key}.adjacency: negative weights at {bad.tolist()} (expected a_ij >= 0)")
-        bad = np.flatnonzero(np.diag(a) != 0)
-        if bad.size:
-            raise GraphError(f"{key}.adjacency: self-loops at agents {bad.tolist()} (expected a_ii = 0)")
-        bad = np.flatnonzero(~np.isfinite(g) | (g < 0))
-        if bad.size:
-            raise GraphError(f"{key}.pinning: agents {bad.tolist()} have invalid gains "
-                             f"{g[bad].tolist()} (expected finite g_i >= 0)")
+        a, g = validate_arrays(adjacency, pinning, key)
         self.adjacency = a
         self.pinning = g
         self.key = key
@@ -116,11 +123,11 @@ class Graph:
         """
         a = self.adjacency
         if not self.leaderless:
-            seen = _reachable(a, list(np.flatnonzero(self.pinning > 0)))
+            seen = reachable(a, list(np.flatnonzero(self.pinning > 0)))
             return np.flatnonzero(~seen).tolist()
         best = None
         for r in range(self.n_agents):
-            seen = _reachable(a, [r])
+            seen = reachable(a, [r])
             if seen.all():
                 return []
             if best is None or seen.sum() > best.sum():

@@ -122,7 +122,8 @@ def test_validation(adj, pin, msg):
 
 
 def test_type_errors():
-    with pytest.raises(TypeError, match="adjacency"):
+    # non-numbers are rejected as rmfac.Graph rejects them (GraphError, a ValueError), naming the key
+    with pytest.raises(ValueError, match="adjacency: expected a square matrix of numbers"):
         graph_checks([["a", 0], [0, 0]])
-    with pytest.raises(TypeError, match="pinning"):
+    with pytest.raises(ValueError, match="pinning: expected 2 numbers"):
         graph_checks([[0, 1], [1, 0]], pinning=["x", 0])
