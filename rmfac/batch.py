@@ -60,6 +60,8 @@ OVERRIDES = GAIN_OVERRIDES + ARRAY_OVERRIDES + OTHER_OVERRIDES
 METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_chit",
            "tail_max_tracking", "tail_mean_tracking", "tail_rms_tracking", "settling_step", "diverged_at",
            "reset_count", "max_gamma_radius", "min_sigma_phi", "max_du")
+# also in BatchResult.metrics: the bound terms of the paper's proof (resilient scheme)
+BOUND_METRICS = ("psi1", "varpi", "bound_estimate")
 
 
 # ============================================================================ compiled parts
@@ -100,8 +102,11 @@ def diverged(y):
 
 
 @jit
-def accumulate(k, k0, tol, y, y0k, leader, xi, chit, phi, du, reset, eta, mu, norm_kind, acc):
-    """Fold step k of one variant into its metric accumulators ``acc``."""
+def accumulate(k, k0, tol, y, y0k, leader, xi, chit, chih, phi, du, reset, eta, mu, l3, norm_kind, acc, agent):
+    """Fold step k of one variant into its metric accumulators ``acc`` and, per agent, ``agent``
+    (N, 3 + 2n): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17), varpi = ||chih(k) -
+    gamma(k-1) chih(k-1)|| (eq18), eps2 = max s(gamma(k)), then chit(k) and gamma(k) chih(k) for the
+    next step."""
     N, n = y.shape
     m = du.shape[1]
     tail = k >= k0
@@ -144,6 +149,27 @@ def accumulate(k, k0, tol, y, y0k, leader, xi, chit, phi, du, reset, eta, mu, no
         gam = max(abs(1.0 - eta * smax * smax / dd), abs(1.0 - eta * slow * slow / dd))
         acc[_GAMMA_MAX] = max(acc[_GAMMA_MAX], gam)
         acc[_SIGMA_MIN] = min(acc[_SIGMA_MIN], smin)
+        ag = agent[i]
+        ag[2] = max(ag[2], gam)
+        if k > 0:
+            sp = 0.0
+            sv = 0.0
+            for c in range(n):
+                e1 = chit[i, c] - (1.0 - l3) * ag[3 + c]
+                e2 = chih[i, c] - ag[3 + n + c]
+                sp += e1 * e1
+                sv += e2 * e2
+            ag[0] = max(ag[0], math.sqrt(sp))
+            ag[1] = max(ag[1], math.sqrt(sv))
+        for c in range(n):
+            ag[3 + c] = chit[i, c]
+            pg = 0.0
+            for q in range(m):
+                t = 0.0
+                for r in range(n):
+                    t += phi[i, r, q] * chih[i, r]
+                pg += phi[i, c, q] * t
+            ag[3 + n + c] = chih[i, c] - eta * pg / dd
         sd = 0.0
         for q in range(m):
             sd += du[i, q] * du[i, q]
@@ -153,7 +179,8 @@ def accumulate(k, k0, tol, y, y0k, leader, xi, chit, phi, du, reset, eta, mu, no
 
 
 @jit
-def _init_acc(acc):
+def _init_acc(acc, agent):
+    agent[:] = 0.0
     acc[:] = 0.0
     acc[_XI_MAX] = acc[_CT_MAX] = acc[_TR_MAX] = -np.inf
     acc[_LAST_BAD] = -1.0
@@ -165,7 +192,7 @@ def _init_acc(acc):
 @nb.njit(cache=True, parallel=True)
 def _run_paper(T, k0, tol, y_init, w, d, y0, leader, a, g, H, hidx, fdi_on, period, phase,
                scheme, hold, norm_kind, u, du, phi, chi_prev, chih, thh, dh, deh,
-               eta, rho, lam, mu, l, phi0, eps1, eps2, acc, record,
+               eta, rho, lam, mu, l, phi0, eps1, eps2, acc, agent, record,
                Y, U, XI, XA, CHI, PHI, RESET, CHIH, THH, DHH, DEH, CHIT):
     """All variants of a paper-plant scenario, one compiled loop per variant."""
     B, N, n = y_init.shape
@@ -179,7 +206,7 @@ def _run_paper(T, k0, tol, y_init, w, d, y0, leader, a, g, H, hidx, fdi_on, peri
         used = np.empty((4, N, n))
         chit = np.empty((N, n))
         reset = np.empty(N, dtype=np.bool_)
-        _init_acc(acc[b])
+        _init_acc(acc[b], agent[b])
         for k in range(T + 1):
             if record:
                 Y[b, k] = y
@@ -202,8 +229,8 @@ def _run_paper(T, k0, tol, y_init, w, d, y0, leader, a, g, H, hidx, fdi_on, peri
                          u[b], du[b], phi[b], chi_prev[b], chih[b], thh[b], dh[b], deh[b],
                          eta[b], rho[b], lam[b], mu[b], l[b], phi0[b], eps1[b], eps2[b],
                          xi, xa, chi, used, chit, reset)
-            accumulate(k, k0, tol, y, y0[k], leader, xi, chit, phi[b], du[b], reset, eta[b], mu[b], norm_kind,
-                       acc[b])
+            accumulate(k, k0, tol, y, y0[k], leader, xi, chit, used[0], phi[b], du[b], reset, eta[b], mu[b], l[b, 2],
+                       norm_kind, acc[b], agent[b])
             if record:
                 U[b, k] = u[b]
                 XI[b, k] = xi
@@ -224,7 +251,7 @@ def _run_paper(T, k0, tol, y_init, w, d, y0, leader, a, g, H, hidx, fdi_on, peri
 
 @jit
 def _step_variants(k, k0, tol, alive, y, yt, y0k, leader, a, g, H, hidx, scheme, hold, norm_kind,
-                   u, du, phi, chi_prev, chih, thh, dh, deh, eta, rho, lam, mu, l, phi0, eps1, eps2, acc,
+                   u, du, phi, chi_prev, chih, thh, dh, deh, eta, rho, lam, mu, l, phi0, eps1, eps2, acc, agent,
                    xi, xa, chi, used, chit, reset):
     """Step k of every live variant (the Python-loop path for user plants and FDI)."""
     for b in range(y.shape[0]):
@@ -233,8 +260,8 @@ def _step_variants(k, k0, tol, alive, y, yt, y0k, leader, a, g, H, hidx, scheme,
                          u[b], du[b], phi[b], chi_prev[b], chih[b], thh[b], dh[b], deh[b],
                          eta[b], rho[b], lam[b], mu[b], l[b], phi0[b], eps1[b], eps2[b],
                          xi[b], xa[b], chi[b], used[b], chit[b], reset[b])
-            accumulate(k, k0, tol, y[b], y0k, leader, xi[b], chit[b], phi[b], du[b], reset[b], eta[b], mu[b],
-                       norm_kind, acc[b])
+            accumulate(k, k0, tol, y[b], y0k, leader, xi[b], chit[b], used[b, 0], phi[b], du[b], reset[b], eta[b],
+                       mu[b], l[b, 2], norm_kind, acc[b], agent[b])
 
 
 # ============================================================================ results
@@ -477,6 +504,20 @@ def _finish_metrics(acc, resilient):
     return m, T_last, div, dead
 
 
+def _bound_metrics(agent, l3, resilient, diverged_at):
+    """psi1, varpi (max over agents) and the ultimate-bound estimate of the paper's proof,
+    Upsilon = max_i [psi1_i / (1 - |1 - l3|) + varpi_i / (1 - eps2_i)] (inf when a factor is >= 1)."""
+    psi1, varpi, eps2 = agent[:, :, 0], agent[:, :, 1], agent[:, :, 2]
+    a = np.abs(1.0 - l3)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ups = np.where(a < 1, psi1 / (1 - a), np.inf) + np.where(eps2 < 1, varpi / (1 - eps2), np.inf)
+    out = {"psi1": psi1.max(axis=1), "varpi": varpi.max(axis=1), "bound_estimate": ups.max(axis=1)}
+    bad = ~np.isnan(diverged_at) | (not resilient)
+    for v in out.values():
+        v[bad] = np.nan
+    return out
+
+
 def _metrics_from_acc(acc, steps, resilient):
     m, last_bad, div, dead = _finish_metrics(acc, resilient)
     settle = np.where(last_bad < 0, 0.0, last_bad + 1.0)
@@ -545,6 +586,7 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     gains, u_init, y_init = _per_variant(scenario, overrides, B)
     resilient = scenario.controller.scheme == "resilient"
     acc = np.empty((B, _NSLOTS))
+    agent = np.empty((B, scenario.n_agents, 3 + 2 * scenario.n))
     base_phase = float(scenario.fdi.phase) if isinstance(scenario.fdi, PaperFDI) else 0.0
     phases = _c(overrides.get("fdi_phase", np.full(B, base_phase)))
     arrays = None if metrics_only else _allocate(scenario, B)
@@ -556,12 +598,13 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
         phase = phases[part]
         with np.errstate(all="ignore"):
             _run_chunk(scenario, {k: v[part] for k, v in gains.items()}, u_init[part], y_init[part], H, hidx,
-                       phase, acc[part], rec, tail, tol)
+                       phase, acc[part], agent[part], rec, tail, tol)
         if rec is not None:
             rec["dos"][:] = H[hidx]
         if progress is not None:
             progress(hi, B)
     metrics = _metrics_from_acc(acc, T, resilient)
+    metrics.update(_bound_metrics(agent, gains["l"][:, 2], resilient, metrics["diverged_at"]))
     if arrays is not None:
         for b in range(B):
             div = metrics["diverged_at"][b]
@@ -586,7 +629,7 @@ def _allocate(sc, B):
     return a
 
 
-def _run_chunk(sc, gains, u_init, y_init, H, hidx, phase, acc, rec, tail, tol):
+def _run_chunk(sc, gains, u_init, y_init, H, hidx, phase, acc, agent, rec, tail, tol):
     """Run variants of one chunk, writing metric accumulators (and trajectories)."""
     T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
     Bc = y_init.shape[0]
@@ -620,10 +663,11 @@ def _run_chunk(sc, gains, u_init, y_init, H, hidx, phase, acc, rec, tail, tol):
         ph = _c(phase)
         _run_paper(T, k0, tol, _c(y_init), _c(sc.plant.weights), d, y0, leader,
                    a, g, H, hidx, isinstance(sc.fdi, PaperFDI), period, ph, scheme, hold, norm,
-                   u, du, phi, chi_prev, chih, thh, dh, deh, *G, acc, record, Y, U, XI, XA, CHI, PHI, RST, *obs)
+                   u, du, phi, chi_prev, chih, thh, dh, deh, *G, acc, agent, record, Y, U, XI, XA, CHI, PHI, RST,
+                   *obs)
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
-    _init_rows(acc)
+    _init_rows(acc, agent)
     x = [sc.plant.initial_state(y_init[b]) for b in range(Bc)]
     alive = np.ones(Bc, dtype=bool)
     xi, xa, chi, chit = (np.empty((Bc, N, n)) for _ in range(4))
@@ -648,7 +692,7 @@ def _run_chunk(sc, gains, u_init, y_init, H, hidx, phase, acc, rec, tail, tol):
             if alive[b]:
                 yt[b] = y[b] + fdis[b](k, y[b])
         _step_variants(k, k0, tol, alive, y, yt, y0[k], leader, a, g, H, hidx, scheme, hold, norm,
-                       u, du, phi, chi_prev, chih, thh, dh, deh, *G, acc, xi, xa, chi, used, chit, reset)
+                       u, du, phi, chi_prev, chih, thh, dh, deh, *G, acc, agent, xi, xa, chi, used, chit, reset)
         if record:
             live = alive
             for key, src in (("u", u), ("xi", xi), ("xi_measured", xa), ("chi", chi), ("phi_hat", phi),
@@ -664,9 +708,9 @@ def _run_chunk(sc, gains, u_init, y_init, H, hidx, phase, acc, rec, tail, tol):
 
 
 @jit
-def _init_rows(acc):
+def _init_rows(acc, agent):
     for b in range(acc.shape[0]):
-        _init_acc(acc[b])
+        _init_acc(acc[b], agent[b])
 
 
 __all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step", "DIVERGENCE_LIMIT"]

@@ -215,3 +215,21 @@ def test_montecarlo_cli(tmp_path, capsys):
     assert main(["montecarlo", str(f), "--seeds", "3", "--mean-on", "0.5", "--out", str(bad)]) == 2
     assert main(["montecarlo", str(tmp_path / "missing.toml"), "--seeds", "3", "--out", str(bad)]) == 2
     assert not bad.exists()
+
+
+@pytest.mark.parametrize("name", ["leaderless", "leader-follower"])
+def test_bound_metrics_equal_analysis_bound_estimate(name):
+    """The online psi1 / varpi / Upsilon of the batch engine against analysis.bounds on the stored arrays."""
+    from analysis.bounds import bound_estimate
+
+    sc = rmfac.paper_scenario(name, steps=300)
+    ov = {"eta": [0.1, 0.25], "l3": [1.9, 1.5]}
+    full = rmfac.simulate_batch(sc, overrides=ov)
+    fast = rmfac.simulate_batch(sc, overrides=ov, metrics_only=True)
+    for b in range(2):
+        be = bound_estimate(full.result(b)).full
+        for key, ref in (("psi1", be.psi1.max()), ("varpi", be.varpi.max()), ("bound_estimate", be.upsilon.max())):
+            np.testing.assert_allclose(fast.metrics[key][b], ref, rtol=1e-10)
+            np.testing.assert_allclose(full.metrics[key][b], ref, rtol=1e-10)
+    base = rmfac.simulate_batch(sc.replace_controller(scheme="mfac"), metrics_only=True)
+    assert np.isnan(base.metrics["bound_estimate"]).all()
