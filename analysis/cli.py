@@ -21,7 +21,101 @@ def register(sub):
     c.add_argument("--tau-d", type=float, default=100.0, help="DoS frequency parameter tau_D in steps (default 100)")
     c.add_argument("--t-a", type=float, default=10.0, help="DoS duration parameter T_a in steps (default 10)")
     c.add_argument("--engine", choices=("batch", "control"), default="batch", help="simulation engine")
-    return {"certify": _certify}
+    w = sub.add_parser("sweep", help="bound-versus-gain sweep over a grid of gains (batched engine) -> CSV + JSON",
+                       description="Run a scenario over a grid of gains (1-D, 2-D or more; the Cartesian product) "
+                                   "on the batched engine, optionally averaged over S random DoS seeds; write one CSV "
+                                   "row per grid point (gains, certified and margins, theoretical bound estimate, "
+                                   "measured ultimate bound, tracking error, settling step, diverged) and a JSON "
+                                   "file with the same data and the settings.")
+    w.add_argument("file", metavar="FILE.toml", help="scenario file")
+    w.add_argument("--grid", action="append", required=True, metavar="NAME=START:STOP:COUNT|NAME=v1,v2,...",
+                   help="a gain to sweep (eta, rho, lambda, mu, l1..l8); repeat for a 2-D grid")
+    w.add_argument("--seeds", type=int, default=0, help="random DoS seeds per point (default 0: the file's DoS)")
+    w.add_argument("--margin", type=float, default=0.01, help="contraction margin c of the certification")
+    w.add_argument("--mean-on", type=float, default=20.0, help="mean jammed run length of the random DoS")
+    w.add_argument("--mean-off", type=float, default=150.0, help="mean received run length of the random DoS")
+    w.add_argument("--workers", type=int, default=0, help="processes (default 0: this process only)")
+    w.add_argument("--out", required=True, metavar="SWEEP.csv", help="CSV file to write (SWEEP.json beside it)")
+    r = sub.add_parser("report", help="HTML + Markdown report of a sweep (figures, best points, certificate)",
+                       description="Make DIR/index.html (offline, PNG figures beside it) and DIR/report.md from a "
+                                   "sweep CSV (and the JSON beside it).")
+    r.add_argument("file", metavar="SWEEP.csv", help="sweep file written by rmfac sweep")
+    r.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    return {"certify": _certify, "sweep": _sweep, "report": _report}
+
+
+def _sweep(args):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tqdm import tqdm
+
+    from rmfac.cli import check_out_file, fail
+    from rmfac.errors import ScenarioError
+    from rmfac.scenario import load_scenario
+
+    from .sweep import parse_grid, sweep, validate_grid
+
+    bad = check_out_file(args.out)
+    if bad:
+        return fail(bad)
+    try:
+        grid = {}
+        for spec in args.grid:
+            name, values = parse_grid(spec)
+            if name in grid:
+                return fail(f"--grid {name}: given twice")
+            grid[name] = values
+        grid = validate_grid(grid)
+    except ValueError as e:
+        return fail(str(e))
+    if args.seeds < 0:
+        return fail(f"--seeds {args.seeds}: expected a number >= 0")
+    if not 0 <= args.margin < 1:
+        return fail(f"--margin {args.margin}: expected a margin in [0, 1)")
+    if args.workers < 0:
+        return fail(f"--workers {args.workers}: expected a number >= 0")
+    try:
+        sc = load_scenario(args.file)
+    except ScenarioError as e:
+        return fail(str(e))
+    P = 1
+    for v in grid.values():
+        P *= len(v)
+    t = time.perf_counter()
+    ex = (ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn"))
+          if args.workers else None)
+    try:
+        with tqdm(total=P, unit="point", file=sys.stderr, desc="sweep", mininterval=0.5) as bar:
+            def progress(done, total):
+                bar.update(done - bar.n)
+
+            try:
+                sw = sweep(sc, grid, seeds=args.seeds, margin=args.margin, executor=ex, progress=progress,
+                           dos_mean_on=args.mean_on, dos_mean_off=args.mean_off,
+                           scenario_file=os.path.abspath(args.file),
+                           points_per_task=None if ex is None else max(1, -(-P // (4 * args.workers))))
+            except ValueError as e:
+                return fail(f"{args.file}: {e}")
+    finally:
+        if ex is not None:
+            ex.shutdown()
+    csv_path, json_path = sw.save(args.out)
+    best = sw.best()
+    print(f"{args.file}: {P} grid points x {max(args.seeds, 1)} runs in {time.perf_counter() - t:.1f} s -> "
+          f"{csv_path} (+ {os.path.basename(json_path)})")
+    print(f"certified points: {sum(r['certified'] for r in sw.rows)} of {P}")
+    if best is not None:
+        gains = ", ".join(f"{n} = {best[n]:.4g}" for n in grid)
+        print(f"best point (smallest tail mean ||xi||): {gains}: tail mean ||xi|| = {best['tail_mean_xi']:.4g}, "
+              f"certified = {best['certified']}")
+    return 0
+
+
+def _report(args):
+    from .report import report_command
+
+    return report_command(args)
 
 
 def _certify(args):

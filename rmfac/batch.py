@@ -474,13 +474,18 @@ def _dos_flags(scenario, overrides, seeds, lo, hi, settings):
     T, N, n = scenario.steps, scenario.n_agents, scenario.n
     if seeds is None and "dos" not in overrides:
         return scenario.dos_flags().astype(np.uint8)[None], np.zeros(hi - lo, dtype=np.int64)
-    H = np.empty((hi - lo, T, N, n), dtype=np.uint8)
-    for j, b in enumerate(range(lo, hi)):
-        sched = (overrides["dos"][b] if seeds is None else
-                 random_dos(T, settings["dos_mean_on"], settings["dos_mean_off"], seed=int(seeds[b])))
-        sched.validate(N, n)
-        H[j] = sched.flags(T, N, n)
-    return H, np.arange(hi - lo, dtype=np.int64)
+    if seeds is None:
+        H = np.empty((hi - lo, T, N, n), dtype=np.uint8)
+        for j, b in enumerate(range(lo, hi)):
+            overrides["dos"][b].validate(N, n)
+            H[j] = overrides["dos"][b].flags(T, N, n)
+        return H, np.arange(hi - lo, dtype=np.int64)
+    # one schedule per distinct seed (sweeps repeat the same seeds at every grid point)
+    uniq, hidx = np.unique(np.asarray(seeds[lo:hi]), return_inverse=True)
+    H = np.empty((len(uniq), T, N, n), dtype=np.uint8)
+    for j, seed in enumerate(uniq):
+        H[j] = random_dos(T, settings["dos_mean_on"], settings["dos_mean_off"], seed=int(seed)).flags(T, N, n)
+    return H, hidx.astype(np.int64).reshape(-1)
 
 
 def _finish_metrics(acc, resilient):

@@ -1,0 +1,258 @@
+"""Bound-versus-gain sweeps on the batched engine.
+
+:func:`sweep` runs a scenario over a grid of gains (any of eta, rho, lambda, mu, l1..l8; the
+Cartesian product of the given values), optionally averaged over S seeded random DoS schedules
+(the same seeds at every point), on :func:`rmfac.simulate_batch` in metrics-only mode. Per grid
+point it reports the gains, whether the point is certified and with what margins, the theoretical
+bound estimate of the paper's proof, the measured ultimate bound (tail max and mean of the true
+||xi|| and of ||chi-tilde||), the RMS tracking error, the settling step and the fraction of
+diverged runs. With ``executor=`` (any object with ``submit(fn, *args)`` returning a future:
+a ``concurrent.futures`` executor or a dask.distributed ``Client``) the grid runs in chunks of
+points on the workers, with the same results as in one process.
+
+Certified at a point means: (a priori) the reduced observer error map of the point's l1..l8 has
+spectral radius <= 1 - margin (:func:`analysis.reduced_spectral_radius`), and (along the
+trajectory) no run diverged and max_k s(gamma_i(k)) <= 1 - margin in every run (eq21). The full
+certificate (:func:`analysis.certify`) of the best point is in the report.
+
+Examples
+--------
+>>> import rmfac
+>>> from analysis.sweep import sweep
+>>> sw = sweep(rmfac.paper_scenario("leader-follower", steps=200), {"eta": [0.05, 0.1, 0.2]})
+>>> len(sw.rows), sorted(sw.rows[0])[:3]
+(3, ['bound_estimate', 'certified', 'certified_observer'])
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from rmfac.batch import simulate_batch
+from rmfac.errors import ScenarioError
+from rmfac.montecarlo import write_atomic
+from rmfac.scenario import check_number
+
+from .observer import spectral_radius_over
+
+GAINS = ("eta", "rho", "lambda", "mu") + tuple(f"l{j}" for j in range(1, 9))
+RANGES = {"eta": (0, 1, True), "rho": (0, 1, True), "lambda": (0, None, True), "mu": (0, None, True)}
+COLUMNS = ("seeds", "certified", "certified_observer", "observer_radius", "certified_trajectory", "gamma_margin",
+           "bound_estimate", "tail_max_xi", "tail_mean_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_tracking",
+           "settling_step", "diverged")
+
+
+def parse_grid(spec: str):
+    """``NAME=START:STOP:COUNT`` (COUNT values, ends included) or ``NAME=v1,v2,...`` -> (name, values).
+
+    >>> parse_grid("eta=0.1:0.3:3")
+    ('eta', [0.1, 0.2, 0.3])
+    >>> parse_grid("l3=1.5,1.9")
+    ('l3', [1.5, 1.9])
+    """
+    if not isinstance(spec, str) or "=" not in spec:
+        raise ValueError(f"--grid {spec!r}: expected NAME=START:STOP:COUNT or NAME=v1,v2,...")
+    name, rhs = (x.strip() for x in spec.split("=", 1))
+    try:
+        if ":" in rhs:
+            parts = rhs.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, count = float(parts[0]), float(parts[1]), parts[2]
+            if not count.strip().lstrip("-").isdigit():
+                raise ValueError
+            count = int(count)
+            if count < 1:
+                raise ValueError(f"--grid {spec}: COUNT = {count}, expected at least 1")
+            values = np.linspace(start, stop, count).tolist() if count > 1 else [start]
+        else:
+            values = [float(v) for v in rhs.split(",") if v.strip()]
+            if not values:
+                raise ValueError
+    except ValueError as e:
+        if str(e).startswith("--grid"):
+            raise
+        raise ValueError(f"--grid {spec}: expected NAME=START:STOP:COUNT or NAME=v1,v2,... with numbers") from None
+    return name, [round(v, 12) for v in values]
+
+
+def validate_grid(grid: dict) -> dict:
+    """Names among :data:`GAINS`, at least one value each, every value in range; before any work."""
+    if not grid:
+        raise ValueError("grid: expected at least one gain to sweep")
+    out = {}
+    for name, values in grid.items():
+        if name not in GAINS:
+            raise ValueError(f"--grid {name}: unknown gain {name!r} (expected one of {', '.join(GAINS)})")
+        vals = list(np.atleast_1d(np.asarray(values, dtype=float)))
+        if not vals:
+            raise ValueError(f"--grid {name}: no values")
+        lo, hi, lo_open = RANGES.get(name, (None, None, False))
+        for v in vals:
+            try:
+                check_number(float(v), f"--grid {name}: value", lo, hi, lo_open=lo_open)
+            except ScenarioError as e:
+                raise ValueError(str(e)) from None
+        out[name] = [float(v) for v in vals]
+    return out
+
+
+class SweepResult:
+    """Rows (one dict per grid point, columns ``point``, the gains, then :data:`COLUMNS`) and settings."""
+
+    def __init__(self, rows, settings):
+        self.rows = rows
+        self.settings = settings
+
+    @property
+    def columns(self):
+        return ["point"] + list(self.settings["grid"]) + list(COLUMNS)
+
+    def csv_text(self) -> str:
+        lines = [",".join(self.columns)]
+        for r in self.rows:
+            lines.append(",".join(_cell(r[c]) for c in self.columns))
+        return "\n".join(lines) + "\n"
+
+    def save(self, csv_path):
+        """Write ``SWEEP.csv`` and ``SWEEP.json`` (same basename) atomically."""
+        csv_path = os.fspath(csv_path)
+        json_path = os.path.splitext(csv_path)[0] + ".json"
+        write_atomic(csv_path, self.csv_text())
+        write_atomic(json_path, json.dumps({"settings": self.settings, "rows": [_jsonrow(r) for r in self.rows]},
+                                           indent=1) + "\n")
+        return csv_path, json_path
+
+    def best(self, key="tail_mean_xi"):
+        ok = [r for r in self.rows if r["diverged"] == 0 and not math.isnan(r[key])]
+        return min(ok, key=lambda r: r[key]) if ok else None
+
+
+def _cell(v):
+    if isinstance(v, bool):
+        return str(int(v))
+    if isinstance(v, float):
+        return "" if math.isnan(v) else ("inf" if math.isinf(v) else repr(v))
+    return str(v)
+
+
+def _jsonrow(r):
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()}
+
+
+def _run_points(scenario, overrides, seeds, mean_on, mean_off):
+    """One chunk of variants (module-level, so that process pools and dask can pickle it)."""
+    out = simulate_batch(scenario, overrides=overrides, seeds=seeds, metrics_only=True,
+                         dos_mean_on=mean_on, dos_mean_off=mean_off)
+    return out.metrics
+
+
+def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=None, progress=None,
+          dos_mean_on=20.0, dos_mean_off=150.0, scenario_file=None) -> SweepResult:
+    """Run ``scenario`` over the grid of gains.
+
+    Parameters
+    ----------
+    scenario : rmfac.Scenario
+    grid : dict
+        Gain name -> values (the Cartesian product is swept, in the order given).
+    seeds : int
+        S > 0: every point runs S seeded random DoS schedules (seeds 0..S-1) and the measured
+        figures are averaged over them (the bound estimate and gamma margin take the worst seed);
+        0: the scenario's own DoS, one run per point.
+    margin : float
+        Contraction margin c of the certification.
+    executor : optional
+        Anything with ``submit(fn, *args)`` (concurrent.futures executors, dask ``Client``).
+    points_per_task : int, optional
+        Grid points per task (default: the grid split in about 4 tasks per worker, or all at once).
+    progress : callable(done, total), optional
+        Called with the number of grid points done.
+    """
+    grid = validate_grid(grid)
+    if not isinstance(seeds, (int, np.integer)) or seeds < 0:
+        raise ValueError(f"seeds: expected a number of seeds >= 0, got {seeds!r}")
+    if not 0 <= margin < 1:
+        raise ValueError(f"margin: expected a number in [0, 1), got {margin!r}")
+    names = list(grid)
+    points = list(itertools.product(*(grid[n] for n in names)))
+    P, S = len(points), int(seeds)
+    reps = max(S, 1)
+    values = np.array(points, dtype=float).reshape(P, len(names))
+    overrides = {n: np.repeat(values[:, j], reps) for j, n in enumerate(names)}
+    seed_arr = np.tile(np.arange(S, dtype=np.int64), P) if S else None
+    # the a priori part: the reduced observer map of each point's l1..l8
+    base_l = np.asarray(scenario.controller.l if scenario.controller.l is not None else np.zeros(8), dtype=float)
+    L = np.tile(base_l, (P, 1))
+    for j, n in enumerate(names):
+        if n.startswith("l"):
+            L[:, int(n[1:]) - 1] = values[:, j]
+    radius = np.asarray(spectral_radius_over(L), dtype=float).reshape(P)
+    t0 = time.perf_counter()
+    if points_per_task is None:
+        workers = getattr(executor, "_max_workers", None) or 2
+        points_per_task = P if executor is None else max(1, math.ceil(P / (4 * workers)))
+    chunks = [(lo, min(P, lo + points_per_task)) for lo in range(0, P, points_per_task)]
+    metrics = [None] * len(chunks)
+
+    def args(lo, hi):
+        sl = slice(lo * reps, hi * reps)
+        return (scenario, {n: v[sl] for n, v in overrides.items()}, None if seed_arr is None else seed_arr[sl],
+                dos_mean_on, dos_mean_off)
+
+    done = 0
+    if executor is None:
+        for j, (lo, hi) in enumerate(chunks):
+            metrics[j] = _run_points(*args(lo, hi))
+            done += hi - lo
+            if progress is not None:
+                progress(done, P)
+    else:
+        futures = [executor.submit(_run_points, *args(lo, hi)) for lo, hi in chunks]
+        for j, f in enumerate(futures):
+            metrics[j] = f.result()
+            done += chunks[j][1] - chunks[j][0]
+            if progress is not None:
+                progress(done, P)
+    m = {k: np.concatenate([c[k] for c in metrics]).reshape(P, reps) for k in metrics[0]}
+    rows = []
+    with np.errstate(invalid="ignore"), _quiet_nanmean():
+        for p in range(P):
+            div = ~np.isnan(m["diverged_at"][p])
+            gam = np.nanmax(m["max_gamma_radius"][p]) if not np.all(np.isnan(m["max_gamma_radius"][p])) else np.nan
+            row = {"point": p, **{n: float(values[p, j]) for j, n in enumerate(names)}, "seeds": S}
+            cert_obs = bool(radius[p] <= 1 - margin)
+            cert_traj = bool(not div.any() and gam <= 1 - margin)
+            row.update(certified=cert_obs and cert_traj, certified_observer=cert_obs,
+                       observer_radius=float(radius[p]), certified_trajectory=cert_traj,
+                       gamma_margin=float(1 - gam), bound_estimate=float(np.max(m["bound_estimate"][p])))
+            for k in ("tail_max_xi", "tail_mean_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_tracking"):
+                row[k] = float(np.nanmean(m[k][p]))
+            st = m["settling_step"][p]
+            row["settling_step"] = float(np.mean(st)) if not np.isnan(st).any() else float("nan")
+            row["diverged"] = float(np.mean(div))
+            rows.append(row)
+    from rmfac import __version__
+
+    settings = {"scenario_file": scenario_file, "scenario": scenario.to_dict(), "grid": grid, "seeds": S,
+                "margin": float(margin), "dos_mean_on": float(dos_mean_on), "dos_mean_off": float(dos_mean_off),
+                "version": __version__, "elapsed_s": time.perf_counter() - t0, "runs": P * reps,
+                "tasks": len(chunks), "executor": None if executor is None else type(executor).__name__}
+    return SweepResult(rows, settings)
+
+
+class _quiet_nanmean:
+    def __enter__(self):
+        import warnings
+
+        self._w = warnings.catch_warnings()
+        self._w.__enter__()
+        warnings.simplefilter("ignore", RuntimeWarning)
+
+    def __exit__(self, *a):
+        return self._w.__exit__(*a)

@@ -1,0 +1,101 @@
+"""Sweeps: equal to single runs, executors equal sequential, bad grids, the CLI."""
+import json
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+import pytest
+
+import rmfac
+from analysis.observer import reduced_spectral_radius
+from analysis.sweep import parse_grid, sweep, validate_grid
+from rmfac.cli import main
+
+LF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples", "scenarios", "leader_follower.toml")
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return rmfac.paper_scenario("leader-follower", steps=200)
+
+
+def test_points_equal_single_runs(scenario):
+    sw = sweep(scenario, {"eta": [0.05, 0.2], "l3": [1.5, 1.9]}, margin=0.02)
+    assert [(r["eta"], r["l3"]) for r in sw.rows] == [(0.05, 1.5), (0.05, 1.9), (0.2, 1.5), (0.2, 1.9)]
+    for r in sw.rows:
+        l = list(scenario.controller.l)  # noqa: E741
+        l[2] = r["l3"]
+        res = rmfac.simulate(scenario.replace_controller(eta=r["eta"], l=l), engine="control")
+        m = res.metrics
+        np.testing.assert_allclose(r["tail_mean_xi"], m["tail_mean_xi"], rtol=1e-10)
+        np.testing.assert_allclose(r["tail_max_chit"], m["tail_max_chit"], rtol=1e-10)
+        np.testing.assert_allclose(r["gamma_margin"], 1 - m["max_gamma_radius"], rtol=1e-10)
+        np.testing.assert_allclose(r["observer_radius"], reduced_spectral_radius(l), rtol=1e-12)
+        assert r["certified_trajectory"] == (m["max_gamma_radius"] <= 0.98)
+        assert r["certified"] == (r["certified_trajectory"] and r["observer_radius"] <= 0.98)
+
+
+def test_seeds_average(scenario):
+    sw = sweep(scenario, {"eta": [0.1]}, seeds=3)
+    runs = rmfac.simulate_batch(scenario, overrides={"eta": [0.1] * 3}, seeds=[0, 1, 2], metrics_only=True)
+    np.testing.assert_allclose(sw.rows[0]["tail_mean_xi"], runs.metrics["tail_mean_xi"].mean(), rtol=1e-12)
+    np.testing.assert_allclose(sw.rows[0]["bound_estimate"], runs.metrics["bound_estimate"].max(), rtol=1e-12)
+    assert sw.settings["runs"] == 3
+
+
+def test_process_pool_equals_sequential(scenario):
+    grid = {"eta": [0.05, 0.1, 0.2], "mu": [0.5, 2.0]}
+    a = sweep(scenario, grid, seeds=2)
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
+        b = sweep(scenario, grid, seeds=2, executor=ex, points_per_task=2)
+    assert a.csv_text() == b.csv_text() and b.settings["tasks"] == 3
+
+
+def test_dask_local_cluster_equals_sequential(scenario):
+    distributed = pytest.importorskip("distributed")
+    grid = {"eta": [0.05, 0.1, 0.2]}
+    a = sweep(scenario, grid, seeds=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cl, \
+            distributed.Client(cl) as client:
+        b = sweep(scenario, grid, seeds=2, executor=client, points_per_task=1)
+    assert a.csv_text() == b.csv_text() and b.settings["tasks"] == 3
+
+
+@pytest.mark.parametrize("spec,msg", [
+    ("gamma=0:1:3", "unknown gain 'gamma'"),
+    ("eta=0.1:0.3:0", "COUNT = 0, expected at least 1"),
+    ("eta=0.5,1.5", r"--grid eta: value = 1.5: expected a finite number in \(0, 1\]"),
+    ("mu=-1,1", r"--grid mu: value = -1.0"),
+    ("eta", "expected NAME=START:STOP:COUNT"),
+    ("eta=a:b:c", "with numbers"),
+])
+def test_bad_grids(spec, msg):
+    with pytest.raises(ValueError, match=msg):
+        validate_grid(dict([parse_grid(spec)]))
+
+
+def test_parse_grid_by_hand():
+    assert parse_grid("l3=1:2:5") == ("l3", [1.0, 1.25, 1.5, 1.75, 2.0])
+    assert parse_grid("eta=0.2:0.2:1") == ("eta", [0.2])
+
+
+def test_cli_sweep_writes_csv_and_json(tmp_path, capsys):
+    f = tmp_path / "lf.toml"
+    f.write_text(open(LF).read().replace("steps = 1500", "steps = 150"))
+    out = tmp_path / "sw.csv"
+    assert main(["sweep", str(f), "--grid", "eta=0.05:0.2:3", "--grid", "l3=1.5,1.9", "--seeds", "2",
+                 "--out", str(out)]) == 0
+    lines = out.read_text().strip().splitlines()
+    assert lines[0].startswith("point,eta,l3,seeds,certified") and len(lines) == 7
+    d = json.loads((tmp_path / "sw.json").read_text())
+    assert d["settings"]["grid"] == {"eta": [0.05, 0.125, 0.2], "l3": [1.5, 1.9]} and len(d["rows"]) == 6
+    cap = capsys.readouterr()
+    assert "certified points" in cap.out and "sweep" in cap.err
+    # bad grids: clear errors before any work, nothing written
+    bad = tmp_path / "bad.csv"
+    assert main(["sweep", str(f), "--grid", "zeta=0:1:2", "--out", str(bad)]) == 2
+    assert main(["sweep", str(f), "--grid", "eta=0.1:0.2:0", "--out", str(bad)]) == 2
+    assert main(["sweep", str(f), "--grid", "eta=2", "--out", str(bad)]) == 2
+    assert "unknown gain" in capsys.readouterr().err
+    assert not bad.exists() and not (tmp_path / "bad.json").exists()
