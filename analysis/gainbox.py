@@ -147,6 +147,13 @@ class GainBox:
         """True if the status is ``"certified"``."""
         return self.status == "certified"
 
+    @property
+    def chebyshev_center(self):
+        """The centre of the box (the point deepest inside it; None when there is no box)."""
+        if self.lower is None or self.upper is None:
+            return None
+        return 0.5 * (np.asarray(self.lower, dtype=float) + np.asarray(self.upper, dtype=float))
+
     def contains(self, l):
         """Whether gains l lie in the certified box (False when there is none).
 

@@ -182,3 +182,15 @@ def test_box_vertices_order():
     assert_allclose(weights.sum(), 1.0)
     Rv = np.array([ob.reduced_map(v) for v in gb.box_vertices(lo, hi)])
     assert_allclose(np.tensordot(weights, Rv, axes=1), ob.reduced_map(lo + t * (hi - lo)), atol=1e-13)
+
+
+def test_chebyshev_center_is_inside_the_certified_box():
+    from analysis import observer_gain_box
+    from rmfac.scenario import PAPER_L
+
+    box = observer_gain_box(PAPER_L, margin=0.05)
+    c = box.chebyshev_center
+    np.testing.assert_allclose(c, (np.asarray(box.lower) + np.asarray(box.upper)) / 2, rtol=0, atol=0)
+    assert box.contains(c)
+    bad = observer_gain_box([0.14, 0.97, 0.0, 0.53, 0.25, 0.0, 0.64, 0.80], domain=None)
+    assert bad.status == "infeasible" and bad.chebyshev_center is None
