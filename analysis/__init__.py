@@ -9,7 +9,9 @@ regions and verifiable certificates. This package imports :mod:`rmfac`, never th
 - :func:`eta_mu_region`, :func:`largest_margin`, :func:`rho_lambda_region` (LP regions);
 - :func:`dos_assumptions` (Assumptions 6-7), :func:`graph_checks` (Assumption 1, L + G);
 - :func:`bound_estimate` (the ultimate bound of the proof from measured quantities);
-- :func:`certify` (all of it, per agent, as a JSON-able certificate).
+- :func:`certify` (all of it, per agent, as a JSON-able certificate);
+- :func:`sweep` (bound-versus-gain sweeps on the batched engine, any executor) and
+  :func:`make_report` (HTML + Markdown report of a sweep).
 
 Examples
 --------
@@ -26,8 +28,10 @@ from .graph import graph_checks
 from .observer import best_gains, observer_error_map, reduced_map, reduced_spectral_radius
 from .ppjm import ppjm_contraction
 from .regions import eta_mu_region, largest_margin, rho_lambda_region
+from .report import make_report
+from .sweep import sweep
 
 __all__ = ["bound_estimate", "Certificate", "certify", "dos_assumptions", "observer_gain_box", "common_norm",
            "gamma_checks", "gamma_matrices", "induced_norm", "graph_checks", "best_gains", "observer_error_map",
            "reduced_map", "reduced_spectral_radius", "ppjm_contraction", "eta_mu_region", "largest_margin",
-           "rho_lambda_region"]
+           "rho_lambda_region", "make_report", "sweep"]
