@@ -66,7 +66,8 @@ def _comparison_figure(results, name, attacks):
 def _summary(results, steps, engine):
     lines = ["# rmfac reproduce: the paper's two scenarios", "",
              f"Steps: {steps}; engine: `{engine}`; gains eta = rho = 0.1, lambda = mu = 1, "
-             f"l1..l8 = {list(PAPER_L)} (chosen with the analysis tools: examples/choose_gains.py); DoS on every agent and component in "
+             f"l1..l8 = {list(PAPER_L)} (chosen with the analysis tools: examples/choose_gains.py); "
+             "DoS on every agent and component in "
              "[150,190), [420,440), [640,700), [880,900), [1150,1220), [1400,1420); "
              "disturbance on in every case. The tail is the last 20 % of the steps; "
              "the tracking error is ||y_i - y0|| (leader-follower) or ||y_i - mean_j y_j|| (leaderless).", "",
