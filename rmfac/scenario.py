@@ -328,10 +328,9 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
     if "disturbance" in d:
         dt_ = d["disturbance"]
         _check_keys(dt_, "disturbance")
+        period = check_number(dt_.get("period", 1500), "disturbance.period", 0, lo_open=True)  # checked, even if unused
         if _model(dt_, "disturbance", ("paper", "none")) == "paper":
-            dist = PaperDisturbance(check_number(dt_.get("period", 1500), "disturbance.period", 0, lo_open=True))
-        elif "period" in dt_:
-            raise ScenarioError("disturbance.period: only meaningful with model = \"paper\"")
+            dist = PaperDisturbance(period)
 
     fdi, dos = None, DosSchedule()
     if "attack" in d:
@@ -340,10 +339,9 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
         if "fdi" in at:
             ft = at["fdi"]
             _check_keys(ft, "attack.fdi")
+            period = check_number(ft.get("period", 1500), "attack.fdi.period", 0, lo_open=True)
             if _model(ft, "attack.fdi", ("paper", "none")) == "paper":
-                fdi = PaperFDI(check_number(ft.get("period", 1500), "attack.fdi.period", 0, lo_open=True))
-            elif "period" in ft:
-                raise ScenarioError("attack.fdi.period: only meaningful with model = \"paper\"")
+                fdi = PaperFDI(period)
         if "dos" in at:
             blocks = at["dos"]
             if not isinstance(blocks, list):

@@ -58,6 +58,9 @@ def run(sc):
     chih, thh, dh, deh = (np.zeros((N, n)) for _ in range(4))
     out = {k: [] for k in ("y", "u", "xi", "xi_measured", "chi", "phi_hat", "reset", "chi_hat", "chi_tilde")}
     for k in range(T):
+        if not np.all(np.abs(y) <= 1e6):         # diverged: stop (the engines hold NaN from here on)
+            out["diverged_at"] = k
+            break
         out["y"].append(y.copy())
         y0 = None
         if leader is not None:
@@ -117,5 +120,10 @@ def run(sc):
         out["chi_hat"].append(np.array(row["chih"]))
         out["chi_tilde"].append(np.array(row["chit"]))
         y = y_next
-    out["y"].append(y.copy())
-    return {k: np.array(v) for k, v in out.items()}
+    else:
+        out["y"].append(y.copy())
+        out["diverged_at"] = None if np.all(np.abs(y) <= 1e6) else T
+    div = out.pop("diverged_at")
+    arrays = {k: np.array(v) for k, v in out.items()}
+    arrays["diverged_at"] = div
+    return arrays

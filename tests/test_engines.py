@@ -45,7 +45,7 @@ def scenarios(draw):
     for _ in range(draw(st.integers(0, N))):
         i, j = draw(st.integers(0, N - 1)), draw(st.integers(0, N - 1))
         if i != j:
-            A[i, j] = draw(st.floats(0.0, 1.5))
+            A[i, j] += draw(st.floats(0.0, 1.5))
     g = np.zeros(N)
     if leader:
         g[order[0]] = draw(st.floats(0.5, 2.0))

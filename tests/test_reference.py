@@ -10,7 +10,7 @@ from rmfac.kernel import SCHEMES
 def _compare(sc, engine, rtol=1e-9):
     ref = run(sc.to_dict())
     res = rmfac.simulate(sc, engine=engine)
-    assert res.diverged_at is None
+    assert res.diverged_at is None and ref.pop("diverged_at") is None
     for k, v in ref.items():
         if k in ("chi_hat", "chi_tilde") and sc.controller.scheme != "resilient":
             continue
@@ -37,3 +37,70 @@ def test_reference_options():
     sc = sc.replace(dos=[rmfac.DosBlock([[20, 60], [100, 130]], agents=[1, 4], components=[0]),
                          rmfac.DosBlock([[50, 80]], agents="all", components=[1])])
     _compare(sc, "batch")
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+from test_engines import EXAMPLES  # noqa: E402
+
+
+@st.composite
+def paper_plant_scenarios(draw):
+    N = draw(st.integers(1, 4))
+    A = np.zeros((N, N))
+    order = draw(st.permutations(range(N)))
+    for pos in range(1, N):
+        A[order[pos], order[draw(st.integers(0, pos - 1))]] = draw(st.floats(0.2, 2.0))
+    for _ in range(draw(st.integers(0, N))):
+        i, j = draw(st.integers(0, N - 1)), draw(st.integers(0, N - 1))
+        if i != j:
+            A[i, j] += draw(st.floats(0.0, 1.5))
+    leader = draw(st.booleans())
+    g = np.zeros(N)
+    if leader:
+        g[order[0]] = draw(st.floats(0.5, 2.0))
+    steps = draw(st.integers(5, 60))
+    d = {
+        "steps": steps,
+        "graph": {"adjacency": A.tolist(), "pinning": g.tolist()},
+        "plant": {"model": "paper", "weights": [[draw(st.floats(0.5, 3.0)) for _ in range(5)] for _ in range(N)],
+                  "initial_output": [[draw(st.floats(-2, 2)) for _ in range(2)] for _ in range(N)]},
+        "disturbance": {"model": draw(st.sampled_from(["paper", "none"]))},
+        "attack": {"fdi": {"model": draw(st.sampled_from(["paper", "none"])),
+                           "period": draw(st.sampled_from([100.0, 1500.0]))},
+                   "dos": [{"intervals": [[s, s + draw(st.integers(1, 15))]],
+                            "agents": draw(st.sampled_from(["all", [0]])),
+                            "components": draw(st.sampled_from(["all", [1]]))}
+                           for s in draw(st.lists(st.integers(0, steps), max_size=2))]},
+        "controller": {"scheme": draw(st.sampled_from(list(SCHEMES))), "eta": draw(st.floats(0.01, 1.0)),
+                       "rho": draw(st.floats(0.01, 1.0)), "lambda": draw(st.floats(0.1, 5.0)),
+                       "mu": draw(st.floats(0.1, 5.0)), "l": [draw(st.floats(0.0, 1.9)) for _ in range(8)],
+                       "eps2": draw(st.sampled_from([0.0, 1e-5, 1e-3])),
+                       "matrix_norm": draw(st.sampled_from(["2", "fro"])),
+                       "u_init": [[draw(st.floats(-1, 1)) for _ in range(2)] for _ in range(N)]},
+    }
+    if d["disturbance"]["model"] == "none":
+        del d["disturbance"]
+    if leader:
+        d["leader"] = {"starts": [0, steps // 2 + 1], "values": [[1.0, 2.0], [-0.5, 0.5]]}
+    return rmfac.scenario_from_dict(d)
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(paper_plant_scenarios())
+def test_random_scenarios_match_reference(sc):
+    ref = run(sc.to_dict())
+    res = rmfac.simulate(sc, engine="batch")
+    assert res.diverged_at == ref.pop("diverged_at")
+    # compare the steps both have: all of them, or those before the divergence step
+    k = res.steps + 1 if res.diverged_at is None else res.diverged_at
+    got = {key: res.arrays[key][:k] for key in ref if key in res.arrays}
+    ref = {key: v[:k] for key, v in ref.items() if key in got}
+    for key, v in ref.items():
+        if key in ("chi_hat", "chi_tilde") and sc.controller.scheme != "resilient":
+            continue
+        v = v.astype(float)
+        if v.size == 0:
+            continue
+        scale = max(1.0, float(np.max(np.abs(v))))
+        np.testing.assert_allclose(got[key].astype(float), v, rtol=0, atol=1e-9 * scale, err_msg=key)
