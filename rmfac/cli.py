@@ -88,10 +88,18 @@ def _simulate(args):
         sc = load_scenario(args.file)
     except ScenarioError as e:
         return fail(str(e))
+    from tqdm import tqdm
+
     t = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught:
+    with warnings.catch_warnings(record=True) as caught, \
+            tqdm(total=sc.steps, unit="step", file=sys.stderr, desc="simulate", mininterval=0.5,
+                 disable=args.engine != "control") as bar:
         warnings.simplefilter("always", RuntimeWarning)
-        res = simulate(sc, engine=args.engine)
+
+        def progress(done, total):
+            bar.update(done - bar.n)
+
+        res = simulate(sc, engine=args.engine, progress=progress)
     for w in caught:
         print(f"rmfac: warning: {w.message}", file=sys.stderr)
     res.save(out)

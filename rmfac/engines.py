@@ -33,7 +33,7 @@ def _run_control(sc, progress=None):
     a = {k: (v if k == "y0" else v[0]) for k, v in _allocate(sc, 1).items()}
     a["dos"] = sc.dos_flags()
     T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
-    sys = build_closed_loop(sc, guard=True)
+    sys = build_closed_loop(sc, guard=True, progress=progress)
     t, U = input_signals(sc)
     resp = ct.input_output_response(sys, t, U, X0=sys.x0)
     Y = np.asarray(resp.outputs)
@@ -68,8 +68,8 @@ def simulate(scenario, engine="control", progress=None):
     engine : {"control", "batch"}
         ``control``: the python-control closed loop; ``batch``: the batched
         engine (compiled). They agree to 1e-12.
-    progress : callable, optional
-        Unused for now (kept for API stability).
+    progress : callable(done, total), optional
+        Called after each step by the control engine (the batch engine is done in milliseconds).
 
     Returns
     -------

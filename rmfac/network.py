@@ -35,7 +35,7 @@ from .results import DIVERGENCE_LIMIT
 OBSERVER_SIGNALS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
 
 
-def _guarded_plant(sys, limit=DIVERGENCE_LIMIT):
+def _guarded_plant(sys, limit=DIVERGENCE_LIMIT, progress=None, steps=None):
     """The plant with an extra output ``alive`` (0 once y has a non-finite
     entry or one beyond ``limit``), whose y then reads 0: a diverged agent
     stops feeding non-finite numbers into the interconnection (the engines
@@ -46,12 +46,17 @@ def _guarded_plant(sys, limit=DIVERGENCE_LIMIT):
         ok = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.abs(y) <= limit))
         return np.concatenate([y, [1.0]]) if ok else np.zeros(y.size + 1)
 
-    return ct.nlsys(lambda t, x, u, p: sys._rhs(t, x, u), out, inputs=sys.input_labels,
+    def upd(t, x, u, p):
+        if progress is not None and t < steps:      # called once per step by the interconnection's update
+            progress(int(t) + 1, steps)
+        return sys._rhs(t, x, u)
+
+    return ct.nlsys(upd, out, inputs=sys.input_labels,
                     outputs=sys.output_labels + ["alive"], states=sys.state_labels, dt=True, name=sys.name,
                     params=sys.params)
 
 
-def build_closed_loop(scenario, guard=False):
+def build_closed_loop(scenario, guard=False, progress=None):
     """The scenario's closed loop built with ``control.interconnect``.
 
     Parameters
@@ -61,6 +66,8 @@ def build_closed_loop(scenario, guard=False):
         Used by ``simulate(engine="control")``: plants read 0 after they
         diverge and controllers clip non-finite outputs, so that a diverging
         run finishes and is masked from its divergence step on.
+    progress : callable(done, total), optional
+        With ``guard``: called once per simulated step (by agent 0's plant update).
 
     Returns
     -------
@@ -77,7 +84,7 @@ def build_closed_loop(scenario, guard=False):
     plants, fdis, doss, ctrls = [], [], [], []
     for i in range(N):
         p = sc.plant.system(i, f"agent{i}")
-        plants.append(_guarded_plant(p) if guard else p)
+        plants.append(_guarded_plant(p, progress=progress if i == 0 else None, steps=sc.steps) if guard else p)
         fdis.append(fdi_channel(sc.fdi.for_agent(i), n, name=f"fdi{i}"))
         doss.append(dos_observer(n, hold=(scheme != "mfac"), name=f"dos{i}"))
         ctrls.append(resilient_controller(n, m, scheme=scheme, params=gain_params(gains), phi0=c.phi0,

@@ -149,3 +149,16 @@ def test_console_script_help():
     assert "simulate" in out and "reproduce" in out
     out = subprocess.run([exe, "simulate", "--help"], capture_output=True, text=True, check=True).stdout
     assert "--engine" in out and "--out" in out
+
+
+def test_simulate_control_shows_progress(tmp_path, capsys):
+    f = _short(tmp_path, steps=30)
+    assert main(["simulate", f, "--out", str(tmp_path / "r.npz"), "--engine", "control"]) == 0
+    assert "30/30" in capsys.readouterr().err
+
+
+def test_progress_callback_counts_every_step():
+    seen = []
+    rmfac.simulate(rmfac.paper_scenario("leaderless", steps=12), engine="control",
+                   progress=lambda done, total: seen.append((done, total)))
+    assert seen == [(k, 12) for k in range(1, 13)]
