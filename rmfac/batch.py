@@ -320,13 +320,10 @@ class BatchResult:
 
 # ============================================================================ preparing variants
 
-def _check_values(name, values, B):
-    arr = np.asarray(values, dtype=float) if not isinstance(values, (list, tuple)) or name != "dos" else values
-    if name == "dos":
-        if len(values) != B or not all(isinstance(v, DosSchedule) for v in values):
-            raise ValueError(f"overrides['dos']: expected a list of {B} DosSchedule objects")
-        return list(values)
-    return arr
+def _check_dos(values, B):
+    if len(values) != B or not all(isinstance(v, DosSchedule) for v in values):
+        raise ValueError(f"overrides['dos']: expected a list of {B} DosSchedule objects")
+    return list(values)
 
 
 def _batch_size(overrides, seeds):
@@ -372,7 +369,7 @@ def validate_overrides(scenario, overrides, seeds):
     out = {}
     for k, v in overrides.items():
         if k == "dos":
-            out[k] = _check_values(k, v, B)
+            out[k] = _check_dos(v, B)
             continue
         if k in GAIN_OVERRIDES or k == "fdi_phase":
             lo, hi, lo_open = ranges.get(k, (None, None, False))
