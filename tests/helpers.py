@@ -14,3 +14,23 @@ def assert_results_equal(a, b, rtol=1e-12):
         scale = max(1.0, float(np.max(np.abs(x[fin]), initial=0.0)))
         np.testing.assert_allclose(x[fin], y[fin], rtol=0, atol=rtol * scale, err_msg=name)
     assert a.diverged_at == b.diverged_at
+
+
+def random_graph(draw, N):
+    """A hypothesis-drawn valid graph: a random spanning tree (each agent but the root hears an agent
+    earlier in a random order), extra edges added on top, and the root pinned to a leader or not.
+    Returns (adjacency, pinning)."""
+    from hypothesis import strategies as st
+
+    A = np.zeros((N, N))
+    order = draw(st.permutations(range(N)))
+    for pos in range(1, N):
+        A[order[pos], order[draw(st.integers(0, pos - 1))]] = draw(st.floats(0.2, 2.0))
+    for _ in range(draw(st.integers(0, N))):
+        i, j = draw(st.integers(0, N - 1)), draw(st.integers(0, N - 1))
+        if i != j:
+            A[i, j] += draw(st.floats(0.0, 1.5))
+    g = np.zeros(N)
+    if draw(st.booleans()):
+        g[order[0]] = draw(st.floats(0.5, 2.0))
+    return A, g

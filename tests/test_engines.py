@@ -6,7 +6,7 @@ import warnings
 import control as ct
 import numpy as np
 import pytest
-from helpers import assert_results_equal
+from helpers import assert_results_equal, random_graph
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -36,19 +36,8 @@ def test_control_equals_batch_full_paper(name, scheme):
 @st.composite
 def scenarios(draw):
     N = draw(st.integers(1, 4))
-    leader = draw(st.booleans())
-    # a random spanning tree (each agent i > 0 hears some earlier agent), then extra edges
-    A = np.zeros((N, N))
-    order = draw(st.permutations(range(N)))
-    for pos in range(1, N):
-        A[order[pos], order[draw(st.integers(0, pos - 1))]] = draw(st.floats(0.2, 2.0))
-    for _ in range(draw(st.integers(0, N))):
-        i, j = draw(st.integers(0, N - 1)), draw(st.integers(0, N - 1))
-        if i != j:
-            A[i, j] += draw(st.floats(0.0, 1.5))
-    g = np.zeros(N)
-    if leader:
-        g[order[0]] = draw(st.floats(0.5, 2.0))
+    A, g = random_graph(draw, N)
+    leader = bool(np.any(g > 0))
     steps = draw(st.integers(5, 40))
     plant_kind = draw(st.sampled_from(["paper", "function"]))
     if plant_kind == "paper":

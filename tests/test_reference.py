@@ -1,6 +1,7 @@
 """rmfac against an independent plain implementation of ALGORITHM.md (tests/reference.py)."""
 import numpy as np
 import pytest
+from helpers import random_graph
 from reference import run
 
 import rmfac
@@ -47,18 +48,8 @@ from test_engines import EXAMPLES  # noqa: E402
 @st.composite
 def paper_plant_scenarios(draw):
     N = draw(st.integers(1, 4))
-    A = np.zeros((N, N))
-    order = draw(st.permutations(range(N)))
-    for pos in range(1, N):
-        A[order[pos], order[draw(st.integers(0, pos - 1))]] = draw(st.floats(0.2, 2.0))
-    for _ in range(draw(st.integers(0, N))):
-        i, j = draw(st.integers(0, N - 1)), draw(st.integers(0, N - 1))
-        if i != j:
-            A[i, j] += draw(st.floats(0.0, 1.5))
-    leader = draw(st.booleans())
-    g = np.zeros(N)
-    if leader:
-        g[order[0]] = draw(st.floats(0.5, 2.0))
+    A, g = random_graph(draw, N)
+    leader = bool(np.any(g > 0))
     steps = draw(st.integers(5, 60))
     d = {
         "steps": steps,
