@@ -39,11 +39,11 @@ import tempfile
 
 import numpy as np
 
-GAIN_NAMES = ("eta", "rho", "lambda", "mu") + tuple(f"l{i}" for i in range(1, 9))
+from .sweep import COLUMNS, GAINS
 
-REQUIRED_COLUMNS = ("point", "seeds", "certified", "certified_observer", "observer_radius", "certified_trajectory",
-                    "gamma_margin", "bound_estimate", "tail_max_xi", "tail_mean_xi", "tail_max_chit",
-                    "tail_mean_chit", "tail_rms_tracking", "settling_step", "diverged")
+# the sweep file's contract is defined once, in analysis.sweep
+GAIN_NAMES = GAINS
+REQUIRED_COLUMNS = ("point",) + COLUMNS
 
 _INT_COLUMNS = ("point", "seeds", "certified", "certified_observer", "certified_trajectory")
 
