@@ -41,9 +41,12 @@ from .errors import ScenarioError
 from .kernel import (
     NORM_CODE,
     SCHEME_CODE,
+    Ctl,
+    Params,
     controller_lane,
     hold_lane,
     jit,
+    neighbor_lists,
     neighborhood_lane,
     norm_lane,
     singular_extremes,
@@ -68,35 +71,6 @@ BOUND_METRICS = ("psi1", "varpi", "bound_estimate")
 
 
 # ============================================================================ compiled parts
-
-class Params(NamedTuple):
-    """Per-variant gains: ``eta`` (B, Ly+Lu), ``rho`` .. ``eps2`` (B,), ``l`` (B, 8), ``phi0`` (B, n, L)."""
-
-    eta: np.ndarray
-    rho: np.ndarray
-    lam: np.ndarray
-    mu: np.ndarray
-    l: np.ndarray  # noqa: E741
-    phi0: np.ndarray
-    eps1: np.ndarray
-    eps2: np.ndarray
-
-
-class Ctl(NamedTuple):
-    """The controller states of every variant and agent (:class:`rmfac.kernel.State`, leading axes B, N)."""
-
-    u: np.ndarray
-    du: np.ndarray
-    du_past: np.ndarray
-    dy: np.ndarray
-    y_prev: np.ndarray
-    phi: np.ndarray
-    chi_prev: np.ndarray
-    chih: np.ndarray
-    thh: np.ndarray
-    dh: np.ndarray
-    deh: np.ndarray
-
 
 class Opts(NamedTuple):
     """Run-wide settings of the compiled loops."""
@@ -143,37 +117,35 @@ class Scratch(NamedTuple):
     hv: np.ndarray      # (L,) H(k-1)
     delta: np.ndarray   # (N, n) injected FDI
     yt: np.ndarray      # (N, n) attacked measurements
+    mean: np.ndarray    # (n,) the mean output (leaderless metrics)
 
 
 @jit
 def new_scratch(N, n, L):
     return Scratch(np.empty((N, n)), np.empty((N, n)), np.empty((N, n)), np.empty((4, N, n)), np.empty((N, n)),
-                   np.empty(N, dtype=np.bool_), np.empty(L), np.zeros((N, n)), np.empty((N, n)))
+                   np.empty(N, dtype=np.bool_), np.empty(L), np.zeros((N, n)), np.empty((N, n)), np.empty(n))
 
 
 @jit
-def variant_step(k, b, y, y0k, a, g, h, o, c, p, s):
+def variant_step(k, b, y, y0k, nbrs, g, h, o, c, p, s):
     """ALGORITHM.md steps 2-10 at step k for every agent of variant ``b``.
 
-    ``y``: true outputs (N, n); ``s.yt``: the attacked ones; ``h``: DoS flags
-    (N, n); the controller state ``c`` (variant b) is updated in place. Written
-    into the scratch ``s``: ``xi``, ``xa`` (true and measured neighborhood
-    errors), ``chi``, ``used`` (4, N, n: the observer hats used at step k),
-    ``chit``, ``reset`` (N,).
+    ``y``: true outputs (N, n); ``s.yt``: the attacked ones; ``nbrs``: the graph's
+    neighbour lists (indptr, nbr, w); ``h``: DoS flags (N, n); the controller state
+    ``c`` (variant b) is updated in place. Written into the scratch ``s``: ``xi``, ``xa``
+    (true and measured neighborhood errors), ``chi``, ``used`` (4, N, n: the observer
+    hats used at step k), ``chit``, ``reset`` (N,).
     """
-    neighborhood_lane(a, g, y, y0k, o.leader, s.xi)
-    neighborhood_lane(a, g, s.yt, y0k, o.leader, s.xa)
+    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, y, y0k, o.leader, s.xi)
+    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, s.yt, y0k, o.leader, s.xa)
     for i in range(y.shape[0]):
-        hold_lane(c.chi_prev[b, i], s.xa[i], h[i], o.hold, s.chi[i])
-        s.used[0, i] = c.chih[b, i]
-        s.used[1, i] = c.thh[b, i]
-        s.used[2, i] = c.dh[b, i]
-        s.used[3, i] = c.deh[b, i]
-        s.reset[i] = controller_lane(s.chi[i], s.yt[i], c.u[b, i], c.du[b, i], c.du_past[b, i], c.dy[b, i],
-                                     c.y_prev[b, i], c.phi[b, i], c.chi_prev[b, i], c.chih[b, i], c.thh[b, i],
-                                     c.dh[b, i], c.deh[b, i], p.eta[b], p.rho[b], p.lam[b], p.mu[b], p.l[b],
-                                     p.phi0[b], p.eps1[b], p.eps2[b], o.norm_kind, o.scheme, o.output, s.hv,
-                                     s.chit[i])
+        hold_lane(c.chi_prev, b, i, s.xa, h, o.hold, s.chi)
+        for q in range(y.shape[1]):
+            s.used[0, i, q] = c.chih[b, i, q]
+            s.used[1, i, q] = c.thh[b, i, q]
+            s.used[2, i, q] = c.dh[b, i, q]
+            s.used[3, i, q] = c.deh[b, i, q]
+        s.reset[i] = controller_lane(c, p, b, i, s.chi, s.yt, s.chit, s.hv, o.norm_kind, o.scheme, o.output)
 
 
 @jit
@@ -209,93 +181,82 @@ def diverged(y):
 
 
 @jit
-def accumulate_variant(k, b, y, y0k, o, c, p, s, acc, agent):
-    """:func:`accumulate` for variant b (gamma from the Phi_{Ly+1} block, the step eta_{Ly+1})."""
+def accumulate(k, b, y, y0k, o, c, p, s, acc, agent):
+    """Fold step k of variant b into its metric accumulators ``acc[b]`` and, per agent,
+    ``agent[b]`` (N, 3 + 2n): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
+    varpi = ||chih(k) - gamma(k-1) chih(k-1)|| (eq18), eps2 = max s(gamma(k)), then chit(k)
+    and gamma(k) chih(k) for the next step. gamma is taken from the Phi_{Ly+1} block and
+    the step eta_{Ly+1}."""
+    N, n = y.shape
     m = c.u.shape[2]
     Ly = c.dy.shape[2]
-    if c.phi.shape[3] == m:      # CFDL: Phi is P (contiguous, the faster specialisation)
-        accumulate(k, o.k0, o.tol, y, y0k, o.leader, s.xi, s.chit, s.used[0], c.phi[b], c.du[b],
-                   s.reset, p.eta[b, Ly], p.mu[b], p.l[b, 2], o.norm_kind, acc[b], agent[b])
-    else:
-        accumulate(k, o.k0, o.tol, y, y0k, o.leader, s.xi, s.chit, s.used[0], c.phi[b, :, :, o.c0:o.c0 + m],
-                   c.du[b], s.reset, p.eta[b, Ly], p.mu[b], p.l[b, 2], o.norm_kind, acc[b], agent[b])
-
-
-@jit
-def accumulate(k, k0, tol, y, y0k, leader, xi, chit, chih, phi, du, reset, eta, mu, l3, norm_kind, acc, agent):
-    """Fold step k of one variant into its metric accumulators ``acc`` and, per agent, ``agent``
-    (N, 3 + 2n): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17), varpi = ||chih(k) -
-    gamma(k-1) chih(k-1)|| (eq18), eps2 = max s(gamma(k)), then chit(k) and gamma(k) chih(k) for the
-    next step."""
-    N, n = y.shape
-    m = du.shape[1]
-    tail = k >= k0
+    eta, mu, l3 = p.eta[b, Ly], p.mu[b], p.l[b, 2]
+    xi, chit, chih, phi, ac, ag = s.xi, s.chit, s.used[0], c.phi, acc[b], agent[b]
+    tail = k >= o.k0
+    if not o.leader:  # leaderless: the disagreement from the mean output
+        for q in range(n):
+            ref = 0.0
+            for j in range(N):
+                ref += y[j, q]
+            s.mean[q] = ref / N
     worst = 0.0
     for i in range(N):
         sx = 0.0
         st = 0.0
         sc = 0.0
-        for c in range(n):
-            sx += xi[i, c] * xi[i, c]
-            sc += chit[i, c] * chit[i, c]
-            if leader:
-                ref = y0k[c]
-            else:  # leaderless: the disagreement from the mean output
-                ref = 0.0
-                for j in range(N):
-                    ref += y[j, c]
-                ref = ref / N
-            e = y[i, c] - ref
+        for q in range(n):
+            sx += xi[i, q] * xi[i, q]
+            sc += chit[i, q] * chit[i, q]
+            e = y[i, q] - (y0k[q] if o.leader else s.mean[q])
             st += e * e
         nx, nc, nt = math.sqrt(sx), math.sqrt(sc), math.sqrt(st)
         worst = max(worst, nt)
         if tail:
-            acc[_XI_MAX] = max(acc[_XI_MAX], nx)
-            acc[_XI_SUM] += nx
-            acc[_XI_SQ] += nx * nx
-            acc[_CT_MAX] = max(acc[_CT_MAX], nc)
-            acc[_CT_SUM] += nc
-            acc[_CT_SQ] += nc * nc
-            acc[_TR_MAX] = max(acc[_TR_MAX], nt)
-            acc[_TR_SUM] += nt
-            acc[_TR_SQ] += nt * nt
-            acc[_COUNT] += 1.0
-        if reset[i]:
-            acc[_RESETS] += 1.0
-        smax, smin = singular_extremes(phi[i])
-        nrm = smax if norm_kind == 0 else norm_lane(phi[i], 1)
+            ac[_XI_MAX] = max(ac[_XI_MAX], nx)
+            ac[_XI_SUM] += nx
+            ac[_XI_SQ] += nx * nx
+            ac[_CT_MAX] = max(ac[_CT_MAX], nc)
+            ac[_CT_SUM] += nc
+            ac[_CT_SQ] += nc * nc
+            ac[_TR_MAX] = max(ac[_TR_MAX], nt)
+            ac[_TR_SUM] += nt
+            ac[_TR_SQ] += nt * nt
+            ac[_COUNT] += 1.0
+        if s.reset[i]:
+            ac[_RESETS] += 1.0
+        smax, smin = singular_extremes(phi, b, i, o.c0, m)
+        nrm = smax if o.norm_kind == 0 else norm_lane(phi, b, i, o.c0, m, 1)
         slow = smin if n <= m else 0.0
         dd = mu + nrm * nrm
         gam = max(abs(1.0 - eta * smax * smax / dd), abs(1.0 - eta * slow * slow / dd))
-        acc[_GAMMA_MAX] = max(acc[_GAMMA_MAX], gam)
-        acc[_SIGMA_MIN] = min(acc[_SIGMA_MIN], smin)
-        ag = agent[i]
-        ag[2] = max(ag[2], gam)
+        ac[_GAMMA_MAX] = max(ac[_GAMMA_MAX], gam)
+        ac[_SIGMA_MIN] = min(ac[_SIGMA_MIN], smin)
+        ag[i, 2] = max(ag[i, 2], gam)
         if k > 0:
             sp = 0.0
             sv = 0.0
-            for c in range(n):
-                e1 = chit[i, c] - (1.0 - l3) * ag[3 + c]
-                e2 = chih[i, c] - ag[3 + n + c]
+            for q in range(n):
+                e1 = chit[i, q] - (1.0 - l3) * ag[i, 3 + q]
+                e2 = chih[i, q] - ag[i, 3 + n + q]
                 sp += e1 * e1
                 sv += e2 * e2
-            ag[0] = max(ag[0], math.sqrt(sp))
-            ag[1] = max(ag[1], math.sqrt(sv))
-        for c in range(n):
-            ag[3 + c] = chit[i, c]
+            ag[i, 0] = max(ag[i, 0], math.sqrt(sp))
+            ag[i, 1] = max(ag[i, 1], math.sqrt(sv))
+        for q in range(n):
+            ag[i, 3 + q] = chit[i, q]
             pg = 0.0
-            for q in range(m):
+            for j in range(m):
                 t = 0.0
                 for r in range(n):
-                    t += phi[i, r, q] * chih[i, r]
-                pg += phi[i, c, q] * t
-            ag[3 + n + c] = chih[i, c] - eta * pg / dd
+                    t += phi[b, i, r, o.c0 + j] * chih[i, r]
+                pg += phi[b, i, q, o.c0 + j] * t
+            ag[i, 3 + n + q] = chih[i, q] - eta * pg / dd
         sd = 0.0
-        for q in range(m):
-            sd += du[i, q] * du[i, q]
-        acc[_DU_MAX] = max(acc[_DU_MAX], math.sqrt(sd))
-    if not (worst <= tol):
-        acc[_LAST_BAD] = k
+        for j in range(m):
+            sd += c.du[b, i, j] * c.du[b, i, j]
+        ac[_DU_MAX] = max(ac[_DU_MAX], math.sqrt(sd))
+    if not (worst <= o.tol):
+        ac[_LAST_BAD] = k
 
 
 @jit
@@ -310,15 +271,15 @@ def _init_acc(acc, agent):
 
 
 @nb.njit(cache=True, parallel=True)
-def _run_paper(T, o, y_init, w, d, y0, a, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p, acc, agent, r):
+def _run_paper(T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p, acc, agent, r):
     """All variants of a paper-plant scenario with a compiled FDI program, variants in parallel."""
     for b in nb.prange(y_init.shape[0]):
-        _run_paper_variant(b, T, o, y_init, w, d, y0, a, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p,
+        _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p,
                            acc, agent, r)
 
 
 @jit
-def _run_paper_variant(b, T, o, y_init, w, d, y0, a, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p, acc,
+def _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p, acc,
                        agent, r):
     """Variant b of :func:`_run_paper` (its own function: numba's parallel loops mishandle the scratch tuple)."""
     N, n = y_init.shape[1], y_init.shape[2]
@@ -338,17 +299,17 @@ def _run_paper_variant(b, T, o, y_init, w, d, y0, a, g, H, hidx, prog, fmem, sig
         for i in range(N):
             for q in range(n):
                 s.yt[i, q] = y[i, q] + s.delta[i, q]
-        variant_step(k, b, y, y0[k], a, g, H[hidx[b], k], o, c, p, s)
-        accumulate_variant(k, b, y, y0[k], o, c, p, s, acc, agent)
+        variant_step(k, b, y, y0[k], nbrs, g, H[hidx[b], k], o, c, p, s)
+        accumulate(k, b, y, y0[k], o, c, p, s, acc, agent)
         if o.record:
             record_step(r, b, k, c, s, o.observers)
         for i in range(N):
-            paper_plant_lane(y[i], c.u[b, i], w[i], d[k, i], ynext[i])
+            paper_plant_lane(y, c.u, b, i, w, d[k], ynext)
         y[:] = ynext
 
 
 @jit
-def _step_variants(k, alive, y, yt, delta, y0k, a, g, H, hidx, o, c, p, acc, agent, r):
+def _step_variants(k, alive, y, yt, delta, y0k, nbrs, g, H, hidx, o, c, p, acc, agent, r):
     """Step k of every live variant (the Python-loop path for user plants and FDI); ``yt``/``delta`` (B, N, n)."""
     N, n = y.shape[1], y.shape[2]
     s = new_scratch(N, n, c.phi.shape[3])
@@ -356,8 +317,8 @@ def _step_variants(k, alive, y, yt, delta, y0k, a, g, H, hidx, o, c, p, acc, age
         if alive[b]:
             s.yt[:] = yt[b]
             s.delta[:] = delta[b]
-            variant_step(k, b, y[b], y0k, a, g, H[hidx[b], k], o, c, p, s)
-            accumulate_variant(k, b, y[b], y0k, o, c, p, s, acc, agent)
+            variant_step(k, b, y[b], y0k, nbrs, g, H[hidx[b], k], o, c, p, s)
+            accumulate(k, b, y[b], y0k, o, c, p, s, acc, agent)
             if o.record:
                 record_step(r, b, k, c, s, o.observers)
 
@@ -811,7 +772,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
     c = sc.controller
     L = c.phi0.shape[1]
     k0 = min(T - 1, int(np.floor(T * (1 - tail))))
-    a, g = _c(sc.graph.adjacency), _c(sc.graph.pinning)
+    nbrs, g = neighbor_lists(sc.graph.adjacency), _c(sc.graph.pinning)
     leader = not sc.leaderless
     o = Opts(scheme=SCHEME_CODE[c.scheme], hold=c.scheme != "mfac", norm_kind=NORM_CODE[c.matrix_norm],
              output=c.estimator == "output", leader=leader, k0=k0, tol=float(tol), record=rec is not None,
@@ -834,7 +795,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
             sig = np.stack([q.add for q in progs])
     fmem = fdi_memory(prog, Bc, N, n) if prog is not None else None
     if isinstance(sc.plant, PaperPlant) and prog is not None:
-        _run_paper(T, o, _c(y_init), _c(sc.plant.weights), d, y0, a, g, H, hidx, prog, fmem, sig, amp, _c(phase),
+        _run_paper(T, o, _c(y_init), _c(sc.plant.weights), d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, _c(phase),
                    use_phase, ctl, p, acc, agent, r)
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
@@ -868,7 +829,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
                 if alive[b]:
                     delta[b] = amp[b] * np.asarray(runners[b](k, y[b]), dtype=float)
         yt = y + delta
-        _step_variants(k, alive, y, yt, delta, y0[k], a, g, H, hidx, o, ctl, p, acc, agent, r)
+        _step_variants(k, alive, y, yt, delta, y0[k], nbrs, g, H, hidx, o, ctl, p, acc, agent, r)
         for b in range(Bc):
             if alive[b]:
                 x[b] = sc.plant.update(k, x[b], ctl.u[b], d[k])

@@ -117,18 +117,53 @@ class StepOutput(NamedTuple):
 
 
 # ============================================================================ compiled lanes
+#
+# The lanes index the state arrays in place (``c.u[b, i, q]``) instead of taking per-agent
+# views: a view made inside a compiled loop costs a reference-count update on every call,
+# which was most of the time of a step.
+
+class Ctl(NamedTuple):
+    """The controller states of variants b and agents i (:class:`State`, leading axes (B, N)):
+    u(k-1), du(k-1), du(k-2)..du(k-Lu) ``(B, N, Lu-1, m)``, dy(k-1)..dy(k-Ly) ``(B, N, Ly, n)``,
+    y(k-1), Phi(k-1) ``(B, N, n, L)``, chi(k-1) and the observer hats used at step k."""
+
+    u: np.ndarray
+    du: np.ndarray
+    du_past: np.ndarray
+    dy: np.ndarray
+    y_prev: np.ndarray
+    phi: np.ndarray
+    chi_prev: np.ndarray
+    chih: np.ndarray
+    thh: np.ndarray
+    dh: np.ndarray
+    deh: np.ndarray
+
+
+class Params(NamedTuple):
+    """Per-variant gains: ``eta`` (B, Ly+Lu), ``rho`` .. ``eps2`` (B,), ``l`` (B, 8), ``phi0`` (B, n, L)."""
+
+    eta: np.ndarray
+    rho: np.ndarray
+    lam: np.ndarray
+    mu: np.ndarray
+    l: np.ndarray  # noqa: E741
+    phi0: np.ndarray
+    eps1: np.ndarray
+    eps2: np.ndarray
+
 
 @lane
-def singular_extremes(phi):
-    """(largest, smallest) singular value of an n x m matrix (the smallest of
-    its min(n, m) singular values). Closed forms for min(n, m) <= 2 (free of
-    cancellation where the two values are close), LAPACK's SVD otherwise;
-    NaN for a non-finite matrix."""
-    n, m = phi.shape
+def singular_extremes(phi, b, i, c0, m):
+    """(largest, smallest) singular value of the n x m block ``phi[b, i, :, c0:c0 + m]`` (the
+    smallest of its min(n, m) singular values). Closed forms for min(n, m) <= 2 (free of
+    cancellation where the two values are close), LAPACK's SVD otherwise; NaN for a
+    non-finite matrix."""
+    n = phi.shape[2]
     ss = 0.0
     for p in range(n):
         for q in range(m):
-            ss += phi[p, q] * phi[p, q]
+            ss += phi[b, i, p, c0 + q] * phi[b, i, p, c0 + q]
     if not math.isfinite(ss):
         return math.nan, math.nan
     if n == 1 or m == 1:
@@ -136,21 +171,22 @@ def singular_extremes(phi):
         return s, s
     if n == 2 or m == 2:
         # Gram matrix G (2 x 2) of the side of size 2
+        a = bb = cc = 0.0
         if n == 2:
-            a = b = c = 0.0
             for q in range(m):
-                a += phi[0, q] * phi[0, q]
-                b += phi[1, q] * phi[1, q]
-                c += phi[0, q] * phi[1, q]
+                x0, x1 = phi[b, i, 0, c0 + q], phi[b, i, 1, c0 + q]
+                a += x0 * x0
+                bb += x1 * x1
+                cc += x0 * x1
         else:
-            a = b = c = 0.0
             for p in range(n):
-                a += phi[p, 0] * phi[p, 0]
-                b += phi[p, 1] * phi[p, 1]
-                c += phi[p, 0] * phi[p, 1]
-        lmax = 0.5 * (a + b) + math.hypot(0.5 * (a - b), c)
+                x0, x1 = phi[b, i, p, c0], phi[b, i, p, c0 + 1]
+                a += x0 * x0
+                bb += x1 * x1
+                cc += x0 * x1
+        lmax = 0.5 * (a + bb) + math.hypot(0.5 * (a - bb), cc)
         if n == 2 and m == 2:
-            det = phi[0, 0] * phi[1, 1] - phi[0, 1] * phi[1, 0]
+            det = phi[b, i, 0, c0] * phi[b, i, 1, c0 + 1] - phi[b, i, 0, c0 + 1] * phi[b, i, 1, c0]
             det2 = det * det
         else:  # Cauchy-Binet: det G = sum of the squared 2 x 2 minors
             det2 = 0.0
@@ -158,27 +194,27 @@ def singular_extremes(phi):
             for r in range(k):
                 for s in range(r + 1, k):
                     if n == 2:
-                        mnr = phi[0, r] * phi[1, s] - phi[0, s] * phi[1, r]
+                        mnr = phi[b, i, 0, c0 + r] * phi[b, i, 1, c0 + s] - phi[b, i, 0, c0 + s] * phi[b, i, 1, c0 + r]
                     else:
-                        mnr = phi[r, 0] * phi[s, 1] - phi[s, 0] * phi[r, 1]
+                        mnr = phi[b, i, r, c0] * phi[b, i, s, c0 + 1] - phi[b, i, s, c0] * phi[b, i, r, c0 + 1]
                     det2 += mnr * mnr
         smax = math.sqrt(lmax)
         smin = math.sqrt(det2 / lmax) if lmax > 0.0 else 0.0
         return smax, smin
-    sv = np.linalg.svd(np.ascontiguousarray(phi))[1]
+    sv = np.linalg.svd(np.ascontiguousarray(phi[b, i, :, c0:c0 + m]))[1]
     return sv[0], sv[-1]
 
 
 @lane
-def norm_lane(phi, norm_kind):
-    """||Phi||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1)."""
+def norm_lane(phi, b, i, c0, m, norm_kind):
+    """||phi[b, i, :, c0:c0 + m]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1)."""
     if norm_kind == 1:
         ss = 0.0
-        for p in range(phi.shape[0]):
-            for q in range(phi.shape[1]):
-                ss += phi[p, q] * phi[p, q]
+        for p in range(phi.shape[2]):
+            for q in range(m):
+                ss += phi[b, i, p, c0 + q] * phi[b, i, p, c0 + q]
         return math.sqrt(ss)
-    return singular_extremes(phi)[0]
+    return singular_extremes(phi, b, i, c0, m)[0]
 
 
 @lane
@@ -193,194 +229,213 @@ def _sign(x):
 
 
 @lane
-def hold_lane(chi_prev, xa, h, hold, out):
-    """Step 4 for one agent: out = H xa + (I - H) chi(k-1) (``hold``), or H xa."""
-    for c in range(xa.shape[0]):
-        r = h[c] * xa[c]
-        out[c] = r + (1.0 - h[c]) * chi_prev[c] if hold else r
+def hold_lane(chi_prev, b, i, xa, h, hold, out):
+    """Step 4 (eq. 9) for agent i of variant b: out_i = H xa_i + (I - H) chi(k-1) (``hold``), or H xa_i.
+    ``chi_prev``: chi(k-1) (B, N, n); ``xa``, ``h``, ``out``: (N, n)."""
+    for q in range(xa.shape[1]):
+        r = h[i, q] * xa[i, q]
+        out[i, q] = r + (1.0 - h[i, q]) * chi_prev[b, i, q] if hold else r
 
 
 @lane
-def neighborhood_lane(a, g, y, y0, leader, out):
-    """Step 2 for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
-    g_i (y0 - y_i); ``y`` (N, n); the pinning term only when ``leader``."""
+def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
+    """Step 2 (eq. 3) for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
+    g_i (y0 - y_i), the sum over the neighbour list (CSR: row i holds the j with a_ij > 0
+    in ascending order, ``nbr[indptr[i]:indptr[i+1]]`` with weights ``w``, see
+    :func:`neighbor_lists`); ``y`` (N, n); the pinning term only when ``leader``."""
     N, n = y.shape
     for i in range(N):
-        for c in range(n):
+        for q in range(n):
             acc = 0.0
-            for j in range(N):
-                if a[i, j] != 0.0:
-                    acc += a[i, j] * (y[j, c] - y[i, c])
+            for e in range(indptr[i], indptr[i + 1]):
+                acc += w[e] * (y[nbr[e], q] - y[i, q])
             if leader and g[i] != 0.0:
-                acc += g[i] * (y0[c] - y[i, c])
-            out[i, c] = acc
+                acc += g[i] * (y0[q] - y[i, q])
+            out[i, q] = acc
 
 
 @lane
-def controller_lane(chi, yk, u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh,
-                    eta, rho, lam, mu, l, phi0, eps1, eps2, norm_kind, scheme, output, hv, chit):
-    """Steps 5-10 for one agent at one step, given chi(k) (and, for the output
-    estimator, the agent's measured output ``yk`` = y(k)).
+def controller_lane(c, p, b, i, chi, yk, chit, hv, norm_kind, scheme, output):
+    """Steps 5-10 for agent i of variant b at one step, given chi(k) = ``chi[i]`` (and, for the
+    output estimator, the agent's measured output y(k) = ``yk[i]``).
 
-    The state (u(k-1), du(k-1), the older increments ``du_past`` and ``dy``,
-    ``y_prev``, Phi(k-1), chi(k-1) and the observer hats) is updated in place to
-    the values stored for step k+1; ``chit`` receives chi-tilde(k); ``hv`` is
-    scratch of length n Ly + m Lu (receives H(k-1)). Returns whether the reset
-    fired. ``scheme``: 0 resilient, 1 mfac, 2 dos-compensation (no observers:
-    the law uses chi(k)). ``output``: the output estimator of MFAC_FAMILY
-    (s(k) = dy(k), u(k) = u(k-1) + P^T [...] / (mu + ||P||^2)) instead of the
-    paper's neighbourhood estimator. ``eta`` holds eta_1 .. eta_{Ly+Lu}. With
-    Ly = 0, Lu = 1 and the neighbourhood estimator this is ALGORITHM.md to
-    the bit.
+    ``c`` (:class:`Ctl`) holds the state (u(k-1), du(k-1), the older increments
+    ``du_past`` and ``dy``, ``y_prev``, Phi(k-1), chi(k-1) and the observer hats),
+    updated in place to the values stored for step k+1; ``p`` (:class:`Params`) the
+    gains of variant b; ``chit[i]`` receives chi-tilde(k); ``hv`` is scratch of length
+    n Ly + m Lu (receives H(k-1)). Returns whether the reset fired. ``scheme``: 0
+    resilient, 1 mfac, 2 dos-compensation (no observers: the law uses chi(k)).
+    ``output``: the output estimator of the MFAC family (s(k) = dy(k), u(k) = u(k-1) +
+    P^T [...] / (mu + ||P||^2)) instead of the paper's neighbourhood estimator.
+    ``p.eta[b]`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
+    estimator this is the paper's scheme, equations (11)-(14) and (8).
     """
-    n, L = phi.shape
-    m = u.shape[0]
-    Ly = dy.shape[0]
-    Lu = du_past.shape[0] + 1
+    n, L = c.phi.shape[2], c.phi.shape[3]
+    m = c.u.shape[2]
+    Ly = c.dy.shape[2]
+    Lu = c.du_past.shape[2] + 1
     c0 = n * Ly                     # first column of the block Phi_{Ly+1} (the one multiplying du)
-    if output and y_prev[0] != y_prev[0]:   # NaN: step 0, y(-1) = y(0)
-        for p in range(n):
-            y_prev[p] = yk[p]
-    # step 5: PPJM estimate from H(k-1) = [dy(k-1) .. dy(k-Ly), du(k-1) .. du(k-Lu)] (CFDL: du(k-1) itself)
-    if L == m:
-        hv = du
-    else:
-        for j in range(Ly):
-            for p in range(n):
-                hv[j * n + p] = dy[j, p]
+    u, du, phi = c.u, c.du, c.phi
+    if output and c.y_prev[b, i, 0] != c.y_prev[b, i, 0]:   # NaN: step 0, y(-1) = y(0)
+        for r in range(n):
+            c.y_prev[b, i, r] = yk[i, r]
+    # step 5, eq. (11): PPJM estimate from H(k-1) = [dy(k-1) .. dy(k-Ly), du(k-1) .. du(k-Lu)]
+    for j in range(Ly):
+        for r in range(n):
+            hv[j * n + r] = c.dy[b, i, j, r]
+    for q in range(m):
+        hv[c0 + q] = du[b, i, q]
+    for j in range(Lu - 1):
         for q in range(m):
-            hv[c0 + q] = du[q]
-        for j in range(Lu - 1):
-            for q in range(m):
-                hv[c0 + (j + 1) * m + q] = du_past[j, q]
+            hv[c0 + (j + 1) * m + q] = c.du_past[b, i, j, q]
     vv = 0.0
     for col in range(L):
         vv += hv[col] * hv[col]
-    den = lam + vv
-    for p in range(n):
+    den = p.lam[b] + vv
+    rho = p.rho[b]
+    for r in range(n):
         pv = 0.0
         for col in range(L):
-            pv += phi[p, col] * hv[col]
-        s = (yk[p] - y_prev[p]) if output else (chi[p] - chi_prev[p])
+            pv += phi[b, i, r, col] * hv[col]
+        s = (yk[i, r] - c.y_prev[b, i, r]) if output else (chi[i, r] - c.chi_prev[b, i, r])
         resid = s - pv
         for col in range(L):
-            phi[p, col] = phi[p, col] + rho * resid * hv[col] / den
-    # step 6: reset rule (sign test on the Ly+1 block only)
+            phi[b, i, r, col] = phi[b, i, r, col] + rho * resid * hv[col] / den
+    # step 6, eq. (12): reset rule (sign test on the Ly+1 block only)
     flip = False
-    for p in range(n):
+    for r in range(n):
         for q in range(m):
-            if phi0[p, c0 + q] != 0.0 and _sign(phi[p, c0 + q]) != _sign(phi0[p, c0 + q]):
+            f0 = p.phi0[b, r, c0 + q]
+            if f0 != 0.0 and _sign(phi[b, i, r, c0 + q]) != _sign(f0):
                 flip = True
-    nrm = norm_lane(phi, norm_kind)
-    reset = nrm < eps1 or math.sqrt(vv) < eps2 or flip
+    nrm = norm_lane(phi, b, i, 0, L, norm_kind)
+    reset = nrm < p.eps1[b] or math.sqrt(vv) < p.eps2[b] or flip
     if reset:
-        for p in range(n):
+        for r in range(n):
             for col in range(L):
-                phi[p, col] = phi0[p, col]
-        nrm = norm_lane(phi, norm_kind)
-    pn = nrm if L == m else norm_lane(phi[:, c0:c0 + m], norm_kind)   # ||P||, P = Phi_{Ly+1}
-    # steps 7-8: observer error and control law
+                phi[b, i, r, col] = p.phi0[b, r, col]
+        nrm = norm_lane(phi, b, i, 0, L, norm_kind)
+    pn = nrm if L == m else norm_lane(phi, b, i, c0, m, norm_kind)   # ||P||, P = Phi_{Ly+1}
+    # steps 7-8, eqs. (13) and (8): observer error and control law
     resilient = scheme == 0
-    l1, l2, l3, l4, l5, l6, l7, l8 = l[0], l[1], l[2], l[3], l[4], l[5], l[6], l[7]
-    for p in range(n):
-        chit[p] = chi[p] - chih[p] if resilient else 0.0
-    dd = mu + pn * pn
+    lv = p.l
+    l1, l2, l3 = lv[b, 0], lv[b, 1], lv[b, 2]
+    for r in range(n):
+        chit[i, r] = chi[i, r] - c.chih[b, i, r] if resilient else 0.0
+    dd = p.mu[b] + pn * pn
     if output:
         # w = eta_{Ly+1} xi(k) - sum_j<=Ly eta_j Phi_j dy(k-j+1) - sum_j>=Ly+2 eta_j Phi_j du(k+Ly-j+1);
         # chit (zero for these schemes) is reused as scratch for w, then cleared
-        for p in range(n):
-            w = eta[Ly] * chi[p]
+        for r in range(n):
+            wv = p.eta[b, Ly] * chi[i, r]
             for j in range(Ly):             # Phi_{j+1} dy(k-j): dy(k) = yk - y_prev, then dy[j-1]
                 acc = 0.0
-                for c in range(n):
-                    dyc = (yk[c] - y_prev[c]) if j == 0 else dy[j - 1, c]
-                    acc += phi[p, j * n + c] * dyc
-                w -= eta[j] * acc
+                for q in range(n):
+                    dyc = (yk[i, q] - c.y_prev[b, i, q]) if j == 0 else c.dy[b, i, j - 1, q]
+                    acc += phi[b, i, r, j * n + q] * dyc
+                wv -= p.eta[b, j] * acc
             for j in range(1, Lu):          # Phi_{Ly+1+j} du(k-j): du(k-1) = du, then du_past[j-2]
                 acc = 0.0
                 for q in range(m):
-                    duq = du[q] if j == 1 else du_past[j - 2, q]
-                    acc += phi[p, c0 + j * m + q] * duq
-                w -= eta[Ly + j] * acc
-            chit[p] = w
+                    duq = du[b, i, q] if j == 1 else c.du_past[b, i, j - 2, q]
+                    acc += phi[b, i, r, c0 + j * m + q] * duq
+                wv -= p.eta[b, Ly + j] * acc
+            chit[i, r] = wv
         for j in range(Lu - 2, 0, -1):
             for q in range(m):
-                du_past[j, q] = du_past[j - 1, q]
+                c.du_past[b, i, j, q] = c.du_past[b, i, j - 1, q]
         if Lu > 1:
             for q in range(m):
-                du_past[0, q] = du[q]
+                c.du_past[b, i, 0, q] = du[b, i, q]
         for q in range(m):
             acc = 0.0
-            for p in range(n):
-                acc += phi[p, c0 + q] * chit[p]
-            unew = u[q] + acc / dd
-            du[q] = unew - u[q]
-            u[q] = unew
-        for p in range(n):
-            chit[p] = 0.0
+            for r in range(n):
+                acc += phi[b, i, r, c0 + q] * chit[i, r]
+            unew = u[b, i, q] + acc / dd
+            du[b, i, q] = unew - u[b, i, q]
+            u[b, i, q] = unew
+        for r in range(n):
+            chit[i, r] = 0.0
         for j in range(Ly - 1, 0, -1):
-            for p in range(n):
-                dy[j, p] = dy[j - 1, p]
+            for r in range(n):
+                c.dy[b, i, j, r] = c.dy[b, i, j - 1, r]
         if Ly > 0:
-            for p in range(n):
-                dy[0, p] = yk[p] - y_prev[p]
-        for p in range(n):
-            y_prev[p] = yk[p]
+            for r in range(n):
+                c.dy[b, i, 0, r] = yk[i, r] - c.y_prev[b, i, r]
+        for r in range(n):
+            c.y_prev[b, i, r] = yk[i, r]
     else:
-        e0 = eta[0]
+        e0 = p.eta[b, 0]
         for q in range(m):
             acc = 0.0
-            for p in range(n):
-                bracket = chih[p] + l3 * chit[p] + l1 * deh[p] + l2 * dh[p] if resilient else chi[p]
-                acc += phi[p, q] * bracket
-            unew = u[q] - e0 * (acc / dd)
-            du[q] = unew - u[q]
-            u[q] = unew
-    # step 9: observer group (simultaneous update from the values at step k; CFDL only)
+            for r in range(n):
+                if resilient:
+                    bracket = c.chih[b, i, r] + l3 * chit[i, r] + l1 * c.deh[b, i, r] + l2 * c.dh[b, i, r]
+                else:
+                    bracket = chi[i, r]
+                acc += phi[b, i, r, q] * bracket
+            unew = u[b, i, q] - e0 * (acc / dd)
+            du[b, i, q] = unew - u[b, i, q]
+            u[b, i, q] = unew
+    # step 9, eq. (14): observer group (simultaneous update from the values at step k; CFDL only)
     if resilient:
-        for p in range(n):
+        l4, l5, l6, l7, l8 = lv[b, 3], lv[b, 4], lv[b, 5], lv[b, 6], lv[b, 7]
+        for r in range(n):
             pr = 0.0
             for q in range(m):
-                pr += phi[p, q] * du[q]
-            pr = pr + thh[p]
-            c0_, t0, d0, e0_ = chih[p], thh[p], dh[p], deh[p]
-            chih[p] = c0_ + pr + l1 * e0_ + l2 * d0 + l3 * chit[p]
-            thh[p] = t0 + l4 * d0 + l5 * e0_ + l6 * chit[p]
-            dh[p] = d0 + l7 * pr
-            deh[p] = e0_ + l8 * pr
+                pr += phi[b, i, r, q] * du[b, i, q]
+            pr = pr + c.thh[b, i, r]
+            c0_, t0, d0, e0_ = c.chih[b, i, r], c.thh[b, i, r], c.dh[b, i, r], c.deh[b, i, r]
+            c.chih[b, i, r] = c0_ + pr + l1 * e0_ + l2 * d0 + l3 * chit[i, r]
+            c.thh[b, i, r] = t0 + l4 * d0 + l5 * e0_ + l6 * chit[i, r]
+            c.dh[b, i, r] = d0 + l7 * pr
+            c.deh[b, i, r] = e0_ + l8 * pr
     # step 10: store chi(k)
-    for p in range(n):
-        chi_prev[p] = chi[p]
+    for r in range(n):
+        c.chi_prev[b, i, r] = chi[i, r]
     return reset
 
 
 @jit
-def _controller_lanes(chi, yk, u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh,
-                      eta, rho, lam, mu, l, phi0, eps1, eps2, norm_kind, scheme, output, chit, reset):
-    hv = np.empty(phi.shape[2])
-    for i in range(u.shape[0]):
-        reset[i] = controller_lane(chi[i], yk[i], u[i], du[i], du_past[i], dy[i], y_prev[i], phi[i], chi_prev[i],
-                                   chih[i], thh[i], dh[i], deh[i], eta[i], rho[i], lam[i], mu[i], l[i], phi0[i],
-                                   eps1[i], eps2[i], norm_kind, scheme, output, hv, chit[i])
+def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
+    """controller_lane for every lane b (agent axis of length 1); ``chi``, ``yk``, ``chit`` (B, n)."""
+    hv = np.empty(c.phi.shape[3])
+    for b in range(c.u.shape[0]):
+        reset[b] = controller_lane(c, p, b, 0, chi[b:b + 1], yk[b:b + 1], chit[b:b + 1], hv, norm_kind, scheme,
+                                   output)
 
 
 @jit
 def _hold_lanes(chi_prev, xa, h, hold, out):
-    for i in range(xa.shape[0]):
-        hold_lane(chi_prev[i], xa[i], h[i], hold, out[i])
+    for b in range(xa.shape[0]):
+        hold_lane(chi_prev, b, 0, xa[b:b + 1], h[b:b + 1], hold, out[b:b + 1])
 
 
 @jit
-def _neighborhood_lanes(a, g, y, y0, leader, out):
+def _neighborhood_lanes(indptr, nbr, w, g, y, y0, leader, out):
     for b in range(y.shape[0]):
-        neighborhood_lane(a, g, y[b], y0[b], leader, out[b])
+        neighborhood_lane(indptr, nbr, w, g, y[b], y0[b], leader, out[b])
 
 
 @jit
 def _norm_lanes(phi, norm_kind, out):
-    for i in range(phi.shape[0]):
-        out[i] = norm_lane(phi[i], norm_kind)
+    for b in range(phi.shape[0]):
+        out[b] = norm_lane(phi, b, 0, 0, phi.shape[3], norm_kind)
 
+
+def neighbor_lists(adjacency):
+    """The CSR neighbour lists ``(indptr, nbr, w)`` of a dense adjacency: row i holds the
+    j with a_ij != 0 in ascending order (summing over them gives the dense sum exactly).
+
+    >>> import numpy as np
+    >>> neighbor_lists(np.array([[0.0, 2.0, 0.5], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    (array([0, 2, 2, 3]), array([1, 2, 0]), array([2. , 0.5, 1. ]))
+    """
+    a = np.asarray(adjacency, dtype=np.float64)
+    rows, cols = np.nonzero(a)
+    indptr = np.zeros(a.shape[0] + 1, dtype=np.int64)
+    np.cumsum(np.bincount(rows, minlength=a.shape[0]), out=indptr[1:])
+    return indptr, cols.astype(np.int64), np.ascontiguousarray(a[rows, cols])
 
 # ============================================================================ NumPy-level API
 
@@ -449,7 +504,7 @@ def matrix_norm(phi, kind: str = "2"):
     lead, tail = phi.shape[:-2], phi.shape[-2:]
     lanes = _lanes(phi, lead, tail)
     out = np.empty(lanes.shape[0])
-    _norm_lanes(lanes, code, out)
+    _norm_lanes(lanes[:, None], code, out)
     return out.reshape(lead)
 
 
@@ -464,7 +519,7 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
     array([[2.],
            [2.]])
     """
-    a = np.ascontiguousarray(_f64(adjacency))
+    indptr, nbr, w = neighbor_lists(adjacency)
     g = np.ascontiguousarray(_f64(pinning))
     y = _f64(y)
     N, n = y.shape[-2:]
@@ -473,7 +528,7 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
     ys = _lanes(y, lead, (N, n))
     y0s = _lanes(np.zeros(n) if y0 is None else y0, lead, (n,))
     out = np.empty_like(ys)
-    _neighborhood_lanes(a, g, ys, y0s, leader, out)
+    _neighborhood_lanes(indptr, nbr, w, g, ys, y0s, leader, out)
     return out.reshape(lead + (N, n))
 
 
@@ -489,7 +544,7 @@ def dos_compensate(chi_prev, xa, h, hold: bool):
     shape = np.broadcast_shapes(xa.shape, h.shape, chi_prev.shape)
     lead, tail = shape[:-1], shape[-1:]
     out = np.empty((int(np.prod(lead, dtype=int)),) + tail)
-    _hold_lanes(_lanes(chi_prev, lead, tail), _lanes(xa, lead, tail), _lanes(h, lead, tail), bool(hold), out)
+    _hold_lanes(_lanes(chi_prev, lead, tail)[:, None], _lanes(xa, lead, tail), _lanes(h, lead, tail), bool(hold), out)
     return out.reshape(shape)
 
 
@@ -544,9 +599,10 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     rho, lam, mu, eps1, eps2 = (_lanes(s, lead, ()) for s in scal)
     chit = np.empty_like(chih)
     reset = np.empty(chih.shape[0], dtype=np.bool_)
-    _controller_lanes(_lanes(chi, lead, vec_n), yk, u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh,
-                      eta_lanes(eta_a, lead, Ly + Lu), rho, lam, mu, _lanes(lvec, lead, (8,)),
-                      _lanes(phi0, lead, (n, L)), eps1, eps2, code, SCHEME_CODE[scheme], output, chit, reset)
+    ctl = Ctl(*(x[:, None] for x in (u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh)))
+    prm = Params(eta=eta_lanes(eta_a, lead, Ly + Lu), rho=rho, lam=lam, mu=mu, l=_lanes(lvec, lead, (8,)),
+                 phi0=_lanes(phi0, lead, (n, L)), eps1=eps1, eps2=eps2)
+    _controller_lanes(ctl, prm, _lanes(chi, lead, vec_n), yk, code, SCHEME_CODE[scheme], output, chit, reset)
 
     def back(x, tail):
         return x.reshape(lead + tail)

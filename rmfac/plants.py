@@ -36,7 +36,7 @@ import control as ct
 import numpy as np
 
 from .errors import ScenarioError
-from .kernel import jit
+from .kernel import jit, lane
 
 
 def names(base: str, count: int) -> list[str]:
@@ -44,7 +44,7 @@ def names(base: str, count: int) -> list[str]:
     return [f"{base}[{j}]" for j in range(count)]
 
 
-@jit
+@lane
 def _pow(a, w):
     """a ** w with the exact square for w = 2 (as NumPy's power does)."""
     if w == 2.0:
@@ -52,18 +52,20 @@ def _pow(a, w):
     return a ** w
 
 
-@jit
-def paper_plant_lane(y, u, w, d, out):
-    """One paper agent: out = f(y, u) + d with weights w = (w1..w5) (compiled)."""
-    a1 = abs(y[0])
-    out[0] = y[0] * u[0] / (1.0 + _pow(a1, w[0])) + w[1] * u[0] + d[0]
-    out[1] = y[1] * u[1] / (1.0 + _pow(a1, w[2]) + _pow(abs(y[1]), w[3])) + w[4] * u[1] + d[1]
+@lane
+def paper_plant_lane(y, u, b, i, w, d, out):
+    """Agent i of the paper's plant: out_i = f(y_i, u_i) + d_i with weights w_i = (w1..w5) (compiled);
+    ``y``, ``d``, ``out`` (N, 2), ``u`` (B, N, 2) (variant b), ``w`` (N, 5)."""
+    a1 = abs(y[i, 0])
+    out[i, 0] = y[i, 0] * u[b, i, 0] / (1.0 + _pow(a1, w[i, 0])) + w[i, 1] * u[b, i, 0] + d[i, 0]
+    out[i, 1] = (y[i, 1] * u[b, i, 1] / (1.0 + _pow(a1, w[i, 2]) + _pow(abs(y[i, 1]), w[i, 3])) + w[i, 4] * u[b, i, 1]
+                 + d[i, 1])
 
 
 @jit
 def _paper_plant_lanes(y, u, w, d, out):
-    for i in range(y.shape[0]):
-        paper_plant_lane(y[i], u[i], w[i], d[i], out[i])
+    for b in range(y.shape[0]):
+        paper_plant_lane(y[b:b + 1], u[b:b + 1, None], 0, 0, w[b:b + 1], d[b:b + 1], out[b:b + 1])
 
 
 def paper_f(y, u, w, d=0.0):

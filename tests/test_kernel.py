@@ -620,3 +620,49 @@ def test_batch_equals_loop_over_single_agents(scheme, matrix_norm):
                 assert_allclose(getattr(sb, name)[b, i], getattr(s1, name), err_msg=name, **TOL)
     # the runs do leave the k = 0 reset behind (so the comparison covers the update, not only Phi0)
     assert n_reset < B * N * T
+
+
+# --------------------------------------------------------------------------- neighbour lists (sparse step 2)
+
+def test_neighbor_lists_by_hand():
+    a = np.array([[0.0, 2.0, 0.5], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    indptr, nbr, w = kernel.neighbor_lists(a)
+    assert indptr.tolist() == [0, 2, 2, 3]
+    assert nbr.tolist() == [1, 2, 0]
+    assert w.tolist() == [2.0, 0.5, 1.0]
+
+
+def _dense_xi(a, g, y, y0):
+    """Step 2 as the dense double sum, in plain Python."""
+    N, n = y.shape
+    out = np.zeros((N, n))
+    for i in range(N):
+        for c in range(n):
+            acc = 0.0
+            for j in range(N):
+                acc += a[i, j] * (y[j, c] - y[i, c])
+            if y0 is not None:
+                acc += g[i] * (y0[c] - y[i, c])
+            out[i, c] = acc
+    return out
+
+
+def test_neighbour_list_step_equals_the_dense_sum():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    @settings(max_examples=60, deadline=None)
+    @given(N=st.integers(1, 12), n=st.integers(1, 3), density=st.floats(0.0, 1.0), seed=st.integers(0, 2**31),
+           leader=st.booleans())
+    def check(N, n, density, seed, leader):
+        rng = np.random.default_rng(seed)
+        a = np.where(rng.random((N, N)) < density, rng.uniform(0.1, 3.0, (N, N)), 0.0)
+        np.fill_diagonal(a, 0.0)
+        g = np.where(rng.random(N) < 0.5, rng.uniform(0.1, 2.0, N), 0.0)
+        y = rng.normal(size=(N, n)) * 10.0 ** rng.integers(-3, 4)
+        y0 = rng.normal(size=n) if leader else None
+        got = kernel.neighborhood_error(a, g, y, y0)
+        # summing over the non-zero weights in ascending j is the dense sum to the bit
+        np.testing.assert_array_equal(got, _dense_xi(a, g, y, y0))
+
+    check()
