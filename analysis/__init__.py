@@ -19,30 +19,31 @@ Examples
 >>> round(analysis.observer_error_map([0.53, 0.53, 1.9, 0.26, 0.07, 1.35, 0.5, 0.25]).reduced_spectral_radius, 3)
 0.455
 """
-from .attack import (
-    AttackBudget,
-    AttackResult,
-    DosBudget,
-    compare_schemes,
-    constant_bias_baseline,
-    repair,
-    robustness_curve,
-    worst_attack,
-)
-from .bounds import bound_estimate
-from .certify import Certificate, certify
-from .dos import dos_assumptions
-from .gainbox import observer_gain_box
-from .gamma import common_norm, gamma_checks, gamma_matrices, induced_norm
-from .graph import graph_checks
-from .observer import best_gains, observer_error_map, reduced_map, reduced_spectral_radius
-from .ppjm import ppjm_contraction
-from .regions import eta_mu_region, largest_margin, rho_lambda_region
-from .report import make_report
-from .sweep import sweep  # noqa: I001
+from rmfac import _lazy_exports
+
+# public name -> the submodule defining it, imported on first use (PEP 562, as in rmfac): importing
+# analysis loads neither cvxpy, scipy nor numba; the submodules (analysis.observer, ...) are attributes too.
+# analysis.certify and analysis.sweep are the functions (their modules: importlib.import_module("analysis.sweep")).
+_EXPORTS = {name: module for module, names in {
+    "attack": "AttackBudget AttackResult DosBudget compare_schemes constant_bias_baseline repair robustness_curve "
+              "worst_attack",
+    "bounds": "bound_estimate",
+    "certify": "Certificate certify",
+    "dos": "dos_assumptions",
+    "gainbox": "observer_gain_box",
+    "gamma": "common_norm gamma_checks gamma_matrices induced_norm",
+    "graph": "graph_checks",
+    "observer": "best_gains observer_error_map reduced_map reduced_spectral_radius",
+    "ppjm": "ppjm_contraction",
+    "regions": "eta_mu_region largest_margin rho_lambda_region",
+    "report": "make_report",
+    "sweep": "sweep",
+}.items() for name in names.split()}
 
 __all__ = ["bound_estimate", "Certificate", "certify", "dos_assumptions", "observer_gain_box", "common_norm",
            "gamma_checks", "gamma_matrices", "induced_norm", "graph_checks", "best_gains", "observer_error_map",
            "reduced_map", "reduced_spectral_radius", "ppjm_contraction", "eta_mu_region", "largest_margin",
            "rho_lambda_region", "make_report", "sweep", "AttackBudget", "AttackResult", "DosBudget", "compare_schemes",
            "constant_bias_baseline", "repair", "robustness_curve", "worst_attack"]
+
+__getattr__, __dir__ = _lazy_exports(__name__, _EXPORTS)

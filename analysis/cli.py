@@ -15,7 +15,7 @@ def register(sub):
                                    "eta-mu region, DoS assumptions, graph, bound estimate), print a per-agent "
                                    "table and write the certificate as JSON.")
     c.add_argument("file", metavar="FILE.toml", help="scenario file")
-    c.add_argument("--out", metavar="CERT.json", help="certificate file to write (JSON)")
+    c.add_argument("--out", metavar="CERT.json", help="certificate file to write (JSON; default: none, the table only)")
     c.add_argument("--margin", type=float, default=0.01, help="contraction margin c (default 0.01)")
     c.add_argument("--window", type=int, default=10, help="PPJM window W for persistent excitation (default 10)")
     c.add_argument("--tau-d", type=float, default=100.0, help="DoS frequency parameter tau_D in steps (default 100)")

@@ -4,6 +4,10 @@ The reference implementation of the paper's scheme ("Observer-Based
 Data-Driven Consensus Control for Nonlinear Multi-Agent Systems against DoS
 and FDI attacks"), as python-control systems and a batched engine.
 
+``import rmfac`` is quick: the public names below (and the submodules, e.g.
+``rmfac.kernel``) are imported on first use, so numba and python-control are
+only loaded by the names that need them.
+
 Examples
 --------
 >>> import rmfac
@@ -11,46 +15,24 @@ Examples
 >>> res.y.shape, res.u.shape, res.phi_hat.shape
 ((51, 6, 2), (50, 6, 2), (50, 6, 2, 2))
 """
-from . import gains
-from .attacks import (
-    FDI,
-    BiasFDI,
-    DosBlock,
-    DosSchedule,
-    FDISum,
-    FunctionFDI,
-    MarkovDos,
-    NoiseFDI,
-    PaperFDI,
-    PeriodicDos,
-    RampFDI,
-    RandomDos,
-    ReplayFDI,
-    ScalingFDI,
-    SineFDI,
-    random_dos,
-)
-from .batch import BatchResult, simulate_batch
-from .blocks import dos_observer, fdi_channel, neighborhood_block, resilient_controller
-from .engines import simulate
-from .errors import GraphError, ScenarioError
-from .graph import Graph
-from .network import build_closed_loop
-from .plants import FunctionPlant, HouJinPlant, LinearPlant, PaperPlant, SystemPlant, paper_agent
-from .results import Result
-from .scenario import Controller, Scenario, load_scenario, paper_scenario, scenario_from_dict
-from .signals import (
-    ConstantLeader,
-    FunctionLeader,
-    Leader,
-    PaperDisturbance,
-    RampLeader,
-    SampledLeader,
-    SineLeader,
-    SumLeader,
-)
-
 __version__ = "0.1.0"
+
+# public name -> the submodule defining it, imported on first use (PEP 562); the submodules
+# themselves (rmfac.gains, rmfac.kernel, ...) are attributes too
+_EXPORTS = {name: module for module, names in {
+    "attacks": "FDI BiasFDI DosBlock DosSchedule FDISum FunctionFDI MarkovDos NoiseFDI PaperFDI PeriodicDos "
+               "RampFDI RandomDos ReplayFDI ScalingFDI SineFDI random_dos",
+    "batch": "BatchResult simulate_batch",
+    "blocks": "dos_observer fdi_channel neighborhood_block resilient_controller",
+    "engines": "simulate",
+    "errors": "GraphError ScenarioError",
+    "graph": "Graph",
+    "network": "build_closed_loop",
+    "plants": "FunctionPlant HouJinPlant LinearPlant PaperPlant SystemPlant paper_agent",
+    "results": "Result",
+    "scenario": "Controller Scenario load_scenario paper_scenario scenario_from_dict",
+    "signals": "ConstantLeader FunctionLeader Leader PaperDisturbance RampLeader SampledLeader SineLeader SumLeader",
+}.items() for name in names.split()}
 
 __all__ = [
     "FDI", "DosBlock", "DosSchedule", "FunctionFDI", "PaperFDI", "random_dos", "GraphError", "ScenarioError",
@@ -61,3 +43,52 @@ __all__ = [
     "SineFDI", "MarkovDos", "PeriodicDos", "RandomDos", "HouJinPlant", "LinearPlant", "ConstantLeader",
     "FunctionLeader", "RampLeader", "SampledLeader", "SineLeader", "SumLeader",
 ]
+
+
+def _lazy_exports(package_name, exports):
+    """The module-level ``__getattr__`` and ``__dir__`` (PEP 562) of a package whose public names are
+    imported on first use: ``exports`` maps each name to the submodule (relative name) that defines
+    it, and every submodule of the package is an attribute too. A resolved name is stored in the
+    package, so the hook runs once per name; an unknown name raises the usual AttributeError.
+
+    When a submodule has the name of an export (``analysis.certify``, the module, and
+    ``analysis.certify``, the function), the export wins however the submodule gets imported,
+    as it did with eager imports: the package's module type then ignores the import system
+    binding the submodule to that name.
+    """
+    import importlib
+    import pkgutil
+    import sys
+    import types
+
+    package = sys.modules[package_name]
+    namespace = package.__dict__
+    submodules = frozenset(m.name for m in pkgutil.iter_modules(package.__path__))
+
+    def __getattr__(name):
+        if name in exports:
+            value = getattr(importlib.import_module(f"{package_name}.{exports[name]}"), name)
+        elif name in submodules:
+            value = importlib.import_module(f"{package_name}.{name}")
+        else:
+            raise AttributeError(f"module {package_name!r} has no attribute {name!r}")
+        namespace[name] = value
+        return value
+
+    def __dir__():
+        return sorted(set(namespace) | set(exports) | submodules)
+
+    shadowed = submodules & set(exports)
+    if shadowed:
+        class _Package(types.ModuleType):
+            def __setattr__(self, name, value):
+                if (name in shadowed and isinstance(value, types.ModuleType)
+                        and value.__name__ == f"{package_name}.{name}"):
+                    return
+                super().__setattr__(name, value)
+
+        package.__class__ = _Package
+    return __getattr__, __dir__
+
+
+__getattr__, __dir__ = _lazy_exports(__name__, _EXPORTS)

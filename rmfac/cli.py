@@ -6,18 +6,52 @@
 
 Bad input exits with status 2 and one line ``rmfac: error: ...`` naming the
 file and key; no output file is created or left half-written.
+
+Building the parser imports nothing heavy (no numba, python-control, cvxpy,
+scipy, matplotlib, nor the analysis modules): each subcommand's handler
+imports what it needs, so ``rmfac --help`` and ``rmfac COMMAND --help`` are quick.
+Every option's help ends with its default:
+
+>>> p = _Parser(prog="demo")
+>>> _ = p.add_argument("--count", type=int, default=3, help="a count")
+>>> "a count (default: 3)" in p.format_help()
+True
 """
 from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import time
 import warnings
 
 
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's help ends with ``(default: ...)``, unless the help already says what the
+    default is (it mentions "default") or the option is required; ``none`` for a default of None."""
+
+    @staticmethod
+    def _default_text(action):
+        return " (default: none)" if action.default is None else " (default: %(default)s)"
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if (not action.option_strings or action.required or action.default is argparse.SUPPRESS
+                or "%(default)" in text or re.search(r"\bdefault\b", text)):
+            return text
+        return text + self._default_text(action)
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser with :class:`_HelpFormatter`; the subparsers (also the plugins') are of this class too."""
+
+    def __init__(self, *args, formatter_class=_HelpFormatter, **kwargs):
+        super().__init__(*args, formatter_class=formatter_class, **kwargs)
+
+
 def _parser():
-    p = argparse.ArgumentParser(prog="rmfac", description=(
+    p = _Parser(prog="rmfac", description=(
         "Attack-resilient model-free adaptive control (MFAC) for nonlinear multi-agent systems: "
         "simulate scenario files and reproduce the paper's figures."))
     from . import __version__

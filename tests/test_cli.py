@@ -1,4 +1,5 @@
 """The rmfac command line: simulate, reproduce, errors."""
+import argparse
 import json
 import os
 import shutil
@@ -162,3 +163,119 @@ def test_progress_callback_counts_every_step():
     rmfac.simulate(rmfac.paper_scenario("leaderless", steps=12), engine="control",
                    progress=lambda done, total: seen.append((done, total)))
     assert seen == [(k, 12) for k in range(1, 13)]
+
+
+# ------------------------------------------------------------------ start-up: lazy imports, quick --help
+
+HEAVY = ("numba", "control", "cvxpy", "scipy", "matplotlib")
+
+
+def _fresh_python(code):
+    """Run ``code`` in a new interpreter (nothing imported yet) and return what it printed as JSON."""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    return json.loads(out.splitlines()[-1])
+
+
+def _commands():
+    from rmfac.cli import _parser
+
+    sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices
+
+
+def test_every_help_exits_0_and_imports_nothing_heavy():
+    # the console script is rmfac.cli:main (pyproject.toml [project.scripts])
+    got = _fresh_python(f"""
+import contextlib, io, json, sys
+from rmfac.cli import _parser, main
+import argparse
+sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+codes = {{}}
+for argv in [["--help"]] + [[c, "--help"] for c in sub.choices]:
+    with contextlib.redirect_stdout(io.StringIO()) as text:
+        try:
+            main(argv)
+            codes[" ".join(argv)] = None
+        except SystemExit as e:
+            codes[" ".join(argv)] = e.code
+    assert "usage: rmfac" in text.getvalue(), argv
+print(json.dumps({{"codes": codes, "heavy": sorted(m for m in sys.modules if m.split(".")[0] in {HEAVY!r}),
+                  "analysis": sorted(m for m in sys.modules if m.startswith("analysis."))}}))
+""")
+    assert {"simulate", "reproduce", "montecarlo", "certify", "sweep", "report", "attack"} <= {
+        c.split()[0] for c in got["codes"] if c != "--help"}
+    assert all(code == 0 for code in got["codes"].values()), got["codes"]
+    assert got["heavy"] == []
+    assert set(got["analysis"]) <= {"analysis.cli", "analysis.attack_cli"}   # the parsers only
+
+
+@pytest.mark.parametrize("command", ["--help", "simulate", "reproduce", "montecarlo", "certify", "sweep", "report",
+                                     "attack"])
+def test_console_script_help_exits_0(command):
+    exe = shutil.which("rmfac") or os.path.join(os.path.dirname(sys.executable), "rmfac")
+    argv = [exe, "--help"] if command == "--help" else [exe, command, "--help"]
+    out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout
+    assert out.startswith("usage: rmfac")
+
+
+def test_every_option_help_shows_its_default():
+    for name, parser in _commands().items():
+        formatter = parser._get_formatter()
+        for action in parser._actions:
+            if not action.option_strings or action.required or action.default is argparse.SUPPRESS:
+                continue
+            help_text = formatter._get_help_string(action)
+            assert "default" in help_text, (name, action.option_strings)
+            if "%(default)" in help_text:
+                assert help_text.endswith(" (default: %(default)s)") or help_text.endswith(" (default: none)")
+    assert "(default: none)" in _commands()["attack"].format_help()
+    sw = " ".join(_commands()["sweep"].format_help().split())
+    assert "contraction margin c of the certification (default: 0.01)" in sw
+    assert "(default: False)" in " ".join(_commands()["montecarlo"].format_help().split())
+
+
+def test_import_rmfac_and_analysis_are_lazy():
+    got = _fresh_python(f"""
+import json, sys
+import rmfac
+after_rmfac = sorted(m for m in sys.modules if m.split(".")[0] in {HEAVY!r})
+import analysis
+after_analysis = sorted(m for m in sys.modules if m.split(".")[0] in {HEAVY!r})
+print(json.dumps([after_rmfac, after_analysis, rmfac.__version__]))
+""")
+    assert got == [[], [], rmfac.__version__]
+
+
+def test_public_names_resolve_and_are_listed():
+    import analysis
+
+    for package in (rmfac, analysis):
+        listed = dir(package)
+        for name in package.__all__:
+            assert getattr(package, name) is not None, name
+            assert name in listed, name
+            scope = {}
+            exec(f"from {package.__name__} import {name}", scope)
+            assert scope[name] is getattr(package, name)
+        with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
+            package.no_such_name  # noqa: B018
+    assert isinstance(rmfac.gains, type(rmfac)) and rmfac.gains.__name__ == "rmfac.gains"
+    for sub in ("kernel", "network", "batch", "engines", "scenario", "plants", "blocks"):
+        assert getattr(rmfac, sub).__name__ == f"rmfac.{sub}"
+        assert sub in dir(rmfac)
+    assert rmfac.simulate is rmfac.engines.simulate and rmfac.Scenario is rmfac.scenario.Scenario
+
+
+def test_function_wins_over_its_submodule_of_the_same_name():
+    # analysis.certify and analysis.sweep are functions, as with eager imports, even when the modules
+    # analysis/certify.py and analysis/sweep.py are imported first (analysis.report imports analysis.sweep)
+    got = _fresh_python("""
+import argparse
+import json
+import analysis.report, analysis.certify
+import analysis
+from analysis import sweep
+print(json.dumps([callable(analysis.certify), type(analysis.certify).__name__, type(sweep).__name__,
+                  type(analysis.observer).__name__]))
+""")
+    assert got == [True, "function", "function", "module"]
