@@ -25,7 +25,7 @@ from . import kernel
 from .attacks import FDI, DosBlock, DosSchedule, PaperFDI, dos_from_toml, fdi_from_toml, make_fdi
 from .errors import ScenarioError
 from .gains import GAINS, PAPER_L
-from .graph import Graph
+from .graph import Graph, graph_from_dict
 from .plants import PaperPlant, Plant, plant_from_toml
 from .signals import Disturbance, Leader, PaperDisturbance, leader_from_toml, make_disturbance, make_leader
 
@@ -399,9 +399,14 @@ class Scenario:
         return self.replace(controller=dataclasses.replace(self.controller, **changes))
 
     def to_dict(self) -> dict:
-        """The scenario as a TOML-shaped dict with every default filled in."""
-        d = {"steps": self.steps,
-             "graph": {"adjacency": self.graph.adjacency.tolist(), "pinning": self.graph.pinning.tolist()}}
+        """The scenario as a TOML-shaped dict with every default filled in.
+
+        The ``graph`` table is :meth:`rmfac.Graph.describe`: a generated graph as its generator table
+        (``generator = "ring_lattice"``, ``agents``, ...), a graph of at most
+        :data:`rmfac.graph.DENSE_MAX_AGENTS` agents as ``adjacency``/``pinning``, a larger one as
+        ``agents``/``edges``/``pinning``; :func:`scenario_from_dict` reads each back to an equal graph.
+        """
+        d = {"steps": self.steps, "graph": self.graph.describe()}
         if self.leader is not None:
             d["leader"] = self.leader.describe()
         d["plant"] = self.plant.describe()
@@ -417,7 +422,6 @@ class Scenario:
 
 _KEYS = {
     "": {"steps", "graph", "leader", "plant", "disturbance", "attack", "controller"},
-    "graph": {"adjacency", "pinning"},
     "disturbance": {"model", "period"},
     "attack": {"fdi", "dos"},
     "controller": {"scheme", "estimator", "form", "Ly", "Lu", "l", "phi0", "matrix_norm", "u_init",
@@ -457,14 +461,16 @@ def _model(table, path, choices):
 
 
 def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
-    """Build and validate a :class:`Scenario` from a TOML-shaped dict."""
+    """Build and validate a :class:`Scenario` from a TOML-shaped dict.
+
+    ``[graph]`` takes one of three forms (:func:`rmfac.graph.graph_from_dict`): ``adjacency`` (+
+    ``pinning``); ``agents`` + ``edges`` (+ ``pinning``); ``generator`` + its parameters.
+    """
     _check_keys(d, "")
     steps = _require(d, "steps", "") if "steps" in d else None
     if steps is None:
         raise ScenarioError("steps: required key is missing")
-    g = _table(d, "graph", True)
-    _check_keys(g, "graph")
-    graph = Graph(_require(g, "adjacency", "graph"), g.get("pinning"))
+    graph = graph_from_dict(_table(d, "graph", True), key="graph")   # adjacency, edges or generator form
     N = graph.n_agents
 
     leader = None
