@@ -1,6 +1,13 @@
 """Speed and memory of the engines on the leader-follower paper scenario
 (1500 steps, 6 agents, FDI + DoS, resilient scheme), measured side by side in one run.
 
+The yardstick is the plain python-control implementation of the same closed loop
+(benchmarks/bench_pyctrl.py: one plant and one controller block per agent, NumPy
+inside, no rmfac code in the blocks): the batched engine's time per scenario
+(``rmfac.simulate_batch(sc, overrides={"eta": ...})`` over B variants, divided by B)
+is reported against the plain loop's time for one scenario, and so is rmfac's own
+python-control engine (``rmfac.simulate(sc, engine="control")``).
+
 Each configuration runs in its own subprocess, so that its peak resident memory
 (ru_maxrss) is its own. Times exclude start-up (import) and compilation, which
 are reported separately: ``startup_s`` (import + first call, with the compiled
@@ -8,7 +15,8 @@ code loaded from numba's cache) and ``compile_s`` (first call with an empty cach
 
     python benchmarks/bench_engines.py [--out benchmarks/bench_engines.json] [--quick]
 
-``--quick`` skips the 100,000-variant memory run.
+``--quick`` skips the 100,000-variant memory run. Columns: ``/ plain`` is the time per
+scenario over the plain loop's time, ``plain /`` its inverse (how many scenarios per plain run).
 """
 import argparse
 import json
@@ -31,10 +39,15 @@ def worker(cfg):
     sc = rmfac.paper_scenario("leader-follower")
     t_import = time.perf_counter() - t0
     out = {"import_s": t_import}
-    if cfg["engine"] == "control":
-        t = time.perf_counter()
-        rmfac.simulate(sc, engine="control")
-        out["time_s"] = time.perf_counter() - t
+    if cfg["engine"] == "plain":
+        sys.path.insert(0, HERE)
+        from bench_pyctrl import check, simulate_plain
+
+        check(rmfac.paper_scenario("leader-follower", steps=50))      # the plain loop is rmfac's loop
+        out["time_s"] = min(timed(lambda: simulate_plain(sc)) for _ in range(cfg.get("repeat", 1)))
+    elif cfg["engine"] == "control":
+        rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=5), engine="control")   # load compiled code
+        out["time_s"] = min(timed(lambda: rmfac.simulate(sc, engine="control")) for _ in range(cfg.get("repeat", 1)))
     else:
         B, mo = cfg["B"], cfg["metrics_only"]
         t = time.perf_counter()
@@ -52,6 +65,12 @@ def worker(cfg):
         out["diverged"] = int(np.sum(~np.isnan(res.metrics["diverged_at"])))
     out["peak_rss_mib"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(json.dumps(out))
+
+
+def timed(fn):
+    t = time.perf_counter()
+    fn()
+    return time.perf_counter() - t
 
 
 def run(cfg, env=None):
@@ -78,12 +97,20 @@ def main():
     warm = run({"engine": "batch", "B": 1, "metrics_only": True})
     print(f"start-up: import {warm['import_s']:.2f} s; first batch call {warm['first_call_s']:.2f} s with the "
           f"cache, {compile_run['first_call_s']:.1f} s compiling from an empty cache", flush=True)
-    control = run({"engine": "control"})
+    plain = run({"engine": "plain", "repeat": 3})
+    tp = plain["time_s"]
+    print(f"plain python-control loop (bench_pyctrl.py): {tp:.2f} s per scenario (best of 3), "
+          f"peak RSS {plain['peak_rss_mib']:.0f} MiB", flush=True)
+    control = run({"engine": "control", "repeat": 3})
     tc = control["time_s"]
-    print(f"control engine: {tc:.2f} s per scenario, peak RSS {control['peak_rss_mib']:.0f} MiB", flush=True)
-    rows = [{"engine": "control", "B": 1, "metrics_only": False, "time_s": tc, "per_scenario_s": tc,
-             "ratio_to_control": 1.0, "peak_rss_mib": control["peak_rss_mib"]}]
-    print(f"{'B':>7} {'mode':>13} {'total s':>9} {'per scenario':>13} {'x control':>10} {'peak RSS MiB':>13}")
+    print(f"rmfac control engine: {tc:.2f} s per scenario (best of 3), {tc / tp:.3f} x the plain loop's time, "
+          f"peak RSS {control['peak_rss_mib']:.0f} MiB", flush=True)
+    rows = [{"engine": "plain-python-control", "B": 1, "metrics_only": False, "time_s": tp, "per_scenario_s": tp,
+             "time_ratio_to_plain": 1.0, "speedup_over_plain": 1.0, "peak_rss_mib": plain["peak_rss_mib"]},
+            {"engine": "control", "B": 1, "metrics_only": False, "time_s": tc, "per_scenario_s": tc,
+             "time_ratio_to_plain": tc / tp, "speedup_over_plain": tp / tc, "peak_rss_mib": control["peak_rss_mib"]}]
+    print(f"{'B':>7} {'mode':>13} {'total s':>9} {'per scenario':>13} {'/ plain':>9} {'plain /':>9} "
+          f"{'peak RSS MiB':>13}")
     configs = [(B, mo) for B in (1, 100, 1000, 10000) for mo in (True, False)]
     if not a.quick:
         configs.append((100000, True))
@@ -99,18 +126,25 @@ def main():
         r = run({"engine": "batch", "B": B, "metrics_only": mo, "repeat": 3 if B <= 1000 else 1})
         per = r["time_s"] / B
         row = {"engine": "batch", "B": B, "metrics_only": mo, "time_s": r["time_s"], "per_scenario_s": per,
-               "ratio_to_control": tc / per, "peak_rss_mib": r["peak_rss_mib"], "diverged": r["diverged"]}
+               "time_ratio_to_plain": per / tp, "speedup_over_plain": tp / per, "peak_rss_mib": r["peak_rss_mib"],
+               "diverged": r["diverged"]}
         rows.append(row)
         if not mo and B == 1000:
             base = next(x for x in rows if x.get("B") == 1000 and x.get("metrics_only"))
             traj_per_variant = (r["peak_rss_mib"] - base["peak_rss_mib"]) * 2 ** 20 / B
         print(f"{B:>7} {'metrics-only' if mo else 'trajectories':>13} {r['time_s']:>9.3f} {per * 1e3:>10.3f} ms "
-              f"{tc / per:>10.0f} {r['peak_rss_mib']:>13.0f}", flush=True)
+              f"{per / tp:>9.2e} {tp / per:>9.0f} {r['peak_rss_mib']:>13.0f}", flush=True)
+    for B in (1000, 10000):
+        row = next((x for x in rows if x.get("B") == B and x.get("metrics_only") and not x.get("skipped")), None)
+        if row is not None:
+            print(f"batched engine, metrics only, B = {B:,}: {row['per_scenario_s'] * 1e3:.3f} ms per scenario = "
+                  f"{row['time_ratio_to_plain']:.2e} x the plain python-control loop's {tp:.2f} s "
+                  f"({row['speedup_over_plain']:,.0f} scenarios in the time of one plain run)")
     result = {"scenario": "leader-follower paper, 1500 steps, 6 agents, resilient, FDI + DoS",
               "cpu_count": os.cpu_count(), "startup": {"import_s": warm["import_s"],
                                                         "first_call_cached_s": warm["first_call_s"],
                                                         "first_call_cold_cache_s": compile_run["first_call_s"]},
-              "rows": rows}
+              "plain_s": tp, "rows": rows}
     with open(a.out, "w") as fh:
         json.dump(result, fh, indent=2)
     print(f"wrote {a.out}")

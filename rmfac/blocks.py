@@ -1,6 +1,18 @@
 """python-control blocks: factories returning ``control.NonlinearIOSystem``
 objects (dt=True) with named signals. Each calls the one kernel
-(:mod:`rmfac.kernel`); output functions are pure.
+(:mod:`rmfac.kernel`, its compiled lanes); output functions are pure.
+
+The two blocks per agent of :func:`rmfac.build_closed_loop` (the fewest feedthrough stages:
+python-control's static solver settles in three passes):
+
+- :func:`attacked_agent`: the plant with its FDI channel. Outputs ``y[c]``,
+  ``yt[c]`` = y + delta(k, y) and ``delta[c]``, functions of the state only.
+- :func:`agent_controller`: the measured neighbourhood error, the DoS hold
+  and the controller of one agent (ALGORITHM.md steps 2 and 4-10). Inputs
+  ``yt{j}[c]`` (the agent and its neighbours), ``yref[c]`` (if pinned),
+  ``h[c]``; outputs those of :func:`resilient_controller` plus ``chi[c]`` and ``xa[c]``.
+
+The fine-grained blocks, for loops wired by hand:
 
 - :func:`resilient_controller`: PPJM estimator + reset + control law, with the
   observer group for scheme ``resilient`` (ALGORITHM.md steps 5-10). Input
@@ -8,10 +20,11 @@ objects (dt=True) with named signals. Each calls the one kernel
   ``resilient``, ``chi_hat[c]``, ``chi_tilde[c]``, ``theta_hat[c]``,
   ``d_hat[c]``, ``delta_hat[c]``. Gains are ``params`` (``eta``, ``rho``,
   ``lambda``, ``mu``, ``l1``..``l8``, ``eps1``, ``eps2``), so
-  ``input_output_response(..., params=...)`` can override them.
+  ``input_output_response(..., params=...)`` can override them (the same
+  for :func:`agent_controller`).
 - :func:`dos_observer`: the DoS compensation observer (step 4). Inputs
   ``xa[c]``, ``h[c]``; output ``chi[c]``.
-- :func:`fdi_channel`: y -> y + delta(k, y). Inputs ``y[c]``; outputs ``yt[c]``.
+- :func:`fdi_channel`: y -> y + delta(k, y). Inputs ``y[c]``; outputs ``yt[c]``, ``delta[c]``.
 - :func:`neighborhood_block`: the graph's neighborhood errors. Inputs
   ``y{j}[c]`` for every agent j (and ``yref[c]`` with a leader); outputs
   ``xi{i}[c]``.
@@ -31,14 +44,18 @@ array([0.05, 0.1 ])
 """
 from __future__ import annotations
 
-import control as ct
+import copy
+import math
+
 import numpy as np
 
 from . import kernel
 from .gains import GAINS, SCALAR
+from .kernel import NORM_CODE, SCHEME_CODE, controller_lane, hold_lane, jit, neighborhood_lane
 from .plants import names
 
 GAIN_DEFAULTS = {name: g.default for name, g in GAINS.items()}
+OBSERVER_OUTPUTS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
 
 
 def gain_params(gains: kernel.Gains) -> dict:
@@ -60,7 +77,8 @@ def _gains(params, phi0, matrix_norm, estimator="neighborhood", Ly=0, Lu=1):
 
 
 class _Layout:
-    """Packing of :class:`kernel.State` into a flat python-control state vector."""
+    """Packing of :class:`kernel.State` into a flat python-control state vector
+    (the order :func:`_block_step` reads it in)."""
 
     def __init__(self, n, m, observers, Ly=0, Lu=1, output=False):
         L = n * Ly + m * Lu
@@ -80,25 +98,243 @@ class _Layout:
     def pack(self, st: kernel.State):
         return np.concatenate([np.asarray(getattr(st, nm), dtype=float).reshape(-1) for nm, _ in self.sizes])
 
-    def unpack(self, x):
-        parts, i = {}, 0
-        for nm, s in self.sizes:
-            parts[nm] = x[i:i + s]
-            i += s
-        parts["phi"] = parts["phi"].reshape(self.n, self.L)
-        if "du_past" in parts:
-            parts["du_past"] = parts["du_past"].reshape(self.Lu - 1, self.m)
-        if "dy" in parts:
-            parts["dy"] = parts["dy"].reshape(self.Ly, self.n)
-        zero = np.zeros(self.n)
-        for nm in ("chih", "thh", "dh", "deh"):
-            parts.setdefault(nm, zero)
-        return kernel.State(**parts)
+
+# ============================================================================ the compiled step of one block
+
+# opts[...] of _block_step
+_M, _LY, _NORM, _SCHEME, _OUTPUT, _OBSERVERS, _NETWORK, _HOLD, _LEADER, _GUARD = range(10)
+
+
+@jit
+def _block_step(x, inp, eta, gs, l, phi0, opts, a, g, out, xn, work):  # noqa: E741
+    """One controller block at one step on python-control's flat vectors (ALGORITHM.md steps 2 and
+    4-10 through the kernel's lanes).
+
+    ``x``: the state (:class:`_Layout`); ``inp``: the inputs, ``chi[c]`` (and ``y[c]`` for the output
+    estimator) or, with ``opts[_NETWORK]``, ``yt`` of the K local agents (the agent first, then its
+    neighbours in increasing order), ``yref`` (with ``opts[_LEADER]``) and ``h``; ``a`` (K, K) and ``g``
+    (K,) are the local graph (only row 0, the agent's, is nonzero). ``gs`` = (rho, lambda, mu, eps1,
+    eps2). Writes the outputs to ``out`` (u, phi, reset, the observer values used at step k and
+    chi-tilde, then chi and xa with the network) and the next state to ``xn``; ``work`` is scratch.
+    """
+    m, Ly, norm_kind, scheme = opts[_M], opts[_LY], opts[_NORM], opts[_SCHEME]
+    output, observers, network = opts[_OUTPUT] != 0, opts[_OBSERVERS] != 0, opts[_NETWORK] != 0
+    n, L = phi0.shape
+    Lu = eta.shape[0] - Ly
+    K = a.shape[0]
+    xn[:] = x
+    o = 0
+    u = xn[o:o + m]
+    o += m
+    du = xn[o:o + m]
+    o += m
+    phi = xn[o:o + n * L].reshape((n, L))
+    o += n * L
+    chi_prev = xn[o:o + n]
+    o += n
+    du_past = xn[o:o + (Lu - 1) * m].reshape((Lu - 1, m))
+    o += (Lu - 1) * m
+    dy = xn[o:o + Ly * n].reshape((Ly, n))
+    o += Ly * n
+    w = 0
+    hv = work[w:w + L]
+    w += L
+    chi = work[w:w + n]
+    w += n
+    chit = work[w:w + n]
+    w += n
+    if output:
+        y_prev = xn[o:o + n]
+        o += n
+    else:
+        y_prev = work[w:w + n]
+        w += n
+    if observers:
+        hats = xn[o:o + 4 * n].reshape((4, n))
+    else:
+        hats = work[w:w + 4 * n].reshape((4, n))
+        w += 4 * n
+    yl = work[w:w + K * n].reshape((K, n))
+    w += K * n
+    xl = work[w:w + K * n].reshape((K, n))
+    if network:
+        for j in range(K):
+            for c in range(n):
+                yl[j, c] = inp[j * n + c]
+        leader = opts[_LEADER] != 0
+        y0 = inp[K * n:(K + 1) * n] if leader else yl[0]
+        h0 = (K + 1) * n if leader else K * n
+        neighborhood_lane(a, g, yl, y0, leader, xl)
+        hold_lane(chi_prev, xl[0], inp[h0:h0 + n], opts[_HOLD] != 0, chi)
+        yk = yl[0]
+    else:
+        for c in range(n):
+            chi[c] = inp[c]
+        yk = inp[n:2 * n] if output else chi
+    # the observer values used at step k, before the update
+    q = m + n * L + 1
+    if observers:
+        for c in range(n):
+            out[q + c] = hats[0, c]
+            out[q + 2 * n + c] = hats[1, c]
+            out[q + 3 * n + c] = hats[2, c]
+            out[q + 4 * n + c] = hats[3, c]
+    reset = controller_lane(chi, yk, u, du, du_past, dy, y_prev, phi, chi_prev, hats[0], hats[1], hats[2], hats[3],
+                            eta, gs[0], gs[1], gs[2], l, phi0, gs[3], gs[4], norm_kind, scheme, output, hv, chit)
+    for j in range(m):
+        out[j] = u[j]
+    for p in range(n):
+        for c in range(L):
+            out[m + p * L + c] = phi[p, c]
+    out[m + n * L] = 1.0 if reset else 0.0
+    if observers:
+        for c in range(n):
+            out[q + n + c] = chit[c]
+        q += 5 * n
+    if network:
+        for c in range(n):
+            out[q + c] = chi[c]
+            out[q + n + c] = xl[0, c]
+    if opts[_GUARD] != 0:      # +-1e300 for non-finite outputs (what np.nan_to_num(..., 1e300) gives)
+        for j in range(out.shape[0]):
+            v = out[j]
+            if not math.isfinite(v):
+                out[j] = -1e300 if v == -math.inf else 1e300
+
+
+class _Step:
+    """The controller step of one block as python-control calls it.
+
+    The gains are converted once per ``params`` dict (python-control passes the same dict on every
+    call of a run), the buffers are preallocated, and the last few results are kept by the exact bytes
+    of (x, u): python-control's static solver calls each output function several times per step at
+    the same (x, u), then the update function at that (x, u) again, and the compiled step runs once.
+    """
+
+    def __init__(self, spec, lay, noutputs, ninputs, defaults, local=None, guard=False):
+        n = lay.n
+        if local is None:
+            a, g, leader = np.zeros((1, 1)), np.zeros(1), False
+        else:
+            a, g = local
+            leader = bool(g[0] != 0)
+        self.a, self.g = np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(g, dtype=float)
+        self.phi0 = np.ascontiguousarray(spec.phi0, dtype=float)
+        opts = np.zeros(10, dtype=np.int64)
+        opts[[_M, _LY, _NORM, _SCHEME]] = lay.m, spec.Ly, NORM_CODE[spec.matrix_norm], SCHEME_CODE[spec.scheme]
+        opts[[_OUTPUT, _OBSERVERS, _NETWORK, _HOLD, _LEADER, _GUARD]] = (
+            spec.estimator == "output", spec.scheme == "resilient", local is not None, spec.scheme != "mfac", leader,
+            guard)
+        self.opts = opts
+        self.n_eta = spec.Ly + spec.Lu
+        self.defaults = dict(defaults)
+        self.noutputs, self.ninputs, self.nstates = noutputs, ninputs, lay.size
+        self.work = np.zeros(lay.L + 7 * n + 2 * self.a.shape[0] * n)
+        self.params = self.snapshot = None
+        self.cache = {}
+        self.gains(self.defaults)
+
+    def gains(self, params):
+        """Convert a params dict (missing gains take the block's defaults)."""
+        p = {**self.defaults, **(params or {})}
+        eta = np.asarray(p["eta"], dtype=float).reshape(-1)
+        self.eta = np.ascontiguousarray(np.broadcast_to(eta, (self.n_eta,)) if eta.size == 1 else eta)
+        if self.eta.shape != (self.n_eta,):
+            raise ValueError(f"params: eta has {eta.size} entries, expected 1 or Ly + Lu = {self.n_eta}")
+        self.gs = np.array([p["rho"], p["lambda"], p["mu"], p["eps1"], p["eps2"]], dtype=float)
+        self.l = np.array([p[f"l{j}"] for j in range(1, 9)], dtype=float)
+        self.params, self.snapshot = params, copy.deepcopy(params)
+        self.cache.clear()
+
+    def __call__(self, x, u, params):
+        """The cached (outputs, next state) at (x, u): read-only to the caller (copy before changing)."""
+        if not _unchanged(params, self.params, self.snapshot):
+            self.gains(params)
+        x, u = _floats(x), _floats(u)
+        key = x.tobytes() + u.tobytes()
+        hit = self.cache.get(key)
+        if hit is None:
+            if x.shape != (self.nstates,) or u.shape != (self.ninputs,):
+                raise ValueError(f"expected a state of shape ({self.nstates},) and an input of shape "
+                                 f"({self.ninputs},), got {x.shape} and {u.shape}")
+            out, xn = np.empty(self.noutputs), np.empty(self.nstates)
+            _block_step(np.ascontiguousarray(x), np.ascontiguousarray(u), self.eta, self.gs, self.l, self.phi0,
+                        self.opts, self.a, self.g, out, xn, self.work)
+            if len(self.cache) >= 4:
+                self.cache.clear()
+            hit = self.cache[key] = (out, xn)
+        return hit
+
+
+def _unchanged(params, last, snapshot):
+    """Whether ``params`` is the dict seen last with the values it had then (an in-place change counts as
+    a change)."""
+    if params is not last:
+        return False
+    try:
+        return bool(params == snapshot)
+    except (TypeError, ValueError):       # array values
+        return params.keys() == snapshot.keys() and all(np.array_equal(v, snapshot[k]) for k, v in params.items())
+
+
+def _floats(v):
+    """``v`` as a float64 array (without a copy when it is one)."""
+    return v if type(v) is np.ndarray and v.dtype.char == "d" else np.asarray(v, dtype=np.float64)
+
+
+def _controller_spec(n, m, scheme, params, phi0, u_init, matrix_norm, estimator, form, Ly, Lu, warn, key):
+    """The validated :class:`rmfac.Controller` of one block (ValueError / TypeError naming the argument)."""
+    from .scenario import Controller, ScenarioError
+
+    unknown = set(params or {}) - set(GAIN_DEFAULTS)
+    if unknown:
+        raise TypeError(f"params: unknown gains {sorted(unknown)} (expected names from {sorted(GAIN_DEFAULTS)})")
+    spec = Controller(scheme=scheme, estimator=estimator, form=form, Ly=Ly, Lu=Lu, matrix_norm=matrix_norm,
+                      phi0=phi0, u_init=None if u_init is None else np.reshape(np.asarray(u_init, dtype=float),
+                                                                                (1, -1)),
+                      **{GAINS[k].field: v for k, v in (params or {}).items() if k in SCALAR})
+    try:
+        spec.validate(1, n, m, key=key, warn=False)
+    except ScenarioError as e:
+        raise ValueError(str(e).replace(f"{key}.", "")) from None
+    if warn:
+        from . import gains as gains_mod
+
+        gains_mod.warn_outside_theorem({k: v for k, v in (params or {}).items() if k != "eta" or np.ndim(v) == 0},
+                                       "params", stacklevel=4)
+    return spec
+
+
+def _controller_system(spec, n, m, params, name, guard, inputs, local=None):
+    """The python-control system of a controller block (:func:`resilient_controller`, :func:`agent_controller`)."""
+    import control as ct
+
+    observers = spec.scheme == "resilient"
+    lay = _Layout(n, m, observers, spec.Ly, spec.Lu, spec.estimator == "output")
+    outputs = names("u", m) + names("phi", n * lay.L) + ["reset"]
+    if observers:
+        for nm in OBSERVER_OUTPUTS:
+            outputs += names(nm, n)
+    if local is not None:
+        outputs += names("chi", n) + names("xa", n)
+    defaults = {**GAIN_DEFAULTS, **(params or {})}
+    step = _Step(spec, lay, len(outputs), len(inputs), defaults, local=local, guard=guard)
+
+    def upd(t, x, u, p):
+        return step(x, u, p)[1].copy()
+
+    def out(t, x, u, p):
+        return step(x, u, p)[0].copy()
+
+    sys = ct.nlsys(upd, out, inputs=inputs, outputs=outputs, states=lay.labels, dt=True, name=name, params=defaults)
+    form_kw = {"estimator": spec.estimator, "Ly": spec.Ly, "Lu": spec.Lu}
+    sys.x0 = lay.pack(kernel.initial_state(_gains(params, spec.phi0, spec.matrix_norm, **form_kw), spec.u_init[0]))
+    return sys
 
 
 def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_init=None, matrix_norm="2",
                          name=None, guard=False, estimator="neighborhood", form="cfdl", Ly=0, Lu=1, warn=True):
-    """The controller of one agent as a python-control system.
+    """The controller of one agent as a python-control system (ALGORITHM.md steps 5-10).
 
     Parameters
     ----------
@@ -134,10 +370,19 @@ def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_ini
     control.NonlinearIOSystem
         With an extra attribute ``x0`` (the initial state vector).
 
+    Notes
+    -----
+    The input is chi(k), the DoS-compensated neighbourhood error (from
+    :func:`dos_observer`); :func:`agent_controller` is the same controller
+    with the neighbourhood error and the DoS hold inside. The update and
+    output functions share one compiled step per (x, u): python-control's
+    repeated calls at the same point cost a lookup.
+
     Examples
     --------
     The textbook CFDL law on one agent, driven by chi = 1 and y = 0:
 
+    >>> import numpy as np, control as ct
     >>> ctrl = resilient_controller(1, 1, scheme="mfac", estimator="output", params={"eta": 1.0, "rho": 1.0})
     >>> ctrl.input_labels
     ['chi[0]', 'y[0]']
@@ -145,55 +390,81 @@ def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_ini
     >>> float(resp.outputs[0, 0])      # u(0) = 0 + 1 * 1 * 1 / (1 + 1)
     0.5
     """
-    from .scenario import Controller, ScenarioError
+    spec = _controller_spec(n, m, scheme, params, phi0, u_init, matrix_norm, estimator, form, Ly, Lu, warn,
+                            "resilient_controller")
+    inputs = names("chi", n) + (names("y", n) if spec.estimator == "output" else [])
+    return _controller_system(spec, n, m, params, name, guard, inputs)
 
-    unknown = set(params or {}) - set(GAIN_DEFAULTS)
-    if unknown:
-        raise TypeError(f"params: unknown gains {sorted(unknown)} (expected names from {sorted(GAIN_DEFAULTS)})")
-    spec = Controller(scheme=scheme, estimator=estimator, form=form, Ly=Ly, Lu=Lu, matrix_norm=matrix_norm,
-                      phi0=phi0, u_init=None if u_init is None else np.reshape(np.asarray(u_init, dtype=float),
-                                                                                (1, -1)),
-                      **{GAINS[k].field: v for k, v in (params or {}).items() if k in SCALAR})
-    try:
-        spec.validate(1, n, m, key="resilient_controller", warn=False)
-    except ScenarioError as e:
-        raise ValueError(str(e).replace("resilient_controller.", "")) from None
-    if warn:
-        from . import gains as gains_mod
 
-        gains_mod.warn_outside_theorem({k: v for k, v in (params or {}).items() if k != "eta" or np.ndim(v) == 0},
-                                       "params", stacklevel=3)
-    phi0, matrix_norm = spec.phi0, spec.matrix_norm
-    output = spec.estimator == "output"
-    form_kw = {"estimator": spec.estimator, "Ly": spec.Ly, "Lu": spec.Lu}
-    observers = scheme == "resilient"
-    lay = _Layout(n, m, observers, spec.Ly, spec.Lu, output)
+def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=None, u_init=None, matrix_norm="2",
+                     name=None, guard=False, estimator="neighborhood", form="cfdl", Ly=0, Lu=1, warn=True):
+    """The controller of agent ``agent`` of ``graph`` with its measured neighbourhood error and its
+    DoS compensation inside (ALGORITHM.md steps 2 and 4-10 in one block): the controller of
+    :func:`rmfac.build_closed_loop`.
 
-    def run(t, x, u, p):
-        gains = _gains(p, phi0, matrix_norm, **form_kw)
-        return kernel.controller_step(lay.unpack(x), u[:n], gains, scheme, y=u[n:] if output else None)
+    Parameters
+    ----------
+    graph : rmfac.Graph
+    agent : int
+        The agent i (0-based).
+    n, m, scheme, params, phi0, u_init, matrix_norm, name, guard, estimator, form, Ly, Lu, warn
+        As for :func:`resilient_controller`.
 
-    def upd(t, x, u, p):
-        return lay.pack(run(t, x, u, p)[0])
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``yt{j}[c]``, the measurements y_j + delta_j of the agent itself and of every agent
+        j it hears (a_ij != 0), in that order (the agent first, then its neighbours in increasing
+        j); ``yref[c]`` if the agent is pinned (g_i != 0); ``h[c]``, its DoS flags (1 received, 0
+        jammed). Outputs: those of :func:`resilient_controller`, then ``chi[c]`` (the compensated
+        error chi_i(k)) and ``xa[c]`` (the measured error before DoS). The state holds chi_i(k-1),
+        so there is no separate DoS observer; the attribute ``x0`` is the initial state. With the
+        output estimator the agent's own ``yt{i}`` is its measured output.
 
-    obs_names = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
+    Examples
+    --------
+    Agent 1 of a two-agent chain (agent 1 hears agent 0, agent 0 hears the leader):
 
-    def out(t, x, u, p):
-        o = run(t, x, u, p)[1]
-        parts = [o.u, o.phi.reshape(-1), [float(o.reset)]]
-        if observers:
-            parts += [getattr(o, nm) for nm in obs_names]
-        y = np.concatenate([np.asarray(v, dtype=float).reshape(-1) for v in parts])
-        return np.nan_to_num(y, nan=1e300, posinf=1e300, neginf=-1e300) if guard else y
+    >>> import numpy as np, control as ct, rmfac
+    >>> g = rmfac.Graph([[0, 0], [1, 0]], [1, 0])
+    >>> ctrl = agent_controller(g, 1, 1, 1, scheme="mfac", name="ctrl1")
+    >>> ctrl.input_labels
+    ['yt1[0]', 'yt0[0]', 'h[0]']
+    >>> U = np.array([[0.0, 0.0], [2.0, 2.0], [1.0, 0.0]])  # yt1 = 0, yt0 = 2; h = 1, then jammed
+    >>> resp = ct.input_output_response(ctrl, np.arange(2), U, X0=ctrl.x0)
+    >>> np.asarray(resp.outputs[ctrl.output_index["xa[0]"]]), np.asarray(resp.outputs[ctrl.output_index["chi[0]"]])
+    (array([2., 2.]), array([2., 0.]))
+    """
+    spec = _controller_spec(n, m, scheme, params, phi0, u_init, matrix_norm, estimator, form, Ly, Lu, warn,
+                            "agent_controller")
+    i = int(agent)
+    row = np.asarray(graph.adjacency, dtype=float)[i]
+    local = [i] + [j for j in range(graph.n_agents) if j != i and row[j] != 0]
+    K = len(local)
+    a = np.zeros((K, K))
+    a[0] = row[local]
+    g = np.zeros(K)
+    g[0] = float(graph.pinning[i])
+    inputs = [s for j in local for s in names(f"yt{j}", n)] + (names("yref", n) if g[0] != 0 else []) + names("h", n)
+    return _controller_system(spec, n, m, params, name, guard, inputs, local=(a, g))
 
-    outputs = names("u", m) + names("phi", n * lay.L) + ["reset"]
-    if observers:
-        for nm in obs_names:
-            outputs += names(nm, n)
-    sys = ct.nlsys(upd, out, inputs=names("chi", n) + (names("y", n) if output else []), outputs=outputs,
-                   states=lay.labels, dt=True, name=name, params={**GAIN_DEFAULTS, **(params or {})})
-    sys.x0 = lay.pack(kernel.initial_state(_gains(params, phi0, matrix_norm, **form_kw), spec.u_init[0]))
-    return sys
+
+@jit
+def _alive(x, y, limit):
+    """Whether x is finite and |y| <= limit (NaN fails)."""
+    for v in x:
+        if not math.isfinite(v):
+            return False
+    for v in y:
+        if not abs(v) <= limit:
+            return False
+    return True
+
+
+@jit
+def _hold_block(chi_prev, u, hold, out):
+    n = out.shape[0]
+    hold_lane(chi_prev, u[:n], u[n:2 * n], hold, out)
 
 
 def dos_observer(n, hold=True, name=None):
@@ -207,15 +478,35 @@ def dos_observer(n, hold=True, name=None):
     >>> np.asarray(ct.input_output_response(obs, np.arange(3), U).outputs).ravel()
     array([1., 1., 3.])
     """
+    import control as ct
+
     inputs = names("xa", n) + names("h", n)
+    empty = np.zeros(n)
 
     def chi(t, x, u, p):
-        return kernel.dos_compensate(x, u[:n], u[n:], hold=hold)
+        out = np.empty(n)
+        _hold_block(np.ascontiguousarray(x, dtype=np.float64) if hold else empty,
+                    np.ascontiguousarray(u, dtype=np.float64), hold, out)
+        return out
 
     if hold:
         return ct.nlsys(chi, chi, inputs=inputs, outputs=names("chi", n), states=names("chi_prev", n),
                         dt=True, name=name)
     return ct.nlsys(None, chi, inputs=inputs, outputs=names("chi", n), dt=True, name=name)
+
+
+def _fdi_functions(delta, n, agent):
+    """(memory size, initial memory, delta(k, y, mem), record(k, y, mem) or None) of an FDI model or a callable."""
+    from .attacks import FDI
+
+    if delta is None:
+        delta = FDI()
+    if not isinstance(delta, FDI):
+        return 0, np.zeros(0), (lambda k, y, mem: delta(k, y)), None
+    fdi, i = delta, int(agent)
+    size = fdi.memory_size(n)
+    return (size, np.asarray(fdi.initial_memory(n), dtype=float), (lambda k, y, mem: fdi.delta_agent(k, i, y, mem)),
+            (lambda k, y, mem: fdi.record(k, i, y, mem)) if size else None)
 
 
 def fdi_channel(delta, n, name=None, agent=0):
@@ -234,45 +525,154 @@ def fdi_channel(delta, n, name=None, agent=0):
     >>> np.asarray(ct.input_output_response(ch, np.arange(3), np.ones((1, 3))).outputs[0])
     array([1. , 1.5, 1. ])
     """
-    from .attacks import FDI
+    import control as ct
 
+    size, mem0, dfun, record = _fdi_functions(delta, n, agent)
     outputs = names("yt", n) + names("delta", n)
-    if not isinstance(delta, FDI):
-        def out(t, x, u, p):
-            dl = np.asarray(delta(t, u), dtype=float).reshape(n)
-            return np.concatenate([u + dl, dl])
 
-        return ct.nlsys(None, out, inputs=names("y", n), outputs=outputs, dt=True, name=name)
-    fdi, i = delta, int(agent)
-    size = fdi.memory_size(n)
-
-    def out_m(t, x, u, p):
-        dl = np.asarray(fdi.delta_agent(int(round(t)), i, u, x), dtype=float).reshape(n)
+    def out(t, x, u, p):
+        dl = np.asarray(dfun(int(round(t)), u, x), dtype=float).reshape(n)
         return np.concatenate([u + dl, dl])
 
     if size == 0:
-        return ct.nlsys(None, out_m, inputs=names("y", n), outputs=outputs, dt=True, name=name)
+        return ct.nlsys(None, out, inputs=names("y", n), outputs=outputs, dt=True, name=name)
 
     def upd(t, x, u, p):
-        return np.asarray(fdi.record(int(round(t)), i, u, x), dtype=float)
+        return np.asarray(record(int(round(t)), u, x), dtype=float)
 
-    sys = ct.nlsys(upd, out_m, inputs=names("y", n), outputs=outputs, states=names("mem", size), dt=True, name=name)
-    sys.x0 = np.asarray(fdi.initial_memory(n), dtype=float)
+    sys = ct.nlsys(upd, out, inputs=names("y", n), outputs=outputs, states=names("mem", size), dt=True, name=name)
+    sys.x0 = mem0
     return sys
+
+
+@jit
+def _neighborhood_block(a, g, u, leader, out):
+    N, n = out.shape
+    y = u[:N * n].reshape((N, n))
+    neighborhood_lane(a, g, y, u[N * n:(N + 1) * n] if leader else y[0], leader, out)
 
 
 def neighborhood_block(graph, n, name=None):
     """The neighborhood errors of every agent from the agents' outputs (and the
-    leader's reference when some agent is pinned), ALGORITHM.md step 2."""
+    leader's reference when some agent is pinned), ALGORITHM.md step 2.
+
+    Inputs ``y{j}[c]`` for every agent j (and ``yref[c]`` with a leader);
+    outputs ``xi{i}[c]``.
+
+    >>> import rmfac
+    >>> nb = neighborhood_block(rmfac.Graph([[0, 0], [1, 0]], [1, 0]), 1)
+    >>> nb.input_labels, nb.output_labels
+    (['y0[0]', 'y1[0]', 'yref[0]'], ['xi0[0]', 'xi1[0]'])
+    >>> nb.output(0, [], [1.0, 3.0, 5.0])     # xi0 = 5 - 1, xi1 = 1 - 3
+    array([ 4., -2.])
+    """
+    import control as ct
+
     N = graph.n_agents
-    a, g = graph.adjacency, graph.pinning
+    a = np.ascontiguousarray(graph.adjacency, dtype=float)
+    g = np.ascontiguousarray(graph.pinning, dtype=float)
     leader = not graph.leaderless
     inputs = [s for j in range(N) for s in names(f"y{j}", n)] + (names("yref", n) if leader else [])
 
     def out(t, x, u, p):
-        y = u[:N * n].reshape(N, n)
-        y0 = u[N * n:] if leader else None
-        return kernel.neighborhood_error(a, g, y, y0).reshape(-1)
+        xi = np.empty((N, n))
+        _neighborhood_block(a, g, np.ascontiguousarray(u, dtype=np.float64), leader, xi)
+        return xi.reshape(-1)
 
     outputs = [s for i in range(N) for s in names(f"xi{i}", n)]
     return ct.nlsys(None, out, inputs=inputs, outputs=outputs, dt=True, name=name)
+
+
+def attacked_agent(plant, fdi, n, agent=0, x0=None, name=None, guard=False, limit=None, progress=None, steps=None):
+    """An agent's plant with its FDI channel in one block: the plant block of :func:`rmfac.build_closed_loop`.
+
+    Parameters
+    ----------
+    plant : control.InputOutputSystem
+        Discrete time, with outputs ``y[0..n-1]`` that depend on the state only (no feedthrough);
+        its inputs (``u[j]``, optionally ``d[j]``) and states are the block's, and its ``params``
+        the block's default params.
+    fdi : rmfac.attacks.FDI, callable or None
+        As for :func:`fdi_channel` (its entries for agent ``agent``); None: no attack. A model
+        with memory (``replay``) adds its memory to the block's state (``mem[j]``, after the plant's).
+    n : int
+    agent : int
+    x0 : array_like, optional
+        The plant's initial state (default zeros); the attribute ``x0`` of the block adds the
+        FDI memory's.
+    name : str, optional
+    guard : bool
+        Add the output ``alive`` (0 once y has a non-finite entry or one beyond ``limit``,
+        default 1e6); from then on y, yt and delta read 0, so that a diverged agent stops
+        feeding non-finite numbers into the interconnection.
+    progress : callable(done, total), optional
+        Called by the update function once per step k < ``steps``.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Outputs ``y[c]`` (the true output), ``yt[c]`` = y + delta(k, y) (the measurement the
+        network sees) and ``delta[c]``, all functions of the state: the block is no
+        feedthrough stage of the loop, and its outputs are computed once per step.
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct
+    >>> from rmfac.attacks import BiasFDI
+    >>> from rmfac.plants import paper_agent
+    >>> ag = attacked_agent(paper_agent([2, 1, 2, 2, 1]), BiasFDI(value=[0.5, 0.0]), 2, x0=[1.0, 0.5])
+    >>> ag.output_labels
+    ['y[0]', 'y[1]', 'yt[0]', 'yt[1]', 'delta[0]', 'delta[1]']
+    >>> ag.output(0, ag.x0, np.zeros(4))
+    array([1. , 0.5, 1.5, 0.5, 0.5, 0. ])
+    """
+    import control as ct
+
+    from .results import DIVERGENCE_LIMIT
+
+    if list(plant.output_labels) != names("y", n):
+        raise ValueError(f"plant: expected outputs {names('y', n)}, got {plant.output_labels}")
+    limit = DIVERGENCE_LIMIT if limit is None else float(limit)
+    size, mem0, dfun, record = _fdi_functions(fdi, n, agent)
+    nx = plant.nstates
+    zero_u = np.zeros(plant.ninputs)
+    own_params = not isinstance(plant, ct.StateSpace)      # a StateSpace warns about (and ignores) params
+    memo = {"params": None, "snapshot": None, "cache": {}}
+
+    def measure(t, x, p):
+        """[y, yt, delta(, alive)] at (t, x) (cached: read-only to the caller)."""
+        if not _unchanged(p, memo["params"], memo["snapshot"]):
+            memo.update(params=p, snapshot=copy.deepcopy(p))
+            memo["cache"].clear()
+        x = _floats(x)
+        key = (t, x.tobytes())
+        v = memo["cache"].get(key)
+        if v is None:
+            y = np.asarray(plant.output(t, x[:nx], zero_u, p if own_params else None), dtype=np.float64).reshape(-1)
+            v = np.zeros(3 * n + int(guard))
+            if not guard or _alive(np.ascontiguousarray(x), np.ascontiguousarray(y), limit):
+                d = np.asarray(dfun(int(round(t)), y, x[nx:]), dtype=np.float64).reshape(n)
+                v[:n], v[n:2 * n], v[2 * n:3 * n] = y, y + d, d
+                v[3 * n:] = 1.0
+            if len(memo["cache"]) >= 4:
+                memo["cache"].clear()
+            memo["cache"][key] = v
+        return v
+
+    def out(t, x, u, p):
+        return measure(t, x, p).copy()
+
+    def upd(t, x, u, p):
+        if progress is not None and t < steps:
+            progress(int(t) + 1, steps)
+        x = _floats(x)
+        xp = np.asarray(plant.dynamics(t, x[:nx], u, p if own_params else None), dtype=float).reshape(-1)
+        if record is None:
+            return xp
+        return np.concatenate([xp, np.asarray(record(int(round(t)), measure(t, x, p)[:n], x[nx:]), dtype=float)])
+
+    outputs = names("y", n) + names("yt", n) + names("delta", n) + (["alive"] if guard else [])
+    sys = ct.nlsys(upd, out, inputs=plant.input_labels, outputs=outputs,
+                   states=list(plant.state_labels) + names("mem", size), dt=True, name=name, params=plant.params)
+    sys.x0 = np.concatenate([np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float).reshape(nx), mem0])
+    return sys

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import warnings
 
-import control as ct
 import numpy as np
 
 from .network import OBSERVER_SIGNALS, build_closed_loop, input_signals
@@ -28,6 +27,8 @@ ENGINES = ("control", "batch")
 
 
 def _run_control(sc, progress=None):
+    import control as ct
+
     from .batch import _allocate
 
     a = {k: (v if k == "y0" else v[0]) for k, v in _allocate(sc, 1).items()}

@@ -1,9 +1,20 @@
 """Network assembly: the whole closed loop as one ``control.InterconnectedSystem``.
 
-Subsystems (in this order, so that one pass of python-control's static
-solver propagates every signal): ``agent{i}`` (plants), ``fdi{i}`` (FDI
-channels), ``nbhd_true`` and ``nbhd`` (neighborhood errors of the true and the
-attacked outputs), ``dos{i}`` (DoS compensation) and ``ctrl{i}`` (controllers).
+Two blocks per agent, so that python-control's static solver settles in three
+passes (the fewest for a loop whose controllers read the current outputs):
+
+- ``agent{i}`` (:func:`~rmfac.blocks.attacked_agent`): the plant with its FDI
+  channel; outputs ``y[c]``, ``yt[c]`` = y + delta(k, y) and ``delta[c]``
+  (and ``alive`` with the engines' guard), functions of the state only;
+- ``ctrl{i}`` (:func:`~rmfac.blocks.agent_controller`): the measured
+  neighbourhood error from the ``yt`` of the agent and the agents it hears,
+  the DoS hold (its state keeps chi(k-1)) and the controller; inputs
+  ``yt{j}[c]``, ``yref[c]`` (pinned agents), ``h[c]``; outputs ``u[j]``, ...,
+  ``chi[c]``, ``xa[c]``.
+
+The true neighbourhood errors ``xi{i}[c]`` (a metric; no block uses them) are
+linear in the outputs and are formed by the interconnection's output map:
+xi_i = sum_j a_ij y_j - (sum_j a_ij + g_i) y_i + g_i yref.
 
 External inputs: ``yref[c]`` (leader-follower only), ``d{i}[c]`` (disturbance
 of agent i, for plants that have a ``d[c]`` input), ``h{i}[c]`` (DoS flags of agent i). Outputs: ``y{i}[c]``,
@@ -11,13 +22,20 @@ of agent i, for plants that have a ``d[c]`` input), ``h{i}[c]`` (DoS flags of ag
 ``phi{i}[p*m+q]``, ``reset{i}`` and, for the resilient scheme, ``chi_hat{i}[c]``,
 ``chi_tilde{i}[c]``, ``theta_hat{i}[c]``, ``d_hat{i}[c]``, ``delta_hat{i}[c]``.
 
+The fine-grained blocks (:func:`~rmfac.blocks.fdi_channel`,
+:func:`~rmfac.blocks.neighborhood_block`, :func:`~rmfac.blocks.dos_observer`,
+:func:`~rmfac.blocks.resilient_controller`) wire to the same loop by hand, with
+more feedthrough stages (and python-control passes per step).
+
 Examples
 --------
 >>> import numpy as np, control as ct, rmfac
 >>> sc = rmfac.paper_scenario("leaderless", steps=20)
 >>> sys = rmfac.build_closed_loop(sc)
+>>> [s.name for s in sys.syslist]
+['agent0', 'agent1', 'agent2', 'ctrl0', 'ctrl1', 'ctrl2']
 >>> sys.ninputs, len(sys.x0)
-(12, 66)
+(12, 60)
 >>> t, U = rmfac.network.input_signals(sc)
 >>> resp = ct.input_output_response(sys, t, U, X0=sys.x0)
 >>> resp.outputs.shape      # 27 outputs per agent, at k = 0..T
@@ -25,35 +43,23 @@ Examples
 """
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 
-from .blocks import dos_observer, fdi_channel, gain_params, neighborhood_block, resilient_controller
+from .blocks import OBSERVER_OUTPUTS, agent_controller, attacked_agent, gain_params
 from .plants import names
-from .results import DIVERGENCE_LIMIT
 
-OBSERVER_SIGNALS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
+OBSERVER_SIGNALS = OBSERVER_OUTPUTS
 
 
-def _guarded_plant(sys, limit=DIVERGENCE_LIMIT, progress=None, steps=None):
-    """The plant with an extra output ``alive`` (0 once y has a non-finite
-    entry or one beyond ``limit``), whose y then reads 0: a diverged agent
-    stops feeding non-finite numbers into the interconnection (the engines
-    mask everything from that step on)."""
-
-    def out(t, x, u, p):
-        y = np.asarray(sys._out(t, x, u), dtype=float).reshape(-1)
-        ok = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.abs(y) <= limit))
-        return np.concatenate([y, [1.0]]) if ok else np.zeros(y.size + 1)
-
-    def upd(t, x, u, p):
-        if progress is not None and t < steps:      # called once per step by the interconnection's update
-            progress(int(t) + 1, steps)
-        return sys._rhs(t, x, u)
-
-    return ct.nlsys(upd, out, inputs=sys.input_labels,
-                    outputs=sys.output_labels + ["alive"], states=sys.state_labels, dt=True, name=sys.name,
-                    params=sys.params)
+def _xi_spec(graph, i, q):
+    """The output-map terms of the true xi_i[q]: (system, signal, gain) triples summed by the interconnection
+    (the leader's reference is read at the input ``yref`` of the pinned agent's controller)."""
+    a, g = graph.adjacency[i], float(graph.pinning[i])
+    terms = [(f"agent{j}", f"y[{q}]", float(a[j])) for j in range(graph.n_agents) if j != i and a[j] != 0]
+    terms.append((f"agent{i}", f"y[{q}]", -(float(np.sum(a)) + g)))
+    if g != 0:
+        terms.append((f"ctrl{i}", f"yref[{q}]", g))
+    return terms
 
 
 def build_closed_loop(scenario, guard=False, progress=None):
@@ -67,7 +73,7 @@ def build_closed_loop(scenario, guard=False, progress=None):
         diverge and controllers clip non-finite outputs, so that a diverging
         run finishes and is masked from its divergence step on.
     progress : callable(done, total), optional
-        With ``guard``: called once per simulated step (by agent 0's plant update).
+        Called once per simulated step (by agent 0's update).
 
     Returns
     -------
@@ -75,48 +81,42 @@ def build_closed_loop(scenario, guard=False, progress=None):
         dt=True, with the controller gains as ``params`` and the initial
         state vector as the attribute ``x0``.
     """
+    import control as ct
+
     sc = scenario
     N, n, m = sc.n_agents, sc.n, sc.m
     c = sc.controller
     scheme = c.scheme
-    gains = c.gains()
-    leader = not sc.leaderless
-    plants, fdis, doss, ctrls = [], [], [], []
+    params = gain_params(c.gains())
+    x_plant = sc.plant.initial_state(sc.initial_output)
+    agents, ctrls = [], []
     for i in range(N):
-        p = sc.plant.system(i, f"agent{i}")
-        plants.append(_guarded_plant(p, progress=progress if i == 0 else None, steps=sc.steps) if guard else p)
-        fdis.append(fdi_channel(sc.fdi, n, name=f"fdi{i}", agent=i))
-        doss.append(dos_observer(n, hold=(scheme != "mfac"), name=f"dos{i}"))
-        ctrls.append(resilient_controller(n, m, scheme=scheme, params=gain_params(gains), phi0=c.phi0,
-                                          u_init=c.u_init[i], matrix_norm=c.matrix_norm, name=f"ctrl{i}",
-                                          guard=guard, estimator=c.estimator, form=c.form, Ly=c.Ly, Lu=c.Lu,
-                                          warn=False))
-    nb_true = neighborhood_block(sc.graph, n, name="nbhd_true")
-    nb = neighborhood_block(sc.graph, n, name="nbhd")
-    syslist = plants + fdis + [nb_true, nb] + doss + ctrls
+        agents.append(attacked_agent(sc.plant.system(i, None), sc.fdi, n, agent=i, x0=x_plant[i], name=f"agent{i}",
+                                     guard=guard, progress=progress if i == 0 else None, steps=sc.steps))
+        ctrls.append(agent_controller(sc.graph, i, n, m, scheme=scheme, params=params, phi0=c.phi0,
+                                      u_init=c.u_init[i], matrix_norm=c.matrix_norm, name=f"ctrl{i}", guard=guard,
+                                      estimator=c.estimator, form=c.form, Ly=c.Ly, Lu=c.Lu, warn=False))
 
     conns = []
     for i in range(N):
         conns += [[f"agent{i}.u[{j}]", f"ctrl{i}.u[{j}]"] for j in range(m)]
-        conns += [[f"fdi{i}.y[{q}]", f"agent{i}.y[{q}]"] for q in range(n)]
-        conns += [[f"nbhd_true.y{i}[{q}]", f"agent{i}.y[{q}]"] for q in range(n)]
-        conns += [[f"nbhd.y{i}[{q}]", f"fdi{i}.yt[{q}]"] for q in range(n)]
-        conns += [[f"dos{i}.xa[{q}]", f"nbhd.xi{i}[{q}]"] for q in range(n)]
-        conns += [[f"ctrl{i}.chi[{q}]", f"dos{i}.chi[{q}]"] for q in range(n)]
-        if c.estimator == "output":   # the agent's own measured output
-            conns += [[f"ctrl{i}.y[{q}]", f"fdi{i}.yt[{q}]"] for q in range(n)]
+        for lbl in ctrls[i].input_labels:
+            if lbl.startswith("yt"):
+                j, q = lbl[2:-1].split("[")
+                conns.append([f"ctrl{i}.{lbl}", f"agent{j}.yt[{q}]"])
 
+    pinned = [i for i in range(N) if sc.graph.pinning[i] != 0]
     inplist, inputs = [], []
-    if leader:
-        inplist += [[f"nbhd_true.yref[{q}]", f"nbhd.yref[{q}]"] for q in range(n)]
+    if pinned:
+        inplist += [[f"ctrl{i}.yref[{q}]" for i in pinned] for q in range(n)]
         inputs += names("yref", n)
     for i in range(N):
         for q in range(n):
-            if plants[i].find_input(f"d[{q}]") is not None:
+            if agents[i].find_input(f"d[{q}]") is not None:
                 inplist.append(f"agent{i}.d[{q}]")
                 inputs.append(f"d{i}[{q}]")
     for i in range(N):
-        inplist += [[f"dos{i}.h[{q}]"] for q in range(n)]
+        inplist += [f"ctrl{i}.h[{q}]" for q in range(n)]
         inputs += names(f"h{i}", n)
 
     outlist, outputs = [], []
@@ -125,20 +125,21 @@ def build_closed_loop(scenario, guard=False, progress=None):
         outlist.append(spec)
         outputs.append(name)
 
+    L = n * (n * c.Ly + m * c.Lu)
     for i in range(N):
         for q in range(n):
             add(f"agent{i}.y[{q}]", f"y{i}[{q}]")
         for j in range(m):
             add(f"ctrl{i}.u[{j}]", f"u{i}[{j}]")
         for q in range(n):
-            add(f"nbhd_true.xi{i}[{q}]", f"xi{i}[{q}]")
+            add(_xi_spec(sc.graph, i, q), f"xi{i}[{q}]")
         for q in range(n):
-            add(f"nbhd.xi{i}[{q}]", f"xa{i}[{q}]")
+            add(f"ctrl{i}.xa[{q}]", f"xa{i}[{q}]")
         for q in range(n):
-            add(f"fdi{i}.delta[{q}]", f"delta{i}[{q}]")
+            add(f"agent{i}.delta[{q}]", f"delta{i}[{q}]")
         for q in range(n):
-            add(f"dos{i}.chi[{q}]", f"chi{i}[{q}]")
-        for j in range(n * (n * c.Ly + m * c.Lu)):
+            add(f"ctrl{i}.chi[{q}]", f"chi{i}[{q}]")
+        for j in range(L):
             add(f"ctrl{i}.phi[{j}]", f"phi{i}[{j}]")
         add(f"ctrl{i}.reset", f"reset{i}")
         if guard:
@@ -148,14 +149,9 @@ def build_closed_loop(scenario, guard=False, progress=None):
                 for q in range(n):
                     add(f"ctrl{i}.{nm}[{q}]", f"{nm}{i}[{q}]")
 
-    sys = ct.interconnect(syslist, connections=conns, inplist=inplist, outlist=outlist, inputs=inputs,
-                          outputs=outputs, dt=True, name="closed_loop", params=gain_params(gains),
-                          check_unused=False)
-    x0 = [np.asarray(v, dtype=float).reshape(-1) for v in sc.plant.initial_state(sc.initial_output)]
-    x0 += [getattr(f, "x0", np.zeros(0)) for f in fdis]
-    x0 += [np.zeros(n) for _ in range(N) if scheme != "mfac"]
-    x0 += [ctl.x0 for ctl in ctrls]
-    sys.x0 = np.concatenate(x0)
+    sys = ct.interconnect(agents + ctrls, connections=conns, inplist=inplist, outlist=outlist, inputs=inputs,
+                          outputs=outputs, dt=True, name="closed_loop", params=params, check_unused=False)
+    sys.x0 = np.concatenate([s.x0 for s in agents + ctrls])
     return sys
 
 

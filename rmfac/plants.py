@@ -32,7 +32,6 @@ array([2.5       , 2.22222222])
 """
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 
 from .errors import ScenarioError
@@ -85,9 +84,13 @@ def paper_f(y, u, w, d=0.0):
     return out.reshape(lead + (2,))
 
 
-def _function_system(f, n, m, name):
-    def upd(t, x, u, params):
-        return np.asarray(f(x, u[:m]), dtype=float).reshape(n) + u[m:]
+def _function_system(f, n, m, name, upd=None):
+    """y+ = f(y, u) + d as a python-control system (``upd(t, x, u, params)`` replaces the default update)."""
+    import control as ct
+
+    if upd is None:
+        def upd(t, x, u, params):
+            return np.asarray(f(x, u[:m]), dtype=float).reshape(n) + u[m:]
 
     return ct.nlsys(upd, lambda t, x, u, params: x, inputs=names("u", m) + names("d", n),
                     outputs=names("y", n), states=names("y", n), dt=True, name=name)
@@ -97,10 +100,18 @@ def paper_agent(weights, name=None):
     """The paper's benchmark agent as a python-control system (dt=True).
 
     States and outputs ``y[0]``, ``y[1]``; inputs ``u[0]``, ``u[1]``, ``d[0]``,
-    ``d[1]``; ``weights`` = (w1..w5).
+    ``d[1]``; ``weights`` = (w1..w5). The update calls the compiled
+    :func:`paper_plant_lane` (the batched engine's) directly.
     """
-    w = np.asarray(weights, dtype=float)
-    return _function_system(lambda y, u: paper_f(y, u, w), 2, 2, name)
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+
+    def upd(t, x, u, params):
+        u = np.ascontiguousarray(u, dtype=np.float64)
+        out = np.empty(2)
+        paper_plant_lane(np.ascontiguousarray(x, dtype=np.float64), u[:2], w, u[2:], out)
+        return out
+
+    return _function_system(None, 2, 2, name, upd=upd)
 
 
 class Plant:
@@ -221,6 +232,8 @@ class SystemPlant(Plant):
     """
 
     def __init__(self, systems, n_agents, x0=None):
+        import control as ct
+
         sl = list(systems) if isinstance(systems, (list, tuple)) else [systems] * n_agents
         if len(sl) != n_agents:
             raise ValueError(f"plant: expected {n_agents} systems, got {len(sl)}")
@@ -285,11 +298,11 @@ class SystemPlant(Plant):
         return vec
 
     def output(self, k, x):
-        return np.stack([np.asarray(s._out(k, x[i], np.zeros(s.ninputs)), dtype=float).reshape(self.n)
+        return np.stack([np.asarray(s.output(k, x[i], np.zeros(s.ninputs)), dtype=float).reshape(self.n)
                          for i, s in enumerate(self.systems)])
 
     def update(self, k, x, u, d):
-        return [np.asarray(s._rhs(k, x[i], self._inputs(i, u, d)), dtype=float).reshape(-1)
+        return [np.asarray(s.dynamics(k, x[i], self._inputs(i, u, d)), dtype=float).reshape(-1)
                 for i, s in enumerate(self.systems)]
 
     def system(self, i, name):
@@ -485,6 +498,8 @@ class LinearPlant(Plant):
     def system(self, i, name):
         """Agent i as ``control.ss`` (dt=True): inputs ``u[j]`` (and ``d[j]`` with E),
         outputs ``y[j]``, states ``x[j]``."""
+        import control as ct
+
         A, B, C = _agent(self.A, i), _agent(self.B, i), _agent(self.C, i)
         inputs = names("u", self.m)
         if self.E is not None:
@@ -598,6 +613,7 @@ class HouJinPlant(Plant):
     def system(self, i, name):
         """Agent i as ``control.nlsys`` (dt=True): inputs ``u[0]``, ``d[0]``,
         output ``y[0]``, states ``x[0]`` = x1, ``x[1]`` = x2."""
+        import control as ct
 
         def upd(t, x, u, params):
             return np.array(hou_jin_step(t, x[0], x[1], u[0], u[1]), dtype=float)

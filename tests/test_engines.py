@@ -177,7 +177,7 @@ def test_closed_loop_is_interconnected_system_with_named_inputs():
     assert isinstance(sys, ct.InterconnectedSystem) and sys.isdtime(strict=True)
     assert sys.input_labels[:2] == ["yref[0]", "yref[1]"]
     assert "d5[1]" in sys.input_labels and "h0[0]" in sys.input_labels
-    assert {"agent0", "ctrl5", "dos3", "fdi2", "nbhd"} <= {s.name for s in sys.syslist}
+    assert {"agent0", "ctrl5"} <= {s.name for s in sys.syslist}
 
 
 def test_unknown_engine_and_bad_scenario_type():
