@@ -45,8 +45,8 @@ from .kernel import (
     Params,
     controller_lane,
     hold_lane,
-    jit,
-    neighbor_lists,
+    hot,
+    hot_parallel,
     neighborhood_lane,
     norm_lane,
     singular_extremes,
@@ -106,7 +106,8 @@ class Rec(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Per-variant work arrays of one step."""
+    """Work arrays of one step, one per variant of a chunk (leading axis B; :func:`variant_scratch`
+    picks variant b's)."""
 
     xi: np.ndarray      # (N, n) true neighbourhood error
     xa: np.ndarray      # (N, n) measured
@@ -115,18 +116,29 @@ class Scratch(NamedTuple):
     chit: np.ndarray    # (N, n)
     reset: np.ndarray   # (N,) bool
     hv: np.ndarray      # (L,) H(k-1)
+    work: np.ndarray    # (n L,) the norms' scratch
     delta: np.ndarray   # (N, n) injected FDI
     yt: np.ndarray      # (N, n) attacked measurements
     mean: np.ndarray    # (n,) the mean output (leaderless metrics)
+    y: np.ndarray       # (N, n) y(k) (paper plant)
+    ynext: np.ndarray   # (N, n) y(k+1) (paper plant)
 
 
-@jit
-def new_scratch(N, n, L):
-    return Scratch(np.empty((N, n)), np.empty((N, n)), np.empty((N, n)), np.empty((4, N, n)), np.empty((N, n)),
-                   np.empty(N, dtype=np.bool_), np.empty(L), np.zeros((N, n)), np.empty((N, n)), np.empty(n))
+def new_scratch(B, N, n, L):
+    """A :class:`Scratch` for B variants (the compiled loops allocate nothing)."""
+    e = lambda *shape: np.zeros((B,) + shape)  # noqa: E731
+    return Scratch(e(N, n), e(N, n), e(N, n), e(4, N, n), e(N, n), np.zeros((B, N), dtype=np.bool_), e(L),
+                   e(n * L), e(N, n), e(N, n), e(n), e(N, n), e(N, n))
 
 
-@jit
+@hot
+def variant_scratch(s, b):
+    """Variant b's work arrays (views of the chunk's)."""
+    return Scratch(s.xi[b], s.xa[b], s.chi[b], s.used[b], s.chit[b], s.reset[b], s.hv[b], s.work[b], s.delta[b],
+                   s.yt[b], s.mean[b], s.y[b], s.ynext[b])
+
+
+@hot
 def variant_step(k, b, y, y0k, nbrs, g, h, o, c, p, s):
     """ALGORITHM.md steps 2-10 at step k for every agent of variant ``b``.
 
@@ -145,31 +157,48 @@ def variant_step(k, b, y, y0k, nbrs, g, h, o, c, p, s):
             s.used[1, i, q] = c.thh[b, i, q]
             s.used[2, i, q] = c.dh[b, i, q]
             s.used[3, i, q] = c.deh[b, i, q]
-        s.reset[i] = controller_lane(c, p, b, i, s.chi, s.yt, s.chit, s.hv, o.norm_kind, o.scheme, o.output)
+        s.reset[i] = controller_lane(c, p, b, i, s.chi, s.yt, s.chit, s.hv, s.work, o.norm_kind, o.scheme,
+                                     o.output)
 
 
-@jit
+@hot
+def _put(dst, b, k, src):
+    """dst[b, k] = src for (N, n) arrays (element by element: nothing allocated)."""
+    for i in range(src.shape[0]):
+        for q in range(src.shape[1]):
+            dst[b, k, i, q] = src[i, q]
+
+
+@hot
+def record_output(r, b, k, y):
+    """Store y(k) of variant b."""
+    _put(r.y, b, k, y)
+
+
+@hot
 def record_step(r, b, k, c, s, observers):
     """Store step k of variant b (the one recording routine of every path)."""
-    m = c.u.shape[2]
+    m, n, L = c.u.shape[2], c.phi.shape[2], c.phi.shape[3]
     for i in range(c.u.shape[1]):
         for q in range(m):
             r.u[b, k, i, q] = c.u[b, i, q]
-        r.phi_hat[b, k, i] = c.phi[b, i]
+        for q in range(n):
+            for col in range(L):
+                r.phi_hat[b, k, i, q, col] = c.phi[b, i, q, col]
         r.reset[b, k, i] = s.reset[i]
-    r.xi[b, k] = s.xi
-    r.xi_measured[b, k] = s.xa
-    r.chi[b, k] = s.chi
-    r.delta[b, k] = s.delta
+    _put(r.xi, b, k, s.xi)
+    _put(r.xi_measured, b, k, s.xa)
+    _put(r.chi, b, k, s.chi)
+    _put(r.delta, b, k, s.delta)
     if observers:
-        r.chi_hat[b, k] = s.used[0]
-        r.theta_hat[b, k] = s.used[1]
-        r.d_hat[b, k] = s.used[2]
-        r.delta_hat[b, k] = s.used[3]
-        r.chi_tilde[b, k] = s.chit
+        _put(r.chi_hat, b, k, s.used[0])
+        _put(r.theta_hat, b, k, s.used[1])
+        _put(r.d_hat, b, k, s.used[2])
+        _put(r.delta_hat, b, k, s.used[3])
+        _put(r.chi_tilde, b, k, s.chit)
 
 
-@jit
+@hot
 def diverged(y):
     """Whether y (N, n) has a non-finite entry or one with |y| > 1e6."""
     for i in range(y.shape[0]):
@@ -180,7 +209,7 @@ def diverged(y):
     return False
 
 
-@jit
+@hot
 def accumulate(k, b, y, y0k, o, c, p, s, acc, agent):
     """Fold step k of variant b into its metric accumulators ``acc[b]`` and, per agent,
     ``agent[b]`` (N, 3 + 2n): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
@@ -224,8 +253,8 @@ def accumulate(k, b, y, y0k, o, c, p, s, acc, agent):
             ac[_COUNT] += 1.0
         if s.reset[i]:
             ac[_RESETS] += 1.0
-        smax, smin = singular_extremes(phi, b, i, o.c0, m)
-        nrm = smax if o.norm_kind == 0 else norm_lane(phi, b, i, o.c0, m, 1)
+        smax, smin = singular_extremes(phi, b, i, o.c0, m, s.work)
+        nrm = smax if o.norm_kind == 0 else norm_lane(phi, b, i, o.c0, m, 1, s.work)
         slow = smin if n <= m else 0.0
         dd = mu + nrm * nrm
         gam = max(abs(1.0 - eta * smax * smax / dd), abs(1.0 - eta * slow * slow / dd))
@@ -259,7 +288,7 @@ def accumulate(k, b, y, y0k, o, c, p, s, acc, agent):
         ac[_LAST_BAD] = k
 
 
-@jit
+@hot
 def _init_acc(acc, agent):
     agent[:] = 0.0
     acc[:] = 0.0
@@ -270,26 +299,29 @@ def _init_acc(acc, agent):
     acc[_DIVERGED] = -1.0
 
 
-@nb.njit(cache=True, parallel=True)
-def _run_paper(T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p, acc, agent, r):
+@hot_parallel
+def _run_paper(T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p, acc, agent, r,
+               scratch):
     """All variants of a paper-plant scenario with a compiled FDI program, variants in parallel."""
     for b in nb.prange(y_init.shape[0]):
-        _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p,
-                           acc, agent, r)
+        _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c,
+                           p, acc, agent, r, scratch)
 
 
-@jit
-def _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p, acc,
-                       agent, r):
+@hot
+def _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p,
+                       acc, agent, r, scratch):
     """Variant b of :func:`_run_paper` (its own function: numba's parallel loops mishandle the scratch tuple)."""
     N, n = y_init.shape[1], y_init.shape[2]
-    y = y_init[b].copy()
-    ynext = np.empty((N, n))
-    s = new_scratch(N, n, c.phi.shape[3])
+    s = variant_scratch(scratch, b)
+    y, ynext = s.y, s.ynext
+    for i in range(N):
+        for q in range(n):
+            y[i, q] = y_init[b, i, q]
     _init_acc(acc[b], agent[b])
     for k in range(T + 1):
         if o.record:
-            r.y[b, k] = y
+            record_output(r, b, k, y)
         if diverged(y):
             acc[b, _DIVERGED] = k
             break
@@ -305,18 +337,22 @@ def _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, 
             record_step(r, b, k, c, s, o.observers)
         for i in range(N):
             paper_plant_lane(y, c.u, b, i, w, d[k], ynext)
-        y[:] = ynext
+        for i in range(N):
+            for q in range(n):
+                y[i, q] = ynext[i, q]
 
 
-@jit
-def _step_variants(k, alive, y, yt, delta, y0k, nbrs, g, H, hidx, o, c, p, acc, agent, r):
+@hot
+def _step_variants(k, alive, y, yt, delta, y0k, nbrs, g, H, hidx, o, c, p, acc, agent, r, scratch):
     """Step k of every live variant (the Python-loop path for user plants and FDI); ``yt``/``delta`` (B, N, n)."""
     N, n = y.shape[1], y.shape[2]
-    s = new_scratch(N, n, c.phi.shape[3])
     for b in range(y.shape[0]):
         if alive[b]:
-            s.yt[:] = yt[b]
-            s.delta[:] = delta[b]
+            s = variant_scratch(scratch, b)
+            for i in range(N):
+                for q in range(n):
+                    s.yt[i, q] = yt[b, i, q]
+                    s.delta[i, q] = delta[b, i, q]
             variant_step(k, b, y[b], y0k, nbrs, g, H[hidx[b], k], o, c, p, s)
             accumulate(k, b, y[b], y0k, o, c, p, s, acc, agent)
             if o.record:
@@ -772,7 +808,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
     c = sc.controller
     L = c.phi0.shape[1]
     k0 = min(T - 1, int(np.floor(T * (1 - tail))))
-    nbrs, g = neighbor_lists(sc.graph.adjacency), _c(sc.graph.pinning)
+    nbrs, g = sc.graph.neighbors(), _c(sc.graph.pinning)
     leader = not sc.leaderless
     o = Opts(scheme=SCHEME_CODE[c.scheme], hold=c.scheme != "mfac", norm_kind=NORM_CODE[c.matrix_norm],
              output=c.estimator == "output", leader=leader, k0=k0, tol=float(tol), record=rec is not None,
@@ -785,6 +821,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
               phi=_c(np.broadcast_to(p.phi0[:, None], (Bc, N, n, L))), chi_prev=z.copy(), chih=z.copy(),
               thh=z.copy(), dh=z.copy(), deh=z.copy())
     r = _recorder(rec, N, n, m, L)
+    scratch = new_scratch(Bc, N, n, L)
     sig = np.zeros((0, T, N, n))
     if fdis is None:
         prog = sc.fdi.compile(T, N, n)
@@ -796,7 +833,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
     fmem = fdi_memory(prog, Bc, N, n) if prog is not None else None
     if isinstance(sc.plant, PaperPlant) and prog is not None:
         _run_paper(T, o, _c(y_init), _c(sc.plant.weights), d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, _c(phase),
-                   use_phase, ctl, p, acc, agent, r)
+                   use_phase, ctl, p, acc, agent, r, scratch)
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
     _init_rows(acc, agent)
@@ -829,20 +866,20 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
                 if alive[b]:
                     delta[b] = amp[b] * np.asarray(runners[b](k, y[b]), dtype=float)
         yt = y + delta
-        _step_variants(k, alive, y, yt, delta, y0[k], nbrs, g, H, hidx, o, ctl, p, acc, agent, r)
+        _step_variants(k, alive, y, yt, delta, y0[k], nbrs, g, H, hidx, o, ctl, p, acc, agent, r, scratch)
         for b in range(Bc):
             if alive[b]:
                 x[b] = sc.plant.update(k, x[b], ctl.u[b], d[k])
 
 
-@jit
+@hot
 def _fdi_variants(prog, k, alive, y, fmem, sig, amp, phase, use_phase, delta):
     for b in range(y.shape[0]):
         if alive[b]:
             variant_fdi(prog, k, b, y[b], fmem, sig, amp, phase, use_phase, delta[b])
 
 
-@jit
+@hot
 def variant_fdi(prog, k, b, y, fmem, sig, amp, phase, use_phase, out):
     """delta (N, n) of variant b at step k: the program, plus the variant's own signal ``sig[b]`` when
     the variants carry their own time-only FDI, times the variant's amplitude."""
@@ -854,7 +891,7 @@ def variant_fdi(prog, k, b, y, fmem, sig, amp, phase, use_phase, out):
             out[i, q] = amp[b] * v
 
 
-@jit
+@hot
 def _init_rows(acc, agent):
     for b in range(acc.shape[0]):
         _init_acc(acc[b], agent[b])

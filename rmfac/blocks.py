@@ -51,7 +51,7 @@ import numpy as np
 
 from . import kernel
 from .gains import GAINS, SCALAR
-from .kernel import NORM_CODE, SCHEME_CODE, controller_lane, hold_lane, jit, neighborhood_lane
+from .kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
 from .plants import names
 
 GAIN_DEFAULTS = {name: g.default for name, g in GAINS.items()}
@@ -106,14 +106,15 @@ _M, _LY, _NORM, _SCHEME, _OUTPUT, _OBSERVERS, _NETWORK, _HOLD, _LEADER, _GUARD =
 
 
 @jit
-def _block_step(x, inp, eta, gs, l, phi0, opts, a, g, out, xn, work):  # noqa: E741
+def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa: E741
     """One controller block at one step on python-control's flat vectors (ALGORITHM.md steps 2 and
     4-10 through the kernel's lanes).
 
     ``x``: the state (:class:`_Layout`); ``inp``: the inputs, ``chi[c]`` (and ``y[c]`` for the output
     estimator) or, with ``opts[_NETWORK]``, ``yt`` of the K local agents (the agent first, then its
-    neighbours in increasing order), ``yref`` (with ``opts[_LEADER]``) and ``h``; ``a`` (K, K) and ``g``
-    (K,) are the local graph (only row 0, the agent's, is nonzero). ``gs`` = (rho, lambda, mu, eps1,
+    neighbours in increasing order), ``yref`` (with ``opts[_LEADER]``) and ``h``; ``nbrs`` (the
+    neighbour lists of :func:`rmfac.kernel.neighbor_lists`) and ``g`` (K,) are the local graph (only
+    row 0, the agent's, has neighbours). ``gs`` = (rho, lambda, mu, eps1,
     eps2). Writes the outputs to ``out`` (u, phi, reset, the observer values used at step k and
     chi-tilde, then chi and xa with the network) and the next state to ``xn``; ``work`` is scratch.
     """
@@ -121,7 +122,7 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, a, g, out, xn, work):  # noqa: E
     output, observers, network = opts[_OUTPUT] != 0, opts[_OBSERVERS] != 0, opts[_NETWORK] != 0
     n, L = phi0.shape
     Lu = eta.shape[0] - Ly
-    K = a.shape[0]
+    K = g.shape[0]
     xn[:] = x
     o = 0
     u = xn[o:o + m]
@@ -157,6 +158,8 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, a, g, out, xn, work):  # noqa: E
     yl = work[w:w + K * n].reshape((K, n))
     w += K * n
     xl = work[w:w + K * n].reshape((K, n))
+    w += K * n
+    svw = work[w:w + n * L]
     if network:
         for j in range(K):
             for c in range(n):
@@ -164,8 +167,9 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, a, g, out, xn, work):  # noqa: E
         leader = opts[_LEADER] != 0
         y0 = inp[K * n:(K + 1) * n] if leader else yl[0]
         h0 = (K + 1) * n if leader else K * n
-        neighborhood_lane(a, g, yl, y0, leader, xl)
-        hold_lane(chi_prev, xl[0], inp[h0:h0 + n], opts[_HOLD] != 0, chi)
+        neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, yl, y0, leader, xl)
+        hold_lane(chi_prev.reshape((1, 1, n)), 0, 0, xl, inp[h0:h0 + n].reshape((1, n)), opts[_HOLD] != 0,
+                  chi.reshape((1, n)))
         yk = yl[0]
     else:
         for c in range(n):
@@ -179,8 +183,14 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, a, g, out, xn, work):  # noqa: E
             out[q + 2 * n + c] = hats[1, c]
             out[q + 3 * n + c] = hats[2, c]
             out[q + 4 * n + c] = hats[3, c]
-    reset = controller_lane(chi, yk, u, du, du_past, dy, y_prev, phi, chi_prev, hats[0], hats[1], hats[2], hats[3],
-                            eta, gs[0], gs[1], gs[2], l, phi0, gs[3], gs[4], norm_kind, scheme, output, hv, chit)
+    c = Ctl(u.reshape((1, 1, m)), du.reshape((1, 1, m)), du_past.reshape((1, 1, Lu - 1, m)),
+            dy.reshape((1, 1, Ly, n)), y_prev.reshape((1, 1, n)), phi.reshape((1, 1, n, L)),
+            chi_prev.reshape((1, 1, n)), hats[0].reshape((1, 1, n)), hats[1].reshape((1, 1, n)),
+            hats[2].reshape((1, 1, n)), hats[3].reshape((1, 1, n)))
+    p = Params(eta.reshape((1, eta.shape[0])), gs[0:1], gs[1:2], gs[2:3], l.reshape((1, 8)), phi0.reshape((1, n, L)),
+               gs[3:4], gs[4:5])
+    reset = controller_lane(c, p, 0, 0, chi.reshape((1, n)), yk.reshape((1, n)), chit.reshape((1, n)), hv, svw,
+                            norm_kind, scheme, output)
     for j in range(m):
         out[j] = u[j]
     for p in range(n):
@@ -218,7 +228,7 @@ class _Step:
         else:
             a, g = local
             leader = bool(g[0] != 0)
-        self.a, self.g = np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(g, dtype=float)
+        self.nbrs, self.g = kernel.neighbor_lists(a), np.ascontiguousarray(g, dtype=float)
         self.phi0 = np.ascontiguousarray(spec.phi0, dtype=float)
         opts = np.zeros(10, dtype=np.int64)
         opts[[_M, _LY, _NORM, _SCHEME]] = lay.m, spec.Ly, NORM_CODE[spec.matrix_norm], SCHEME_CODE[spec.scheme]
@@ -229,7 +239,7 @@ class _Step:
         self.n_eta = spec.Ly + spec.Lu
         self.defaults = dict(defaults)
         self.noutputs, self.ninputs, self.nstates = noutputs, ninputs, lay.size
-        self.work = np.zeros(lay.L + 7 * n + 2 * self.a.shape[0] * n)
+        self.work = np.zeros(lay.L + 7 * n + 2 * self.g.shape[0] * n + n * lay.L)
         self.params = self.snapshot = None
         self.cache = {}
         self.gains(self.defaults)
@@ -259,7 +269,7 @@ class _Step:
                                  f"({self.ninputs},), got {x.shape} and {u.shape}")
             out, xn = np.empty(self.noutputs), np.empty(self.nstates)
             _block_step(np.ascontiguousarray(x), np.ascontiguousarray(u), self.eta, self.gs, self.l, self.phi0,
-                        self.opts, self.a, self.g, out, xn, self.work)
+                        self.opts, self.nbrs, self.g, out, xn, self.work)
             if len(self.cache) >= 4:
                 self.cache.clear()
             hit = self.cache[key] = (out, xn)
@@ -464,7 +474,8 @@ def _alive(x, y, limit):
 @jit
 def _hold_block(chi_prev, u, hold, out):
     n = out.shape[0]
-    hold_lane(chi_prev, u[:n], u[n:2 * n], hold, out)
+    hold_lane(chi_prev.reshape((1, 1, n)), 0, 0, u[:n].reshape((1, n)), u[n:2 * n].reshape((1, n)), hold,
+              out.reshape((1, n)))
 
 
 def dos_observer(n, hold=True, name=None):
@@ -546,10 +557,10 @@ def fdi_channel(delta, n, name=None, agent=0):
 
 
 @jit
-def _neighborhood_block(a, g, u, leader, out):
+def _neighborhood_block(nbrs, g, u, leader, out):
     N, n = out.shape
     y = u[:N * n].reshape((N, n))
-    neighborhood_lane(a, g, y, u[N * n:(N + 1) * n] if leader else y[0], leader, out)
+    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, y, u[N * n:(N + 1) * n] if leader else y[0], leader, out)
 
 
 def neighborhood_block(graph, n, name=None):
@@ -569,14 +580,14 @@ def neighborhood_block(graph, n, name=None):
     import control as ct
 
     N = graph.n_agents
-    a = np.ascontiguousarray(graph.adjacency, dtype=float)
+    nbrs = graph.neighbors()
     g = np.ascontiguousarray(graph.pinning, dtype=float)
     leader = not graph.leaderless
     inputs = [s for j in range(N) for s in names(f"y{j}", n)] + (names("yref", n) if leader else [])
 
     def out(t, x, u, p):
         xi = np.empty((N, n))
-        _neighborhood_block(a, g, np.ascontiguousarray(u, dtype=np.float64), leader, xi)
+        _neighborhood_block(nbrs, g, np.ascontiguousarray(u, dtype=np.float64), leader, xi)
         return xi.reshape(-1)
 
     outputs = [s for i in range(N) for s in names(f"xi{i}", n)]

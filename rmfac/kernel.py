@@ -54,6 +54,11 @@ NORM_CODE = {s: j for j, s in enumerate(MATRIX_NORMS)}   # "2" 0, "fro" 1
 
 jit = nb.njit(cache=True, nogil=True)
 lane = nb.njit(cache=True, nogil=True, inline="always")
+# The batched engine's loops: compiled without numba's reference counting (``_nrt=False``), which
+# would otherwise cost most of a step (an atomic update per array per lane call); they allocate
+# nothing, every buffer comes from the caller.
+hot = nb.njit(cache=True, nogil=True, _nrt=False)
+hot_parallel = nb.njit(cache=True, parallel=True, _nrt=False)
 
 
 class Gains(NamedTuple):
@@ -154,11 +159,11 @@ class Params(NamedTuple):
 
 
 @lane
-def singular_extremes(phi, b, i, c0, m):
+def singular_extremes(phi, b, i, c0, m, work):
     """(largest, smallest) singular value of the n x m block ``phi[b, i, :, c0:c0 + m]`` (the
     smallest of its min(n, m) singular values). Closed forms for min(n, m) <= 2 (free of
-    cancellation where the two values are close), LAPACK's SVD otherwise; NaN for a
-    non-finite matrix."""
+    cancellation where the two values are close), one-sided Jacobi otherwise (in ``work``,
+    scratch of at least n m entries); NaN for a non-finite matrix."""
     n = phi.shape[2]
     ss = 0.0
     for p in range(n):
@@ -201,12 +206,56 @@ def singular_extremes(phi, b, i, c0, m):
         smax = math.sqrt(lmax)
         smin = math.sqrt(det2 / lmax) if lmax > 0.0 else 0.0
         return smax, smin
-    sv = np.linalg.svd(np.ascontiguousarray(phi[b, i, :, c0:c0 + m]))[1]
-    return sv[0], sv[-1]
+    return _jacobi_extremes(phi, b, i, c0, m, work)
 
 
 @lane
-def norm_lane(phi, b, i, c0, m, norm_kind):
+def _jacobi_extremes(phi, b, i, c0, m, work):
+    """Singular extremes of the block by one-sided Jacobi (Hestenes): the k = min(n, m)
+    columns of the block (or of its transpose), stored column by column in ``work``, are
+    rotated pairwise until orthogonal; the singular values are then their norms."""
+    n = phi.shape[2]
+    tr = m > n                      # orthogonalise the k = min(n, m) columns of the block or its transpose
+    k = n if tr else m
+    h = m if tr else n              # column length
+    for col in range(k):
+        for r in range(h):
+            work[col * h + r] = phi[b, i, col, c0 + r] if tr else phi[b, i, r, c0 + col]
+    for _ in range(60):
+        rotated = False
+        for j in range(k - 1):
+            for q in range(j + 1, k):
+                al = be = ga = 0.0
+                for r in range(h):
+                    x, y = work[j * h + r], work[q * h + r]
+                    al += x * x
+                    be += y * y
+                    ga += x * y
+                if ga != 0.0 and abs(ga) > 1e-15 * math.sqrt(al * be):
+                    rotated = True
+                    zeta = (be - al) / (2.0 * ga)
+                    t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                    cs = 1.0 / math.sqrt(1.0 + t * t)
+                    sn = cs * t
+                    for r in range(h):
+                        x, y = work[j * h + r], work[q * h + r]
+                        work[j * h + r] = cs * x - sn * y
+                        work[q * h + r] = sn * x + cs * y
+        if not rotated:
+            break
+    smax, smin = 0.0, math.inf
+    for col in range(k):
+        nn = 0.0
+        for r in range(h):
+            nn += work[col * h + r] * work[col * h + r]
+        nn = math.sqrt(nn)
+        smax = max(smax, nn)
+        smin = min(smin, nn)
+    return smax, smin
+
+
+@lane
+def norm_lane(phi, b, i, c0, m, norm_kind, work):
     """||phi[b, i, :, c0:c0 + m]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1)."""
     if norm_kind == 1:
         ss = 0.0
@@ -214,7 +263,7 @@ def norm_lane(phi, b, i, c0, m, norm_kind):
             for q in range(m):
                 ss += phi[b, i, p, c0 + q] * phi[b, i, p, c0 + q]
         return math.sqrt(ss)
-    return singular_extremes(phi, b, i, c0, m)[0]
+    return singular_extremes(phi, b, i, c0, m, work)[0]
 
 
 @lane
@@ -255,7 +304,7 @@ def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
 
 
 @lane
-def controller_lane(c, p, b, i, chi, yk, chit, hv, norm_kind, scheme, output):
+def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, output):
     """Steps 5-10 for agent i of variant b at one step, given chi(k) = ``chi[i]`` (and, for the
     output estimator, the agent's measured output y(k) = ``yk[i]``).
 
@@ -263,8 +312,9 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, norm_kind, scheme, output):
     ``du_past`` and ``dy``, ``y_prev``, Phi(k-1), chi(k-1) and the observer hats),
     updated in place to the values stored for step k+1; ``p`` (:class:`Params`) the
     gains of variant b; ``chit[i]`` receives chi-tilde(k); ``hv`` is scratch of length
-    n Ly + m Lu (receives H(k-1)). Returns whether the reset fired. ``scheme``: 0
-    resilient, 1 mfac, 2 dos-compensation (no observers: the law uses chi(k)).
+    n Ly + m Lu (receives H(k-1)), ``work`` of length n (n Ly + m Lu) (the norms).
+    Returns whether the reset fired. ``scheme``: 0 resilient, 1 mfac, 2 dos-compensation
+    (no observers: the law uses chi(k)).
     ``output``: the output estimator of the MFAC family (s(k) = dy(k), u(k) = u(k-1) +
     P^T [...] / (mu + ||P||^2)) instead of the paper's neighbourhood estimator.
     ``p.eta[b]`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
@@ -308,14 +358,14 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, norm_kind, scheme, output):
             f0 = p.phi0[b, r, c0 + q]
             if f0 != 0.0 and _sign(phi[b, i, r, c0 + q]) != _sign(f0):
                 flip = True
-    nrm = norm_lane(phi, b, i, 0, L, norm_kind)
+    nrm = norm_lane(phi, b, i, 0, L, norm_kind, work)
     reset = nrm < p.eps1[b] or math.sqrt(vv) < p.eps2[b] or flip
     if reset:
         for r in range(n):
             for col in range(L):
                 phi[b, i, r, col] = p.phi0[b, r, col]
-        nrm = norm_lane(phi, b, i, 0, L, norm_kind)
-    pn = nrm if L == m else norm_lane(phi, b, i, c0, m, norm_kind)   # ||P||, P = Phi_{Ly+1}
+        nrm = norm_lane(phi, b, i, 0, L, norm_kind, work)
+    pn = nrm if L == m else norm_lane(phi, b, i, c0, m, norm_kind, work)   # ||P||, P = Phi_{Ly+1}
     # steps 7-8, eqs. (13) and (8): observer error and control law
     resilient = scheme == 0
     lv = p.l
@@ -400,9 +450,10 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, norm_kind, scheme, output):
 def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
     """controller_lane for every lane b (agent axis of length 1); ``chi``, ``yk``, ``chit`` (B, n)."""
     hv = np.empty(c.phi.shape[3])
+    work = np.empty(c.phi.shape[2] * c.phi.shape[3])
     for b in range(c.u.shape[0]):
-        reset[b] = controller_lane(c, p, b, 0, chi[b:b + 1], yk[b:b + 1], chit[b:b + 1], hv, norm_kind, scheme,
-                                   output)
+        reset[b] = controller_lane(c, p, b, 0, chi[b:b + 1], yk[b:b + 1], chit[b:b + 1], hv, work, norm_kind,
+                                   scheme, output)
 
 
 @jit
@@ -419,8 +470,9 @@ def _neighborhood_lanes(indptr, nbr, w, g, y, y0, leader, out):
 
 @jit
 def _norm_lanes(phi, norm_kind, out):
+    work = np.empty(phi.shape[2] * phi.shape[3])
     for b in range(phi.shape[0]):
-        out[b] = norm_lane(phi, b, 0, 0, phi.shape[3], norm_kind)
+        out[b] = norm_lane(phi, b, 0, 0, phi.shape[3], norm_kind, work)
 
 
 def neighbor_lists(adjacency):

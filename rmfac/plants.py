@@ -103,14 +103,15 @@ def paper_agent(weights, name=None):
 
     States and outputs ``y[0]``, ``y[1]``; inputs ``u[0]``, ``u[1]``, ``d[0]``,
     ``d[1]``; ``weights`` = (w1..w5). The update calls the compiled
-    :func:`paper_plant_lane` (the batched engine's) directly.
+    :func:`paper_plant_lane` (the batched engine's).
     """
     w = np.ascontiguousarray(weights, dtype=np.float64)
 
     def upd(t, x, u, params):
         u = np.ascontiguousarray(u, dtype=np.float64)
         out = np.empty(2)
-        paper_plant_lane(np.ascontiguousarray(x, dtype=np.float64), u[:2], w, u[2:], out)
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        _paper_plant_lanes(x[None], u[None, :2], w[None], u[None, 2:], out[None])
         return out
 
     return _function_system(None, 2, 2, name, upd=upd)
