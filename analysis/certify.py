@@ -24,6 +24,8 @@ import math
 
 import numpy as np
 
+from rmfac.graph import graph_from_dict
+
 from .bounds import bound_estimate
 from .dos import dos_assumptions
 from .gainbox import observer_gain_box
@@ -155,8 +157,7 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     div = result.diverged_at
     add("no divergence", None, div is None, detail="" if div is None else f"diverged at k = {div}")
 
-    g = meta["scenario"]["graph"]
-    gc = graph_checks(np.array(g["adjacency"]), np.array(g["pinning"]))
+    gc = graph_checks(graph_from_dict(meta["scenario"]["graph"]))   # any [graph] form: matrix, edges, generator
     add("Assumption 1 (graph)", None, gc.holds, None if gc.leaderless else _f(gc.min_real), None, gc.message)
     figures["graph"] = gc.summary()
 

@@ -23,7 +23,7 @@ _EXPORTS = {name: module for module, names in {
     "attacks": "FDI BiasFDI DosBlock DosSchedule FDISum FunctionFDI MarkovDos NoiseFDI PaperFDI PeriodicDos "
                "RampFDI RandomDos ReplayFDI ScalingFDI SineFDI random_dos",
     "batch": "BatchResult simulate_batch",
-    "blocks": "dos_observer fdi_channel neighborhood_block resilient_controller",
+    "blocks": "agent_controller attacked_agent dos_observer fdi_channel neighborhood_block resilient_controller",
     "engines": "simulate",
     "errors": "GraphError ScenarioError",
     "graph": "Graph",
@@ -41,7 +41,7 @@ __all__ = [
     "fdi_channel", "neighborhood_block", "resilient_controller", "build_closed_loop", "simulate", "Result",
     "simulate_batch", "BatchResult", "gains", "BiasFDI", "FDISum", "NoiseFDI", "RampFDI", "ReplayFDI", "ScalingFDI",
     "SineFDI", "MarkovDos", "PeriodicDos", "RandomDos", "HouJinPlant", "LinearPlant", "ConstantLeader",
-    "FunctionLeader", "RampLeader", "SampledLeader", "SineLeader", "SumLeader",
+    "FunctionLeader", "RampLeader", "SampledLeader", "SineLeader", "SumLeader", "agent_controller", "attacked_agent",
 ]
 
 

@@ -448,11 +448,11 @@ def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=N
     spec = _controller_spec(n, m, scheme, params, phi0, u_init, matrix_norm, estimator, form, Ly, Lu, warn,
                             "agent_controller")
     i = int(agent)
-    row = np.asarray(graph.adjacency, dtype=float)[i]
-    local = [i] + [j for j in range(graph.n_agents) if j != i and row[j] != 0]
+    indptr, nbr, w = graph.neighbors()       # row i of the adjacency, without a dense N x N array
+    local = [i] + nbr[indptr[i]:indptr[i + 1]].tolist()
     K = len(local)
     a = np.zeros((K, K))
-    a[0] = row[local]
+    a[0, 1:] = w[indptr[i]:indptr[i + 1]]
     g = np.zeros(K)
     g[0] = float(graph.pinning[i])
     inputs = [s for j in local for s in names(f"yt{j}", n)] + (names("yref", n) if g[0] != 0 else []) + names("h", n)

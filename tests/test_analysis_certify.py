@@ -98,3 +98,20 @@ def test_cli_certify(tmp_path, capsys):
     assert main(["certify", str(tmp_path / "missing.toml"), "--out", str(bad)]) == 2
     assert main(["certify", str(f), "--margin", "2", "--out", str(bad)]) == 2
     assert not bad.exists()
+
+
+def test_generated_graph_is_checked_like_its_matrix():
+    """A result whose scenario records its graph as a generator table (or an edge list) gets the same
+    graph condition as the same graph given as a matrix."""
+    from rmfac.graph import Graph, ring_lattice
+
+    ring = ring_lattice(6, k=1, pinned=[0])
+    base = rmfac.paper_scenario("leader-follower", steps=60)
+    by_generator = rmfac.simulate(base.replace(graph=ring), engine="batch")
+    by_matrix = rmfac.simulate(base.replace(graph=Graph(ring.adjacency, ring.pinning)), engine="batch")
+    assert "generator" in by_generator.meta["scenario"]["graph"]
+    assert "adjacency" in by_matrix.meta["scenario"]["graph"]
+    a, b = certify(by_generator), certify(by_matrix)
+    rows = [[c for c in cert.conditions if c["name"] == "Assumption 1 (graph)"] for cert in (a, b)]
+    assert rows[0] == rows[1] and rows[0][0]["holds"]
+    np.testing.assert_array_equal(by_generator.y, by_matrix.y)
