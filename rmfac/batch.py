@@ -105,6 +105,35 @@ class Rec(NamedTuple):
     delta: np.ndarray
 
 
+class World(NamedTuple):
+    """What the variants of a chunk share: the leader's trajectory ``y0`` (T, n), the graph's
+    neighbour lists ``indptr``, ``nbr``, ``w`` (:meth:`rmfac.Graph.neighbors`) and pinning ``g`` (N,), the
+    disturbance ``d`` (T, N, n) and the DoS flags ``H`` (S, T, N, n) with each variant's
+    schedule index ``hidx`` (B,)."""
+
+    y0: np.ndarray
+    indptr: np.ndarray
+    nbr: np.ndarray
+    w: np.ndarray
+    g: np.ndarray
+    d: np.ndarray
+    H: np.ndarray
+    hidx: np.ndarray
+
+
+class Attack(NamedTuple):
+    """How the variants of a chunk vary the FDI program (:class:`rmfac.attacks.FdiProgram`, passed
+    beside it: numba's parallel loops take no nested named tuples): its replay memory per variant,
+    the variants' own time-only signals ``sig`` (B, T, N, n; or zero-size), the amplitudes and
+    phases (B,), and whether the phases override the program's."""
+
+    fmem: np.ndarray
+    sig: np.ndarray
+    amp: np.ndarray
+    phase: np.ndarray
+    use_phase: bool
+
+
 class Scratch(NamedTuple):
     """Work arrays of one step, one per variant of a chunk (leading axis B; :func:`variant_scratch`
     picks variant b's)."""
@@ -139,17 +168,17 @@ def variant_scratch(s, b):
 
 
 @hot
-def variant_step(k, b, y, y0k, nbrs, g, h, o, c, p, s):
+def variant_step(k, b, y, world, o, c, p, s):
     """ALGORITHM.md steps 2-10 at step k for every agent of variant ``b``.
 
-    ``y``: true outputs (N, n); ``s.yt``: the attacked ones; ``nbrs``: the graph's
-    neighbour lists (indptr, nbr, w); ``h``: DoS flags (N, n); the controller state
-    ``c`` (variant b) is updated in place. Written into the scratch ``s``: ``xi``, ``xa``
-    (true and measured neighborhood errors), ``chi``, ``used`` (4, N, n: the observer
-    hats used at step k), ``chit``, ``reset`` (N,).
+    ``y``: true outputs (N, n); ``s.yt``: the attacked ones; ``world``: the leader, graph and DoS
+    flags (:class:`World`); the controller state ``c`` (variant b) is updated in place. Written
+    into the scratch ``s``: ``xi``, ``xa`` (true and measured neighborhood errors), ``chi``, ``used``
+    (4, N, n: the observer hats used at step k), ``chit``, ``reset`` (N,).
     """
-    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, y, y0k, o.leader, s.xi)
-    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, s.yt, y0k, o.leader, s.xa)
+    y0k, h = world.y0[k], world.H[world.hidx[b], k]
+    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, y0k, o.leader, s.xi)
+    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, s.yt, y0k, o.leader, s.xa)
     for i in range(y.shape[0]):
         hold_lane(c.chi_prev, b, i, s.xa, h, o.hold, s.chi)
         for q in range(y.shape[1]):
@@ -210,7 +239,7 @@ def diverged(y):
 
 
 @hot
-def accumulate(k, b, y, y0k, o, c, p, s, acc, agent):
+def accumulate(k, b, y, world, o, c, p, s, acc, agent):
     """Fold step k of variant b into its metric accumulators ``acc[b]`` and, per agent,
     ``agent[b]`` (N, 3 + 2n): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
     varpi = ||chih(k) - gamma(k-1) chih(k-1)|| (eq18), eps2 = max s(gamma(k)), then chit(k)
@@ -220,6 +249,7 @@ def accumulate(k, b, y, y0k, o, c, p, s, acc, agent):
     m = c.u.shape[2]
     Ly = c.dy.shape[2]
     eta, mu, l3 = p.eta[b, Ly], p.mu[b], p.l[b, 2]
+    y0k = world.y0[k]
     xi, chit, chih, phi, ac, ag = s.xi, s.chit, s.used[0], c.phi, acc[b], agent[b]
     tail = k >= o.k0
     if not o.leader:  # leaderless: the disagreement from the mean output
@@ -300,17 +330,15 @@ def _init_acc(acc, agent):
 
 
 @hot_parallel
-def _run_paper(T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p, acc, agent, r,
-               scratch):
-    """All variants of a paper-plant scenario with a compiled FDI program, variants in parallel."""
+def _run_paper(T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
+    """All variants of a paper-plant scenario (plant weights ``w``) with a compiled FDI program,
+    variants in parallel."""
     for b in nb.prange(y_init.shape[0]):
-        _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c,
-                           p, acc, agent, r, scratch)
+        _run_paper_variant(b, T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
 
 
 @hot
-def _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, phase, use_phase, c, p,
-                       acc, agent, r, scratch):
+def _run_paper_variant(b, T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
     """Variant b of :func:`_run_paper` (its own function: numba's parallel loops mishandle the scratch tuple)."""
     N, n = y_init.shape[1], y_init.shape[2]
     s = variant_scratch(scratch, b)
@@ -327,23 +355,24 @@ def _run_paper_variant(b, T, o, y_init, w, d, y0, nbrs, g, H, hidx, prog, fmem, 
             break
         if k == T:
             break
-        variant_fdi(prog, k, b, y, fmem, sig, amp, phase, use_phase, s.delta)
+        variant_fdi(prog, att, k, b, y, s.delta)
         for i in range(N):
             for q in range(n):
                 s.yt[i, q] = y[i, q] + s.delta[i, q]
-        variant_step(k, b, y, y0[k], nbrs, g, H[hidx[b], k], o, c, p, s)
-        accumulate(k, b, y, y0[k], o, c, p, s, acc, agent)
+        variant_step(k, b, y, world, o, c, p, s)
+        accumulate(k, b, y, world, o, c, p, s, acc, agent)
         if o.record:
             record_step(r, b, k, c, s, o.observers)
+        dk = world.d[k]
         for i in range(N):
-            paper_plant_lane(y, c.u, b, i, w, d[k], ynext)
+            paper_plant_lane(y, c.u, b, i, w, dk, ynext)
         for i in range(N):
             for q in range(n):
                 y[i, q] = ynext[i, q]
 
 
 @hot
-def _step_variants(k, alive, y, yt, delta, y0k, nbrs, g, H, hidx, o, c, p, acc, agent, r, scratch):
+def _step_variants(k, alive, y, yt, delta, world, o, c, p, acc, agent, r, scratch):
     """Step k of every live variant (the Python-loop path for user plants and FDI); ``yt``/``delta`` (B, N, n)."""
     N, n = y.shape[1], y.shape[2]
     for b in range(y.shape[0]):
@@ -353,8 +382,8 @@ def _step_variants(k, alive, y, yt, delta, y0k, nbrs, g, H, hidx, o, c, p, acc, 
                 for q in range(n):
                     s.yt[i, q] = yt[b, i, q]
                     s.delta[i, q] = delta[b, i, q]
-            variant_step(k, b, y[b], y0k, nbrs, g, H[hidx[b], k], o, c, p, s)
-            accumulate(k, b, y[b], y0k, o, c, p, s, acc, agent)
+            variant_step(k, b, y[b], world, o, c, p, s)
+            accumulate(k, b, y[b], world, o, c, p, s, acc, agent)
             if o.record:
                 record_step(r, b, k, c, s, o.observers)
 
@@ -830,16 +859,16 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
         prog = FDI().compile(T, N, n) if all(_time_only(q) for q in progs) else None
         if prog is not None:
             sig = np.stack([q.add for q in progs])
-    fmem = fdi_memory(prog, Bc, N, n) if prog is not None else None
-    if isinstance(sc.plant, PaperPlant) and prog is not None:
-        _run_paper(T, o, _c(y_init), _c(sc.plant.weights), d, y0, nbrs, g, H, hidx, prog, fmem, sig, amp, _c(phase),
-                   use_phase, ctl, p, acc, agent, r, scratch)
+    world = World(y0, *nbrs, g, d, H, hidx)
+    att = None if prog is None else Attack(fdi_memory(prog, Bc, N, n), sig, amp, _c(phase), bool(use_phase))
+    if isinstance(sc.plant, PaperPlant) and att is not None:
+        _run_paper(T, o, _c(y_init), _c(sc.plant.weights), world, prog, att, ctl, p, acc, agent, r, scratch)
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
     _init_rows(acc, agent)
     x = [sc.plant.initial_state(y_init[b]) for b in range(Bc)]
     alive = np.ones(Bc, dtype=bool)
-    if prog is not None:
+    if att is not None:
         runners = None
     elif fdis is None:
         runners = [sc.fdi.runner(T, N, n) for _ in range(Bc)]
@@ -859,36 +888,37 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
                     acc[b, _DIVERGED] = k
         if k == T or not alive.any():
             break
-        if prog is not None:
-            _fdi_variants(prog, k, alive, y, fmem, sig, amp, phase, use_phase, delta)
+        if att is not None:
+            _fdi_variants(prog, att, k, alive, y, delta)
         else:
             for b in range(Bc):
                 if alive[b]:
                     delta[b] = amp[b] * np.asarray(runners[b](k, y[b]), dtype=float)
         yt = y + delta
-        _step_variants(k, alive, y, yt, delta, y0[k], nbrs, g, H, hidx, o, ctl, p, acc, agent, r, scratch)
+        _step_variants(k, alive, y, yt, delta, world, o, ctl, p, acc, agent, r, scratch)
         for b in range(Bc):
             if alive[b]:
                 x[b] = sc.plant.update(k, x[b], ctl.u[b], d[k])
 
 
 @hot
-def _fdi_variants(prog, k, alive, y, fmem, sig, amp, phase, use_phase, delta):
+def _fdi_variants(prog, att, k, alive, y, delta):
     for b in range(y.shape[0]):
         if alive[b]:
-            variant_fdi(prog, k, b, y[b], fmem, sig, amp, phase, use_phase, delta[b])
+            variant_fdi(prog, att, k, b, y[b], delta[b])
 
 
 @hot
-def variant_fdi(prog, k, b, y, fmem, sig, amp, phase, use_phase, out):
-    """delta (N, n) of variant b at step k: the program, plus the variant's own signal ``sig[b]`` when
-    the variants carry their own time-only FDI, times the variant's amplitude."""
-    fdi_program_delta(prog, k, y, fmem[b], phase[b], use_phase, out)
-    own = sig.shape[0] > 0
+def variant_fdi(prog, att, k, b, y, out):
+    """delta (N, n) of variant b at step k: the program, plus the variant's own signal ``att.sig[b]``
+    when the variants carry their own time-only FDI, times the variant's amplitude."""
+    fdi_program_delta(prog, k, y, att.fmem[b], att.phase[b], att.use_phase, out)
+    own = att.sig.shape[0] > 0
+    amp = att.amp[b]
     for i in range(y.shape[0]):
         for q in range(y.shape[1]):
-            v = out[i, q] + sig[b, k, i, q] if own else out[i, q]
-            out[i, q] = amp[b] * v
+            v = out[i, q] + att.sig[b, k, i, q] if own else out[i, q]
+            out[i, q] = amp * v
 
 
 @hot

@@ -95,3 +95,28 @@ def test_random_scenarios_match_reference(sc):
             continue
         scale = max(1.0, float(np.max(np.abs(v))))
         np.testing.assert_allclose(got[key].astype(float), v, rtol=0, atol=1e-9 * scale, err_msg=key)
+
+
+@pytest.mark.parametrize("leaderless", [False, True])
+def test_batch_engine_on_a_generated_sparse_graph_matches_reference(leaderless):
+    """40 agents on a seeded random digraph (neighbour lists in the engine, the dense double sum in
+    the reference), the paper's six agents' weights repeated."""
+    import dataclasses
+
+    from rmfac.graph import random_digraph
+
+    base = rmfac.paper_scenario("leaderless" if leaderless else "leader-follower", steps=150)
+    N = 40
+    g = random_digraph(N, mean_degree=2.5, seed=7, pinned=[] if leaderless else [0, 13])
+    sc = base.replace(graph=g, plant=rmfac.PaperPlant(np.resize(rmfac.PaperPlant.default_weights(6), (N, 5))),
+                      initial_output=np.resize(np.asarray(base.initial_output), (N, 2)),
+                      controller=dataclasses.replace(base.controller, u_init=None))
+    d = sc.to_dict()
+    assert "generator" in d["graph"]
+    d["graph"] = {"adjacency": g.adjacency.tolist(), "pinning": g.pinning.tolist()}
+    ref = run(d)
+    res = rmfac.simulate(sc, engine="batch")
+    assert res.diverged_at is None and ref.pop("diverged_at") is None
+    for k in ("y", "u", "xi", "phi_hat"):
+        scale = max(1.0, float(np.max(np.abs(ref[k]))))
+        np.testing.assert_allclose(res.arrays[k], ref[k], rtol=0, atol=1e-9 * scale, err_msg=k)
