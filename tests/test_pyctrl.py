@@ -233,3 +233,37 @@ def test_batched_path_does_not_import_control():
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=600)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip().splitlines()[-1] == "False"
+
+
+# --------------------------------------------------------------------------- the benchmarks' yardsticks
+
+def _bench(name):
+    import importlib.util
+    import pathlib
+
+    path = pathlib.Path(__file__).resolve().parent.parent / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"_bench_{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_plain_python_control_loop_of_the_benchmark_equals_rmfac():
+    """benchmarks/bench_pyctrl.py's plain loop (no rmfac code in its blocks) is an independent
+    implementation: its y and u equal both of rmfac's engines."""
+    bench = _bench("bench_pyctrl")
+    sc = rmfac.paper_scenario("leader-follower", steps=120)
+    y, u = bench.simulate_plain(sc)
+    for engine in ("batch", "control"):
+        res = rmfac.simulate(sc, engine=engine)
+        np.testing.assert_allclose(y, res.y, rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(res.y))))
+        np.testing.assert_allclose(u, res.u, rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(res.u))))
+    assert bench.check(sc) is not None
+
+
+def test_scale_benchmark_scenario_runs_on_a_sparse_graph():
+    bench = _bench("bench_scale")
+    sc = bench.scenario(300, steps=30)
+    assert sc.n_agents == 300 and sc.graph.n_edges == 900
+    out = rmfac.simulate_batch(sc, metrics_only=True)
+    assert np.isnan(out.metrics["diverged_at"][0]) and np.isfinite(out.metrics["tail_max_xi"][0])
