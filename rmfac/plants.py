@@ -659,7 +659,8 @@ def plant_from_toml(table, n_agents, key="plant"):
     Models and their keys:
 
     - ``"paper"`` (the default): ``weights`` (N, 5) (default
-      :meth:`PaperPlant.default_weights`), ``initial_output`` (N, 2), required.
+      :meth:`PaperPlant.default_weights`), ``initial_output`` (N, 2), required; either may be
+      one row (5, resp. 2 numbers) that every agent takes.
     - ``"linear"``: ``A``, ``B``, ``C`` (required), ``E``, ``x0``
       (see :class:`LinearPlant`); ``initial_output`` is refused since
       y(0) = C x0.
@@ -727,8 +728,11 @@ def plant_from_toml(table, n_agents, key="plant"):
         return plant, None
     if model == "paper":
         w = _numbers(table.get("weights", PaperPlant.default_weights(N)), f"{key}.weights")
+        if w.shape == (5,):         # one row for every agent (large generated graphs)
+            w = np.tile(w, (N, 1))
         if w.shape != (N, 5):
-            raise ScenarioError(f"{key}.weights: expected shape {_shape(N, 5)}, got {w.shape}")
+            raise ScenarioError(f"{key}.weights: expected shape {_shape(N, 5)} (or 5 numbers for every agent), "
+                                f"got {w.shape}")
         bad = np.argwhere(w <= 0)
         if bad.size:
             raise ScenarioError(f"{key}.weights: entries {bad.tolist()} are not finite positive numbers")
@@ -742,6 +746,9 @@ def plant_from_toml(table, n_agents, key="plant"):
                                 "y(0) is given by x0")
         return plant, None
     y = _numbers(require("initial_output"), f"{key}.initial_output")
+    if y.shape == (plant.n,):       # one y(0) for every agent (large generated graphs)
+        y = np.tile(y, (N, 1))
     if y.shape != (N, plant.n):
-        raise ScenarioError(f"{key}.initial_output: expected shape {_shape(N, plant.n)}, got {y.shape}")
+        raise ScenarioError(f"{key}.initial_output: expected shape {_shape(N, plant.n)} (or {plant.n} numbers for "
+                            f"every agent), got {y.shape}")
     return plant, y

@@ -374,3 +374,30 @@ def test_from_toml_errors(table, fragments):
 def test_from_toml_key_prefix():
     with pytest.raises(ScenarioError, match=r"^agents\.plant\.B: "):
         plant_from_toml({"model": "linear", "A": I2, "B": [[1.0]], "C": C2}, 2, key="agents.plant")
+
+
+def test_one_row_of_weights_and_initial_output_for_every_agent(tmp_path):
+    """A large generated graph needs no N-row tables: one row of weights and one y(0) apply to every agent."""
+    import rmfac
+
+    text = """steps = 20
+[graph]
+generator = "ring_lattice"
+agents = 50
+k = 2
+[leader]
+starts = [0]
+values = [[1.0, 0.5]]
+[plant]
+model = "paper"
+weights = [2, 1.1, 2, 2, 1.05]
+initial_output = [0.3, -0.2]
+"""
+    f = tmp_path / "ring.toml"
+    f.write_text(text)
+    sc = rmfac.load_scenario(f)
+    np.testing.assert_array_equal(sc.plant.weights, np.tile([2, 1.1, 2, 2, 1.05], (50, 1)))
+    np.testing.assert_array_equal(sc.initial_output, np.tile([0.3, -0.2], (50, 1)))
+    f.write_text(text.replace("initial_output = [0.3, -0.2]", "initial_output = [0.3, -0.2, 1.0]"))
+    with pytest.raises(rmfac.ScenarioError, match=r"plant.initial_output: expected shape \(50, 2\) \(or 2 numbers"):
+        rmfac.load_scenario(f)
