@@ -731,8 +731,8 @@ def plant_from_toml(table, n_agents, key="plant"):
         if w.shape == (5,):         # one row for every agent (large generated graphs)
             w = np.tile(w, (N, 1))
         if w.shape != (N, 5):
-            raise ScenarioError(f"{key}.weights: expected shape {_shape(N, 5)} (or 5 numbers for every agent), "
-                                f"got {w.shape}")
+            raise ScenarioError(f"{key}.weights: expected shape {_shape(N, 5)}, got {w.shape} (or one row of 5 "
+                                "weights that every agent takes)")
         bad = np.argwhere(w <= 0)
         if bad.size:
             raise ScenarioError(f"{key}.weights: entries {bad.tolist()} are not finite positive numbers")
@@ -749,6 +749,6 @@ def plant_from_toml(table, n_agents, key="plant"):
     if y.shape == (plant.n,):       # one y(0) for every agent (large generated graphs)
         y = np.tile(y, (N, 1))
     if y.shape != (N, plant.n):
-        raise ScenarioError(f"{key}.initial_output: expected shape {_shape(N, plant.n)} (or {plant.n} numbers for "
-                            f"every agent), got {y.shape}")
+        raise ScenarioError(f"{key}.initial_output: expected shape {_shape(N, plant.n)}, got {y.shape} (or one "
+                            f"row of {plant.n} that every agent takes)")
     return plant, y

@@ -399,5 +399,6 @@ initial_output = [0.3, -0.2]
     np.testing.assert_array_equal(sc.plant.weights, np.tile([2, 1.1, 2, 2, 1.05], (50, 1)))
     np.testing.assert_array_equal(sc.initial_output, np.tile([0.3, -0.2], (50, 1)))
     f.write_text(text.replace("initial_output = [0.3, -0.2]", "initial_output = [0.3, -0.2, 1.0]"))
-    with pytest.raises(rmfac.ScenarioError, match=r"plant.initial_output: expected shape \(50, 2\) \(or 2 numbers"):
+    msg = r"plant.initial_output: expected shape \(50, 2\), got \(3,\) \(or one row of 2"
+    with pytest.raises(rmfac.ScenarioError, match=msg):
         rmfac.load_scenario(f)
