@@ -223,12 +223,12 @@ class _Step:
 
     def __init__(self, spec, lay, noutputs, ninputs, defaults, local=None, guard=False):
         n = lay.n
-        if local is None:
-            a, g, leader = np.zeros((1, 1)), np.zeros(1), False
+        if local is None:               # no graph: the block reads chi itself
+            nbrs, g, leader = kernel.neighbor_lists(np.zeros((1, 1))), np.zeros(1), False
         else:
-            a, g = local
+            nbrs, g = local
             leader = bool(g[0] != 0)
-        self.nbrs, self.g = kernel.neighbor_lists(a), np.ascontiguousarray(g, dtype=float)
+        self.nbrs, self.g = nbrs, np.ascontiguousarray(g, dtype=float)
         self.phi0 = np.ascontiguousarray(spec.phi0, dtype=float)
         opts = np.zeros(10, dtype=np.int64)
         opts[[_M, _LY, _NORM, _SCHEME]] = lay.m, spec.Ly, NORM_CODE[spec.matrix_norm], SCHEME_CODE[spec.scheme]
@@ -449,14 +449,16 @@ def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=N
                             "agent_controller")
     i = int(agent)
     indptr, nbr, w = graph.neighbors()       # row i of the adjacency, without a dense N x N array
-    local = [i] + nbr[indptr[i]:indptr[i + 1]].tolist()
+    lo, hi = indptr[i], indptr[i + 1]
+    local = [i] + nbr[lo:hi].tolist()
     K = len(local)
-    a = np.zeros((K, K))
-    a[0, 1:] = w[indptr[i]:indptr[i + 1]]
+    # the local graph's neighbour lists: local agent 0 (agent i) hears local agents 1..K-1
+    lists = (np.array([0] + [K - 1] * K, dtype=np.int64), np.arange(1, K, dtype=np.int64),
+             np.array(w[lo:hi], dtype=np.float64))      # a writable copy: one compiled signature
     g = np.zeros(K)
     g[0] = float(graph.pinning[i])
     inputs = [s for j in local for s in names(f"yt{j}", n)] + (names("yref", n) if g[0] != 0 else []) + names("h", n)
-    return _controller_system(spec, n, m, params, name, guard, inputs, local=(a, g))
+    return _controller_system(spec, n, m, params, name, guard, inputs, local=(lists, g))
 
 
 @jit
