@@ -2,17 +2,14 @@
 
 :func:`simulate_batch` runs B variants of a scenario (per-variant gains,
 initial values, DoS schedules, FDI phases) in one go. Each variant is a
-sequence of :func:`block_step` calls (ALGORITHM.md steps 1-10 for all
-agents, built from the lane functions of :mod:`rmfac.kernel`) followed by the
-plant update, on blocks of W variants with the variant axis innermost (so that
-the compiler vectorises across variants; a variant's figures do not depend on
-the block it runs in):
+sequence of :func:`variant_step` calls (ALGORITHM.md steps 1-10 for all
+agents of that variant, built from the lane functions of :mod:`rmfac.kernel`)
+followed by the plant update:
 
 - the paper plant with the paper's FDI (or none) runs in one compiled loop,
   variants in parallel (``numba.prange``);
 - any other plant or FDI (user functions, python-control systems) runs a
-  Python loop over time that calls the same compiled :func:`block_step`
-  (every variant a block of one).
+  Python loop over time that calls the same compiled :func:`variant_step`.
 
 In metrics-only mode nothing per step is kept: the metrics are accumulated as
 the run goes (memory O(variants x agents)) and variants are processed in chunks.
@@ -43,12 +40,7 @@ from .attacks import FDI, DosSchedule, PaperFDI, fdi_memory, fdi_program_delta, 
 from .errors import ScenarioError
 from .kernel import (
     NORM_CODE,
-    NT,
     SCHEME_CODE,
-    T_DEN,
-    T_PV,
-    T_RES,
-    T_VV,
     Ctl,
     Params,
     controller_lane,
@@ -143,350 +135,257 @@ class Attack(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Work arrays of one step of a block of W variants (leading axis: the blocks of a chunk;
-    :func:`block_scratch` picks one block's)."""
+    """Work arrays of one step, one per variant of a chunk (leading axis B; :func:`variant_scratch`
+    picks variant b's)."""
 
-    xi: np.ndarray          # (N, n, W) true neighbourhood error
-    xa: np.ndarray          # (N, n, W) measured
-    chi: np.ndarray         # (N, n, W)
-    used: np.ndarray        # (4, N, n, W) observer hats used at step k
-    chit: np.ndarray        # (N, n, W)
-    reset: np.ndarray       # (N, W) bool
-    h: np.ndarray           # (N, n, W) the DoS flags of step k
-    hv: np.ndarray          # (L, W) H(k-1)
-    t: np.ndarray           # (NT, W) the lanes' scratch rows
-    work: np.ndarray        # (n L,) the norms' scratch
-    delta: np.ndarray       # (N, n, W) injected FDI
-    yt: np.ndarray          # (N, n, W) attacked measurements
-    mean: np.ndarray        # (n, W) the mean output (leaderless metrics)
-    y: np.ndarray           # (N, n, W) y(k) (paper plant)
-    ynext: np.ndarray       # (N, n, W) y(k+1) (paper plant)
-    y1: np.ndarray          # (N, n) one variant's y(k) (the FDI program)
-    d1: np.ndarray          # (N, n) one variant's delta(k)
-    alive: np.ndarray       # (W,) bool: not diverged
-    keep_acc: np.ndarray    # (slots, W) a diverged variant's accumulators, frozen at its last step
-    keep_agent: np.ndarray  # (N, 3 + 2n, W)
+    xi: np.ndarray      # (N, n) true neighbourhood error
+    xa: np.ndarray      # (N, n) measured
+    chi: np.ndarray     # (N, n)
+    used: np.ndarray    # (4, N, n) observer hats used at step k
+    chit: np.ndarray    # (N, n)
+    reset: np.ndarray   # (N,) bool
+    hv: np.ndarray      # (L,) H(k-1)
+    work: np.ndarray    # (n L,) the norms' scratch
+    delta: np.ndarray   # (N, n) injected FDI
+    yt: np.ndarray      # (N, n) attacked measurements
+    mean: np.ndarray    # (n,) the mean output (leaderless metrics)
+    y: np.ndarray       # (N, n) y(k) (paper plant)
+    ynext: np.ndarray   # (N, n) y(k+1) (paper plant)
 
 
-def new_scratch(nblk, N, n, L, W):
-    """A :class:`Scratch` for ``nblk`` blocks of W variants (the compiled loops allocate nothing)."""
-    e = lambda *shape: np.zeros((nblk,) + shape)  # noqa: E731
-    return Scratch(e(N, n, W), e(N, n, W), e(N, n, W), e(4, N, n, W), e(N, n, W),
-                   np.zeros((nblk, N, W), dtype=np.bool_), e(N, n, W), e(L, W), e(NT, W), e(n * L), e(N, n, W),
-                   e(N, n, W), e(n, W), e(N, n, W), e(N, n, W), e(N, n), e(N, n), np.ones((nblk, W), dtype=np.bool_),
-                   e(_NSLOTS, W), e(N, 3 + 2 * n, W))
+def new_scratch(B, N, n, L):
+    """A :class:`Scratch` for B variants (the compiled loops allocate nothing)."""
+    e = lambda *shape: np.zeros((B,) + shape)  # noqa: E731
+    return Scratch(e(N, n), e(N, n), e(N, n), e(4, N, n), e(N, n), np.zeros((B, N), dtype=np.bool_), e(L),
+                   e(n * L), e(N, n), e(N, n), e(n), e(N, n), e(N, n))
 
 
 @hot
-def block_scratch(s, j):
-    """Block j's work arrays (views of the chunk's)."""
-    return Scratch(s.xi[j], s.xa[j], s.chi[j], s.used[j], s.chit[j], s.reset[j], s.h[j], s.hv[j], s.t[j], s.work[j],
-                   s.delta[j], s.yt[j], s.mean[j], s.y[j], s.ynext[j], s.y1[j], s.d1[j], s.alive[j], s.keep_acc[j],
-                   s.keep_agent[j])
+def variant_scratch(s, b):
+    """Variant b's work arrays (views of the chunk's)."""
+    return Scratch(s.xi[b], s.xa[b], s.chi[b], s.used[b], s.chit[b], s.reset[b], s.hv[b], s.work[b], s.delta[b],
+                   s.yt[b], s.mean[b], s.y[b], s.ynext[b])
 
 
 @hot
-def block_ctl(c, j):
-    """Block j's controller states (views)."""
-    return Ctl(c.u[j], c.du[j], c.du_past[j], c.dy[j], c.y_prev[j], c.phi[j], c.chi_prev[j], c.chih[j], c.thh[j],
-               c.dh[j], c.deh[j])
+def variant_step(k, b, y, world, o, c, p, s):
+    """ALGORITHM.md steps 2-10 at step k for every agent of variant ``b``.
 
-
-@hot
-def block_params(p, j):
-    """Block j's gains (views)."""
-    return Params(p.eta[j], p.rho[j], p.lam[j], p.mu[j], p.l[j], p.phi0[j], p.eps1[j], p.eps2[j])
-
-
-@hot
-def block_step(k, b0, y, world, o, c, p, s):
-    """ALGORITHM.md steps 2-10 at step k for every agent of the block of variants b0 .. b0 + W - 1.
-
-    ``y``: true outputs (N, n, W); ``s.yt``: the attacked ones; ``world``: the leader, graph and DoS
-    flags (:class:`World`); the block's controller state ``c`` is updated in place. Written
+    ``y``: true outputs (N, n); ``s.yt``: the attacked ones; ``world``: the leader, graph and DoS
+    flags (:class:`World`); the controller state ``c`` (variant b) is updated in place. Written
     into the scratch ``s``: ``xi``, ``xa`` (true and measured neighborhood errors), ``chi``, ``used``
-    (4, N, n, W: the observer hats used at step k), ``chit``, ``reset`` (N, W).
+    (4, N, n: the observer hats used at step k), ``chit``, ``reset`` (N,).
     """
-    N, n, W = y.shape
-    y0k = world.y0[k]
+    y0k, h = world.y0[k], world.H[world.hidx[b], k]
     neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, y0k, o.leader, s.xi)
     neighborhood_lane(world.indptr, world.nbr, world.w, world.g, s.yt, y0k, o.leader, s.xa)
-    for v in range(W):
-        hk = world.H[world.hidx[b0 + v], k]
-        for i in range(N):
-            for q in range(n):
-                s.h[i, q, v] = hk[i, q]
-    for i in range(N):
-        hold_lane(c.chi_prev, i, s.xa, s.h, o.hold, s.chi)
-        for q in range(n):
-            for v in range(W):
-                s.used[0, i, q, v] = c.chih[i, q, v]
-                s.used[1, i, q, v] = c.thh[i, q, v]
-                s.used[2, i, q, v] = c.dh[i, q, v]
-                s.used[3, i, q, v] = c.deh[i, q, v]
-        controller_lane(c, p, i, s.chi, s.yt, s.chit, s.hv, s.t, s.work, s.reset, o.norm_kind, o.scheme, o.output)
+    for i in range(y.shape[0]):
+        hold_lane(c.chi_prev, b, i, s.xa, h, o.hold, s.chi)
+        for q in range(y.shape[1]):
+            s.used[0, i, q] = c.chih[b, i, q]
+            s.used[1, i, q] = c.thh[b, i, q]
+            s.used[2, i, q] = c.dh[b, i, q]
+            s.used[3, i, q] = c.deh[b, i, q]
+        s.reset[i] = controller_lane(c, p, b, i, s.chi, s.yt, s.chit, s.hv, s.work, o.norm_kind, o.scheme,
+                                     o.output)
 
 
 @hot
-def record_output(r, b0, k, y, alive):
-    """Store y(k) of the block's live variants (those below the recorder's size: a chunk's
-    last block may be padded)."""
-    for v in range(y.shape[2]):
-        b = b0 + v
-        if b < r.y.shape[0] and alive[v]:
-            for i in range(y.shape[0]):
-                for q in range(y.shape[1]):
-                    r.y[b, k, i, q] = y[i, q, v]
-
-
-@hot
-def _put(dst, b, k, src, v):
-    """dst[b, k] = src[..., v] for (N, n, W) arrays (element by element: nothing allocated)."""
+def _put(dst, b, k, src):
+    """dst[b, k] = src for (N, n) arrays (element by element: nothing allocated)."""
     for i in range(src.shape[0]):
         for q in range(src.shape[1]):
-            dst[b, k, i, q] = src[i, q, v]
+            dst[b, k, i, q] = src[i, q]
 
 
 @hot
-def record_step(r, b0, k, c, s, observers):
-    """Store step k of the block's live variants (the one recording routine of every path)."""
-    N, m, W = c.u.shape
-    n, L = c.phi.shape[1], c.phi.shape[2]
-    for v in range(W):
-        b = b0 + v
-        if b >= r.u.shape[0] or not s.alive[v]:
-            continue
-        for i in range(N):
-            for q in range(m):
-                r.u[b, k, i, q] = c.u[i, q, v]
-            for q in range(n):
-                for col in range(L):
-                    r.phi_hat[b, k, i, q, col] = c.phi[i, q, col, v]
-            r.reset[b, k, i] = s.reset[i, v]
-        _put(r.xi, b, k, s.xi, v)
-        _put(r.xi_measured, b, k, s.xa, v)
-        _put(r.chi, b, k, s.chi, v)
-        _put(r.delta, b, k, s.delta, v)
-        if observers:
-            _put(r.chi_hat, b, k, s.used[0], v)
-            _put(r.theta_hat, b, k, s.used[1], v)
-            _put(r.d_hat, b, k, s.used[2], v)
-            _put(r.delta_hat, b, k, s.used[3], v)
-            _put(r.chi_tilde, b, k, s.chit, v)
+def record_output(r, b, k, y):
+    """Store y(k) of variant b."""
+    _put(r.y, b, k, y)
 
 
 @hot
-def diverged(y, v):
-    """Whether y[..., v] (y: (N, n, W)) has a non-finite entry or one with |y| > 1e6."""
+def record_step(r, b, k, c, s, observers):
+    """Store step k of variant b (the one recording routine of every path)."""
+    m, n, L = c.u.shape[2], c.phi.shape[2], c.phi.shape[3]
+    for i in range(c.u.shape[1]):
+        for q in range(m):
+            r.u[b, k, i, q] = c.u[b, i, q]
+        for q in range(n):
+            for col in range(L):
+                r.phi_hat[b, k, i, q, col] = c.phi[b, i, q, col]
+        r.reset[b, k, i] = s.reset[i]
+    _put(r.xi, b, k, s.xi)
+    _put(r.xi_measured, b, k, s.xa)
+    _put(r.chi, b, k, s.chi)
+    _put(r.delta, b, k, s.delta)
+    if observers:
+        _put(r.chi_hat, b, k, s.used[0])
+        _put(r.theta_hat, b, k, s.used[1])
+        _put(r.d_hat, b, k, s.used[2])
+        _put(r.delta_hat, b, k, s.used[3])
+        _put(r.chi_tilde, b, k, s.chit)
+
+
+@hot
+def diverged(y):
+    """Whether y (N, n) has a non-finite entry or one with |y| > 1e6."""
     for i in range(y.shape[0]):
-        for q in range(y.shape[1]):
-            if not (abs(y[i, q, v]) <= 1e6):
+        for c in range(y.shape[1]):
+            v = y[i, c]
+            if not (abs(v) <= 1e6):
                 return True
     return False
 
 
 @hot
-def accumulate(k, y, y0k, o, c, p, s, acc, agent):
-    """Fold step k of the block into its metric accumulators ``acc`` (slots, W) and, per agent,
-    ``agent`` (N, 3 + 2n, W): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
+def accumulate(k, b, y, world, o, c, p, s, acc, agent):
+    """Fold step k of variant b into its metric accumulators ``acc[b]`` and, per agent,
+    ``agent[b]`` (N, 3 + 2n): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
     varpi = ||chih(k) - gamma(k-1) chih(k-1)|| (eq18), eps2 = max s(gamma(k)), then chit(k)
     and gamma(k) chih(k) for the next step. gamma is taken from the Phi_{Ly+1} block and
-    the step eta_{Ly+1}. ``y`` (N, n, W), ``y0k`` (n,)."""
-    N, n, W = y.shape
-    m = c.u.shape[1]
-    Ly = c.dy.shape[1]
-    c0 = o.c0
-    xi, chit, chih, phi, t = s.xi, s.chit, s.used[0], c.phi, s.t
+    the step eta_{Ly+1}."""
+    N, n = y.shape
+    m = c.u.shape[2]
+    Ly = c.dy.shape[2]
+    eta, mu, l3 = p.eta[b, Ly], p.mu[b], p.l[b, 2]
+    y0k = world.y0[k]
+    xi, chit, chih, phi, ac, ag = s.xi, s.chit, s.used[0], c.phi, acc[b], agent[b]
     tail = k >= o.k0
-    worst, smax, smin, fro = t[T_VV], t[T_DEN], t[T_PV], t[T_RES]
     if not o.leader:  # leaderless: the disagreement from the mean output
         for q in range(n):
-            for v in range(W):
-                s.mean[q, v] = 0.0
+            ref = 0.0
             for j in range(N):
-                for v in range(W):
-                    s.mean[q, v] += y[j, q, v]
-            for v in range(W):
-                s.mean[q, v] = s.mean[q, v] / N
-    for v in range(W):
-        worst[v] = 0.0
+                ref += y[j, q]
+            s.mean[q] = ref / N
+    worst = 0.0
     for i in range(N):
-        singular_extremes(phi, i, c0, m, s.work, t, smax, smin, True)
-        if o.norm_kind != 0:
-            norm_lane(phi, i, c0, m, 1, s.work, t, fro)
-        for v in range(W):
-            sx = 0.0
-            st = 0.0
-            sc = 0.0
+        sx = 0.0
+        st = 0.0
+        sc = 0.0
+        for q in range(n):
+            sx += xi[i, q] * xi[i, q]
+            sc += chit[i, q] * chit[i, q]
+            e = y[i, q] - (y0k[q] if o.leader else s.mean[q])
+            st += e * e
+        nx, nc, nt = math.sqrt(sx), math.sqrt(sc), math.sqrt(st)
+        worst = max(worst, nt)
+        if tail:
+            ac[_XI_MAX] = max(ac[_XI_MAX], nx)
+            ac[_XI_SUM] += nx
+            ac[_XI_SQ] += nx * nx
+            ac[_CT_MAX] = max(ac[_CT_MAX], nc)
+            ac[_CT_SUM] += nc
+            ac[_CT_SQ] += nc * nc
+            ac[_TR_MAX] = max(ac[_TR_MAX], nt)
+            ac[_TR_SUM] += nt
+            ac[_TR_SQ] += nt * nt
+            ac[_COUNT] += 1.0
+        if s.reset[i]:
+            ac[_RESETS] += 1.0
+        smax, smin = singular_extremes(phi, b, i, o.c0, m, s.work)
+        nrm = smax if o.norm_kind == 0 else norm_lane(phi, b, i, o.c0, m, 1, s.work)
+        slow = smin if n <= m else 0.0
+        dd = mu + nrm * nrm
+        gam = max(abs(1.0 - eta * smax * smax / dd), abs(1.0 - eta * slow * slow / dd))
+        ac[_GAMMA_MAX] = max(ac[_GAMMA_MAX], gam)
+        ac[_SIGMA_MIN] = min(ac[_SIGMA_MIN], smin)
+        ag[i, 2] = max(ag[i, 2], gam)
+        if k > 0:
+            sp = 0.0
+            sv = 0.0
             for q in range(n):
-                sx += xi[i, q, v] * xi[i, q, v]
-                sc += chit[i, q, v] * chit[i, q, v]
-                e = y[i, q, v] - (y0k[q] if o.leader else s.mean[q, v])
-                st += e * e
-            nx, nc, nt = math.sqrt(sx), math.sqrt(sc), math.sqrt(st)
-            worst[v] = max(worst[v], nt)
-            if tail:
-                acc[_XI_MAX, v] = max(acc[_XI_MAX, v], nx)
-                acc[_XI_SUM, v] += nx
-                acc[_XI_SQ, v] += nx * nx
-                acc[_CT_MAX, v] = max(acc[_CT_MAX, v], nc)
-                acc[_CT_SUM, v] += nc
-                acc[_CT_SQ, v] += nc * nc
-                acc[_TR_MAX, v] = max(acc[_TR_MAX, v], nt)
-                acc[_TR_SUM, v] += nt
-                acc[_TR_SQ, v] += nt * nt
-                acc[_COUNT, v] += 1.0
-            if s.reset[i, v]:
-                acc[_RESETS, v] += 1.0
-            eta, mu, l3 = p.eta[Ly, v], p.mu[v], p.l[2, v]
-            nrm = smax[v] if o.norm_kind == 0 else fro[v]
-            slow = smin[v] if n <= m else 0.0
-            dd = mu + nrm * nrm
-            gam = max(abs(1.0 - eta * smax[v] * smax[v] / dd), abs(1.0 - eta * slow * slow / dd))
-            acc[_GAMMA_MAX, v] = max(acc[_GAMMA_MAX, v], gam)
-            acc[_SIGMA_MIN, v] = min(acc[_SIGMA_MIN, v], smin[v])
-            agent[i, 2, v] = max(agent[i, 2, v], gam)
-            if k > 0:
-                sp = 0.0
-                sv = 0.0
-                for q in range(n):
-                    e1 = chit[i, q, v] - (1.0 - l3) * agent[i, 3 + q, v]
-                    e2 = chih[i, q, v] - agent[i, 3 + n + q, v]
-                    sp += e1 * e1
-                    sv += e2 * e2
-                agent[i, 0, v] = max(agent[i, 0, v], math.sqrt(sp))
-                agent[i, 1, v] = max(agent[i, 1, v], math.sqrt(sv))
-            for q in range(n):
-                agent[i, 3 + q, v] = chit[i, q, v]
-                pg = 0.0
-                for j in range(m):
-                    tt = 0.0
-                    for r in range(n):
-                        tt += phi[i, r, c0 + j, v] * chih[i, r, v]
-                    pg += phi[i, q, c0 + j, v] * tt
-                agent[i, 3 + n + q, v] = chih[i, q, v] - eta * pg / dd
-            sd = 0.0
+                e1 = chit[i, q] - (1.0 - l3) * ag[i, 3 + q]
+                e2 = chih[i, q] - ag[i, 3 + n + q]
+                sp += e1 * e1
+                sv += e2 * e2
+            ag[i, 0] = max(ag[i, 0], math.sqrt(sp))
+            ag[i, 1] = max(ag[i, 1], math.sqrt(sv))
+        for q in range(n):
+            ag[i, 3 + q] = chit[i, q]
+            pg = 0.0
             for j in range(m):
-                sd += c.du[i, j, v] * c.du[i, j, v]
-            acc[_DU_MAX, v] = max(acc[_DU_MAX, v], math.sqrt(sd))
-    for v in range(W):
-        if not (worst[v] <= o.tol):
-            acc[_LAST_BAD, v] = k
+                t = 0.0
+                for r in range(n):
+                    t += phi[b, i, r, o.c0 + j] * chih[i, r]
+                pg += phi[b, i, q, o.c0 + j] * t
+            ag[i, 3 + n + q] = chih[i, q] - eta * pg / dd
+        sd = 0.0
+        for j in range(m):
+            sd += c.du[b, i, j] * c.du[b, i, j]
+        ac[_DU_MAX] = max(ac[_DU_MAX], math.sqrt(sd))
+    if not (worst <= o.tol):
+        ac[_LAST_BAD] = k
 
 
 @hot
 def _init_acc(acc, agent):
-    """The accumulators before step 0: ``acc`` (slots, W), ``agent`` (N, 3 + 2n, W)."""
-    for v in range(acc.shape[1]):
-        for j in range(acc.shape[0]):
-            acc[j, v] = 0.0
-        for i in range(agent.shape[0]):
-            for j in range(agent.shape[1]):
-                agent[i, j, v] = 0.0
-        acc[_XI_MAX, v] = acc[_CT_MAX, v] = acc[_TR_MAX, v] = -np.inf
-        acc[_LAST_BAD, v] = -1.0
-        acc[_GAMMA_MAX, v] = acc[_DU_MAX, v] = -np.inf
-        acc[_SIGMA_MIN, v] = np.inf
-        acc[_DIVERGED, v] = -1.0
-
-
-@hot
-def _freeze(k, v, acc, agent, s):
-    """Variant v of the block diverged at step k: keep its accumulators as they are (the block's
-    other variants go on; the frozen values are put back at the end, :func:`_thaw`)."""
-    s.alive[v] = False
-    for j in range(acc.shape[0]):
-        s.keep_acc[j, v] = acc[j, v]
-    s.keep_acc[_DIVERGED, v] = k
-    for i in range(agent.shape[0]):
-        for j in range(agent.shape[1]):
-            s.keep_agent[i, j, v] = agent[i, j, v]
-
-
-@hot
-def _thaw(acc, agent, s):
-    for v in range(acc.shape[1]):
-        if not s.alive[v]:
-            for j in range(acc.shape[0]):
-                acc[j, v] = s.keep_acc[j, v]
-            for i in range(agent.shape[0]):
-                for j in range(agent.shape[1]):
-                    agent[i, j, v] = s.keep_agent[i, j, v]
+    agent[:] = 0.0
+    acc[:] = 0.0
+    acc[_XI_MAX] = acc[_CT_MAX] = acc[_TR_MAX] = -np.inf
+    acc[_LAST_BAD] = -1.0
+    acc[_GAMMA_MAX] = acc[_DU_MAX] = -np.inf
+    acc[_SIGMA_MIN] = np.inf
+    acc[_DIVERGED] = -1.0
 
 
 @hot_parallel
 def _run_paper(T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
-    """All blocks of variants of a paper-plant scenario (plant weights ``w``) with a compiled FDI
-    program, blocks in parallel."""
-    for j in nb.prange(y_init.shape[0]):
-        _run_paper_block(j, T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
+    """All variants of a paper-plant scenario (plant weights ``w``) with a compiled FDI program,
+    variants in parallel."""
+    for b in nb.prange(y_init.shape[0]):
+        _run_paper_variant(b, T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
 
 
 @hot
-def _run_paper_block(j, T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
-    """Block j of :func:`_run_paper` (its own function: numba's parallel loops mishandle the scratch tuple)."""
-    cb, pb, s = block_ctl(c, j), block_params(p, j), block_scratch(scratch, j)
-    ac, ag = acc[j], agent[j]
+def _run_paper_variant(b, T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
+    """Variant b of :func:`_run_paper` (its own function: numba's parallel loops mishandle the scratch tuple)."""
+    N, n = y_init.shape[1], y_init.shape[2]
+    s = variant_scratch(scratch, b)
     y, ynext = s.y, s.ynext
-    N, n, W = y.shape
-    b0 = j * W
     for i in range(N):
         for q in range(n):
-            for v in range(W):
-                y[i, q, v] = y_init[j, i, q, v]
-    _init_acc(ac, ag)
-    for v in range(W):
-        s.alive[v] = True
-    live = W
+            y[i, q] = y_init[b, i, q]
+    _init_acc(acc[b], agent[b])
     for k in range(T + 1):
         if o.record:
-            record_output(r, b0, k, y, s.alive)
-        for v in range(W):
-            if s.alive[v] and diverged(y, v):
-                _freeze(k, v, ac, ag, s)
-                live -= 1
-        if live == 0 or k == T:
+            record_output(r, b, k, y)
+        if diverged(y):
+            acc[b, _DIVERGED] = k
             break
-        for v in range(W):          # the FDI program, variant by variant
-            for i in range(N):
-                for q in range(n):
-                    s.y1[i, q] = y[i, q, v]
-            variant_fdi(prog, att, k, b0 + v, s.y1, s.d1)
-            for i in range(N):
-                for q in range(n):
-                    s.delta[i, q, v] = s.d1[i, q]
-                    s.yt[i, q, v] = y[i, q, v] + s.d1[i, q]
-        block_step(k, b0, y, world, o, cb, pb, s)
-        accumulate(k, y, world.y0[k], o, cb, pb, s, ac, ag)
-        if o.record:
-            record_step(r, b0, k, cb, s, o.observers)
-        dk = world.d[k]
-        for i in range(N):
-            paper_plant_lane(y, cb.u, i, w, dk, ynext)
+        if k == T:
+            break
+        variant_fdi(prog, att, k, b, y, s.delta)
         for i in range(N):
             for q in range(n):
-                for v in range(W):
-                    y[i, q, v] = ynext[i, q, v]
-    _thaw(ac, ag, s)
+                s.yt[i, q] = y[i, q] + s.delta[i, q]
+        variant_step(k, b, y, world, o, c, p, s)
+        accumulate(k, b, y, world, o, c, p, s, acc, agent)
+        if o.record:
+            record_step(r, b, k, c, s, o.observers)
+        dk = world.d[k]
+        for i in range(N):
+            paper_plant_lane(y, c.u, b, i, w, dk, ynext)
+        for i in range(N):
+            for q in range(n):
+                y[i, q] = ynext[i, q]
 
 
 @hot
 def _step_variants(k, alive, y, yt, delta, world, o, c, p, acc, agent, r, scratch):
-    """Step k of every live variant, each a block of one (the Python-loop path for user plants and
-    FDI); ``y`` (B, N, n, 1), ``yt``, ``delta`` (B, N, n)."""
-    N, n = yt.shape[1], yt.shape[2]
-    for b in range(yt.shape[0]):
+    """Step k of every live variant (the Python-loop path for user plants and FDI); ``yt``/``delta`` (B, N, n)."""
+    N, n = y.shape[1], y.shape[2]
+    for b in range(y.shape[0]):
         if alive[b]:
-            s = block_scratch(scratch, b)
-            cb, pb = block_ctl(c, b), block_params(p, b)
+            s = variant_scratch(scratch, b)
             for i in range(N):
                 for q in range(n):
-                    s.yt[i, q, 0] = yt[b, i, q]
-                    s.delta[i, q, 0] = delta[b, i, q]
-            block_step(k, b, y[b], world, o, cb, pb, s)
-            accumulate(k, y[b], world.y0[k], o, cb, pb, s, acc[b], agent[b])
+                    s.yt[i, q] = yt[b, i, q]
+                    s.delta[i, q] = delta[b, i, q]
+            variant_step(k, b, y[b], world, o, c, p, s)
+            accumulate(k, b, y[b], world, o, c, p, s, acc, agent)
             if o.record:
-                record_step(r, b, k, cb, s, o.observers)
+                record_step(r, b, k, c, s, o.observers)
 
 
 # ============================================================================ results
@@ -928,38 +827,6 @@ def _recorder(rec, N, n, m, L):
     return Rec(**fields)
 
 
-# variants per block of the compiled paper path (the lanes' vector width: more buys nothing on this
-# layout, fewer leaves the vector units idle; tests/test_lanes.py: the figures do not depend on it)
-BLOCK_WIDTH = 32
-
-
-def block_width(B):
-    """W for B variants: blocks of at most :data:`BLOCK_WIDTH` variants, at least as many blocks as
-    threads (when there are as many variants), as even as possible (the last block is padded)."""
-    nblk = max(-(-B // BLOCK_WIDTH), min(B, nb.get_num_threads()))
-    return -(-B // nblk)
-
-
-def _pad(x, Bp):
-    """x (B, ...) padded to Bp rows with copies of the last one (the padded variants' figures are dropped)."""
-    x = np.asarray(x)
-    if x.shape[0] == Bp:
-        return x
-    return np.concatenate([x, np.repeat(x[-1:], Bp - x.shape[0], axis=0)])
-
-
-def to_blocks(x, W):
-    """(B, ...) -> (B / W, ..., W): W variants per block on the innermost axis (B a multiple of W)."""
-    x = np.asarray(x)
-    x = x.reshape((x.shape[0] // W, W) + x.shape[1:])
-    return np.ascontiguousarray(np.moveaxis(x, 1, -1))
-
-
-def from_blocks(x):
-    """The inverse of :func:`to_blocks`."""
-    return np.moveaxis(x, -1, 1).reshape((x.shape[0] * x.shape[-1],) + x.shape[1:-1])
-
-
 def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent, rec, tail, tol, fdis=None):
     """Run variants of one chunk, writing metric accumulators (and trajectories). ``fdis``: one FDI
     per variant (replacing the scenario's); when all are functions of time alone their signals are
@@ -977,7 +844,13 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
              observers=rec is not None and "chi_hat" in rec, c0=n * c.Ly)
     y0 = _c(sc.reference() if leader else np.zeros((T, n)))
     d = _c(sc.disturbance_array())
+    z = np.zeros((Bc, N, n))
+    ctl = Ctl(u=_c(u_init), du=np.zeros((Bc, N, m)), du_past=np.zeros((Bc, N, c.Lu - 1, m)),
+              dy=np.zeros((Bc, N, c.Ly, n)), y_prev=np.full((Bc, N, n), np.nan),
+              phi=_c(np.broadcast_to(p.phi0[:, None], (Bc, N, n, L))), chi_prev=z.copy(), chih=z.copy(),
+              thh=z.copy(), dh=z.copy(), deh=z.copy())
     r = _recorder(rec, N, n, m, L)
+    scratch = new_scratch(Bc, N, n, L)
     sig = np.zeros((0, T, N, n))
     if fdis is None:
         prog = sc.fdi.compile(T, N, n)
@@ -986,37 +859,12 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
         prog = FDI().compile(T, N, n) if all(_time_only(q) for q in progs) else None
         if prog is not None:
             sig = np.stack([q.add for q in progs])
-    compiled = isinstance(sc.plant, PaperPlant) and prog is not None
-    # blocks of W variants, the variant axis innermost (W = 1 on the Python-loop path)
-    W = block_width(Bc) if compiled else 1
-    nblk = -(-Bc // W)
-    Bp = nblk * W
-    blocks = lambda x: to_blocks(_pad(x, Bp), W)  # noqa: E731
-    z = np.zeros((nblk, N, n, W))
-    ctl = Ctl(u=blocks(u_init), du=np.zeros((nblk, N, m, W)), du_past=np.zeros((nblk, N, c.Lu - 1, m, W)),
-              dy=np.zeros((nblk, N, c.Ly, n, W)), y_prev=np.full((nblk, N, n, W), np.nan),
-              phi=blocks(np.broadcast_to(p.phi0[:, None], (Bc, N, n, L))), chi_prev=z.copy(), chih=z.copy(),
-              thh=z.copy(), dh=z.copy(), deh=z.copy())
-    pb = Params(*(blocks(x) for x in p))
-    scratch = new_scratch(nblk, N, n, L, W)
-    accb, agentb = np.empty((nblk, _NSLOTS, W)), np.empty((nblk, N, 3 + 2 * n, W))
-    world = World(y0, *nbrs, g, d, H, _pad(hidx, Bp))
-    att = None if prog is None else Attack(fdi_memory(prog, Bp, N, n), _pad(sig, Bp) if len(sig) else sig,
-                                           _c(_pad(amp, Bp)), _c(_pad(phase, Bp)), bool(use_phase))
-    if compiled:
-        _run_paper(T, o, blocks(y_init), _c(sc.plant.weights), world, prog, att, ctl, pb, accb, agentb, r, scratch)
-    else:
-        _python_loop(sc, o, y_init, prog, att, phase, use_phase, amp, fdis, world, ctl, pb, accb, agentb, r, rec,
-                     scratch)
-    acc[:] = from_blocks(accb)[:Bc]
-    agent[:] = from_blocks(agentb)[:Bc]
-
-
-def _python_loop(sc, o, y_init, prog, att, phase, use_phase, amp, fdis, world, ctl, p, acc, agent, r, rec, scratch):
-    """The Python loop over time for user plants / FDI (every variant a block of one), calling the
-    same compiled :func:`block_step`, :func:`accumulate` and :func:`record_step`."""
-    T, N, n = sc.steps, sc.n_agents, sc.n
-    Bc = y_init.shape[0]
+    world = World(y0, *nbrs, g, d, H, hidx)
+    att = None if prog is None else Attack(fdi_memory(prog, Bc, N, n), sig, amp, _c(phase), bool(use_phase))
+    if isinstance(sc.plant, PaperPlant) and att is not None:
+        _run_paper(T, o, _c(y_init), _c(sc.plant.weights), world, prog, att, ctl, p, acc, agent, r, scratch)
+        return
+    # Python loop over time for user plants / FDI, calling the same compiled variant_step
     _init_rows(acc, agent)
     x = [sc.plant.initial_state(y_init[b]) for b in range(Bc)]
     alive = np.ones(Bc, dtype=bool)
@@ -1029,28 +877,28 @@ def _python_loop(sc, o, y_init, prog, att, phase, use_phase, amp, fdis, world, c
                    for b, f in enumerate(fdis)]
     delta = np.zeros((Bc, N, n))
     for k in range(T + 1):
-        y = np.zeros((Bc, N, n, 1))
+        y = np.zeros((Bc, N, n))
         for b in range(Bc):
             if alive[b]:
-                y[b, :, :, 0] = np.asarray(sc.plant.output(k, x[b]), dtype=float)
+                y[b] = np.asarray(sc.plant.output(k, x[b]), dtype=float)
                 if rec is not None:
-                    rec["y"][b, k] = y[b, :, :, 0]
-                if diverged(y[b], 0):
+                    rec["y"][b, k] = y[b]
+                if diverged(y[b]):
                     alive[b] = False
-                    acc[b, _DIVERGED, 0] = k
+                    acc[b, _DIVERGED] = k
         if k == T or not alive.any():
             break
         if att is not None:
-            _fdi_variants(prog, att, k, alive, y[..., 0], delta)
+            _fdi_variants(prog, att, k, alive, y, delta)
         else:
             for b in range(Bc):
                 if alive[b]:
-                    delta[b] = amp[b] * np.asarray(runners[b](k, y[b, :, :, 0]), dtype=float)
-        yt = y[..., 0] + delta
+                    delta[b] = amp[b] * np.asarray(runners[b](k, y[b]), dtype=float)
+        yt = y + delta
         _step_variants(k, alive, y, yt, delta, world, o, ctl, p, acc, agent, r, scratch)
         for b in range(Bc):
             if alive[b]:
-                x[b] = sc.plant.update(k, x[b], ctl.u[b, :, :, 0], world.d[k])
+                x[b] = sc.plant.update(k, x[b], ctl.u[b], d[k])
 
 
 @hot
@@ -1075,8 +923,8 @@ def variant_fdi(prog, att, k, b, y, out):
 
 @hot
 def _init_rows(acc, agent):
-    for j in range(acc.shape[0]):
-        _init_acc(acc[j], agent[j])
+    for b in range(acc.shape[0]):
+        _init_acc(acc[b], agent[b])
 
 
-__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "block_step", "DIVERGENCE_LIMIT"]
+__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step", "DIVERGENCE_LIMIT"]

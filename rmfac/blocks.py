@@ -51,7 +51,7 @@ import numpy as np
 
 from . import kernel
 from .gains import GAINS, SCALAR
-from .kernel import NORM_CODE, NT, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
+from .kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
 from .plants import names
 
 GAIN_DEFAULTS = {name: g.default for name, g in GAINS.items()}
@@ -160,8 +160,6 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
     xl = work[w:w + K * n].reshape((K, n))
     w += K * n
     svw = work[w:w + n * L]
-    w += n * L
-    t = work[w:w + NT].reshape((NT, 1))
     if network:
         for j in range(K):
             for c in range(n):
@@ -169,9 +167,9 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
         leader = opts[_LEADER] != 0
         y0 = inp[K * n:(K + 1) * n] if leader else yl[0]
         h0 = (K + 1) * n if leader else K * n
-        neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, yl.reshape((K, n, 1)), y0, leader, xl.reshape((K, n, 1)))
-        hold_lane(chi_prev.reshape((1, n, 1)), 0, xl.reshape((K, n, 1)), inp[h0:h0 + n].reshape((1, n, 1)),
-                  opts[_HOLD] != 0, chi.reshape((1, n, 1)))
+        neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, yl, y0, leader, xl)
+        hold_lane(chi_prev.reshape((1, 1, n)), 0, 0, xl, inp[h0:h0 + n].reshape((1, n)), opts[_HOLD] != 0,
+                  chi.reshape((1, n)))
         yk = yl[0]
     else:
         for c in range(n):
@@ -185,17 +183,14 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
             out[q + 2 * n + c] = hats[1, c]
             out[q + 3 * n + c] = hats[2, c]
             out[q + 4 * n + c] = hats[3, c]
-    # the agent as a block of one variant (a trailing variant axis of length 1)
-    c = Ctl(u.reshape((1, m, 1)), du.reshape((1, m, 1)), du_past.reshape((1, Lu - 1, m, 1)),
-            dy.reshape((1, Ly, n, 1)), y_prev.reshape((1, n, 1)), phi.reshape((1, n, L, 1)),
-            chi_prev.reshape((1, n, 1)), hats[0].reshape((1, n, 1)), hats[1].reshape((1, n, 1)),
-            hats[2].reshape((1, n, 1)), hats[3].reshape((1, n, 1)))
-    p = Params(eta.reshape((eta.shape[0], 1)), gs[0:1], gs[1:2], gs[2:3], l.reshape((8, 1)), phi0.reshape((n, L, 1)),
+    c = Ctl(u.reshape((1, 1, m)), du.reshape((1, 1, m)), du_past.reshape((1, 1, Lu - 1, m)),
+            dy.reshape((1, 1, Ly, n)), y_prev.reshape((1, 1, n)), phi.reshape((1, 1, n, L)),
+            chi_prev.reshape((1, 1, n)), hats[0].reshape((1, 1, n)), hats[1].reshape((1, 1, n)),
+            hats[2].reshape((1, 1, n)), hats[3].reshape((1, 1, n)))
+    p = Params(eta.reshape((1, eta.shape[0])), gs[0:1], gs[1:2], gs[2:3], l.reshape((1, 8)), phi0.reshape((1, n, L)),
                gs[3:4], gs[4:5])
-    rs = np.zeros((1, 1), dtype=np.bool_)
-    controller_lane(c, p, 0, chi.reshape((1, n, 1)), yk.reshape((1, n, 1)), chit.reshape((1, n, 1)),
-                    hv.reshape((L, 1)), t, svw, rs, norm_kind, scheme, output)
-    reset = rs[0, 0]
+    reset = controller_lane(c, p, 0, 0, chi.reshape((1, n)), yk.reshape((1, n)), chit.reshape((1, n)), hv, svw,
+                            norm_kind, scheme, output)
     for j in range(m):
         out[j] = u[j]
     for p in range(n):
@@ -244,7 +239,7 @@ class _Step:
         self.n_eta = spec.Ly + spec.Lu
         self.defaults = dict(defaults)
         self.noutputs, self.ninputs, self.nstates = noutputs, ninputs, lay.size
-        self.work = np.zeros(lay.L + 7 * n + 2 * self.g.shape[0] * n + n * lay.L + NT)
+        self.work = np.zeros(lay.L + 7 * n + 2 * self.g.shape[0] * n + n * lay.L)
         self.params = self.snapshot = None
         self.cache = {}
         self.gains(self.defaults)
@@ -481,8 +476,8 @@ def _alive(x, y, limit):
 @jit
 def _hold_block(chi_prev, u, hold, out):
     n = out.shape[0]
-    hold_lane(chi_prev.reshape((1, n, 1)), 0, u[:n].reshape((1, n, 1)), u[n:2 * n].reshape((1, n, 1)), hold,
-              out.reshape((1, n, 1)))
+    hold_lane(chi_prev.reshape((1, 1, n)), 0, 0, u[:n].reshape((1, n)), u[n:2 * n].reshape((1, n)), hold,
+              out.reshape((1, n)))
 
 
 def dos_observer(n, hold=True, name=None):
@@ -567,8 +562,7 @@ def fdi_channel(delta, n, name=None, agent=0):
 def _neighborhood_block(nbrs, g, u, leader, out):
     N, n = out.shape
     y = u[:N * n].reshape((N, n))
-    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, y.reshape((N, n, 1)), u[N * n:(N + 1) * n] if leader else y[0],
-                      leader, out.reshape((N, n, 1)))
+    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, y, u[N * n:(N + 1) * n] if leader else y[0], leader, out)
 
 
 def neighborhood_block(graph, n, name=None):

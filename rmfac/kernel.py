@@ -1,10 +1,8 @@
 """The step kernel: the algorithm's steps 2 and 4-10 (neighbourhood error, DoS hold, PPJM estimate,
 reset, control law, observers), written once.
 
-The algebra lives in small compiled (numba) functions, the *lanes*, that work on one
-agent of a block of W variants at once (the variant axis innermost, so that the
-compiler vectorises across variants; one variant is a block of W = 1):
-:func:`controller_lane` (steps 5-10), :func:`hold_lane` (step 4),
+The algebra lives in small compiled (numba) functions that work on one agent
+(a *lane*): :func:`controller_lane` (steps 5-10), :func:`hold_lane` (step 4),
 :func:`neighborhood_lane` (step 2) and :func:`singular_extremes` (the norms).
 Everything else calls them:
 
@@ -125,20 +123,14 @@ class StepOutput(NamedTuple):
 
 # ============================================================================ compiled lanes
 #
-# The lanes work on a *block* of W variants at once: every state array carries a trailing
-# variant axis of length W (innermost and contiguous), and every statement is a loop over the
-# W variants in the same order of operations as for one variant, so that the compiler can
-# vectorise across variants and a variant's figures do not depend on the block it runs in
-# (tests/test_lanes.py). One variant is a block of W = 1 (the python-control blocks, the
-# NumPy-level API below). The lanes index the arrays in place (``c.u[i, q, v]``): a view made
-# inside a compiled loop costs a reference-count update on every call.
+# The lanes index the state arrays in place (``c.u[b, i, q]``) instead of taking per-agent
+# views: a view made inside a compiled loop costs a reference-count update on every call,
+# which was most of the time of a step.
 
 class Ctl(NamedTuple):
-    """The controller states of the N agents of a block of W variants (:class:`State`, agent
-    axis first, variant axis last): u(k-1), du(k-1) ``(N, m, W)``, du(k-2)..du(k-Lu)
-    ``(N, Lu-1, m, W)``, dy(k-1)..dy(k-Ly) ``(N, Ly, n, W)``, y(k-1), Phi(k-1) ``(N, n, L, W)``,
-    chi(k-1) and the observer hats used at step k ``(N, n, W)``. The batched engine stores
-    the blocks along a leading axis."""
+    """The controller states of variants b and agents i (:class:`State`, leading axes (B, N)):
+    u(k-1), du(k-1), du(k-2)..du(k-Lu) ``(B, N, Lu-1, m)``, dy(k-1)..dy(k-Ly) ``(B, N, Ly, n)``,
+    y(k-1), Phi(k-1) ``(B, N, n, L)``, chi(k-1) and the observer hats used at step k."""
 
     u: np.ndarray
     du: np.ndarray
@@ -154,8 +146,7 @@ class Ctl(NamedTuple):
 
 
 class Params(NamedTuple):
-    """The gains of a block of W variants: ``eta`` (Ly+Lu, W), ``rho`` .. ``eps2`` (W,), ``l`` (8, W),
-    ``phi0`` (n, L, W)."""
+    """Per-variant gains: ``eta`` (B, Ly+Lu), ``rho`` .. ``eps2`` (B,), ``l`` (B, 8), ``phi0`` (B, n, L)."""
 
     eta: np.ndarray
     rho: np.ndarray
@@ -167,94 +158,69 @@ class Params(NamedTuple):
     eps2: np.ndarray
 
 
-# rows of the per-variant scratch ``t`` (NT, W) of the lanes
-(T_VV, T_DEN, T_PV, T_RES, T_FLIP, T_NRM, T_RST, T_PN, T_DD, T_ACC, T_TMP, T_SS, T_GA, T_GB, T_GC, T_DET,
- T_SMIN, NT) = range(18)
-
-
 @lane
-def singular_extremes(phi, i, c0, m, work, t, smax, smin, want_min):
-    """``smax[v]`` (and with ``want_min`` ``smin[v]``): the largest (smallest of the min(n, m))
-    singular value of the n x m block ``phi[i, :, c0:c0 + m, v]``, for every variant v. Closed
-    forms for min(n, m) <= 2 (free of cancellation where the two values are close), one-sided
-    Jacobi otherwise (``work``: scratch of at least n m entries); NaN for a non-finite block.
-    ``t``: the lanes' scratch rows (:data:`NT`, W)."""
-    n, W = phi.shape[1], phi.shape[3]
-    ss = t[T_SS]
-    for v in range(W):
-        ss[v] = 0.0
+def singular_extremes(phi, b, i, c0, m, work):
+    """(largest, smallest) singular value of the n x m block ``phi[b, i, :, c0:c0 + m]`` (the
+    smallest of its min(n, m) singular values). Closed forms for min(n, m) <= 2 (free of
+    cancellation where the two values are close), one-sided Jacobi otherwise (in ``work``,
+    scratch of at least n m entries); NaN for a non-finite matrix."""
+    n = phi.shape[2]
+    ss = 0.0
     for p in range(n):
         for q in range(m):
-            for v in range(W):
-                ss[v] += phi[i, p, c0 + q, v] * phi[i, p, c0 + q, v]
+            ss += phi[b, i, p, c0 + q] * phi[b, i, p, c0 + q]
+    if not math.isfinite(ss):
+        return math.nan, math.nan
     if n == 1 or m == 1:
-        for v in range(W):
-            s = math.sqrt(ss[v]) if math.isfinite(ss[v]) else math.nan
-            smax[v] = s
-            if want_min:
-                smin[v] = s
-        return
+        s = math.sqrt(ss)
+        return s, s
     if n == 2 or m == 2:
-        # the Gram matrix G (2 x 2) of the side of size 2
-        a, bb, cc = t[T_GA], t[T_GB], t[T_GC]
-        for v in range(W):
-            a[v] = 0.0
-            bb[v] = 0.0
-            cc[v] = 0.0
-        for r in range(m if n == 2 else n):
-            for v in range(W):
-                if n == 2:
-                    x0, x1 = phi[i, 0, c0 + r, v], phi[i, 1, c0 + r, v]
-                else:
-                    x0, x1 = phi[i, r, c0, v], phi[i, r, c0 + 1, v]
-                a[v] += x0 * x0
-                bb[v] += x1 * x1
-                cc[v] += x0 * x1
-        for v in range(W):
-            lmax = 0.5 * (a[v] + bb[v]) + math.hypot(0.5 * (a[v] - bb[v]), cc[v])
-            a[v] = lmax
-            smax[v] = math.sqrt(lmax) if math.isfinite(ss[v]) else math.nan
-        if want_min:
-            det2 = t[T_DET]        # Cauchy-Binet: det G = the sum of the squared 2 x 2 minors
-            for v in range(W):
-                det2[v] = 0.0
+        # Gram matrix G (2 x 2) of the side of size 2
+        a = bb = cc = 0.0
+        if n == 2:
+            for q in range(m):
+                x0, x1 = phi[b, i, 0, c0 + q], phi[b, i, 1, c0 + q]
+                a += x0 * x0
+                bb += x1 * x1
+                cc += x0 * x1
+        else:
+            for p in range(n):
+                x0, x1 = phi[b, i, p, c0], phi[b, i, p, c0 + 1]
+                a += x0 * x0
+                bb += x1 * x1
+                cc += x0 * x1
+        lmax = 0.5 * (a + bb) + math.hypot(0.5 * (a - bb), cc)
+        if n == 2 and m == 2:
+            det = phi[b, i, 0, c0] * phi[b, i, 1, c0 + 1] - phi[b, i, 0, c0 + 1] * phi[b, i, 1, c0]
+            det2 = det * det
+        else:  # Cauchy-Binet: det G = sum of the squared 2 x 2 minors
+            det2 = 0.0
             k = max(n, m)
             for r in range(k):
                 for s in range(r + 1, k):
-                    for v in range(W):
-                        if n == 2:
-                            mnr = (phi[i, 0, c0 + r, v] * phi[i, 1, c0 + s, v]
-                                   - phi[i, 0, c0 + s, v] * phi[i, 1, c0 + r, v])
-                        else:
-                            mnr = phi[i, r, c0, v] * phi[i, s, c0 + 1, v] - phi[i, s, c0, v] * phi[i, r, c0 + 1, v]
-                        det2[v] += mnr * mnr
-            for v in range(W):
-                lmax = a[v]
-                s = math.sqrt(det2[v] / lmax) if lmax > 0.0 else 0.0
-                smin[v] = s if math.isfinite(ss[v]) else math.nan
-        return
-    for v in range(W):
-        if math.isfinite(ss[v]):
-            hi, lo = _jacobi_extremes(phi, i, v, c0, m, work)
-        else:
-            hi, lo = math.nan, math.nan
-        smax[v] = hi
-        if want_min:
-            smin[v] = lo
+                    if n == 2:
+                        mnr = phi[b, i, 0, c0 + r] * phi[b, i, 1, c0 + s] - phi[b, i, 0, c0 + s] * phi[b, i, 1, c0 + r]
+                    else:
+                        mnr = phi[b, i, r, c0] * phi[b, i, s, c0 + 1] - phi[b, i, s, c0] * phi[b, i, r, c0 + 1]
+                    det2 += mnr * mnr
+        smax = math.sqrt(lmax)
+        smin = math.sqrt(det2 / lmax) if lmax > 0.0 else 0.0
+        return smax, smin
+    return _jacobi_extremes(phi, b, i, c0, m, work)
 
 
 @lane
-def _jacobi_extremes(phi, i, v, c0, m, work):
-    """Singular extremes of the block of variant v by one-sided Jacobi (Hestenes): the
-    k = min(n, m) columns of the block (or of its transpose), stored column by column in
-    ``work``, are rotated pairwise until orthogonal; the singular values are their norms."""
-    n = phi.shape[1]
+def _jacobi_extremes(phi, b, i, c0, m, work):
+    """Singular extremes of the block by one-sided Jacobi (Hestenes): the k = min(n, m)
+    columns of the block (or of its transpose), stored column by column in ``work``, are
+    rotated pairwise until orthogonal; the singular values are then their norms."""
+    n = phi.shape[2]
     tr = m > n                      # orthogonalise the k = min(n, m) columns of the block or its transpose
     k = n if tr else m
     h = m if tr else n              # column length
     for col in range(k):
         for r in range(h):
-            work[col * h + r] = phi[i, col, c0 + r, v] if tr else phi[i, r, c0 + col, v]
+            work[col * h + r] = phi[b, i, col, c0 + r] if tr else phi[b, i, r, c0 + col]
     for _ in range(60):
         rotated = False
         for j in range(k - 1):
@@ -268,9 +234,9 @@ def _jacobi_extremes(phi, i, v, c0, m, work):
                 if ga != 0.0 and abs(ga) > 1e-15 * math.sqrt(al * be):
                     rotated = True
                     zeta = (be - al) / (2.0 * ga)
-                    tt = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
-                    cs = 1.0 / math.sqrt(1.0 + tt * tt)
-                    sn = cs * tt
+                    t = (1.0 if zeta >= 0.0 else -1.0) / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                    cs = 1.0 / math.sqrt(1.0 + t * t)
+                    sn = cs * t
                     for r in range(h):
                         x, y = work[j * h + r], work[q * h + r]
                         work[j * h + r] = cs * x - sn * y
@@ -289,268 +255,211 @@ def _jacobi_extremes(phi, i, v, c0, m, work):
 
 
 @lane
-def norm_lane(phi, i, c0, m, norm_kind, work, t, out):
-    """``out[v]`` = ||phi[i, :, c0:c0 + m, v]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1)."""
+def norm_lane(phi, b, i, c0, m, norm_kind, work):
+    """||phi[b, i, :, c0:c0 + m]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1)."""
     if norm_kind == 1:
-        W = phi.shape[3]
-        for v in range(W):
-            out[v] = 0.0
-        for p in range(phi.shape[1]):
+        ss = 0.0
+        for p in range(phi.shape[2]):
             for q in range(m):
-                for v in range(W):
-                    out[v] += phi[i, p, c0 + q, v] * phi[i, p, c0 + q, v]
-        for v in range(W):
-            out[v] = math.sqrt(out[v])
-        return
-    singular_extremes(phi, i, c0, m, work, t, out, out, False)
+                ss += phi[b, i, p, c0 + q] * phi[b, i, p, c0 + q]
+        return math.sqrt(ss)
+    return singular_extremes(phi, b, i, c0, m, work)[0]
 
 
 @lane
-def hold_lane(chi_prev, i, xa, h, hold, out):
-    """Step 4 (eq. 9) for agent i: out_i = H xa_i + (I - H) chi(k-1) (``hold``), or H xa_i;
-    ``chi_prev`` (chi(k-1)), ``xa``, ``h``, ``out``: (N, n, W)."""
+def _sign(x):
+    if x > 0.0:
+        return 1.0
+    if x < 0.0:
+        return -1.0
+    if x == 0.0:
+        return 0.0
+    return math.nan
+
+
+@lane
+def hold_lane(chi_prev, b, i, xa, h, hold, out):
+    """Step 4 (eq. 9) for agent i of variant b: out_i = H xa_i + (I - H) chi(k-1) (``hold``), or H xa_i.
+    ``chi_prev``: chi(k-1) (B, N, n); ``xa``, ``h``, ``out``: (N, n)."""
     for q in range(xa.shape[1]):
-        for v in range(xa.shape[2]):
-            r = h[i, q, v] * xa[i, q, v]
-            out[i, q, v] = r + (1.0 - h[i, q, v]) * chi_prev[i, q, v] if hold else r
+        r = h[i, q] * xa[i, q]
+        out[i, q] = r + (1.0 - h[i, q]) * chi_prev[b, i, q] if hold else r
 
 
 @lane
 def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
-    """Step 2 (eq. 3) for all agents: out_i = sum_j a_ij (y_j - y_i) + g_i (y0 - y_i), the sum
-    over the neighbour list (CSR: row i holds the j with a_ij > 0 in ascending order,
-    ``nbr[indptr[i]:indptr[i+1]]`` with weights ``w``, see :func:`neighbor_lists`); ``y``, ``out``
-    (N, n, W), ``y0`` (n,) (the variants share the leader); the pinning term only when ``leader``."""
-    N, n, W = y.shape
+    """Step 2 (eq. 3) for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
+    g_i (y0 - y_i), the sum over the neighbour list (CSR: row i holds the j with a_ij > 0
+    in ascending order, ``nbr[indptr[i]:indptr[i+1]]`` with weights ``w``, see
+    :func:`neighbor_lists`); ``y`` (N, n); the pinning term only when ``leader``."""
+    N, n = y.shape
     for i in range(N):
         for q in range(n):
-            for v in range(W):
-                out[i, q, v] = 0.0
+            acc = 0.0
             for e in range(indptr[i], indptr[i + 1]):
-                j, a = nbr[e], w[e]
-                for v in range(W):
-                    out[i, q, v] += a * (y[j, q, v] - y[i, q, v])
+                acc += w[e] * (y[nbr[e], q] - y[i, q])
             if leader and g[i] != 0.0:
-                for v in range(W):
-                    out[i, q, v] += g[i] * (y0[q] - y[i, q, v])
+                acc += g[i] * (y0[q] - y[i, q])
+            out[i, q] = acc
 
 
 @lane
-def controller_lane(c, p, i, chi, yk, chit, hv, t, work, reset, norm_kind, scheme, output):
-    """Steps 5-10 for agent i of a block of W variants at one step, given chi(k) = ``chi[i]``
-    (and, for the output estimator, the agent's measured output y(k) = ``yk[i]``).
+def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, output):
+    """Steps 5-10 for agent i of variant b at one step, given chi(k) = ``chi[i]`` (and, for the
+    output estimator, the agent's measured output y(k) = ``yk[i]``).
 
     ``c`` (:class:`Ctl`) holds the state (u(k-1), du(k-1), the older increments
     ``du_past`` and ``dy``, ``y_prev``, Phi(k-1), chi(k-1) and the observer hats),
     updated in place to the values stored for step k+1; ``p`` (:class:`Params`) the
-    gains; ``chit[i]`` receives chi-tilde(k) and ``reset[i, v]`` whether the reset fired;
-    ``chi``, ``yk``, ``chit`` (N, n, W), ``reset`` (N, W). Scratch: ``hv`` (L, W) (receives
-    H(k-1)), ``t`` (:data:`NT`, W), ``work`` (n L,).
-    ``scheme``: 0 resilient, 1 mfac, 2 dos-compensation (no observers: the law uses chi(k)).
+    gains of variant b; ``chit[i]`` receives chi-tilde(k); ``hv`` is scratch of length
+    n Ly + m Lu (receives H(k-1)), ``work`` of length n (n Ly + m Lu) (the norms).
+    Returns whether the reset fired. ``scheme``: 0 resilient, 1 mfac, 2 dos-compensation
+    (no observers: the law uses chi(k)).
     ``output``: the output estimator of the MFAC family (s(k) = dy(k), u(k) = u(k-1) +
     P^T [...] / (mu + ||P||^2)) instead of the paper's neighbourhood estimator.
-    ``p.eta`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
+    ``p.eta[b]`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
     estimator this is the paper's scheme, equations (11)-(14) and (8).
     """
-    n, L, W = c.phi.shape[1], c.phi.shape[2], c.phi.shape[3]
-    m = c.u.shape[1]
-    Ly = c.dy.shape[1]
-    Lu = c.du_past.shape[1] + 1
+    n, L = c.phi.shape[2], c.phi.shape[3]
+    m = c.u.shape[2]
+    Ly = c.dy.shape[2]
+    Lu = c.du_past.shape[2] + 1
     c0 = n * Ly                     # first column of the block Phi_{Ly+1} (the one multiplying du)
-    u, du, phi, y_prev = c.u, c.du, c.phi, c.y_prev
-    vv, den, pv, res, flip, nrm, rst, pn, dd, acc, tmp = (t[T_VV], t[T_DEN], t[T_PV], t[T_RES], t[T_FLIP],
-                                                         t[T_NRM], t[T_RST], t[T_PN], t[T_DD], t[T_ACC], t[T_TMP])
-    if output:                      # y(k-1) NaN: step 0, y(-1) = y(0)
-        for v in range(W):
-            if y_prev[i, 0, v] != y_prev[i, 0, v]:
-                for r in range(n):
-                    y_prev[i, r, v] = yk[i, r, v]
+    u, du, phi = c.u, c.du, c.phi
+    if output and c.y_prev[b, i, 0] != c.y_prev[b, i, 0]:   # NaN: step 0, y(-1) = y(0)
+        for r in range(n):
+            c.y_prev[b, i, r] = yk[i, r]
     # step 5, eq. (11): PPJM estimate from H(k-1) = [dy(k-1) .. dy(k-Ly), du(k-1) .. du(k-Lu)]
     for j in range(Ly):
         for r in range(n):
-            for v in range(W):
-                hv[j * n + r, v] = c.dy[i, j, r, v]
+            hv[j * n + r] = c.dy[b, i, j, r]
     for q in range(m):
-        for v in range(W):
-            hv[c0 + q, v] = du[i, q, v]
+        hv[c0 + q] = du[b, i, q]
     for j in range(Lu - 1):
         for q in range(m):
-            for v in range(W):
-                hv[c0 + (j + 1) * m + q, v] = c.du_past[i, j, q, v]
-    for v in range(W):
-        vv[v] = 0.0
+            hv[c0 + (j + 1) * m + q] = c.du_past[b, i, j, q]
+    vv = 0.0
     for col in range(L):
-        for v in range(W):
-            vv[v] += hv[col, v] * hv[col, v]
-    for v in range(W):
-        den[v] = p.lam[v] + vv[v]
+        vv += hv[col] * hv[col]
+    den = p.lam[b] + vv
+    rho = p.rho[b]
     for r in range(n):
-        for v in range(W):
-            pv[v] = 0.0
+        pv = 0.0
         for col in range(L):
-            for v in range(W):
-                pv[v] += phi[i, r, col, v] * hv[col, v]
-        for v in range(W):
-            s = (yk[i, r, v] - y_prev[i, r, v]) if output else (chi[i, r, v] - c.chi_prev[i, r, v])
-            res[v] = s - pv[v]
+            pv += phi[b, i, r, col] * hv[col]
+        s = (yk[i, r] - c.y_prev[b, i, r]) if output else (chi[i, r] - c.chi_prev[b, i, r])
+        resid = s - pv
         for col in range(L):
-            for v in range(W):
-                phi[i, r, col, v] = phi[i, r, col, v] + p.rho[v] * res[v] * hv[col, v] / den[v]
-    # step 6, eq. (12): reset rule; the sign test (on the Ly+1 block only) as a comparison:
-    # sign(x) != sign(f0) for f0 != 0 is "x not on f0's side of zero" (x = 0 or NaN included)
-    for v in range(W):
-        flip[v] = 0.0
+            phi[b, i, r, col] = phi[b, i, r, col] + rho * resid * hv[col] / den
+    # step 6, eq. (12): reset rule (sign test on the Ly+1 block only)
+    flip = False
     for r in range(n):
         for q in range(m):
-            for v in range(W):
-                f0 = p.phi0[r, c0 + q, v]
-                x = phi[i, r, c0 + q, v]
-                same = (x > 0.0) if f0 > 0.0 else (x < 0.0)
-                flip[v] = 1.0 if (f0 != 0.0 and not same) else flip[v]
-    norm_lane(phi, i, 0, L, norm_kind, work, t, nrm)
-    fired = 0.0
-    for v in range(W):
-        rs = nrm[v] < p.eps1[v] or math.sqrt(vv[v]) < p.eps2[v] or flip[v] != 0.0
-        rst[v] = 1.0 if rs else 0.0
-        fired += rst[v]
-    if fired > 0.0:
+            f0 = p.phi0[b, r, c0 + q]
+            if f0 != 0.0 and _sign(phi[b, i, r, c0 + q]) != _sign(f0):
+                flip = True
+    nrm = norm_lane(phi, b, i, 0, L, norm_kind, work)
+    reset = nrm < p.eps1[b] or math.sqrt(vv) < p.eps2[b] or flip
+    if reset:
         for r in range(n):
             for col in range(L):
-                for v in range(W):
-                    phi[i, r, col, v] = p.phi0[r, col, v] if rst[v] != 0.0 else phi[i, r, col, v]
-        norm_lane(phi, i, 0, L, norm_kind, work, t, tmp)
-        for v in range(W):
-            nrm[v] = tmp[v] if rst[v] != 0.0 else nrm[v]
-    if L == m:
-        for v in range(W):
-            pn[v] = nrm[v]
-    else:
-        norm_lane(phi, i, c0, m, norm_kind, work, t, pn)      # ||P||, P = Phi_{Ly+1}
-    for v in range(W):
-        reset[i, v] = rst[v] != 0.0
+                phi[b, i, r, col] = p.phi0[b, r, col]
+        nrm = norm_lane(phi, b, i, 0, L, norm_kind, work)
+    pn = nrm if L == m else norm_lane(phi, b, i, c0, m, norm_kind, work)   # ||P||, P = Phi_{Ly+1}
     # steps 7-8, eqs. (13) and (8): observer error and control law
     resilient = scheme == 0
+    lv = p.l
+    l1, l2, l3 = lv[b, 0], lv[b, 1], lv[b, 2]
     for r in range(n):
-        for v in range(W):
-            chit[i, r, v] = chi[i, r, v] - c.chih[i, r, v] if resilient else 0.0
-    for v in range(W):
-        dd[v] = p.mu[v] + pn[v] * pn[v]
+        chit[i, r] = chi[i, r] - c.chih[b, i, r] if resilient else 0.0
+    dd = p.mu[b] + pn * pn
     if output:
         # w = eta_{Ly+1} xi(k) - sum_j<=Ly eta_j Phi_j dy(k-j+1) - sum_j>=Ly+2 eta_j Phi_j du(k+Ly-j+1);
         # chit (zero for these schemes) is reused as scratch for w, then cleared
         for r in range(n):
-            for v in range(W):
-                acc[v] = p.eta[Ly, v] * chi[i, r, v]
+            wv = p.eta[b, Ly] * chi[i, r]
             for j in range(Ly):             # Phi_{j+1} dy(k-j): dy(k) = yk - y_prev, then dy[j-1]
-                for v in range(W):
-                    tmp[v] = 0.0
+                acc = 0.0
                 for q in range(n):
-                    for v in range(W):
-                        dyc = (yk[i, q, v] - y_prev[i, q, v]) if j == 0 else c.dy[i, j - 1, q, v]
-                        tmp[v] += phi[i, r, j * n + q, v] * dyc
-                for v in range(W):
-                    acc[v] -= p.eta[j, v] * tmp[v]
+                    dyc = (yk[i, q] - c.y_prev[b, i, q]) if j == 0 else c.dy[b, i, j - 1, q]
+                    acc += phi[b, i, r, j * n + q] * dyc
+                wv -= p.eta[b, j] * acc
             for j in range(1, Lu):          # Phi_{Ly+1+j} du(k-j): du(k-1) = du, then du_past[j-2]
-                for v in range(W):
-                    tmp[v] = 0.0
+                acc = 0.0
                 for q in range(m):
-                    for v in range(W):
-                        duq = du[i, q, v] if j == 1 else c.du_past[i, j - 2, q, v]
-                        tmp[v] += phi[i, r, c0 + j * m + q, v] * duq
-                for v in range(W):
-                    acc[v] -= p.eta[Ly + j, v] * tmp[v]
-            for v in range(W):
-                chit[i, r, v] = acc[v]
+                    duq = du[b, i, q] if j == 1 else c.du_past[b, i, j - 2, q]
+                    acc += phi[b, i, r, c0 + j * m + q] * duq
+                wv -= p.eta[b, Ly + j] * acc
+            chit[i, r] = wv
         for j in range(Lu - 2, 0, -1):
             for q in range(m):
-                for v in range(W):
-                    c.du_past[i, j, q, v] = c.du_past[i, j - 1, q, v]
+                c.du_past[b, i, j, q] = c.du_past[b, i, j - 1, q]
         if Lu > 1:
             for q in range(m):
-                for v in range(W):
-                    c.du_past[i, 0, q, v] = du[i, q, v]
+                c.du_past[b, i, 0, q] = du[b, i, q]
         for q in range(m):
-            for v in range(W):
-                acc[v] = 0.0
+            acc = 0.0
             for r in range(n):
-                for v in range(W):
-                    acc[v] += phi[i, r, c0 + q, v] * chit[i, r, v]
-            for v in range(W):
-                unew = u[i, q, v] + acc[v] / dd[v]
-                du[i, q, v] = unew - u[i, q, v]
-                u[i, q, v] = unew
+                acc += phi[b, i, r, c0 + q] * chit[i, r]
+            unew = u[b, i, q] + acc / dd
+            du[b, i, q] = unew - u[b, i, q]
+            u[b, i, q] = unew
         for r in range(n):
-            for v in range(W):
-                chit[i, r, v] = 0.0
+            chit[i, r] = 0.0
         for j in range(Ly - 1, 0, -1):
             for r in range(n):
-                for v in range(W):
-                    c.dy[i, j, r, v] = c.dy[i, j - 1, r, v]
+                c.dy[b, i, j, r] = c.dy[b, i, j - 1, r]
         if Ly > 0:
             for r in range(n):
-                for v in range(W):
-                    c.dy[i, 0, r, v] = yk[i, r, v] - y_prev[i, r, v]
+                c.dy[b, i, 0, r] = yk[i, r] - c.y_prev[b, i, r]
         for r in range(n):
-            for v in range(W):
-                y_prev[i, r, v] = yk[i, r, v]
+            c.y_prev[b, i, r] = yk[i, r]
     else:
+        e0 = p.eta[b, 0]
         for q in range(m):
-            for v in range(W):
-                acc[v] = 0.0
+            acc = 0.0
             for r in range(n):
-                for v in range(W):
-                    if resilient:
-                        bracket = (c.chih[i, r, v] + p.l[2, v] * chit[i, r, v] + p.l[0, v] * c.deh[i, r, v]
-                                   + p.l[1, v] * c.dh[i, r, v])
-                    else:
-                        bracket = chi[i, r, v]
-                    acc[v] += phi[i, r, q, v] * bracket
-            for v in range(W):
-                unew = u[i, q, v] - p.eta[0, v] * (acc[v] / dd[v])
-                du[i, q, v] = unew - u[i, q, v]
-                u[i, q, v] = unew
+                if resilient:
+                    bracket = c.chih[b, i, r] + l3 * chit[i, r] + l1 * c.deh[b, i, r] + l2 * c.dh[b, i, r]
+                else:
+                    bracket = chi[i, r]
+                acc += phi[b, i, r, q] * bracket
+            unew = u[b, i, q] - e0 * (acc / dd)
+            du[b, i, q] = unew - u[b, i, q]
+            u[b, i, q] = unew
     # step 9, eq. (14): observer group (simultaneous update from the values at step k; CFDL only)
     if resilient:
+        l4, l5, l6, l7, l8 = lv[b, 3], lv[b, 4], lv[b, 5], lv[b, 6], lv[b, 7]
         for r in range(n):
-            for v in range(W):
-                acc[v] = 0.0
+            pr = 0.0
             for q in range(m):
-                for v in range(W):
-                    acc[v] += phi[i, r, q, v] * du[i, q, v]
-            for v in range(W):
-                pr = acc[v] + c.thh[i, r, v]
-                c0_, t0, d0, e0_ = c.chih[i, r, v], c.thh[i, r, v], c.dh[i, r, v], c.deh[i, r, v]
-                c.chih[i, r, v] = c0_ + pr + p.l[0, v] * e0_ + p.l[1, v] * d0 + p.l[2, v] * chit[i, r, v]
-                c.thh[i, r, v] = t0 + p.l[3, v] * d0 + p.l[4, v] * e0_ + p.l[5, v] * chit[i, r, v]
-                c.dh[i, r, v] = d0 + p.l[6, v] * pr
-                c.deh[i, r, v] = e0_ + p.l[7, v] * pr
+                pr += phi[b, i, r, q] * du[b, i, q]
+            pr = pr + c.thh[b, i, r]
+            c0_, t0, d0, e0_ = c.chih[b, i, r], c.thh[b, i, r], c.dh[b, i, r], c.deh[b, i, r]
+            c.chih[b, i, r] = c0_ + pr + l1 * e0_ + l2 * d0 + l3 * chit[i, r]
+            c.thh[b, i, r] = t0 + l4 * d0 + l5 * e0_ + l6 * chit[i, r]
+            c.dh[b, i, r] = d0 + l7 * pr
+            c.deh[b, i, r] = e0_ + l8 * pr
     # step 10: store chi(k)
     for r in range(n):
-        for v in range(W):
-            c.chi_prev[i, r, v] = chi[i, r, v]
-
-
-def one_variant(x):
-    """``x`` as a block of one variant: a trailing axis of length 1 (a view when possible)."""
-    return x.reshape(x.shape + (1,))
+        c.chi_prev[b, i, r] = chi[i, r]
+    return reset
 
 
 @jit
 def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
-    """:func:`controller_lane` for every lane b, one block of one agent and one variant each
-    (``c``, ``p``, ``chi``, ``yk``, ``chit``, ``reset``: a leading lane axis, then the block's axes)."""
-    hv, t, work = np.zeros((c.phi.shape[3], 1)), np.zeros((NT, 1)), np.zeros(c.phi.shape[2] * c.phi.shape[3])
+    """controller_lane for every lane b (agent axis of length 1); ``chi``, ``yk``, ``chit`` (B, n)."""
+    hv = np.empty(c.phi.shape[3])
+    work = np.empty(c.phi.shape[2] * c.phi.shape[3])
     for b in range(c.u.shape[0]):
-        cb = Ctl(c.u[b], c.du[b], c.du_past[b], c.dy[b], c.y_prev[b], c.phi[b], c.chi_prev[b], c.chih[b], c.thh[b],
-                 c.dh[b], c.deh[b])
-        pb = Params(p.eta[b], p.rho[b], p.lam[b], p.mu[b], p.l[b], p.phi0[b], p.eps1[b], p.eps2[b])
-        controller_lane(cb, pb, 0, chi[b], yk[b], chit[b], hv, t, work, reset[b], norm_kind, scheme, output)
+        reset[b] = controller_lane(c, p, b, 0, chi[b:b + 1], yk[b:b + 1], chit[b:b + 1], hv, work, norm_kind,
+                                   scheme, output)
 
 
 @jit
 def _hold_lanes(chi_prev, xa, h, hold, out):
     for b in range(xa.shape[0]):
-        hold_lane(chi_prev[b], 0, xa[b], h[b], hold, out[b])
+        hold_lane(chi_prev, b, 0, xa[b:b + 1], h[b:b + 1], hold, out[b:b + 1])
 
 
 @jit
@@ -561,9 +470,9 @@ def _neighborhood_lanes(indptr, nbr, w, g, y, y0, leader, out):
 
 @jit
 def _norm_lanes(phi, norm_kind, out):
-    t, work = np.zeros((NT, 1)), np.zeros(phi.shape[2] * phi.shape[3])
+    work = np.empty(phi.shape[2] * phi.shape[3])
     for b in range(phi.shape[0]):
-        norm_lane(phi[b], 0, 0, phi.shape[3], norm_kind, work, t, out[b])
+        out[b] = norm_lane(phi, b, 0, 0, phi.shape[3], norm_kind, work)
 
 
 def neighbor_lists(adjacency):
@@ -646,8 +555,8 @@ def matrix_norm(phi, kind: str = "2"):
     phi = _f64(phi)
     lead, tail = phi.shape[:-2], phi.shape[-2:]
     lanes = _lanes(phi, lead, tail)
-    out = np.empty((lanes.shape[0], 1))
-    _norm_lanes(lanes.reshape((lanes.shape[0], 1) + tail + (1,)), code, out)
+    out = np.empty(lanes.shape[0])
+    _norm_lanes(lanes[:, None], code, out)
     return out.reshape(lead)
 
 
@@ -671,7 +580,7 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
     ys = _lanes(y, lead, (N, n))
     y0s = _lanes(np.zeros(n) if y0 is None else y0, lead, (n,))
     out = np.empty_like(ys)
-    _neighborhood_lanes(indptr, nbr, w, g, one_variant(ys), y0s, leader, one_variant(out))
+    _neighborhood_lanes(indptr, nbr, w, g, ys, y0s, leader, out)
     return out.reshape(lead + (N, n))
 
 
@@ -687,8 +596,7 @@ def dos_compensate(chi_prev, xa, h, hold: bool):
     shape = np.broadcast_shapes(xa.shape, h.shape, chi_prev.shape)
     lead, tail = shape[:-1], shape[-1:]
     out = np.empty((int(np.prod(lead, dtype=int)),) + tail)
-    lanes = [one_variant(_lanes(x, lead, tail)[:, None]) for x in (chi_prev, xa, h)]
-    _hold_lanes(*lanes, bool(hold), one_variant(out[:, None]))
+    _hold_lanes(_lanes(chi_prev, lead, tail)[:, None], _lanes(xa, lead, tail), _lanes(h, lead, tail), bool(hold), out)
     return out.reshape(shape)
 
 
@@ -743,13 +651,10 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     rho, lam, mu, eps1, eps2 = (_lanes(s, lead, ()) for s in scal)
     chit = np.empty_like(chih)
     reset = np.empty(chih.shape[0], dtype=np.bool_)
-    # every lane a block of one agent and one variant
-    ctl = Ctl(*(one_variant(x[:, None]) for x in (u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh)))
-    prm = Params(*(one_variant(x) for x in (eta_lanes(eta_a, lead, Ly + Lu), rho, lam, mu, _lanes(lvec, lead, (8,)),
-                                             _lanes(phi0, lead, (n, L)), eps1, eps2)))
-    vec = lambda x: one_variant(x[:, None])  # noqa: E731
-    _controller_lanes(ctl, prm, vec(_lanes(chi, lead, vec_n)), vec(yk), code, SCHEME_CODE[scheme], output, vec(chit),
-                      reset[:, None, None])
+    ctl = Ctl(*(x[:, None] for x in (u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh)))
+    prm = Params(eta=eta_lanes(eta_a, lead, Ly + Lu), rho=rho, lam=lam, mu=mu, l=_lanes(lvec, lead, (8,)),
+                 phi0=_lanes(phi0, lead, (n, L)), eps1=eps1, eps2=eps2)
+    _controller_lanes(ctl, prm, _lanes(chi, lead, vec_n), yk, code, SCHEME_CODE[scheme], output, chit, reset)
 
     def back(x, tail):
         return x.reshape(lead + tail)

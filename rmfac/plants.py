@@ -44,40 +44,27 @@ def names(base: str, count: int) -> list[str]:
 
 
 @lane
-def _pow(a, w, squares):
-    """a ** w with the exact square for w = 2 (as NumPy's power does); ``squares``: w is known to be 2."""
-    if squares or w == 2.0:
+def _pow(a, w):
+    """a ** w with the exact square for w = 2 (as NumPy's power does)."""
+    if w == 2.0:
         return a * a
     return a ** w
 
 
 @lane
-def _paper_agent(y, u, i, v, w, d, out, squares):
-    a1 = abs(y[i, 0, v])
-    out[i, 0, v] = y[i, 0, v] * u[i, 0, v] / (1.0 + _pow(a1, w[i, 0], squares)) + w[i, 1] * u[i, 0, v] + d[i, 0]
-    a2 = abs(y[i, 1, v])
-    out[i, 1, v] = (y[i, 1, v] * u[i, 1, v] / (1.0 + _pow(a1, w[i, 2], squares) + _pow(a2, w[i, 3], squares))
-                    + w[i, 4] * u[i, 1, v] + d[i, 1])
-
-
-@lane
-def paper_plant_lane(y, u, i, w, d, out):
-    """Agent i of the paper's plant for a block of W variants: out_i = f(y_i, u_i) + d_i with weights
-    w_i = (w1..w5) (compiled); ``y``, ``u``, ``out`` (N, 2, W), ``w`` (N, 5), ``d`` (N, 2) (shared by
-    the variants). The default weights (squares) take a loop without power calls, which vectorises."""
-    if w[i, 0] == 2.0 and w[i, 2] == 2.0 and w[i, 3] == 2.0:
-        for v in range(y.shape[2]):
-            _paper_agent(y, u, i, v, w, d, out, True)
-    else:
-        for v in range(y.shape[2]):
-            _paper_agent(y, u, i, v, w, d, out, False)
+def paper_plant_lane(y, u, b, i, w, d, out):
+    """Agent i of the paper's plant: out_i = f(y_i, u_i) + d_i with weights w_i = (w1..w5) (compiled);
+    ``y``, ``d``, ``out`` (N, 2), ``u`` (B, N, 2) (variant b), ``w`` (N, 5)."""
+    a1 = abs(y[i, 0])
+    out[i, 0] = y[i, 0] * u[b, i, 0] / (1.0 + _pow(a1, w[i, 0])) + w[i, 1] * u[b, i, 0] + d[i, 0]
+    out[i, 1] = (y[i, 1] * u[b, i, 1] / (1.0 + _pow(a1, w[i, 2]) + _pow(abs(y[i, 1]), w[i, 3])) + w[i, 4] * u[b, i, 1]
+                 + d[i, 1])
 
 
 @jit
 def _paper_plant_lanes(y, u, w, d, out):
     for b in range(y.shape[0]):
-        paper_plant_lane(y[b:b + 1].reshape((1, 2, 1)), u[b:b + 1].reshape((1, 2, 1)), 0, w[b:b + 1], d[b:b + 1],
-                         out[b:b + 1].reshape((1, 2, 1)))
+        paper_plant_lane(y[b:b + 1], u[b:b + 1, None], 0, 0, w[b:b + 1], d[b:b + 1], out[b:b + 1])
 
 
 def paper_f(y, u, w, d=0.0):
