@@ -1179,7 +1179,7 @@ class AttackResult:
 
     def save(self, path):
         """Write the worst scenario's TOML file atomically; returns the path."""
-        from rmfac.montecarlo import write_atomic
+        from rmfac.files import write_atomic
 
         write_atomic(path, self.toml)
         return path

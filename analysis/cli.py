@@ -9,6 +9,8 @@ import time
 
 
 def register(sub):
+    from rmfac.cli import add_steps
+
     c = sub.add_parser("certify", help="simulate a scenario and certify its gains (contraction checks, SDP, DoS)",
                        description="Simulate a scenario, run the formal analysis (gamma_i(k) Gershgorin and "
                                    "spectral checks, PPJM contraction, observer error map and gain box SDP, "
@@ -21,6 +23,9 @@ def register(sub):
     c.add_argument("--tau-d", type=float, default=100.0, help="DoS frequency parameter tau_D in steps (default 100)")
     c.add_argument("--t-a", type=float, default=10.0, help="DoS duration parameter T_a in steps (default 10)")
     c.add_argument("--engine", choices=("batch", "control"), default="batch", help="simulation engine")
+    add_steps(c)
+    c.add_argument("--strict", action="store_true",
+                   help="exit with status 1 unless the verdict is \"certified\" (default: status 0 either way)")
     w = sub.add_parser("sweep", help="bound-versus-gain sweep over a grid of gains (batched engine) -> CSV + JSON",
                        description="Run a scenario over a grid of gains (1-D, 2-D or more; the Cartesian product) "
                                    "on the batched engine, optionally averaged over S random DoS seeds; write one CSV "
@@ -35,7 +40,8 @@ def register(sub):
     w.add_argument("--mean-on", type=float, default=20.0, help="mean jammed run length of the random DoS")
     w.add_argument("--mean-off", type=float, default=150.0, help="mean received run length of the random DoS")
     w.add_argument("--workers", type=int, default=0, help="processes (default 0: this process only)")
-    w.add_argument("--out", required=True, metavar="SWEEP.csv", help="CSV file to write (SWEEP.json beside it)")
+    w.add_argument("--out", required=True, metavar="SWEEP.csv", help="CSV file to write (.csv; SWEEP.json beside it)")
+    add_steps(w)
     r = sub.add_parser("report", help="HTML + Markdown report of a sweep (figures, best points, certificate)",
                        description="Make DIR/index.html (offline, PNG figures beside it) and DIR/report.md from a "
                                    "sweep CSV (and the JSON beside it).")
@@ -52,13 +58,11 @@ def _sweep(args):
 
     from tqdm import tqdm
 
-    from rmfac.cli import check_out_file, fail
-    from rmfac.errors import ScenarioError
-    from rmfac.scenario import load_scenario
+    from rmfac.cli import check_out_file, fail, load
 
     from .sweep import parse_grid, sweep, validate_grid
 
-    bad = check_out_file(args.out)
+    bad = check_out_file(args.out, (".csv",))
     if bad:
         return fail(bad)
     try:
@@ -77,10 +81,9 @@ def _sweep(args):
         return fail(f"--margin {args.margin}: expected a margin in [0, 1)")
     if args.workers < 0:
         return fail(f"--workers {args.workers}: expected a number >= 0")
-    try:
-        sc = load_scenario(args.file)
-    except ScenarioError as e:
-        return fail(str(e))
+    sc, bad = load(args)
+    if bad:
+        return fail(bad)
     P = 1
     for v in grid.values():
         P *= len(v)
@@ -121,16 +124,14 @@ def _report(args):
 
 
 def _certify(args):
-    from rmfac.cli import check_out_file, fail
+    from rmfac.cli import check_out_file, fail, load
     from rmfac.engines import simulate
-    from rmfac.errors import ScenarioError
-    from rmfac.montecarlo import write_atomic
-    from rmfac.scenario import load_scenario
+    from rmfac.files import write_atomic
 
     from .certify import certify
 
     if args.out is not None:
-        bad = check_out_file(args.out)
+        bad = check_out_file(args.out, (".json",))
         if bad:
             return fail(bad)
     if not 0 <= args.margin < 1:
@@ -139,10 +140,9 @@ def _certify(args):
         return fail(f"--window {args.window}: expected a positive window length")
     if not (args.tau_d > 0 and args.t_a > 0):
         return fail("--tau-d and --t-a: expected positive numbers of steps")
-    try:
-        sc = load_scenario(args.file)
-    except ScenarioError as e:
-        return fail(str(e))
+    sc, bad = load(args)
+    if bad:
+        return fail(bad)
     t = time.perf_counter()
     res = simulate(sc, engine=args.engine)
     cert = certify(res, margin=args.margin, window=args.window, tau_d=args.tau_d, t_a=args.t_a)
@@ -151,4 +151,4 @@ def _certify(args):
     if args.out is not None:
         write_atomic(args.out, json.dumps(cert.to_json(), indent=2) + "\n")
         print(f"certificate written to {os.path.abspath(args.out)}")
-    return 0
+    return 1 if args.strict and cert.verdict != "certified" else 0

@@ -35,11 +35,11 @@ import json
 import math
 import os
 import shutil
-import tempfile
 
 import numpy as np
 
 from rmfac import gains as gains_registry
+from rmfac.files import temp_folder
 
 from .sweep import COLUMNS, GAINS
 
@@ -790,7 +790,7 @@ def write_folder(out_dir, fill, stale=()):
     parent = os.path.dirname(out)
     if not os.path.isdir(parent):
         raise ValueError(f"out_dir: the parent folder {parent} does not exist")
-    tmp = tempfile.mkdtemp(prefix=f".{os.path.basename(out)}.tmp-", dir=parent)
+    tmp = temp_folder(parent, f".{os.path.basename(out)}.tmp-")   # renamed into place: a new folder's mode
     try:
         names = fill(tmp)
         if not os.path.exists(out):

@@ -36,7 +36,7 @@ import numpy as np
 from rmfac import gains as gains_registry
 from rmfac.batch import simulate_batch
 from rmfac.errors import ScenarioError
-from rmfac.montecarlo import write_atomic
+from rmfac.files import write_atomic
 from rmfac.scenario import check_interval
 
 from .observer import spectral_radius_over

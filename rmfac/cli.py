@@ -1,11 +1,14 @@
 """The ``rmfac`` command line.
 
-    rmfac simulate FILE.toml --out RESULT.npz [--engine control|batch]
+    rmfac simulate FILE.toml --out RESULT.npz [--steps T] [--engine batch|control]
     rmfac reproduce --out DIR [--steps T] [--engine batch|control]
-    rmfac montecarlo FILE.toml --seeds S --out MC.csv [--mean-on L] [--mean-off L] [--fdi-phase]
+    rmfac montecarlo FILE.toml --seeds S --out MC.csv [--steps T] [--mean-on L] [--mean-off L] [--fdi-phase]
 
 Bad input exits with status 2 and one line ``rmfac: error: ...`` naming the
-file and key; no output file is created or left half-written.
+file and key; no output file is created or left half-written. Ctrl-C ends any
+command with the one line ``rmfac: interrupted`` and status 130, leaving no
+partial output (every file is written to a temporary name and renamed into
+place once complete, :mod:`rmfac.files`).
 
 Building the parser imports nothing heavy (no numba, python-control, cvxpy,
 scipy, matplotlib, nor the analysis modules): each subcommand's handler
@@ -62,9 +65,11 @@ def _parser():
                        description="Run a scenario TOML file (README: scenario files) and write the result "
                                    "file with the arrays of SCENARIO.md and a JSON meta entry.")
     s.add_argument("file", metavar="FILE.toml", help="scenario file")
-    s.add_argument("--out", required=True, metavar="RESULT.npz", help="result file to write")
-    s.add_argument("--engine", choices=("control", "batch"), default="control",
-                   help="control: the python-control closed loop (default); batch: the direct kernel loop")
+    s.add_argument("--out", required=True, metavar="RESULT.npz", help="result file to write (.npz)")
+    add_steps(s)
+    s.add_argument("--engine", choices=("batch", "control"), default="batch",
+                   help="batch: the compiled kernel loop (default); control: the python-control closed loop "
+                        "(the same numbers to 1e-12, slower)")
     r = sub.add_parser("reproduce", help="both paper scenarios x three schemes, clean and attacked: figures + summary",
                        description="Run the paper's two scenarios under the three schemes, clean and under "
                                    "FDI + DoS; write PNG figures, summary.md and the result files to DIR.")
@@ -79,7 +84,8 @@ def _parser():
                                     "(the paper's mean notion E||xi||).")
     mc.add_argument("file", metavar="FILE.toml", help="scenario file")
     mc.add_argument("--seeds", type=int, required=True, metavar="S", help="number of runs (seeds seed0 .. seed0+S-1)")
-    mc.add_argument("--out", required=True, metavar="MC.csv", help="CSV file to write")
+    mc.add_argument("--out", required=True, metavar="MC.csv", help="CSV file to write (.csv)")
+    add_steps(mc)
     mc.add_argument("--seed0", type=int, default=0, help="first seed (default 0)")
     mc.add_argument("--mean-on", type=float, default=20.0, help="mean jammed run length in steps (default 20)")
     mc.add_argument("--mean-off", type=float, default=150.0, help="mean received run length in steps (default 150)")
@@ -90,6 +96,32 @@ def _parser():
 
 
 HANDLERS = {}
+
+
+def add_steps(parser):
+    """The ``--steps`` option of a command that reads a scenario file."""
+    parser.add_argument("--steps", type=int, default=None, metavar="T",
+                        help="run T steps instead of the file's `steps` (default: the file's)")
+
+
+def load(args):
+    """(scenario, None) from ``args.file`` (with ``args.steps``), or (None, the error message)."""
+    from .errors import ScenarioError
+    from .scenario import load_scenario
+
+    steps = getattr(args, "steps", None)
+    if steps is not None and steps < 1:
+        return None, f"--steps {steps}: expected a positive number of steps"
+    try:
+        sc = load_scenario(args.file)
+    except ScenarioError as e:
+        return None, str(e)
+    if steps is not None:
+        try:
+            sc = sc.replace(steps=steps)
+        except (ScenarioError, ValueError) as e:
+            return None, f"--steps {steps}: {args.file}: {e}"
+    return sc, None
 
 
 def _plugins():
@@ -111,17 +143,14 @@ def fail(msg):
 
 def _simulate(args):
     from .engines import simulate
-    from .errors import ScenarioError
-    from .scenario import load_scenario
 
     out = os.path.abspath(args.out)
-    bad = check_out_file(args.out)
+    bad = check_out_file(args.out, (".npz",))
     if bad:
         return fail(bad)
-    try:
-        sc = load_scenario(args.file)
-    except ScenarioError as e:
-        return fail(str(e))
+    sc, bad = load(args)
+    if bad:
+        return fail(bad)
     from tqdm import tqdm
 
     t = time.perf_counter()
@@ -158,22 +187,18 @@ def _reproduce(args):
     return 0
 
 
-def check_out_file(out_arg):
-    """None if ``out_arg`` can be written as a file, else the error message."""
-    out = os.path.abspath(out_arg)
-    if os.path.isdir(out):
-        return f"--out {out_arg}: is a folder, expected a file name"
-    if not os.path.isdir(os.path.dirname(out)):
-        return f"--out {out_arg}: folder {os.path.dirname(out)} does not exist"
-    return None
+def check_out_file(out_arg, extensions=None):
+    """None if ``out_arg`` can be written as a file (ending in one of ``extensions``), else the error
+    message (:func:`rmfac.files.check_out_file`)."""
+    from .files import check_out_file as check
+
+    return check(out_arg, extensions)
 
 
 def _montecarlo(args):
-    from .errors import ScenarioError
     from .montecarlo import montecarlo
-    from .scenario import load_scenario
 
-    bad = check_out_file(args.out)
+    bad = check_out_file(args.out, (".csv",))
     if bad:
         return fail(bad)
     if args.seeds < 1:
@@ -181,10 +206,9 @@ def _montecarlo(args):
     for name, v in (("--mean-on", args.mean_on), ("--mean-off", args.mean_off)):
         if not v >= 1:
             return fail(f"{name} {v}: expected a mean run length >= 1 step")
-    try:
-        sc = load_scenario(args.file)
-    except ScenarioError as e:
-        return fail(str(e))
+    sc, bad = load(args)
+    if bad:
+        return fail(bad)
     from tqdm import tqdm
 
     t = time.perf_counter()
@@ -212,7 +236,12 @@ def main(argv=None):
         parser.print_help()
         return 2
     handlers = {"simulate": _simulate, "reproduce": _reproduce, "montecarlo": _montecarlo, **HANDLERS}
-    return handlers[args.command](args)
+    try:
+        return handlers[args.command](args)
+    except KeyboardInterrupt:
+        # the writers leave no partial output (rmfac.files); 130 = 128 + SIGINT, as a shell reports it
+        print("rmfac: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

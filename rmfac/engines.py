@@ -61,16 +61,16 @@ def _run_control(sc, progress=None):
     return a, (int(dead[0]) if dead.size else None)
 
 
-def simulate(scenario, engine="control", progress=None):
+def simulate(scenario, engine="batch", progress=None):
     """Simulate a scenario.
 
     Parameters
     ----------
     scenario : Scenario
         For example from :func:`rmfac.load_scenario` or :func:`rmfac.paper_scenario`.
-    engine : {"control", "batch"}
-        ``control``: the python-control closed loop; ``batch``: the batched
-        engine (compiled). They agree to 1e-12.
+    engine : {"batch", "control"}
+        ``batch`` (the default): the batched engine (compiled); ``control``: the
+        python-control closed loop (slower). They agree to 1e-12.
     progress : callable(done, total), optional
         Called after each step by the control engine (the batch engine is done in milliseconds).
 

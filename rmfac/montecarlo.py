@@ -16,13 +16,12 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import tempfile
 
 import numpy as np
 
 from .attacks import PaperFDI
 from .batch import METRICS, simulate_batch
+from .files import write_atomic
 
 
 class MonteCarlo:
@@ -78,19 +77,6 @@ def _plain(v):
     v = float(v)
     return "" if math.isnan(v) else (int(v) if v.is_integer() and abs(v) < 2 ** 53 else v)
 
-
-def write_atomic(path, text):
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".rmfac-", dir=folder)
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=False, progress=None):

@@ -10,12 +10,12 @@ from __future__ import annotations
 import os
 import shutil
 import sys
-import tempfile
 import time
 
 import numpy as np
 
 from .engines import simulate
+from .files import temp_folder
 from .kernel import SCHEMES
 from .scenario import PAPER_L, paper_scenario
 
@@ -107,7 +107,7 @@ def reproduce(out, steps=1500, engine="batch", log=None, save_runs=True):
     if not os.path.isdir(parent):
         raise FileNotFoundError(f"--out {out}: parent folder {parent} does not exist")
     results = run_all(steps, engine, log)
-    tmp = tempfile.mkdtemp(prefix=".rmfac-reproduce-", dir=parent)
+    tmp = temp_folder(parent, ".rmfac-reproduce-")
     try:
         written, figlines = [], []
 

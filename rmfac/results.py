@@ -14,9 +14,10 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 
 import numpy as np
+
+from .files import write_atomic
 
 PER_STEP = ("u", "y0", "xi", "xi_measured", "delta", "dos", "chi", "phi_hat", "reset",
             "chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
@@ -171,15 +172,7 @@ class Result:
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
             raise FileNotFoundError(f"{path}: folder {folder} does not exist")
-        fd, tmp = tempfile.mkstemp(prefix=".rmfac-", suffix=".npz", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, meta=np.array(json.dumps(self.meta)), **self.arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        write_atomic(path, lambda fh: np.savez(fh, meta=np.array(json.dumps(self.meta)), **self.arrays))
         return path
 
     @classmethod

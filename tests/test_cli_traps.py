@@ -1,0 +1,153 @@
+"""The command line without traps: the fast engine by default, --steps, wrong --out extensions refused,
+files and folders with a normal file's mode, Ctrl-C as one line and status 130, certify --strict."""
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+import rmfac
+from rmfac.cli import main
+from rmfac.files import current_umask, write_atomic
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+LF = os.path.join(HERE, "..", "examples", "scenarios", "leader_follower.toml")
+
+
+def _rmfac():
+    exe = shutil.which("rmfac")
+    return [exe] if exe else [sys.executable, "-m", "rmfac.cli"]
+
+
+def test_simulate_defaults_to_the_batched_engine(tmp_path, capsys):
+    sc = rmfac.paper_scenario("leader-follower", steps=30)
+    assert rmfac.simulate(sc).meta["engine"] == "batch"
+    out = tmp_path / "r.npz"
+    assert main(["simulate", LF, "--steps", "30", "--out", str(out)]) == 0
+    res = rmfac.Result.load(out)
+    assert res.meta["engine"] == "batch"
+    assert "engine batch" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("steps", [1, 25])
+def test_steps_replaces_the_files_steps(tmp_path, steps):
+    out = tmp_path / "r.npz"
+    assert main(["simulate", LF, "--steps", str(steps), "--out", str(out)]) == 0
+    res = rmfac.Result.load(out)
+    assert res.arrays["y"].shape[0] == steps + 1 and res.arrays["u"].shape[0] == steps
+    assert res.meta["scenario"]["steps"] == steps
+    csv = tmp_path / "mc.csv"
+    assert main(["montecarlo", LF, "--steps", str(steps), "--seeds", "3", "--out", str(csv)]) == 0
+    assert len(csv.read_text().splitlines()) == 4
+
+
+@pytest.mark.parametrize("argv", [["simulate", LF, "--steps", "0"],
+                                  ["montecarlo", LF, "--seeds", "2", "--steps", "-3"]])
+def test_bad_steps_is_one_line(tmp_path, capsys, argv):
+    ext = ".npz" if argv[0] == "simulate" else ".csv"
+    out = tmp_path / f"x{ext}"
+    assert main(argv + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--steps" in err[0] and "positive" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv,name", [
+    (["simulate", LF], "four.csv"), (["simulate", LF], "result"), (["montecarlo", LF, "--seeds", "2"], "mc.npz"),
+    (["certify", LF], "cert.txt"), (["sweep", LF, "--grid", "eta=0.1,0.2"], "sweep.json"),
+])
+def test_a_wrong_out_extension_is_refused(tmp_path, capsys, argv, name):
+    out = tmp_path / name
+    assert main(argv + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rmfac: error: --out") and "ending in" in err[0], err
+    assert os.listdir(tmp_path) == []
+
+
+def test_files_and_folders_get_a_new_files_mode(tmp_path):
+    """Written files 0666 & ~umask, report folders 0777 & ~umask (0644 / 0755 under umask 022), not the
+    0600 / 0700 of the temporary names they are written under."""
+    from analysis.report import write_folder
+
+    old = os.umask(0o022)
+    try:
+        p = tmp_path / "a.txt"
+        write_atomic(p, "x")
+        assert os.stat(p).st_mode & 0o777 == 0o644
+        assert main(["simulate", LF, "--steps", "5", "--out", str(tmp_path / "r.npz")]) == 0
+        assert os.stat(tmp_path / "r.npz").st_mode & 0o777 == 0o644
+
+        def fill(folder):
+            (open(os.path.join(folder, "page.md"), "w")).close()
+            return ["page.md"]
+
+        write_folder(tmp_path / "rep", fill)
+        assert os.stat(tmp_path / "rep").st_mode & 0o777 == 0o755
+        os.umask(0o077)
+        write_atomic(tmp_path / "b.txt", b"y")
+        assert os.stat(tmp_path / "b.txt").st_mode & 0o777 == 0o600 == 0o666 & ~current_umask()
+    finally:
+        os.umask(old)
+    assert sorted(os.listdir(tmp_path)) == ["a.txt", "b.txt", "r.npz", "rep"]      # no temporary left
+
+
+def _start(args, cwd):
+    """The command as a child process; returns (process, stderr lines list, event set once the
+    progress bar has appeared)."""
+    proc = subprocess.Popen(_rmfac() + args, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    lines, seen = [], threading.Event()
+
+    def read():
+        buf = ""
+        while True:
+            ch = proc.stderr.read(1)
+            if not ch:
+                break
+            buf += ch
+            if "simulate" in buf:
+                seen.set()
+            if ch in "\n\r":
+                lines.append(buf)
+                buf = ""
+        if buf:
+            lines.append(buf)
+
+    threading.Thread(target=read, daemon=True).start()
+    return proc, lines, seen
+
+
+@pytest.mark.slow
+def test_ctrl_c_is_one_line_status_130_and_no_output(tmp_path):
+    """SIGINT to a running ``rmfac simulate`` (the slow engine, so that it is mid-run): status 130,
+    the last line ``rmfac: interrupted``, no traceback, no result file and no temporary file."""
+    out = tmp_path / "r.npz"
+    proc, lines, seen = _start(["simulate", LF, "--engine", "control", "--steps", "20000", "--out", str(out)],
+                               tmp_path)
+    assert seen.wait(240), "the run did not start"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    rc = proc.wait(60)
+    time.sleep(0.2)
+    text = "".join(lines)
+    assert rc == 130, text
+    assert "Traceback" not in text
+    assert text.strip().splitlines()[-1].strip().endswith("rmfac: interrupted")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_certify_strict_exits_1_unless_certified(tmp_path):
+    """A margin of 0.9 fails the contraction conditions: status 0 without --strict, 1 with it."""
+    out = tmp_path / "cert.json"
+    base = _rmfac() + ["certify", LF, "--steps", "200", "--margin", "0.9", "--out", str(out)]
+    plain = subprocess.run(base, capture_output=True, text=True)
+    assert plain.returncode == 0, plain.stderr
+    assert json.loads(out.read_text())["verdict"] == "not certified"
+    strict = subprocess.run(base + ["--strict"], capture_output=True, text=True)
+    assert strict.returncode == 1, strict.stderr
