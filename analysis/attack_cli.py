@@ -44,6 +44,9 @@ def register(sub):
                     "DIR/history.csv, DIR/result.json, DIR/index.html and DIR/report.md with PNG figures.")
     a.add_argument("file", metavar="FILE.toml", help="scenario file")
     a.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files in it replaced)")
+    from rmfac.cli import add_steps
+
+    add_steps(a)
     b = a.add_argument_group("budget")
     b.add_argument("--budget-of-scenario", action="store_true",
                    help="the budget of the scenario's own attack (the default without --kappa, --xi0, --fdi-bound, "
@@ -250,9 +253,6 @@ def prepare(args):
     BadOption
         The one-line message naming the option, its value and what was expected.
     """
-    from rmfac.errors import ScenarioError
-    from rmfac.scenario import load_scenario
-
     from .attack import OBJECTIVES
     from .attack_report import VARY, search_dimension
 
@@ -270,10 +270,11 @@ def prepare(args):
     workers = _integer("--workers", args.workers, 0)
     if not os.path.isfile(args.file):
         raise BadOption(f"{args.file}: no such file")
-    try:
-        sc = load_scenario(args.file)
-    except ScenarioError as e:
-        raise BadOption(str(e)) from None
+    from rmfac.cli import load
+
+    sc, bad = load(args)
+    if bad:
+        raise BadOption(bad)
     for opt in ("--kappa", "--xi0", "--tau-d", "--t-a"):  # check the numbers even where the mode refuses them
         v = getattr(args, opt[2:].replace("-", "_"))
         if v is not None:
