@@ -99,7 +99,7 @@ def _rmfac_exe():
 
 
 def test_known_answer_through_cli(tmp_path):
-    """`rmfac simulate FILE --out X.npz` (the default engine, control; one subprocess: a few seconds)."""
+    """`rmfac simulate FILE --out X.npz` (the default engine, batch; one subprocess: a few seconds)."""
     f = _kat_file(tmp_path)
     out = tmp_path / "kat.npz"
     exe = _rmfac_exe()
@@ -109,7 +109,7 @@ def test_known_answer_through_cli(tmp_path):
     assert proc.returncode == 0, proc.stderr
     res = rmfac.Result.load(out)
     _check_gold(res)
-    assert res.meta["engine"] == "control"
+    assert res.meta["engine"] == "batch"
     ctl = res.meta["scenario"]["controller"]
     assert ctl["estimator"] == "output" and ctl["form"] == "cfdl" and ctl["phi0"] == [[1.0]]
 
