@@ -58,7 +58,8 @@ def _sweep(args):
 
     from tqdm import tqdm
 
-    from rmfac.cli import check_out_file, fail, load
+    from rmfac.cli import fail, load
+    from rmfac.files import check_out_file
 
     from .sweep import parse_grid, sweep, validate_grid
 
@@ -124,9 +125,9 @@ def _report(args):
 
 
 def _certify(args):
-    from rmfac.cli import check_out_file, fail, load
+    from rmfac.cli import fail, load
     from rmfac.engines import simulate
-    from rmfac.files import write_atomic
+    from rmfac.files import check_out_file, write_atomic
 
     from .certify import certify
 

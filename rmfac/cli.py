@@ -29,6 +29,8 @@ import sys
 import time
 import warnings
 
+from .files import check_out_file  # a light module (os, tempfile): the parser stays quick
+
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Every option's help ends with ``(default: ...)``, unless the help already says what the
@@ -185,14 +187,6 @@ def _reproduce(args):
         return fail(str(e))
     print(f"wrote {len(written)} files to {args.out} (summary: {os.path.join(args.out, 'summary.md')})")
     return 0
-
-
-def check_out_file(out_arg, extensions=None):
-    """None if ``out_arg`` can be written as a file (ending in one of ``extensions``), else the error
-    message (:func:`rmfac.files.check_out_file`)."""
-    from .files import check_out_file as check
-
-    return check(out_arg, extensions)
 
 
 def _montecarlo(args):

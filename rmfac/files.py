@@ -1,11 +1,12 @@
 """Writing output files: atomically, with the permissions of a normally created file.
 
-Every file rmfac writes goes through :func:`write_atomic`: a temporary file in the target's folder,
-renamed into place once complete, so a failure or Ctrl-C leaves the previous file (or nothing)
-behind, never half a file. Temporary files and folders are created private (``tempfile``); the
-finished ones get the mode a plain ``open()`` or ``mkdir`` would give (0644 and 0755 under the
-usual umask 022), so that a result or a report folder can be read by whoever could read a file the
-user wrote by hand.
+A single output file (result, CSV, JSON, TOML) goes through :func:`write_atomic`: a temporary file
+in the target's folder, renamed into place once complete, so a failure or Ctrl-C leaves the
+previous file (or nothing) behind, never half a file. A folder of files (reproduce, reports) is
+written into a :func:`temp_folder` beside its target and moved into place at the end. Temporary
+files and folders are created private (``tempfile``); the finished ones get the mode a plain
+``open()`` or ``mkdir`` would give (0644 and 0755 under the usual umask 022), so that a result or a
+report folder can be read by whoever could read a file the user wrote by hand.
 
 >>> import os, tempfile
 >>> p = os.path.join(tempfile.mkdtemp(), "a.txt")

@@ -78,7 +78,6 @@ def _plain(v):
     return "" if math.isnan(v) else (int(v) if v.is_integer() and abs(v) < 2 ** 53 else v)
 
 
-
 def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=False, progress=None):
     """``runs`` runs of ``scenario`` with seeded random DoS schedules (seeds
     ``seed .. seed + runs - 1``) and, with ``fdi_phase``, random phases of the
