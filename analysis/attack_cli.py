@@ -24,6 +24,8 @@ import sys
 import time
 import warnings
 
+from rmfac.interrupt import check as check_interrupt
+
 __all__ = ["register", "attack_command", "prepare", "BadOption"]
 
 DEFAULT_EVALUATIONS = 5000
@@ -338,6 +340,7 @@ def attack_command(args):
     try:
         with tqdm(total=total, unit="attack", file=sys.stderr, desc="attack", mininterval=0.5) as bar:
             def progress(done, _total):
+                check_interrupt()
                 bar.update(max(0, done - bar.n))
 
             study = run_study(sc, budget, objective=p["objective"], evaluations=p["evaluations"],

@@ -7,6 +7,8 @@ import os
 import sys
 import time
 
+from rmfac.interrupt import check as check_interrupt
+
 
 def register(sub):
     from rmfac.cli import add_steps
@@ -94,6 +96,7 @@ def _sweep(args):
     try:
         with tqdm(total=P, unit="point", file=sys.stderr, desc="sweep", mininterval=0.5) as bar:
             def progress(done, total):
+                check_interrupt()
                 bar.update(done - bar.n)
 
             try:

@@ -30,6 +30,7 @@ import time
 import warnings
 
 from .files import check_out_file  # a light module (os, tempfile): the parser stays quick
+from .interrupt import check as check_interrupt
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -162,6 +163,7 @@ def _simulate(args):
         warnings.simplefilter("always", RuntimeWarning)
 
         def progress(done, total):
+            check_interrupt()
             bar.update(done - bar.n)
 
         res = simulate(sc, engine=args.engine, progress=progress)
@@ -209,6 +211,7 @@ def _montecarlo(args):
     with tqdm(total=args.seeds, unit="run", file=sys.stderr, desc="montecarlo",
               mininterval=0.5) as bar:
         def progress(done, total):
+            check_interrupt()
             bar.update(done - bar.n)
 
         try:
@@ -230,12 +233,17 @@ def main(argv=None):
         parser.print_help()
         return 2
     handlers = {"simulate": _simulate, "reproduce": _reproduce, "montecarlo": _montecarlo, **HANDLERS}
+    from .interrupt import install
+
+    install()
     try:
-        return handlers[args.command](args)
-    except KeyboardInterrupt:
-        # the writers leave no partial output (rmfac.files); 130 = 128 + SIGINT, as a shell reports it
+        status = handlers[args.command](args)
+        check_interrupt()
+        return status
+    except KeyboardInterrupt as e:
+        # the writers leave no partial output (rmfac.files); 128 + signal number, as a shell reports it
         print("rmfac: interrupted", file=sys.stderr)
-        return 130
+        return getattr(e, "status", 130)
 
 
 if __name__ == "__main__":

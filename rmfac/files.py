@@ -21,6 +21,8 @@ from __future__ import annotations
 import os
 import tempfile
 
+from .interrupt import check as _check_interrupt
+
 
 def current_umask() -> int:
     """The process's umask (read without changing it for longer than the call)."""
@@ -48,6 +50,7 @@ def write_atomic(path, data):
             else:
                 fh.write(data.encode("utf-8") if isinstance(data, str) else data)
         publish(tmp)
+        _check_interrupt()            # never put a file in place after Ctrl-C / SIGTERM
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

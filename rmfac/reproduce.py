@@ -16,6 +16,7 @@ import numpy as np
 
 from .engines import simulate
 from .files import temp_folder
+from .interrupt import check as check_interrupt
 from .kernel import SCHEMES
 from .scenario import PAPER_L, paper_scenario
 
@@ -151,6 +152,7 @@ def reproduce(out, steps=1500, engine="batch", log=None, save_runs=True):
 
 
 def stderr_log(msg):
+    check_interrupt()
     print(msg, file=sys.stderr, flush=True)
 
 

@@ -123,19 +123,20 @@ def _start(args, cwd):
 
 
 @pytest.mark.slow
-def test_ctrl_c_is_one_line_status_130_and_no_output(tmp_path):
-    """SIGINT to a running ``rmfac simulate`` (the slow engine, so that it is mid-run): status 130,
-    the last line ``rmfac: interrupted``, no traceback, no result file and no temporary file."""
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_ctrl_c_is_one_line_status_130_and_no_output(tmp_path, sig, status):
+    """SIGINT (SIGTERM) to a running ``rmfac simulate`` (the slow engine, so that it is mid-run): status
+    130 (143), the last line ``rmfac: interrupted``, no traceback, no result file and no temporary file."""
     out = tmp_path / "r.npz"
     proc, lines, seen = _start(["simulate", LF, "--engine", "control", "--steps", "20000", "--out", str(out)],
                                tmp_path)
     assert seen.wait(240), "the run did not start"
     time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     rc = proc.wait(60)
     time.sleep(0.2)
     text = "".join(lines)
-    assert rc == 130, text
+    assert rc == status, text
     assert "Traceback" not in text
     assert text.strip().splitlines()[-1].strip().endswith("rmfac: interrupted")
     assert os.listdir(tmp_path) == []
@@ -160,3 +161,35 @@ def test_steps_is_offered_wherever_a_scenario_is_read(tmp_path, capsys, cmd):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--steps 0" in err[0], err
     assert os.listdir(tmp_path) == []
+
+
+SWALLOWED = """
+import os, signal, sys
+from rmfac import interrupt
+from rmfac.files import write_atomic
+interrupt.install()
+try:
+    os.kill(os.getpid(), signal.SIGINT)      # as if raised inside a C callback that swallows it
+    signal.pthread_kill(signal.pthread_self(), 0)
+except KeyboardInterrupt:
+    pass
+path = sys.argv[1]
+try:
+    write_atomic(path, "x")
+except interrupt.Interrupted as e:
+    print("refused", e.status)
+try:
+    interrupt.check()
+except interrupt.Interrupted as e:
+    print("check", e.status)
+print(sorted(os.listdir(os.path.dirname(path))))
+"""
+
+
+def test_a_swallowed_interrupt_still_stops_the_next_progress_call_and_any_write(tmp_path):
+    """Code that swallows the first KeyboardInterrupt (numba's compiler callbacks print "Exception
+    ignored" and go on) must not let the run finish and write its output: the signal stays pending."""
+    run = subprocess.run([sys.executable, "-c", SWALLOWED, str(tmp_path / "r.txt")], capture_output=True,
+                         text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split("\n")[:3] == ["refused 130", "check 130", "[]"]
