@@ -345,7 +345,7 @@ def bound_estimate(result, tail=0.2) -> BoundEstimate:
     full = _terms((0, T - 1), ft, w, s, g2, a)
     tw = _terms((k1, T - 1), ft, w, s, g2, a)
 
-    # closed forms of the forcing (consistency with the update rules as read in ALGORITHM.md)
+    # closed forms of the forcing (consistency with the update rules as read in docs/algorithm.rst)
     eq16_res = eq18_res = sup_thh = math.nan
     if all(k in arr for k in ("theta_hat", "d_hat", "delta_hat")):
         thh = np.asarray(arr["theta_hat"], dtype=float)

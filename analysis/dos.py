@@ -1,7 +1,7 @@
 """DoS frequency and duration assumptions (the paper's Assumptions 6-7), computed exactly.
 
 For one channel (agent i, component c) with flags h(k) in {0, 1} (1 received, 0 jammed),
-k = 0..T-1, and h(-1) = 1 (ALGORITHM.md "DoS assumptions", after De Persis and Tesi, 2015):
+k = 0..T-1, and h(-1) = 1 (docs/algorithm.rst "DoS assumptions", after De Persis and Tesi, 2015):
 
 - an *onset* is a step k with h(k) = 0 and h(k-1) = 1;
 - n(k0, k) is the number of onsets in [k0, k), Xi(k0, k) the number of jammed steps in [k0, k);

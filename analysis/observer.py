@@ -1,9 +1,9 @@
-r"""The observer group's error dynamics as a linear map (ALGORITHM.md step 9, paper eq5-eq9, eq16).
+r"""The observer group's error dynamics as a linear map (docs/algorithm.rst step 9, paper eq5-eq9, eq16).
 
 Derivation
 ----------
 Per output component (the gains l1..l8 are scalars, so the n components of
-chi, theta, d, delta decouple) the observer group of ALGORITHM.md step 9 is,
+chi, theta, d, delta decouple) the observer group of docs/algorithm.rst step 9 is,
 with ``p = Phi_hat du + thh`` (the predicted increment),
 
 .. code-block:: text

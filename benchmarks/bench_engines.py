@@ -118,7 +118,7 @@ def main():
     for B, mo in configs:
         if not mo and B == 10000:
             est = traj_per_variant * B / 2 ** 30
-            print(f"{B:>7} {'trajectories':>13}   skipped: the arrays of SCENARIO.md for 10,000 variants need "
+            print(f"{B:>7} {'trajectories':>13}   skipped: the arrays of docs/results.rst for 10,000 variants need "
                   f"about {est:.1f} GiB (measured per variant at B = 1,000)", flush=True)
             rows.append({"engine": "batch", "B": B, "metrics_only": False, "skipped": True,
                          "estimated_gib": est})

@@ -1,6 +1,6 @@
 """rmfac's python-control closed loop against a plain python-control implementation of the same loop.
 
-The plain implementation below is written from shared ALGORITHM.md alone (the resilient scheme on the
+The plain implementation below is written from docs/algorithm.rst alone (the resilient scheme on the
 paper's benchmark agents with the paper's FDI), with no rmfac code inside its blocks: one plant block
 ``agent{i}`` per agent (state y_i; output the true y_i and the attacked measurement yt_i = y_i + delta_i,
 both functions of the state only) and one controller block ``ctrl{i}`` per agent (the measured
@@ -34,7 +34,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 # ============================================================================ the plain implementation
 
 def _paper_fdi(k, y, period):
-    """ALGORITHM.md's FDI on one agent's y (n = 2)."""
+    """docs/algorithm.rst's FDI on one agent's y (n = 2)."""
     c5 = math.cos(5 * math.pi * k / period)
     s1 = math.sin(y[0])
     s1c2 = s1 * math.cos(y[1])
@@ -59,7 +59,7 @@ def plain_agent(i, w, fdi_period, name):
 
 
 def plain_controller(i, a_row, g_i, gains, name):
-    """The resilient controller of agent i (ALGORITHM.md steps 2-10), n = m = 2.
+    """The resilient controller of agent i (docs/algorithm.rst steps 2-10), n = m = 2.
 
     Inputs: ``yt{j}[c]`` for agent i itself and every neighbour j (a_ij != 0), ``yref[c]`` when g_i != 0,
     ``h[c]``. State: u(k-1), du(k-1), Phi(k-1) (row-major), chi(k-1), chih, thh, dh, deh. Output: u(k).

@@ -512,7 +512,7 @@ NoFDI = FDI
 @_builtin
 @dataclass
 class PaperFDI(FDI):
-    """The paper's FDI signal (ALGORITHM.md), for n = 2, on every agent's own y.
+    """The paper's FDI signal (docs/algorithm.rst), for n = 2, on every agent's own y.
 
     delta_1 = 0.5 cos(5 pi k/T) sin(y1) + 0.5 cos(4 pi k/T) sin(y1) cos(y2),
     delta_2 = 0.5 cos(5 pi k/T) cos(y1) + 0.5 sin(2 pi k/T) sin(y1) cos(y2),

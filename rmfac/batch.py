@@ -2,7 +2,7 @@
 
 :func:`simulate_batch` runs B variants of a scenario (per-variant gains,
 initial values, DoS schedules, FDI phases) in one go. Each variant is a
-sequence of :func:`variant_step` calls (ALGORITHM.md steps 1-10 for all
+sequence of :func:`variant_step` calls (docs/algorithm.rst steps 1-10 for all
 agents of that variant, built from the lane functions of :mod:`rmfac.kernel`)
 followed by the plant update:
 
@@ -78,7 +78,7 @@ class Opts(NamedTuple):
     scheme: int
     hold: bool
     norm_kind: int
-    output: bool       # the output estimator (MFAC_FAMILY)
+    output: bool       # the output estimator (docs/family.rst)
     leader: bool
     k0: int            # first tail step of the metrics
     tol: float         # settling threshold
@@ -169,7 +169,7 @@ def variant_scratch(s, b):
 
 @hot
 def variant_step(k, b, y, world, o, c, p, s):
-    """ALGORITHM.md steps 2-10 at step k for every agent of variant ``b``.
+    """docs/algorithm.rst steps 2-10 at step k for every agent of variant ``b``.
 
     ``y``: true outputs (N, n); ``s.yt``: the attacked ones; ``world``: the leader, graph and DoS
     flags (:class:`World`); the controller state ``c`` (variant b) is updated in place. Written
@@ -400,7 +400,7 @@ class BatchResult:
         diverged variant's tail figures, ``diverged_at`` of a bounded run,
         the chi-tilde figures of the baselines).
     arrays : dict of ndarray or None
-        Per-variant arrays of SCENARIO.md with a leading axis B (None in
+        Per-variant arrays of docs/results.rst with a leading axis B (None in
         metrics-only mode).
     overrides : dict
         What was varied (after validation), including the DoS ``seeds``.

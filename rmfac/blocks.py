@@ -8,14 +8,14 @@ python-control's static solver settles in three passes):
 - :func:`attacked_agent`: the plant with its FDI channel. Outputs ``y[c]``,
   ``yt[c]`` = y + delta(k, y) and ``delta[c]``, functions of the state only.
 - :func:`agent_controller`: the measured neighbourhood error, the DoS hold
-  and the controller of one agent (ALGORITHM.md steps 2 and 4-10). Inputs
+  and the controller of one agent (docs/algorithm.rst steps 2 and 4-10). Inputs
   ``yt{j}[c]`` (the agent and its neighbours), ``yref[c]`` (if pinned),
   ``h[c]``; outputs those of :func:`resilient_controller` plus ``chi[c]`` and ``xa[c]``.
 
 The fine-grained blocks, for loops wired by hand:
 
 - :func:`resilient_controller`: PPJM estimator + reset + control law, with the
-  observer group for scheme ``resilient`` (ALGORITHM.md steps 5-10). Input
+  observer group for scheme ``resilient`` (docs/algorithm.rst steps 5-10). Input
   ``chi[c]``; outputs ``u[j]``, ``phi[p*m+q]``, ``reset`` and, for
   ``resilient``, ``chi_hat[c]``, ``chi_tilde[c]``, ``theta_hat[c]``,
   ``d_hat[c]``, ``delta_hat[c]``. Gains are ``params`` (``eta``, ``rho``,
@@ -107,7 +107,7 @@ _M, _LY, _NORM, _SCHEME, _OUTPUT, _OBSERVERS, _NETWORK, _HOLD, _LEADER, _GUARD =
 
 @jit
 def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa: E741
-    """One controller block at one step on python-control's flat vectors (ALGORITHM.md steps 2 and
+    """One controller block at one step on python-control's flat vectors (docs/algorithm.rst steps 2 and
     4-10 through the kernel's lanes).
 
     ``x``: the state (:class:`_Layout`); ``inp``: the inputs, ``chi[c]`` (and ``y[c]`` for the output
@@ -344,7 +344,7 @@ def _controller_system(spec, n, m, params, name, guard, inputs, local=None):
 
 def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_init=None, matrix_norm="2",
                          name=None, guard=False, estimator="neighborhood", form="cfdl", Ly=0, Lu=1, warn=True):
-    """The controller of one agent as a python-control system (ALGORITHM.md steps 5-10).
+    """The controller of one agent as a python-control system (docs/algorithm.rst steps 5-10).
 
     Parameters
     ----------
@@ -409,7 +409,7 @@ def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_ini
 def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=None, u_init=None, matrix_norm="2",
                      name=None, guard=False, estimator="neighborhood", form="cfdl", Ly=0, Lu=1, warn=True):
     """The controller of agent ``agent`` of ``graph`` with its measured neighbourhood error and its
-    DoS compensation inside (ALGORITHM.md steps 2 and 4-10 in one block): the controller of
+    DoS compensation inside (docs/algorithm.rst steps 2 and 4-10 in one block): the controller of
     :func:`rmfac.build_closed_loop`.
 
     Parameters
@@ -567,7 +567,7 @@ def _neighborhood_block(nbrs, g, u, leader, out):
 
 def neighborhood_block(graph, n, name=None):
     """The neighborhood errors of every agent from the agents' outputs (and the
-    leader's reference when some agent is pinned), ALGORITHM.md step 2.
+    leader's reference when some agent is pinned), docs/algorithm.rst step 2.
 
     Inputs ``y{j}[c]`` for every agent j (and ``yref[c]`` with a leader);
     outputs ``xi{i}[c]``.

@@ -4,7 +4,7 @@
   run with ``control.input_output_response``.
 - ``engine="batch"``: the batched engine (:mod:`rmfac.batch`) with one variant.
 
-Both return a :class:`~rmfac.results.Result` with the arrays of SCENARIO.md.
+Both return a :class:`~rmfac.results.Result` with the arrays of docs/results.rst.
 
 Examples
 --------

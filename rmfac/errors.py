@@ -7,4 +7,4 @@ class ScenarioError(ValueError):
 
 
 class GraphError(ScenarioError):
-    """A graph that breaks ALGORITHM.md's rules (shape, weights, Assumption 1)."""
+    """A graph that breaks docs/algorithm.rst's rules (shape, weights, Assumption 1)."""

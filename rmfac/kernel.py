@@ -47,7 +47,7 @@ _jitcache.refresh()
 
 SCHEMES = ("resilient", "mfac", "dos-compensation")
 MATRIX_NORMS = ("2", "fro")
-ESTIMATORS = ("neighborhood", "output")   # MFAC_FAMILY: what the PPJM explains (chi or the agent's own y)
+ESTIMATORS = ("neighborhood", "output")   # docs/family.rst: what the PPJM explains (chi or the agent's own y)
 FORMS = ("cfdl", "pfdl", "ffdl")
 SCHEME_CODE = {s: j for j, s in enumerate(SCHEMES)}      # resilient 0, mfac 1, dos-compensation 2
 NORM_CODE = {s: j for j, s in enumerate(MATRIX_NORMS)}   # "2" 0, "fro" 1
@@ -62,7 +62,7 @@ hot_parallel = nb.njit(cache=True, parallel=True, _nrt=False)
 
 
 class Gains(NamedTuple):
-    """Controller parameters (ALGORITHM.md notation).
+    """Controller parameters (docs/algorithm.rst notation).
 
     Scalars may be arrays that broadcast against the leading batch axes;
     ``l`` has shape ``(..., 8)`` holding l1..l8; ``phi0`` is ``(..., n, m)``.
@@ -88,7 +88,7 @@ class State(NamedTuple):
     ``u``, ``du``, ``phi``, ``chi`` are u(k-1), du(k-1), Phi(k-1), chi(k-1);
     ``chih``, ``thh``, ``dh``, ``deh`` are the observer values to be used at
     step k (hats of chi, theta, d and delta). For the PFDL/FFDL forms
-    (MFAC_FAMILY) ``phi`` is ``(..., n, n Ly + m Lu)`` and three more fields
+    (docs/family.rst) ``phi`` is ``(..., n, n Ly + m Lu)`` and three more fields
     hold the older increments: ``du_past`` du(k-2) .. du(k-Lu) ``(..., Lu-1, m)``,
     ``dy`` dy(k-1) .. dy(k-Ly) ``(..., Ly, n)`` and ``y_prev`` the measured output
     y(k-1) ``(..., n)`` (NaN before step 0: "not measured yet", so that y(-1) = y(0)).
@@ -561,7 +561,7 @@ def matrix_norm(phi, kind: str = "2"):
 
 
 def neighborhood_error(adjacency, pinning, y, y0=None):
-    """xi_i = sum_j a_ij (y_j - y_i) + g_i (y0 - y_i) (ALGORITHM.md step 2).
+    """xi_i = sum_j a_ij (y_j - y_i) + g_i (y0 - y_i) (docs/algorithm.rst step 2).
 
     ``y`` has shape ``(..., N, n)``; ``y0`` ``(..., n)`` or None (leaderless).
 

@@ -173,7 +173,7 @@ class PaperPlant(Plant):
 
     @staticmethod
     def default_weights(n_agents):
-        """ALGORITHM.md: w_i = (2, 1 + 0.1 (i-1), 2, 2, 1 + 0.05 (i-1)), i = 1..N."""
+        """docs/algorithm.rst: w_i = (2, 1 + 0.1 (i-1), 2, 2, 1 + 0.05 (i-1)), i = 1..N."""
         i = np.arange(n_agents)
         return np.stack([np.full(n_agents, 2.0), 1 + 0.1 * i, np.full(n_agents, 2.0),
                          np.full(n_agents, 2.0), 1 + 0.05 * i], axis=1)

@@ -51,7 +51,7 @@ class Result:
     Attributes
     ----------
     arrays : dict of ndarray
-        The arrays of SCENARIO.md (``y``, ``u``, ``xi``, ...), also reachable
+        The arrays of docs/results.rst (``y``, ``u``, ``xi``, ...), also reachable
         as attributes (``res.y``).
     meta : dict
         The scenario as loaded, the package version, the engine and ``diverged_at``.
@@ -166,7 +166,7 @@ class Result:
 
     # ------------------------------------------------------------------ files
     def save(self, path):
-        """Write the ``.npz`` result file of SCENARIO.md atomically (a temporary
+        """Write the ``.npz`` result file of docs/results.rst atomically (a temporary
         file in the same folder, renamed into place; nothing is left on failure)."""
         path = os.fspath(path)
         folder = os.path.dirname(os.path.abspath(path))

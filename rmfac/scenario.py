@@ -537,7 +537,7 @@ def load_scenario(path) -> Scenario:
 
 def paper_scenario(name: str, scheme: str = "resilient", attacks: str = "fdi+dos", steps: int = 1500,
                    l=PAPER_L) -> Scenario:
-    """The paper's two scenarios with the values of ALGORITHM.md.
+    """The paper's two scenarios with the values of docs/algorithm.rst.
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""An independent, deliberately plain implementation of shared/spec/ALGORITHM.md, written from the
+"""An independent, deliberately plain implementation of docs/algorithm.rst, written from the
 page (loops over agents, numpy.linalg for norms), sharing no code with rmfac's kernel. It reads a
 TOML-shaped scenario dict (Scenario.to_dict()) with the built-in paper plant / FDI / disturbance."""
 import math

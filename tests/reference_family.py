@@ -1,6 +1,6 @@
-"""An independent, deliberately plain implementation of shared/spec/MFAC_FAMILY.md (the MFAC family:
+"""An independent, deliberately plain implementation of docs/family.rst (the MFAC family:
 CFDL, PFDL, FFDL with the textbook output estimator, and the paper's CFDL neighbourhood estimator),
-with the signal path of shared/spec/ALGORITHM.md steps 1-4 and its "mfac" / "dos-compensation"
+with the signal path of docs/algorithm.rst steps 1-4 and its "mfac" / "dos-compensation"
 baselines. Written from the page: loops over agents, explicit lists for H(k-1), Phi_j blocks by
 slicing, numpy.linalg for norms. It shares no code with rmfac and knows nothing about plant models:
 the plant is a plain Python function plant_step(k, i, y_i, u_i) -> y_i(k+1)."""
@@ -83,7 +83,7 @@ def run_family(*, steps, adjacency, pinning, y0, plant_step, y_init, dos_flags, 
             diverged_at = k
             break
         out["y"].append(y.copy())
-        # ALGORITHM.md step 1: FDI on every agent's own measurement
+        # docs/algorithm.rst step 1: FDI on every agent's own measurement
         delta = np.zeros((N, n))
         for i in range(N):
             if fdi is not None:

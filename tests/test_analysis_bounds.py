@@ -131,7 +131,7 @@ def short_run():
 
 def test_real_run_forcing_matches_closed_forms(short_run):
     est = bound_estimate(short_run)
-    # the recursions are exact consequences of ALGORITHM.md steps 7-9 (eq16, and eq18 with theta-hat)
+    # the recursions are exact consequences of docs/algorithm.rst steps 7-9 (eq16, and eq18 with theta-hat)
     assert est.eq16_residual < 1e-10
     assert est.eq18_residual < 1e-10
     assert est.radius_norm_gap < 1e-12                      # gamma symmetric: ||gamma||_2 = s(gamma)

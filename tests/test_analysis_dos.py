@@ -1,4 +1,4 @@
-"""analysis.dos: smallest kappa / Xi0 of the DoS assumptions (ALGORITHM.md "DoS assumptions")."""
+"""analysis.dos: smallest kappa / Xi0 of the DoS assumptions (docs/algorithm.rst "DoS assumptions")."""
 import math
 
 import numpy as np

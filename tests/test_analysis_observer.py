@@ -1,4 +1,4 @@
-"""Tests of analysis.observer: the observer group's error map (ALGORITHM.md step 9, paper eq16)."""
+"""Tests of analysis.observer: the observer group's error map (docs/algorithm.rst step 9, paper eq16)."""
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -26,7 +26,7 @@ def match_multisets(a, b, atol):
 # ------------------------------------------------------------------ M from the equations
 
 def observer_step(chi, chih, thh, dh, deh, du, phi_hat, theta_true, phi_true, l):
-    """One step of eq5 (truth) and ALGORITHM.md step 9 (observers), written out independently, scalar case."""
+    """One step of eq5 (truth) and docs/algorithm.rst step 9 (observers), written out independently, scalar case."""
     l1, l2, l3, l4, l5, l6, l7, l8 = l
     chit = chi - chih
     p = phi_hat * du + thh

@@ -1,4 +1,4 @@
-"""Attack models: DoS schedules and FDI signals (ALGORITHM.md "Signals", SCENARIO.md [attack])."""
+"""Attack models: DoS schedules and FDI signals (docs/algorithm.rst "Signals", docs/scenario.rst [attack])."""
 import math
 import re
 import tomllib

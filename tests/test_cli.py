@@ -16,7 +16,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 EXAMPLES = os.path.join(HERE, "..", "examples", "scenarios")
 LF = os.path.join(EXAMPLES, "leader_follower.toml")
 
-SCENARIO_ARRAYS = {  # shared/spec/SCENARIO.md, with T, N, n, m symbolic
+SCENARIO_ARRAYS = {  # docs/results.rst, with T, N, n, m symbolic
     "y": ("T+1", "N", "n"), "u": ("T", "N", "m"), "y0": ("T", "n"), "xi": ("T", "N", "n"),
     "xi_measured": ("T", "N", "n"), "delta": ("T", "N", "n"), "dos": ("T", "N", "n"), "chi": ("T", "N", "n"),
     "phi_hat": ("T", "N", "n", "m"), "reset": ("T", "N"), "chi_hat": ("T", "N", "n"),

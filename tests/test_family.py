@@ -1,4 +1,4 @@
-"""The MFAC family (shared/spec/MFAC_FAMILY.md): the output estimator and the PFDL/FFDL forms, through
+"""The MFAC family (docs/family.rst): the output estimator and the PFDL/FFDL forms, through
 the TOML path, the CLI, the python-control block and the kernel; and the Controller's validation.
 
 Expected values come from the spec's published known-answer numbers or from hand arithmetic written
@@ -18,7 +18,7 @@ from rmfac import kernel
 from rmfac.blocks import resilient_controller
 from rmfac.scenario import Controller, scenario_from_dict
 
-# MFAC_FAMILY.md, "Known-answer test" (MATLAB Data-Driven Control Toolbox golden values), k = 0..9
+# docs/family.rst, "Known-answer test" (MATLAB Data-Driven Control Toolbox golden values), k = 0..9
 GOLD_U = [0.5, 0.87292817679558, 1.05400977731697, 1.03593864372082, 0.862695901712187,
           0.609762132880106, 0.357507272090357, 0.167053542338504, 0.0716596584194105, 0.0759990677871532]
 GOLD_PHI = [1, 0.9, 0.916641097615714, 0.957620693722847, 0.951694585500083, 0.896721814156902,

@@ -49,7 +49,7 @@ def test_defaults_lie_inside_both_intervals():
     for g in G.GAINS.values():
         assert G.inside(g.default, g.theorem), g.name
         assert G.inside(g.default, g.accepted), g.name
-    # ALGORITHM.md's values and the observer gains PAPER_L
+    # docs/algorithm.rst's values and the observer gains PAPER_L
     assert G.defaults() == {"eta": 0.1, "rho": 0.1, "lambda": 1.0, "mu": 1.0, "eps1": 1e-5, "eps2": 1e-5,
                             "l1": 0.53, "l2": 0.53, "l3": 1.9, "l4": 0.26, "l5": 0.07, "l6": 1.35, "l7": 0.5,
                             "l8": 0.25}

@@ -1,4 +1,4 @@
-"""Graph: Laplacian, Assumption 1 and validation (ALGORITHM.md "Graph")."""
+"""Graph: Laplacian, Assumption 1 and validation (docs/algorithm.rst "Graph")."""
 import re
 
 import numpy as np

@@ -1,7 +1,7 @@
-"""The step kernel against ALGORITHM.md steps 4-10, by hand.
+"""The step kernel against docs/algorithm.rst steps 4-10, by hand.
 
 Every expected value below is derived from the formulas of
-shared/spec/ALGORITHM.md written out by hand (plain arithmetic, a few numpy
+docs/algorithm.rst written out by hand (plain arithmetic, a few numpy
 vector operations, and closed forms in comments). No expected value is
 computed with a helper of ``rmfac.kernel``; the kernel is only driven through
 ``initial_state``, ``step``, ``dos_compensate`` and ``controller_step``.

@@ -1,4 +1,4 @@
-"""rmfac against an independent plain implementation of ALGORITHM.md (tests/reference.py)."""
+"""rmfac against an independent plain implementation of docs/algorithm.rst (tests/reference.py)."""
 import numpy as np
 import pytest
 from helpers import random_graph

@@ -1,5 +1,5 @@
 """The plain MFAC-family reference (tests/reference_family.py) against the known answer and hand
-computations of shared/spec/MFAC_FAMILY.md, and rmfac against the reference."""
+computations of docs/family.rst, and rmfac against the reference."""
 import dataclasses
 import math
 import warnings
@@ -18,7 +18,7 @@ except ImportError as exc:  # pragma: no cover
 else:
     RMFAC_ERROR = None
 
-# MFAC_FAMILY.md, "Known-answer test" (MATLAB Data-Driven Control Toolbox golden values)
+# docs/family.rst, "Known-answer test" (MATLAB Data-Driven Control Toolbox golden values)
 KA_U = [0.5, 0.87292817679558, 1.05400977731697, 1.03593864372082, 0.862695901712187,
         0.609762132880106, 0.357507272090357, 0.167053542338504, 0.0716596584194105, 0.0759990677871532]
 KA_PHI = [1, 0.9, 0.916641097615714, 0.957620693722847, 0.951694585500083, 0.896721814156902,
@@ -104,7 +104,7 @@ def test_reference_ffdl_by_hand():
 
 
 def test_reference_constant_reference_cfdl_schemes_agree():
-    """MFAC_FAMILY.md: with a constant reference the two CFDL estimators give the same numbers
+    """docs/family.rst: with a constant reference the two CFDL estimators give the same numbers
     (phi0 sign flipped)."""
     plant = lambda y, u: 0.6 * y + 0.3 * np.tanh(y) + 0.7 * u  # noqa: E731
     a = _siso(60, form="cfdl", Ly=0, Lu=1, eta=[0.5], phi0=[[0.8]], rho=0.3, plant=plant, y_init=0.3, r=2.0)
@@ -180,7 +180,7 @@ def family_cases(draw, estimators=("output", "output", "neighborhood")):
     sign = 1.0 if estimator == "output" else -1.0
     width = n * Ly + m * Lu
     if draw(st.booleans()):
-        phi0, phi0_given = np.zeros((n, width)), None              # the default Phi0 of MFAC_FAMILY.md
+        phi0, phi0_given = np.zeros((n, width)), None              # the default Phi0 of docs/family.rst
         phi0[:, n * Ly:n * Ly + m] = sign * np.eye(n, m)
     else:
         phi0 = np.zeros((n, width))
@@ -280,7 +280,7 @@ def _simulate(sc, engine):
 HAS_FAMILY = rmfac is not None and "estimator" in {f.name for f in dataclasses.fields(rmfac.Controller)}
 needs_rmfac = pytest.mark.skipif(rmfac is None, reason=str(RMFAC_ERROR))
 needs_family = pytest.mark.skipif(not HAS_FAMILY, reason=RMFAC_ERROR or "rmfac.Controller has no 'estimator' "
-                                  "field yet (the MFAC family of MFAC_FAMILY.md is not implemented)")
+                                  "field yet (the MFAC family of docs/family.rst is not implemented)")
 ENGINES = ("control", "batch")
 HYP = settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 # the python-control engine costs ~0.7 s a case (80 steps, 3 agents): fewer cases keep it at a few seconds

@@ -1,4 +1,4 @@
-"""Scenario TOML files (SCENARIO.md) and the paper's two scenarios (ALGORITHM.md)."""
+"""Scenario TOML files (docs/scenario.rst) and the paper's two scenarios (docs/algorithm.rst)."""
 import math
 import re
 
