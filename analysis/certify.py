@@ -15,7 +15,7 @@ Examples
 >>> cert = certify(res, margin=0.01)
 >>> cert.verdict in ("certified", "not certified")
 True
->>> cert.holds("observer reduced map contraction (eq16)")
+>>> cert.holds("observer_map_contracts")
 True
 """
 from __future__ import annotations
@@ -34,14 +34,10 @@ from .graph import graph_checks
 from .observer import observer_error_map
 from .ppjm import ppjm_contraction
 from .regions import eta_mu_region, largest_margin
+from .verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED
 
 SCHEMA = "rmfac.certificate/1"
 
-# the conditions whose failure makes the verdict "not certified"
-REQUIRED = ("no divergence", "Assumption 1 (graph)", "gamma spectral radius (eq21)",
-            "common quadratic norm (eq19-eq22)", "PPJM window contraction (eq14-eq15)",
-            "(eta, mu) in the certified region", "observer reduced map contraction (eq16)",
-            "observer gain box (SDP, verified)")
 
 
 def _f(x):
@@ -58,12 +54,15 @@ class Certificate:
     Attributes
     ----------
     conditions : list of dict
-        ``name``, ``agent`` (None: global), ``holds`` (bool), ``margin`` (float or None; >= the
-        required margin when it holds), ``worst_step`` (k or None), ``detail`` (str).
+        ``key`` (a key of :data:`analysis.verdicts.CHECKS`), ``name`` (its display name), ``required``
+        (whether it is a condition of the proof, :data:`analysis.verdicts.REQUIRED`, or a diagnostic),
+        ``agent`` (agent index 0..N-1, shown as agent 1..N; None: global), ``holds`` (bool),
+        ``margin`` (float or None; >= the required margin when it holds), ``worst_step`` (k or None),
+        ``detail`` (str).
     verdict : str
-        ``"certified"`` when every condition in :data:`REQUIRED` holds, else ``"not certified"``.
+        ``"certified"`` when every required condition holds (for every agent), else ``"not certified"``.
     failing : list of str
-        The failing conditions (name and agent).
+        The failing required conditions (name, and agent 1..N).
     figures : dict
         The numbers behind the conditions (observer map, gain box, DoS constants, bounds, ...).
     notes : list of str
@@ -76,15 +75,16 @@ class Certificate:
         self.notes = notes
         self.settings = settings
         self.meta = meta
-        self.failing = [c["name"] + ("" if c["agent"] is None else f" (agent {c['agent']})")
-                        for c in conditions if c["name"] in REQUIRED and not c["holds"]]
-        self.verdict = "certified" if not self.failing else "not certified"
+        self.failing = [c["name"] + ("" if c["agent"] is None else f" (agent {c['agent'] + 1})")
+                        for c in conditions if c["required"] and not c["holds"]]
+        self.verdict = CERTIFIED if not self.failing else NOT_CERTIFIED
 
-    def holds(self, name, agent=None):
-        """Whether condition ``name`` holds (for ``agent``; all agents when None)."""
-        rows = [c for c in self.conditions if c["name"] == name and (agent is None or c["agent"] == agent)]
+    def holds(self, key, agent=None):
+        """Whether check ``key`` (a key of :data:`analysis.verdicts.CHECKS` or its display name) holds,
+        for agent index ``agent`` (every agent when None)."""
+        rows = [c for c in self.conditions if key in (c["key"], c["name"]) and (agent is None or c["agent"] == agent)]
         if not rows:
-            raise KeyError(f"name: no condition {name!r} (have {sorted({c['name'] for c in self.conditions})})")
+            raise KeyError(f"key: no condition {key!r} (have {sorted({c['key'] for c in self.conditions})})")
         return all(c["holds"] for c in rows)
 
     def to_json(self) -> dict:
@@ -93,28 +93,41 @@ class Certificate:
                 "scenario": self.meta.get("scenario"), "rmfac_version": self.meta.get("version"),
                 "engine": self.meta.get("engine")}
 
-    def table(self) -> str:
-        """A per-agent text table: each condition holds / FAILS, its margin and worst step."""
-        names = list(dict.fromkeys(c["name"] for c in self.conditions))
-        agents = sorted({c["agent"] for c in self.conditions if c["agent"] is not None})
-        width = max(len(n) for n in names) + 2
-        head = "condition".ljust(width) + "".join(f"agent {i}".ljust(24) for i in agents) + "global"
-        lines = [head, "-" * len(head)]
-        for n in names:
-            row = n.ljust(width)
-            for i in agents + [None]:
-                c = next((c for c in self.conditions if c["name"] == n and c["agent"] == i), None)
-                if c is None:
-                    row += "".ljust(24) if i is not None else ""
-                    continue
-                cell = ("holds" if c["holds"] else "FAILS") + (
-                    "" if c["margin"] is None else f" {c['margin']:+.3g}") + (
-                    "" if c["worst_step"] is None else f" @k={c['worst_step']}")
-                row += cell.ljust(24) if i is not None else cell
-            lines.append(row)
-        lines += ["", f"verdict: {self.verdict}" + ("" if not self.failing else
-                                                    " (fails: " + "; ".join(self.failing) + ")")]
-        lines += ["", "notes:"] + [f"- {n}" for n in self.notes]
+    def table(self, width=100) -> str:
+        """A text table within ``width`` columns: one row per check (required or diagnostic), whether it
+        holds (``yes`` / ``NO`` for a global check, ``holding agents / N`` per agent), the smallest
+        margin and where it occurs (agent 1..N, step k); then the verdict, the failing conditions and
+        the notes, wrapped."""
+        import textwrap
+
+        keys = list(dict.fromkeys(c["key"] for c in self.conditions))
+        name_w = max(len(CHECKS[k]) for k in keys) + 2
+        head = f"{'check':<{name_w}}{'role':<12}{'holds':<8}{'margin':>9}  worst at"
+        lines = [head, "-" * min(width, len(head) + 8)]
+        for k in keys:
+            rows = [c for c in self.conditions if c["key"] == k]
+            per_agent = rows[0]["agent"] is not None
+            ok = sum(c["holds"] for c in rows)
+            holds = f"{ok}/{len(rows)}" if per_agent else ("yes" if ok else "NO")
+            if per_agent and ok < len(rows):
+                holds = "NO " + holds
+            margins = [c for c in rows if c["margin"] is not None]
+            worst = min(margins, key=lambda c: c["margin"]) if margins else None
+            m = "" if worst is None else f"{worst['margin']:+.3g}"
+            where = [] if worst is None or worst["agent"] is None else [f"agent {worst['agent'] + 1}"]
+            if worst is not None and worst["worst_step"] is not None:
+                where.append(f"k = {worst['worst_step']}")
+            role = "required" if rows[0]["required"] else "diagnostic"
+            lines.append(f"{CHECKS[k]:<{name_w}}{role:<12}{holds:<8}{m:>9}  {', '.join(where)}".rstrip())
+        wrap = textwrap.TextWrapper(width=width, subsequent_indent="  ", break_long_words=True)
+        lines += ["", f"verdict: {self.verdict} (certified = every required check holds, for every agent)"]
+        for k in keys:
+            bad = [c for c in self.conditions if c["key"] == k and c["required"] and not c["holds"]]
+            if bad:
+                who = "" if bad[0]["agent"] is None else ": agent" + ("s " if len(bad) > 1 else " ") + \
+                    ", ".join(str(c["agent"] + 1) for c in bad)
+                lines += wrap.wrap(f"fails: {CHECKS[k]}{who}")
+        lines += ["", "notes:"] + [ln for n in self.notes for ln in wrap.wrap(f"- {n}")]
         return "\n".join(lines)
 
     def __repr__(self):
@@ -150,15 +163,16 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     T, N = result.arrays["reset"].shape
     conds, figures, notes = [], {}, []
 
-    def add(name, agent, holds, margin_value=None, worst=None, detail=""):
-        conds.append({"name": name, "agent": agent, "holds": bool(holds), "margin": _f(margin_value),
+    def add(key, agent, holds, margin_value=None, worst=None, detail=""):
+        conds.append({"key": key, "name": CHECKS[key], "required": key in REQUIRED, "agent": agent,
+                      "holds": bool(holds), "margin": _f(margin_value),
                       "worst_step": None if worst is None else int(worst), "detail": detail})
 
     div = result.diverged_at
-    add("no divergence", None, div is None, detail="" if div is None else f"diverged at k = {div}")
+    add("run_finite", None, div is None, detail="" if div is None else f"diverged at k = {div}")
 
     gc = graph_checks(graph_from_dict(meta["scenario"]["graph"]))   # any [graph] form: matrix, edges, generator
-    add("Assumption 1 (graph)", None, gc.holds, None if gc.leaderless else _f(gc.min_real), None, gc.message)
+    add("graph_spanning_tree", None, gc.holds, None if gc.leaderless else _f(gc.min_real), None, gc.message)
     figures["graph"] = gc.summary()
 
     gam = gamma_checks(result)
@@ -166,18 +180,18 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         s = gam.spectral_radius[:, i]
         ok = np.isfinite(s)
         if not ok.any():
-            add("gamma spectral radius (eq21)", i, False, None, None, "no valid step")
+            add("gamma_contracts", i, False, None, None, "no valid step")
             continue
         k = int(np.nanargmax(s))
-        add("gamma spectral radius (eq21)", i, 1 - s[k] >= c, 1 - s[k], k, f"max s(gamma) = {s[k]:.6g}")
+        add("gamma_contracts", i, 1 - s[k] >= c, 1 - s[k], k, f"max s(gamma) = {s[k]:.6g}")
         gr = gam.gershgorin_radius[:, i]
         kg = int(np.nanargmax(gr))
-        add("gamma Gershgorin discs (Lemma 2, eq20)", i, 1 - gr[kg] >= c, 1 - gr[kg], kg,
-            f"max |g_pp| + R_p = {gr[kg]:.6g}; certified at {np.mean(gam.gershgorin_certified[ok, i]):.4f} "
+        add("gamma_gershgorin", i, 1 - gr[kg] >= c, 1 - gr[kg], kg,
+            f"max |g_pp| + R_p = {gr[kg]:.6g}; below 1 at {np.mean(gam.gershgorin_holds[ok, i]):.4f} "
             "of the steps")
         cn = common_norm(gam.gammas[ok, i])
-        add("common quadratic norm (eq19-eq22)", i, cn.certified and cn.eps2 <= 1 - c, 1 - cn.eps2, None,
-            f"eps2 = {cn.eps2:.6g} in the norm x^T P x (P verified by numpy: {cn.certified})")
+        add("gamma_common_norm", i, cn.verified and cn.eps2 <= 1 - c, 1 - cn.eps2, None,
+            f"eps2 = {cn.eps2:.6g} in the norm x^T P x (P verified by numpy: {cn.verified})")
     figures["gamma"] = gam.summary()
     notes += gam.notes
 
@@ -186,11 +200,11 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     for i in range(N):
         f1 = one.factor[:, i]
         k1 = int(np.nanargmax(f1)) if np.isfinite(f1).any() else None
-        add("PPJM one-step factor eps1(k) < 1 (eq14)", i, k1 is not None and f1[k1] < 1,
+        add("ppjm_one_step", i, k1 is not None and f1[k1] < 1,
             None if k1 is None else 1 - f1[k1], k1, "")
         fw = win.factor[:, i]
         kw = int(np.nanargmax(fw)) if np.isfinite(fw).any() else None
-        add("PPJM window contraction (eq14-eq15)", i, kw is not None and fw[kw] <= 1 - c,
+        add("ppjm_window_contracts", i, kw is not None and fw[kw] <= 1 - c,
             None if kw is None else 1 - fw[kw], kw, f"window W = {window}")
     figures["ppjm"] = {"one_step": one.summary(), "window": win.summary(), "paper_scalar": _f(one.paper_scalar)}
     notes += one.notes + win.notes
@@ -200,8 +214,8 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     for i in range(N):
         p = phis[:, i][np.all(np.isfinite(phis[:, i]), axis=(-2, -1))]
         reg = eta_mu_region(p, margin=c, matrix_norm=ctrl["matrix_norm"])
-        inside = reg.status == "optimal" and bool(reg.contains((eta, mu)))
-        add("(eta, mu) in the certified region", i, inside, None, None,
+        inside = reg.status == "solved" and bool(reg.contains((eta, mu)))
+        add("eta_mu_in_region", i, inside, None, None,
             f"region {reg.status}" + (f": {reg.reason}" if getattr(reg, "reason", "") else ""))
     p_all = phis[np.all(np.isfinite(phis), axis=(-2, -1))]
     lm = largest_margin(p_all, matrix_norm=ctrl["matrix_norm"])
@@ -210,21 +224,21 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
 
     l = ctrl["l"]  # noqa: E741
     om = observer_error_map(l, n=result.arrays["chi"].shape[-1])
-    add("observer reduced map contraction (eq16)", None, om.reduced_spectral_radius <= 1 - c,
+    add("observer_map_contracts", None, om.reduced_spectral_radius <= 1 - c,
         1 - om.reduced_spectral_radius, None, f"spectral radius of the reduced map = {om.reduced_spectral_radius:.6g}")
     q = l[7] * result.arrays["d_hat"] - l[6] * result.arrays["delta_hat"]
     qmax = float(np.nanmax(np.abs(q))) if np.isfinite(q).any() else float("nan")
     scale = max(1.0, float(np.nanmax(np.abs(result.arrays["d_hat"]))))
-    add("observer invariant mode at rest", None, qmax <= 1e-9 * scale, None, None,
+    add("observer_mode_at_rest", None, qmax <= 1e-9 * scale, None, None,
         f"the full error map has the eigenvalue 1 for every gain choice (l8 d-hat - l7 delta-hat is conserved); "
         f"along the run max |l8 d-hat - l7 delta-hat| = {qmax:.3g}")
     box = observer_gain_box(l, margin=c if box_margin is None else box_margin, domain=None)
-    if box.status == "certified":
+    if box.status == "verified":
         box.verify()
-    add("observer gain box (SDP, verified)", None, box.status == "certified" and bool(box.verified),
-        box.halfwidth if box.status == "certified" else None, None,
+    add("observer_gain_box", None, box.status == "verified" and bool(box.verified),
+        box.halfwidth if box.status == "verified" else None, None,
         f"status {box.status}" + (f": {box.reason}" if box.reason else "") +
-        ("" if box.status != "certified" else f"; half-width {box.halfwidth:.4g} around the gains"))
+        ("" if box.status != "verified" else f"; half-width {box.halfwidth:.4g} around the gains"))
     figures["observer"] = {"matrix": om.component.tolist(), "eigenvalues": [str(z) for z in om.eigenvalues],
                            "reduced": om.reduced_component.tolist(),
                            "reduced_spectral_radius": _f(om.reduced_spectral_radius),
@@ -236,10 +250,10 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
 
     dos = dos_assumptions(result.arrays["dos"], tau_d=tau_d, t_a=t_a)
     for i in range(N):
-        add("DoS frequency (Assumption 6)", i, True, None, None,
+        add("dos_frequency", i, True, None, None,
             f"kappa = {np.max(dos.kappa[i]):.4g} for tau_D = {tau_d:g}")
         frac = float(np.max(dos.jammed_fraction[i]))
-        add("DoS duration (Assumption 7)", i, frac <= 1 / t_a, None, None,
+        add("dos_duration", i, frac <= 1 / t_a, None, None,
             f"Xi0 = {np.max(dos.xi0[i]):.4g} for T_a = {t_a:g}; jammed fraction {frac:.3f} "
             f"{'<=' if frac <= 1 / t_a else '>'} 1/T_a = {1 / t_a:.3f}")
     figures["dos"] = dos.summary()
@@ -249,7 +263,7 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         for i in range(N):
             ups = float(be.full.upsilon[i])
             meas = float(be.tail_sup_chi[i])
-            add("bound estimate covers the tail", i, bool(be.within[i]), None if not math.isfinite(ups) else
+            add("bound_covers_tail", i, bool(be.within[i]), None if not math.isfinite(ups) else
                 ups - meas, None, f"Upsilon = {ups:.4g}, measured tail sup ||chi|| = {meas:.4g}")
         figures["bounds"] = be.summary()
         notes += be.notes

@@ -22,7 +22,7 @@ output components ``kron(P, I_n)`` certifies ``kron(R, I_n)`` the same way.
 and Clarabel.  Every certificate is re-checked by :meth:`GainBox.verify` with
 plain numpy (eigenvalues of P and of ``(1-c)^2 P - R^T P R`` at the vertices
 and at random interior points, spectral radius of R there) before its status
-is ``"certified"``.
+is ``"verified"``.
 
 Examples
 --------
@@ -30,7 +30,7 @@ Examples
 >>> box = observer_gain_box([0.14, 0.97, 1.98, 0.53, 0.25, 1.90, 0.64, 0.80], margin=0.1,
 ...                         max_halfwidth=0.02, tol=0.01)
 >>> box.status, box.verified, box.halfwidth
-('certified', True, 0.02)
+('verified', True, 0.02)
 """
 from __future__ import annotations
 
@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
+from .errors import SolverFailure
 from .observer import GAIN_NAMES, PAPER_RANGES, _stack_R, as_gains
 
 __all__ = ["GainBox", "SolverFailure", "observer_gain_box", "box_vertices"]
@@ -47,8 +48,6 @@ _MASKS = ((np.arange(256)[:, None] >> np.arange(8)[None, :]) & 1).astype(bool)  
 _TIGHT = 1e-6        # the SDP asks for LMI >= _TIGHT I (strict), so roundoff cannot break the numpy check
 
 
-class SolverFailure(RuntimeError):
-    """The conic solver failed (crashed, or returned a status that is neither a solution nor infeasibility)."""
 
 
 def box_vertices(lower, upper):
@@ -109,13 +108,13 @@ class GainBox:
     domain : numpy.ndarray, shape (8, 2), or None
         The allowed (lower, upper] per gain the box is clipped to.
     status : str
-        ``"certified"`` (SDP solved and re-verified by numpy), ``"infeasible"``
+        ``"verified"`` (SDP solved and re-verified by numpy), ``"infeasible"``
         (not even h = 0 works; see ``reason``) or ``"unverified"`` (a
         certificate that :meth:`verify` rejected; see ``reason``).
     reason : str or None
-        Why the status is not ``"certified"``.
+        Why the status is not ``"verified"``.
     lower, upper : numpy.ndarray, shape (8,), or None
-        The certified box (None when infeasible).
+        The verified box (None when infeasible).
     P : numpy.ndarray, shape (3, 3), or None
         The Lyapunov matrix (P >= I) on ``(chi_tilde, theta_tilde, r)``.
     halfwidth : float or None
@@ -143,11 +142,6 @@ class GainBox:
     history: list = field(default_factory=list)
 
     @property
-    def certified(self):
-        """True if the status is ``"certified"``."""
-        return self.status == "certified"
-
-    @property
     def chebyshev_center(self):
         """The centre of the box (the point deepest inside it; None when there is no box)."""
         if self.lower is None or self.upper is None:
@@ -155,7 +149,7 @@ class GainBox:
         return 0.5 * (np.asarray(self.lower, dtype=float) + np.asarray(self.upper, dtype=float))
 
     def contains(self, l):
-        """Whether gains l lie in the certified box (False when there is none).
+        """Whether gains l lie in the verified box (False when there is none).
 
         Parameters
         ----------
@@ -167,7 +161,7 @@ class GainBox:
 
         Examples
         --------
-        >>> box = GainBox(nominal=np.ones(8), margin=0.1, rel=False, domain=None, status="certified",
+        >>> box = GainBox(nominal=np.ones(8), margin=0.1, rel=False, domain=None, status="verified",
         ...               lower=np.zeros(8), upper=np.full(8, 2.0), P=np.eye(3), halfwidth=1.0)
         >>> box.contains([1.5] * 8), box.contains([2.5] + [1.0] * 7)
         (True, False)
@@ -182,7 +176,7 @@ class GainBox:
 
         Examples
         --------
-        >>> box = GainBox(nominal=np.ones(8), margin=0.1, rel=False, domain=None, status="certified",
+        >>> box = GainBox(nominal=np.ones(8), margin=0.1, rel=False, domain=None, status="verified",
         ...               lower=np.zeros(8), upper=np.full(8, 2.0), P=np.eye(3), halfwidth=1.0)
         >>> box.vertex_gains().shape
         (256, 8)
@@ -207,7 +201,7 @@ class GainBox:
 
         Examples
         --------
-        >>> box = GainBox(nominal=np.ones(8), margin=0.1, rel=False, domain=None, status="certified",
+        >>> box = GainBox(nominal=np.ones(8), margin=0.1, rel=False, domain=None, status="verified",
         ...               lower=np.zeros(8), upper=np.arange(1.0, 9.0), P=np.eye(3), halfwidth=1.0)
         >>> box.vertices("l3", 7).tolist()
         [[0.0, 0.0], [3.0, 0.0], [3.0, 8.0], [0.0, 8.0], [0.0, 0.0]]
@@ -225,7 +219,7 @@ class GainBox:
         ``(1-c)^2 P - R^T P R`` is positive semidefinite at all 256 vertices
         and at ``samples`` random points of the box, and that the spectral
         radius of R is <= 1 - c at those points.  Sets :attr:`verified`,
-        :attr:`details` and the status (``"certified"`` or ``"unverified"``
+        :attr:`details` and the status (``"verified"`` or ``"unverified"``
         with the failing condition in :attr:`reason`).
 
         Parameters
@@ -302,7 +296,7 @@ class GainBox:
         self.details = det
         self.verified = not fail
         if self.verified:
-            self.status, self.reason = "certified", None
+            self.status, self.reason = "verified", None
         else:
             self.status, self.reason = "unverified", "; ".join(fail)
         return self.verified
@@ -376,11 +370,11 @@ def _domain(domain):
 
 def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1e-3, domain="paper",
                       samples=200, seed=0):
-    """The largest box of observer gains around ``nominal`` certified as a contraction with margin c.
+    """The largest box of observer gains around ``nominal`` verified as a contraction with margin c.
 
     The box is ``nominal +- h`` per gain (absolute half-width h, the same for
     all 8 gains; or ``nominal_j (1 +- h)`` if ``rel``), clipped to ``domain``.
-    It is certified if one P >= I (3 x 3) satisfies the LMI
+    It is verified if one P >= I (3 x 3) satisfies the LMI
     ``[[(1-c) P, R_v^T P], [P R_v, (1-c) P]] >= 0`` (i.e. ``R_v^T P R_v <=
     (1-c)^2 P``) at all 256 vertices R_v = R(vertex gains); by multi-affinity
     this covers every gain of the box.  h is found by bisection (to ``tol``)
@@ -414,7 +408,7 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
     Returns
     -------
     GainBox
-        ``status`` is ``"certified"``, or ``"infeasible"`` with ``reason`` (the
+        ``status`` is ``"verified"``, or ``"infeasible"`` with ``reason`` (the
         nominal outside the domain, its reduced spectral radius >= 1 - c, or no
         P at h = 0), or ``"unverified"`` if numpy rejected the SDP's answer.
 
@@ -430,7 +424,7 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
     >>> box = observer_gain_box([0.14, 0.97, 1.98, 0.53, 0.25, 1.90, 0.64, 0.80], margin=0.1,
     ...                         max_halfwidth=0.02, tol=0.01, samples=20)
     >>> box.status, box.contains([0.15, 0.97, 1.97, 0.53, 0.25, 1.90, 0.64, 0.80])
-    ('certified', True)
+    ('verified', True)
     >>> bad = observer_gain_box([0.14, 0.97, 0.0, 0.53, 0.25, 0.0, 0.64, 0.80], domain=None)
     >>> bad.status, bad.reason.startswith("reduced spectral radius")
     ('infeasible', True)

@@ -27,6 +27,8 @@ import numbers
 import numpy as np
 import scipy.linalg
 
+from .errors import SolverFailure
+
 __all__ = ["gamma_matrices", "gamma_checks", "GammaChecks", "induced_norm", "InducedNorm", "common_norm",
            "CommonNorm"]
 
@@ -170,7 +172,7 @@ class GammaChecks:
         The matrices (NaN where excluded).
     spectral_radius, norm2, gershgorin_radius : ndarray (T, N)
         s(gamma); ||gamma||_2; max_p |g_pp| + sum_{q != p} |g_pq| (NaN where excluded).
-    gershgorin_certified : ndarray (T, N) of bool
+    gershgorin_holds : ndarray (T, N) of bool
         Every Gershgorin disc lies strictly inside the unit circle (gershgorin_radius < 1), which by
         Lemma 2 certifies |z| < 1 for every eigenvalue z. False where excluded.
     centers, radii : ndarray (T, N, n)
@@ -203,8 +205,8 @@ class GammaChecks:
         self.centers[valid] = diag
         self.radii[valid] = rad
         self.gershgorin_radius[valid] = np.max(np.abs(diag) + rad, axis=-1) if n else 0.0
-        self.gershgorin_certified = np.zeros((T, N), dtype=bool)
-        self.gershgorin_certified[valid] = self.gershgorin_radius[valid] < 1.0
+        self.gershgorin_holds = np.zeros((T, N), dtype=bool)
+        self.gershgorin_holds[valid] = self.gershgorin_radius[valid] < 1.0
         self.notes = self._notes(g, n)
 
     def _notes(self, g, n):
@@ -219,8 +221,8 @@ class GammaChecks:
         if self.m is not None and n > self.m:
             notes.append(f"n = {n} > m = {self.m}: Phi Phi^T has rank <= m < n, so gamma has the eigenvalue 1 at "
                          f"every step and s(gamma) < 1 (eq21) cannot hold.")
-        frac_g = self.fraction_gershgorin_certified
-        frac_s = self.fraction_spectral_certified
+        frac_g = self.fraction_gershgorin_holds
+        frac_s = self.fraction_spectral_holds
         if frac_g < frac_s:
             notes.append(f"Gershgorin (Lemma 2, eq20) certifies fewer steps ({frac_g:.4f}) than the spectral radius "
                          f"({frac_s:.4f}): the discs are a sufficient test, not an equivalent one.")
@@ -236,12 +238,12 @@ class GammaChecks:
         return int(self.valid.sum())
 
     @property
-    def fraction_gershgorin_certified(self):
+    def fraction_gershgorin_holds(self):
         """Fraction of valid (k, i) whose Gershgorin discs all lie strictly inside the unit circle."""
-        return float(self.gershgorin_certified[self.valid].mean()) if self.steps else float("nan")
+        return float(self.gershgorin_holds[self.valid].mean()) if self.steps else float("nan")
 
     @property
-    def fraction_spectral_certified(self):
+    def fraction_spectral_holds(self):
         """Fraction of valid (k, i) with s(gamma_i(k)) < 1."""
         return float((self.spectral_radius[self.valid] < 1).mean()) if self.steps else float("nan")
 
@@ -285,15 +287,15 @@ class GammaChecks:
         >>> gamma_checks(phi, eta=1.0, mu=1.0).summary()["worst_spectral_radius"]
         0.5
         """
-        return {"steps": self.steps, "fraction_gershgorin_certified": self.fraction_gershgorin_certified,
-                "fraction_spectral_certified": self.fraction_spectral_certified,
+        return {"steps": self.steps, "fraction_gershgorin_holds": self.fraction_gershgorin_holds,
+                "fraction_spectral_holds": self.fraction_spectral_holds,
                 "worst_step": self.worst_step, "worst_spectral_radius": self.worst_spectral_radius,
                 "worst_margin": self.worst_margin, "worst_gershgorin_radius": self.worst_gershgorin_radius,
                 "gershgorin_margin": self.gershgorin_margin}
 
     def __repr__(self):
         return (f"<GammaChecks steps={self.steps} worst s={self.worst_spectral_radius:.6g} at {self.worst_step} "
-                f"gershgorin certified={self.fraction_gershgorin_certified:.4f}>")
+                f"gershgorin holds={self.fraction_gershgorin_holds:.4f}>")
 
 
 def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
@@ -311,9 +313,9 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
     Returns
     -------
     GammaChecks
-        Arrays (T, N): ``spectral_radius``, ``norm2``, ``gershgorin_radius``, ``gershgorin_certified``;
-        (T, N, n): ``centers``, ``radii``; summaries ``fraction_gershgorin_certified``,
-        ``fraction_spectral_certified``, ``worst_step``, ``worst_margin``, ``notes``. Steps with a
+        Arrays (T, N): ``spectral_radius``, ``norm2``, ``gershgorin_radius``, ``gershgorin_holds``;
+        (T, N, n): ``centers``, ``radii``; summaries ``fraction_gershgorin_holds``,
+        ``fraction_spectral_holds``, ``worst_step``, ``worst_margin``, ``notes``. Steps with a
         non-finite Phi and steps from the divergence step on are excluded (``valid`` is False there).
 
     Examples
@@ -322,7 +324,7 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
     >>> from analysis.gamma import gamma_checks
     >>> phi = np.zeros((2, 1, 2, 2)); phi[:, 0] = np.diag([1.0, 2.0])
     >>> chk = gamma_checks(phi, eta=0.5, mu=0.0)        # gamma = diag(1 - 0.5/4, 1 - 0.5)
-    >>> float(chk.spectral_radius[0, 0]), bool(chk.gershgorin_certified[0, 0])
+    >>> float(chk.spectral_radius[0, 0]), bool(chk.gershgorin_holds[0, 0])
     (0.875, True)
     """
     if _is_result(source):
@@ -461,10 +463,10 @@ class CommonNorm:
     eps2 : float
         max_k ||P^(1/2) g_k P^(-1/2)||_2, computed with numpy over *all* matrices: the contraction
         factor of eq21 in this norm (the paper's epsilon_2, not the reset threshold ``eps2``).
-    certified : bool
+    verified : bool
         P > 0 and eps2^2 P - g_k^T P g_k >= 0 for every k, both checked with numpy eigenvalues.
     contraction : bool
-        certified and eps2 < 1.
+        verified and eps2 < 1.
     lower, upper : float
         max_k s(g_k) (no common norm can do better) and max_k ||g_k||_2 (what P = I gives).
     eps2_identity : float
@@ -479,15 +481,15 @@ class CommonNorm:
 
     @property
     def contraction(self):
-        return bool(self.certified and self.eps2 < 1)
+        return bool(self.verified and self.eps2 < 1)
 
     def __repr__(self):
-        return (f"<CommonNorm eps2={self.eps2:.6g} certified={self.certified} lower={self.lower:.6g} "
+        return (f"<CommonNorm eps2={self.eps2:.6g} verified={self.verified} lower={self.lower:.6g} "
                 f"upper={self.upper:.6g} matrices={self.matrices}>")
 
 
 def _verify_common(P, gams, tol):
-    """(certified, eps2, min eig of P, min over k of min eig(eps2^2 P - g^T P g) / ||P||)."""
+    """(verified, eps2, min eig of P, min over k of min eig(eps2^2 P - g^T P g) / ||P||)."""
     P = 0.5 * (P + P.T)
     w, V = np.linalg.eigh(P)
     if not np.all(np.isfinite(w)) or w[0] <= 0:
@@ -536,7 +538,7 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
     >>> from analysis.gamma import common_norm
     >>> g = np.array([[[0.9, 0.0], [0.0, 0.5]], [[0.6, 0.1], [0.1, 0.7]]])
     >>> cn = common_norm(g)
-    >>> cn.certified, round(cn.eps2, 6)
+    >>> cn.verified, round(cn.eps2, 6)
     (True, 0.9)
     """
     import cvxpy as cp
@@ -589,7 +591,7 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
                 try:
                     prob.solve(solver=cp.CLARABEL)
                 except cp.SolverError as exc:
-                    raise RuntimeError(f"common_norm: Clarabel failed at eps2 = {mid:.6g}: {exc}") from exc
+                    raise SolverFailure(f"common_norm: Clarabel failed at eps2 = {mid:.6g}: {exc}") from exc
                 statuses.append(prob.status)
                 if prob.status in ("optimal", "optimal_inaccurate") and Pv.value is not None:
                     found = (mid, np.array(Pv.value))
@@ -625,7 +627,7 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
         try:
             prob.solve(solver=cp.CLARABEL)
         except cp.SolverError as exc:
-            raise RuntimeError(f"common_norm: Clarabel failed at eps2 = {level:.6g}: {exc}") from exc
+            raise SolverFailure(f"common_norm: Clarabel failed at eps2 = {level:.6g}: {exc}") from exc
         statuses.append(prob.status)
         if prob.status in ("optimal", "optimal_inaccurate") and Pv.value is not None:
             sdp_eps = level
@@ -638,16 +640,16 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
 
     eps2, P = best
     if P is None:
-        certified, P, eps2 = False, np.eye(n), eps_I
+        verified, P, eps2 = False, np.eye(n), eps_I
     else:
         P = 0.5 * (P + P.T)
         P = P / float(np.linalg.eigvalsh(P)[0])      # scale-free: report P with smallest eigenvalue 1
-        certified, eps2, _, _ = _verify_common(P, gams, verify_tol)
+        verified, eps2, _, _ = _verify_common(P, gams, verify_tol)
     notes.append(f"P = I gives eps2 = {eps_I:.6g}; lower bound max_k s(g_k) = {lower:.6g}.")
-    if certified and eps2 >= 1:
+    if verified and eps2 >= 1:
         notes.append(f"eps2 = {eps2:.6g} >= 1: no common contraction; eq21's eps2 < 1 does not hold for this set.")
-    elif certified:
+    elif verified:
         notes.append(f"eps2 = {eps2:.6g} < 1: x^T P x contracts by eps2 at every k (eq21-eq22 with one norm).")
-    return CommonNorm(P=P, eps2=float(eps2), certified=bool(certified), lower=lower, upper=upper,
+    return CommonNorm(P=P, eps2=float(eps2), verified=bool(verified), lower=lower, upper=upper,
                       eps2_identity=float(eps_I), sdp_eps2=sdp_eps, matrices=int(gams.shape[0]), notes=notes,
                       statuses=statuses)

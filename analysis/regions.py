@@ -30,7 +30,7 @@ Examples
 >>> from analysis.regions import eta_mu_region
 >>> reg = eta_mu_region(np.array([[[1.0]]]), margin=0.1, eta_bounds=(0, 1), mu_bounds=(0.5, 2))
 >>> reg.status, reg.contains([0.5, 1.0]), reg.contains([0.1, 1.0])
-('optimal', True, False)
+('solved', True, False)
 >>> reg.verify()["ok"]
 True
 """
@@ -38,15 +38,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import SolverFailure
 from .gamma import _finite_rows, _float_array, _matrix_norm_name, _phi_norm, _scalar, gamma_matrices
 from .ppjm import window_factor
 
 __all__ = ["Region", "SolverFailure", "eta_mu_region", "largest_margin", "rho_lambda_region"]
-
-
-class SolverFailure(RuntimeError):
-    """The LP solver (Clarabel through cvxpy) failed or returned a status that is neither a solution
-    nor an infeasibility certificate."""
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -114,7 +110,7 @@ def _chebyshev_lp(A, b, lo, scale, tol=1e-9):
     """(status, centre in x, radius in z-units) of the largest ball in box-normalized coordinates.
 
     The LP  max r  s.t.  A_n z + r <= b_n,  -1 <= r <= 1  (unit rows) always has a solution, so the
-    solver never has to detect infeasibility: r* > tol is a region with interior ("optimal"),
+    solver never has to detect infeasibility: r* > tol is a region with interior ("solved"),
     r* < -tol an empty one ("infeasible"), anything between "degenerate" (no interior).
     """
     import cvxpy as cp
@@ -130,7 +126,7 @@ def _chebyshev_lp(A, b, lo, scale, tol=1e-9):
     rv = float(r.value)
     if rv < -tol:
         return "infeasible", None, None
-    return ("optimal" if rv > tol else "degenerate"), lo + scale * np.asarray(z.value, dtype=float), max(rv, 0.0)
+    return ("solved" if rv > tol else "degenerate"), lo + scale * np.asarray(z.value, dtype=float), max(rv, 0.0)
 
 
 def _clip_polygon(An, bn):
@@ -194,8 +190,9 @@ class Region:
         Halfplanes A x <= b; the last four rows are the box ``bounds``. For a sampled region: the
         bounding box of the accepted cells (membership is by :attr:`cells`).
     status : str
-        ``"optimal"`` (exact, with interior), ``"degenerate"`` (non-empty, numerically no interior),
-        ``"infeasible"`` or ``"sampled"`` (grid cells).
+        ``"solved"`` (exact, with interior), ``"degenerate"`` (non-empty, numerically no interior),
+        ``"infeasible"`` (proved empty), ``"sampled"`` (grid cells) or ``"none sampled"`` (no grid cell
+        passed: evidence, not a proof of emptiness); see :data:`analysis.verdicts.STATUSES`.
     reason : str
         Why the region is empty, or how a sampled one was made ('' for an exact non-empty region).
     margin : float
@@ -396,7 +393,7 @@ class Region:
         False
         """
         rng = np.random.default_rng(seed)
-        if self.status.startswith("infeasible"):
+        if self.status in ("infeasible", "none sampled"):
             return self._verify_empty(rng)
         if self.sampled:
             c = self.cells
@@ -625,7 +622,8 @@ def largest_margin(phi_hats, *, eta_bounds=(0.0, 1.0), mu_bounds=(1e-6, 1e3), me
     Returns
     -------
     Region
-        ``margin`` is the largest certified c (status "infeasible" at c = 0 if even s <= 1 fails).
+        ``margin`` is the largest c for which the region is non-empty (status "infeasible" at c = 0 if
+        even s <= 1 fails).
 
     Examples
     --------
@@ -679,7 +677,7 @@ def largest_margin(phi_hats, *, eta_bounds=(0.0, 1.0), mu_bounds=(1e-6, 1e3), me
         else:
             hi_c = mid
     reg = eta_mu_region(phi, lo_c, eta_bounds=b0, mu_bounds=b1, method=method, matrix_norm=matrix_norm)
-    while reg.status != "optimal" and lo_c > 0:          # at the edge (no interior): step back inside
+    while reg.status != "solved" and lo_c > 0:          # at the edge (no interior): step back inside
         lo_c = max(0.0, lo_c - tol)
         reg = eta_mu_region(phi, lo_c, eta_bounds=b0, mu_bounds=b1, method=method, matrix_norm=matrix_norm)
     reg.verification = reg.verify()
@@ -747,7 +745,7 @@ def rho_lambda_region(du, margin=0.0, *, window=1, rho_bounds=(0.0, 1.0), lambda
     of ``window`` consecutive increments.
 
     - ``window=1``, m = 1: exact LP, rows  rho v^2 >= c (lambda + v^2)  and
-      rho v^2 <= (2 - c)(lambda + v^2)  per increment (status "optimal" or "infeasible").
+      rho v^2 <= (2 - c)(lambda + v^2)  per increment (status "solved" or "infeasible").
     - ``window=1``, m >= 2: the one-step factor is exactly 1 (v v^T has rank 1), so the region is
       empty for c > 0 (status "infeasible", a contradiction row 0 <= -c); for c = 0 only the upper
       rows remain.
@@ -784,7 +782,7 @@ def rho_lambda_region(du, margin=0.0, *, window=1, rho_bounds=(0.0, 1.0), lambda
     >>> from analysis.regions import rho_lambda_region
     >>> reg = rho_lambda_region(np.array([[1.0], [2.0]]), margin=0.2, lambda_bounds=(0.1, 10))
     >>> reg.status, reg.contains([0.5, 1.0]), reg.contains([0.5, 5.0])   # 0.5 * 1/(1 + 1) >= 0.2
-    ('optimal', True, False)
+    ('solved', True, False)
     >>> rho_lambda_region(np.array([[1.0, 0.0]]), margin=0.1).status   # m = 2, one step
     'infeasible'
     """
@@ -865,7 +863,7 @@ def rho_lambda_region(du, margin=0.0, *, window=1, rho_bounds=(0.0, 1.0), lambda
         reason = (f"no grid cell has factor <= 1 - c = {1 - c:.10g} at all four corners; the smallest factor on the "
                   f"grid is {F[k]:.12g} at rho = {g0[k[0]]:.6g}, lambda = {g1[k[1]]:.6g} (sampled, not proven empty "
                   f"between nodes)")
-        return Region(A=Ab, b=bbx, status="infeasible", reason=reason, method="sampled", notes=notes, cells=cells,
+        return Region(A=Ab, b=bbx, status="none sampled", reason=reason, method="sampled", notes=notes, cells=cells,
                       grid=(g0, g1, ok), farkas=False, **common)
     bb0 = (float(cells[:, 0].min()), float(cells[:, 1].max()))
     bb1 = (float(cells[:, 2].min()), float(cells[:, 3].max()))

@@ -24,7 +24,7 @@ from __future__ import annotations
 #: key -> display name, in the order of the certificate
 CHECKS = {
     "run_finite": "run stays finite",
-    "graph_spanning_tree": "graph has a spanning tree from the leader (Assumption 1)",
+    "graph_spanning_tree": "graph has a spanning tree (Assumption 1)",
     "gamma_contracts": "gamma contraction along the run (eq21)",
     "gamma_common_norm": "gamma common quadratic norm (eq19-eq22)",
     "gamma_gershgorin": "gamma Gershgorin discs (Lemma 2, eq20)",

@@ -6,8 +6,9 @@ import pytest
 
 import rmfac
 from analysis import certify
-from analysis.certify import REQUIRED, SCHEMA
+from analysis.certify import SCHEMA
 from analysis.observer import reduced_spectral_radius
+from analysis.verdicts import CHECKS, NOT_CERTIFIED, REQUIRED, key_of
 from rmfac.cli import main
 
 LF = "examples/scenarios/leader_follower.toml"
@@ -21,9 +22,10 @@ def paper_cert():
 
 def test_conditions_and_verdict(paper_cert):
     res, cert = paper_cert
-    names = {c["name"] for c in cert.conditions}
-    assert set(REQUIRED) <= names
-    per_agent = [c for c in cert.conditions if c["name"] == "gamma spectral radius (eq21)"]
+    keys = {c["key"] for c in cert.conditions}
+    assert set(REQUIRED) <= keys
+    assert all(c["name"] == CHECKS[c["key"]] and c["required"] == (c["key"] in REQUIRED) for c in cert.conditions)
+    per_agent = [c for c in cert.conditions if c["key"] == "gamma_contracts"]
     assert sorted(c["agent"] for c in per_agent) == list(range(6))
     # the margin reported is 1 - max s(gamma) of that agent, recomputed here from the arrays
     c = res.meta["scenario"]["controller"]
@@ -35,15 +37,15 @@ def test_conditions_and_verdict(paper_cert):
     np.testing.assert_allclose(row["margin"], 1 - s.max(), rtol=1e-10)
     assert row["worst_step"] == int(np.argmax(s))
     # the verdict follows the required conditions
-    failing = [x for x in cert.conditions if x["name"] in REQUIRED and not x["holds"]]
+    failing = [x for x in cert.conditions if x["key"] in REQUIRED and not x["holds"]]
     assert (cert.verdict == "certified") == (not failing)
     assert len(cert.failing) == len(failing)
     # m = 2: the one-step PPJM factor is 1, so that condition fails (and says so in the notes)
-    assert not cert.holds("PPJM one-step factor eps1(k) < 1 (eq14)")
+    assert not cert.holds("ppjm_one_step")
     assert any("rank 1" in n for n in cert.notes)
     # the observer reduced map at the default gains contracts; the conserved mode is at rest
-    assert cert.holds("observer reduced map contraction (eq16)")
-    assert cert.holds("observer invariant mode at rest")
+    assert cert.holds("observer_map_contracts")
+    assert cert.holds("observer_mode_at_rest")
 
 
 def test_json_is_plain_and_complete(paper_cert):
@@ -51,7 +53,7 @@ def test_json_is_plain_and_complete(paper_cert):
     d = json.loads(json.dumps(cert.to_json()))
     assert d["schema"] == SCHEMA and d["verdict"] == cert.verdict
     assert {"conditions", "figures", "notes", "settings", "scenario"} <= set(d)
-    assert d["figures"]["gain_box"]["status"] in ("certified", "infeasible", "unverified")
+    assert d["figures"]["gain_box"]["status"] in ("verified", "infeasible", "unverified")
     assert len(d["figures"]["observer"]["reduced"]) == 3
 
 
@@ -62,18 +64,18 @@ def test_bad_gain_choice_is_not_certified_and_named():
     with pytest.warns(RuntimeWarning, match="diverged"):
         res = rmfac.simulate(sc, engine="batch")
     cert = certify(res, margin=0.01)
-    assert cert.verdict == "not certified" and "no divergence" in cert.failing
-    assert "observer reduced map contraction (eq16)" in cert.failing
-    assert not cert.holds("observer gain box (SDP, verified)")
+    assert cert.verdict == "not certified" and CHECKS["run_finite"] in cert.failing
+    assert CHECKS["observer_map_contracts"] in cert.failing
+    assert not cert.holds("observer_gain_box")
 
 
 def test_small_eta_fails_the_gamma_margin():
     res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=150).replace_controller(eta=0.005),
                          engine="batch")
     cert = certify(res, margin=0.01)
-    assert any(f.startswith("gamma spectral radius (eq21)") for f in cert.failing)
+    assert any(f.startswith(CHECKS["gamma_contracts"]) for f in cert.failing)
     # 1 - s(gamma) < eta: the margin reported is below the 0.01 asked for
-    rows = [c for c in cert.conditions if c["name"] == "gamma spectral radius (eq21)"]
+    rows = [c for c in cert.conditions if c["key"] == "gamma_contracts"]
     assert all(c["margin"] < 0.01 for c in rows)
 
 
@@ -93,7 +95,8 @@ def test_cli_certify(tmp_path, capsys):
     d = json.loads(out.read_text())
     assert d["schema"] == SCHEMA and d["settings"]["margin"] == 0.01
     text = capsys.readouterr().out
-    assert "gamma spectral radius (eq21)" in text and "verdict:" in text and "agent 5" in text
+    assert CHECKS["gamma_contracts"] in text and "verdict:" in text and "agent 6" in text
+    assert max(len(line) for line in text.splitlines()) <= 100
     bad = tmp_path / "none.json"
     assert main(["certify", str(tmp_path / "missing.toml"), "--out", str(bad)]) == 2
     assert main(["certify", str(f), "--margin", "2", "--out", str(bad)]) == 2
@@ -112,6 +115,37 @@ def test_generated_graph_is_checked_like_its_matrix():
     assert "generator" in by_generator.meta["scenario"]["graph"]
     assert "adjacency" in by_matrix.meta["scenario"]["graph"]
     a, b = certify(by_generator), certify(by_matrix)
-    rows = [[c for c in cert.conditions if c["name"] == "Assumption 1 (graph)"] for cert in (a, b)]
+    rows = [[c for c in cert.conditions if c["key"] == "graph_spanning_tree"] for cert in (a, b)]
     assert rows[0] == rows[1] and rows[0][0]["holds"]
     np.testing.assert_array_equal(by_generator.y, by_matrix.y)
+
+
+@pytest.mark.parametrize("name", ["leader-follower", "leaderless"])
+def test_table_fits_100_columns_and_names_failing_agents_from_1(name):
+    res = rmfac.simulate(rmfac.paper_scenario(name, steps=200), engine="batch")
+    cert = certify(res, margin=0.01)
+    text = cert.table()
+    assert max(len(line) for line in text.splitlines()) <= 100
+    N = res.y.shape[1]
+    for c in cert.conditions:
+        if c["required"] and not c["holds"] and c["agent"] is not None:
+            assert f"{c['name']} (agent {c['agent'] + 1})" in cert.failing
+            assert 1 <= c["agent"] + 1 <= N
+    # one row per check, with its role: required conditions are the vocabulary's, in its order
+    rows = [line for line in text.splitlines() if line.split("  ")[0].strip() in CHECKS.values()]
+    order = dict.fromkeys(c["key"] for c in cert.conditions)
+    assert [r.split("  ")[0].strip() for r in rows] == [CHECKS[k] for k in order]
+    assert all(("required" in r) == (key_of(r.split("  ")[0].strip()) in REQUIRED) for r in rows)
+
+
+def test_dos_duration_is_required_and_follows_the_jammed_fraction():
+    """Assumption 7 is a condition of the proof: a jammed fraction above 1/T_a fails it and the verdict;
+    T_a = 1 allows any fraction (<= 1), T_a = 1e6 none at all (the paper's run is jammed at times)."""
+    res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=300), engine="batch")
+    jammed = (res.dos == 0).any(axis=(0, 2))                    # (N,): agent i had a jammed channel
+    assert jammed.any()
+    loose, tight = certify(res, t_a=1.0), certify(res, t_a=1e6)
+    assert all(c["holds"] for c in loose.conditions if c["key"] == "dos_duration")
+    rows = [c for c in tight.conditions if c["key"] == "dos_duration"]
+    assert [c["holds"] for c in rows] == [not j for j in jammed]
+    assert tight.verdict == NOT_CERTIFIED and "dos_duration" in REQUIRED

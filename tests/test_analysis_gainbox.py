@@ -35,7 +35,7 @@ def box():
 
 
 def test_certified_box_interim(box):
-    assert box.status == "certified" and box.verified and box.certified and box.reason is None
+    assert box.status == "verified" and box.verified and box.reason is None
     numpy_check(box)
     h = box.halfwidth
     assert 0.02 < h < 0.05
@@ -94,7 +94,7 @@ def test_verify_detects_tampered_P(box):
     t.P = np.full((3, 3), np.nan)
     assert not t.verify(samples=10) and "finite" in t.reason
     t.P = box.P.copy()
-    assert t.verify(samples=10) and t.status == "certified" and t.reason is None
+    assert t.verify(samples=10) and t.status == "verified" and t.reason is None
     # a box enlarged after the fact is caught too
     t.lower, t.upper = box.lower - 0.2, box.upper + 0.2
     assert not t.verify(samples=10)
@@ -105,7 +105,7 @@ def test_bad_nominal_reduced_radius():
     bad = [0.14, 0.97, 0.0, 0.53, 0.25, 0.0, 0.64, 0.80]     # l3 = l6 = 0
     assert ob.reduced_spectral_radius(bad) >= 1
     res = gb.observer_gain_box(bad, margin=0.05, domain=None)
-    assert res.status == "infeasible" and not res.certified
+    assert res.status == "infeasible" and not res.verified
     assert "reduced spectral radius" in res.reason and ">= 1 - margin = 0.95" in res.reason
     assert res.P is None and res.lower is None and res.halfwidth is None
     assert not res.contains(bad)
@@ -127,7 +127,7 @@ def test_margin_too_large_for_nominal():
 def test_relative_box_and_no_domain():
     res = gb.observer_gain_box(INTERIM, margin=0.3, rel=True, max_halfwidth=0.02, tol=5e-3, domain=None,
                                samples=20)
-    assert res.status == "certified"
+    assert res.status == "verified"
     numpy_check(res)
     h = res.halfwidth
     nom = np.array(INTERIM)
@@ -137,7 +137,7 @@ def test_relative_box_and_no_domain():
 
 def test_whole_range_when_max_halfwidth_is_feasible():
     res = gb.observer_gain_box(INTERIM, margin=0.3, max_halfwidth=0.001, samples=10)
-    assert res.status == "certified" and res.halfwidth == 0.001
+    assert res.status == "verified" and res.halfwidth == 0.001
     assert len(res.history) == 2                              # h = 0 and h = max, no bisection
     numpy_check(res)
 

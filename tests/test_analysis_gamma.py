@@ -50,7 +50,7 @@ def test_gershgorin_on_diagonal_equals_eigenvalues():
         assert_allclose(chk.radii[k, 0], 0.0, atol=0)
         assert_allclose(chk.gershgorin_radius[k, 0], np.abs(eig).max(), atol=1e-15)
         assert_allclose(chk.spectral_radius[k, 0], np.abs(eig).max(), atol=1e-15)
-    assert chk.fraction_gershgorin_certified == 1.0
+    assert chk.fraction_gershgorin_holds == 1.0
 
 
 def test_gershgorin_is_only_sufficient():
@@ -60,10 +60,10 @@ def test_gershgorin_is_only_sufficient():
     assert_allclose(chk.centers[0, 0], [1 - 5 / s2, 1 - 1 / s2], atol=1e-14)
     assert_allclose(chk.radii[0, 0], [2 / s2, 2 / s2], atol=1e-14)
     assert_allclose(chk.gershgorin_radius[0, 0], 1 - 1 / s2 + 2 / s2, atol=1e-14)    # 1.17 > 1
-    assert not chk.gershgorin_certified[0, 0]
+    assert not chk.gershgorin_holds[0, 0]
     # eigenvalues of gamma: 1 - (3 +- 2 sqrt 2)/s2 -> 0 and 1 - (3 - 2 sqrt 2)^2
     assert_allclose(chk.spectral_radius[0, 0], 1 - (3 - 2 * np.sqrt(2)) ** 2, atol=1e-14)
-    assert chk.fraction_spectral_certified == 1.0 and chk.fraction_gershgorin_certified == 0.0
+    assert chk.fraction_spectral_holds == 1.0 and chk.fraction_gershgorin_holds == 0.0
     assert any("sufficient" in n for n in chk.notes)
 
 
@@ -73,7 +73,7 @@ def test_checks_exclude_nan_and_summaries():
     phi[3] = np.nan                                  # diverged
     chk = gamma_checks(phi, eta=1.0, mu=1.0)
     assert chk.valid.sum() == 6 and not chk.valid[3].any()
-    assert np.isnan(chk.spectral_radius[3]).all() and not chk.gershgorin_certified[3].any()
+    assert np.isnan(chk.spectral_radius[3]).all() and not chk.gershgorin_holds[3].any()
     assert chk.worst_step in {(0, 0), (0, 1), (1, 0), (2, 0), (2, 1)}
     assert_allclose(chk.worst_spectral_radius, 0.5, atol=1e-15)
     assert_allclose(chk.worst_margin, 0.5, atol=1e-15)
@@ -87,7 +87,7 @@ def test_checks_exclude_nan_and_summaries():
 def test_n_greater_than_m_gives_eigenvalue_one():
     chk = gamma_checks(np.ones((2, 1, 3, 1)), eta=1.0, mu=1.0)
     assert_allclose(chk.spectral_radius, 1.0, atol=1e-14)
-    assert chk.fraction_spectral_certified == 0.0
+    assert chk.fraction_spectral_holds == 0.0
     assert any("n = 3 > m = 1" in n for n in chk.notes)
 
 
@@ -136,7 +136,7 @@ def test_common_norm_symmetric_gammas_is_identity():
     g = gamma_matrices(np.array([[[1.0, 0.2], [0.0, 1.0]], [[-1.0, 0.0], [0.3, -0.8]]]), 0.5, 1.0)
     cn = common_norm(g)
     smax = np.abs(np.linalg.eigvals(g)).max()
-    assert cn.certified
+    assert cn.verified
     assert_allclose(cn.eps2, smax, rtol=1e-8)
     assert_allclose(cn.eps2_identity, smax, rtol=1e-12)
     assert any("symmetric" in n for n in cn.notes)
@@ -146,7 +146,7 @@ def test_common_norm_symmetric_gammas_is_identity():
 def test_common_norm_non_normal_beats_identity():
     g = np.array([[[0.5, 1.0], [0.0, 0.5]]])         # s = 0.5, ||g||_2 = 1.207
     cn = common_norm(g, tol=1e-5)
-    assert cn.certified and cn.contraction
+    assert cn.verified and cn.contraction
     assert cn.eps2_identity > 1.2
     assert 0.5 - 1e-9 <= cn.eps2 < 0.51
     _numpy_check(cn.P, g, cn.eps2)
@@ -156,7 +156,7 @@ def test_common_norm_cannot_beat_product_spectral_radius():
     # g1, g2 nilpotent (s = 0) but s(g1 g2) = 4: any common norm has eps2^2 >= 4
     g = np.array([[[0.0, 2.0], [0.0, 0.0]], [[0.0, 0.0], [2.0, 0.0]]])
     cn = common_norm(g, tol=1e-4)
-    assert cn.certified and not cn.contraction
+    assert cn.verified and not cn.contraction
     assert cn.lower == 0.0 and cn.upper == pytest.approx(2.0)
     assert cn.eps2 >= 2.0 - 1e-9
     _numpy_check(cn.P, g, cn.eps2)
@@ -173,15 +173,15 @@ def test_paper_leader_follower_run(run):
     T, N = run.arrays["u"].shape[:2]
     assert chk.spectral_radius.shape == (T, N) and chk.radii.shape == (T, N, 2)
     assert chk.steps == T * N
-    assert chk.fraction_spectral_certified == 1.0
-    assert chk.fraction_gershgorin_certified == 1.0
+    assert chk.fraction_spectral_holds == 1.0
+    assert chk.fraction_gershgorin_holds == 1.0
     # agrees with rmfac's own metric (an independent computation)
     assert_allclose(chk.worst_spectral_radius, run.metrics["max_gamma_radius"], rtol=1e-12)
     assert_allclose(chk.norm2[chk.valid], chk.spectral_radius[chk.valid], atol=1e-12)
     assert 0.9 < chk.worst_spectral_radius < 1.0
     assert chk.worst_gershgorin_radius >= chk.worst_spectral_radius - 1e-15
     cn = common_norm(chk)
-    assert cn.certified and cn.contraction
+    assert cn.verified and cn.contraction
     assert_allclose(cn.eps2, chk.worst_spectral_radius, rtol=1e-8)
     _numpy_check(cn.P, chk.gammas[chk.valid], cn.eps2)
     # Lemma 3 at the worst step: s + kappa

@@ -21,7 +21,7 @@ def test_1x1_halfplanes_and_contains(method):
     # eta phi^2 >= c (mu + phi^2)  and  eta phi^2 <= (2 - c)(mu + phi^2), then the box
     assert_allclose(reg.A, [[-4, 0.5], [4, -1.5], [-1, 0], [1, 0], [0, -1], [0, 1]], atol=0)
     assert_allclose(reg.b, [-2, 6, 0, 10, -1e-6, 10], atol=0)
-    assert reg.status == "optimal" and reg.reason == ""
+    assert reg.status == "solved" and reg.reason == ""
     # both sides of both halfplanes, against the hand formula s = |1 - 4 eta/(mu + 4)|
     pts = np.array([[1.0, 2.0], [0.5, 2.0], [5.0, 1.0], [4.0, 8.0], [0.75, 2.0 + 1e-3]])
     hand = _s_1x1(phi, pts[:, 0], pts[:, 1]) <= 1 - c
@@ -73,7 +73,7 @@ def test_n_greater_than_m_spectral_infeasible():
     phi = np.array([[[1.0], [0.5], [0.0]]])           # 3 x 1
     reg = eta_mu_region(phi, margin=0.05)
     assert reg.status == "infeasible" and "eigenvalue 1" in reg.reason and "n = 3 > m = 1" in reg.reason
-    assert eta_mu_region(phi, margin=0.0).status == "optimal"
+    assert eta_mu_region(phi, margin=0.0).status == "solved"
 
 
 def test_verify_passes_and_detects_tampering():
@@ -81,7 +81,7 @@ def test_verify_passes_and_detects_tampering():
     phis = -np.eye(2) + 0.2 * rng.normal(size=(20, 2, 2))
     for method in ("spectral", "gershgorin"):
         reg = eta_mu_region(phis, margin=0.05, mu_bounds=(1e-3, 100), method=method)
-        assert reg.status == "optimal"
+        assert reg.status == "solved"
         v = reg.verify(n_random=50)
         assert v["ok"] and v["points"] >= 53 and v["worst"] <= 1e-9
         bad = eta_mu_region(phis, margin=0.05, mu_bounds=(1e-3, 100), method=method)
@@ -137,7 +137,7 @@ def test_rho_lambda_m2_one_step_is_infeasible():
     reg = rho_lambda_region(np.array([[1.0, 0.0], [0.0, 1.0]]), margin=0.01)
     assert reg.status == "infeasible" and "exactly 1" in reg.reason
     assert reg.verify()["ok"]
-    assert rho_lambda_region(np.array([[1.0, 0.0]]), margin=0.0).status == "optimal"
+    assert rho_lambda_region(np.array([[1.0, 0.0]]), margin=0.0).status == "solved"
 
 
 def test_rho_lambda_window_sampled_orthogonal():
@@ -193,6 +193,31 @@ def test_paper_leader_follower_run(run):
 def test_rho_lambda_nearly_parallel_window_is_empty_on_the_grid():
     du = np.array([[1.0, 0.0], [1.0, 1e-4], [1.0, 0.0]])
     reg = rho_lambda_region(du, margin=0.01, window=2, grid=(11, 11))
-    assert reg.status == "infeasible" and "sampled" in reg.reason
+    assert reg.status == "none sampled" and "sampled" in reg.reason
     v = reg.verify()
     assert v["ok"] and v["kind"] == "grid" and v["grid_agrees"]
+
+
+def test_one_solver_failure_class_for_the_whole_analysis_package():
+    """gainbox, regions and common_norm raise the same analysis.errors.SolverFailure (one except clause)."""
+    from analysis import errors, gainbox, gamma, regions
+
+    assert gainbox.SolverFailure is regions.SolverFailure is gamma.SolverFailure is errors.SolverFailure
+    assert issubclass(errors.SolverFailure, RuntimeError)
+
+
+def test_status_names_come_from_one_set():
+    """Every status a region or gain box reports is one of analysis.verdicts.STATUSES."""
+    from analysis.gainbox import observer_gain_box
+    from analysis.verdicts import STATUSES
+
+    du = np.array([[1.0, 0.0], [1.0, 1e-4], [1.0, 0.0]])
+    seen = [rho_lambda_region(du, margin=0.01, window=2, grid=(11, 11)).status,          # no cell passes
+            rho_lambda_region(np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]), margin=0.01, window=2).status,
+            rho_lambda_region(np.array([[1.0, 0.0]]), margin=0.1).status,              # m = 2, one step: 1
+            eta_mu_region(np.array([[[1.0, 0.0], [0.0, 1.0]]]), margin=0.1).status,
+            observer_gain_box([0.53, 0.53, 1.9, 0.26, 0.07, 1.35, 0.5, 0.25], margin=0.05, max_halfwidth=0.01,
+                              tol=0.01, samples=10).status,
+            observer_gain_box([1, 1, 1, 1, 1, 1, 1, 1], margin=0.05, domain=None).status]   # l3 = 1: radius 1
+    assert set(seen) <= set(STATUSES)
+    assert seen == ["none sampled", "sampled", "infeasible", "solved", "verified", "infeasible"]

@@ -50,7 +50,7 @@ def _custom_as_scenario(mod, steps):
 
 def test_choose_gains_example():
     l, radius, box, bounded = _load("choose_gains").main(starts=2, steps=200)
-    assert radius < 1 and box.status == "certified" and box.verified and bounded
+    assert radius < 1 and box.status == "verified" and box.verified and bounded
     assert all(0 < x <= 1 for x in l[[0, 1, 3, 4, 6, 7]]) and all(1 < x <= 1.9 for x in l[[2, 5]])
 
 

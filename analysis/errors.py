@@ -1,0 +1,20 @@
+"""The analysis package's one error type for solver trouble.
+
+:class:`SolverFailure` is raised when a conic or linear program (cvxpy with Clarabel) crashes or
+ends with a status that is neither a solution nor a proof of infeasibility. Bad arguments raise
+``ValueError`` / ``TypeError`` naming the argument, as everywhere in rmfac; an empty region or an
+infeasible gain box is not an error but a result (status ``"infeasible"``, see
+:data:`analysis.verdicts.STATUSES`).
+
+>>> issubclass(SolverFailure, AnalysisError) and issubclass(SolverFailure, RuntimeError)
+True
+"""
+
+
+class AnalysisError(RuntimeError):
+    """Base class of the analysis package's own errors."""
+
+
+class SolverFailure(AnalysisError):
+    """A solver (Clarabel through cvxpy) failed, or returned a status that is neither a solution nor
+    infeasibility. The message names the problem and the solver's status or error."""
