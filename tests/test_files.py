@@ -1,0 +1,91 @@
+"""rmfac.files: outputs never replace what is not a regular file; folders and free space checked first."""
+import os
+import socket
+import stat
+import threading
+
+import pytest
+
+from rmfac.files import check_folder, check_out_file, write_atomic
+
+
+def test_a_symlink_is_followed_and_kept(tmp_path):
+    real = tmp_path / "real"
+    real.mkdir()
+    target = real / "r.txt"
+    target.write_text("old")
+    link = tmp_path / "r.txt"
+    link.symlink_to(target)
+    write_atomic(link, "new")
+    assert link.is_symlink() and os.readlink(link) == str(target)
+    assert target.read_text() == "new" and stat.S_ISREG(os.lstat(target).st_mode)
+    assert sorted(os.listdir(real)) == ["r.txt"]                  # no temporary left beside the target
+
+
+def test_a_dangling_symlink_creates_its_target(tmp_path):
+    link = tmp_path / "r.csv"
+    link.symlink_to(tmp_path / "made.csv")
+    assert check_out_file(str(link), (".csv",)) is None
+    write_atomic(link, "a,b\n")
+    assert link.is_symlink() and (tmp_path / "made.csv").read_text() == "a,b\n"
+
+
+def test_a_character_device_is_written_through_not_replaced():
+    before = os.stat(os.devnull)
+    write_atomic(os.devnull, b"x" * 1000)
+    after = os.stat(os.devnull)
+    assert stat.S_ISCHR(after.st_mode) and after.st_ino == before.st_ino and after.st_rdev == before.st_rdev
+    assert check_out_file(os.devnull) is None
+
+
+def test_a_fifo_is_written_through(tmp_path):
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(open(fifo, "rb").read()))
+    reader.start()
+    write_atomic(fifo, "through the pipe\n")
+    reader.join(10)
+    assert got == [b"through the pipe\n"] and stat.S_ISFIFO(os.lstat(fifo).st_mode)
+
+
+def test_a_full_device_raises_enospc_and_leaves_it_a_device(tmp_path):
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full on this system")
+    link = tmp_path / "r.npz"
+    link.symlink_to("/dev/full")
+    with pytest.raises(OSError) as e:
+        write_atomic(link, b"x" * 100000)
+    assert e.value.errno == 28                                   # ENOSPC
+    assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+
+
+def test_folders_sockets_and_missing_folders_are_refused_before_work(tmp_path):
+    assert check_out_file(str(tmp_path), None) == f"--out {tmp_path}: is a folder, expected a file name"
+    sock_path = tmp_path / "s.csv"
+    s = socket.socket(socket.AF_UNIX)
+    s.bind(str(sock_path))
+    try:
+        msg = check_out_file(str(sock_path), (".csv",))
+        assert msg == f"--out {sock_path}: is not a regular file, a character device or a FIFO"
+        with pytest.raises(OSError, match="refusing to replace it"):
+            write_atomic(sock_path, "x")
+        assert stat.S_ISSOCK(os.lstat(sock_path).st_mode)
+    finally:
+        s.close()
+    missing = tmp_path / "no" / "r.csv"
+    assert check_out_file(str(missing), (".csv",)) == f"--out {missing}: folder {tmp_path / 'no'} does not exist"
+    f = tmp_path / "file"
+    f.write_text("")
+    assert check_out_file(str(f / "r.csv"), (".csv",)) == f"--out {f / 'r.csv'}: {f} is not a folder"
+
+
+def test_free_space_and_writability(tmp_path, monkeypatch):
+    free = __import__("shutil").disk_usage(tmp_path).free
+    assert check_out_file(str(tmp_path / "r.csv"), (".csv",), size=1000) is None
+    msg = check_out_file(str(tmp_path / "r.csv"), (".csv",), size=free * 4)
+    assert msg.startswith(f"--out {tmp_path / 'r.csv'}: the output needs about ") and "free" in msg
+    # root may write anywhere, so an unwritable folder is simulated at the permission check itself
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: False if str(p) == str(tmp_path) else real_access(p, mode))
+    assert check_folder(str(tmp_path)) == f"--out {tmp_path}: folder {tmp_path} is not writable"
