@@ -153,8 +153,24 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     -------
     Certificate
     """
+    from rmfac.results import Result
+
+    if not isinstance(result, Result):
+        raise TypeError(f"result: got {type(result).__name__}, expected an rmfac.Result (from rmfac.simulate "
+                        f"or rmfac.Result.load)")
+    for name, v in (("margin", margin), ("tau_d", tau_d), ("t_a", t_a)) + (
+            () if box_margin is None else (("box_margin", box_margin),)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or math.isnan(v):
+            raise TypeError(f"{name}: got {v!r}, expected a number")
     if not 0 <= margin < 1:
         raise ValueError(f"margin: got {margin!r}, expected a number in [0, 1)")
+    if box_margin is not None and not 0 <= box_margin < 1:
+        raise ValueError(f"box_margin: got {box_margin!r}, expected a number in [0, 1)")
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
+        raise ValueError(f"window: got {window!r}, expected a whole number of steps >= 1")
+    for name, v in (("tau_d", tau_d), ("t_a", t_a)):
+        if not v > 0:
+            raise ValueError(f"{name}: got {v!r}, expected a number of steps > 0 (inf allowed)")
     c = float(margin)
     meta = result.meta
     ctrl = meta["scenario"]["controller"]
@@ -258,7 +274,10 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
             f"{'<=' if frac <= 1 / t_a else '>'} 1/T_a = {1 / t_a:.3f}")
     figures["dos"] = dos.summary()
 
-    if div is None:
+    if div is None and T < 3:
+        notes.append(f"the bound estimate needs at least 3 steps (the recursions and a tail); this run has {T}: "
+                     "not estimated")
+    elif div is None:
         be = bound_estimate(result)
         for i in range(N):
             ups = float(be.full.upsilon[i])

@@ -57,6 +57,19 @@ def _scalar(name, value, *, positive=False, nonnegative=False, upper=None, upper
     return v
 
 
+def _gain(name, value, registry_name=None):
+    """A gain checked against the interval the simulator accepts for it (:mod:`rmfac.gains`), so the
+    analysis takes exactly the gains a scenario may hold."""
+    from rmfac import gains
+
+    iv = gains.GAINS[registry_name or name].accepted
+    v = _scalar(name, value)
+    if not gains.inside(v, iv):
+        raise ValueError(f"{name}: got {value!r}, expected a number in {gains.interval_text(iv)} (the interval the "
+                         f"simulator accepts)")
+    return v
+
+
 def _float_array(name, value, *, min_ndim=0):
     try:
         a = np.asarray(value, dtype=float)
@@ -346,8 +359,8 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
                             f"eta={eta!r}, mu={mu!r})")
         matrix_norm = "2" if matrix_norm is None else matrix_norm
         live = phi.shape[0]
-    eta = _scalar("eta", eta)
-    mu = _scalar("mu", mu)
+    eta = _gain("eta", eta)
+    mu = _scalar("mu", mu, nonnegative=True)      # 0 is allowed here: gamma is defined when ||Phi|| > 0
     matrix_norm = _matrix_norm_name(matrix_norm)
     valid = _finite_rows(phi, 2)
     valid[live:] = False

@@ -8,7 +8,7 @@ import rmfac
 from analysis import certify
 from analysis.certify import SCHEMA
 from analysis.observer import reduced_spectral_radius
-from analysis.verdicts import CHECKS, NOT_CERTIFIED, REQUIRED, key_of
+from analysis.verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED, key_of
 from rmfac.cli import main
 
 LF = "examples/scenarios/leader_follower.toml"
@@ -149,3 +149,32 @@ def test_dos_duration_is_required_and_follows_the_jammed_fraction():
     rows = [c for c in tight.conditions if c["key"] == "dos_duration"]
     assert [c["holds"] for c in rows] == [not j for j in jammed]
     assert tight.verdict == NOT_CERTIFIED and "dos_duration" in REQUIRED
+
+
+@pytest.mark.parametrize("steps", [1, 2])
+def test_a_one_or_two_step_run_is_certified_or_not_without_error(steps, tmp_path):
+    """Too short for the bound estimate: certify says so in a note and still gives a verdict; the CLI too."""
+    res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=steps), engine="batch")
+    cert = certify(res)
+    assert cert.verdict in (CERTIFIED, NOT_CERTIFIED)
+    assert any("needs at least 3 steps" in n for n in cert.notes)
+    assert not any(c["key"] == "bound_covers_tail" for c in cert.conditions)
+    out = tmp_path / "c.json"
+    assert main(["certify", LF, "--steps", str(steps), "--out", str(out)]) == 0 and out.exists()
+
+
+def test_bad_arguments_are_named():
+    res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=20), engine="batch")
+    with pytest.raises(TypeError, match=r"result: got str, expected an rmfac.Result"):
+        certify("x")
+    with pytest.raises(TypeError, match="margin: got 'a', expected a number"):
+        certify(res, margin="a")
+    with pytest.raises(ValueError, match="window: got 0"):
+        certify(res, window=0)
+    with pytest.raises(ValueError, match="t_a: got -1"):
+        certify(res, t_a=-1)
+    from analysis import gamma_checks
+    with pytest.raises(ValueError, match=r"eta: got -1, expected a number in \(0, inf\)"):
+        gamma_checks(res, eta=-1)
+    with pytest.raises(ValueError, match="mu: got -2"):
+        gamma_checks(res, mu=-2)
