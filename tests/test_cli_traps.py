@@ -96,9 +96,9 @@ def test_files_and_folders_get_a_new_files_mode(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["a.txt", "b.txt", "r.npz", "rep"]      # no temporary left
 
 
-def _start(args, cwd):
+def _start(args, cwd, marker="simulate"):
     """The command as a child process; returns (process, stderr lines list, event set once the
-    progress bar has appeared)."""
+    progress bar (``marker``) has appeared)."""
     proc = subprocess.Popen(_rmfac() + args, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, "PYTHONUNBUFFERED": "1"})
     lines, seen = [], threading.Event()
@@ -110,7 +110,7 @@ def _start(args, cwd):
             if not ch:
                 break
             buf += ch
-            if "simulate" in buf:
+            if marker in buf:
                 seen.set()
             if ch in "\n\r":
                 lines.append(buf)

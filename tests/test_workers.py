@@ -1,0 +1,97 @@
+"""Interrupting commands that run worker processes: prompt, one line, status 130 / 143, no worker left
+behind (also when the parent is killed outright)."""
+import os
+import signal
+import time
+
+import pytest
+from test_cli_traps import LF, _start
+
+from rmfac.workers import process_pool, stop_pool
+
+
+def _children(pid):
+    """The pids of the direct children of ``pid`` (from /proc)."""
+    out = []
+    for name in os.listdir("/proc"):
+        if name.isdigit():
+            try:
+                with open(f"/proc/{name}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(name))
+    return out
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _wait_gone(pids, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and any(_alive(p) for p in pids):
+        time.sleep(0.05)
+    return [p for p in pids if _alive(p)]
+
+
+def _sleep(s):
+    time.sleep(s)
+    return s
+
+
+def test_stop_pool_terminates_running_workers_at_once():
+    ex = process_pool(2)
+    futures = [ex.submit(_sleep, 30) for _ in range(4)]
+    time.sleep(2.0)                                 # the workers are up and busy
+    pids = list(ex._processes)                      # the pool's workers (not the resource tracker)
+    assert len(pids) == 2 and set(pids) <= set(_children(os.getpid()))
+    t = time.monotonic()
+    stop_pool(ex, wait=False)
+    assert _wait_gone(pids, 5) == []
+    assert time.monotonic() - t < 5
+    assert all(f.cancelled() or f.done() for f in futures[2:])
+
+
+def _sweep(tmp_path):
+    out = tmp_path / "sw.csv"
+    args = ["sweep", LF, "--grid", "eta=0.02:0.3:48", "--steps", "1500", "--seeds", "4", "--workers", "2",
+            "--out", str(out)]
+    return _start(args, tmp_path, marker="sweep")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sweep_with_workers_stops_within_2_s(tmp_path, sig, status):
+    proc, lines, seen = _sweep(tmp_path)
+    assert seen.wait(240), "the sweep did not start"
+    time.sleep(3.0)                                 # workers started and computing
+    workers = _children(proc.pid)
+    assert workers, "no worker processes"
+    t = time.monotonic()
+    proc.send_signal(sig)
+    rc = proc.wait(30)
+    took = time.monotonic() - t
+    text = "".join(lines)
+    assert rc == status, text
+    assert took < 2.0, f"took {took:.2f} s to stop"
+    assert "Traceback" not in text and text.strip().splitlines()[-1].strip().endswith("rmfac: interrupted")
+    assert _wait_gone(workers, 5) == []
+    assert not [f for f in os.listdir(tmp_path) if f.endswith((".csv", ".json"))]
+
+
+@pytest.mark.slow
+def test_workers_die_with_a_killed_parent(tmp_path):
+    proc, lines, seen = _sweep(tmp_path)
+    assert seen.wait(240), "the sweep did not start"
+    time.sleep(3.0)
+    workers = _children(proc.pid)
+    assert workers
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    assert _wait_gone(workers, 5) == []
