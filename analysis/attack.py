@@ -196,14 +196,46 @@ class DosBudget:
             s("max_intervals", int(m))
 
     def describe(self) -> dict:
-        """A JSON-able dict of the fields (None where omitted)."""
+        """A JSON-able dict of the fields (None where omitted).
+
+        Returns
+        -------
+        dict
+            ``agents``, ``components`` ("all" or lists), ``kappa``, ``tau_d``, ``xi0``,
+            ``t_a``, ``max_intervals``.
+
+        Examples
+        --------
+        >>> DosBudget(agents=[1, 0], xi0=10, t_a=10).describe()
+        {'agents': [0, 1], 'components': 'all', 'kappa': None, 'tau_d': None, 'xi0': 10.0, 't_a': 10.0, \
+'max_intervals': None}
+        """
         d = dataclasses.asdict(self)
         for k in ("agents", "components"):
             d[k] = d[k] if d[k] == "all" else list(d[k])
         return d
 
     def single_interval_length(self, steps):
-        """The longest single jammed interval inside the duration bound (``steps`` without one)."""
+        """The longest single jammed interval inside the duration bound (``steps`` without one).
+
+        Parameters
+        ----------
+        steps : int
+            The horizon T (the result is at most T).
+
+        Returns
+        -------
+        int
+            floor(Xi0 / (1 - 1/T_a)) (up to :data:`TOL`), at most ``steps``; ``steps``
+            without a duration bound or with T_a <= 1.
+
+        Examples
+        --------
+        >>> DosBudget(xi0=10).single_interval_length(100), DosBudget(xi0=10, t_a=10).single_interval_length(100)
+        (10, 11)
+        >>> DosBudget(kappa=1).single_interval_length(100)
+        100
+        """
         if self.xi0 is None or self.t_a <= 1:
             return int(steps)
         return int(min(steps, math.floor((self.xi0 + TOL) / (1.0 - 1.0 / self.t_a))))
@@ -281,13 +313,20 @@ class AttackBudget:
         Parameters
         ----------
         scenario : rmfac.Scenario
+            The scenario whose attack is measured.
         tau_d, t_a : float > 0 or inf
+            The rates of the frequency and duration bounds.
         max_intervals : int, optional
             Also bound the number of intervals (default: no bound).
         fdi_rate : bool
             Also bound the rate by the run's largest |delta(k) - delta(k-1)| (as a).
         per_component : bool
             One bound per component (default False: the largest over components for all).
+
+        Returns
+        -------
+        AttackBudget
+            One DoS group of every channel (none without jamming), the measured FDI bounds.
 
         Examples
         --------
@@ -319,11 +358,42 @@ class AttackBudget:
         return cls(dos=dos, fdi_amplitude=vec(amp), fdi_rate=vec(rate) if fdi_rate else None, fdi_agents=agents)
 
     def replace(self, **changes) -> "AttackBudget":
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes
+            New values of ``dos``, ``fdi_amplitude``, ``fdi_rate`` or ``fdi_agents``.
+
+        Returns
+        -------
+        AttackBudget
+
+        Examples
+        --------
+        >>> b = AttackBudget(fdi_amplitude=0.1, fdi_agents=[0])
+        >>> c = b.replace(fdi_amplitude=[0.3, 0.2])
+        >>> c.fdi_amplitude, c.fdi_agents, b.fdi_amplitude
+        ((0.3, 0.2), (0,), 0.1)
+        """
         return dataclasses.replace(self, **changes)
 
     def describe(self) -> dict:
-        """A JSON-able dict of the budget."""
+        """A JSON-able dict of the budget.
+
+        Returns
+        -------
+        dict
+            ``dos`` (a list of :meth:`DosBudget.describe`), ``fdi_amplitude``, ``fdi_rate``
+            and ``fdi_agents`` (tuples as lists).
+
+        Examples
+        --------
+        >>> AttackBudget(dos={"kappa": 1}, fdi_amplitude=[0.5, 0.2], fdi_agents=[2]).describe()["fdi_agents"]
+        [2]
+        >>> AttackBudget().describe()
+        {'dos': [], 'fdi_amplitude': 0.0, 'fdi_rate': None, 'fdi_agents': 'all'}
+        """
         plain = lambda v: list(v) if isinstance(v, tuple) else v  # noqa: E731
         return {"dos": [g.describe() for g in self.dos], "fdi_amplitude": plain(self.fdi_amplitude),
                 "fdi_rate": plain(self.fdi_rate), "fdi_agents": plain(self.fdi_agents)}
@@ -331,9 +401,32 @@ class AttackBudget:
     # ------------------------------------------------------------------ resolved for a run's sizes
 
     def resolved(self, n_agents, n):
-        """The budget for N agents and n components: a dict with ``groups`` (list of (agents,
-        components, DosBudget)), ``amplitude`` (n,), ``rate`` (n,) or None and ``agents`` (list).
-        ValueError for indices out of range or overlapping groups."""
+        """The budget for a run's sizes, with every "all" and per-component bound resolved.
+
+        Parameters
+        ----------
+        n_agents : int
+            N.
+        n : int
+            The number of components.
+
+        Returns
+        -------
+        dict
+            ``groups`` (list of (agents, components, DosBudget), empty groups left out),
+            ``amplitude`` (ndarray (n,)), ``rate`` (ndarray (n,) or None) and ``agents`` (list).
+
+        Raises
+        ------
+        ValueError
+            Indices out of range or overlapping groups.
+
+        Examples
+        --------
+        >>> r = AttackBudget(dos=[{"agents": [0], "kappa": 1}], fdi_amplitude=0.5, fdi_agents=[1]).resolved(3, 2)
+        >>> [(g[0], g[1]) for g in r["groups"]], r["amplitude"].tolist(), r["rate"], r["agents"]
+        ([([0], [0, 1])], [0.5, 0.5], None, [1])
+        """
         groups, seen = [], np.zeros((n_agents, n), dtype=bool)
         for j, g in enumerate(self.dos):
             ag = _resolve(g.agents, n_agents, f"dos[{j}].agents")
@@ -422,7 +515,26 @@ class AttackBudget:
         return out
 
     def check_scenario(self, scenario) -> dict:
-        """:meth:`check` of a scenario's attack (its DoS flags and the delta of one run)."""
+        """:meth:`check` of a scenario's attack (its DoS flags and the delta of one run).
+
+        Parameters
+        ----------
+        scenario : rmfac.Scenario
+            Run once on the batched engine.
+
+        Returns
+        -------
+        dict
+            As :meth:`check`.
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100, attacks="fdi")
+        >>> c = AttackBudget(fdi_amplitude=0.2).check_scenario(sc)      # the paper's FDI reaches 0.945
+        >>> c["ok"], round(c["max_abs_delta"][0], 3), c["jammed_outside"]
+        (False, 0.945, 0)
+        """
         return self.check(*_run_arrays(scenario))
 
 
@@ -1141,9 +1253,9 @@ def _cmaes(space, budget, ev, evaluations, seed, population, sigma0, deadline, o
 
 @dataclass
 class AttackResult:
-    """The outcome of :func:`worst_attack`.
+    """The outcome of :func:`worst_attack` (which builds it; the parameters are its attributes).
 
-    Attributes
+    Parameters
     ----------
     best_value : float
         The worst objective value found (+inf: the run diverged).
@@ -1165,6 +1277,14 @@ class AttackResult:
     comparisons : dict
         ``own_value`` (the scenario's own attack), ``clean_value`` (no attack) and, with
         ``compare``, ``random_value`` (random search at the same number of evaluations).
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    >>> res = worst_attack(sc, AttackBudget(fdi_amplitude=0.1), evaluations=4, optimizer="random", compare=False)
+    >>> res.budget_check["ok"], res.scenario.steps, res.toml.splitlines()[0], sorted(res.history)
+    (True, 60, 'steps = 60', ['random'])
     """
 
     best_value: float
@@ -1178,14 +1298,50 @@ class AttackResult:
     comparisons: dict = field(default_factory=dict)
 
     def save(self, path):
-        """Write the worst scenario's TOML file atomically; returns the path."""
+        """Write the worst scenario's TOML file atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.toml`` file to write.
+
+        Returns
+        -------
+        str or os.PathLike
+            ``path``.
+
+        Examples
+        --------
+        >>> import os, tempfile, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+        >>> res = worst_attack(sc, AttackBudget(fdi_amplitude=0.1), evaluations=4, optimizer="random", compare=False)
+        >>> path = res.save(os.path.join(tempfile.mkdtemp(), "worst.toml"))
+        >>> rmfac.load_scenario(path).to_dict() == res.scenario.to_dict()
+        True
+        """
         from rmfac.files import write_atomic
 
         write_atomic(path, self.toml)
         return path
 
     def summary(self) -> dict:
-        """A JSON-able summary (values, comparisons, budget check, settings; no history)."""
+        """A JSON-able summary (values, comparisons, budget check, settings; no history).
+
+        Returns
+        -------
+        dict
+            ``best_value``, ``comparisons``, ``budget_check`` and ``settings``, with
+            non-finite numbers as None and numpy values as Python ones.
+
+        Examples
+        --------
+        >>> import json, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+        >>> res = worst_attack(sc, AttackBudget(fdi_amplitude=0.1), evaluations=4, optimizer="random", compare=False)
+        >>> s = res.summary()
+        >>> sorted(s), s["best_value"] == res.best_value, json.loads(json.dumps(s)) == s
+        (['best_value', 'budget_check', 'comparisons', 'settings'], True, True)
+        """
         return _jsonable({"best_value": self.best_value, "comparisons": self.comparisons,
                           "budget_check": self.budget_check, "settings": self.settings})
 
@@ -1266,6 +1422,25 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
     Returns
     -------
     AttackResult
+        The worst attack found, replayable, with its budget check and the comparisons.
+
+    Raises
+    ------
+    TypeError
+        ``scenario`` or ``budget`` of the wrong type.
+    ValueError
+        An unknown objective or optimiser, or a count out of range.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    >>> res = worst_attack(sc, AttackBudget(dos=DosBudget(kappa=1, xi0=5), fdi_amplitude=0.1), evaluations=8,
+    ...                    optimizer="random", seed=1, compare=False)
+    >>> res.budget_check["ok"], res.best_value >= res.comparisons["clean_value"]
+    (True, True)
+    >>> res.settings["evaluations"], res.settings["optimizer"]
+    (8, 'random')
     """
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
@@ -1377,6 +1552,35 @@ def constant_bias_baseline(scenario, budget, objective="tail_max_xi", executor=N
     """Every sign pattern of a constant bias +-a_c per attacked agent and component, at full
     amplitude for the whole run, each with the scenario's own DoS; batch-evaluated.
 
+    Parameters
+    ----------
+    scenario : rmfac.Scenario
+        Its FDI is replaced by each pattern (its DoS is kept).
+    budget : AttackBudget
+        The amplitudes a_c and attacked agents (its DoS groups are not used).
+    objective : str
+        The metric maximised, as for :func:`worst_attack`.
+    executor : optional
+        As for :func:`worst_attack`.
+    tasks : int, optional
+        Parts per batch on an executor.
+    chunk_size : int, optional
+        Passed to :func:`rmfac.simulate_batch`.
+    max_patterns : int
+        Refuse budgets with more than this many sign patterns (default 65536, i.e. 16 channels).
+    progress : callable(done, total), optional
+        Called with the number of patterns evaluated.
+
+    Returns
+    -------
+    BaselineResult
+        The worst pattern, its scenario and the value of every pattern.
+
+    Raises
+    ------
+    ValueError
+        An unknown objective, or more than ``max_patterns`` patterns.
+
     Examples
     --------
     >>> import rmfac
@@ -1438,7 +1642,18 @@ class _ConstantAttack:
 
 def compare_schemes(scenario, budget, schemes=SCHEMES, **kwargs) -> dict:
     """:func:`worst_attack` of the same budget for each scheme (the scenario with its controller's
-    ``scheme`` replaced); ``kwargs`` go to :func:`worst_attack`.
+    ``scheme`` replaced).
+
+    Parameters
+    ----------
+    scenario : rmfac.Scenario
+        The base scenario (its own scheme is run as it is).
+    budget : AttackBudget
+        The budget searched for every scheme.
+    schemes : sequence of str
+        Names among :data:`SCHEMES` (default all three).
+    **kwargs
+        Passed to :func:`worst_attack`.
 
     Returns
     -------
@@ -1510,6 +1725,11 @@ def robustness_curve(scenario, budget, sizes, schemes=SCHEMES, vary="fdi_amplitu
         Called after each (scheme, size) with the number of searches done.
     **kwargs
         Passed to :func:`worst_attack` (default ``compare=False`` here).
+
+    Returns
+    -------
+    RobustnessCurve
+        ``values[scheme][j]``: the worst value found at ``sizes[j]``.
 
     Examples
     --------

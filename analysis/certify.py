@@ -49,7 +49,20 @@ def _f(x):
 
 
 class Certificate:
-    """The outcome of :func:`certify`.
+    """The outcome of :func:`certify` (built by it; the verdict follows from the conditions).
+
+    Parameters
+    ----------
+    conditions : list of dict
+        One entry per check and agent (fields below).
+    figures : dict
+        The numbers behind the conditions.
+    notes : list of str
+        Where the computed figures and the paper's argument differ.
+    settings : dict
+        ``margin``, ``window``, ``tau_d``, ``t_a``.
+    meta : dict
+        The result's meta (scenario, version, engine).
 
     Attributes
     ----------
@@ -67,6 +80,16 @@ class Certificate:
         The numbers behind the conditions (observer map, gain box, DoS constants, bounds, ...).
     notes : list of str
         Where the computed figures and the paper's argument differ.
+
+    Examples
+    --------
+    >>> c = Certificate([{"key": "run_finite", "name": "run stays finite", "required": True, "agent": None,
+    ...                   "holds": True, "margin": None, "worst_step": None, "detail": ""},
+    ...                  {"key": "dos_duration", "name": "DoS duration (Assumption 7)", "required": True,
+    ...                   "agent": 1, "holds": False, "margin": None, "worst_step": None, "detail": ""}],
+    ...                 figures={}, notes=[], settings={}, meta={})
+    >>> c.verdict, c.failing
+    ('not certified', ['DoS duration (Assumption 7) (agent 2)'])
     """
 
     def __init__(self, conditions, figures, notes, settings, meta):
@@ -80,14 +103,51 @@ class Certificate:
         self.verdict = CERTIFIED if not self.failing else NOT_CERTIFIED
 
     def holds(self, key, agent=None):
-        """Whether check ``key`` (a key of :data:`analysis.verdicts.CHECKS` or its display name) holds,
-        for agent index ``agent`` (every agent when None)."""
+        """Whether a check holds.
+
+        Parameters
+        ----------
+        key : str
+            A key of :data:`analysis.verdicts.CHECKS` (``"gamma_contracts"``) or its display name.
+        agent : int, optional
+            Agent index 0..N-1; None: every agent (and the global checks).
+
+        Returns
+        -------
+        bool
+
+        Raises
+        ------
+        KeyError
+            No condition with that key or name in this certificate.
+
+        Examples
+        --------
+        >>> c = Certificate([{"key": "run_finite", "name": "run stays finite", "required": True, "agent": None,
+        ...                   "holds": True, "margin": None, "worst_step": None, "detail": ""}], {}, [], {}, {})
+        >>> c.holds("run_finite"), c.holds("run stays finite")
+        (True, True)
+        """
         rows = [c for c in self.conditions if key in (c["key"], c["name"]) and (agent is None or c["agent"] == agent)]
         if not rows:
             raise KeyError(f"key: no condition {key!r} (have {sorted({c['key'] for c in self.conditions})})")
         return all(c["holds"] for c in rows)
 
     def to_json(self) -> dict:
+        """The certificate file's content (schema ``rmfac.certificate/1``; plain JSON types).
+
+        Returns
+        -------
+        dict
+
+        Examples
+        --------
+        >>> import json
+        >>> c = Certificate([], {}, ["a note"], {"margin": 0.01}, {"engine": "batch"})
+        >>> d = json.loads(json.dumps(c.to_json()))
+        >>> d["schema"], d["verdict"], d["engine"]
+        ('rmfac.certificate/1', 'certified', 'batch')
+        """
         return {"schema": SCHEMA, "verdict": self.verdict, "failing": self.failing, "settings": self.settings,
                 "conditions": self.conditions, "figures": self.figures, "notes": self.notes,
                 "scenario": self.meta.get("scenario"), "rmfac_version": self.meta.get("version"),
@@ -97,7 +157,25 @@ class Certificate:
         """A text table within ``width`` columns: one row per check (required or diagnostic), whether it
         holds (``yes`` / ``NO`` for a global check, ``holding agents / N`` per agent), the smallest
         margin and where it occurs (agent 1..N, step k); then the verdict, the failing conditions and
-        the notes, wrapped."""
+        the notes, wrapped.
+
+        Parameters
+        ----------
+        width : int
+            Wrap the verdict, failures and notes at this many columns (the rows of the table fit 100).
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> c = Certificate([{"key": "gamma_contracts", "name": "gamma contraction along the run (eq21)",
+        ...                   "required": True, "agent": a, "holds": a == 0, "margin": 0.05 - 0.1 * a,
+        ...                   "worst_step": 7, "detail": ""} for a in range(2)], {}, [], {}, {})
+        >>> print(c.table().splitlines()[2])
+        gamma contraction along the run (eq21)  required    NO 1/2      -0.05  agent 2, k = 7
+        """
         import textwrap
 
         keys = list(dict.fromkeys(c["key"] for c in self.conditions))
@@ -152,6 +230,23 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     Returns
     -------
     Certificate
+        ``verdict`` is ``"certified"`` only when every required check of
+        :data:`analysis.verdicts.REQUIRED` holds for every agent.
+
+    Raises
+    ------
+    TypeError, ValueError
+        A bad argument (named in the message), or a result of another scheme than ``resilient``.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=200))
+    >>> cert = certify(res, margin=0.01)
+    >>> cert.holds("observer_map_contracts"), cert.holds("dos_duration", agent=0)
+    (True, False)
+    >>> cert.verdict
+    'not certified'
     """
     from rmfac.results import Result
 

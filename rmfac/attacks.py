@@ -279,6 +279,11 @@ def _memory_error(fdi):
 class FDI:
     """The base class of FDI models, and the ``none`` model itself (delta = 0).
 
+    Subclasses implement ``_delta(k, i, y)`` (memoryless models, y of shape
+    (..., n), without masks or gain) or the memory methods. A user subclass
+    that only overrides ``__call__(k, y)`` (the old API) keeps working
+    through ``__call__``, ``for_agent`` and ``runner`` (it cannot be compiled).
+
     Parameters
     ----------
     agents : "all" or list of int, keyword-only
@@ -291,11 +296,6 @@ class FDI:
     key : str, keyword-only
         The TOML key named by error messages (default ``"attack.fdi"``; the
         parser gives ``"attack.fdi[j]"`` to the entries of a list).
-
-    Subclasses implement ``_delta(k, i, y)`` (memoryless models, y of shape
-    (..., n), without masks or gain) or the memory methods. A user subclass
-    that only overrides ``__call__(k, y)`` (the old API) keeps working
-    through ``__call__``, ``for_agent`` and ``runner`` (it cannot be compiled).
 
     Examples
     --------
@@ -344,7 +344,26 @@ class FDI:
         return self.agents == "all" or i in self.agents
 
     def active(self, k, i):
-        """Whether the entry attacks agent ``i`` at step ``k``."""
+        """Whether the entry attacks agent ``i`` at step ``k``.
+
+        Parameters
+        ----------
+        k : int
+            The step (an integral float is accepted, as python-control passes t).
+        i : int
+            The agent.
+
+        Returns
+        -------
+        bool
+            ``i`` is among ``agents`` and k lies in a ``during`` window.
+
+        Examples
+        --------
+        >>> f = BiasFDI(1.0, agents=[1], during=[[2, 4]])
+        >>> f.active(2, 1), f.active(4, 1), f.active(2, 0)
+        (True, False, False)
+        """
         return self._agent_on(i) and self._window(_step(k)) is not None
 
     def _window_starts(self, steps):
@@ -360,7 +379,28 @@ class FDI:
         return ag
 
     def mask(self, steps, n_agents):
-        """(T, N) bool: where the entry is active."""
+        """Where the entry is active, for a whole run.
+
+        Parameters
+        ----------
+        steps : int
+            T.
+        n_agents : int
+            N.
+
+        Returns
+        -------
+        ndarray of bool, shape (T, N)
+            ``mask[k, i]`` = :meth:`active` (k, i).
+
+        Examples
+        --------
+        >>> BiasFDI(1.0, agents=[0], during=[[1, 3]]).mask(4, 2).astype(int)
+        array([[0, 0],
+               [1, 0],
+               [1, 0],
+               [0, 0]])
+        """
         return (self._window_starts(steps) >= 0)[:, None] & self._agent_mask(n_agents)[None, :]
 
     # ------------------------------------------------------------------ the model core
@@ -377,10 +417,33 @@ class FDI:
     # ------------------------------------------------------------------ validation
 
     def validate(self, steps, n_agents, n):
-        """Check the entry against the run's sizes; ScenarioError naming the key.
+        """Check the entry against the run's sizes.
 
         Also records the sizes (the ``noise`` model needs the number of agents
         for :meth:`delta_agent`).
+
+        Parameters
+        ----------
+        steps : int
+            T >= 1.
+        n_agents : int
+            N >= 1.
+        n : int
+            The number of output components, >= 1.
+
+        Raises
+        ------
+        ScenarioError
+            An agent index out of range, a parameter with the wrong number of
+            components, ... (naming the entry's key).
+
+        Examples
+        --------
+        >>> BiasFDI([1.0, 2.0]).validate(steps=10, n_agents=2, n=2)
+        >>> BiasFDI([1.0, 2.0], agents=[3]).validate(steps=10, n_agents=2, n=2)
+        Traceback (most recent call last):
+        ...
+        rmfac.errors.ScenarioError: attack.fdi.agents: indices [3] out of range (expected 0..1)
         """
         steps, n_agents, n = _check_dims(steps, n_agents, n)
         _index_list(self.agents, n_agents, f"{self.key}.agents")
@@ -396,23 +459,111 @@ class FDI:
     # ------------------------------------------------------------------ the memory interface
 
     def memory_size(self, n):
-        """Size of the per-agent memory (0 for memoryless models)."""
+        """Size of the per-agent memory (0 for memoryless models).
+
+        Parameters
+        ----------
+        n : int
+            The number of output components.
+
+        Returns
+        -------
+        int
+
+        Examples
+        --------
+        >>> BiasFDI(1.0).memory_size(2), ReplayFDI(record=[0, 3]).memory_size(2)   # 3 steps of 2 numbers
+        (0, 6)
+        """
         return 0
 
     @property
     def has_memory(self):
+        """Whether the model keeps a per-agent memory (then ``fdi(k, y)`` refuses; use :meth:`runner`).
+
+        Examples
+        --------
+        >>> BiasFDI(1.0).has_memory, ReplayFDI(record=[0, 3]).has_memory
+        (False, True)
+        """
         return self.memory_size(1) > 0
 
     def initial_memory(self, n):
-        """The per-agent memory before step 0, shape (memory_size(n),)."""
+        """The per-agent memory before step 0.
+
+        Parameters
+        ----------
+        n : int
+            The number of output components.
+
+        Returns
+        -------
+        ndarray, shape (memory_size(n),)
+            Zeros (for every built-in model).
+
+        Examples
+        --------
+        >>> ReplayFDI(record=[0, 2]).initial_memory(1), BiasFDI(1.0).initial_memory(3).shape
+        (array([0., 0.]), (0,))
+        """
         return np.zeros(self.memory_size(n))
 
     def record(self, k, i, y, mem):
-        """The memory after step ``k`` of agent ``i`` with true output ``y`` (n,) (a new array)."""
+        """The memory after step ``k`` of agent ``i`` (pure: ``mem`` is not modified).
+
+        Parameters
+        ----------
+        k : int
+            The step.
+        i : int
+            The agent.
+        y : array_like, shape (n,)
+            Agent i's true output y_i(k).
+        mem : array_like, shape (memory_size(n),)
+            The agent's memory before step k.
+
+        Returns
+        -------
+        ndarray, shape (memory_size(n),)
+            A new array (a copy of ``mem`` for memoryless models).
+
+        Examples
+        --------
+        >>> f = ReplayFDI(record=[0, 2])
+        >>> mem = f.record(0, 0, [3.0], f.initial_memory(1))
+        >>> f.record(1, 0, [4.0], mem), f.record(2, 0, [5.0], mem)     # k = 2 is not recorded
+        (array([3., 4.]), array([3., 0.]))
+        """
         return np.array(mem, dtype=float)
 
     def delta_agent(self, k, i, y, mem):
-        """delta_i(k) (n,) from agent ``i``'s true output ``y`` (n,) and memory ``mem`` (pure)."""
+        """delta_i(k) of one agent (pure).
+
+        Parameters
+        ----------
+        k : int
+            The step.
+        i : int
+            The agent.
+        y : array_like, shape (n,)
+            Agent i's true output y_i(k).
+        mem : array_like, shape (memory_size(n),)
+            The agent's memory before step k (``initial_memory`` at k = 0).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+            The injected signal, masks and gain applied (zeros where inactive).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> BiasFDI([0.5, 1.0], gain=2.0).delta_agent(0, 0, np.zeros(2), np.zeros(0))
+        array([1., 2.])
+        >>> f = ReplayFDI(record=[0, 1])                 # replays y(0) = 3 from k = 1
+        >>> f.delta_agent(1, 0, [10.0], [3.0])
+        array([-7.])
+        """
         y = np.asarray(y, dtype=float)
         k = _step(k)
         if not self.active(k, i):
@@ -437,7 +588,30 @@ class FDI:
         return out
 
     def for_agent(self, i):
-        """delta_i(k, y_i) for agent ``i`` alone (y_i of shape (n,)), memoryless models."""
+        """delta_i(k, y_i) for agent ``i`` alone (memoryless models).
+
+        Parameters
+        ----------
+        i : int
+            The agent.
+
+        Returns
+        -------
+        callable
+            ``f(k, y_i) -> delta_i (n,)`` for y_i of shape (n,).
+
+        Raises
+        ------
+        TypeError
+            The model has memory (use :meth:`runner`).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> f = BiasFDI(0.5, agents=[1]).for_agent(1)
+        >>> f(0, np.zeros(2)), BiasFDI(0.5, agents=[1]).for_agent(0)(0, np.zeros(2))
+        (array([0.5, 0.5]), array([0., 0.]))
+        """
         if self.has_memory:
             raise _memory_error(self)
         if _is_legacy(self):
@@ -446,22 +620,99 @@ class FDI:
         return lambda k, yi: self.delta_agent(k, i, yi, empty)
 
     def runner(self, steps, n_agents, n):
-        """A fresh :class:`FdiRunner`: ``r(k, y) -> delta (N, n)``, called once per step k = 0..T-1."""
+        """A fresh stateful runner of the FDI for one run (validates the sizes first).
+
+        Parameters
+        ----------
+        steps : int
+            T.
+        n_agents : int
+            N.
+        n : int
+            The number of output components.
+
+        Returns
+        -------
+        FdiRunner
+            ``r(k, y) -> delta (N, n)``, to be called once per step k = 0..T-1 in order
+            with the true outputs y (N, n).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> r = ReplayFDI(record=[0, 1]).runner(steps=3, n_agents=1, n=1)
+        >>> [float(r(k, np.array([[k + 1.0]]))[0, 0]) for k in range(3)]    # replays y(0) = 1
+        [0.0, -1.0, -2.0]
+        """
         self.validate(steps, n_agents, n)
         return FdiRunner(self, steps, n_agents, n)
 
     # ------------------------------------------------------------------ composition and variants
 
     def leaves(self):
-        """The entries of the FDI (itself for one model)."""
+        """The entries of the FDI (itself for one model).
+
+        Returns
+        -------
+        list of FDI
+            The models that add up (nested sums flattened).
+
+        Examples
+        --------
+        >>> [f.name for f in FDISum([BiasFDI(1.0), FDISum([RampFDI(0.1)])]).leaves()]
+        ['bias', 'ramp']
+        >>> BiasFDI(1.0).leaves()
+        [BiasFDI(agents='all', during=None, gain=1.0, value=1.0)]
+        """
         return [self]
 
     def with_paper_phase(self, phase):
-        """A copy with the phase of every ``paper`` entry replaced (self when there is none)."""
+        """A copy with the phase of every ``paper`` entry replaced (self when there is none).
+
+        Parameters
+        ----------
+        phase : float
+            The new phase, in steps (k is replaced by k + phase in the paper's signal).
+
+        Returns
+        -------
+        FDI
+
+        Examples
+        --------
+        >>> PaperFDI(period=200).with_paper_phase(7).phase
+        7.0
+        >>> f = BiasFDI(1.0)
+        >>> f.with_paper_phase(7) is f
+        True
+        """
         return self
 
     def scaled(self, factor):
-        """The FDI with delta multiplied by ``factor`` (every entry's ``gain`` times ``factor``)."""
+        """The FDI with delta multiplied by ``factor`` (every entry's ``gain`` times ``factor``).
+
+        Parameters
+        ----------
+        factor : float
+            The multiplier; 1 returns the FDI itself.
+
+        Returns
+        -------
+        FDI
+            A new model (of the same type).
+
+        Raises
+        ------
+        TypeError
+            An FDI that cannot be rebuilt (a user subclass of the old API).
+
+        Examples
+        --------
+        >>> BiasFDI(1.0, gain=2.0).scaled(0.5).gain
+        1.0
+        >>> [e.gain for e in FDISum([BiasFDI(1.0), RampFDI(0.1, gain=3.0)]).scaled(2).entries]
+        [2.0, 6.0]
+        """
         factor = _number(factor, "fdi: factor")
         if factor == 1.0 or type(self) is FDI:
             return self
@@ -478,7 +729,22 @@ class FDI:
         return {p: _plain(getattr(self, p)) for p in self._params if getattr(self, p) is not None}
 
     def describe(self):
-        """The entry as a TOML-shaped dict (:func:`fdi_from_toml` rebuilds it)."""
+        """The entry as a TOML-shaped dict (:func:`fdi_from_toml` rebuilds it).
+
+        Returns
+        -------
+        dict or list of dict
+            ``{"model": name, parameter: value, ...}`` with ``agents``, ``during`` and
+            ``gain`` only when not the defaults; a sum gives the list of its entries'
+            dicts; a callable ``{"model": "callable"}`` (which has no TOML form).
+
+        Examples
+        --------
+        >>> BiasFDI([1.0, 2.0], agents=[0], gain=0.5).describe()
+        {'model': 'bias', 'value': [1.0, 2.0], 'agents': [0], 'gain': 0.5}
+        >>> fdi_from_toml(RampFDI(0.1, during=[[5, 9]]).describe()) == RampFDI(0.1, during=[[5, 9]])
+        True
+        """
         d = {"model": self.name}
         d.update(self._describe_params())
         if self.agents != "all":
@@ -490,7 +756,30 @@ class FDI:
         return d
 
     def compile(self, steps, n_agents, n):
-        """An :class:`FdiProgram` for :func:`fdi_program_delta`, or None (callables cannot be compiled)."""
+        """The FDI compiled to plain arrays for :func:`fdi_program_delta` (validates the sizes first).
+
+        Parameters
+        ----------
+        steps : int
+            T.
+        n_agents : int
+            N.
+        n : int
+            The number of output components.
+
+        Returns
+        -------
+        FdiProgram or None
+            None for models that cannot be compiled (callables, old-API subclasses).
+
+        Examples
+        --------
+        >>> prog = FDISum([BiasFDI(0.5), ScalingFDI(2.0, agents=[1])]).compile(steps=3, n_agents=2, n=1)
+        >>> prog.add[:, :, 0].tolist(), prog.scale[0, :, 0].tolist()
+        ([[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]], [0.0, 2.0])
+        >>> print(FunctionFDI(lambda k, y: y).compile(3, 2, 1))
+        None
+        """
         self.validate(steps, n_agents, n)
         b = _ProgramBuilder(steps, n_agents, n)
         if not self._compile(b):
@@ -518,6 +807,22 @@ class PaperFDI(FDI):
     delta_2 = 0.5 cos(5 pi k/T) cos(y1) + 0.5 sin(2 pi k/T) sin(y1) cos(y2),
 
     with k replaced by k + ``phase`` (default 0; Monte Carlo runs draw random phases).
+
+    Parameters
+    ----------
+    period : float
+        T > 0 of the formulas, in steps (default 1500, the paper's horizon).
+    phase : float
+        The time shift, in steps (default 0).
+    agents : "all" or list of int, keyword-only
+        The attacked agents (default "all").
+    during : list of [k0, k1], keyword-only
+        Disjoint windows of steps k0 <= k < k1 when the entry is active
+        (default None: the whole run).
+    gain : float, keyword-only
+        Multiplies the entry's delta (default 1).
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.fdi"``).
 
     Examples
     --------
@@ -592,6 +897,20 @@ class _TimeFDI(FDI):
 class BiasFDI(_TimeFDI):
     """A constant bias: delta_c = value_c (one number or n numbers).
 
+    Parameters
+    ----------
+    value : float or list of float
+        value_c: one number for every component, or n numbers.
+    agents : "all" or list of int, keyword-only
+        The attacked agents (default "all").
+    during : list of [k0, k1], keyword-only
+        Disjoint windows of steps k0 <= k < k1 when the entry is active
+        (default None: the whole run).
+    gain : float, keyword-only
+        Multiplies the entry's delta (default 1).
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.fdi"``).
+
     Examples
     --------
     >>> import numpy as np
@@ -621,6 +940,20 @@ class BiasFDI(_TimeFDI):
 class RampFDI(_TimeFDI):
     """A ramp: delta_c(k) = slope_c (k - k0), k0 the start of the active ``during``
     window containing k (0 when ``during`` is omitted).
+
+    Parameters
+    ----------
+    slope : float or list of float
+        slope_c per step: one number for every component, or n numbers.
+    agents : "all" or list of int, keyword-only
+        The attacked agents (default "all").
+    during : list of [k0, k1], keyword-only
+        Disjoint windows of steps k0 <= k < k1 when the entry is active
+        (default None: the whole run).
+    gain : float, keyword-only
+        Multiplies the entry's delta (default 1).
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.fdi"``).
 
     Examples
     --------
@@ -657,6 +990,24 @@ class SineFDI(_TimeFDI):
 
     ``amplitude`` and ``period`` (> 0) are required, ``phase`` (radians)
     defaults to 0; each is one number or n numbers.
+
+    Parameters
+    ----------
+    amplitude : float or list of float
+        amplitude_c.
+    period : float or list of float
+        period_c > 0, in steps.
+    phase : float or list of float
+        phase_c in radians (default 0).
+    agents : "all" or list of int, keyword-only
+        The attacked agents (default "all").
+    during : list of [k0, k1], keyword-only
+        Disjoint windows of steps k0 <= k < k1 when the entry is active
+        (default None: the whole run).
+    gain : float, keyword-only
+        Multiplies the entry's delta (default 1).
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.fdi"``).
 
     Examples
     --------
@@ -707,6 +1058,27 @@ class NoiseFDI(_TimeFDI):
     whatever agents and windows are selected (the mask is applied after
     drawing) and whatever T is (numpy fills the array in order, so a longer
     draw starts with the same values).
+
+    Parameters
+    ----------
+    distribution : {"uniform", "gaussian"}
+        The law of the draws (default "uniform").
+    bound : float or list of float, optional
+        a_c >= 0: required for "uniform" (U(-a_c, a_c)); for "gaussian" the
+        clipping bound (default None: no clipping).
+    std : float or list of float, optional
+        s_c >= 0, the standard deviation: required for "gaussian", refused for "uniform".
+    seed : int
+        >= 0, for ``numpy.random.default_rng`` (default 0).
+    agents : "all" or list of int, keyword-only
+        The attacked agents (default "all").
+    during : list of [k0, k1], keyword-only
+        Disjoint windows of steps k0 <= k < k1 when the entry is active
+        (default None: the whole run).
+    gain : float, keyword-only
+        Multiplies the entry's delta (default 1).
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.fdi"``).
 
     Examples
     --------
@@ -789,6 +1161,20 @@ class NoiseFDI(_TimeFDI):
 class ScalingFDI(FDI):
     """Scaling: y -> (1 + factor) y, i.e. delta_c = factor_c y_c.
 
+    Parameters
+    ----------
+    factor : float or list of float
+        factor_c: one number for every component, or n numbers.
+    agents : "all" or list of int, keyword-only
+        The attacked agents (default "all").
+    during : list of [k0, k1], keyword-only
+        Disjoint windows of steps k0 <= k < k1 when the entry is active
+        (default None: the whole run).
+    gain : float, keyword-only
+        Multiplies the entry's delta (default 1).
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.fdi"``).
+
     Examples
     --------
     >>> import numpy as np
@@ -832,6 +1218,20 @@ class ReplayFDI(FDI):
     window is the constructor's ``record`` and the attribute
     :attr:`recording` (``record`` is the memory interface's method).
 
+    Parameters
+    ----------
+    record : [k0, k1]
+        The recorded steps k0 <= k < k1 (integers 0 <= k0 < k1); required.
+    agents : "all" or list of int, keyword-only
+        The attacked agents (default "all").
+    during : list of [k0, k1], keyword-only
+        Disjoint windows of steps k0 <= k < k1 when the entry is active
+        (default None: ``[[k1, T]]``); each must start at k >= k1.
+    gain : float, keyword-only
+        Multiplies the entry's delta (default 1).
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.fdi"``).
+
     Examples
     --------
     >>> import numpy as np
@@ -864,7 +1264,13 @@ class ReplayFDI(FDI):
 
     @property
     def length(self):
-        """k1 - k0, the number of recorded steps."""
+        """k1 - k0, the number of recorded steps.
+
+        Examples
+        --------
+        >>> ReplayFDI(record=[10, 25]).length
+        15
+        """
         return self.recording[1] - self.recording[0]
 
     def _replace(self, **changes):
@@ -1027,7 +1433,15 @@ class FDISum(FDI):
     """The sum of FDI entries: delta = sum of the entries' deltas (each from the true y).
 
     The memory of an agent is the concatenation of the entries' memories.
-    ``entries`` may hold anything :func:`make_fdi` accepts.
+
+    Parameters
+    ----------
+    entries : list
+        The entries: anything :func:`make_fdi` accepts (FDI models, "paper", callables, ...).
+    agents, during, gain
+        Not taken by a sum (they must keep their defaults "all", None and 1): give them to its entries.
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.fdi"``).
 
     Examples
     --------
@@ -1436,7 +1850,30 @@ class _Dos:
                 _index_list(self.components, n, f"{key}.components"))
 
     def validate(self, n_agents, n, key=None):
-        """Check the agent and component indices (ScenarioError naming ``key``, default the block's)."""
+        """Check the agent and component indices against the run's sizes.
+
+        Parameters
+        ----------
+        n_agents : int
+            N.
+        n : int
+            The number of components.
+        key : str, optional
+            The TOML key named by error messages (default the block's ``key``).
+
+        Raises
+        ------
+        ScenarioError
+            An index out of range.
+
+        Examples
+        --------
+        >>> DosBlock([[0, 5]], agents=[0, 2]).validate(n_agents=3, n=2)
+        >>> DosBlock([[0, 5]], agents=[0, 2]).validate(n_agents=2, n=2, key="attack.dos[1]")
+        Traceback (most recent call last):
+        ...
+        rmfac.errors.ScenarioError: attack.dos[1].agents: indices [2] out of range (expected 0..1)
+        """
         self._channels(n_agents, n, key)
 
     def _jammed_steps(self, steps):
@@ -1444,7 +1881,28 @@ class _Dos:
         raise NotImplementedError
 
     def jammed(self, steps, n_agents, n):
-        """(T, N, n) bool: where the block jams."""
+        """Where the block jams, for a whole run.
+
+        Parameters
+        ----------
+        steps : int
+            T.
+        n_agents : int
+            N.
+        n : int
+            The number of components.
+
+        Returns
+        -------
+        ndarray of bool, shape (T, N, n)
+            True where agent i does not receive component c at step k.
+
+        Examples
+        --------
+        >>> m = PeriodicDos(period=3, on=1, agents=[1], components=[0]).jammed(4, n_agents=2, n=2)
+        >>> m.shape, m[:, 1, 0].tolist(), bool(m[:, 0].any() or m[:, :, 1].any())
+        ((4, 2, 2), [True, False, False, True], False)
+        """
         ag, co = self._channels(n_agents, n)
         m = np.zeros((steps, n_agents, n), dtype=bool)
         t = np.flatnonzero(self._jammed_steps(steps))
@@ -1453,6 +1911,21 @@ class _Dos:
         return m
 
     def describe(self):
+        """The block as a ``[[attack.dos]]`` table (:func:`dos_from_toml` rebuilds it).
+
+        Returns
+        -------
+        dict
+            ``model`` (omitted by :class:`DosBlock`, the default model), the model's
+            parameters, ``agents`` and ``components``.
+
+        Examples
+        --------
+        >>> PeriodicDos(period=10, on=2).describe()
+        {'model': 'periodic', 'period': 10, 'on': 2, 'offset': 0, 'agents': 'all', 'components': 'all'}
+        >>> DosBlock([[1, 4]], agents=[0]).describe()
+        {'intervals': [[1, 4]], 'agents': [0], 'components': 'all'}
+        """
         d = {"model": self.model}
         d.update({p: _plain(getattr(self, p)) for p in self._params})
         d.update(agents=self.agents, components=self.components)
@@ -1464,6 +1937,20 @@ class DosBlock(_Dos):
     """Jammed ``[start, stop)`` step intervals for some agents and components
     (the ``intervals`` model, the default of a ``[[attack.dos]]`` block).
 
+    Parameters
+    ----------
+    intervals : list of [start, stop]
+        Integer steps 0 <= start < stop; steps start <= k < stop are jammed
+        (intervals past the horizon are cut).
+    agents : "all" or list of int
+        The jammed agents (default "all").
+    components : "all" or list of int
+        The jammed components of their received errors (default "all").
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.dos"``).
+
+    Examples
+    --------
     >>> DosBlock([[2, 4]]).jammed(5, 1, 1)[:, 0, 0]
     array([False, False,  True,  True, False])
     """
@@ -1512,8 +1999,23 @@ class DosBlock(_Dos):
 class PeriodicDos(_Dos):
     """Periodic jamming: jammed for offset + j period <= k < offset + j period + on, j = 0, 1, ...
 
-    ``period`` >= 1, 0 <= ``on`` <= ``period`` and ``offset`` >= 0 are integers (steps).
+    Parameters
+    ----------
+    period : int
+        >= 1, in steps.
+    on : int
+        The jammed steps of each period, 0 <= on <= period.
+    offset : int
+        >= 0, the first jammed step (default 0).
+    agents : "all" or list of int, keyword-only
+        The jammed agents (default "all").
+    components : "all" or list of int, keyword-only
+        The jammed components of their received errors (default "all").
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.dos"``).
 
+    Examples
+    --------
     >>> PeriodicDos(period=4, on=1, offset=2).jammed(10, 1, 1)[:, 0, 0].astype(int)
     array([0, 0, 1, 0, 0, 0, 1, 0, 0, 0])
     """
@@ -1561,6 +2063,23 @@ class RandomDos(_Dos):
     received; one schedule shared by the selected agents and components
     (exactly the schedule of :func:`random_dos` with the same seed).
 
+    Parameters
+    ----------
+    mean_on : float
+        >= 1, the mean length of a jammed run (steps).
+    mean_off : float
+        >= 1, the mean length of a received run (steps).
+    seed : int
+        >= 0, for ``numpy.random.default_rng`` (default 0).
+    agents : "all" or list of int, keyword-only
+        The jammed agents (default "all").
+    components : "all" or list of int, keyword-only
+        The jammed components of their received errors (default "all").
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.dos"``).
+
+    Examples
+    --------
     >>> RandomDos(mean_on=5, mean_off=20, seed=1).intervals(100) == random_dos(100, 5, 20, seed=1).blocks[0].intervals
     True
     """
@@ -1583,7 +2102,25 @@ class RandomDos(_Dos):
         self._check_common()
 
     def intervals(self, steps):
-        """The jammed ``[start, stop)`` intervals of a run of ``steps`` steps."""
+        """The jammed ``[start, stop)`` intervals of a run of ``steps`` steps.
+
+        Parameters
+        ----------
+        steps : int
+            T (the last interval is cut at T).
+
+        Returns
+        -------
+        list of [start, stop]
+            Disjoint and increasing; the same for the same seed (a longer run
+            starts with the same intervals).
+
+        Examples
+        --------
+        >>> ivs = RandomDos(mean_on=5, mean_off=20, seed=1).intervals(300)
+        >>> all(0 < a < b <= 300 for a, b in ivs), all(b1 < a2 for (_, b1), (a2, _) in zip(ivs, ivs[1:]))
+        (True, True)
+        """
         return _random_intervals(steps, self.mean_on, self.mean_off, self.seed)
 
     def _jammed_steps(self, steps):
@@ -1615,6 +2152,23 @@ class MarkovDos(_Dos):
     jammed at k iff U[k] < ``p_jam``, and a channel jammed at k-1 is received
     at k iff U[k] < ``p_recover`` (U[k] of that channel; U[0] is unused).
 
+    Parameters
+    ----------
+    p_jam : float
+        In [0, 1]: the probability that a received channel is jammed at the next step.
+    p_recover : float
+        In [0, 1]: the probability that a jammed channel is received at the next step.
+    seed : int
+        >= 0, for ``numpy.random.default_rng`` (default 0).
+    agents : "all" or list of int, keyword-only
+        The jammed agents (default "all").
+    components : "all" or list of int, keyword-only
+        The jammed components of their received errors (default "all").
+    key : str, keyword-only
+        The TOML key named by error messages (default ``"attack.dos"``).
+
+    Examples
+    --------
     >>> MarkovDos(p_jam=1.0, p_recover=1.0).jammed(5, 1, 1)[:, 0, 0].astype(int)   # alternates
     array([0, 1, 0, 1, 0])
     """
@@ -1655,6 +2209,18 @@ _DOS_COMMON = ("model", "agents", "components")
 class DosSchedule:
     """A union of DoS blocks (an empty schedule jams nothing).
 
+    Parameters
+    ----------
+    blocks : list of DosBlock, PeriodicDos, RandomDos or MarkovDos
+        Default empty; a step is jammed if any block jams it.
+
+    Raises
+    ------
+    TypeError
+        An entry that is not a DoS block.
+
+    Examples
+    --------
     >>> s = DosSchedule([DosBlock([[0, 2]]), PeriodicDos(period=3, on=1)])
     >>> s.flags(6, 1, 1)[:, 0, 0]
     array([0., 0., 1., 0., 1., 1.])
@@ -1670,25 +2236,121 @@ class DosSchedule:
                             f", got {_brief(bad[0])}")
 
     def validate(self, n_agents: int, n: int, key: str | None = None) -> None:
-        """Check every block's indices (ScenarioError naming the block's key, or ``key`` when given)."""
+        """Check every block's indices against the run's sizes.
+
+        Parameters
+        ----------
+        n_agents : int
+            N.
+        n : int
+            The number of components.
+        key : str, optional
+            The key named by error messages (default each block's own).
+
+        Raises
+        ------
+        ScenarioError
+            An index out of range, naming the block.
+
+        Examples
+        --------
+        >>> DosSchedule([DosBlock([[0, 2]], components=[1])]).validate(n_agents=1, n=1)
+        Traceback (most recent call last):
+        ...
+        rmfac.errors.ScenarioError: attack.dos.components: indices [1] out of range (expected 0..0)
+        """
         for b in self.blocks:
             b.validate(n_agents, n, key)
 
     def jammed(self, steps: int, n_agents: int, n: int) -> np.ndarray:
-        """(steps, N, n) bool: jammed by any block."""
+        """Where any block jams, for a whole run.
+
+        Parameters
+        ----------
+        steps : int
+            T.
+        n_agents : int
+            N.
+        n : int
+            The number of components.
+
+        Returns
+        -------
+        ndarray of bool, shape (steps, N, n)
+
+        Examples
+        --------
+        >>> s = DosSchedule([DosBlock([[0, 1]], agents=[0]), DosBlock([[2, 3]], agents=[1])])
+        >>> s.jammed(3, 2, 1)[:, :, 0].tolist()
+        [[True, False], [False, False], [False, True]]
+        >>> bool(DosSchedule().jammed(3, 2, 1).any())
+        False
+        """
         m = np.zeros((steps, n_agents, n), dtype=bool)
         for b in self.blocks:
             m |= b.jammed(steps, n_agents, n)
         return m
 
     def flags(self, steps: int, n_agents: int, n: int) -> np.ndarray:
-        """h_i(k) as an array (steps, N, n) of 1.0 (received) and 0.0 (jammed)."""
+        """The DoS flags h_i(k) of the paper.
+
+        Parameters
+        ----------
+        steps : int
+            T.
+        n_agents : int
+            N.
+        n : int
+            The number of components.
+
+        Returns
+        -------
+        ndarray of float, shape (steps, N, n)
+            1.0 (received) and 0.0 (jammed): 1 - :meth:`jammed`.
+
+        Examples
+        --------
+        >>> DosSchedule([DosBlock([[1, 3]])]).flags(4, 1, 1)[:, 0, 0]
+        array([1., 0., 0., 1.])
+        """
         return np.where(self.jammed(steps, n_agents, n), 0.0, 1.0)
 
     def union(self, other: "DosSchedule") -> "DosSchedule":
+        """The schedule that jams where either schedule does.
+
+        Parameters
+        ----------
+        other : DosSchedule
+
+        Returns
+        -------
+        DosSchedule
+            A new schedule with the blocks of both (``self``'s first).
+
+        Examples
+        --------
+        >>> a, b = DosSchedule([DosBlock([[0, 1]])]), DosSchedule([DosBlock([[2, 3]])])
+        >>> u = a.union(b)
+        >>> len(u.blocks), u.flags(4, 1, 1)[:, 0, 0].tolist()
+        (2, [0.0, 1.0, 0.0, 1.0])
+        """
         return DosSchedule(list(self.blocks) + list(other.blocks))
 
     def describe(self):
+        """The schedule as ``[[attack.dos]]`` tables (:func:`dos_from_toml` rebuilds it).
+
+        Returns
+        -------
+        list of dict
+            One table per block (:meth:`DosBlock.describe`); empty for no DoS.
+
+        Examples
+        --------
+        >>> DosSchedule([DosBlock([[5, 9]])]).describe()
+        [{'intervals': [[5, 9]], 'agents': 'all', 'components': 'all'}]
+        >>> dos_from_toml(DosSchedule([MarkovDos(0.1, 0.5)]).describe()) == DosSchedule([MarkovDos(0.1, 0.5)])
+        True
+        """
         return [b.describe() for b in self.blocks]
 
 
@@ -1736,6 +2398,35 @@ def random_dos(steps: int, mean_on: float, mean_off: float, seed=None,
     starting received; one schedule shared by the given agents and components
     (as intervals; :class:`RandomDos` is the same generator as a block model).
 
+    Parameters
+    ----------
+    steps : int
+        T >= 1.
+    mean_on : float
+        >= 1, the mean length of a jammed run (steps).
+    mean_off : float
+        >= 1, the mean length of a received run (steps).
+    seed : int or None
+        For ``numpy.random.default_rng`` (None: fresh entropy, not reproducible).
+    agents : "all" or list of int
+        The jammed agents (default "all").
+    components : "all" or list of int
+        The jammed components (default "all").
+
+    Returns
+    -------
+    DosSchedule
+        One :class:`DosBlock` with the drawn intervals (no block when none is drawn).
+
+    Raises
+    ------
+    ValueError
+        ``steps`` < 1 or a mean < 1.
+
+    Examples
+    --------
+    >>> random_dos(300, mean_on=5, mean_off=20, seed=1).blocks[0].intervals == RandomDos(5, 20, seed=1).intervals(300)
+    True
     >>> s = random_dos(1000, mean_on=10, mean_off=90, seed=1)
     >>> h = s.flags(1000, 1, 1)[:, 0, 0]
     >>> bool(0.02 < 1 - h.mean() < 0.25)

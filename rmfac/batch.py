@@ -391,7 +391,22 @@ def _step_variants(k, alive, y, yt, delta, world, o, c, p, acc, agent, r, scratc
 # ============================================================================ results
 
 class BatchResult:
-    """The outcome of :func:`simulate_batch`.
+    """The outcome of :func:`simulate_batch` (which builds it).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario.
+    metrics : dict of ndarray (B,)
+        The metrics of every variant.
+    arrays : dict of ndarray or None
+        The trajectories (leading axis B), or None in metrics-only mode.
+    overrides : dict
+        The validated overrides.
+    seeds : ndarray of int, or None
+        The random-DoS seeds of the variants.
+    settings : dict
+        ``dos_mean_on``, ``dos_mean_off``, ``tail`` and ``tol`` of the run.
 
     Attributes
     ----------
@@ -404,6 +419,14 @@ class BatchResult:
         metrics-only mode).
     overrides : dict
         What was varied (after validation), including the DoS ``seeds``.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> out = rmfac.simulate_batch(rmfac.paper_scenario("leaderless", steps=30), overrides={"eta": [0.1, 0.2]},
+    ...                            metrics_only=True)
+    >>> out, sorted(out.settings)
+    (<rmfac.BatchResult B=2 trajectories=False>, ['dos_mean_off', 'dos_mean_on', 'tail', 'tol'])
     """
 
     def __init__(self, scenario, metrics, arrays, overrides, seeds, settings):
@@ -422,13 +445,58 @@ class BatchResult:
 
     def variant(self, b):
         """The scenario of variant ``b`` (the base scenario with its overrides; :func:`simulate_batch`
-        already warned about gains outside the theorem's intervals, so rebuilding it does not again)."""
+        already warned about gains outside the theorem's intervals, so rebuilding it does not again).
+
+        Parameters
+        ----------
+        b : int
+            The variant, 0..B-1.
+
+        Returns
+        -------
+        Scenario
+            A new, validated scenario; simulated alone it gives the variant's run.
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> sc = rmfac.paper_scenario("leaderless", steps=30)
+        >>> out = rmfac.simulate_batch(sc, overrides={"eta": [0.1, 0.2], "l3": [1.9, 1.5]}, metrics_only=True)
+        >>> v = out.variant(1)
+        >>> v.controller.eta, float(v.controller.l[2]), v.steps
+        (0.2, 1.5, 30)
+        """
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", gains_mod.GainRangeWarning)
             return variant_scenario(self.scenario, self.overrides, self.seeds, b, self.settings)
 
     def result(self, b) -> Result:
-        """Variant ``b`` as a :class:`~rmfac.results.Result` (needs trajectories)."""
+        """Variant ``b`` as a :class:`~rmfac.results.Result` (needs trajectories).
+
+        Parameters
+        ----------
+        b : int
+            The variant, 0..B-1.
+
+        Returns
+        -------
+        Result
+            Copies of the variant's arrays, with the meta of :meth:`variant`'s scenario.
+
+        Raises
+        ------
+        ValueError
+            The batch was run with ``metrics_only=True``.
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leaderless", steps=30)
+        >>> out = rmfac.simulate_batch(sc, overrides={"eta": [0.1, 0.2]})
+        >>> res = out.result(1)
+        >>> res.y.shape, bool(np.array_equal(res.y, rmfac.simulate(sc.replace_controller(eta=0.2)).y))
+        ((31, 3, 2), True)
+        """
         from . import __version__
 
         if self.arrays is None:
@@ -742,12 +810,34 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     tail, tol : float
         Tail fraction and settling threshold of the metrics (as in
         :meth:`rmfac.Result.metric_values`).
+    dos_mean_on, dos_mean_off : float
+        Mean lengths (steps) of the jammed and the free intervals of the
+        ``seeds`` schedules (defaults 20 and 150; unused without ``seeds``).
     progress : callable(done, total), optional
         Called after each chunk with the number of variants done.
 
     Returns
     -------
     BatchResult
+        B variants, in the order of the overrides (or seeds).
+
+    Raises
+    ------
+    TypeError
+        ``scenario`` is not an :class:`rmfac.Scenario`.
+    ValueError
+        An unknown override, values of the wrong length or shape, ``tail`` outside (0, 1],
+        or a ``chunk_size`` that is not a positive integer.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> sc = rmfac.paper_scenario("leaderless", steps=40)
+    >>> out = simulate_batch(sc, overrides={"rho": [0.05, 0.1]}, seeds=[1, 2])
+    >>> len(out), out.arrays["y"].shape, out.metrics["reset_count"].shape
+    (2, (2, 41, 3, 2), (2,))
+    >>> out.variant(1).controller.rho
+    0.1
     """
     from .scenario import Scenario
 

@@ -482,9 +482,26 @@ def _hold_block(chi_prev, u, hold, out):
 
 def dos_observer(n, hold=True, name=None):
     """The DoS compensation observer chi(k) = H xa + (I - H) chi(k-1) (eq4 as a
-    hold). ``hold=False`` gives chi = H xa (no state), the ``mfac`` baseline.
-    Its initial state chi(-1) = 0 is the zero vector.
+    hold). Its initial state chi(-1) = 0 is the zero vector.
 
+    Parameters
+    ----------
+    n : int
+        The number of components of the error.
+    hold : bool
+        True (default): the hold above, with state ``chi_prev[c]``; False: chi = H xa
+        (no state), the ``mfac`` baseline.
+    name : str, optional
+        The system's name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        dt=True; inputs ``xa[c]`` (the measured error) then ``h[c]`` (1 received,
+        0 jammed); outputs ``chi[c]``.
+
+    Examples
+    --------
     >>> import numpy as np, control as ct
     >>> obs = dos_observer(1, name="dos0")
     >>> U = np.array([[1.0, 2.0, 3.0], [1.0, 0.0, 1.0]])   # xa, then h
@@ -527,11 +544,27 @@ def fdi_channel(delta, n, name=None, agent=0):
     (the true output); outputs ``yt[c]`` (the measurement the network sees)
     and ``delta[c]`` (the injected signal).
 
-    ``delta`` is an :class:`rmfac.attacks.FDI` (its entries for agent
-    ``agent``; a model with memory, such as ``replay``, makes the channel a
-    system whose state is that memory), or a callable ``delta(k, y)`` mapping
-    (k, y (n,)) to (n,).
+    Parameters
+    ----------
+    delta : rmfac.attacks.FDI, callable or None
+        An FDI model (its entries for agent ``agent``; a model with memory, such as
+        ``replay``, makes the channel a system whose state is that memory, with the
+        attribute ``x0``), or a callable ``delta(k, y)`` mapping (k, y (n,)) to (n,);
+        None: no attack.
+    n : int
+        The number of output components.
+    name : str, optional
+        The system's name.
+    agent : int
+        The agent i whose entries of an FDI model apply (default 0).
 
+    Returns
+    -------
+    control.NonlinearIOSystem
+        dt=True, static for memoryless models.
+
+    Examples
+    --------
     >>> import numpy as np, control as ct
     >>> from rmfac.attacks import BiasFDI
     >>> ch = fdi_channel(BiasFDI(value=[0.5], during=[[1, 2]]), 1, name="fdi0")
@@ -569,9 +602,23 @@ def neighborhood_block(graph, n, name=None):
     """The neighborhood errors of every agent from the agents' outputs (and the
     leader's reference when some agent is pinned), docs/algorithm.rst step 2.
 
-    Inputs ``y{j}[c]`` for every agent j (and ``yref[c]`` with a leader);
-    outputs ``xi{i}[c]``.
+    Parameters
+    ----------
+    graph : rmfac.Graph
+        The communication graph (adjacency and pinning).
+    n : int
+        The number of output components.
+    name : str, optional
+        The system's name.
 
+    Returns
+    -------
+    control.NonlinearIOSystem
+        dt=True, static: inputs ``y{j}[c]`` for every agent j (and ``yref[c]`` with a
+        leader); outputs ``xi{i}[c]`` = sum_j a_ij (y_j - y_i) + g_i (yref - y_i).
+
+    Examples
+    --------
     >>> import rmfac
     >>> nb = neighborhood_block(rmfac.Graph([[0, 0], [1, 0]], [1, 0]), 1)
     >>> nb.input_labels, nb.output_labels
@@ -609,17 +656,24 @@ def attacked_agent(plant, fdi, n, agent=0, x0=None, name=None, guard=False, limi
         As for :func:`fdi_channel` (its entries for agent ``agent``); None: no attack. A model
         with memory (``replay``) adds its memory to the block's state (``mem[j]``, after the plant's).
     n : int
+        The number of output components.
     agent : int
+        The agent i whose FDI entries apply (default 0).
     x0 : array_like, optional
         The plant's initial state (default zeros); the attribute ``x0`` of the block adds the
         FDI memory's.
     name : str, optional
+        The system's name.
     guard : bool
-        Add the output ``alive`` (0 once y has a non-finite entry or one beyond ``limit``,
-        default 1e6); from then on y, yt and delta read 0, so that a diverged agent stops
+        Add the output ``alive`` (0 once y has a non-finite entry or one beyond ``limit``);
+        from then on y, yt and delta read 0, so that a diverged agent stops
         feeding non-finite numbers into the interconnection.
+    limit : float, optional
+        The divergence threshold on |y| of ``guard`` (default 1e6, as the engines').
     progress : callable(done, total), optional
         Called by the update function once per step k < ``steps``.
+    steps : int, optional
+        The horizon T for ``progress`` (needed with it).
 
     Returns
     -------

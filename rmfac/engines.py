@@ -80,6 +80,22 @@ def simulate(scenario, engine="batch", progress=None):
         A run that blows up (non-finite y or |y| > 1e6) stops at that step:
         ``diverged_at`` is set, every array holds NaN from there on, and a
         ``RuntimeWarning`` says so.
+
+    Raises
+    ------
+    TypeError
+        ``scenario`` is not an :class:`rmfac.Scenario`.
+    ValueError
+        An unknown ``engine``.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> res = simulate(rmfac.paper_scenario("leader-follower", steps=30))
+    >>> res.y.shape, res.meta["engine"], res.diverged_at is None
+    ((31, 6, 2), 'batch', True)
+    >>> res.y[0, 0].tolist()                  # y_0(0) of the paper's scenario
+    [1.0, 0.5]
     """
     from . import __version__
     from .scenario import Scenario

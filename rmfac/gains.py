@@ -54,8 +54,27 @@ PAPER_L = (0.53, 0.53, 1.90, 0.26, 0.07, 1.35, 0.50, 0.25)
 class Gain(NamedTuple):
     """One row of the registry.
 
-    ``theorem`` and ``accepted`` are ``(lo, hi, lo_open, hi_open)``; an
-    infinite end is open.
+    Parameters
+    ----------
+    name : str
+        The TOML key, python-control ``params`` name and override name (``"lambda"``).
+    field : str
+        The attribute of :class:`rmfac.Controller` (``"lam"``).
+    default : float
+        The default value.
+    theorem : tuple
+        The interval the paper's theorem assumes, ``(lo, hi, lo_open, hi_open)``;
+        an infinite end is open.
+    accepted : tuple
+        The interval the simulator runs, in the same form.
+    meaning : str
+        A short description (with Hou and Jin's letter).
+
+    Examples
+    --------
+    >>> g = GAINS["rho"]
+    >>> g.field, g.default, interval_text(g.theorem), interval_text(g.accepted)
+    ('rho', 0.1, '(0, 1]', '(0, 2]')
     """
 
     name: str        # TOML key, python-control params name, override name
@@ -97,12 +116,39 @@ BY_FIELD = {g.field: g.name for g in GAINS.values()}
 
 
 def defaults() -> dict:
-    """name -> default value, for every gain."""
+    """The default value of every gain.
+
+    Returns
+    -------
+    dict
+        Registry name -> default (float), in the order of :data:`NAMES`.
+
+    Examples
+    --------
+    >>> d = defaults()
+    >>> d["eta"], d["lambda"], d["l1"], len(d) == len(NAMES)
+    (0.1, 1.0, 0.53, True)
+    """
     return {g.name: g.default for g in GAINS.values()}
 
 
 def interval_text(iv) -> str:
-    """``(0, 1]`` style text of an interval tuple."""
+    """``(0, 1]`` style text of an interval tuple.
+
+    Parameters
+    ----------
+    iv : tuple
+        ``(lo, hi, lo_open, hi_open)``; infinite ends are shown open.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> interval_text((0.0, 1.0, True, False)), interval_text((0.0, INF, False, True))
+    ('(0, 1]', '[0, inf)')
+    """
     lo, hi, lo_open, hi_open = iv
     left = "(" if lo_open or lo == -INF else "["
     right = ")" if hi_open or hi == INF else "]"
@@ -114,18 +160,81 @@ def _num(x):
 
 
 def inside(value, iv) -> bool:
-    """Whether ``value`` lies in the interval tuple ``iv``."""
+    """Whether ``value`` lies in the interval tuple ``iv``.
+
+    Parameters
+    ----------
+    value : float
+        The number to test.
+    iv : tuple
+        ``(lo, hi, lo_open, hi_open)``.
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> inside(1.0, (0.0, 1.0, True, False)), inside(0.0, (0.0, 1.0, True, False))
+    (True, False)
+    """
     lo, hi, lo_open, hi_open = iv
     return (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi)
 
 
 class GainRangeWarning(UserWarning):
-    """A gain lies outside the interval the paper's theorem assumes (it still runs)."""
+    """A gain lies outside the interval the paper's theorem assumes (it still runs).
+
+    Parameters
+    ----------
+    *args
+        As for UserWarning: the message.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = warn_outside_theorem({"rho": 1.5})
+    >>> caught[0].category is GainRangeWarning, issubclass(GainRangeWarning, UserWarning)
+    (True, True)
+    """
 
 
 def warn_outside_theorem(values: dict, key: str = "controller", stacklevel: int = 3) -> list:
-    """Warn once (one warning for all of them) about the gains of ``values`` (name -> value or
-    array of values) that lie outside the theorem's interval; returns their names."""
+    """Warn once (one warning for all of them) about the gains of ``values`` that lie outside
+    the theorem's interval.
+
+    Parameters
+    ----------
+    values : dict
+        Registry name -> value or array of values; unknown names and None values are skipped.
+    key : str
+        The TOML table that the message names (default ``controller``).
+    stacklevel : int
+        As for :func:`warnings.warn` (default 3: the caller's caller).
+
+    Returns
+    -------
+    list of str
+        ``"key.name = value (theorem: interval)"`` for every gain outside (the first
+        offending value of an array); empty when there is none (and no warning).
+
+    Warns
+    -----
+    GainRangeWarning
+        When the list is not empty.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore", GainRangeWarning)
+    ...     warn_outside_theorem({"rho": 1.5, "eta": 0.1, "l3": [1.5, 0.5]})
+    ['controller.rho = 1.5 (theorem: (0, 1])', 'controller.l3 = 0.5 (theorem: (1, 2])']
+    >>> warn_outside_theorem({"rho": 0.5})
+    []
+    """
     import numpy as np
 
     out = []
@@ -144,7 +253,19 @@ def warn_outside_theorem(values: dict, key: str = "controller", stacklevel: int 
 
 
 def table_markdown() -> str:
-    """The registry as a Markdown table (for the docs)."""
+    """The registry as a Markdown table (for the docs).
+
+    Returns
+    -------
+    str
+        A header, a separator and one row per gain, in the order of :data:`NAMES`.
+
+    Examples
+    --------
+    >>> lines = table_markdown().splitlines()
+    >>> len(lines) == 2 + len(GAINS), lines[2]
+    (True, '| `eta` | `eta` | 0.1 | (0, 1] | (0, inf) | control-law step (Hou: rho) |')
+    """
     rows = ["| gain | Controller field | default | theorem's interval | accepted | meaning |",
             "|---|---|---|---|---|---|"]
     for g in GAINS.values():

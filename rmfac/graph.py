@@ -299,7 +299,14 @@ class Graph:
         floats: for large graphs use :meth:`neighbors` or :meth:`sparse_adjacency`). Do not modify.
 
         Assigning an array replaces the adjacency *without* any check (for tools that build an
-        unchecked graph by hand)."""
+        unchecked graph by hand).
+
+        Examples
+        --------
+        >>> Graph([[0, 2], [1, 0]], pinning=[1, 0]).adjacency
+        array([[0., 2.],
+               [1., 0.]])
+        """
         if self._dense is None:
             self._dense = self._csr.toarray()
         return self._dense
@@ -313,27 +320,66 @@ class Graph:
         self._store(csr, dense)
 
     def sparse_adjacency(self) -> sp.csr_array:
-        """A copy of the adjacency as a ``scipy.sparse.csr_array`` (O(E) memory)."""
+        """A copy of the adjacency as a ``scipy.sparse.csr_array`` (O(E) memory).
+
+        Returns
+        -------
+        scipy.sparse.csr_array
+            N x N, float64, one stored entry per edge (a_ij > 0).
+
+        Examples
+        --------
+        >>> a = Graph([[0, 0, 2], [1, 0, 0], [0, 3, 0]]).sparse_adjacency()
+        >>> a.shape, a.nnz, float(a[0, 2])
+        ((3, 3), 3, 2.0)
+        """
         return self._csr.copy()
 
     @property
     def n_agents(self) -> int:
+        """N: the number of agents (followers; the leader is not counted).
+
+        Examples
+        --------
+        >>> Graph([[0, 1, 0], [0, 0, 1], [1, 0, 0]]).n_agents
+        3
+        """
         return self._csr.shape[0]
 
     @property
     def n_edges(self) -> int:
-        """E: the number of edges (entries a_ij > 0)."""
+        """E: the number of edges (entries a_ij > 0).
+
+        Examples
+        --------
+        >>> Graph([[0, 1, 0], [0, 0, 1], [1, 0.5, 0]]).n_edges
+        4
+        """
         return int(self._csr.nnz)
 
     @property
     def leaderless(self) -> bool:
-        """True when no agent is pinned to the leader."""
+        """True when no agent is pinned to the leader.
+
+        Examples
+        --------
+        >>> Graph([[0, 1], [1, 0]]).leaderless, Graph([[0, 1], [1, 0]], pinning=[0, 1]).leaderless
+        (True, False)
+        """
         return not np.any(self.pinning > 0)
 
     @property
     def generator(self) -> dict | None:
         """How the graph was made: ``{"generator": name, parameter: value, ...}`` (the keys of the
-        ``[graph]`` table, every default filled in), or None for a graph given by its adjacency."""
+        ``[graph]`` table, every default filled in), or None for a graph given by its adjacency.
+
+        Examples
+        --------
+        >>> line(3).generator
+        {'generator': 'line', 'agents': 3, 'pinned': [0], 'weight': 1.0, 'gain': 1.0}
+        >>> print(Graph([[0, 1], [1, 0]]).generator)
+        None
+        """
         gen = getattr(self, "_generator", None)
         return None if gen is None else {k: (list(v) if isinstance(v, list) else v) for k, v in gen.items()}
 
@@ -341,8 +387,16 @@ class Graph:
         """The adjacency in CSR form: ``(indptr, indices, weights)``.
 
         Agent i hears agents ``indices[indptr[i]:indptr[i+1]]`` (ascending, each with a_ij > 0) with
-        weights ``weights[indptr[i]:indptr[i+1]]``. Types: int64 (N+1,), int64 (E,), float64 (E,).
-        Computed once and cached; the arrays are read-only.
+        weights ``weights[indptr[i]:indptr[i+1]]``. Computed once and cached; the arrays are read-only.
+
+        Returns
+        -------
+        indptr : ndarray of int64, shape (N+1,)
+            Row pointers.
+        indices : ndarray of int64, shape (E,)
+            The agents j heard, row by row.
+        weights : ndarray of float64, shape (E,)
+            The weights a_ij of these edges.
 
         Examples
         --------
@@ -366,8 +420,28 @@ class Graph:
         return self._out
 
     def laplacian(self, sparse: bool = False):
-        """L = D - A with D = diag(sum_j a_ij): a dense ndarray, or with ``sparse=True`` a
-        ``scipy.sparse.csr_array`` (O(N + E) memory)."""
+        """L = D - A with D = diag(sum_j a_ij), the graph Laplacian.
+
+        Parameters
+        ----------
+        sparse : bool
+            False (default): a dense ndarray; True: a ``scipy.sparse.csr_array`` (O(N + E) memory).
+
+        Returns
+        -------
+        ndarray, shape (N, N), or scipy.sparse.csr_array
+            L, with zero row sums.
+
+        Examples
+        --------
+        >>> g = Graph([[0, 2, 0], [1, 0, 0], [0, 1, 0]])
+        >>> g.laplacian()
+        array([[ 2., -2.,  0.],
+               [-1.,  1.,  0.],
+               [ 0., -1.,  1.]])
+        >>> g.laplacian(sparse=True).nnz
+        6
+        """
         if not sparse:
             a = self.adjacency
             return np.diag(a.sum(axis=1)) - a
@@ -387,6 +461,11 @@ class Graph:
         from another one), O(N + E); if not, the agents not reachable from the best root candidate
         (the agent reaching most agents, the lowest index among ties: always in a source component;
         one search per source component).
+
+        Returns
+        -------
+        list of int
+            The agents concerned, ascending; ``[]`` when Assumption 1 holds.
 
         Examples
         --------
@@ -421,7 +500,24 @@ class Graph:
         return np.flatnonzero(~best).tolist()
 
     def check_spanning_tree(self) -> None:
-        """Raise :class:`GraphError` unless Assumption 1 holds."""
+        """Raise :class:`GraphError` unless Assumption 1 holds.
+
+        Raises
+        ------
+        GraphError
+            Naming the agents that :meth:`unreachable` finds.
+
+        Examples
+        --------
+        >>> g = object.__new__(Graph)                 # unchecked, to look at a bad graph
+        >>> g.adjacency, g.pinning, g.key = [[0, 0], [0, 0]], np.array([1.0, 0.0]), "graph"
+        >>> g.check_spanning_tree()                   # doctest: +ELLIPSIS
+        Traceback (most recent call last):
+        ...
+        rmfac.errors.GraphError: graph: agents [1] are not reachable from the leader ...
+        >>> Graph([[0, 0], [1, 0]], pinning=[1, 0]).check_spanning_tree() is None
+        True
+        """
         bad = self.unreachable()
         if not bad:
             return
@@ -443,6 +539,11 @@ class Graph:
         - otherwise: ``agents`` (N), ``edges`` (``[i, j, a_ij]`` for every a_ij > 0, row-major:
           agent i hears agent j) and ``pinning``.
 
+        Returns
+        -------
+        dict
+            Plain Python numbers and lists (TOML-ready).
+
         Examples
         --------
         >>> Graph([[0, 1], [1, 0]], pinning=[1, 0]).describe()
@@ -462,8 +563,28 @@ class Graph:
 
     @classmethod
     def from_edges(cls, n_agents: int, edges, pinning=None, key: str = "graph") -> "Graph":
-        """A graph from an edge list: ``edges`` holds ``[i, j]`` (weight 1) or ``[i, j, w]`` entries,
-        meaning agent i hears agent j with weight a_ij = w > 0; each pair at most once.
+        """A graph from an edge list (the ``agents``/``edges`` form of a ``[graph]`` table).
+
+        Parameters
+        ----------
+        n_agents : int
+            N >= 1.
+        edges : list of [i, j] or [i, j, w]
+            Agent i hears agent j with weight a_ij = w > 0 (1 for ``[i, j]``); each pair at most once.
+        pinning : array_like, shape (N,), optional
+            g_i >= 0; default all zero (leaderless).
+        key : str
+            Name used in error messages (default ``graph``).
+
+        Returns
+        -------
+        Graph
+            Checked like any graph (Assumption 1 included).
+
+        Raises
+        ------
+        GraphError
+            A malformed entry, a self-loop or a repeated pair (naming the entry).
 
         Examples
         --------

@@ -68,6 +68,7 @@ def build_closed_loop(scenario, guard=False, progress=None):
     Parameters
     ----------
     scenario : Scenario
+        The scenario to wire: two blocks per agent (``agent{i}``, ``ctrl{i}``).
     guard : bool
         Used by ``simulate(engine="control")``: plants read 0 after they
         diverge and controllers clip non-finite outputs, so that a diverging
@@ -80,6 +81,15 @@ def build_closed_loop(scenario, guard=False, progress=None):
     control.InterconnectedSystem
         dt=True, with the controller gains as ``params`` and the initial
         state vector as the attribute ``x0``.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> sys = build_closed_loop(rmfac.paper_scenario("leader-follower", steps=20))
+    >>> len(sys.syslist), sys.input_labels[:2], sys.params["eta"]
+    (12, ['yref[0]', 'yref[1]'], 0.1)
+    >>> sys.output_labels[:3]
+    ['y0[0]', 'y0[1]', 'u0[0]']
     """
     import control as ct
 

@@ -101,9 +101,28 @@ def _function_system(f, n, m, name, upd=None):
 def paper_agent(weights, name=None):
     """The paper's benchmark agent as a python-control system (dt=True).
 
-    States and outputs ``y[0]``, ``y[1]``; inputs ``u[0]``, ``u[1]``, ``d[0]``,
-    ``d[1]``; ``weights`` = (w1..w5). The update calls the compiled
-    :func:`paper_plant_lane` (the batched engine's).
+    The update calls the compiled :func:`paper_plant_lane` (the batched engine's).
+
+    Parameters
+    ----------
+    weights : array_like, shape (5,)
+        The agent's weights w1..w5 (a row of :meth:`PaperPlant.default_weights`).
+    name : str, optional
+        The system's name (python-control's default ``sys[k]`` when None).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States and outputs ``y[0]``, ``y[1]``; inputs ``u[0]``, ``u[1]``, ``d[0]``, ``d[1]``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sys = paper_agent([2, 1, 2, 2, 1], name="agent0")
+    >>> sys.nstates, sys.input_labels
+    (2, ['u[0]', 'u[1]', 'd[0]', 'd[1]'])
+    >>> sys.dynamics(0, np.array([1.0, 0.5]), np.array([1.0, 1.0, 0.0, 0.0]))   # as paper_f
+    array([1.5       , 1.22222222])
     """
     w = np.ascontiguousarray(weights, dtype=np.float64)
 
@@ -118,7 +137,18 @@ def paper_agent(weights, name=None):
 
 
 class Plant:
-    """Interface of the N-agent plant used by the engines."""
+    """Interface of the N-agent plant used by the engines.
+
+    A plant has the attributes ``n`` (outputs), ``m`` (inputs) and ``n_agents``
+    (N), and the methods below; a subclass implements at least :meth:`update`
+    and :meth:`system`.
+
+    Examples
+    --------
+    >>> p = PaperPlant(PaperPlant.default_weights(3))
+    >>> isinstance(p, Plant), (p.n, p.m, p.n_agents)
+    (True, (2, 2, 3))
+    """
 
     n: int
     m: int
@@ -127,37 +157,177 @@ class Plant:
     @property
     def takes_disturbance(self) -> bool:
         """Whether d(k) enters the plant (False: ``update`` ignores ``d``, the
-        systems have no ``d[j]`` inputs, and a disturbance model would be ignored)."""
+        systems have no ``d[j]`` inputs, and a scenario refuses a disturbance model).
+
+        Examples
+        --------
+        >>> PaperPlant(PaperPlant.default_weights(2)).takes_disturbance
+        True
+        >>> LinearPlant([[0.5]], [[1.0]], [[1.0]], n_agents=2).takes_disturbance     # no E
+        False
+        """
         return True
 
     def initial_output(self):
-        """y(0) (N, n) when the plant's own initial state determines it, else
-        None (then the scenario's ``initial_output`` gives y(0))."""
+        """The initial outputs that the plant's own initial state fixes.
+
+        Returns
+        -------
+        ndarray, shape (N, n), or None
+            y(0) when the plant's own initial state determines it, else None
+            (then the scenario's ``initial_output`` gives y(0)).
+
+        Examples
+        --------
+        >>> print(PaperPlant(PaperPlant.default_weights(2)).initial_output())
+        None
+        >>> HouJinPlant(x0=[[0.5, 0.0]]).initial_output()
+        array([[0.5]])
+        """
         return None
 
     def initial_state(self, y_init):
-        """Plant state at k = 0 from the scenario's initial outputs (N, n)
-        (plants with their own initial state return it and ignore ``y_init``)."""
+        """The plant state at k = 0.
+
+        Parameters
+        ----------
+        y_init : array_like, shape (N, n)
+            The scenario's initial outputs y(0) (ignored by plants with their own initial state).
+
+        Returns
+        -------
+        ndarray or list of ndarray
+            The engines' state: here y(0) itself as a new float array (N, n), since
+            the state of the base plant is its output.
+
+        Examples
+        --------
+        >>> PaperPlant(PaperPlant.default_weights(2)).initial_state([[1, 0.5], [3, 2]])
+        array([[1. , 0.5],
+               [3. , 2. ]])
+        """
         return np.array(y_init, dtype=float)
 
     def output(self, k, x):
-        """y(k) (N, n) from the state."""
+        """The outputs y(k) from the state.
+
+        Parameters
+        ----------
+        k : int
+            The step.
+        x : ndarray or list of ndarray
+            The state at step k, as :meth:`initial_state` and :meth:`update` give it.
+
+        Returns
+        -------
+        ndarray, shape (N, n)
+            y(k) (here the state itself).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> PaperPlant(PaperPlant.default_weights(1)).output(0, np.array([[1.0, 2.0]]))
+        array([[1., 2.]])
+        """
         return x
 
     def update(self, k, x, u, d):
-        """The state at k+1 from the state, u(k) (N, m) and d(k) (N, n)."""
+        """One step of every agent.
+
+        Parameters
+        ----------
+        k : int
+            The step whose input is applied.
+        x : ndarray or list of ndarray
+            The state at step k.
+        u : ndarray, shape (N, m)
+            u(k).
+        d : ndarray, shape (N, n)
+            d(k) (ignored when :attr:`takes_disturbance` is False).
+
+        Returns
+        -------
+        ndarray or list of ndarray
+            The state at k+1.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> p = PaperPlant([[2, 1, 2, 2, 1]])
+        >>> p.update(0, np.array([[1.0, 0.5]]), np.ones((1, 2)), np.zeros((1, 2)))  # paper_f
+        array([[1.5       , 1.22222222]])
+        """
         raise NotImplementedError
 
     def system(self, i, name):
-        """Agent i as a python-control system (inputs u[j], d[j]; outputs y[j])."""
+        """Agent i as a python-control system.
+
+        Parameters
+        ----------
+        i : int
+            The agent, 0..N-1.
+        name : str or None
+            The system's name (e.g. ``"agent0"``; None: python-control's default).
+
+        Returns
+        -------
+        control.InputOutputSystem
+            Discrete time (dt=True), with inputs ``u[j]`` (and ``d[j]`` when
+            :attr:`takes_disturbance`) and outputs ``y[j]``.
+
+        Examples
+        --------
+        >>> sys = FunctionPlant(lambda y, u: 0.5 * y + u, n=1, m=1, n_agents=2).system(1, "agent1")
+        >>> sys.name, sys.input_labels, sys.output_labels, sys.isdtime(strict=True)
+        ('agent1', ['u[0]', 'd[0]'], ['y[0]'], True)
+        """
         raise NotImplementedError
 
     def describe(self):
+        """The ``[plant]`` table of a scenario file (for the result's meta too).
+
+        Returns
+        -------
+        dict
+            ``{"model": ...}`` and the model's keys; plants given by Python code (no
+            TOML form) say ``"callable"``.
+
+        Examples
+        --------
+        >>> FunctionPlant(lambda y, u: y + u, n=1, m=1, n_agents=1).describe()
+        {'model': 'callable'}
+        >>> PaperPlant([[2, 1, 2, 2, 1]]).describe()
+        {'model': 'paper', 'weights': [[2.0, 1.0, 2.0, 2.0, 1.0]]}
+        """
         return {"model": "callable"}
 
 
 class PaperPlant(Plant):
-    """The paper's benchmark agents with weights (N, 5)."""
+    """The paper's benchmark agents (n = m = 2), agent i with weights w_i = (w1..w5):
+
+    y1+ = y1 u1 / (1 + |y1|^w1) + w2 u1 + d1,  y2+ = y2 u2 / (1 + |y1|^w3 + |y2|^w4) + w5 u2 + d2.
+
+    Parameters
+    ----------
+    weights : array_like, shape (N, 5)
+        One row of finite positive weights per agent (:meth:`default_weights`: the paper's).
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``plant.weights``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> p = PaperPlant(PaperPlant.default_weights(3))
+    >>> p.n_agents, p.n, p.m
+    (3, 2, 2)
+    >>> p.update(0, np.ones((3, 2)), np.zeros((3, 2)), np.zeros((3, 2)))    # u = 0, d = 0: y+ = 0
+    array([[0., 0.],
+           [0., 0.],
+           [0., 0.]])
+    """
 
     n = m = 2
 
@@ -173,7 +343,24 @@ class PaperPlant(Plant):
 
     @staticmethod
     def default_weights(n_agents):
-        """docs/algorithm.rst: w_i = (2, 1 + 0.1 (i-1), 2, 2, 1 + 0.05 (i-1)), i = 1..N."""
+        """The paper's weights (docs/algorithm.rst): w_i = (2, 1 + 0.1 (i-1), 2, 2, 1 + 0.05 (i-1)), i = 1..N.
+
+        Parameters
+        ----------
+        n_agents : int
+            N.
+
+        Returns
+        -------
+        ndarray, shape (N, 5)
+
+        Examples
+        --------
+        >>> PaperPlant.default_weights(3)
+        array([[2.  , 1.  , 2.  , 2.  , 1.  ],
+               [2.  , 1.1 , 2.  , 2.  , 1.05],
+               [2.  , 1.2 , 2.  , 2.  , 1.1 ]])
+        """
         i = np.arange(n_agents)
         return np.stack([np.full(n_agents, 2.0), 1 + 0.1 * i, np.full(n_agents, 2.0),
                          np.full(n_agents, 2.0), 1 + 0.05 * i], axis=1)
@@ -189,10 +376,29 @@ class PaperPlant(Plant):
 
 
 class FunctionPlant(Plant):
-    """A user plant y+ = f(y, u) + d; ``f`` is one callable for every agent or
-    a list of N callables. With ``vectorized=True`` one call
-    ``f(y (N, n), u (N, m))`` handles all agents.
+    """A user plant y+ = f(y, u) + d (the disturbance added at the output).
 
+    Parameters
+    ----------
+    f : callable or list of callable
+        ``f(y (n,), u (m,)) -> (n,)``, one for every agent or a list of N; with
+        ``vectorized=True`` one call ``f(y (N, n), u (N, m)) -> (N, n)`` handles all agents.
+    n, m : int
+        The numbers of outputs and inputs of an agent (>= 1).
+    n_agents : int
+        N >= 1.
+    vectorized : bool
+        Whether ``f`` takes all agents at once (default False).
+
+    Raises
+    ------
+    TypeError
+        ``f`` is not a callable or a list of N callables.
+    ValueError
+        A size that is not a positive integer.
+
+    Examples
+    --------
     >>> import numpy as np
     >>> p = FunctionPlant(lambda y, u: 0.5 * y + u, n=1, m=1, n_agents=2)
     >>> p.update(0, np.array([[2.0], [4.0]]), np.ones((2, 1)), np.zeros((2, 1)))
@@ -232,6 +438,37 @@ class SystemPlant(Plant):
     ``x0``, y(0) is the systems' output at x0 (:meth:`initial_output`).
     :attr:`takes_disturbance` is True iff every agent's system has all the
     inputs ``d[0..n-1]``.
+
+    Parameters
+    ----------
+    systems : control.InputOutputSystem or list of them
+        Discrete-time systems (dt=True or a sampling time), one for every agent or a list of N,
+        all with the same n and m.
+    n_agents : int
+        N.
+    x0 : array_like, optional
+        One initial state per agent (rows of each system's nstates entries).
+
+    Raises
+    ------
+    TypeError
+        A system that is not a discrete-time python-control system.
+    ValueError
+        Missing or misnamed inputs/outputs, systems of different sizes, a wrong number of systems.
+    ScenarioError
+        An invalid ``x0`` (naming ``plant.x0[i]``).
+
+    Examples
+    --------
+    >>> import numpy as np, control as ct
+    >>> lag = ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=True, inputs=["u[0]"], outputs=["y[0]"])
+    >>> p = SystemPlant(lag, n_agents=2)
+    >>> p.n, p.m, p.takes_disturbance, p.initial_output() is None
+    (1, 1, False, True)
+    >>> x = p.initial_state([[1.0], [2.0]])
+    >>> p.output(1, p.update(0, x, np.array([[1.0], [0.0]]), np.zeros((2, 1))))     # 0.5 x + u
+    array([[1.5],
+           [1. ]])
     """
 
     def __init__(self, systems, n_agents, x0=None):
@@ -280,7 +517,20 @@ class SystemPlant(Plant):
         return all(idx is not None for row in self._didx for idx in row)
 
     def initial_output(self):
-        """The systems' outputs at ``x0`` (N, n), or None without ``x0``."""
+        """The systems' outputs at ``x0``.
+
+        Returns
+        -------
+        ndarray, shape (N, n), or None
+            y(0) at ``x0``; None without ``x0``.
+
+        Examples
+        --------
+        >>> import control as ct
+        >>> sys = ct.ss([[1, 0], [0, 1]], [[1], [0]], [[2, 1]], [[0]], dt=True, inputs=["u[0]"], outputs=["y[0]"])
+        >>> SystemPlant(sys, n_agents=1, x0=[[1.0, 3.0]]).initial_output()     # 2 x1 + x2
+        array([[5.]])
+        """
         return None if self.x0 is None else self.output(0, self.x0)
 
     def initial_state(self, y_init):
@@ -312,7 +562,20 @@ class SystemPlant(Plant):
         return self.systems[i].copy(name=name)
 
     def describe(self):
-        """What ran: python-control systems have no TOML form, so the meta names them and records x0."""
+        """What ran: python-control systems have no TOML form, so the meta names them and records x0.
+
+        Returns
+        -------
+        dict
+            ``{"model": "callable", "systems": [names], "x0": ...}`` (``x0`` when given).
+
+        Examples
+        --------
+        >>> import control as ct
+        >>> sys = ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=True, inputs=["u[0]"], outputs=["y[0]"], name="lag")
+        >>> SystemPlant(sys, n_agents=2, x0=[[0.0], [1.0]]).describe()
+        {'model': 'callable', 'systems': ['lag', 'lag'], 'x0': [[0.0], [1.0]]}
+        """
         d = {"model": "callable", "systems": [s.name for s in self.systems]}
         if self.x0 is not None:
             d["x0"] = [np.asarray(v, dtype=float).tolist() for v in self.x0]
@@ -481,11 +744,39 @@ class LinearPlant(Plant):
         return self.E is not None
 
     def initial_output(self):
-        """y(0) = C x0, shape (N, n)."""
+        """y(0) = C x0.
+
+        Returns
+        -------
+        ndarray, shape (N, n)
+
+        Examples
+        --------
+        >>> LinearPlant([[1, 0], [0, 1]], [[1], [1]], [[1, 1]], x0=[[1, 2], [3, 4]]).initial_output()
+        array([[3.],
+               [7.]])
+        """
         return _apply(self.C, self.x0)
 
     def initial_state(self, y_init):
-        """x0 (N, nx) (``y_init`` is ignored: y(0) = C x0)."""
+        """The initial states x0.
+
+        Parameters
+        ----------
+        y_init : array_like or None
+            Ignored: y(0) = C x0.
+
+        Returns
+        -------
+        ndarray, shape (N, nx)
+            A copy of x0 (zeros by default).
+
+        Examples
+        --------
+        >>> LinearPlant([[1, 1], [0, 1]], [[0], [1]], [[1, 0]], n_agents=2).initial_state(None)
+        array([[0., 0.],
+               [0., 0.]])
+        """
         return self.x0.copy()
 
     def output(self, k, x):
@@ -499,8 +790,28 @@ class LinearPlant(Plant):
         return xn
 
     def system(self, i, name):
-        """Agent i as ``control.ss`` (dt=True): inputs ``u[j]`` (and ``d[j]`` with E),
-        outputs ``y[j]``, states ``x[j]``."""
+        """Agent i as a python-control state-space system.
+
+        Parameters
+        ----------
+        i : int
+            The agent, 0..N-1 (its own matrices when they are given per agent).
+        name : str or None
+            The system's name.
+
+        Returns
+        -------
+        control.StateSpace
+            dt=True, D = 0; inputs ``u[j]`` (and ``d[j]`` with E, B extended by E),
+            outputs ``y[j]``, states ``x[j]``.
+
+        Examples
+        --------
+        >>> p = LinearPlant([[1, 1], [0, 1]], [[0], [1]], [[1, 0]], E=[[1], [0]], n_agents=2)
+        >>> sys = p.system(0, "agent0")
+        >>> sys.input_labels, sys.state_labels, sys.B.tolist()
+        (['u[0]', 'd[0]'], ['x[0]', 'x[1]'], [[0.0, 1.0], [1.0, 0.0]])
+        """
         import control as ct
 
         A, B, C = _agent(self.A, i), _agent(self.B, i), _agent(self.C, i)
@@ -594,11 +905,43 @@ class HouJinPlant(Plant):
         self.x0, self.n_agents = x0, N
 
     def initial_output(self):
-        """x1(0) (N, 1) from ``x0``, or None without it."""
+        """x1(0), the initial outputs that ``x0`` fixes.
+
+        Returns
+        -------
+        ndarray, shape (N, 1), or None
+            x1(0) from ``x0``; None without it.
+
+        Examples
+        --------
+        >>> HouJinPlant(x0=[[0.5, 1.0], [2.0, 0.0]]).initial_output()
+        array([[0.5],
+               [2. ]])
+        >>> print(HouJinPlant(n_agents=2).initial_output())
+        None
+        """
         return None if self.x0 is None else self.x0[:, :1].copy()
 
     def initial_state(self, y_init):
-        """(N, 2): ``x0``, or else x1 = ``y_init`` (N, 1) and x2 = 0."""
+        """The initial states (x1, x2).
+
+        Parameters
+        ----------
+        y_init : array_like, shape (N, 1)
+            The scenario's initial outputs, used as x1(0) when there is no ``x0``.
+
+        Returns
+        -------
+        ndarray, shape (N, 2)
+            ``x0`` (a copy), or else x1 = ``y_init`` and x2 = 0.
+
+        Examples
+        --------
+        >>> HouJinPlant(n_agents=1).initial_state([[0.5]])
+        array([[0.5, 0. ]])
+        >>> HouJinPlant(x0=[[1.0, 2.0]]).initial_state([[0.5]])
+        array([[1., 2.]])
+        """
         if self.x0 is not None:
             return self.x0.copy()
         y = np.asarray(y_init, dtype=float).reshape(self.n_agents, 1)
@@ -614,8 +957,29 @@ class HouJinPlant(Plant):
         return np.stack(hou_jin_step(k, x[:, 0], x[:, 1], u, d), axis=1)
 
     def system(self, i, name):
-        """Agent i as ``control.nlsys`` (dt=True): inputs ``u[0]``, ``d[0]``,
-        output ``y[0]``, states ``x[0]`` = x1, ``x[1]`` = x2."""
+        """Agent i as a python-control nonlinear system.
+
+        Parameters
+        ----------
+        i : int
+            The agent (every agent has the same dynamics).
+        name : str or None
+            The system's name.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            dt=True; inputs ``u[0]``, ``d[0]``, output ``y[0]``, states ``x[0]`` = x1, ``x[1]`` = x2.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> sys = HouJinPlant(n_agents=1).system(0, "agent0")
+        >>> sys.input_labels, sys.state_labels
+        (['u[0]', 'd[0]'], ['x[0]', 'x[1]'])
+        >>> sys.dynamics(0, np.array([0.0, 0.0]), np.array([128.0, 0.0]))     # x2(1) = u(0)/128
+        array([0., 1.])
+        """
         import control as ct
 
         def upd(t, x, u, params):

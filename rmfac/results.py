@@ -46,7 +46,15 @@ def mask_divergence(arrays: dict, k):
 
 
 class Result:
-    """One simulation run.
+    """One simulation run (what :func:`rmfac.simulate` returns and :meth:`load` reads back).
+
+    Parameters
+    ----------
+    arrays : dict of ndarray
+        The arrays of docs/results.rst by name: ``y`` (T+1, N, n), ``u`` (T, N, m), ``xi``, ...
+    meta : dict
+        ``scenario`` (:meth:`rmfac.Scenario.to_dict`), ``source``, ``version``, ``engine``
+        and ``diverged_at`` (a step or None).
 
     Attributes
     ----------
@@ -55,6 +63,15 @@ class Result:
         as attributes (``res.y``).
     meta : dict
         The scenario as loaded, the package version, the engine and ``diverged_at``.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=30))
+    >>> res.y.shape, res.u.shape, res.xi.shape, res.steps, res.meta["engine"]
+    ((31, 3, 2), (30, 3, 2), (30, 3, 2), 30, 'batch')
+    >>> res.y is res.arrays["y"]
+    True
     """
 
     def __init__(self, arrays: dict, meta: dict):
@@ -74,20 +91,60 @@ class Result:
 
     @property
     def diverged_at(self):
+        """The step k at which the run blew up (non-finite y or |y| > 1e6), or None.
+
+        From that step on every per-step array holds NaN (``reset``: False).
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> print(rmfac.simulate(rmfac.paper_scenario("leaderless", steps=30)).diverged_at)
+        None
+        """
         return self.meta["diverged_at"]
 
     @property
     def steps(self) -> int:
+        """T, the number of steps (``u`` has T rows, ``y`` T + 1).
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> rmfac.simulate(rmfac.paper_scenario("leaderless", steps=30)).steps
+        30
+        """
         return self.arrays["u"].shape[0]
 
     @property
     def leaderless(self) -> bool:
+        """True for a run without a leader (there is no ``y0`` array).
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> rmfac.simulate(rmfac.paper_scenario("leaderless", steps=30)).leaderless
+        True
+        """
         return "y0" not in self.arrays
 
     # ------------------------------------------------------------------ metrics
     def tracking_error(self):
-        """Per step and agent (T, N): ||y_i(k) - y0(k)|| with a leader, else the
-        disagreement ||y_i(k) - mean_j y_j(k)|| (leaderless consensus)."""
+        """The tracking error of every agent at every step.
+
+        Returns
+        -------
+        ndarray, shape (T, N)
+            ||y_i(k) - y0(k)|| with a leader, else the disagreement
+            ||y_i(k) - mean_j y_j(k)|| (leaderless consensus), k = 0..T-1.
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=30))
+        >>> e = res.tracking_error()
+        >>> e.shape, bool(np.isclose(e[0, 0], np.hypot(1 - 5, 0.5 - 2)))   # y_0(0) = (1, 0.5), y0(0) = (5, 2)
+        ((30, 6), True)
+        """
         y = self.arrays["y"][:-1]
         ref = y.mean(axis=1, keepdims=True) if self.leaderless else self.arrays["y0"][:, None, :]
         return np.linalg.norm(y - ref, axis=-1)
@@ -116,6 +173,19 @@ class Result:
             Phi^T / (mu + ||Phi||^2), eq18), ``min_sigma_phi`` (smallest
             singular value of Phi_i(k)) and ``max_du`` (largest ||u_i(k) -
             u_i(k-1)||). Tail figures are NaN for a diverged run.
+
+        Raises
+        ------
+        ValueError
+            ``tail`` outside (0, 1].
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> res = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=100))
+        >>> m = res.metric_values(tail=0.5)
+        >>> m["diverged_at"], bool(np.isclose(m["tail_max_tracking"], res.tracking_error()[50:].max()))
+        (None, True)
         """
         if not 0 < tail <= 1:
             raise ValueError(f"tail: got {tail!r}, expected a fraction in (0, 1]")
@@ -161,13 +231,45 @@ class Result:
 
     @property
     def metrics(self) -> dict:
-        """:meth:`metric_values` with the default tail (20 %) and tolerance (0.2)."""
+        """:meth:`metric_values` with the default tail (20 %) and tolerance (0.2).
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=50))
+        >>> res.metrics == res.metric_values(tail=0.2, tol=0.2), len(res.metrics)
+        (True, 15)
+        """
         return self.metric_values()
 
     # ------------------------------------------------------------------ files
     def save(self, path):
         """Write the ``.npz`` result file of docs/results.rst atomically (a temporary
-        file in the same folder, renamed into place; nothing is left on failure)."""
+        file in the same folder, renamed into place; nothing is left on failure).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The file to write (its folder must exist); an existing file is replaced.
+
+        Returns
+        -------
+        str
+            ``path``.
+
+        Raises
+        ------
+        FileNotFoundError
+            The folder does not exist.
+
+        Examples
+        --------
+        >>> import os, tempfile, rmfac
+        >>> res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=20))
+        >>> path = res.save(os.path.join(tempfile.mkdtemp(), "run.npz"))
+        >>> os.path.basename(path), os.path.getsize(path) > 0
+        ('run.npz', True)
+        """
         path = os.fspath(path)
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
@@ -177,7 +279,26 @@ class Result:
 
     @classmethod
     def load(cls, path) -> "Result":
-        """Read a result file written by :meth:`save`."""
+        """Read a result file written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            A ``.npz`` result file.
+
+        Returns
+        -------
+        Result
+            The same arrays and meta as the saved run.
+
+        Examples
+        --------
+        >>> import os, tempfile, numpy as np, rmfac
+        >>> res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=20))
+        >>> back = Result.load(res.save(os.path.join(tempfile.mkdtemp(), "run.npz")))
+        >>> bool(np.array_equal(back.y, res.y)), back.meta == res.meta
+        (True, True)
+        """
         with np.load(os.fspath(path)) as z:
             arrays = {k: z[k] for k in z.files if k != "meta"}
             meta = json.loads(str(z["meta"]))
@@ -187,6 +308,11 @@ class Result:
     def plot(self, title=None):
         """Figures of the run (matplotlib; nothing is shown).
 
+        Parameters
+        ----------
+        title : str, optional
+            The start of every figure's title (default: the scheme's name).
+
         Returns
         -------
         dict of matplotlib.figure.Figure
@@ -194,6 +320,15 @@ class Result:
             ``errors`` (||xi_i|| true and measured), ``attacks`` (DoS flags and
             the FDI's effect on xi) and, for the resilient scheme,
             ``estimation`` (chi-tilde).
+
+        Examples
+        --------
+        >>> import matplotlib.pyplot as plt, rmfac
+        >>> figs = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=20)).plot(title="demo")
+        >>> sorted(figs)
+        ['attacks', 'errors', 'estimation', 'outputs']
+        >>> for f in figs.values():
+        ...     plt.close(f)
         """
         from . import plotting
 

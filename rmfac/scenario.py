@@ -129,6 +129,8 @@ class Controller:
     Parameters
     ----------
     scheme : {"resilient", "mfac", "dos-compensation"}
+        The paper's scheme (default), plain MFAC, or MFAC with the DoS hold only;
+        the only setting that may be given by position.
     estimator : {"neighborhood", "output"}
         What the PPJM explains: the neighbourhood error chi (the paper's) or
         the agent's own measured output (Hou and Jin's textbook MFAC).
@@ -137,7 +139,10 @@ class Controller:
         ``Ly`` (outputs; 0 except for FFDL) and ``Lu`` (inputs; 1 for CFDL).
         ``resilient`` is CFDL with the neighbourhood estimator; the
         neighbourhood estimator is CFDL only.
+    Ly, Lu : int
+        The pseudo-orders (default 0 and 1).
     eta, rho, lam, mu, eps1, eps2 : float
+        The gains of :data:`rmfac.gains.GAINS` (``lam`` is ``lambda``).
         ``eta`` may be a sequence eta_1 .. eta_{Ly+Lu} (PFDL/FFDL; a number
         means the same value for every j).
     l : sequence of 8 floats, optional
@@ -147,8 +152,11 @@ class Controller:
         neighbourhood estimator, +I in the Ly+1 block (0 elsewhere) for the
         output estimator.
     matrix_norm : {"2", "fro"}
+        The norm of ||Phi(k)|| in the reset test (default "2").
     u_init : array_like (N, m), optional
         u_i(-1); default 0.
+    **kw
+        The settings above, by name (``lambda`` for ``lam`` too).
 
     Examples
     --------
@@ -193,10 +201,47 @@ class Controller:
 
     @property
     def n_eta(self) -> int:
-        """Ly + Lu: the number of control-law steps eta_j."""
+        """Ly + Lu: the number of control-law steps eta_j.
+
+        Examples
+        --------
+        >>> Controller().n_eta, Controller(scheme="mfac", estimator="output", form="ffdl", Ly=2, Lu=3).n_eta
+        (1, 5)
+        """
         return self.Ly + self.Lu
 
     def validate(self, n_agents, n, m, key="controller", warn=True):
+        """Check the settings for a run's sizes and fill in the defaults that depend on them.
+
+        Normalises the settings in place: gains become floats (``eta`` an array for
+        Ly + Lu > 1), ``l`` defaults to :data:`rmfac.gains.PAPER_L` for ``resilient``,
+        ``phi0`` and ``u_init`` to their defaults of shape (n, n Ly + m Lu) and (N, m).
+
+        Parameters
+        ----------
+        n_agents : int
+            N, the number of agents.
+        n, m : int
+            The numbers of outputs and inputs of an agent.
+        key : str
+            The TOML table named by error messages (default ``controller``).
+        warn : bool
+            Whether to warn (:class:`rmfac.gains.GainRangeWarning`) about gains outside the
+            theorem's intervals (default True).
+
+        Raises
+        ------
+        ScenarioError
+            A setting that is not accepted, naming ``key.setting``.
+
+        Examples
+        --------
+        >>> c = Controller(scheme="mfac")
+        >>> c.validate(n_agents=3, n=2, m=2)
+        >>> c.phi0, c.u_init.shape
+        (array([[-1., -0.],
+               [-0., -1.]]), (3, 2))
+        """
         for name, choices in (("scheme", kernel.SCHEMES), ("estimator", kernel.ESTIMATORS), ("form", kernel.FORMS),
                               ("matrix_norm", kernel.MATRIX_NORMS)):
             if not isinstance(getattr(self, name), str) or getattr(self, name) not in choices:
@@ -260,10 +305,37 @@ class Controller:
         return float(arr[0]) if L == 1 else arr
 
     def eta_vector(self):
-        """eta_1 .. eta_{Ly+Lu} as an array."""
+        """eta_1 .. eta_{Ly+Lu} as an array.
+
+        Returns
+        -------
+        ndarray, shape (Ly + Lu,)
+            A new array (a single ``eta`` repeated).
+
+        Examples
+        --------
+        >>> Controller(scheme="mfac", estimator="output", form="pfdl", Lu=3, eta=0.2).eta_vector()
+        array([0.2, 0.2, 0.2])
+        """
         return np.broadcast_to(np.asarray(self.eta, dtype=float), (self.n_eta,)).copy()
 
     def gains(self) -> kernel.Gains:
+        """The settings as the kernel's :class:`rmfac.kernel.Gains` (after :meth:`validate`).
+
+        Returns
+        -------
+        rmfac.kernel.Gains
+            ``l`` is zeros when unset (schemes without observers); ``eta`` is a float, or
+            the array of :meth:`eta_vector` when Ly + Lu > 1.
+
+        Examples
+        --------
+        >>> c = Controller(eta=0.2)
+        >>> c.validate(n_agents=3, n=2, m=2, warn=False)
+        >>> g = c.gains()
+        >>> g.eta, g.lam, float(g.l[2]), g.phi0.shape
+        (0.2, 1.0, 1.9, (2, 2))
+        """
         l = np.zeros(8) if self.l is None else self.l  # noqa: E741
         eta = self.eta if self.n_eta == 1 else self.eta_vector()
         return kernel.Gains(eta=eta, rho=self.rho, lam=self.lam, mu=self.mu, l=l, phi0=self.phi0,
@@ -271,6 +343,22 @@ class Controller:
                             estimator=self.estimator, Ly=self.Ly, Lu=self.Lu)
 
     def describe(self):
+        """The ``[controller]`` table of a scenario file, every setting filled in (after :meth:`validate`).
+
+        Returns
+        -------
+        dict
+            Plain Python numbers and lists; the estimator and form only when not the
+            paper's (neighborhood, cfdl); ``lambda`` for ``lam``.
+
+        Examples
+        --------
+        >>> c = Controller(scheme="mfac", **{"lambda": 2.0})
+        >>> c.validate(n_agents=1, n=1, m=1)
+        >>> c.describe()
+        {'scheme': 'mfac', 'eta': 0.1, 'rho': 0.1, 'lambda': 2.0, 'mu': 1.0, 'phi0': [[-1.0]], \
+'eps1': 1e-05, 'eps2': 1e-05, 'matrix_norm': '2', 'u_init': [[0.0]]}
+        """
         d = {"scheme": self.scheme}
         if (self.estimator, self.form) != ("neighborhood", "cfdl"):
             d.update(estimator=self.estimator, form=self.form, Ly=self.Ly, Lu=self.Lu)
@@ -304,6 +392,20 @@ class Scenario:
     dos : DosSchedule or list of DosBlock, optional
     source : str, optional
         The file it came from (for messages and the result's meta).
+
+    Raises
+    ------
+    ScenarioError
+        An invalid part, naming its TOML key (``TypeError`` for an object of the wrong type).
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> sc = rmfac.Scenario(steps=20, graph=rmfac.Graph([[0, 1], [1, 0]]),
+    ...                     plant=rmfac.PaperPlant(rmfac.PaperPlant.default_weights(2)),
+    ...                     initial_output=[[1.0, 0.5], [3.0, 2.0]], controller=rmfac.Controller("mfac"))
+    >>> sc.n_agents, sc.n, sc.m, sc.leaderless, sc.dos_flags().shape
+    (2, 2, 2, True, (20, 2, 2))
     """
 
     steps: int
@@ -361,41 +463,141 @@ class Scenario:
 
     @property
     def n_agents(self) -> int:
+        """N, the number of agents (of the graph and the plant).
+
+        Examples
+        --------
+        >>> paper_scenario("leader-follower", steps=10).n_agents
+        6
+        """
         return self.graph.n_agents
 
     @property
     def n(self) -> int:
+        """n, the number of outputs of an agent.
+
+        Examples
+        --------
+        >>> paper_scenario("leaderless", steps=10).n
+        2
+        """
         return self.plant.n
 
     @property
     def m(self) -> int:
+        """m, the number of inputs of an agent.
+
+        Examples
+        --------
+        >>> paper_scenario("leaderless", steps=10).m
+        2
+        """
         return self.plant.m
 
     @property
     def leaderless(self) -> bool:
+        """True when no agent is pinned to the leader (the graph's :attr:`~rmfac.Graph.leaderless`).
+
+        Examples
+        --------
+        >>> paper_scenario("leaderless", steps=10).leaderless, paper_scenario("leader-follower", steps=10).leaderless
+        (True, False)
+        """
         return self.graph.leaderless
 
     def reference(self):
-        """y0(k) for k = 0..T-1, shape (T, n), or None when leaderless."""
+        """The leader's trajectory y0(k).
+
+        Returns
+        -------
+        ndarray, shape (T, n), or None
+            y0(k) for k = 0..T-1 (a copy); None when leaderless.
+
+        Examples
+        --------
+        >>> y0 = paper_scenario("leader-follower", steps=600).reference()
+        >>> y0.shape, y0[0].tolist(), y0[599].tolist()
+        ((600, 2), [5.0, 2.0], [2.0, 4.0])
+        >>> print(paper_scenario("leaderless", steps=10).reference())
+        None
+        """
         return None if self._y0 is None else self._y0.copy()
 
     def dos_flags(self):
-        """h_i(k), shape (T, N, n)."""
+        """The DoS flags h_i(k) of the scenario's schedule.
+
+        Returns
+        -------
+        ndarray, shape (T, N, n)
+            1.0 where agent i receives component c at step k, 0.0 where it is jammed.
+
+        Examples
+        --------
+        >>> h = paper_scenario("leader-follower", steps=200).dos_flags()
+        >>> h.shape, float(h[149, 0, 0]), float(h[150, 0, 0]), int((h[:, 0, 0] == 0).sum())
+        ((200, 6, 2), 1.0, 0.0, 40)
+        """
         return self.dos.flags(self.steps, self.n_agents, self.n)
 
     def disturbance_array(self):
-        """d_i(k), shape (T, N, n)."""
+        """The disturbances d_i(k) of the scenario's disturbance model.
+
+        Returns
+        -------
+        ndarray, shape (T, N, n)
+            d_i(k) for k = 0..T-1 (zeros without a disturbance).
+
+        Examples
+        --------
+        >>> d = paper_scenario("leaderless", steps=50).disturbance_array()
+        >>> d.shape, d[0].tolist()              # the paper's: 0.1 cos(2 pi k/T), 0.1 sin(2 pi k/T)
+        ((50, 3, 2), [[0.1, 0.0], [0.1, 0.0], [0.1, 0.0]])
+        """
         return self.disturbance.array(self.steps, self.n_agents, self.n)
 
     def replace(self, **changes) -> "Scenario":
-        """A copy with some fields changed (validated again)."""
+        """A copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes
+            New values of fields of :class:`Scenario` (``steps``, ``graph``, ``fdi``, ...).
+
+        Returns
+        -------
+        Scenario
+            A new scenario (the controller is copied, never shared).
+
+        Examples
+        --------
+        >>> sc = paper_scenario("leaderless", steps=50)
+        >>> sc.replace(steps=20, fdi=None).steps, sc.steps
+        (20, 50)
+        """
         fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         fields["controller"] = dataclasses.replace(self.controller)
         fields.update(changes)
         return Scenario(**fields)
 
     def replace_controller(self, **changes) -> "Scenario":
-        """A copy with some controller settings changed (``lam`` for lambda)."""
+        """A copy with some controller settings changed (``lam`` for lambda).
+
+        Parameters
+        ----------
+        **changes
+            New values of fields of :class:`Controller` (``eta``, ``lam``, ``scheme``, ...).
+
+        Returns
+        -------
+        Scenario
+            A new, validated scenario.
+
+        Examples
+        --------
+        >>> sc = paper_scenario("leaderless", steps=50).replace_controller(scheme="mfac", lam=2.0)
+        >>> sc.controller.scheme, sc.controller.lam
+        ('mfac', 2.0)
+        """
         return self.replace(controller=dataclasses.replace(self.controller, **changes))
 
     def to_dict(self) -> dict:
@@ -405,6 +607,20 @@ class Scenario:
         (``generator = "ring_lattice"``, ``agents``, ...), a graph of at most
         :data:`rmfac.graph.DENSE_MAX_AGENTS` agents as ``adjacency``/``pinning``, a larger one as
         ``agents``/``edges``/``pinning``; :func:`scenario_from_dict` reads each back to an equal graph.
+
+        Returns
+        -------
+        dict
+            Plain Python numbers, strings and lists (TOML-ready); :func:`scenario_from_dict`
+            rebuilds an equal scenario from it.
+
+        Examples
+        --------
+        >>> d = paper_scenario("leaderless", steps=50).to_dict()
+        >>> sorted(d), d["steps"], d["attack"]["fdi"]
+        (['attack', 'controller', 'disturbance', 'graph', 'plant', 'steps'], 50, {'model': 'paper', 'period': 1500.0})
+        >>> scenario_from_dict(d).to_dict() == d
+        True
         """
         d = {"steps": self.steps, "graph": self.graph.describe()}
         if self.leader is not None:
@@ -465,6 +681,33 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
 
     ``[graph]`` takes one of three forms (:func:`rmfac.graph.graph_from_dict`): ``adjacency`` (+
     ``pinning``); ``agents`` + ``edges`` (+ ``pinning``); ``generator`` + its parameters.
+
+    Parameters
+    ----------
+    d : dict
+        The file's tables (README: scenario files), as :func:`tomllib.load` gives them.
+    source : str, optional
+        The file it came from (kept as :attr:`Scenario.source`).
+
+    Returns
+    -------
+    Scenario
+        Validated.
+
+    Raises
+    ------
+    ScenarioError
+        An invalid or unknown key, naming it.
+
+    Examples
+    --------
+    >>> sc = scenario_from_dict({
+    ...     "steps": 30,
+    ...     "graph": {"generator": "ring_lattice", "agents": 4, "pinned": []},
+    ...     "plant": {"model": "paper", "initial_output": [[1, 0], [2, 0], [3, 0], [4, 0]]},
+    ...     "controller": {"scheme": "mfac", "lambda": 2.0}})
+    >>> sc.n_agents, sc.leaderless, sc.controller.lam, sc.fdi.describe()
+    (4, True, 2.0, {'model': 'none'})
     """
     _check_keys(d, "")
     steps = _require(d, "steps", "") if "steps" in d else None
@@ -509,11 +752,44 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
 def load_scenario(path) -> Scenario:
     """Load and validate a scenario TOML file.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.toml`` file (README: scenario files).
+
+    Returns
+    -------
+    Scenario
+        Validated, with ``source`` = ``path``.
+
     Raises
     ------
     ScenarioError
         With a one-line message ``FILE: KEY ...: expected ...``; also for a
         missing file or a file that is not valid TOML.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "two.toml")
+    >>> with open(path, "w") as f:
+    ...     _ = f.write('''
+    ... steps = 40
+    ... [graph]
+    ... adjacency = [[0, 1], [1, 0]]
+    ... [plant]
+    ... model = "paper"
+    ... initial_output = [[1.0, 0.5], [3.0, 2.0]]
+    ... [controller]
+    ... scheme = "mfac"
+    ... ''')
+    >>> sc = load_scenario(path)
+    >>> sc.steps, sc.n_agents, sc.controller.scheme, sc.source == path
+    (40, 2, 'mfac', True)
+    >>> load_scenario(os.path.join(os.path.dirname(path), "missing.toml"))  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    rmfac.errors.ScenarioError: ...missing.toml: no such file
     """
     path = os.fspath(path)
     try:
@@ -549,6 +825,20 @@ def paper_scenario(name: str, scheme: str = "resilient", attacks: str = "fdi+dos
         Number of steps T (the formulas' period stays 1500).
     l : sequence of 8 floats
         Observer gains l1..l8.
+
+    Returns
+    -------
+    Scenario
+        Leaderless: 3 agents on a ring; leader-follower: 6 agents, agents 0 and 3 pinned to a
+        piecewise-constant leader. n = m = 2 (:class:`~rmfac.plants.PaperPlant`).
+
+    Examples
+    --------
+    >>> sc = paper_scenario("leader-follower", scheme="mfac", attacks="dos", steps=30)
+    >>> sc.n_agents, sc.controller.scheme, sc.fdi.describe(), len(sc.dos.blocks)
+    (6, 'mfac', {'model': 'none'}, 1)
+    >>> paper_scenario("leaderless", steps=30).graph.adjacency.tolist()
+    [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
     """
     if name not in ("leaderless", "leader-follower"):
         raise ValueError(f"name: got {name!r}, expected \"leaderless\" or \"leader-follower\"")

@@ -120,16 +120,37 @@ class Reference:
     @property
     def n(self) -> int | None:
         """Number of output components fixed by the reference, or None when
-        its parameters broadcast to any n."""
+        its parameters broadcast to any n.
+
+        Examples
+        --------
+        >>> Leader([0], [[1.0, 2.0, 3.0]]).n, RampLeader(slope=[1, 2]).n, RampLeader(slope=1.0).n
+        (3, 2, None)
+        """
         return None
 
     def validate(self, steps: int, n: int | None = None) -> None:
         """Check that the reference yields y0(k) for k = 0..steps-1 with n components.
 
+        Parameters
+        ----------
+        steps : int
+            The horizon T >= 0.
+        n : int, optional
+            The number of output components; None: the reference's own :attr:`n`.
+
         Raises
         ------
         ScenarioError
             Naming the TOML key, the value and what was expected.
+
+        Examples
+        --------
+        >>> Leader([0, 5], [[1.0], [2.0]]).validate(steps=10, n=1)
+        >>> Leader([0, 5], [[1.0], [2.0]]).validate(steps=10, n=2)
+        Traceback (most recent call last):
+        ...
+        rmfac.errors.ScenarioError: leader.values: rows must have n = 2 entries, got 1
         """
         self._resolve(steps, n)
 
@@ -153,14 +174,52 @@ class Reference:
         return n
 
     def trajectory(self, steps: int, n: int | None = None) -> np.ndarray:
-        """y0(k) for k = 0..steps-1, a float64 array of shape (steps, n).
+        """The reference over a horizon.
 
-        ``n`` may be None when the reference fixes it (:attr:`n`).
+        Parameters
+        ----------
+        steps : int
+            The horizon T >= 0.
+        n : int, optional
+            The number of output components; may be None when the reference fixes it (:attr:`n`).
+
+        Returns
+        -------
+        ndarray of float64, shape (steps, n)
+            y0(k) for k = 0..steps-1 (a new array).
+
+        Raises
+        ------
+        ScenarioError
+            As :meth:`validate`.
+
+        Examples
+        --------
+        >>> SineLeader(amplitude=1.0, period=4).trajectory(3, n=2).round(12).tolist()
+        [[0.0, 0.0], [1.0, 1.0], [0.0, 0.0]]
+        >>> SampledLeader([[1.0], [2.0], [3.0]]).trajectory(2).tolist()
+        [[1.0], [2.0]]
         """
         raise NotImplementedError
 
     def describe(self) -> dict:
-        """The TOML ``[leader]`` table that :func:`leader_from_toml` turns back into this reference."""
+        """The TOML ``[leader]`` table that :func:`leader_from_toml` turns back into this reference.
+
+        Returns
+        -------
+        dict
+            Plain Python numbers and lists (``{"model": "callable"}`` for a
+            :class:`FunctionLeader`, which has no TOML form).
+
+        Examples
+        --------
+        >>> SineLeader(amplitude=2.0, period=100).describe()
+        {'model': 'sine', 'offset': 0.0, 'amplitude': 2.0, 'period': 100.0, 'phase': 0.0}
+        >>> SampledLeader([[1.0, 2.0]]).describe()
+        {'samples': [[1.0, 2.0]]}
+        >>> leader_from_toml(SumLeader([ConstantLeader(1.0)]).describe())
+        SumLeader([ConstantLeader(offset=1.0)])
+        """
         raise NotImplementedError
 
     def __eq__(self, other):
@@ -239,7 +298,25 @@ class Leader(Reference):
             raise ScenarioError(f"{self.key}.values: rows must have n = {n} entries, got {self.n}")
 
     def trajectory(self, steps: int, n: int | None = None) -> np.ndarray:
-        """y0(k) for k = 0..steps-1, shape (steps, n)."""
+        """The piecewise-constant reference over a horizon.
+
+        Parameters
+        ----------
+        steps : int
+            The horizon T >= 0 (pieces starting at or after it are not reached).
+        n : int, optional
+            The number of output components; None or the rows' length.
+
+        Returns
+        -------
+        ndarray of float64, shape (steps, n)
+            y0(k) = values[j] for starts[j] <= k < starts[j+1], k = 0..steps-1.
+
+        Examples
+        --------
+        >>> Leader([0, 500, 1000], [[5, 2], [2, 4], [4, 3]]).trajectory(1200)[[0, 499, 500, 1100]].tolist()
+        [[5.0, 2.0], [5.0, 2.0], [2.0, 4.0], [4.0, 3.0]]
+        """
         steps, n = self._resolve(steps, n)
         idx = np.searchsorted(np.asarray(self.starts), np.arange(steps), side="right") - 1
         return self.values[idx]
@@ -318,6 +395,14 @@ class FunctionLeader(Reference):
     :meth:`validate` evaluates ``fn`` for k = 0..steps-1. There is no TOML
     form: :meth:`describe` returns ``{"model": "callable"}``, which
     :func:`leader_from_toml` refuses.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(k) -> array_like, shape (n,)`` for an integer step k; an error it
+        raises is reported as a ScenarioError naming the step.
+    key : str, optional
+        TOML key path for messages (default ``"leader"``).
 
     Examples
     --------
@@ -451,6 +536,13 @@ class ConstantLeader(_ModelLeader):
     TOML: ``model = "constant"``, ``offset`` (required; one number or one
     per output component).
 
+    Parameters
+    ----------
+    offset : float or list of float
+        One number (any n) or one per output component.
+    key : str, optional
+        TOML key path for messages (default ``"leader"``).
+
     Examples
     --------
     >>> ConstantLeader([1, 2]).trajectory(2).tolist()
@@ -477,6 +569,19 @@ class SineLeader(_ModelLeader):
     in steps, > 0), ``offset`` (default 0), ``phase`` (radians, default 0);
     each one number or one per output component.
 
+    Parameters
+    ----------
+    amplitude : float or list of float
+        amplitude_c.
+    period : float or list of float
+        period_c > 0, in steps.
+    offset : float or list of float
+        offset_c (default 0).
+    phase : float or list of float
+        phase_c in radians (default 0).
+    key : str, optional
+        TOML key path for messages (default ``"leader"``).
+
     Examples
     --------
     >>> SineLeader(amplitude=2.0, period=4, offset=1.0).trajectory(4, n=1)[:, 0].round(12).tolist()
@@ -500,6 +605,15 @@ class RampLeader(_ModelLeader):
 
     TOML: ``model = "ramp"``, ``slope`` (required), ``offset`` (default 0);
     each one number or one per output component.
+
+    Parameters
+    ----------
+    slope : float or list of float
+        slope_c, per step.
+    offset : float or list of float
+        offset_c = y0_c(0) (default 0).
+    key : str, optional
+        TOML key path for messages (default ``"leader"``).
 
     Examples
     --------
@@ -526,6 +640,13 @@ class SumLeader(Reference):
 
     TOML: ``terms = [{model = "sine", ...}, {model = "ramp", ...}, ...]``
     (no other key, no nested terms).
+
+    Parameters
+    ----------
+    terms : list of Leader, ConstantLeader, SineLeader or RampLeader
+        At least one term; y0(k) is their sum.
+    key : str, optional
+        TOML key path for messages (default ``"leader"``).
 
     Examples
     --------
@@ -721,16 +842,62 @@ class Disturbance:
     name = "none"
 
     def array(self, steps: int, n_agents: int, n: int) -> np.ndarray:
-        """d_i(k) for k = 0..steps-1, shape (steps, N, n)."""
+        """The disturbance over a horizon.
+
+        Parameters
+        ----------
+        steps : int
+            The horizon T.
+        n_agents : int
+            N, the number of agents.
+        n : int
+            The number of output components.
+
+        Returns
+        -------
+        ndarray, shape (steps, N, n)
+            d_i(k) for k = 0..steps-1 (zeros for the base class).
+
+        Examples
+        --------
+        >>> Disturbance().array(2, n_agents=3, n=1).shape
+        (2, 3, 1)
+        >>> PaperDisturbance(period=8).array(3, n_agents=1, n=2)[2, 0].round(12).tolist()  # 0.1 (cos, sin)(pi/2)
+        [0.0, 0.1]
+        """
         return np.zeros((steps, n_agents, n))
 
     def describe(self):
+        """The ``[disturbance]`` table of a scenario file.
+
+        Returns
+        -------
+        dict
+            ``{"model": "none"}``, or ``{"model": "paper", "period": T}``.
+
+        Examples
+        --------
+        >>> Disturbance().describe(), PaperDisturbance(period=300).describe()
+        ({'model': 'none'}, {'model': 'paper', 'period': 300})
+        """
         return {"model": self.name}
 
 
 @dataclass
 class PaperDisturbance(Disturbance):
-    """d1 = 0.1 cos(2 pi k/T), d2 = 0.1 sin(2 pi k/T) on every agent (n = 2)."""
+    """d1 = 0.1 cos(2 pi k/T), d2 = 0.1 sin(2 pi k/T) on every agent (n = 2).
+
+    Parameters
+    ----------
+    period : float
+        T in steps (default 1500, the paper's horizon).
+
+    Examples
+    --------
+    >>> d = PaperDisturbance(period=4).array(steps=4, n_agents=2, n=2)
+    >>> d.shape, d[:, 1].round(12).tolist()
+    ((4, 2, 2), [[0.1, 0.0], [0.0, 0.1], [-0.1, 0.0], [-0.0, -0.1]])
+    """
 
     period: float = 1500.0
     name = "paper"
