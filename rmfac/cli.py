@@ -2,6 +2,7 @@
 
     rmfac simulate FILE.toml --out RESULT.npz [--steps T] [--engine batch|control]
     rmfac reproduce --out DIR [--steps T] [--engine batch|control]
+    rmfac plot RESULT.npz --out DIR [--dpi D] [--title TEXT]
     rmfac montecarlo FILE.toml --seeds S --out MC.csv [--steps T] [--mean-on L] [--mean-off L] [--fdi-phase]
 
 Bad input exits with status 2 and one line ``rmfac: error: ...`` naming the
@@ -80,6 +81,18 @@ def _parser():
     r.add_argument("--steps", type=int, default=1500, help="steps per run (default 1500)")
     r.add_argument("--engine", choices=("control", "batch"), default="batch",
                    help="engine (default batch; control gives the same numbers, slower)")
+    pl = sub.add_parser("plot", help="the figures of a result file (.npz) as PNG files",
+                        description="Draw the figures of a result file written by `rmfac simulate` (or "
+                                    "Result.save): outputs, neighbourhood errors, attack signals (DoS flags and the "
+                                    "injected FDI) and, for the resilient scheme, the observer errors; DoS intervals "
+                                    "are shaded, agents numbered 1..N. Writes DIR/{outputs,errors,attacks,"
+                                    "estimation}.png.")
+    pl.add_argument("file", metavar="RESULT.npz", help="result file (.npz) to draw")
+    pl.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing; its parent must "
+                                                                "exist)")
+    pl.add_argument("--dpi", type=int, default=110, help="resolution of the PNG files, dots per inch")
+    pl.add_argument("--title", default=None,
+                    help="title of the figures (default: the result's scheme)")
     mc = sub.add_parser("montecarlo", help="S runs with random DoS schedules (seeded): distribution of the tail error",
                         description="Run a scenario S times with seeded random aperiodic DoS schedules (and "
                                     "optionally random phases of the paper's FDI) on the batched engine; write one "
@@ -191,6 +204,37 @@ def _reproduce(args):
     return 0
 
 
+def _plot(args):
+    import zipfile
+
+    if not os.path.isfile(args.file):
+        return fail(f"{args.file}: no such file" if not os.path.exists(args.file) else f"{args.file}: not a file")
+    out = os.path.abspath(args.out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        return fail(f"--out {args.out}: exists and is not a folder")
+    if not os.path.isdir(os.path.dirname(out)):
+        return fail(f"--out {args.out}: parent folder {os.path.dirname(out)} does not exist")
+    if not 10 <= args.dpi <= 1200:
+        return fail(f"--dpi {args.dpi}: expected a resolution between 10 and 1200 dots per inch")
+    from .plotting import missing_parts, save_figures
+    from .results import Result
+
+    bad = f"{args.file}: not a result file written by rmfac simulate"
+    if not zipfile.is_zipfile(args.file):
+        return fail(f"{bad} (not an .npz archive)")
+    try:
+        res = Result.load(args.file)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as e:
+        why = (str(e).strip().splitlines() or [type(e).__name__])[0]
+        return fail(f"{bad} ({why})")
+    missing = missing_parts(res)
+    if missing:
+        return fail(f"{bad} (no {', '.join(missing)})")
+    for path in save_figures(res.plot(title=args.title), out, dpi=args.dpi):
+        print(path)
+    return 0
+
+
 def _montecarlo(args):
     from .montecarlo import montecarlo
 
@@ -232,7 +276,7 @@ def main(argv=None):
     if args.command is None:
         parser.print_help()
         return 2
-    handlers = {"simulate": _simulate, "reproduce": _reproduce, "montecarlo": _montecarlo, **HANDLERS}
+    handlers = {"simulate": _simulate, "reproduce": _reproduce, "plot": _plot, "montecarlo": _montecarlo, **HANDLERS}
     from .interrupt import install
 
     install()

@@ -1,73 +1,283 @@
-"""Figures of a result (matplotlib, Agg-safe; nothing is shown)."""
+"""Figures of a result (matplotlib, Agg-safe: :class:`matplotlib.figure.Figure`, nothing is shown).
+
+Every figure follows the same conventions:
+
+- agents are numbered 1..N and output components 1..n, as in the paper;
+- every time plot shades the steps at which the DoS is active (:func:`mark_time`), and its
+  legend says what the band is;
+- every curve is labelled, and the legend sits to the right of the axes (:func:`legend`);
+- norms and errors get a log axis when they span more than ``DECADES`` decades
+  (:func:`choose_scale`), a linear one otherwise;
+- where schemes are compared, each has its own colour and line style (:data:`SCHEME_STYLE`).
+
+>>> jammed_intervals([0, 1, 1, 0, 0, 1])
+[(1, 3), (5, 6)]
+>>> choose_scale([1.0, 2.0, 3.0]), choose_scale([1e-6, 1.0])
+('linear', 'log')
+"""
 from __future__ import annotations
+
+import io
+import os
 
 import numpy as np
 
+DECADES = 3              # log axis when max/min of the positive values exceeds 10**DECADES
+MAX_DECADES = 12         # a log axis shows at most this many decades below the largest value
+DOS_COLOR = "tab:red"
+# One style per scheme: the wide solid line is drawn first, the dashed and dotted ones on top of
+# it, so that curves which coincide stay visible (the wide line shows at the edges of the others).
+SCHEME_STYLE = {
+    "resilient": dict(color="tab:blue", ls="-", lw=2.8, zorder=2.1,
+                      label="resilient (observers + DoS compensation)"),
+    "dos-compensation": dict(color="tab:orange", ls="--", lw=1.6, zorder=2.2,
+                             label="dos-compensation (DoS hold only)"),
+    "mfac": dict(color="tab:green", ls=":", lw=1.8, zorder=2.3, label="mfac (conventional MFAC)"),
+}
+LINE_STYLE_NAMES = {"-": "solid", "--": "dashed", ":": "dotted", "-.": "dash-dotted"}
+REQUIRED_ARRAYS = ("y", "u", "xi", "xi_measured", "delta", "dos")
 
-def _figure(rows, cols=1, height=2.6):
+
+# ------------------------------------------------------------------ the pieces every figure uses
+def jammed_intervals(jammed):
+    """Half-open step intervals [start, end) where the 1-D mask ``jammed`` is true."""
+    j = np.asarray(jammed, dtype=bool).astype(np.int8)
+    edges = np.diff(np.concatenate([[0], j, [0]]))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), np.flatnonzero(edges == -1).tolist()))
+
+
+def dos_jammed(res, agent=None):
+    """(T,) bool: at step k some channel (of ``agent``, or of any agent) is jammed.
+
+    ``res.dos`` holds the flags h_i(k) (1 = received, 0 = jammed; NaN after a divergence,
+    which counts as not jammed)."""
+    flags = res.dos if agent is None else res.dos[:, agent]
+    return (flags == 0).reshape(len(flags), -1).any(axis=1)
+
+
+def dos_band_label(res, agent=None):
+    """The legend text of the DoS band: whether the jammed steps jam every channel or only some."""
+    flags = res.dos if agent is None else res.dos[:, agent]
+    flat = (flags == 0).reshape(len(flags), -1)
+    who = "every channel" if flat[flat.any(axis=1)].all() else "some channel"
+    return f"DoS active ({who}{'' if agent is None else f' of agent {agent + 1}'} jammed)"
+
+
+def mark_time(ax, res, agent=None):
+    """Shade the DoS intervals (light band, labelled once) and mark a divergence on a time plot;
+    ``agent``: only that agent's channels (index from 0), else any agent's."""
+    label = dos_band_label(res, agent)
+    for j, (a, b) in enumerate(jammed_intervals(dos_jammed(res, agent))):
+        ax.axvspan(a, b, color=DOS_COLOR, alpha=0.13, lw=0, zorder=0, label=label if j == 0 else "_nolegend_")
+    if res.diverged_at is not None:
+        ax.axvline(res.diverged_at, color="k", ls="-.", lw=1, label=f"diverged at k = {res.diverged_at}")
+
+
+def legend(ax, handles=None):
+    """The legend of ``ax`` (one entry per labelled artist, or ``handles``) to the right of the axes."""
+    if handles is None:
+        handles, _ = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0,
+                  fontsize=8, ncol=1 if len(handles) <= 12 else 2, frameon=False)
+
+
+def _positive(values):
+    v = np.concatenate([np.ravel(np.asarray(x, dtype=float)) for x in values]) if values else np.zeros(0)
+    return v[np.isfinite(v) & (v > 0)]
+
+
+def choose_scale(*values):
+    """"log" if the positive finite values span more than ``DECADES`` decades, else "linear"."""
+    v = _positive(values)
+    return "log" if v.size and v.max() > v.min() * 10.0 ** DECADES else "linear"
+
+
+def set_scale(ax, *values):
+    """Give ``ax`` the y scale :func:`choose_scale` picks for the non-negative ``values`` plotted
+    there; a log axis gets decade ticks (10^k labels) and at most ``MAX_DECADES`` decades."""
+    from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
+
+    if choose_scale(*values) == "linear":
+        return
+    v = _positive(values)
+    ax.set_yscale("log", nonpositive="mask")
+    ax.set_ylim(max(v.min(), v.max() * 10.0 ** -MAX_DECADES) / 2, v.max() * 2)
+    ax.yaxis.set_major_locator(LogLocator(base=10, numticks=7))
+    ax.yaxis.set_major_formatter(LogFormatterSciNotation(base=10))
+    ax.yaxis.set_minor_locator(LogLocator(base=10, subs=np.arange(2, 10), numticks=12))
+    ax.yaxis.set_minor_formatter(NullFormatter())
+
+
+def metric_defaults():
+    """(tail, tol): the tail fraction and the settling tolerance of ``Result.metrics``
+    (the defaults of :meth:`Result.metric_values`)."""
+    import inspect
+
+    from .results import Result
+
+    p = inspect.signature(Result.metric_values).parameters
+    return p["tail"].default, p["tol"].default
+
+
+def agent_color(i, N):
+    """The colour of agent i (index from 0) among N: the tab10 cycle, viridis beyond 10 agents."""
+    if N <= 10:
+        return f"C{i}"
+    from matplotlib import colormaps
+
+    return colormaps["viridis"](i / (N - 1))
+
+
+def style_legend_text():
+    """How the schemes are drawn, in words (for summary.md)."""
+    return "; ".join(f"`{s}` {LINE_STYLE_NAMES[st['ls']]} {st['color'].removeprefix('tab:')}"
+                     for s, st in SCHEME_STYLE.items())
+
+
+def _figure(rows, height=2.2):
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(9, height * rows), layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False, sharex=True)
-    return fig, axes[:, 0] if cols == 1 else axes
+    fig = Figure(figsize=(10.5, 0.8 + height * rows), layout="constrained")
+    return fig, fig.subplots(rows, 1, squeeze=False, sharex=True)[:, 0]
+
+
+def _finish(fig, axes, res, title, time_axes=None):
+    """DoS bands, grid, legend on every time plot; x label and limits; the title."""
+    T = res.steps
+    for ax in axes if time_axes is None else time_axes:
+        mark_time(ax, res)
+        ax.grid(alpha=0.3)
+        ax.set_axisbelow(True)
+        legend(ax)
+    axes[-1].set_xlim(0, T)
+    axes[-1].set_xlabel("step k")
+    fig.suptitle(title)
+    return fig
+
+
+def _per_agent(ax, k, values):
+    """One curve per agent of ``values`` (steps, N), labelled "agent i" (i = 1..N)."""
+    N = values.shape[1]
+    for i in range(N):
+        ax.plot(k, values[:, i], color=agent_color(i, N), lw=1.1, label=f"agent {i + 1}")
+
+
+# ------------------------------------------------------------------ the figures
+def missing_parts(res):
+    """What the figures need that ``res`` lacks: array names, and "meta" if its meta has no
+    scenario.controller.scheme (empty if it can be plotted)."""
+    missing = [a for a in REQUIRED_ARRAYS if a not in res.arrays]
+    try:
+        str(res.meta["scenario"]["controller"]["scheme"])
+    except (KeyError, TypeError, IndexError):
+        missing.append("meta")
+    return missing
 
 
 def result_figures(res, title=None):
+    """The figures of one run: {"outputs", "errors", "attacks"[, "estimation"]} (see :meth:`Result.plot`)."""
     T, N, n = res.xi.shape
     k = np.arange(T)
-    scheme = res.meta["scenario"]["controller"]["scheme"]
-    head = title or f"{scheme}"
+    head = title or res.meta["scenario"]["controller"]["scheme"]
     figs = {}
+    norm = np.linalg.norm
 
     fig, ax = _figure(n)
     for c in range(n):
-        for i in range(N):
-            ax[c].plot(np.arange(T + 1), res.y[:, i, c], lw=1, label=f"agent {i}")
+        _per_agent(ax[c], np.arange(T + 1), res.y[:, :, c])
         if not res.leaderless:
-            ax[c].plot(k, res.y0[:, c], "k--", lw=1.5, label="leader y0")
-        ax[c].set_ylabel(f"y[{c}]")
-        ax[c].grid(alpha=0.3)
-    ax[0].legend(ncol=min(N + 1, 7), fontsize=7, loc="best")
-    ax[-1].set_xlabel("step k")
-    fig.suptitle(f"{head}: outputs" + ("" if res.leaderless else " against the leader"))
-    figs["outputs"] = fig
+            ax[c].plot(k, res.y0[:, c], "k--", lw=1.5, label=f"leader y0,{c + 1}")
+        ax[c].set_ylabel(f"output y_i,{c + 1}")
+    against = "" if res.leaderless else " against the leader y0"
+    figs["outputs"] = _finish(fig, ax, res, f"{head}: outputs y_i{against}")
 
     fig, ax = _figure(2)
-    for i in range(N):
-        ax[0].plot(k, np.linalg.norm(res.xi[:, i], axis=-1), lw=1, label=f"agent {i}")
-        ax[1].plot(k, np.linalg.norm(res.xi_measured[:, i] - res.xi[:, i], axis=-1), lw=1)
-    ax[0].set_ylabel("||xi_i|| (true)")
-    ax[1].set_ylabel("||xa_i - xi_i||\n(FDI effect)")
-    ax[0].legend(ncol=min(N, 6), fontsize=7)
-    for a in ax:
-        a.grid(alpha=0.3)
-    ax[-1].set_xlabel("step k")
-    fig.suptitle(f"{head}: neighborhood errors")
-    figs["errors"] = fig
+    xi, fdi = norm(res.xi, axis=-1), norm(res.xi_measured - res.xi, axis=-1)
+    _per_agent(ax[0], k, xi)
+    ax[0].set_ylabel("true neighbourhood\nerror ||xi_i||")
+    set_scale(ax[0], xi)
+    _per_agent(ax[1], k, fdi)
+    ax[1].set_ylabel("FDI effect on the\nmeasured error\n||xi_a,i - xi_i||")
+    set_scale(ax[1], fdi)
+    figs["errors"] = _finish(fig, ax, res, f"{head}: neighbourhood errors (true, and the FDI's effect on the "
+                                           "measured one)")
 
-    fig, ax = _figure(2)
-    jam = 1 - res.dos.reshape(T, -1)
-    ax[0].imshow(jam.T, aspect="auto", interpolation="nearest", cmap="Reds", vmin=0, vmax=1,
-                 extent=(0, T, N * n - 0.5, -0.5))
-    ax[0].set_ylabel("channel i*n+c\n(red = jammed)")
-    for i in range(N):
-        for c in range(n):
-            ax[1].plot(k, res.xi_measured[:, i, c] - res.xi[:, i, c], lw=0.8)
-    ax[1].set_ylabel("xa - xi")
-    ax[1].grid(alpha=0.3)
-    ax[-1].set_xlabel("step k")
-    fig.suptitle(f"{head}: attack signals (DoS flags, FDI effect on the neighborhood error)")
-    figs["attacks"] = fig
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    fig, ax = _figure(1 + n)
+    jam = (res.dos == 0).reshape(T, N * n).astype(float)
+    ax[0].imshow(jam.T, aspect="auto", interpolation="nearest", cmap=ListedColormap(["white", DOS_COLOR]),
+                 vmin=0, vmax=1, extent=(0, T, N * n, 0))
+    step = max(1, int(np.ceil(N / 16)))
+    ax[0].set_yticks([i * n + n / 2 for i in range(0, N, step)], [f"agent {i + 1}" for i in range(0, N, step)],
+                     fontsize=7)
+    for i in range(1, N):
+        ax[0].axhline(i * n, color="0.6", lw=0.5)
+    rows = "one row per agent" if n == 1 else f"rows: components\n1..{n} of each agent"
+    ax[0].set_ylabel(f"DoS flags\n({rows})")
+    legend(ax[0], [Patch(facecolor=DOS_COLOR, label="jammed (h = 0)"),
+                   Patch(facecolor="white", edgecolor="0.6", label="received (h = 1)")])
+    for c in range(n):
+        _per_agent(ax[1 + c], k, res.delta[:, :, c])
+        ax[1 + c].set_ylabel(f"injected FDI\ndelta_i,{c + 1}(k)")
+    figs["attacks"] = _finish(fig, ax, res, f"{head}: attack signals (DoS flags per channel, injected FDI on the "
+                                            "measured outputs)", time_axes=ax[1:])
 
     if "chi_tilde" in res.arrays:
-        fig, ax = _figure(n)
-        for c in range(n):
-            for i in range(N):
-                ax[c].plot(k, res.chi_tilde[:, i, c], lw=1, label=f"agent {i}")
-            ax[c].set_ylabel(f"chi-tilde[{c}]")
-            ax[c].grid(alpha=0.3)
-        ax[0].legend(ncol=min(N, 6), fontsize=7)
-        ax[-1].set_xlabel("step k")
-        fig.suptitle(f"{head}: observer estimation errors chi - chi-hat")
-        figs["estimation"] = fig
+        fig, ax = _figure(2)
+        chit, deh = norm(res.chi_tilde, axis=-1), norm(res.delta_hat, axis=-1)
+        _per_agent(ax[0], k, chit)
+        ax[0].set_ylabel("observer error\n||chi_i - chi-hat_i||")
+        set_scale(ax[0], chit)
+        _per_agent(ax[1], k, deh)
+        ax[1].set_ylabel("observers' FDI\nestimate ||delta-hat_i||")
+        set_scale(ax[1], deh)
+        figs["estimation"] = _finish(fig, ax, res, f"{head}: observer estimation error chi - chi-hat and FDI "
+                                                   "estimate delta-hat")
     return figs
+
+
+def scheme_figure(runs, title):
+    """The schemes of ``runs`` ({scheme: Result} of one scenario) side by side, one style each:
+    max_i ||xi_i|| (true) and the largest tracking error (leader-follower) or disagreement."""
+    fig, ax = _figure(2, height=2.6)
+    xi, te = [], []
+    for sch, r in sorted(runs.items(), key=lambda kv: list(SCHEME_STYLE).index(kv[0])):
+        k = np.arange(r.steps)
+        xi.append(np.linalg.norm(r.xi, axis=-1).max(axis=1))
+        te.append(r.tracking_error().max(axis=1))
+        ax[0].plot(k, xi[-1], **SCHEME_STYLE[sch])
+        ax[1].plot(k, te[-1], **SCHEME_STYLE[sch])
+    first = next(iter(runs.values()))
+    ax[0].set_ylabel("max_i ||xi_i||\n(true)")
+    ax[1].set_ylabel("max_i ||y_i - y0||\n(tracking error)" if not first.leaderless
+                     else "max_i ||y_i - mean_j y_j||\n(disagreement)")
+    tol = metric_defaults()[1]
+    ax[1].axhline(tol, color="0.35", ls="-.", lw=1, zorder=1.5, label=f"settling tolerance {tol}")
+    set_scale(ax[0], *xi)
+    set_scale(ax[1], *te, [tol])
+    return _finish(fig, ax, first, title)
+
+
+# ------------------------------------------------------------------ files
+def figure_png(fig, dpi=110):
+    """The PNG bytes of ``fig``."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    return buf.getvalue()
+
+
+def save_figures(figs, out, dpi=110, prefix=""):
+    """Write {name: Figure} as ``out/{prefix}{name}.png``: every figure is rendered first, then
+    ``out`` is created (its parent must exist) and each file written atomically. Returns the paths."""
+    from .files import write_atomic
+
+    data = {f"{prefix}{name}.png": figure_png(fig, dpi) for name, fig in figs.items()}
+    os.makedirs(out, exist_ok=True)
+    paths = []
+    for name, png in data.items():
+        paths.append(os.path.join(out, name))
+        write_atomic(paths[-1], png)
+    return paths

@@ -122,7 +122,7 @@ def test_reproduce_short(tmp_path, capsys):
     files = set(os.listdir(out))
     assert "summary.md" in files and "runs" in files
     pngs = [f for f in files if f.endswith(".png")]
-    assert len(pngs) == 14
+    assert len(pngs) == 16
     for p in pngs:
         assert open(out / p, "rb").read(8) == b"\x89PNG\r\n\x1a\n"
     assert len(os.listdir(out / "runs")) == 12
@@ -230,7 +230,7 @@ def test_every_option_help_shows_its_default():
                 assert help_text.endswith(" (default: %(default)s)") or help_text.endswith(" (default: none)")
     assert "(default: none)" in _commands()["attack"].format_help()
     sw = " ".join(_commands()["sweep"].format_help().split())
-    assert "contraction margin c of the certification (default: 0.01)" in sw
+    assert "contraction margin c of the sweep checks (default: 0.01)" in sw
     assert "(default: False)" in " ".join(_commands()["montecarlo"].format_help().split())
 
 
