@@ -31,14 +31,15 @@ def register(sub):
     w = sub.add_parser("sweep", help="bound-versus-gain sweep over a grid of gains (batched engine) -> CSV + JSON",
                        description="Run a scenario over a grid of gains (1-D, 2-D or more; the Cartesian product) "
                                    "on the batched engine, optionally averaged over S random DoS seeds; write one CSV "
-                                   "row per grid point (gains, certified and margins, theoretical bound estimate, "
-                                   "measured ultimate bound, tracking error, settling step, diverged) and a JSON "
-                                   "file with the same data and the settings.")
+                                   "row per grid point (gains, the sweep checks and their margins, theoretical bound "
+                                   "estimate, measured ultimate bound, tracking error, settling step, diverged) and a "
+                                   "JSON file with the same data and the settings. A point that passes the sweep "
+                                   "checks is not certified: run `rmfac certify` on it for the full certificate.")
     w.add_argument("file", metavar="FILE.toml", help="scenario file")
     w.add_argument("--grid", action="append", required=True, metavar="NAME=START:STOP:COUNT|NAME=v1,v2,...",
                    help="a gain to sweep (eta, rho, lambda, mu, l1..l8); repeat for a 2-D grid")
     w.add_argument("--seeds", type=int, default=0, help="random DoS seeds per point (default 0: the file's DoS)")
-    w.add_argument("--margin", type=float, default=0.01, help="contraction margin c of the certification")
+    w.add_argument("--margin", type=float, default=0.01, help="contraction margin c of the sweep checks")
     w.add_argument("--mean-on", type=float, default=20.0, help="mean jammed run length of the random DoS")
     w.add_argument("--mean-off", type=float, default=150.0, help="mean received run length of the random DoS")
     w.add_argument("--workers", type=int, default=0, help="processes (default 0: this process only)")
@@ -63,7 +64,7 @@ def _sweep(args):
     from rmfac.cli import fail, load
     from rmfac.files import check_out_file
 
-    from .sweep import parse_grid, sweep, validate_grid
+    from .sweep import SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME, parse_grid, sweep, validate_grid
 
     bad = check_out_file(args.out, (".csv",))
     if bad:
@@ -113,26 +114,40 @@ def _sweep(args):
     best = sw.best()
     print(f"{args.file}: {P} grid points x {max(args.seeds, 1)} runs in {time.perf_counter() - t:.1f} s -> "
           f"{csv_path} (+ {os.path.basename(json_path)})")
-    print(f"certified points: {sum(r['certified'] for r in sw.rows)} of {P}")
+    print(f"points passing the sweep checks ({SWEEP_CHECKS_TEXT}): {sum(r[SWEEP_PASS] for r in sw.rows)} of {P}; "
+          f"certified means every condition of the proof holds: run `rmfac certify` on a point")
     if best is not None:
         gains = ", ".join(f"{n} = {best[n]:.4g}" for n in grid)
         print(f"best point (smallest tail mean ||xi||): {gains}: tail mean ||xi|| = {best['tail_mean_xi']:.4g}, "
-              f"certified = {best['certified']}")
+              f"{SWEEP_PASS_NAME}: {'yes' if best[SWEEP_PASS] else 'no'}")
     return 0
+
+
+def _status(command):
+    """The status callback of a command's phases: stop on a pending Ctrl-C, then print ``command: message``
+    on stderr (one line per phase that may take seconds)."""
+    def status(message):
+        check_interrupt()
+        print(f"{command}: {message}", file=sys.stderr, flush=True)
+
+    return status
 
 
 def _report(args):
     from .report import report_command
 
-    return report_command(args)
+    return report_command(args, progress=_status("report"))
 
 
 def _certify(args):
+    from tqdm import tqdm
+
     from rmfac.cli import fail, load
     from rmfac.engines import simulate
     from rmfac.files import check_out_file, write_atomic
 
     from .certify import certify
+    from .verdicts import CERTIFIED
 
     if args.out is not None:
         bad = check_out_file(args.out, (".json",))
@@ -148,11 +163,22 @@ def _certify(args):
     if bad:
         return fail(bad)
     t = time.perf_counter()
-    res = simulate(sc, engine=args.engine)
+    status = _status("certify")
+    status(f"simulating {sc.steps} steps ({args.engine} engine)")
+    with tqdm(total=sc.steps, unit="step", file=sys.stderr, desc="certify: simulate", mininterval=0.5,
+              disable=args.engine != "control") as bar:
+        def progress(done, total):
+            check_interrupt()
+            bar.update(done - bar.n)
+
+        res = simulate(sc, engine=args.engine, progress=progress)
+    status("checking the conditions (gamma, PPJM, eta-mu region, observer map and gain box SDP, DoS, bound)")
     cert = certify(res, margin=args.margin, window=args.window, tau_d=args.tau_d, t_a=args.t_a)
+    check_interrupt()
     print(cert.table())
     print(f"({time.perf_counter() - t:.1f} s)", file=sys.stderr)
     if args.out is not None:
+        status(f"writing {args.out}")
         write_atomic(args.out, json.dumps(cert.to_json(), indent=2) + "\n")
         print(f"certificate written to {os.path.abspath(args.out)}")
-    return 1 if args.strict and cert.verdict != "certified" else 0
+    return 1 if args.strict and cert.verdict != CERTIFIED else 0

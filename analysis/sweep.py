@@ -3,25 +3,38 @@
 :func:`sweep` runs a scenario over a grid of gains (any of eta, rho, lambda, mu, l1..l8; the
 Cartesian product of the given values), optionally averaged over S seeded random DoS schedules
 (the same seeds at every point), on :func:`rmfac.simulate_batch` in metrics-only mode. Per grid
-point it reports the gains, whether the point is certified and with what margins, the theoretical
-bound estimate of the paper's proof, the measured ultimate bound (tail max and mean of the true
-||xi|| and of ||chi-tilde||), the RMS tracking error, the settling step and the fraction of
-diverged runs. With ``executor=`` (any object with ``submit(fn, *args)`` returning a future:
-a ``concurrent.futures`` executor or a dask.distributed ``Client``) the grid runs in chunks of
-points on the workers, with the same results as in one process.
+point it reports the gains, the sweep checks and their margins, the theoretical bound estimate of
+the paper's proof, the measured ultimate bound (tail max and mean of the true ||xi|| and of
+||chi-tilde||), the RMS tracking error, the settling step and the fraction of diverged runs. With
+``executor=`` (any object with ``submit(fn, *args)`` returning a future: a ``concurrent.futures``
+executor or a dask.distributed ``Client``) the grid runs in chunks of points on the workers, with
+the same results as in one process.
 
-Certified at a point means: (a priori) the reduced observer error map of the point's l1..l8 has
-spectral radius <= 1 - margin (:func:`analysis.reduced_spectral_radius`), and (along the
-trajectory) no run diverged and max_k s(gamma_i(k)) <= 1 - margin in every run (eq21). The full
-certificate (:func:`analysis.certify`) of the best point is in the report.
+What a sweep checks: three of the conditions of the paper's proof
+(:data:`analysis.verdicts.SWEEP_CHECKS`), the cheap ones, at every grid point, each a bool column
+named by its key in :data:`analysis.verdicts.CHECKS`:
+
+- ``run_finite`` (run stays finite): no run of the point diverged;
+- ``observer_map_contracts`` (observer error map contracts, eq16; a priori): the reduced observer
+  error map of the point's l1..l8 has spectral radius ``observer_radius`` <= 1 - margin
+  (:func:`analysis.reduced_spectral_radius`);
+- ``gamma_contracts`` (gamma contraction along the run, eq21): max_k s(gamma_i(k)) <= 1 - margin
+  in every run (``gamma_margin`` = 1 - that maximum, worst seed).
+
+``passes_sweep_checks`` (:data:`analysis.verdicts.SWEEP_PASS`) says that all three hold. A point
+that passes the sweep checks is **not certified**: "certified" means that every condition of the
+proof (:data:`analysis.verdicts.REQUIRED`: the graph, the common quadratic norm, the PPJM window,
+the eta-mu region, the observer gain box, the DoS assumptions, ...) holds, which only the full
+certificate (:func:`analysis.certify`, ``rmfac certify``) decides; the report has the certificate
+of the best point.
 
 Examples
 --------
 >>> import rmfac
 >>> from analysis.sweep import sweep
 >>> sw = sweep(rmfac.paper_scenario("leader-follower", steps=200), {"eta": [0.05, 0.1, 0.2]})
->>> len(sw.rows), sorted(sw.rows[0])[:3]
-(3, ['bound_estimate', 'certified', 'certified_observer'])
+>>> len(sw.rows), sw.columns[2:7]
+(3, ['seeds', 'passes_sweep_checks', 'run_finite', 'observer_map_contracts', 'observer_radius'])
 """
 from __future__ import annotations
 
@@ -40,10 +53,18 @@ from rmfac.files import write_atomic
 from rmfac.scenario import check_interval
 
 from .observer import spectral_radius_over
+from .verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS
 
 #: the gains a sweep can vary: every scalar gain of the registry (rmfac.gains) except the reset thresholds
 GAINS = tuple(g for g in gains_registry.NAMES if g not in ("eps1", "eps2"))
-COLUMNS = ("seeds", "certified", "certified_observer", "observer_radius", "certified_trajectory", "gamma_margin",
+#: the keys of the sweep checks (analysis.verdicts), in the vocabulary's order
+RUN_FINITE, OBSERVER_CONTRACTS, GAMMA_CONTRACTS = SWEEP_CHECKS
+#: the display name of the column SWEEP_PASS, and the checks it stands for
+SWEEP_PASS_NAME = "passes the sweep checks"
+SWEEP_CHECKS_TEXT = ", ".join(CHECKS[k] for k in SWEEP_CHECKS)
+#: the bool columns (0 / 1 in the CSV)
+BOOL_COLUMNS = (SWEEP_PASS,) + SWEEP_CHECKS
+COLUMNS = ("seeds", SWEEP_PASS, RUN_FINITE, OBSERVER_CONTRACTS, "observer_radius", GAMMA_CONTRACTS, "gamma_margin",
            "bound_estimate", "tail_max_xi", "tail_mean_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_tracking",
            "settling_step", "diverged")
 
@@ -166,13 +187,33 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
         figures are averaged over them (the bound estimate and gamma margin take the worst seed);
         0: the scenario's own DoS, one run per point.
     margin : float
-        Contraction margin c of the certification.
+        Contraction margin c of the sweep checks (observer map and gamma).
     executor : optional
         Anything with ``submit(fn, *args)`` (concurrent.futures executors, dask ``Client``).
     points_per_task : int, optional
         Grid points per task (default: the grid split in about 4 tasks per worker, or all at once).
     progress : callable(done, total), optional
         Called with the number of grid points done.
+    dos_mean_on, dos_mean_off : float
+        Mean jammed and received run lengths (steps) of the random DoS schedules (with ``seeds`` > 0).
+    scenario_file : str, optional
+        The scenario's file, recorded in the settings (the report rebuilds the scenario from them).
+
+    Returns
+    -------
+    SweepResult
+        ``rows`` (one dict per grid point: ``point``, the gains, then :data:`COLUMNS`), ``settings``;
+        ``save(csv_path)`` writes the CSV and the JSON beside it.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> from analysis.sweep import SWEEP_PASS, sweep
+    >>> sw = sweep(rmfac.paper_scenario("leader-follower", steps=200), {"eta": [0.1], "mu": [0.5, 2.0]})
+    >>> [(r["eta"], r["mu"]) for r in sw.rows], sw.settings["runs"]
+    ([(0.1, 0.5), (0.1, 2.0)], 2)
+    >>> sorted(set(r[SWEEP_PASS] for r in sw.rows) - {True, False})
+    []
     """
     grid = validate_grid(grid)
     if not isinstance(seeds, (int, np.integer)) or seeds < 0:
@@ -226,11 +267,12 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
             div = ~np.isnan(m["diverged_at"][p])
             gam = np.nanmax(m["max_gamma_radius"][p]) if not np.all(np.isnan(m["max_gamma_radius"][p])) else np.nan
             row = {"point": p, **{n: float(values[p, j]) for j, n in enumerate(names)}, "seeds": S}
-            cert_obs = bool(radius[p] <= 1 - margin)
-            cert_traj = bool(not div.any() and gam <= 1 - margin)
-            row.update(certified=cert_obs and cert_traj, certified_observer=cert_obs,
-                       observer_radius=float(radius[p]), certified_trajectory=cert_traj,
-                       gamma_margin=float(1 - gam), bound_estimate=float(np.max(m["bound_estimate"][p])))
+            checks = {RUN_FINITE: bool(not div.any()), OBSERVER_CONTRACTS: bool(radius[p] <= 1 - margin),
+                      GAMMA_CONTRACTS: bool(not div.any() and gam <= 1 - margin)}
+            row[SWEEP_PASS] = all(checks.values())
+            row.update(checks)
+            row.update(observer_radius=float(radius[p]), gamma_margin=float(1 - gam),
+                       bound_estimate=float(np.max(m["bound_estimate"][p])))
             for k in ("tail_max_xi", "tail_mean_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_tracking"):
                 row[k] = float(np.nanmean(m[k][p]))
             st = m["settling_step"][p]

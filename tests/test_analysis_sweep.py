@@ -2,6 +2,7 @@
 import json
 import multiprocessing
 import os
+import re
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
@@ -9,7 +10,17 @@ import pytest
 
 import rmfac
 from analysis.observer import reduced_spectral_radius
-from analysis.sweep import parse_grid, sweep, validate_grid
+from analysis.sweep import (
+    COLUMNS,
+    GAMMA_CONTRACTS,
+    OBSERVER_CONTRACTS,
+    RUN_FINITE,
+    SWEEP_PASS_NAME,
+    parse_grid,
+    sweep,
+    validate_grid,
+)
+from analysis.verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS
 from rmfac.cli import main
 
 LF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples", "scenarios", "leader_follower.toml")
@@ -32,8 +43,10 @@ def test_points_equal_single_runs(scenario):
         np.testing.assert_allclose(r["tail_max_chit"], m["tail_max_chit"], rtol=1e-10)
         np.testing.assert_allclose(r["gamma_margin"], 1 - m["max_gamma_radius"], rtol=1e-10)
         np.testing.assert_allclose(r["observer_radius"], reduced_spectral_radius(l), rtol=1e-12)
-        assert r["certified_trajectory"] == (m["max_gamma_radius"] <= 0.98)
-        assert r["certified"] == (r["certified_trajectory"] and r["observer_radius"] <= 0.98)
+        assert r[RUN_FINITE] == (m["diverged_at"] is None) == (r["diverged"] == 0)
+        assert r[GAMMA_CONTRACTS] == (m["max_gamma_radius"] <= 0.98)
+        assert r[OBSERVER_CONTRACTS] == (r["observer_radius"] <= 0.98)
+        assert r[SWEEP_PASS] == (r[RUN_FINITE] and r[GAMMA_CONTRACTS] and r[OBSERVER_CONTRACTS])
 
 
 def test_seeds_average(scenario):
@@ -87,11 +100,14 @@ def test_cli_sweep_writes_csv_and_json(tmp_path, capsys):
     assert main(["sweep", str(f), "--grid", "eta=0.05:0.2:3", "--grid", "l3=1.5,1.9", "--seeds", "2",
                  "--out", str(out)]) == 0
     lines = out.read_text().strip().splitlines()
-    assert lines[0].startswith("point,eta,l3,seeds,certified") and len(lines) == 7
+    assert lines[0].split(",") == ["point", "eta", "l3"] + list(COLUMNS) and len(lines) == 7
     d = json.loads((tmp_path / "sw.json").read_text())
     assert d["settings"]["grid"] == {"eta": [0.05, 0.125, 0.2], "l3": [1.5, 1.9]} and len(d["rows"]) == 6
     cap = capsys.readouterr()
-    assert "certified points" in cap.out and "sweep" in cap.err
+    assert re.search(r"^points passing the sweep checks \(" + re.escape(", ".join(CHECKS[k] for k in SWEEP_CHECKS))
+                     + r"\): \d of 6; certified means every condition of the proof holds: run `rmfac certify`",
+                     cap.out, re.M), cap.out
+    assert f"{SWEEP_PASS_NAME}: " in cap.out and "certified points" not in cap.out and "sweep" in cap.err
     # bad grids: clear errors before any work, nothing written
     bad = tmp_path / "bad.csv"
     assert main(["sweep", str(f), "--grid", "zeta=0:1:2", "--out", str(bad)]) == 2
@@ -99,3 +115,18 @@ def test_cli_sweep_writes_csv_and_json(tmp_path, capsys):
     assert main(["sweep", str(f), "--grid", "eta=0", "--out", str(bad)]) == 2
     assert "unknown gain" in capsys.readouterr().err
     assert not bad.exists() and not (tmp_path / "bad.json").exists()
+
+
+def test_csv_columns_are_the_vocabulary_of_verdicts(scenario, tmp_path):
+    """The sweep's bool columns are the keys of analysis.verdicts: SWEEP_PASS and every one of SWEEP_CHECKS, each
+    a condition of the proof (REQUIRED); no column is called "certified" (only a certificate certifies)."""
+    from analysis.verdicts import REQUIRED
+
+    sw = sweep(scenario, {"eta": [0.05, 0.2]})
+    csv_path, _ = sw.save(tmp_path / "s.csv")
+    header = open(csv_path).readline().strip().split(",")
+    assert {SWEEP_PASS, *SWEEP_CHECKS} <= set(header) and set(SWEEP_CHECKS) <= set(REQUIRED)
+    assert not [h for h in header if "certified" in h]
+    for r in sw.rows:
+        assert all(isinstance(r[k], bool) for k in (SWEEP_PASS, *SWEEP_CHECKS))
+        assert r[SWEEP_PASS] == all(r[k] for k in SWEEP_CHECKS)
