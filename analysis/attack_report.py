@@ -53,7 +53,8 @@ from .attack import (
     robustness_curve,
     worst_attack,
 )
-from .report import _figure, _fmt, _render_html, _render_md, write_folder
+from .report_figures import _figure
+from .report_pages import _fmt, _render_html, _render_md, write_folder
 
 __all__ = ["AttackStudy", "run_study", "planned_evaluations", "baseline_patterns", "describe_budget", "answer",
            "MAX_BASELINE_PATTERNS", "VARY", "search_dimension"]
@@ -542,7 +543,7 @@ def _jammed_any(h):
 
 
 def _shade(ax, mask, **kw):
-    from .report import _runs
+    from .report_figures import _runs
 
     first = True
     for a, b in _runs(mask):

@@ -2,7 +2,7 @@
 
 Each function draws one figure into a file. The points that pass the sweep checks
 (:data:`analysis.verdicts.SWEEP_PASS`; not "certified": see :mod:`analysis.sweep`) are marked in
-every figure under the name :data:`analysis.sweep.SWEEP_PASS_NAME`.
+every figure under the name :data:`analysis.verdicts.SWEEP_PASS_NAME`.
 """
 from __future__ import annotations
 

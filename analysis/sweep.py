@@ -53,14 +53,13 @@ from rmfac.files import write_atomic
 from rmfac.scenario import check_interval
 
 from .observer import spectral_radius_over
-from .verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS
+from .verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS, SWEEP_PASS_NAME  # noqa: F401 (re-exported)
 
 #: the gains a sweep can vary: every scalar gain of the registry (rmfac.gains) except the reset thresholds
 GAINS = tuple(g for g in gains_registry.NAMES if g not in ("eps1", "eps2"))
 #: the keys of the sweep checks (analysis.verdicts), in the vocabulary's order
 RUN_FINITE, OBSERVER_CONTRACTS, GAMMA_CONTRACTS = SWEEP_CHECKS
-#: the display name of the column SWEEP_PASS, and the checks it stands for
-SWEEP_PASS_NAME = "passes the sweep checks"
+#: the checks SWEEP_PASS stands for, by display name
 SWEEP_CHECKS_TEXT = ", ".join(CHECKS[k] for k in SWEEP_CHECKS)
 #: the bool columns (0 / 1 in the CSV)
 BOOL_COLUMNS = (SWEEP_PASS,) + SWEEP_CHECKS

@@ -49,8 +49,9 @@ DIAGNOSTIC = tuple(k for k in CHECKS if k not in REQUIRED)
 #: the required conditions a sweep evaluates at every grid point (a priori and along the run)
 SWEEP_CHECKS = ("run_finite", "observer_map_contracts", "gamma_contracts")
 
-#: the column of a sweep that says all of SWEEP_CHECKS hold at a point
+#: the column of a sweep that says all of SWEEP_CHECKS hold at a point, and its display name
 SWEEP_PASS = "passes_sweep_checks"
+SWEEP_PASS_NAME = "passes the sweep checks"
 
 #: the two verdicts of a certificate
 CERTIFIED, NOT_CERTIFIED = "certified", "not certified"

@@ -24,6 +24,7 @@ def main():
 
     import rmfac
     from analysis.sweep import sweep
+    from analysis.verdicts import SWEEP_PASS
 
     sc = rmfac.paper_scenario("leader-follower")
     sweep(sc.replace(steps=10), {"eta": [0.1]}, seeds=1)          # load (or compile) the compiled code
@@ -34,14 +35,16 @@ def main():
     total = time.perf_counter() - t
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     runs = a.grid * a.grid * a.seeds
-    cert = sum(r["certified"] for r in sw.rows)
+    passing = sum(r[SWEEP_PASS] for r in sw.rows)
     div = sum(r["diverged"] > 0 for r in sw.rows)
     print(f"{a.grid} x {a.grid} grid over (eta, l3), {a.seeds} seeds: {runs} runs of 1500 steps")
     print(f"total {total:.1f} s ({total / runs * 1e3:.2f} ms per run); start-up {startup:.1f} s; "
-          f"peak RSS {rss:.0f} MiB; {cert} of {a.grid * a.grid} points certified, {div} with a diverged run")
+          f"peak RSS {rss:.0f} MiB; {passing} of {a.grid * a.grid} points pass the sweep checks, "
+          f"{div} with a diverged run")
     with open(a.out, "w") as fh:
         json.dump({"grid": a.grid, "seeds": a.seeds, "runs": runs, "total_s": total, "per_run_ms": total / runs * 1e3,
-                   "startup_s": startup, "peak_rss_mib": rss, "certified_points": cert, "points_with_divergence": div,
+                   "startup_s": startup, "peak_rss_mib": rss, "points_passing_sweep_checks": passing,
+                   "points_with_divergence": div,
                    "cpu_count": os.cpu_count()}, fh, indent=2)
     print(f"wrote {a.out}")
 
