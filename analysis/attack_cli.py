@@ -329,14 +329,13 @@ def attack_command(args):
     print(f"budget {p['budget_mode']}:", file=sys.stderr)
     for line in describe_budget(budget):
         print(f"  {line}", file=sys.stderr)
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
     from tqdm import tqdm
 
+    from rmfac.workers import process_pool, stop_pool
+
     t = time.perf_counter()
-    ex = (ProcessPoolExecutor(p["workers"], mp_context=multiprocessing.get_context("spawn"))
-          if p["workers"] else None)
+    ex = process_pool(p["workers"]) if p["workers"] else None
+    finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
     try:
         with tqdm(total=total, unit="attack", file=sys.stderr, desc="attack", mininterval=0.5) as bar:
             def progress(done, _total):
@@ -351,12 +350,9 @@ def attack_command(args):
                                         "scenario_name": os.path.basename(args.file),
                                         "budget_mode": p["budget_mode"], "workers": p["workers"]})
         files = study.write(p["out"])
-    except KeyboardInterrupt:
-        print("rmfac: interrupted; nothing written", file=sys.stderr)
-        return 130
+        finished = True
     finally:
-        if ex is not None:
-            ex.shutdown(cancel_futures=True)
+        stop_pool(ex, wait=finished)
     m, c = study.main, study.main.comparisons
     extra = []
     if "random_value" in c and p["optimizer"] != "random":

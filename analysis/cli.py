@@ -56,13 +56,11 @@ def register(sub):
 
 
 def _sweep(args):
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
     from tqdm import tqdm
 
     from rmfac.cli import fail, load
     from rmfac.files import check_out_file
+    from rmfac.workers import process_pool, stop_pool
 
     from .sweep import SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME, parse_grid, sweep, validate_grid
 
@@ -92,8 +90,8 @@ def _sweep(args):
     for v in grid.values():
         P *= len(v)
     t = time.perf_counter()
-    ex = (ProcessPoolExecutor(args.workers, mp_context=multiprocessing.get_context("spawn"))
-          if args.workers else None)
+    ex = process_pool(args.workers) if args.workers else None
+    finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
     try:
         with tqdm(total=P, unit="point", file=sys.stderr, desc="sweep", mininterval=0.5) as bar:
             def progress(done, total):
@@ -107,9 +105,9 @@ def _sweep(args):
                            points_per_task=None if ex is None else max(1, -(-P // (4 * args.workers))))
             except ValueError as e:
                 return fail(f"{args.file}: {e}")
+        finished = True
     finally:
-        if ex is not None:
-            ex.shutdown()
+        stop_pool(ex, wait=finished)
     csv_path, json_path = sw.save(args.out)
     best = sw.best()
     print(f"{args.file}: {P} grid points x {max(args.seeds, 1)} runs in {time.perf_counter() - t:.1f} s -> "

@@ -288,6 +288,12 @@ def main(argv=None):
         # the writers leave no partial output (rmfac.files); 128 + signal number, as a shell reports it
         print("rmfac: interrupted", file=sys.stderr)
         return getattr(e, "status", 130)
+    except OSError as e:
+        # a failure of the system after the work (disk full, a folder removed meanwhile): one line, status 1;
+        # the writers left no partial file
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"rmfac: error: {where}{e.strerror or e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

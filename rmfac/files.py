@@ -76,6 +76,15 @@ def write_atomic(path, data):
     kept); a character device or FIFO is written through (not atomic: it holds no previous content);
     any other non-regular target raises ``IsADirectoryError`` / ``OSError`` naming it."""
     path = os.path.realpath(os.fspath(path))
+    try:
+        _write_atomic(path, data)
+    except OSError as e:
+        if e.filename is None and e.errno is not None:      # e.g. ENOSPC from write(): name the file
+            raise OSError(e.errno, e.strerror, path) from e
+        raise
+
+
+def _write_atomic(path, data):
     kind = _kind(path)
     if kind == "through":
         _check_interrupt()

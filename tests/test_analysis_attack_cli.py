@@ -237,7 +237,7 @@ def test_interrupt_leaves_nothing(tmp_path, capsys, monkeypatch):
     out = tmp_path / "a"
     assert main(["attack", f, "--out", str(out), "--fdi-bound", "0.2", "--evaluations", "8", "--optimizer", "random",
                  "--schemes", "resilient", "--no-baseline"]) == 130
-    assert "interrupted; nothing written" in capsys.readouterr().err
+    assert capsys.readouterr().err.strip().splitlines()[-1] == "rmfac: interrupted"
     assert sorted(os.listdir(tmp_path)) == ["sc.toml"]
 
 

@@ -89,3 +89,19 @@ def test_free_space_and_writability(tmp_path, monkeypatch):
     real_access = os.access
     monkeypatch.setattr(os, "access", lambda p, mode: False if str(p) == str(tmp_path) else real_access(p, mode))
     assert check_folder(str(tmp_path)) == f"--out {tmp_path}: folder {tmp_path} is not writable"
+
+
+def test_disk_full_after_the_work_is_one_line_status_1(tmp_path, capsys):
+    """rmfac simulate into a full device: the run completes, the write fails with ENOSPC, the command
+    prints one line naming the file and exits 1."""
+    if not os.path.exists("/dev/full"):
+        pytest.skip("no /dev/full on this system")
+    from rmfac.cli import main
+
+    link = tmp_path / "r.npz"
+    link.symlink_to("/dev/full")
+    lf = os.path.join(os.path.dirname(__file__), "..", "examples", "scenarios", "leader_follower.toml")
+    assert main(["simulate", lf, "--steps", "20", "--out", str(link)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "rmfac: error: /dev/full: No space left on device"
+    assert sorted(os.listdir(tmp_path)) == ["r.npz"] and link.is_symlink()
