@@ -44,6 +44,9 @@ def register(sub):
     w.add_argument("--mean-off", type=float, default=150.0, help="mean received run length of the random DoS")
     w.add_argument("--workers", type=int, default=0, help="processes (default 0: this process only)")
     w.add_argument("--out", required=True, metavar="SWEEP.csv", help="CSV file to write (.csv; SWEEP.json beside it)")
+    w.add_argument("--resume", action="store_true",
+                   help="continue an interrupted sweep from SWEEP.csv.checkpoint (the same command and file; "
+                        "default: start afresh, refused while a checkpoint exists)")
     add_steps(w)
     r = sub.add_parser("report", help="HTML + Markdown report of a sweep (figures, best points, certificate)",
                        description="Make DIR/index.html (offline, PNG figures beside it) and DIR/report.md from a "
@@ -89,6 +92,9 @@ def _sweep(args):
     P = 1
     for v in grid.values():
         P *= len(v)
+    from rmfac.checkpoint import CheckpointError
+
+    checkpoint = os.path.abspath(args.out) + ".checkpoint"       # work saved as it completes, beside the output
     t = time.perf_counter()
     ex = process_pool(args.workers) if args.workers else None
     finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
@@ -99,16 +105,27 @@ def _sweep(args):
                 bar.update(done - bar.n)
 
             try:
+                # chunks independent of --workers, so that a sweep can be resumed with another count
                 sw = sweep(sc, grid, seeds=args.seeds, margin=args.margin, executor=ex, progress=progress,
                            dos_mean_on=args.mean_on, dos_mean_off=args.mean_off,
-                           scenario_file=os.path.abspath(args.file),
-                           points_per_task=None if ex is None else max(1, -(-P // (4 * args.workers))))
+                           scenario_file=os.path.abspath(args.file), points_per_task=max(1, -(-P // 20)),
+                           checkpoint=checkpoint, resume=args.resume)
+            except CheckpointError as e:
+                return fail(str(e))
             except ValueError as e:
                 return fail(f"{args.file}: {e}")
+            except KeyboardInterrupt:
+                bar.close()
+                print(f"sweep: the completed chunks are saved in {checkpoint}; the same command with --resume "
+                      f"continues", file=sys.stderr)
+                raise
         finished = True
     finally:
         stop_pool(ex, wait=finished)
     csv_path, json_path = sw.save(args.out)
+    import shutil
+
+    shutil.rmtree(checkpoint, ignore_errors=True)
     best = sw.best()
     print(f"{args.file}: {P} grid points x {max(args.seeds, 1)} runs in {time.perf_counter() - t:.1f} s -> "
           f"{csv_path} (+ {os.path.basename(json_path)})")

@@ -142,6 +142,8 @@ class SweepResult:
     def save(self, csv_path):
         """Write ``SWEEP.csv`` and ``SWEEP.json`` (same basename) atomically."""
         csv_path = os.fspath(csv_path)
+        if os.path.splitext(csv_path)[1].lower() != ".csv":
+            raise ValueError(f"csv_path: {csv_path!r}: expected a file name ending in .csv (the .json goes beside it)")
         json_path = os.path.splitext(csv_path)[0] + ".json"
         write_atomic(csv_path, self.csv_text())
         write_atomic(json_path, json.dumps({"settings": self.settings, "rows": [_jsonrow(r) for r in self.rows]},
@@ -173,7 +175,7 @@ def _run_points(scenario, overrides, seeds, mean_on, mean_off):
 
 
 def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=None, progress=None,
-          dos_mean_on=20.0, dos_mean_off=150.0, scenario_file=None) -> SweepResult:
+          dos_mean_on=20.0, dos_mean_off=150.0, scenario_file=None, checkpoint=None, resume=False) -> SweepResult:
     """Run ``scenario`` over the grid of gains.
 
     Parameters
@@ -197,6 +199,13 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
         Mean jammed and received run lengths (steps) of the random DoS schedules (with ``seeds`` > 0).
     scenario_file : str, optional
         The scenario's file, recorded in the settings (the report rebuilds the scenario from them).
+    checkpoint : str or path-like, optional
+        A folder (:class:`rmfac.checkpoint.Checkpoint`) where every chunk of grid points is saved as
+        it completes; the grid then runs in chunks of about 1/20 of it (or ``points_per_task``) even
+        in one process. Remove it once the result is saved (``rmfac sweep`` does).
+    resume : bool
+        Continue from ``checkpoint`` (made with the same arguments): the chunks saved there are
+        loaded, the others computed; the result equals that of an uninterrupted sweep.
 
     Returns
     -------
@@ -236,29 +245,53 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
     t0 = time.perf_counter()
     if points_per_task is None:
         workers = getattr(executor, "_max_workers", None) or 2
-        points_per_task = P if executor is None else max(1, math.ceil(P / (4 * workers)))
+        points_per_task = max(1, math.ceil(P / (4 * workers))) if executor is not None else \
+            max(1, math.ceil(P / 20)) if checkpoint is not None else P
+    if isinstance(points_per_task, bool) or not isinstance(points_per_task, (int, np.integer)) or points_per_task < 1:
+        raise ValueError(f"points_per_task: got {points_per_task!r}, expected a whole number >= 1")
     chunks = [(lo, min(P, lo + points_per_task)) for lo in range(0, P, points_per_task)]
     metrics = [None] * len(chunks)
+    cp = None
+    if checkpoint is not None:
+        from rmfac import __version__
+        from rmfac.checkpoint import Checkpoint
+
+        cp = Checkpoint(checkpoint, "sweep", {
+            "scenario": scenario.to_dict(), "grid": grid, "seeds": S, "margin": float(margin),
+            "dos_mean_on": float(dos_mean_on), "dos_mean_off": float(dos_mean_off),
+            "points_per_task": int(points_per_task), "version": __version__}, chunks=len(chunks), resume=resume)
+        for j, arrays in cp.done().items():
+            if all(len(a) == (chunks[j][1] - chunks[j][0]) * reps for a in arrays.values()):
+                metrics[j] = arrays
+    elif resume:
+        raise ValueError("resume: True needs a checkpoint folder (checkpoint=PATH)")
 
     def args(lo, hi):
         sl = slice(lo * reps, hi * reps)
         return (scenario, {n: v[sl] for n, v in overrides.items()}, None if seed_arr is None else seed_arr[sl],
                 dos_mean_on, dos_mean_off)
 
-    done = 0
+    todo = [j for j in range(len(chunks)) if metrics[j] is None]
+    done = P - sum(chunks[j][1] - chunks[j][0] for j in todo)
+    if progress is not None and done:
+        progress(done, P)
+
+    def finish(j, arrays):
+        nonlocal done
+        metrics[j] = arrays
+        if cp is not None:
+            cp.save(j, arrays)
+        done += chunks[j][1] - chunks[j][0]
+        if progress is not None:
+            progress(done, P)
+
     if executor is None:
-        for j, (lo, hi) in enumerate(chunks):
-            metrics[j] = _run_points(*args(lo, hi))
-            done += hi - lo
-            if progress is not None:
-                progress(done, P)
+        for j in todo:
+            finish(j, _run_points(*args(*chunks[j])))
     else:
-        futures = [executor.submit(_run_points, *args(lo, hi)) for lo, hi in chunks]
-        for j, f in enumerate(futures):
-            metrics[j] = f.result()
-            done += chunks[j][1] - chunks[j][0]
-            if progress is not None:
-                progress(done, P)
+        futures = {executor.submit(_run_points, *args(*chunks[j])): j for j in todo}
+        for f in _as_completed(list(futures)):
+            finish(futures[f], f.result())
     m = {k: np.concatenate([c[k] for c in metrics]).reshape(P, reps) for k in metrics[0]}
     rows = []
     with np.errstate(invalid="ignore"), _quiet_nanmean():
@@ -285,6 +318,16 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
                 "version": __version__, "elapsed_s": time.perf_counter() - t0, "runs": P * reps,
                 "tasks": len(chunks), "executor": None if executor is None else type(executor).__name__}
     return SweepResult(rows, settings)
+
+
+def _as_completed(futures):
+    """The futures in the order they complete (concurrent.futures ones), else in the order given (any
+    object with ``result()``, e.g. a dask future)."""
+    from concurrent.futures import Future, as_completed
+
+    if all(isinstance(f, Future) for f in futures):
+        return as_completed(futures)
+    return futures
 
 
 class _quiet_nanmean:

@@ -1,0 +1,182 @@
+"""Checkpoints of long runs (sweeps, Monte Carlo): work saved as it completes, resumable.
+
+A checkpoint is a folder beside the output (``SWEEP.csv.checkpoint/``): a ``manifest.json`` with the
+kind of run and its settings, and one ``chunk-NNNNNN.npz`` per completed chunk of work (grid points,
+seed ranges), each written atomically, so that however the run ends (Ctrl-C, SIGTERM, SIGKILL, a
+power cut) the folder holds only complete chunks. Resuming with the same settings loads them and
+computes the rest; since every chunk's numbers do not depend on which other chunks run with it, the
+final output equals that of an uninterrupted run. Settings that differ in anything are refused,
+naming what differs.
+
+>>> import os, tempfile, numpy as np
+>>> path = os.path.join(tempfile.mkdtemp(), "out.csv.checkpoint")
+>>> cp = Checkpoint(path, "demo", {"n": 3}, chunks=2)
+>>> cp.save(1, {"x": np.arange(3.0)})
+>>> again = Checkpoint(path, "demo", {"n": 3}, chunks=2, resume=True)
+>>> sorted(again.done()), again.done()[1]["x"].tolist()
+([1], [0.0, 1.0, 2.0])
+>>> Checkpoint(path, "demo", {"n": 4}, chunks=2, resume=True)
+Traceback (most recent call last):
+...
+rmfac.checkpoint.CheckpointError: checkpoint ...: made with other settings (n: 3 there, 4 now); remove it to start afresh
+>>> again.remove(); os.path.exists(path)
+False
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import shutil
+
+from .files import write_atomic
+
+FORMAT = "rmfac.checkpoint/1"
+_CHUNK = re.compile(r"chunk-(\d{6})\.npz$")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used: absent when resuming, present when not, unreadable, or made
+    with other settings. The message names the folder and what to do."""
+
+
+def _canonical(settings):
+    return json.loads(json.dumps(settings, sort_keys=True, default=str))
+
+
+def _short(v):
+    text = json.dumps(v, sort_keys=True, default=str)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+class Checkpoint:
+    """The checkpoint folder of one run.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The folder (created when starting, read when resuming).
+    kind : str
+        What the run is (``"sweep"``, ``"montecarlo"``); a checkpoint of another kind is refused.
+    settings : dict
+        Everything the numbers depend on (JSON-able); must be equal to resume.
+    chunks : int
+        The number of chunks of the run.
+    resume : bool
+        False: the folder must not exist (a run is starting); True: it must, with equal settings.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> cp = Checkpoint(os.path.join(tempfile.mkdtemp(), "c"), "sweep", {"grid": [1, 2]}, chunks=4)
+    >>> cp.chunks, cp.done()
+    (4, {})
+    """
+
+    def __init__(self, path, kind, settings, chunks, resume=False):
+        self.path = os.fspath(path)
+        self.kind = kind
+        self.chunks = int(chunks)
+        self.settings = _canonical(settings)
+        manifest = os.path.join(self.path, "manifest.json")
+        if os.path.lexists(self.path):
+            if not resume:
+                raise CheckpointError(f"checkpoint {self.path}: exists (left by an interrupted run?): resume it "
+                                      f"(--resume, or resume=True) or remove it")
+            try:
+                with open(manifest) as fh:
+                    head = json.load(fh)
+            except (OSError, ValueError) as e:
+                raise CheckpointError(f"checkpoint {self.path}: no readable manifest.json ({e}); remove it to "
+                                      f"start afresh") from None
+            if not isinstance(head, dict) or head.get("format") != FORMAT:
+                raise CheckpointError(f"checkpoint {self.path}: not an rmfac checkpoint ({FORMAT})")
+            if head.get("kind") != kind:
+                raise CheckpointError(f"checkpoint {self.path}: of a {head.get('kind')!r} run, not {kind!r}")
+            theirs = head.get("settings")
+            if theirs != self.settings or head.get("chunks") != self.chunks:
+                diff = [f"{k}: {_short(theirs.get(k))} there, {_short(self.settings.get(k))} now"
+                        for k in sorted(set(theirs or {}) | set(self.settings))
+                        if not isinstance(theirs, dict) or theirs.get(k) != self.settings.get(k)]
+                if head.get("chunks") != self.chunks:
+                    diff.append(f"chunks: {head.get('chunks')} there, {self.chunks} now")
+                raise CheckpointError(f"checkpoint {self.path}: made with other settings ({'; '.join(diff[:4])}"
+                                      f"{'; ...' if len(diff) > 4 else ''}); remove it to start afresh")
+        else:
+            if resume:
+                raise CheckpointError(f"checkpoint {self.path}: does not exist; nothing to resume (run without "
+                                      f"--resume / resume=True)")
+            os.mkdir(self.path)
+            write_atomic(manifest, json.dumps({"format": FORMAT, "kind": kind, "chunks": self.chunks,
+                                               "settings": self.settings}, indent=1, sort_keys=True) + "\n")
+
+    def _file(self, j):
+        return os.path.join(self.path, f"chunk-{j:06d}.npz")
+
+    def done(self):
+        """The completed chunks.
+
+        Returns
+        -------
+        dict
+            chunk index -> {name: ndarray}; a chunk file that cannot be read is left out (and
+            computed again).
+
+        Examples
+        --------
+        >>> import os, tempfile, numpy as np
+        >>> cp = Checkpoint(os.path.join(tempfile.mkdtemp(), "c"), "demo", {}, chunks=3)
+        >>> cp.save(2, {"a": np.ones(2)}); list(cp.done())
+        [2]
+        """
+        import numpy as np
+
+        out = {}
+        for name in sorted(os.listdir(self.path)):
+            m = _CHUNK.match(name)
+            if not m or int(m.group(1)) >= self.chunks:
+                continue
+            try:
+                with np.load(os.path.join(self.path, name), allow_pickle=False) as z:
+                    out[int(m.group(1))] = {k: z[k] for k in z.files}
+            except (OSError, ValueError, EOFError):
+                continue
+        return out
+
+    def save(self, j, arrays):
+        """Save chunk ``j`` (a dict of arrays) atomically.
+
+        Parameters
+        ----------
+        j : int
+            The chunk index, 0 <= j < chunks.
+        arrays : dict
+            name -> array.
+
+        Examples
+        --------
+        >>> import os, tempfile, numpy as np
+        >>> cp = Checkpoint(os.path.join(tempfile.mkdtemp(), "c"), "demo", {}, chunks=1)
+        >>> cp.save(0, {"a": np.zeros(1)}); sorted(os.listdir(cp.path))
+        ['chunk-000000.npz', 'manifest.json']
+        """
+        import numpy as np
+
+        if not 0 <= j < self.chunks:
+            raise ValueError(f"j: got {j!r}, expected a chunk index in 0..{self.chunks - 1}")
+        buf = io.BytesIO()
+        np.savez(buf, **arrays)
+        write_atomic(self._file(j), buf.getvalue())
+
+    def remove(self):
+        """Delete the checkpoint folder (once the final output is written).
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> cp = Checkpoint(os.path.join(tempfile.mkdtemp(), "c"), "demo", {}, chunks=1)
+        >>> cp.remove(); os.path.exists(cp.path)
+        False
+        """
+        shutil.rmtree(self.path, ignore_errors=True)
