@@ -1,13 +1,19 @@
-"""How the default observer gains l1..l8 of the paper scenarios were chosen
-(the paper gives no values; Section III's Theorem 3 gives ranges).
+"""How the default observer gains l1..l8 were chosen
+==================================================
 
-1. Search the paper's ranges (l1, l2, l4, l5, l7, l8 in (0, 1]; l3, l6 in (1, 1.9], kept below 2
-   so that eq17's factor |1 - l3| stays below 1) for the gains with the smallest spectral radius
-   of the reduced observer error map (eq16 with eq7-eq9, frozen Phi): analysis.best_gains.
-2. Round to two decimals.
-3. Accept them only if a box of gains around them is certified at margin 0.05 by one common
-   quadratic Lyapunov function (analysis.observer_gain_box, an SDP re-verified with numpy), and
-   both paper scenarios stay bounded under all three schemes.
+The paper gives no values for the observer gains; its Theorem 3 gives ranges (l1, l2, l4, l5, l7,
+l8 in (0, 1] and l3, l6 in (1, 2]). This script picks the defaults of
+``rmfac.gains.PAPER_L`` (:ref:`default-observer-gains`):
+
+1. search the paper's ranges, with l3 and l6 kept at most 1.9 so that eq17's factor ``|1 - l3|``
+   stays below 1, for the gains with the smallest spectral radius of the reduced observer error
+   map (eq16 with eq7-eq9, frozen PPJM): ``analysis.best_gains``;
+2. round them to two decimals;
+3. accept them only if a box of gains around them is certified at margin 0.05 by one common
+   quadratic Lyapunov function (``analysis.observer_gain_box``, an SDP whose answer is checked
+   again with numpy), and both paper scenarios stay bounded under all three schemes.
+
+Run it as a script::
 
     python examples/choose_gains.py
 """

@@ -1,26 +1,34 @@
-"""Textbook single-loop MFAC with rmfac: CFDL, PFDL and FFDL side by side on Hou and Jin's plant.
+r"""Textbook single-loop MFAC: CFDL, PFDL and FFDL on Hou and Jin's plant
+=======================================================================
 
-One agent (N = 1, adjacency [[0]], pinning [1]) is the time-varying nonlinear benchmark of
+One agent (N = 1, adjacency ``[[0]]``, pinning ``[1]``) is the time-varying nonlinear benchmark of
 Z. Hou and S. Jin, *Model Free Adaptive Control: Theory and Applications* (CRC Press, 2013),
 ``rmfac.plants.HouJinPlant`` (TOML ``model = "hou-jin-tv"``):
 
-    x1(k+1) = x2(k),  x2(k+1) = -(1/64) (1.7 sin((k+1) pi/10) x2(k) + (exp(-(k+1)) + 3) x2(k)^3) + u(k)/128,
-    y(k) = x1(k).
+.. math::
 
-The reference is r(k) = 0.5 sin(k pi/100) + 0.3 cos(k pi/50). The textbook law drives y(k+1)
-towards r(k+1); in rmfac this is a one-agent scenario whose leader is y0(k) = r(k+1) (the
-reference one step ahead), with scheme "mfac" and the output estimator (dy/du, Phi0 > 0). The
-leader is passed as a (steps, 1) array; a callable ``lambda k: [r(k + 1)]`` works the same way.
+    x_1(k+1) = x_2(k), \qquad
+    x_2(k+1) = -\tfrac{1}{64}\bigl(1.7 \sin\tfrac{(k+1)\pi}{10}\, x_2(k)
+               + (e^{-(k+1)} + 3)\, x_2(k)^3\bigr) + \tfrac{u(k)}{128}, \qquad
+    y(k) = x_1(k).
+
+The reference is :math:`r(k) = 0.5 \sin(k\pi/100) + 0.3 \cos(k\pi/50)`. The textbook law drives
+y(k+1) towards r(k+1); in rmfac this is a one-agent scenario whose leader is y0(k) = r(k+1) (the
+reference one step ahead), with scheme ``"mfac"`` and the output estimator (dy/du, Phi0 > 0; see
+:doc:`/family`). The leader is passed as a (steps, 1) array; a callable ``lambda k: [r(k + 1)]``
+works the same way.
 
 Gains (rmfac letters; Hou and Jin write eta, mu for our rho, lambda and rho_j, lambda for our
 eta_j, mu): rho = 0.1, lambda = 5, mu = 5e-6 for every form. The plant's input gain is 1/128, so
 the pseudo-gradient is of order 1e-2: Phi0 = 0.05 in the block on du(k), and mu is small next to
-||Phi||^2. PFDL uses Lu = 3 with eta = (0.9, 0.45, 0.45) and Phi0 = (0.05, 0.05, 0); FFDL uses
+``||Phi||^2``. PFDL uses Lu = 3 with eta = (0.9, 0.45, 0.45) and Phi0 = (0.05, 0.05, 0); FFDL uses
 Ly = 1, Lu = 2 with eta = 0.9 for every j and Phi0 = (0, 0.05, 0).
 
 The script prints, per form, the RMS of the tracking error e(k) = r(k) - y(k) over the last 20 %
 of the steps (and rmfac's own metric, against the leader y0(k) = r(k+1)), and writes
 ``classic_mfac.png`` (reference and outputs, tracking errors, inputs) into the output folder.
+
+Run it as a script::
 
     python examples/classic_mfac.py [OUT_DIR] [--out DIR] [--steps 1000] [--engine batch|control]
 """
@@ -123,7 +131,7 @@ def main(steps=1000, out=".", engine="batch"):
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     ap.add_argument("dir", nargs="?", default=None, help="output folder (same as --out)")
     ap.add_argument("--out", default=None, help="output folder (default: the current folder)")
     ap.add_argument("--steps", type=int, default=1000)

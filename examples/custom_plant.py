@@ -1,10 +1,17 @@
-"""rmfac controllers around a user-written python-control plant, wired and
-simulated with plain python-control calls (the controller structure of the
-paper's Section III: DoS compensation observer eq4, observer group eq6-eq9,
-PPJM estimator eq10-eq11 and control law eq12).
+"""rmfac controllers around your own python-control plant
+========================================================
 
-Three agents, each a scalar nonlinear plant y+ = 0.6 y + 0.3 sin(y) + u + d,
-on a chain leader -> 0 -> 1 -> 2, with agent 1's channel jammed for a while.
+The controller structure of the paper's Section III (DoS compensation observer eq4, observer group
+eq6-eq9, PPJM estimator eq10-eq11 and control law eq12, see :doc:`/algorithm`) as rmfac's
+python-control blocks, wired to a user-written plant and simulated with plain python-control
+calls (``control.interconnect`` by signal name, ``control.input_output_response``).
+
+Three agents, each the scalar nonlinear plant ``y(k+1) = 0.6 y(k) + 0.3 sin(y(k)) + u(k) + d(k)``,
+on the chain leader -> 0 -> 1 -> 2, with agent 1's channel jammed for steps 50 <= k < 80. The
+leader steps from 1 to 2 half-way. The tests check that this hand-wired loop gives exactly the
+numbers of ``rmfac.simulate`` on the same scenario.
+
+Run it as a script::
 
     python examples/custom_plant.py [--steps 300]
 """
@@ -75,6 +82,6 @@ def main(steps=300):
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     ap.add_argument("--steps", type=int, default=300)
     main(ap.parse_args().steps)

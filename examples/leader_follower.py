@@ -1,9 +1,14 @@
-"""The paper's leader-follower consensus example (Section IV, second numerical example).
+"""The paper's leader-follower consensus example
+===============================================
 
-Six followers, agents 0 and 3 pinned to a piecewise-constant leader, track it
-under the paper's FDI attack, DoS intervals and disturbance; the script runs
-the three schemes (the last of the paper's figures is conventional MFAC
-under attack) and writes their figures.
+Section IV-B of the paper ("Leader-Follower Tracking Control"). Six followers, agents 0 and 3
+pinned to a piecewise-constant leader, track it under the paper's FDI attack, DoS intervals and
+disturbance. The scenario is ``examples/scenarios/leader_follower.toml``: the values of
+:ref:`paper-scenarios`. The script runs it under the three schemes (``resilient``,
+``dos-compensation`` and ``mfac``; the paper's last figure is conventional MFAC under attack),
+prints each run's tail metrics and writes each run's figures to the output folder.
+
+Run it as a script::
 
     python examples/leader_follower.py [--out out/leader_follower] [--steps 1500]
 """
@@ -22,7 +27,7 @@ def main(steps=None, out="out/leader_follower", engine="batch"):
 
 
 if __name__ == "__main__":
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     ap.add_argument("--out", default="out/leader_follower")
     ap.add_argument("--steps", type=int, default=None)
     a = ap.parse_args()

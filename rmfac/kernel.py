@@ -1,5 +1,5 @@
-"""The step kernel: the algorithm's steps 2 and 4-10 (neighbourhood error, DoS hold, PPJM estimate,
-reset, control law, observers), written once.
+"""The step kernel: the algorithm's steps 2 and 4-10 (neighbourhood error eq3, DoS hold eq4, PPJM
+estimate eq10, reset eq11, control law eq12, observers eq6-eq9; docs/algorithm.rst), written once.
 
 The algebra lives in small compiled (numba) functions that work on one agent
 (a *lane*): :func:`controller_lane` (steps 5-10), :func:`hold_lane` (step 4),
@@ -256,7 +256,7 @@ def _jacobi_extremes(phi, b, i, c0, m, work):
 
 @lane
 def norm_lane(phi, b, i, c0, m, norm_kind, work):
-    """||phi[b, i, :, c0:c0 + m]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1)."""
+    """||phi[b, i, :, c0:c0 + m]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1), steps 6 and 8."""
     if norm_kind == 1:
         ss = 0.0
         for p in range(phi.shape[2]):
@@ -279,7 +279,7 @@ def _sign(x):
 
 @lane
 def hold_lane(chi_prev, b, i, xa, h, hold, out):
-    """Step 4 (eq. 9) for agent i of variant b: out_i = H xa_i + (I - H) chi(k-1) (``hold``), or H xa_i.
+    """Step 4 (eq4, read as a hold) for agent i of variant b: out_i = H xa_i + (I - H) chi(k-1) (``hold``), or H xa_i.
     ``chi_prev``: chi(k-1) (B, N, n); ``xa``, ``h``, ``out``: (N, n)."""
     for q in range(xa.shape[1]):
         r = h[i, q] * xa[i, q]
@@ -288,7 +288,7 @@ def hold_lane(chi_prev, b, i, xa, h, hold, out):
 
 @lane
 def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
-    """Step 2 (eq. 3) for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
+    """Step 2 (eq3, signs of its global form) for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
     g_i (y0 - y_i), the sum over the neighbour list (CSR: row i holds the j with a_ij > 0
     in ascending order, ``nbr[indptr[i]:indptr[i+1]]`` with weights ``w``, see
     :func:`neighbor_lists`); ``y`` (N, n); the pinning term only when ``leader``."""
@@ -318,7 +318,7 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     ``output``: the output estimator of the MFAC family (s(k) = dy(k), u(k) = u(k-1) +
     P^T [...] / (mu + ||P||^2)) instead of the paper's neighbourhood estimator.
     ``p.eta[b]`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
-    estimator this is the paper's scheme, equations (11)-(14) and (8).
+    estimator this is the paper's scheme: eq10 (step 5), eq11 (step 6), eq12 (step 8), eq6-eq9 (step 9).
     """
     n, L = c.phi.shape[2], c.phi.shape[3]
     m = c.u.shape[2]
@@ -329,7 +329,7 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     if output and c.y_prev[b, i, 0] != c.y_prev[b, i, 0]:   # NaN: step 0, y(-1) = y(0)
         for r in range(n):
             c.y_prev[b, i, r] = yk[i, r]
-    # step 5, eq. (11): PPJM estimate from H(k-1) = [dy(k-1) .. dy(k-Ly), du(k-1) .. du(k-Lu)]
+    # step 5, eq10: PPJM estimate from H(k-1) = [dy(k-1) .. dy(k-Ly), du(k-1) .. du(k-Lu)] (CFDL: H(k-1) = du(k-1))
     for j in range(Ly):
         for r in range(n):
             hv[j * n + r] = c.dy[b, i, j, r]
@@ -351,7 +351,7 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
         resid = s - pv
         for col in range(L):
             phi[b, i, r, col] = phi[b, i, r, col] + rho * resid * hv[col] / den
-    # step 6, eq. (12): reset rule (sign test on the Ly+1 block only)
+    # step 6, eq11: reset rule (sign test on the Ly+1 block only, entries with nonzero Phi0)
     flip = False
     for r in range(n):
         for q in range(m):
@@ -366,7 +366,7 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
                 phi[b, i, r, col] = p.phi0[b, r, col]
         nrm = norm_lane(phi, b, i, 0, L, norm_kind, work)
     pn = nrm if L == m else norm_lane(phi, b, i, c0, m, norm_kind, work)   # ||P||, P = Phi_{Ly+1}
-    # steps 7-8, eqs. (13) and (8): observer error and control law
+    # steps 7-8: observer error chi-tilde (defined below eq9) and control law eq12
     resilient = scheme == 0
     lv = p.l
     l1, l2, l3 = lv[b, 0], lv[b, 1], lv[b, 2]
@@ -374,8 +374,9 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
         chit[i, r] = chi[i, r] - c.chih[b, i, r] if resilient else 0.0
     dd = p.mu[b] + pn * pn
     if output:
-        # w = eta_{Ly+1} xi(k) - sum_j<=Ly eta_j Phi_j dy(k-j+1) - sum_j>=Ly+2 eta_j Phi_j du(k+Ly-j+1);
-        # chit (zero for these schemes) is reused as scratch for w, then cleared
+        # w = eta_{Ly+1} xi(k) - sum_j<=Ly eta_j Phi_j dy(k-j+1) - sum_j>=Ly+2 eta_j Phi_j du(k+Ly-j+1)
+        # (docs/family.rst, the output estimator's law); chit (zero for these schemes) is reused as
+        # scratch for w, then cleared
         for r in range(n):
             wv = p.eta[b, Ly] * chi[i, r]
             for j in range(Ly):             # Phi_{j+1} dy(k-j): dy(k) = yk - y_prev, then dy[j-1]
@@ -427,7 +428,8 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
             unew = u[b, i, q] - e0 * (acc / dd)
             du[b, i, q] = unew - u[b, i, q]
             u[b, i, q] = unew
-    # step 9, eq. (14): observer group (simultaneous update from the values at step k; CFDL only)
+    # step 9, eq6-eq9: observer group (simultaneous update from the values at step k; CFDL only;
+    # l1 with delta-hat and l2 with d-hat, as in eq12)
     if resilient:
         l4, l5, l6, l7, l8 = lv[b, 3], lv[b, 4], lv[b, 5], lv[b, 6], lv[b, 7]
         for r in range(n):
@@ -440,7 +442,7 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
             c.thh[b, i, r] = t0 + l4 * d0 + l5 * e0_ + l6 * chit[i, r]
             c.dh[b, i, r] = d0 + l7 * pr
             c.deh[b, i, r] = e0_ + l8 * pr
-    # step 10: store chi(k)
+    # step 10: store chi(k) (u(k), du(k) and Phi(k) are already in place)
     for r in range(n):
         c.chi_prev[b, i, r] = chi[i, r]
     return reset
@@ -561,7 +563,7 @@ def matrix_norm(phi, kind: str = "2"):
 
 
 def neighborhood_error(adjacency, pinning, y, y0=None):
-    """xi_i = sum_j a_ij (y_j - y_i) + g_i (y0 - y_i) (docs/algorithm.rst step 2).
+    """xi_i = sum_j a_ij (y_j - y_i) + g_i (y0 - y_i) (docs/algorithm.rst step 2, eq3).
 
     ``y`` has shape ``(..., N, n)``; ``y0`` ``(..., n)`` or None (leaderless).
 
@@ -585,7 +587,7 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
 
 
 def dos_compensate(chi_prev, xa, h, hold: bool):
-    """Step 4: chi(k) = H xa + (I - H) chi(k-1) with the hold (``hold=True``),
+    """Step 4 (eq4): chi(k) = H xa + (I - H) chi(k-1) with the hold (``hold=True``),
     or chi(k) = H xa without compensation (the ``mfac`` baseline).
 
     ``h`` holds the per-component flags (1 received, 0 jammed); without the
@@ -610,7 +612,7 @@ def eta_lanes(eta, lead, L):
 
 
 def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", y=None):
-    """Steps 5-10 for one step k, given chi(k) from :func:`dos_compensate`
+    """Steps 5-10 (eq10, eq11, eq12, eq6-eq9) for one step k, given chi(k) from :func:`dos_compensate`
     (and, for the output estimator, the agent's measured output ``y`` = y(k)).
 
     Returns ``(next_state, output)`` (the inputs are not modified). For the
