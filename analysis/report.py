@@ -48,22 +48,18 @@ from .verdicts import CERTIFIED, CHECKS
 
 def _best_scenario(sweep, row):
     """The scenario of the sweep with the gains of one row applied, and a note on where it came from."""
-    import rmfac
+    from rmfac.errors import ScenarioError
     from rmfac.scenario import scenario_from_dict
 
+    # only the scenario embedded in the sweep's JSON: no path recorded there is ever opened
     s = sweep.settings or {}
-    sc, note = None, ""
-    if isinstance(s.get("scenario"), dict):
-        try:
-            sc = scenario_from_dict(s["scenario"], source=sweep.path)
-            note = "scenario rebuilt from the settings' scenario dict"
-        except Exception as e:  # noqa: BLE001 - fall back to the file
-            note = f"the settings' scenario dict did not build ({e})"
-    if sc is None and s.get("scenario_file"):
-        sc = rmfac.load_scenario(s["scenario_file"])
-        note = (note + "; " if note else "") + f"scenario loaded from {s['scenario_file']}"
-    if sc is None:
-        return None, note or "scenario unknown"
+    if not isinstance(s.get("scenario"), dict):
+        return None, "the sweep's JSON holds no scenario: the best point cannot be re-run"
+    try:
+        sc = scenario_from_dict(s["scenario"], source=sweep.path)
+    except (ScenarioError, ValueError, TypeError) as e:
+        return None, f"the scenario in the sweep's JSON does not load ({str(e)[:200]})"
+    note = "scenario rebuilt from the scenario embedded in the sweep's JSON"
     c = sweep.columns
     changes = {}
     l = None if sc.controller.l is None else np.array(sc.controller.l, float)  # noqa: E741

@@ -166,15 +166,42 @@ def read_sweep(sweep_csv):
     return Sweep(path, gains, columns, settings, note)
 
 
+#: the settings of a sweep JSON file: name -> (check, what is expected); unknown names are ignored
+_SETTINGS = {
+    "scenario": (lambda v: isinstance(v, dict), "a table (the scenario as run)"),
+    "scenario_file": (lambda v: v is None or isinstance(v, str), "a file name (recorded only, never read)"),
+    "grid": (lambda v: isinstance(v, dict) and all(isinstance(k, str) and isinstance(x, list) and all(
+        isinstance(e, (int, float)) and not isinstance(e, bool) for e in x) for k, x in v.items()),
+        "gain name -> list of numbers"),
+    "seeds": (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= 0, "a whole number >= 0"),
+    "margin": (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and 0 <= v < 1, "a number in [0, 1)"),
+    "dos_mean_on": (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 1, "a number >= 1"),
+    "dos_mean_off": (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 1, "a number >= 1"),
+    "version": (lambda v: isinstance(v, str), "a version string"),
+    "elapsed_s": (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0, "seconds >= 0"),
+}
+#: a sweep JSON is rows and settings: far below this; anything larger is not read
+MAX_JSON_BYTES = 256 * 2 ** 20
+
+
 def _read_settings(json_path):
+    """(settings or None, note). Only a regular file of at most MAX_JSON_BYTES is read; every known
+    setting is checked (a bad one: the settings are ignored, and the note says which and why)."""
+    name = os.path.basename(json_path)
     if not os.path.isfile(json_path):
-        return None, f"{os.path.basename(json_path)} not found beside the CSV"
+        return None, f"{name} not found beside the CSV"
+    if os.path.getsize(json_path) > MAX_JSON_BYTES:
+        return None, f"{name} is larger than {MAX_JSON_BYTES // 2 ** 20} MiB: not read"
     try:
         with open(json_path, encoding="utf-8") as fh:
             data = json.load(fh)
-    except (OSError, ValueError) as e:
-        return None, f"{os.path.basename(json_path)} could not be read ({e})"
+    except (OSError, ValueError, RecursionError) as e:
+        return None, f"{name} could not be read ({str(e)[:200]})"
     s = data.get("settings") if isinstance(data, dict) else None
     if not isinstance(s, dict):
-        return None, f"{os.path.basename(json_path)} has no 'settings' object"
+        return None, f"{name} has no 'settings' object"
+    for key, (ok, expected) in _SETTINGS.items():
+        if key in s and not ok(s[key]):
+            shown = json.dumps(s[key])[:80]
+            return None, f"{name}: settings.{key} = {shown}: expected {expected}; the settings are ignored"
     return s, ""
