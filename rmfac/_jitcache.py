@@ -15,20 +15,41 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 JIT_MODULES = ("_jitcache.py", "kernel.py", "plants.py", "attacks.py", "batch.py")
 
 
-def refresh():
+CACHE = os.path.join(HERE, "__pycache__")
+STAMP_FILE = os.path.join(CACHE, "rmfac-jit-sources.sha256")
+
+
+def _stamp():
     digest = hashlib.sha256()
     for name in JIT_MODULES:
         with open(os.path.join(HERE, name), "rb") as fh:
             digest.update(fh.read())
-    stamp = digest.hexdigest()
-    cache = os.path.join(HERE, "__pycache__")
-    stamp_file = os.path.join(cache, "rmfac-jit-sources.sha256")
+    return digest.hexdigest()
+
+
+def _recorded():
     try:
-        with open(stamp_file) as fh:
-            if fh.read().strip() == stamp:
-                return
+        with open(STAMP_FILE) as fh:
+            return fh.read().strip()
     except OSError:
-        pass
+        return None
+
+
+def cold():
+    """Whether the compiled code will be compiled afresh on first use (no cached machine code for these
+    sources), so that a command can say why its first run takes a minute or two. False when numba
+    caches elsewhere (NUMBA_CACHE_DIR), where this cannot be known."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return False
+    return _recorded() != _stamp() or not glob.glob(os.path.join(CACHE, "batch.*.nbi"))
+
+
+def refresh():
+    stamp = _stamp()
+    cache = CACHE
+    stamp_file = STAMP_FILE
+    if _recorded() == stamp:
+        return
     try:
         for path in glob.glob(os.path.join(cache, "*.nb[ic]")):
             os.unlink(path)

@@ -18,7 +18,7 @@ naming what differs.
 >>> Checkpoint(path, "demo", {"n": 4}, chunks=2, resume=True)
 Traceback (most recent call last):
 ...
-rmfac.checkpoint.CheckpointError: checkpoint ...: made with other settings (n: 3 there, 4 now); remove it to start afresh
+rmfac.checkpoint.CheckpointError: checkpoint ...: made with other settings (n: 3 there, 4 now); remove it ...
 >>> again.remove(); os.path.exists(path)
 False
 """

@@ -277,9 +277,13 @@ def main(argv=None):
         parser.print_help()
         return 2
     handlers = {"simulate": _simulate, "reproduce": _reproduce, "plot": _plot, "montecarlo": _montecarlo, **HANDLERS}
+    from . import _jitcache
     from .interrupt import install
 
     install()
+    if args.command != "plot" and _jitcache.cold():
+        print("rmfac: first use of these sources: compiling the engine (1-3 minutes, once; cached afterwards)",
+              file=sys.stderr, flush=True)
     try:
         status = handlers[args.command](args)
         check_interrupt()

@@ -193,3 +193,26 @@ def test_a_swallowed_interrupt_still_stops_the_next_progress_call_and_any_write(
                          text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert run.stdout.split("\n")[:3] == ["refused 130", "check 130", "[]"]
+
+
+def test_a_cold_engine_is_announced(tmp_path, capsys, monkeypatch):
+    """The first run after installation compiles for minutes: the command says so on stderr first."""
+    from rmfac import _jitcache
+
+    out = tmp_path / "r.npz"
+    monkeypatch.setattr(_jitcache, "cold", lambda: True)
+    assert main(["simulate", LF, "--steps", "5", "--out", str(out)]) == 0
+    assert capsys.readouterr().err.startswith("rmfac: first use of these sources: compiling the engine")
+    monkeypatch.setattr(_jitcache, "cold", lambda: False)
+    assert main(["simulate", LF, "--steps", "5", "--out", str(out)]) == 0
+    assert "compiling" not in capsys.readouterr().err
+
+
+def test_cold_follows_the_source_stamp(monkeypatch):
+    from rmfac import _jitcache
+
+    rmfac.simulate(rmfac.paper_scenario("leaderless", steps=3))          # compiled and cached now
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    assert _jitcache.cold() is False
+    monkeypatch.setattr(_jitcache, "_recorded", lambda: "another stamp")  # sources changed since the cache
+    assert _jitcache.cold() is True

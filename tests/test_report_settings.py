@@ -41,7 +41,8 @@ def test_bad_settings_are_ignored_with_the_reason(tmp_path):
                                ("scenario", [1, 2], "a table")]:
         _edit(json_path, **{key: bad})
         sw = read_sweep(str(csv_path))
-        assert sw.settings is None and f"settings.{key} = " in sw.settings_note and expected in sw.settings_note, sw.settings_note
+        note = sw.settings_note
+        assert sw.settings is None and f"settings.{key} = " in note and expected in note, note
         _sweep_files(tmp_path)
 
 
