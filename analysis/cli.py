@@ -129,12 +129,16 @@ def _sweep(args):
     best = sw.best()
     print(f"{args.file}: {P} grid points x {max(args.seeds, 1)} runs in {time.perf_counter() - t:.1f} s -> "
           f"{csv_path} (+ {os.path.basename(json_path)})")
-    print(f"points passing the sweep checks ({SWEEP_CHECKS_TEXT}): {sum(r[SWEEP_PASS] for r in sw.rows)} of {P}; "
-          f"certified means every condition of the proof holds: run `rmfac certify` on a point")
+    import textwrap
+
+    print(textwrap.fill(f"points passing the sweep checks ({SWEEP_CHECKS_TEXT}): "
+                        f"{sum(r[SWEEP_PASS] for r in sw.rows)} of {P}; certified means every condition of the "
+                        f"proof holds: run `rmfac certify` on a point", width=100, subsequent_indent="  "))
     if best is not None:
         gains = ", ".join(f"{n} = {best[n]:.4g}" for n in grid)
-        print(f"best point (smallest tail mean ||xi||): {gains}: tail mean ||xi|| = {best['tail_mean_xi']:.4g}, "
-              f"{SWEEP_PASS_NAME}: {'yes' if best[SWEEP_PASS] else 'no'}")
+        print(textwrap.fill(f"best point (smallest tail mean ||xi||): {gains}: tail mean ||xi|| = "
+                            f"{best['tail_mean_xi']:.4g}, {SWEEP_PASS_NAME}: {'yes' if best[SWEEP_PASS] else 'no'}",
+                            width=100, subsequent_indent="  "))
     return 0
 
 

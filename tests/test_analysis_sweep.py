@@ -104,10 +104,12 @@ def test_cli_sweep_writes_csv_and_json(tmp_path, capsys):
     d = json.loads((tmp_path / "sw.json").read_text())
     assert d["settings"]["grid"] == {"eta": [0.05, 0.125, 0.2], "l3": [1.5, 1.9]} and len(d["rows"]) == 6
     cap = capsys.readouterr()
+    assert all(len(line) <= 100 for line in cap.out.splitlines()[1:]), cap.out     # line 1 holds the paths
+    text = cap.out.replace("\n  ", " ")                                           # wrapped lines joined
     assert re.search(r"^points passing the sweep checks \(" + re.escape(", ".join(CHECKS[k] for k in SWEEP_CHECKS))
                      + r"\): \d of 6; certified means every condition of the proof holds: run `rmfac certify`",
-                     cap.out, re.M), cap.out
-    assert f"{SWEEP_PASS_NAME}: " in cap.out and "certified points" not in cap.out and "sweep" in cap.err
+                     text, re.M), cap.out
+    assert f"{SWEEP_PASS_NAME}: " in text and "certified points" not in text and "sweep" in cap.err
     # bad grids: clear errors before any work, nothing written
     bad = tmp_path / "bad.csv"
     assert main(["sweep", str(f), "--grid", "zeta=0:1:2", "--out", str(bad)]) == 2
