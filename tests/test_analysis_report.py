@@ -156,7 +156,7 @@ def test_1d_report(tmp_path):
     md, page = _check_common(out, files, rows)
     assert "## Bound versus eta" in md
     # certificate of the best point (eta = 0.5), computed from the settings' scenario dict
-    assert "scenario rebuilt from the settings' scenario dict" in md
+    assert "scenario rebuilt from the scenario embedded in the sweep's JSON" in md
     verdict = re.search(r"Verdict: (.*?)\.", md).group(1)
     assert verdict in (CERTIFIED, NOT_CERTIFIED)
     assert f"- full certificate of the best point: {verdict}\n" in md

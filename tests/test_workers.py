@@ -59,10 +59,31 @@ def test_stop_pool_terminates_running_workers_at_once():
 
 
 def _sweep(tmp_path):
+    """A sweep on 2 workers long enough to be caught mid-run (8,000 runs of 1500 steps)."""
     out = tmp_path / "sw.csv"
-    args = ["sweep", LF, "--grid", "eta=0.02:0.3:48", "--steps", "1500", "--seeds", "4", "--workers", "2",
+    args = ["sweep", LF, "--grid", "eta=0.02:0.3:800", "--steps", "1500", "--seeds", "10", "--workers", "2",
             "--out", str(out)]
     return _start(args, tmp_path, marker="sweep")
+
+
+def _workers_of(proc, timeout=240):
+    """The pool's worker processes of ``proc`` (spawned: their command line runs spawn_main), once both
+    are up; fails if the command ends first."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        assert proc.poll() is None, "the sweep ended before its workers were seen"
+        found = []
+        for pid in _children(proc.pid):
+            try:
+                with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                    if b"spawn_main" in fh.read():
+                        found.append(pid)
+            except OSError:
+                pass
+        if len(found) >= 2:
+            return found
+        time.sleep(0.05)
+    raise AssertionError("no worker processes")
 
 
 @pytest.mark.slow
@@ -70,9 +91,8 @@ def _sweep(tmp_path):
 def test_sweep_with_workers_stops_within_2_s(tmp_path, sig, status):
     proc, lines, seen = _sweep(tmp_path)
     assert seen.wait(240), "the sweep did not start"
-    time.sleep(3.0)                                 # workers started and computing
-    workers = _children(proc.pid)
-    assert workers, "no worker processes"
+    workers = _workers_of(proc)
+    time.sleep(1.0)                                 # workers computing
     t = time.monotonic()
     proc.send_signal(sig)
     rc = proc.wait(30)
@@ -89,9 +109,8 @@ def test_sweep_with_workers_stops_within_2_s(tmp_path, sig, status):
 def test_workers_die_with_a_killed_parent(tmp_path):
     proc, lines, seen = _sweep(tmp_path)
     assert seen.wait(240), "the sweep did not start"
-    time.sleep(3.0)
-    workers = _children(proc.pid)
-    assert workers
+    workers = _workers_of(proc)
+    time.sleep(1.0)
     proc.send_signal(signal.SIGKILL)
     proc.wait(30)
     assert _wait_gone(workers, 5) == []
