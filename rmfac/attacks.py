@@ -204,6 +204,42 @@ def _check_dims(steps, n_agents, n):
     return int(steps), int(n_agents), int(n)
 
 
+def user_array(value, shape, who):
+    """``value``, what a user's callable (plant, FDI) returned, as a float array of ``shape``.
+
+    An array with as many numbers in another layout is reshaped (as the engines always did);
+    anything else raises an error naming ``who``, the expected and the got shape.
+
+    >>> user_array([[1, 2]], (2,), "plant: f(y, u)")
+    array([1., 2.])
+    >>> user_array([1, 2, 3], (2,), "plant: f(y, u) of agent 0")
+    Traceback (most recent call last):
+    ...
+    ValueError: plant: f(y, u) of agent 0: returned an array of shape (3,), expected shape (2,)
+    """
+    shape = tuple(int(s) for s in shape)
+    try:
+        a = None if value is None or isinstance(value, (str, bytes)) else np.asarray(value)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.dtype.kind not in "biuf":
+        raise TypeError(f"{who}: returned {_brief(value)}, expected an array of numbers of shape {shape}")
+    if a.shape != shape:
+        if a.size != math.prod(shape):
+            raise ValueError(f"{who}: returned an array of shape {a.shape}, expected shape {shape}")
+        a = a.reshape(shape)
+    return a.astype(float, copy=False)
+
+
+def _check_size(value, name, lo=0):
+    """A size argument (steps, n_agents, n) of the DoS methods: an integer >= lo."""
+    if not _is_int(value):
+        raise TypeError(f"{name}: got {_brief(value)}, expected an integer >= {lo}")
+    if value < lo:
+        raise ValueError(f"{name}: got {_brief(value)}, expected an integer >= {lo}")
+    return int(value)
+
+
 def _step(k):
     """A step index from an int or an integral float (python-control passes t)."""
     if _is_int(k):
@@ -401,6 +437,7 @@ class FDI:
                [1, 0],
                [0, 0]])
         """
+        steps, n_agents = _check_size(steps, "steps"), _check_size(n_agents, "n_agents")
         return (self._window_starts(steps) >= 0)[:, None] & self._agent_mask(n_agents)[None, :]
 
     # ------------------------------------------------------------------ the model core
@@ -408,7 +445,9 @@ class FDI:
     def _delta(self, k, i, y):
         """delta of agent ``i`` at step ``k`` without masks or gain, y of shape (..., n)."""
         if _is_legacy(self):
-            return np.asarray(self(k, y[..., None, :]), dtype=float)[..., 0, :]
+            got = self(k, y[..., None, :])
+            return user_array(got, y.shape[:-1] + (1, y.shape[-1]),
+                              f"{self.key}: {type(self).__name__}(k, y) for agent {i} at step k = {k}")[..., 0, :]
         return np.zeros_like(y)
 
     def _delta_mem(self, k, i, y, mem):
@@ -873,7 +912,7 @@ class PaperFDI(FDI):
         return d
 
     def with_paper_phase(self, phase):
-        return self._replace(phase=float(phase))
+        return self._replace(phase=_number(phase, f"{self.key}.phase"))
 
     def _compile_into(self, b):
         b.paper(self.period, self.phase, self.gain * self.mask(b.T, b.N))
@@ -1394,7 +1433,8 @@ class FunctionFDI(FDI):
         for idx in np.ndindex(y.shape[:-1]):
             yi = y[idx].copy()
             r = fn(k, i, yi) if self.signature == "kiy" else fn(k, yi)
-            out[idx] = np.asarray(r, dtype=float).reshape(n)
+            call = "delta(k, i, y_i)" if self.signature == "kiy" else "delta(k, y_i)"
+            out[idx] = user_array(r, (n,), f"{self.key}: the FDI callable {call} for agent {i} at step k = {k}")
         return out
 
     def _validate_model(self, steps, n_agents, n):
@@ -1568,7 +1608,8 @@ class FdiRunner:
             raise ValueError(f"fdi runner: expected y of shape {(self.n_agents, self.n)}, got {y.shape}")
         self.k += 1
         if self.legacy:
-            return np.asarray(self.fdi(k, y), dtype=float).reshape(y.shape)
+            return user_array(self.fdi(k, y), y.shape,
+                              f"{self.fdi.key}: {type(self.fdi).__name__}(k, y) at step k = {k}")
         out = np.empty_like(y)
         for i in range(self.n_agents):
             out[i] = self.fdi.delta_agent(k, i, y[i], self.memory[i])
@@ -1780,8 +1821,11 @@ def make_fdi(spec) -> FDI:
 
 
 def _fdi_entry(table, key):
+    from .limits import check_tree, key_text
+
     if not isinstance(table, dict):
         raise ScenarioError(f"{key}: expected a table, got {_brief(table)}")
+    check_tree(table, key, max_depth=8)     # nesting, sizes and 64-bit integers before any parameter is read
     model = table.get("model", "none")
     if model == "callable":
         raise ScenarioError(f"{key}.model = 'callable': a callable FDI comes only through the Python API "
@@ -1792,7 +1836,7 @@ def _fdi_entry(table, key):
     allowed = set(_FDI_COMMON) | set(cls._params) | ({"period"} if model == "none" else set())
     unknown = sorted(set(table) - allowed, key=str)
     if unknown:
-        raise ScenarioError(f"{key}.{unknown[0]}: unknown key for model {model!r} (expected one of "
+        raise ScenarioError(f"{key}.{key_text(unknown[0])}: unknown key for model {model!r} (expected one of "
                             f"{sorted(allowed)})")
     for p in cls._required:
         if p not in table:
@@ -1845,6 +1889,10 @@ class _Dos:
         self.components = _check_indices(self.components, f"{self.key}.components")
 
     def _channels(self, n_agents, n, key=None):
+        _check_size(n_agents, "n_agents")
+        _check_size(n, "n")
+        if key is not None and not isinstance(key, str):
+            raise TypeError(f"key: got {_brief(key)}, expected a string or None")
         key = key or self.key
         return (_index_list(self.agents, n_agents, f"{key}.agents"),
                 _index_list(self.components, n, f"{key}.components"))
@@ -1904,6 +1952,7 @@ class _Dos:
         ((4, 2, 2), [True, False, False, True], False)
         """
         ag, co = self._channels(n_agents, n)
+        steps = _check_size(steps, "steps")
         m = np.zeros((steps, n_agents, n), dtype=bool)
         t = np.flatnonzero(self._jammed_steps(steps))
         if t.size and ag and co:
@@ -2192,6 +2241,7 @@ class MarkovDos(_Dos):
 
     def jammed(self, steps, n_agents, n):
         ag, co = self._channels(n_agents, n)
+        steps = _check_size(steps, "steps")
         U = np.random.default_rng(self.seed).random((steps, len(ag), len(co)))
         jam = np.zeros(U.shape, dtype=np.bool_)
         _markov_chain(U, self.p_jam, self.p_recover, jam)
@@ -2229,11 +2279,17 @@ class DosSchedule:
     blocks: list = field(default_factory=list)
 
     def __post_init__(self):
+        kinds = ", ".join(c.__name__ for c in DOS_MODELS.values())
+        if isinstance(self.blocks, (str, bytes, dict, _Dos)) or not hasattr(self.blocks, "__iter__"):
+            one = isinstance(self.blocks, _Dos)
+            hint = f" (a list: DosSchedule([{type(self.blocks).__name__}(...)]))" if one else ""
+            raise TypeError(f"DosSchedule: expected DoS blocks ({kinds}) as a list, got blocks = "
+                            f"{_brief(self.blocks)}{hint}")
         self.blocks = list(self.blocks)
-        bad = [b for b in self.blocks if not isinstance(b, _Dos)]
+        bad = [j for j, b in enumerate(self.blocks) if not isinstance(b, _Dos)]
         if bad:
-            raise TypeError(f"DosSchedule: expected DoS blocks ({', '.join(c.__name__ for c in DOS_MODELS.values())})"
-                            f", got {_brief(bad[0])}")
+            raise TypeError(f"DosSchedule: expected DoS blocks ({kinds}), got blocks[{bad[0]}] = "
+                            f"{_brief(self.blocks[bad[0]])}")
 
     def validate(self, n_agents: int, n: int, key: str | None = None) -> None:
         """Check every block's indices against the run's sizes.
@@ -2259,6 +2315,10 @@ class DosSchedule:
         ...
         rmfac.errors.ScenarioError: attack.dos.components: indices [1] out of range (expected 0..0)
         """
+        _check_size(n_agents, "n_agents")
+        _check_size(n, "n")
+        if key is not None and not isinstance(key, str):
+            raise TypeError(f"key: got {_brief(key)}, expected a string or None")
         for b in self.blocks:
             b.validate(n_agents, n, key)
 
@@ -2286,6 +2346,7 @@ class DosSchedule:
         >>> bool(DosSchedule().jammed(3, 2, 1).any())
         False
         """
+        steps, n_agents, n = _check_size(steps, "steps"), _check_size(n_agents, "n_agents"), _check_size(n, "n")
         m = np.zeros((steps, n_agents, n), dtype=bool)
         for b in self.blocks:
             m |= b.jammed(steps, n_agents, n)
@@ -2334,6 +2395,8 @@ class DosSchedule:
         >>> len(u.blocks), u.flags(4, 1, 1)[:, 0, 0].tolist()
         (2, [0.0, 1.0, 0.0, 1.0])
         """
+        if not isinstance(other, DosSchedule):
+            raise TypeError(f"other: got {_brief(other)}, expected a DosSchedule")
         return DosSchedule(list(self.blocks) + list(other.blocks))
 
     def describe(self):
@@ -2366,6 +2429,8 @@ def dos_from_toml(value, key="attack.dos") -> DosSchedule:
     >>> s.describe()[0]
     {'model': 'periodic', 'period': 100, 'on': 20, 'offset': 10, 'agents': 'all', 'components': 'all'}
     """
+    from .limits import check_tree, key_text
+
     if not isinstance(value, list):
         raise ScenarioError(f"{key}: expected an array of tables ([[{key}]] blocks), got {_brief(value)}")
     blocks = []
@@ -2373,6 +2438,7 @@ def dos_from_toml(value, key="attack.dos") -> DosSchedule:
         bk = f"{key}[{j}]"
         if not isinstance(t, dict):
             raise ScenarioError(f"{bk}: expected a table, got {_brief(t)}")
+        check_tree(t, bk, max_depth=8)      # nesting, sizes and 64-bit integers before any parameter is read
         model = t.get("model", "intervals")
         if not isinstance(model, str) or model not in DOS_MODELS:
             raise ScenarioError(f"{bk}.model = {_brief(model)}: expected one of {list(DOS_MODELS)}")
@@ -2380,8 +2446,8 @@ def dos_from_toml(value, key="attack.dos") -> DosSchedule:
         allowed = set(_DOS_COMMON) | set(cls._params)
         unknown = sorted(set(t) - allowed, key=str)
         if unknown:
-            raise ScenarioError(f"{bk}.{unknown[0]}: unknown key in [{key}] for model {model!r} (expected one of "
-                                f"{sorted(allowed)})")
+            raise ScenarioError(f"{bk}.{key_text(unknown[0])}: unknown key in [{key}] for model {model!r} "
+                                f"(expected one of {sorted(allowed)})")
         for p in cls._required:
             if p not in t:
                 raise ScenarioError(f"{bk}.{p}: required key is missing (model {model!r})")
@@ -2438,6 +2504,12 @@ def random_dos(steps: int, mean_on: float, mean_off: float, seed=None,
         if (isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating))
                 or not np.isfinite(val) or val < 1):
             raise ValueError(f"{name}: expected a mean run length >= 1 step, got {val!r}")
+    if seed is not None and not _is_int(seed):
+        raise TypeError(f"seed: got {_brief(seed)}, expected an integer >= 0 or None")
+    if seed is not None and seed < 0:
+        raise ValueError(f"seed: got {_brief(seed)}, expected an integer >= 0 or None")
+    _check_indices(agents, "agents")
+    _check_indices(components, "components")
     ivs = _random_intervals(steps, mean_on, mean_off, seed)
     if not ivs:
         return DosSchedule([])

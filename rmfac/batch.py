@@ -36,7 +36,7 @@ import numba as nb
 import numpy as np
 
 from . import gains as gains_mod
-from .attacks import FDI, DosSchedule, PaperFDI, fdi_memory, fdi_program_delta, make_fdi, random_dos
+from .attacks import FDI, DosSchedule, PaperFDI, fdi_memory, fdi_program_delta, make_fdi, random_dos, user_array
 from .errors import ScenarioError
 from .kernel import (
     NORM_CODE,
@@ -52,7 +52,18 @@ from .kernel import (
     singular_extremes,
 )
 from .plants import PaperPlant, paper_plant_lane
-from .results import DIVERGENCE_LIMIT, OBSERVER_ARRAYS, Result, mask_divergence
+from .results import (
+    DIVERGENCE_LIMIT,
+    OBSERVER_ARRAYS,
+    Result,
+    check_count,
+    check_flag,
+    check_mean_length,
+    check_positive,
+    check_progress,
+    check_tail,
+    mask_divergence,
+)
 
 GAIN_OVERRIDES = gains_mod.NAMES
 ARRAY_OVERRIDES = ("l", "phi0", "u_init", "initial_output")
@@ -457,6 +468,11 @@ class BatchResult:
         Scenario
             A new, validated scenario; simulated alone it gives the variant's run.
 
+        Raises
+        ------
+        TypeError, ValueError
+            ``b`` is not a variant index (negative ones count from the end).
+
         Examples
         --------
         >>> import rmfac
@@ -466,9 +482,20 @@ class BatchResult:
         >>> v.controller.eta, float(v.controller.l[2]), v.steps
         (0.2, 1.5, 30)
         """
+        b = self._index(b)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", gains_mod.GainRangeWarning)
             return variant_scenario(self.scenario, self.overrides, self.seeds, b, self.settings)
+
+    def _index(self, b):
+        B = len(self)
+        if not isinstance(b, (int, np.integer)) or isinstance(b, (bool, np.bool_)):
+            from .scenario import brief
+
+            raise TypeError(f"b: got {brief(b)}, expected a variant index 0..{B - 1}")
+        if not -B <= b < B:
+            raise ValueError(f"b: got {b}, expected a variant index 0..{B - 1}")
+        return int(b) % B
 
     def result(self, b) -> Result:
         """Variant ``b`` as a :class:`~rmfac.results.Result` (needs trajectories).
@@ -486,7 +513,9 @@ class BatchResult:
         Raises
         ------
         ValueError
-            The batch was run with ``metrics_only=True``.
+            The batch was run with ``metrics_only=True``, or ``b`` is out of range.
+        TypeError
+            ``b`` is not an integer.
 
         Examples
         --------
@@ -499,6 +528,7 @@ class BatchResult:
         """
         from . import __version__
 
+        b = self._index(b)
         if self.arrays is None:
             raise ValueError("result: this batch was run with metrics_only=True; no trajectories were kept")
         arrays = {k: v[b].copy() for k, v in self.arrays.items() if k != "y0"}
@@ -543,17 +573,29 @@ def _time_only(prog):
 
 
 def _batch_size(overrides, seeds):
+    from .scenario import brief
+
     sizes = {}
     for k, v in overrides.items():
-        sizes[k] = len(v)
+        try:
+            sizes[k] = None if isinstance(v, (str, bytes, dict)) else len(v)
+        except TypeError:                       # no len(): a number, a 0-d array, an iterator, ...
+            sizes[k] = None
+        if sizes[k] is None:
+            raise ValueError(f"overrides[{k!r}]: expected a list or array with one value per variant, got {brief(v)}")
     if seeds is not None:
         sizes["seeds"] = len(seeds)
     if not sizes:
         return 1
     vals = set(sizes.values())
     if len(vals) != 1:
-        raise ValueError(f"overrides: every override (and seeds) needs the same number of variants, got {sizes}")
-    return vals.pop()
+        raise ValueError(f"overrides: every override (and seeds) needs the same number of variants, got "
+                         f"{brief(sizes)}")
+    B = vals.pop()
+    if B == 0:
+        raise ValueError(f"overrides: got no variants ({', '.join(sizes)} empty), expected at least one value "
+                         "per override")
+    return B
 
 
 def validate_overrides(scenario, overrides, seeds):
@@ -570,13 +612,28 @@ def validate_overrides(scenario, overrides, seeds):
     if unknown:
         raise ValueError(f"overrides: unknown parameter {unknown[0]!r} (expected one of {list(OVERRIDES)})")
     if seeds is not None:
-        seeds = np.asarray(seeds)
-        if seeds.ndim != 1 or not np.issubdtype(seeds.dtype, np.integer):
-            raise ValueError(f"seeds: expected a 1-D array of integers, got {brief(seeds)}")
+        raw = seeds
+        try:
+            seeds = None if isinstance(raw, (str, bytes)) else np.asarray(raw)
+        except (TypeError, ValueError):
+            seeds = None
+        if seeds is not None and seeds.ndim == 1 and seeds.size == 0:
+            raise ValueError(f"seeds: got {brief(raw)}, expected at least one seed")
+        if seeds is None or seeds.ndim != 1 or not np.issubdtype(seeds.dtype, np.integer):
+            raise ValueError(f"seeds: got {brief(raw)}, expected a 1-D array of integers (one DoS seed per variant)")
+        if np.any(seeds < 0):
+            raise ValueError(f"seeds: got {brief(raw)}, expected integers >= 0 (seeds of numpy.random.default_rng)")
         if "dos" in overrides:
             raise ValueError("seeds and overrides['dos'] both set DoS schedules; give one of them")
     for k, v in list(overrides.items()):
-        if k not in ("dos", "fdi") and np.ndim(v) == 0:
+        if k in ("dos", "fdi"):
+            continue
+        try:
+            nd = np.ndim(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"overrides[{k!r}]: expected an array of numbers with one value per variant, "
+                             f"got {brief(v)}") from None
+        if nd == 0:
             raise ValueError(f"overrides[{k!r}]: expected an array with one value per variant, got {brief(v)}")
     B = _batch_size(overrides, seeds)
     c = scenario.controller
@@ -824,10 +881,14 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     Raises
     ------
     TypeError
-        ``scenario`` is not an :class:`rmfac.Scenario`.
+        ``scenario`` is not an :class:`rmfac.Scenario`, ``overrides`` is not a dict, or an
+        argument of the wrong kind (``tail``, ``tol``, ``dos_mean_on``, ``dos_mean_off``
+        not numbers, ``chunk_size`` not an integer, ``metrics_only`` not True/False,
+        ``progress`` not callable); the message names the argument.
     ValueError
-        An unknown override, values of the wrong length or shape, ``tail`` outside (0, 1],
-        or a ``chunk_size`` that is not a positive integer.
+        An unknown override, values of the wrong length or shape, no variants, ``seeds``
+        that are not integers >= 0, ``tail`` outside (0, 1], ``tol`` not a finite positive
+        number, a ``chunk_size`` < 1 or a DoS mean < 1. Everything is checked before any work.
 
     Examples
     --------
@@ -843,16 +904,19 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
 
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
-    if not 0 < tail <= 1:
-        raise ValueError(f"tail: got {tail!r}, expected a fraction in (0, 1]")
+    # every argument is checked before any work
+    tail = check_tail(tail)
+    tol = check_positive(tol, "tol", "a positive number (the settling threshold)")
+    metrics_only = check_flag(metrics_only, "metrics_only")
+    if chunk_size is not None:
+        chunk_size = check_count(chunk_size, "chunk_size")
+    dos_mean_on = check_mean_length(dos_mean_on, "dos_mean_on")
+    dos_mean_off = check_mean_length(dos_mean_off, "dos_mean_off")
+    check_progress(progress)
     overrides, seeds, B = validate_overrides(scenario, overrides, seeds)
     if chunk_size is None:
         chunk_size = (256 if "fdi" in overrides else 2048) if metrics_only else B
-    if not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
-        raise ValueError(f"chunk_size: expected a positive integer, got {chunk_size!r}")
-    settings = {"dos_mean_on": float(dos_mean_on), "dos_mean_off": float(dos_mean_off), "tail": tail, "tol": tol}
-    if seeds is not None:
-        random_dos(2, dos_mean_on, dos_mean_off, seed=0)  # validates the means before any work
+    settings = {"dos_mean_on": dos_mean_on, "dos_mean_off": dos_mean_off, "tail": tail, "tol": tol}
     T = scenario.steps
     gains, u_init, y_init = _per_variant(scenario, overrides, B)
     resilient = scenario.controller.scheme == "resilient"
@@ -970,7 +1034,8 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
         y = np.zeros((Bc, N, n))
         for b in range(Bc):
             if alive[b]:
-                y[b] = np.asarray(sc.plant.output(k, x[b]), dtype=float)
+                y[b] = user_array(sc.plant.output(k, x[b]), (N, n),
+                                  f"plant: {type(sc.plant).__name__}.output(k, x) at step k = {k}")
                 if rec is not None:
                     rec["y"][b, k] = y[b]
                 if diverged(y[b]):

@@ -50,6 +50,7 @@ import math
 import numpy as np
 
 from . import kernel
+from .attacks import user_array
 from .gains import GAINS, SCALAR
 from .kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
 from .plants import names
@@ -577,7 +578,8 @@ def fdi_channel(delta, n, name=None, agent=0):
     outputs = names("yt", n) + names("delta", n)
 
     def out(t, x, u, p):
-        dl = np.asarray(dfun(int(round(t)), u, x), dtype=float).reshape(n)
+        dl = user_array(dfun(int(round(t)), u, x), (n,),
+                        f"fdi{' ' + name if name else ''}: delta(k, y) at step k = {t:g}")
         return np.concatenate([u + dl, dl])
 
     if size == 0:
@@ -718,7 +720,8 @@ def attacked_agent(plant, fdi, n, agent=0, x0=None, name=None, guard=False, limi
             y = np.asarray(plant.output(t, x[:nx], zero_u, p if own_params else None), dtype=np.float64).reshape(-1)
             v = np.zeros(3 * n + int(guard))
             if not guard or _alive(np.ascontiguousarray(x), np.ascontiguousarray(y), limit):
-                d = np.asarray(dfun(int(round(t)), y, x[nx:]), dtype=np.float64).reshape(n)
+                d = user_array(dfun(int(round(t)), y, x[nx:]), (n,), f"fdi of {name or 'an agent'}: delta(k, y) at "
+                                                                        f"step k = {t:g}")
                 v[:n], v[n:2 * n], v[2 * n:3 * n] = y, y + d, d
                 v[3 * n:] = 1.0
             if len(memo["cache"]) >= 4:

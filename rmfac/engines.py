@@ -21,7 +21,7 @@ import warnings
 import numpy as np
 
 from .network import OBSERVER_SIGNALS, build_closed_loop, input_signals
-from .results import OBSERVER_ARRAYS, Result, mask_divergence
+from .results import OBSERVER_ARRAYS, Result, check_progress, mask_divergence
 
 ENGINES = ("control", "batch")
 
@@ -84,7 +84,7 @@ def simulate(scenario, engine="batch", progress=None):
     Raises
     ------
     TypeError
-        ``scenario`` is not an :class:`rmfac.Scenario`.
+        ``scenario`` is not an :class:`rmfac.Scenario`, or ``progress`` is neither None nor callable.
     ValueError
         An unknown ``engine``.
 
@@ -102,8 +102,11 @@ def simulate(scenario, engine="batch", progress=None):
 
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
-    if engine not in ENGINES:
-        raise ValueError(f"engine: got {engine!r}, expected one of {ENGINES}")
+    if not isinstance(engine, str) or engine not in ENGINES:
+        from .scenario import brief
+
+        raise ValueError(f"engine: got {brief(engine)}, expected one of {ENGINES}")
+    check_progress(progress)
     if engine == "batch":
         from .batch import simulate_batch
 

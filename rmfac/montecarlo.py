@@ -22,6 +22,7 @@ import numpy as np
 from .attacks import PaperFDI
 from .batch import METRICS, simulate_batch
 from .files import write_atomic
+from .results import check_count, check_flag, check_mean_length, check_progress
 
 
 class MonteCarlo:
@@ -31,7 +32,10 @@ class MonteCarlo:
         self.batch = batch
         self.seeds = seeds
         self.phases = phases
-        m = batch.metrics
+        with np.errstate(all="ignore"):        # huge tail figures: inf, no numpy warnings
+            self._summarize(batch.metrics, seeds, phases)
+
+    def _summarize(self, m, seeds, phases):
         self.rows = []
         for j in range(len(seeds)):
             row = {"run": j, "seed": int(seeds[j]),
@@ -81,17 +85,57 @@ def _plain(v):
 def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=False, progress=None):
     """``runs`` runs of ``scenario`` with seeded random DoS schedules (seeds
     ``seed .. seed + runs - 1``) and, with ``fdi_phase``, random phases of the
-    paper's FDI drawn uniformly in [0, period) from ``seed``. Reproducible
-    for a given seed.
+    paper's FDI drawn uniformly in [0, period) from ``seed`` (the period of the
+    first paper FDI entry). Reproducible for a given seed.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario (its DoS is replaced by the random schedules).
+    runs : int
+        >= 1.
+    seed : int
+        >= 0, the seed of the first run (default 0).
+    mean_on, mean_off : float
+        >= 1, the mean lengths (steps) of the jammed and the free runs (defaults 20 and 150).
+    fdi_phase : bool
+        Draw a random phase of the paper's FDI per run (default False).
+    progress : callable(done, total), optional
+        Called after each chunk of runs.
+
+    Returns
+    -------
+    MonteCarlo
+
+    Raises
+    ------
+    TypeError
+        An argument of the wrong kind (``scenario`` not an :class:`rmfac.Scenario`, ``runs`` or
+        ``seed`` not an integer, a mean not a number, ``fdi_phase`` not True/False, ``progress``
+        not callable), named by the message.
+    ValueError
+        ``runs`` < 1, ``seed`` < 0, a mean < 1, or ``fdi_phase`` without a paper FDI entry.
+        Everything is checked before any run.
     """
-    if not isinstance(runs, (int, np.integer)) or runs < 1:
-        raise ValueError(f"runs: expected a positive integer, got {runs!r}")
+    from .scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
+    runs = check_count(runs, "runs")
+    seed = check_count(seed, "seed", lo=0, what="an integer >= 0 (the DoS seed of the first run)")
+    if seed + runs > 2 ** 63:
+        raise ValueError(f"seed: got {seed}, expected seed + runs - 1 < 2**63 (the seeds are 64-bit integers)")
+    mean_on = check_mean_length(mean_on, "mean_on")
+    mean_off = check_mean_length(mean_off, "mean_off")
+    fdi_phase = check_flag(fdi_phase, "fdi_phase")
+    check_progress(progress)
     seeds = np.arange(seed, seed + runs, dtype=np.int64)
     overrides, phases = {}, None
     if fdi_phase:
-        if not any(isinstance(e, PaperFDI) for e in scenario.fdi.leaves()):
+        paper = [e for e in scenario.fdi.leaves() if isinstance(e, PaperFDI)]
+        if not paper:
             raise ValueError("fdi_phase: the scenario has no paper FDI attack ([attack.fdi] model = \"paper\")")
-        phases = np.random.default_rng(seed).uniform(0.0, scenario.fdi.period, size=runs)
+        phases = np.random.default_rng(seed).uniform(0.0, paper[0].period, size=runs)
         overrides["fdi_phase"] = phases
     chunk = int(min(2048, max(64, math.ceil(runs / 20))))
     batch = simulate_batch(scenario, overrides=overrides, seeds=seeds, metrics_only=True, chunk_size=chunk,

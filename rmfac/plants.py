@@ -34,8 +34,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import limits
+from .attacks import user_array
 from .errors import ScenarioError
 from .kernel import jit, lane
+from .limits import brief
 
 
 def names(base: str, count: int) -> list[str]:
@@ -86,13 +89,15 @@ def paper_f(y, u, w, d=0.0):
     return out.reshape(lead + (2,))
 
 
-def _function_system(f, n, m, name, upd=None):
-    """y+ = f(y, u) + d as a python-control system (``upd(t, x, u, params)`` replaces the default update)."""
+def _function_system(f, n, m, name, upd=None, agent=None):
+    """y+ = f(y, u) + d as a python-control system (``upd(t, x, u, params)`` replaces the default update;
+    ``agent`` is named by the error of an ``f`` returning the wrong shape)."""
     import control as ct
 
     if upd is None:
         def upd(t, x, u, params):
-            return np.asarray(f(x, u[:m]), dtype=float).reshape(n) + u[m:]
+            who = f"agent {agent}" if agent is not None else (name or "an agent")
+            return user_array(f(x, u[:m]), (n,), f"plant: f(y, u) of {who} at step k = {t:g}") + u[m:]
 
     return ct.nlsys(upd, lambda t, x, u, params: x, inputs=names("u", m) + names("d", n),
                     outputs=names("y", n), states=names("y", n), dt=True, name=name)
@@ -332,12 +337,13 @@ class PaperPlant(Plant):
     n = m = 2
 
     def __init__(self, weights):
-        w = np.array(weights, dtype=float)
+        numeric = isinstance(weights, np.ndarray) and weights.dtype.kind in "iuf"
+        w = np.array(weights, dtype=float) if numeric else _numbers(weights, "plant.weights")
         if w.ndim != 2 or w.shape[1] != 5:
             raise ScenarioError(f"plant.weights: expected one row of 5 weights (w1..w5) per agent, got shape {w.shape}")
         bad = np.argwhere(~np.isfinite(w) | (w <= 0))
         if bad.size:
-            raise ScenarioError(f"plant.weights: entries {bad.tolist()} are not finite positive numbers")
+            raise ScenarioError(f"plant.weights: entries {brief(bad.tolist())} are not finite positive numbers")
         self.weights = w
         self.n_agents = w.shape[0]
 
@@ -409,21 +415,22 @@ class FunctionPlant(Plant):
     def __init__(self, f, n, m, n_agents, vectorized=False):
         fs = list(f) if isinstance(f, (list, tuple)) else [f] * n_agents
         if len(fs) != n_agents or not all(callable(g) for g in fs):
-            raise TypeError(f"plant: expected a callable f(y, u) or a list of {n_agents} callables, got {f!r}")
+            raise TypeError(f"plant: expected a callable f(y, u) or a list of {n_agents} callables, got {brief(f)}")
         for nm, v in (("n", n), ("m", m), ("n_agents", n_agents)):
             if not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"plant: {nm} must be a positive integer, got {v!r}")
+                raise ValueError(f"plant: {nm} must be a positive integer, got {brief(v)}")
         self.f, self.fs, self.vectorized = f, fs, vectorized
         self.n, self.m, self.n_agents = int(n), int(m), int(n_agents)
 
     def update(self, k, x, u, d):
         if self.vectorized:
-            return np.asarray(self.f(x, u), dtype=float).reshape(x.shape) + d
-        fx = np.stack([np.asarray(g(x[i], u[i]), dtype=float).reshape(self.n) for i, g in enumerate(self.fs)])
+            return user_array(self.f(x, u), x.shape, f"plant: f(y, u) (vectorized, all agents) at step k = {k}") + d
+        fx = np.stack([user_array(g(x[i], u[i]), (self.n,), f"plant: f(y, u) of agent {i} at step k = {k}")
+                       for i, g in enumerate(self.fs)])
         return fx + d
 
     def system(self, i, name):
-        return _function_system(self.fs[i], self.n, self.m, name)
+        return _function_system(self.fs[i], self.n, self.m, name, agent=i)
 
 
 class SystemPlant(Plant):
@@ -480,7 +487,7 @@ class SystemPlant(Plant):
         first = None
         for i, s in enumerate(sl):
             if not isinstance(s, ct.InputOutputSystem) or not s.isdtime(strict=True):
-                raise TypeError(f"plant: system {i} must be a discrete-time python-control system, got {s!r}")
+                raise TypeError(f"plant: system {i} must be a discrete-time python-control system, got {brief(s)}")
             outs = [lbl for lbl in s.output_labels]
             n = sum(1 for lbl in outs if lbl.startswith("y["))
             m = sum(1 for lbl in s.input_labels if lbl.startswith("u["))
@@ -502,7 +509,7 @@ class SystemPlant(Plant):
     def _check_x0(x0, systems):
         rows = list(x0) if isinstance(x0, (list, tuple, np.ndarray)) else None
         if rows is None or len(rows) != len(systems):
-            raise ScenarioError(f"plant.x0: expected one initial state per agent ({len(systems)}), got {x0!r}")
+            raise ScenarioError(f"plant.x0: expected one initial state per agent ({len(systems)}), got {brief(x0)}")
         out = []
         for i, (v, s) in enumerate(zip(rows, systems)):
             a = _numbers(v, f"plant.x0[{i}]").reshape(-1)
@@ -585,36 +592,31 @@ class SystemPlant(Plant):
 # ----------------------------------------------------------------------------- validation helpers
 
 def _is_num(v):
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    return limits.is_number(v)
 
 
 def _bad_leaf(v):
-    """The first entry of ``v`` that is not a real number (a list of one), or [] if all are."""
-    if isinstance(v, np.ndarray):
-        if v.dtype.kind in "iuf":
-            return []
-        if v.dtype.kind == "O":
-            return next(([b] for b in map(_bad_leaf, v.flat) if b), [])
-        return [v.flat[0] if v.size else v]
-    if isinstance(v, (list, tuple)):
-        for x in v:
-            b = _bad_leaf(x)
-            if b:
-                return b
-        return []
-    return [] if _is_num(v) else [v]
+    """The first entry of ``v`` that is not a real number (a list of one), or [] if all are
+    (:func:`rmfac.limits.first_non_number`)."""
+    bad = limits.first_non_number(v)
+    return [] if bad is None else [bad[1]]
 
 
 def _numbers(value, key):
-    """A finite float array from nested lists/arrays of real numbers, else ScenarioError naming ``key``."""
+    """A finite float array from nested lists/arrays of real numbers, else ScenarioError naming ``key``
+    (the entries counted first, :func:`rmfac.limits.check_elements`)."""
+    limits.check_elements(value, key)
     bad = _bad_leaf(value)
     if bad:
-        what = "booleans" if isinstance(bad[0], (bool, np.bool_)) else repr(bad[0])
-        raise ScenarioError(f"{key}: expected numbers, got {what} in {value!r}")
+        what = "booleans" if isinstance(bad[0], (bool, np.bool_)) else brief(bad[0])
+        raise ScenarioError(f"{key}: expected numbers, got {what} in {brief(value)}")
     try:
         a = np.array(value, dtype=float)
+    except OverflowError:
+        raise ScenarioError(f"{key}: expected finite numbers, got an integer too large for a float in "
+                            f"{brief(value)}") from None
     except (TypeError, ValueError):
-        raise ScenarioError(f"{key}: expected a rectangular array of numbers, got {value!r}") from None
+        raise ScenarioError(f"{key}: expected a rectangular array of numbers, got {brief(value)}") from None
     if not np.all(np.isfinite(a)):
         raise ScenarioError(f"{key}: expected finite numbers")
     return a
@@ -626,8 +628,8 @@ def _shape(*dims):
 
 def _count(value, key):
     if not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_)) or value < 1:
-        raise ScenarioError(f"{key}: expected a positive integer, got {value!r}")
-    return int(value)
+        raise ScenarioError(f"{key}: expected a positive integer, got {brief(value)}")
+    return limits.check_agents(value, key)
 
 
 def _agents(sources, n_agents, key):
@@ -1067,18 +1069,21 @@ def plant_from_toml(table, n_agents, key="plant"):
     {'model': 'hou-jin-tv'}
     """
     if not isinstance(table, dict):
-        raise ScenarioError(f"{key}: expected a table, got {table!r}")
+        raise ScenarioError(f"{key}: expected a table, got {brief(table)}")
     N = _count(n_agents, "n_agents")
     model = table.get("model", "paper")
     choices = list(_PLANT_KEYS) + list(CATALOGUE)
+    if isinstance(model, str) and model == "callable":
+        raise ScenarioError(f"{key}.model = 'callable': a plant given by Python code (FunctionPlant, SystemPlant) has "
+                            "no file form (pass it in Python, e.g. Scenario(plant=...))")
     if not isinstance(model, str) or model not in choices:
-        raise ScenarioError(f"{key}.model = {model!r}: expected one of {choices}")
+        raise ScenarioError(f"{key}.model = {brief(model)}: expected one of {choices}")
     if model == "linear" and "initial_output" in table:
         raise ScenarioError(f'{key}.initial_output: not allowed for model "linear": y(0) = C x0 (give {key}.x0)')
     allowed = _plant_keys(model)
     unknown = sorted(set(table) - set(allowed), key=str)
     if unknown:
-        raise ScenarioError(f"{key}.{unknown[0]}: unknown key in [{key}] for model {model!r} "
+        raise ScenarioError(f"{key}.{limits.key_text(unknown[0])}: unknown key in [{key}] for model {model!r} "
                             f"(expected one of {sorted(allowed)})")
 
     def require(k):
@@ -1099,7 +1104,7 @@ def plant_from_toml(table, n_agents, key="plant"):
                                 "weights that every agent takes)")
         bad = np.argwhere(w <= 0)
         if bad.size:
-            raise ScenarioError(f"{key}.weights: entries {bad.tolist()} are not finite positive numbers")
+            raise ScenarioError(f"{key}.weights: entries {brief(bad.tolist())} are not finite positive numbers")
         plant = PaperPlant(w)
     else:
         cls = CATALOGUE[model]
