@@ -37,12 +37,12 @@ A 10,000-agent ring lattice, never stored densely:
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
+from . import limits
 from .errors import GraphError
 
 __all__ = ["Graph", "validate_arrays", "reachable", "graph_from_dict", "ring_lattice", "random_digraph", "grid",
@@ -64,13 +64,21 @@ def _few(items) -> str:
 
 
 def _brief(value, limit=200) -> str:
-    r = repr(value.tolist() if isinstance(value, np.ndarray) else value)
-    return r if len(r) <= limit else r[:limit - 20] + f" ... ({len(r)} characters)"
+    return limits.brief(value, limit)
 
 
 def _is_real(v) -> bool:
-    """A real number that is not a boolean (strings, booleans, None, complex are not)."""
-    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+    """A real number that is not a boolean (strings, booleans, None, complex are not):
+    :func:`rmfac.limits.is_number`."""
+    return limits.is_number(v)
+
+
+def _finite(v) -> bool:
+    """A real number that is finite as a float (an integer beyond the float range is not)."""
+    try:
+        return _is_real(v) and math.isfinite(v)
+    except OverflowError:
+        return False
 
 
 _not_real = np.frompyfunc(lambda v: not _is_real(v), 1, 1)
@@ -94,7 +102,7 @@ def _refuse_non_number(value, where, expected):
     if got is not None:
         idx, v, count = got
         more = f" (and {count - 1} more such entries)" if count > 1 else ""
-        raise GraphError(f"{where}: expected {expected}, got {v!r} ({type(v).__name__}) at {idx}{more}")
+        raise GraphError(f"{where}: expected {expected}, got {_brief(v)} ({type(v).__name__}) at {idx}{more}")
 
 
 # ----------------------------------------------------------------------------- validation
@@ -102,11 +110,16 @@ def _refuse_non_number(value, where, expected):
 def _check_pinning(pinning, n, key):
     if pinning is None:
         return np.zeros(n)
+    _check_size(pinning, f"{key}.pinning")
+    bad = limits.first_non_number(pinning)
+    if bad is not None:                      # strings and booleans are never gains, whatever follows
+        idx, v = bad
+        raise GraphError(f"{key}.pinning: expected {n} numbers, got {_brief(v)} ({type(v).__name__})"
+                         + (f" at {idx}" if idx else ""))
     try:
         g = np.array(pinning, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise GraphError(f"{key}.pinning: expected {n} numbers, got {_brief(pinning)}") from None
-    _refuse_non_number(pinning, f"{key}.pinning", f"{n} numbers")
     if g.shape != (n,):
         raise GraphError(f"{key}.pinning: expected {n} numbers (one per agent), got shape {g.shape}")
     bad = np.flatnonzero(~np.isfinite(g) | (g < 0))
@@ -114,6 +127,14 @@ def _check_pinning(pinning, n, key):
         raise GraphError(f"{key}.pinning: agents {_few(bad.tolist())} have invalid gains "
                          f"{_few(g[bad].tolist())} (expected finite g_i >= 0)")
     return g
+
+
+def _check_size(value, key):
+    """Refuse a list value of more than :data:`rmfac.limits.MAX_ELEMENTS` entries before it is converted."""
+    try:
+        limits.check_elements(value, key)
+    except limits.LimitError as e:
+        raise GraphError(str(e)) from None
 
 
 def _check_entries(rows, cols, data, key):
@@ -147,9 +168,14 @@ def _validate(adjacency, pinning, key):
         csr.eliminate_zeros()
         dense = None
     else:
+        _check_size(adjacency, f"{key}.adjacency")
         try:
             a = np.array(adjacency, dtype=float)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
+            bad = limits.first_non_number(adjacency)          # walks the lists: a ragged value is fine here
+            if bad is not None:
+                raise GraphError(f"{key}.adjacency: expected a square matrix of numbers, got {_brief(bad[1])} "
+                                 f"({type(bad[1]).__name__})" + (f" at {bad[0]}" if bad[0] else "")) from None
             raise GraphError(f"{key}.adjacency: expected a square matrix of numbers, got {_brief(adjacency)}") \
                 from None
         _refuse_non_number(adjacency, f"{key}.adjacency", "a square matrix of numbers")
@@ -592,10 +618,15 @@ class Graph:
         >>> g.adjacency.tolist()
         [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.5, 0.0]]
         """
-        n = _int_param(n_agents, f"{key}.agents", 1)
+        n = _int_param(n_agents, f"{key}.agents", 1, cap=limits.MAX_AGENTS)
         if not isinstance(edges, (list, tuple, np.ndarray)):
             raise GraphError(f"{key}.edges = {_brief(edges)}: expected a list of [i, j] or [i, j, w] entries")
+        _check_size(edges, f"{key}.edges")
         m = len(edges)
+        try:
+            limits.check_graph(n, m, key)
+        except limits.LimitError as e:
+            raise GraphError(str(e)) from None
         rows, cols, w = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m)
         for t, e in enumerate(edges):
             ok = isinstance(e, (list, tuple, np.ndarray)) and len(e) in (2, 3)
@@ -604,7 +635,7 @@ class Graph:
                 x = e[2] if len(e) == 3 else 1.0
                 ok = (isinstance(i, (int, np.integer)) and isinstance(j, (int, np.integer))
                       and not isinstance(i, (bool, np.bool_)) and not isinstance(j, (bool, np.bool_))
-                      and 0 <= i < n and 0 <= j < n and _is_real(x) and math.isfinite(x) and x > 0)
+                      and 0 <= i < n and 0 <= j < n and _finite(x) and x > 0)
             if not ok:
                 raise GraphError(f"{key}.edges[{t}] = {_brief(e)}: expected [i, j] or [i, j, w] with agents i, j "
                                  f"in 0..{n - 1} (agent i hears agent j) and a finite weight w > 0")
@@ -641,16 +672,18 @@ class Graph:
 
 # ----------------------------------------------------------------------------- generators
 
-def _int_param(v, where, lo, hi=None):
+def _int_param(v, where, lo, hi=None, cap=None):
     ok = isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
     ok = ok and v >= lo and (hi is None or v <= hi)
     if not ok:
         raise GraphError(f"{where} = {_brief(v)}: expected an integer in [{lo}, {'inf)' if hi is None else f'{hi}]'}")
+    if cap is not None and v > cap:
+        raise GraphError(f"{where} = {_brief(v)}: more than the limit of {cap} agents (rmfac.limits.MAX_AGENTS)")
     return int(v)
 
 
 def _real_param(v, where, lo, lo_open=False, hi=None):
-    ok = _is_real(v) and math.isfinite(v) and (v > lo if lo_open else v >= lo) and (hi is None or v <= hi)
+    ok = _finite(v) and (v > lo if lo_open else v >= lo) and (hi is None or v <= hi)
     if not ok:
         iv = ("(" if lo_open else "[") + f"{lo:g}, " + ("inf)" if hi is None else f"{hi:g}]")
         raise GraphError(f"{where} = {_brief(v)}: expected a finite number in {iv}")
@@ -666,7 +699,8 @@ def _bool_param(v, where):
 def _pinned_param(v, where, n):
     if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) and 0 <= v <= n:
         return int(v)
-    if isinstance(v, (list, tuple, np.ndarray)) and np.ndim(v) == 1:
+    if isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim == 1):
+        _check_size(v, where)
         items = list(v)
         if all(isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)) and 0 <= x < n
                for x in items) and len(set(items)) == len(items):
@@ -705,7 +739,7 @@ def _checked(name, values, where):
         v = values[fkey]
         w = where(fkey)
         if fkey in ("agents", "rows", "cols"):
-            p[fkey] = _int_param(v, w, 1)
+            p[fkey] = _int_param(v, w, 1, cap=limits.MAX_AGENTS)
         elif fkey == "k":
             p[fkey] = _int_param(v, w, 1, None if n == 1 else n - 1)
         elif fkey == "mean_degree":
@@ -722,7 +756,21 @@ def _checked(name, values, where):
             n = p[fkey]
         elif fkey == "cols":
             n = p["rows"] * p["cols"]
+            if n > limits.MAX_AGENTS:
+                raise GraphError(f"{where('rows')} x {where('cols')} = {n} agents: more than the limit of "
+                                 f"{limits.MAX_AGENTS} (rmfac.limits.MAX_AGENTS)")
     return p
+
+
+def _edge_estimate(name, p, n):
+    """The number of edges generator ``name`` makes (an upper bound), before it makes them."""
+    if name == "ring_lattice":
+        return n * min(p["k"], max(n - 1, 0))
+    if name == "random_digraph":
+        return max(n, math.floor(p["mean_degree"] * n + 0.5))
+    if name == "grid":
+        return 2 * n
+    return n
 
 
 def _edges_ring_lattice(p, n):
@@ -794,6 +842,10 @@ GENERATORS = tuple(_BUILD)
 def _generate(name, values, where, key):
     p = _checked(name, values, where)
     n = p["agents"] if "agents" in p else p["rows"] * p["cols"]
+    try:
+        limits.check_graph(n, _edge_estimate(name, p, n), key)     # before any array is made
+    except limits.LimitError as e:
+        raise GraphError(str(e)) from None
     rows, cols = _BUILD[name](p, n)
     a = sp.csr_array((np.full(rows.size, p["weight"]), (rows, cols)), shape=(n, n))
     g = np.zeros(n)
@@ -979,7 +1031,8 @@ def graph_from_dict(table: dict, key: str = "graph") -> Graph:
         what = ""
     unknown = sorted(set(table) - allowed, key=str)
     if unknown:
-        raise GraphError(f"{key}.{unknown[0]}: unknown key in [{key}]{what} (expected one of {sorted(allowed)})")
+        raise GraphError(f"{key}.{limits.key_text(unknown[0])}: unknown key in [{key}]{what} (expected one of "
+                         f"{sorted(allowed)})")
     if form == "adjacency":
         return Graph(table["adjacency"], table.get("pinning"), key=key)
     if form == "edges":

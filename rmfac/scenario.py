@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import gains as gains_mod
-from . import kernel
+from . import kernel, limits
 from .attacks import FDI, DosBlock, DosSchedule, PaperFDI, dos_from_toml, fdi_from_toml, make_fdi
 from .errors import ScenarioError
 from .gains import GAINS, PAPER_L
@@ -33,15 +33,22 @@ PAPER_DOS = ((150, 190), (420, 440), (640, 700), (880, 900), (1150, 1220), (1400
 
 
 def _is_num(v):
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    return limits.is_number(v)
 
 
 def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, integer=False):
-    """Return ``value`` as float (or int) or raise ScenarioError naming ``key``."""
+    """Return ``value`` as float (or int) or raise ScenarioError naming ``key``.
+
+    Strings and booleans are never numbers (:func:`rmfac.limits.is_number`); the message shows at
+    most ~200 characters of the value.
+    """
     if integer:
         ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
     else:
-        ok = _is_num(value) and math.isfinite(float(value))
+        try:
+            ok = _is_num(value) and math.isfinite(float(value))
+        except OverflowError:               # an integer beyond the float range
+            ok = False
     interval = (("(" if lo_open else "[") + ("-inf" if lo is None else f"{lo:g}") + ", "
                 + ("inf" if hi is None else f"{hi:g}") + (")" if hi_open or hi is None else "]"))
     what = "an integer" if integer else "a finite number"
@@ -50,7 +57,7 @@ def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, int
         ok = ((lo is None or (x > lo if lo_open else x >= lo)) and
               (hi is None or (x < hi if hi_open else x <= hi)))
     if not ok:
-        raise ScenarioError(f"{key} = {value!r}: expected {what} in {interval}")
+        raise ScenarioError(f"{key} = {brief(value)}: expected {what} in {interval}")
     return x
 
 
@@ -62,16 +69,28 @@ def check_interval(value, key, iv, integer=False):
 
 
 def check_matrix(value, key, shape):
-    """A finite float array of the given shape (None in shape = any size)."""
+    """A finite float array of the given shape (None in shape = any size).
+
+    The entries are checked by :func:`rmfac.limits.first_non_number` (strings and booleans refused,
+    naming the key) and counted before the array is built (:func:`rmfac.limits.check_elements`).
+    """
+    limits.check_elements(value, key)
+    bad = limits.first_non_number(value)
+    if bad is not None and not isinstance(bad[1], (str, bytes, np.str_, bool, np.bool_)):
+        raise ScenarioError(f"{key}: expected an array of numbers of shape {_shape_str(shape)}, "
+                            f"got {brief(value)}")
+    if bad is not None and isinstance(bad[1], (bool, np.bool_)):
+        raise ScenarioError(f"{key}: expected numbers, got booleans in {brief(value)}")
+    if bad is not None:
+        raise ScenarioError(f"{key}: expected numbers, got text in {brief(value)}")
     try:
         a = np.array(value, dtype=float)
+    except OverflowError:
+        raise ScenarioError(f"{key}: expected finite numbers, got an integer too large for a float in "
+                            f"{brief(value)}") from None
     except (TypeError, ValueError):
         raise ScenarioError(f"{key}: expected an array of numbers of shape {_shape_str(shape)}, "
                             f"got {brief(value)}") from None
-    if _contains_bool(value):
-        raise ScenarioError(f"{key}: expected numbers, got booleans in {brief(value)}")
-    if _contains_str(value) or a.dtype.kind not in "fiu":
-        raise ScenarioError(f"{key}: expected numbers, got text in {brief(value)}")
     if a.ndim != len(shape) or any(s is not None and s != t for s, t in zip(shape, a.shape)):
         raise ScenarioError(f"{key}: expected shape {_shape_str(shape)}, got {a.shape}")
     if not np.all(np.isfinite(a)):
@@ -80,34 +99,16 @@ def check_matrix(value, key, shape):
 
 
 def brief(value, limit=200):
-    """repr(value), cut to ``limit`` characters (error messages never repeat a huge value)."""
-    r = repr(value.tolist() if isinstance(value, np.ndarray) else value)
-    return r if len(r) <= limit else r[:limit - 20] + f" ... ({len(r)} characters)"
-
-
-def _contains_str(v):
-    if isinstance(v, (str, bytes, np.str_)):
-        return True
-    if isinstance(v, (list, tuple)):
-        return any(_contains_str(x) for x in v)
-    if isinstance(v, np.ndarray):
-        return v.dtype.kind in "USO" and any(_contains_str(x) for x in v.ravel().tolist())
-    return False
+    """repr(value), cut to ``limit`` characters (error messages never repeat a huge value):
+    :func:`rmfac.limits.brief`."""
+    return limits.brief(value, limit)
 
 
 def _same(a, b):
     try:
         return np.array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return False
-
-
-def _contains_bool(v):
-    if isinstance(v, (bool, np.bool_)):
-        return True
-    if isinstance(v, (list, tuple)):
-        return any(_contains_bool(x) for x in v)
-    return False
 
 
 def _shape_str(shape):
@@ -245,7 +246,7 @@ class Controller:
         for name, choices in (("scheme", kernel.SCHEMES), ("estimator", kernel.ESTIMATORS), ("form", kernel.FORMS),
                               ("matrix_norm", kernel.MATRIX_NORMS)):
             if not isinstance(getattr(self, name), str) or getattr(self, name) not in choices:
-                raise ScenarioError(f"{key}.{name} = {getattr(self, name)!r}: expected one of {list(choices)}")
+                raise ScenarioError(f"{key}.{name} = {brief(getattr(self, name))}: expected one of {list(choices)}")
         self.Ly = check_number(self.Ly, f"{key}.Ly", 0, 64, integer=True)
         self.Lu = check_number(self.Lu, f"{key}.Lu", 1, 64, integer=True)
         need = {"cfdl": "Ly = 0 and Lu = 1", "pfdl": "Ly = 0 and Lu >= 1", "ffdl": "Ly >= 1 and Lu >= 1"}[self.form]
@@ -292,7 +293,8 @@ class Controller:
     def _check_eta(self, key):
         g = GAINS["eta"]
         L = self.n_eta
-        if not isinstance(self.eta, (list, tuple, np.ndarray)) or np.ndim(self.eta) == 0:
+        if not isinstance(self.eta, (list, tuple, np.ndarray)) or (isinstance(self.eta, np.ndarray) and
+                                                                   self.eta.ndim == 0):
             v = check_interval(self.eta.item() if isinstance(self.eta, np.ndarray) else self.eta, f"{key}.eta",
                                g.accepted)
             return v if L == 1 else np.full(L, v)
@@ -420,7 +422,7 @@ class Scenario:
     source: str | None = None
 
     def __post_init__(self):
-        self.steps = check_number(self.steps, "steps", 1, integer=True)
+        self.steps = limits.check_steps(self.steps)
         if not isinstance(self.graph, Graph):
             raise TypeError(f"graph: expected an rmfac.Graph, got {type(self.graph).__name__}")
         if not isinstance(self.plant, Plant):
@@ -441,11 +443,8 @@ class Scenario:
         self.leader = make_leader(self.leader)
         if self.graph.leaderless and self.leader is not None:
             raise ScenarioError("leader: a leader block is refused in a leaderless scenario (all pinning gains are 0)")
-        if not self.graph.leaderless:
-            if self.leader is None:
-                raise ScenarioError("leader: required when some pinning gain is positive")
-            self.leader.validate(self.steps, self.n)
-        self._y0 = None if self.leader is None else self.leader.trajectory(self.steps, self.n)
+        if not self.graph.leaderless and self.leader is None:
+            raise ScenarioError("leader: required when some pinning gain is positive")
         self.disturbance = make_disturbance(self.disturbance)
         if type(self.disturbance) is not Disturbance and not self.plant.takes_disturbance:
             raise ScenarioError(f"disturbance: the plant ({type(self.plant).__name__}) has no disturbance input; "
@@ -459,6 +458,10 @@ class Scenario:
         self.dos.validate(N, self.n)
         if not isinstance(self.controller, Controller):
             raise TypeError(f"controller: expected an rmfac.Controller, got {type(self.controller).__name__}")
+        limits.check_scenario(self)     # before any per-step array (the leader's y0 first)
+        if self.leader is not None:
+            self.leader.validate(self.steps, self.n)
+        self._y0 = None if self.leader is None else self.leader.trajectory(self.steps, self.n)
         self.controller.validate(N, self.n, self.m)
 
     @property
@@ -655,11 +658,11 @@ def _table(d, key, required):
 
 def _check_keys(table, path):
     if not isinstance(table, dict):
-        raise ScenarioError(f"{path or 'file'}: expected a table, got {table!r}")
-    unknown = sorted(set(table) - _KEYS[path])
+        raise ScenarioError(f"{path or 'file'}: expected a table, got {brief(table)}")
+    unknown = sorted(set(table) - _KEYS[path], key=str)
     if unknown:
         where = f"[{path}]" if path else "top level"
-        raise ScenarioError(f"{path + '.' if path else ''}{unknown[0]}: unknown key in {where} "
+        raise ScenarioError(f"{path + '.' if path else ''}{limits.key_text(unknown[0])}: unknown key in {where} "
                             f"(expected one of {sorted(_KEYS[path])})")
 
 
@@ -671,8 +674,8 @@ def _require(table, key, path):
 
 def _model(table, path, choices):
     model = table.get("model", "none")
-    if model not in choices:
-        raise ScenarioError(f"{path}.model = {model!r}: expected one of {list(choices)}")
+    if not isinstance(model, str) or model not in choices:
+        raise ScenarioError(f"{path}.model = {brief(model)}: expected one of {list(choices)}")
     return model
 
 
@@ -697,7 +700,10 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
     Raises
     ------
     ScenarioError
-        An invalid or unknown key, naming it.
+        An invalid or unknown key, naming it; a value nested deeper than
+        :data:`rmfac.limits.MAX_DEPTH`, with more than :data:`rmfac.limits.MAX_ELEMENTS` entries or an
+        integer outside 64 bits (:func:`rmfac.limits.check_tree`), or steps and agents that no run
+        could hold in memory (:class:`rmfac.limits.LimitError`).
 
     Examples
     --------
@@ -709,10 +715,13 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
     >>> sc.n_agents, sc.leaderless, sc.controller.lam, sc.fdi.describe()
     (4, True, 2.0, {'model': 'none'})
     """
+    if isinstance(d, dict):
+        limits.check_tree(d)        # depth, sizes and 64-bit integers before any parser looks
     _check_keys(d, "")
     steps = _require(d, "steps", "") if "steps" in d else None
     if steps is None:
         raise ScenarioError("steps: required key is missing")
+    steps = limits.check_steps(steps)
     graph = graph_from_dict(_table(d, "graph", True), key="graph")   # adjacency, edges or generator form
     N = graph.n_agents
 
@@ -749,13 +758,19 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
                     leader=leader, disturbance=dist, fdi=fdi, dos=dos, source=source)
 
 
-def load_scenario(path) -> Scenario:
+def load_scenario(path, steps=None) -> Scenario:
     """Load and validate a scenario TOML file.
+
+    The file is read up to :data:`rmfac.limits.MAX_FILE_BYTES`; its values are checked as a whole
+    first (:func:`rmfac.limits.check_tree`: nesting, sizes, 64-bit integers), then table by table.
 
     Parameters
     ----------
     path : str or os.PathLike
         The ``.toml`` file (README: scenario files).
+    steps : int, optional
+        Run this many steps instead of the file's ``steps`` (which must still be a valid number of
+        steps); the scenario is built, and its size checked, with these (``rmfac simulate --steps``).
 
     Returns
     -------
@@ -786,6 +801,8 @@ def load_scenario(path) -> Scenario:
     >>> sc = load_scenario(path)
     >>> sc.steps, sc.n_agents, sc.controller.scheme, sc.source == path
     (40, 2, 'mfac', True)
+    >>> load_scenario(path, steps=5).steps
+    5
     >>> load_scenario(os.path.join(os.path.dirname(path), "missing.toml"))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
@@ -794,19 +811,39 @@ def load_scenario(path) -> Scenario:
     path = os.fspath(path)
     try:
         with open(path, "rb") as fh:
-            data = tomllib.load(fh)
+            raw = fh.read(limits.MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise ScenarioError(f"{path}: is a directory, expected a scenario .toml file") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError(f"{path}: invalid TOML: {e}") from None
+    except OSError as e:
+        raise ScenarioError(f"{path}: cannot read: {e.strerror or type(e).__name__}") from None
+    if len(raw) > limits.MAX_FILE_BYTES:
+        raise limits.LimitError(f"{path}: longer than the limit of {limits.format_bytes(limits.MAX_FILE_BYTES)} of a "
+                                "scenario file (rmfac.limits.MAX_FILE_BYTES): give large graphs as a generator")
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: invalid TOML: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: invalid TOML: {' '.join(str(e).split())}") from None
+    except RecursionError:
+        raise limits.LimitError(f"{path}: nested deeper than {limits.MAX_DEPTH} levels") from None
+    except ValueError as e:         # an integer of more than 4300 digits (Python's int conversion limit)
+        why = " ".join(str(e).split())
+        raise ScenarioError(f"{path}: invalid TOML: {why if len(why) <= 160 else why[:157] + '...'}") from None
+    if steps is not None and isinstance(data, dict) and "steps" in data:
+        try:
+            limits.check_steps(data["steps"])
+            data["steps"] = limits.check_steps(steps, "--steps")
+        except ScenarioError as e:
+            raise type(e)(f"{path}: {e}") from None
     try:
         return scenario_from_dict(data, source=path)
     except ScenarioError as e:
         raise type(e)(f"{path}: {e}") from None
+    except RecursionError:
+        raise limits.LimitError(f"{path}: nested deeper than {limits.MAX_DEPTH} levels") from None
 
 
 # ----------------------------------------------------------------------------- the paper's scenarios
@@ -841,9 +878,9 @@ def paper_scenario(name: str, scheme: str = "resilient", attacks: str = "fdi+dos
     [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]
     """
     if name not in ("leaderless", "leader-follower"):
-        raise ValueError(f"name: got {name!r}, expected \"leaderless\" or \"leader-follower\"")
+        raise ValueError(f"name: got {brief(name)}, expected \"leaderless\" or \"leader-follower\"")
     if attacks not in ("fdi+dos", "fdi", "dos", "none"):
-        raise ValueError(f"attacks: got {attacks!r}, expected one of 'fdi+dos', 'fdi', 'dos', 'none'")
+        raise ValueError(f"attacks: got {brief(attacks)}, expected one of 'fdi+dos', 'fdi', 'dos', 'none'")
     if name == "leaderless":
         A = np.zeros((3, 3))
         A[1, 0] = A[2, 1] = A[0, 2] = 1.0

@@ -33,24 +33,24 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import limits
 from .errors import ScenarioError
 
 _SHOW_LIMIT = 160
 
 
 def _show(value) -> str:
-    """``repr(value)`` cut to at most ~200 characters (arrays shown as lists)."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    s = repr(value)
-    if len(s) <= _SHOW_LIMIT:
-        return s
-    tail = f" ({len(value)} entries)" if isinstance(value, (list, tuple)) else ""
-    return s[:_SHOW_LIMIT] + "..." + tail
+    """``repr(value)`` cut to at most ~200 characters (arrays shown as lists): :func:`rmfac.limits.brief`."""
+    return limits.brief(value, _SHOW_LIMIT)
 
 
 def _is_num(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    return limits.is_number(v)
+
+
+def _size(value, key):
+    """Refuse a list of more than :data:`rmfac.limits.MAX_ELEMENTS` entries before it is converted."""
+    limits.check_elements(value, key)
 
 
 def _has_bool_or_str(v) -> bool:
@@ -67,15 +67,21 @@ def _param(value, key, positive=False):
     """A model parameter: one finite number (-> float) or a non-empty list of them (-> list of floats)."""
     if isinstance(value, np.ndarray) and value.ndim <= 1 and value.dtype.kind in "iuf":
         value = value.tolist()
-    if _is_num(value):
-        vals, out = [float(value)], float(value)
-    elif isinstance(value, (list, tuple)) and value and all(_is_num(x) for x in value):
-        vals = [float(x) for x in value]
-        out = vals
-    elif isinstance(value, (bool, np.bool_, str, bytes)) or (
-            isinstance(value, (list, tuple)) and any(isinstance(x, (bool, np.bool_, str, bytes)) for x in value)):
+    _size(value, key)
+    try:
+        if _is_num(value):
+            vals, out = [float(value)], float(value)
+        elif isinstance(value, (list, tuple)) and value and all(_is_num(x) for x in value):
+            vals = [float(x) for x in value]
+            out = vals
+        else:
+            vals = None
+    except OverflowError:                    # an integer beyond the float range
+        raise ScenarioError(f"{key}: expected finite numbers, got {_show(value)}") from None
+    if vals is None and (isinstance(value, (bool, np.bool_, str, bytes)) or (
+            isinstance(value, (list, tuple)) and any(isinstance(x, (bool, np.bool_, str, bytes)) for x in value))):
         raise ScenarioError(f"{key}: expected numbers, got {_show(value)}")
-    else:
+    if vals is None:
         raise ScenarioError(f"{key}: expected one number or a non-empty list of numbers (one per output "
                             f"component), got {_show(value)}")
     if not all(math.isfinite(x) for x in vals):
@@ -264,10 +270,13 @@ class Leader(Reference):
 
     def __post_init__(self):
         k = self.key
+        _size(self.values, f"{k}.values")
         if _has_bool_or_str(self.values):
             raise ScenarioError(f"{k}.values: expected numbers, got {_show(self.values)}")
         try:
             vals = np.array(self.values, dtype=float)
+        except OverflowError:
+            raise ScenarioError(f"{k}.values: expected finite numbers, got {_show(self.values)}") from None
         except (TypeError, ValueError):
             raise ScenarioError(f"{k}.values: expected a list of equal-length rows of numbers, "
                                 f"got {_show(self.values)}") from None
@@ -276,8 +285,10 @@ class Leader(Reference):
         if not np.all(np.isfinite(vals)):
             raise ScenarioError(f"{k}.values: expected finite numbers")
         st = self.starts
+        _size(st, f"{k}.starts")
         if (not isinstance(st, (list, tuple)) or
-                not all(isinstance(s, (int, np.integer)) and not isinstance(s, (bool, np.bool_)) for s in st)):
+                not all(isinstance(s, (int, np.integer)) and not isinstance(s, (bool, np.bool_)) and s < 2 ** 63
+                        for s in st)):
             raise ScenarioError(f"{k}.starts: expected a list of integer steps, got {_show(st)}")
         if len(st) != vals.shape[0]:
             raise ScenarioError(f"{k}.starts: expected {vals.shape[0]} entries (one per row of "
@@ -353,10 +364,13 @@ class SampledLeader(Reference):
     def __init__(self, samples, key: str = "leader"):
         self.key = key
         what = "a 2-D array of numbers of shape (rows, n), one row per step"
+        _size(samples, key)
         if _has_bool_or_str(samples):
             raise ScenarioError(f"{key}: expected numbers ({what}), got {_show(samples)}")
         try:
             a = np.array(samples, dtype=float)
+        except OverflowError:
+            raise ScenarioError(f"{key}: expected finite numbers, got {_show(samples)}") from None
         except (TypeError, ValueError):
             raise ScenarioError(f"{key}: expected {what}, got {_show(samples)}") from None
         if a.ndim != 2 or a.shape[0] == 0 or a.shape[1] == 0:
@@ -744,7 +758,8 @@ _TOML_MODELS = ("constant", "ramp", "samples", "sine", "steps")
 def _check_keys(table, key, allowed):
     unknown = sorted(set(table) - set(allowed), key=str)
     if unknown:
-        raise ScenarioError(f"{key}.{unknown[0]}: unknown key in [{key}] (expected one of {sorted(allowed)})")
+        raise ScenarioError(f"{key}.{limits.key_text(unknown[0])}: unknown key in [{key}] (expected one of "
+                            f"{sorted(allowed)})")
 
 
 def _required(table, key, name, model):
@@ -774,7 +789,7 @@ def _one_from_toml(table, key, in_terms):
     else:
         extra = "" if in_terms else ", samples = [[...], ...] or terms = [...]"
         raise ScenarioError(f"{key}: no model given: expected model = one of {list(choices)}, "
-                            f"starts/values{extra}; got keys {sorted(table, key=str)}")
+                            f"starts/values{extra}; got keys {_show(sorted(table, key=str))}")
     if model == "steps":
         _check_keys(table, key, ("model", "starts", "values"))
         return Leader(_required(table, key, "starts", model), _required(table, key, "values", model), key=key)
@@ -902,6 +917,15 @@ class PaperDisturbance(Disturbance):
     period: float = 1500.0
     name = "paper"
 
+    def __post_init__(self):
+        p = self.period
+        try:
+            ok = _is_num(p) and math.isfinite(p) and p > 0
+        except OverflowError:
+            ok = False
+        if not ok:
+            raise ScenarioError(f"disturbance.period = {_show(p)}: expected a finite number in (0, inf)")
+
     def array(self, steps, n_agents, n):
         if n != 2:
             raise ValueError(f"disturbance: the paper's model needs n = 2 outputs, got n = {n}")
@@ -921,22 +945,33 @@ class FunctionDisturbance(Disturbance):
 
     def __init__(self, fn):
         if not callable(fn):
-            raise TypeError(f"disturbance: expected a callable d(k), got {fn!r}")
+            raise TypeError(f"disturbance: expected a callable d(k), got {_show(fn)}")
         self.fn = fn
 
     def array(self, steps, n_agents, n):
         out = np.empty((steps, n_agents, n))
         for k in range(steps):
-            out[k] = np.broadcast_to(np.asarray(self.fn(k), dtype=float), (n_agents, n))
+            r = self.fn(k)
+            bad = limits.first_non_number(r)
+            try:
+                if bad is not None:
+                    raise ValueError
+                out[k] = np.broadcast_to(np.asarray(r, dtype=float), (n_agents, n))
+            except (TypeError, ValueError, OverflowError):
+                raise ScenarioError(f"disturbance: the callable d(k) returned {_show(r)} at k = {k}, expected numbers "
+                                    f"of shape ({n_agents}, {n}) or ({n},)") from None
         return out
 
 
 def make_disturbance(spec) -> Disturbance:
     """A disturbance from None, "none", "paper", a :class:`Disturbance` or a callable."""
-    if spec is None or spec == "none":
+    if spec is None or (isinstance(spec, str) and spec == "none"):
         return Disturbance()
-    if spec == "paper":
+    if isinstance(spec, str) and spec == "paper":
         return PaperDisturbance()
+    if isinstance(spec, str):
+        raise ScenarioError(f"disturbance = {_show(spec)}: expected \"none\", \"paper\", an rmfac.PaperDisturbance or "
+                            "a callable d(k)")
     if isinstance(spec, Disturbance):
         return spec
     return FunctionDisturbance(spec)

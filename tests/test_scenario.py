@@ -1,5 +1,6 @@
 """Scenario TOML files (docs/scenario.rst) and the paper's two scenarios (docs/algorithm.rst)."""
 import math
+import os
 import re
 
 import numpy as np
@@ -318,7 +319,7 @@ def test_missing_required_table(tmp_path, table):
     ("lambda = 1.0", "lambda = inf", ("controller.lambda = inf", "finite")),
     ("mu = 1.0", "mu = -1", ("controller.mu = -1", "(0, inf)")),
     ("mu = 1.0", "mu = 0", ("controller.mu = 0", "(0, inf)")),
-    ("steps = 10", "steps = 0", ("steps = 0", "expected an integer in [1, inf)")),
+    ("steps = 10", "steps = 0", ("steps = 0", "expected an integer in [1, 2147483647]")),
     ("steps = 10", "steps = -4", ("steps = -4", "an integer")),
     ("steps = 10", "steps = 10.0", ("steps = 10.0", "an integer")),
 ])
@@ -628,3 +629,275 @@ def test_system_plant_x0_is_the_one_source_of_y0():
         _one_agent(plant=plant, initial_output=[[0.0]], leader=[[1.0]] * 5)
     r = rmfac.simulate(sc, engine="batch")
     assert r.y[0, 0, 0] == 2.0 and abs(r.y[1, 0, 0] - (0.5 * 2.0 + 0.1 * 1.0 + r.u[0, 0, 0])) < 1e-12
+
+
+# ----------------------------------------------------------------------------- round trips (issue 12, item 7)
+
+def _linear(N):
+    return rmfac.LinearPlant([[1.0, 0.1], [0.0, 0.9]], [[0.0], [0.1]], [[1.0, 0.0]], E=[[1.0], [0.0]],
+                             x0=[[0.1 * i, 0.0] for i in range(N)])
+
+
+def _paper(N):
+    return rmfac.PaperPlant(rmfac.PaperPlant.default_weights(N))
+
+
+def _y0(N, n=2):
+    return [[1.0 + 0.3 * i, 0.5 + 0.1 * i][:n] for i in range(N)]
+
+
+def _round_trip_scenarios():
+    """(label, scenario): every kind of graph, leader, plant, disturbance, FDI, DoS and controller the
+    library makes, and the scenarios of every override."""
+    from rmfac import graph as gr
+    from rmfac.attacks import (
+        BiasFDI,
+        DosBlock,
+        FDISum,
+        MarkovDos,
+        NoiseFDI,
+        PeriodicDos,
+        RampFDI,
+        RandomDos,
+        ReplayFDI,
+        ScalingFDI,
+        SineFDI,
+    )
+    from rmfac.montecarlo import montecarlo
+    from rmfac.signals import ConstantLeader, RampLeader, SampledLeader, SineLeader, SumLeader
+
+    T = 40
+    lf = rmfac.paper_scenario("leader-follower", steps=T)
+    ll = rmfac.paper_scenario("leaderless", steps=T)
+    out = [("paper leader-follower", lf), ("paper leaderless", ll)]
+    for scheme in ("mfac", "dos-compensation"):
+        out.append((f"paper {scheme}", rmfac.paper_scenario("leader-follower", scheme=scheme, steps=T)))
+    # graphs: generators, the edge list form (> 100 agents), dense
+    for name, g in (("ring_lattice", gr.ring_lattice(8, k=2, pinned=[0, 4], weight=0.7, gain=1.3)),
+                    ("random_digraph", gr.random_digraph(9, mean_degree=2.5, seed=4, pinned=2)),
+                    ("grid", gr.grid(2, 3, directed=True)), ("line", gr.line(4)), ("star", gr.star(5, pinned=[])),
+                    ("edges", gr.ring_lattice(120, k=1).__class__.from_edges(
+                        120, [[i, i - 1, 1.0 + 0.01 * i] for i in range(1, 120)], pinning=[1.0] + [0.0] * 119))):
+        N = g.n_agents
+        leader = None if g.leaderless else rmfac.Leader([0, 15], [[1.0, 2.0], [2.0, 1.0]])
+        out.append((f"graph {name}", rmfac.Scenario(steps=T, graph=g, plant=_paper(N), initial_output=_y0(N),
+                                                    leader=leader, disturbance="paper", fdi="paper")))
+    # leaders
+    leaders = {"steps": rmfac.Leader([0, 7, 30], [[5, 2], [2, 4], [4, 3]]),
+               "samples": SampledLeader(np.linspace(0, 1, 2 * (T + 5)).reshape(T + 5, 2)),
+               "constant": ConstantLeader([1.0, -0.5]), "sine": SineLeader(amplitude=[1, 0.5], period=[30, 17],
+                                                                            offset=2.0, phase=0.3),
+               "ramp": RampLeader(slope=0.01, offset=[1, 2]),
+               "terms": SumLeader([ConstantLeader(0.3), SineLeader(amplitude=0.5, period=20),
+                                   RampLeader(slope=[0.001, 0.002]), rmfac.Leader([0, 9], [[0, 1], [1, 0]])])}
+    for name, ref in leaders.items():
+        out.append((f"leader {name}", lf.replace(leader=ref)))
+    # plants
+    g3 = rmfac.Graph([[0, 0, 1], [1, 0, 0], [0, 1, 0]], pinning=[1, 0, 0])
+    one = rmfac.Leader([0], [[1.0]])
+    out.append(("plant linear", rmfac.Scenario(steps=T, graph=g3, plant=_linear(3), leader=one,
+                                               controller=rmfac.Controller("mfac", estimator="output", form="pfdl",
+                                                                           Lu=2, eta=[0.5, 0.2],
+                                                                           phi0=[[0.2, 0.0]]))))
+    out.append(("plant linear 3-D", rmfac.Scenario(
+        steps=T, graph=g3, leader=one, controller=rmfac.Controller("mfac", estimator="output", phi0=[[0.3]]),
+        plant=rmfac.LinearPlant([[[0.9]], [[0.8]], [[0.7]]], [[1.0]], [[1.0]], key="plant"))))
+    out.append(("plant hou-jin x0", rmfac.Scenario(
+        steps=T, graph=g3, leader=one, plant=rmfac.HouJinPlant(x0=[[0.0, 0.0], [0.1, 0.0], [0.2, 0.1]]),
+        controller=rmfac.Controller("mfac", estimator="output", form="ffdl", Ly=1, Lu=2, mu=0.01,
+                                    matrix_norm="fro"))))
+    out.append(("plant hou-jin y0", rmfac.Scenario(
+        steps=T, graph=g3, leader=one, plant=rmfac.HouJinPlant(n_agents=3), initial_output=[[0.1], [0.2], [0.3]],
+        controller=rmfac.Controller("dos-compensation", estimator="output", phi0=[[0.01]]))))
+    # FDI models, alone and summed, with agents / during / gain
+    fdis = {"bias": BiasFDI([0.3, -0.2], agents=[1, 2], during=[[5, 20]]),
+            "ramp": RampFDI([0.01, 0.0], agents=[4], during=[[3, 10], [20, 30]]),
+            "sine": SineFDI(amplitude=[0.05, 0.02], period=[8, 12], phase=0.4, gain=2.0),
+            "noise uniform": NoiseFDI(distribution="uniform", bound=[0.02, 0.01], seed=7),
+            "noise gaussian": NoiseFDI(distribution="gaussian", std=0.01, bound=0.03, seed=2, agents=[0]),
+            "scaling": ScalingFDI([0.1, 0.05], agents=[3], during=[[10, 40]]),
+            "replay": ReplayFDI(record=[2, 8], agents=[5], during=[[10, 30]]),
+            "paper phase": PaperFDI(period=300.0, phase=12.5, agents=[0, 1], gain=0.5),
+            "none": FDI()}
+    for name, f in fdis.items():
+        out.append((f"fdi {name}", lf.replace(fdi=f)))
+    out.append(("fdi sum", lf.replace(fdi=FDISum(list(fdis.values())[:-1]))))
+    # DoS models
+    dos = {"intervals": DosBlock([[3, 9], [20, 22]], agents=[0, 1], components=[1]),
+           "periodic": PeriodicDos(period=10, on=3, offset=2, agents=[2]),
+           "random": RandomDos(3, 10, seed=5, components=[0]), "markov": MarkovDos(0.2, 0.5, seed=3)}
+    for name, b in dos.items():
+        out.append((f"dos {name}", lf.replace(dos=[b])))
+    out.append(("dos all", lf.replace(dos=list(dos.values()))))
+    # controller settings
+    out.append(("controller replace", lf.replace_controller(eta=0.2, rho=0.3, lam=1.5, mu=0.5, eps1=1e-4,
+                                                            eps2=2e-6, matrix_norm="fro", l=[0.1] * 8,
+                                                            phi0=[[-2.0, 0.0], [0.5, -1.0]],
+                                                            u_init=np.arange(12.0).reshape(6, 2) / 10)))
+    out.append(("replace steps", lf.replace(steps=25, disturbance=PaperDisturbance(period=70))))
+    # overrides of simulate_batch and montecarlo
+    zoo = rmfac.load_scenario("examples/scenarios/attack_zoo.toml").replace(steps=T)
+    batches = {"eta": dict(overrides={"eta": [0.05, 0.2]}),
+               "l3": dict(overrides={"l3": [1.5, 1.8], "rho": [0.1, 0.2]}),
+               "l": dict(overrides={"l": np.full((2, 8), 0.3)}),
+               "arrays": dict(overrides={"phi0": np.stack([-np.eye(2), -2 * np.eye(2)]),
+                                         "u_init": np.ones((2, 6, 2)), "initial_output": np.ones((2, 6, 2))}),
+               "fdi_phase": dict(overrides={"fdi_phase": [3.0, 1234.5]}),
+               "fdi_amplitude": dict(overrides={"fdi_amplitude": [0.5, 2.0]}),
+               "fdi": dict(overrides={"fdi": [BiasFDI(0.1), [BiasFDI(0.2), RampFDI(0.01)]]}),
+               "dos": dict(overrides={"dos": [rmfac.DosSchedule([PeriodicDos(5, 1)]), rmfac.DosSchedule()]}),
+               "seeds": dict(seeds=[3, 4])}
+    for name, kw in batches.items():
+        b = rmfac.simulate_batch(lf, metrics_only=True, **kw)
+        out += [(f"batch {name} [{j}]", b.variant(j)) for j in range(len(b))]
+    b = rmfac.simulate_batch(zoo, overrides={"fdi_amplitude": [0.0, 3.0]}, metrics_only=True)
+    out += [(f"batch zoo fdi_amplitude [{j}]", b.variant(j)) for j in range(2)]
+    mc = montecarlo(lf, runs=2, seed=1, fdi_phase=True)
+    out += [(f"montecarlo fdi_phase [{j}]", mc.batch.variant(j)) for j in range(2)]
+    out.append(("attack zoo", zoo))
+    for path in sorted(__import__("glob").glob("examples/scenarios/*.toml")):
+        out.append((path, rmfac.load_scenario(path).replace(steps=T)))
+    return out
+
+
+def _same_run(a, b, label):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        ra, rb = rmfac.simulate(a), rmfac.simulate(b)
+    assert sorted(ra.arrays) == sorted(rb.arrays), label
+    for k in ra.arrays:
+        assert_array_equal(ra.arrays[k], rb.arrays[k], err_msg=f"{label}: {k}")
+
+
+@pytest.fixture(scope="module")
+def round_trip_scenarios():
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return _round_trip_scenarios()
+
+
+def test_every_scenario_the_library_makes_loads_back_and_runs_to_the_same_numbers(round_trip_scenarios):
+    """scenario_from_dict(sc.to_dict()) is the same scenario: the same dict and bit-identical outputs."""
+    import warnings
+
+    assert len(round_trip_scenarios) > 60
+    for label, sc in round_trip_scenarios:
+        d = sc.to_dict()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            back = rmfac.scenario_from_dict(d)
+        assert back.to_dict() == d, label
+        _same_run(sc, back, label)
+
+
+def test_round_trips_through_toml_text(round_trip_scenarios, tmp_path):
+    """... and through the TOML text of analysis.attack.to_toml and load_scenario."""
+    import warnings
+
+    from analysis.attack import to_toml
+
+    for j, (label, sc) in enumerate(round_trip_scenarios):
+        path = tmp_path / f"s{j}.toml"
+        path.write_text(to_toml(sc.to_dict()))
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            back = rmfac.load_scenario(path)
+        assert back.to_dict() == sc.to_dict(), label
+        _same_run(sc, back, label)
+
+
+def test_callable_parts_have_no_file_form():
+    """A callable leader / plant / FDI describes itself as model = "callable", which the loader refuses by name."""
+    lf = rmfac.paper_scenario("leader-follower", steps=20)
+    cases = [(lf.replace(leader=lambda k: [1.0, 2.0]), "leader.model = \"callable\""),
+             (lf.replace(fdi=rmfac.FunctionFDI(lambda k, y: 0 * y)), "attack.fdi.model = 'callable'"),
+             (lf.replace(plant=rmfac.FunctionPlant(lambda y, u: y + u, n=2, m=2, n_agents=6)),
+              "plant.model = 'callable': a plant given by Python code")]
+    for sc, fragment in cases:
+        with pytest.raises(ScenarioError, match=re.escape(fragment)):
+            rmfac.scenario_from_dict(sc.to_dict())
+
+
+# ----------------------------------------------------------------------------- strict types, sizes (items 4, 5)
+
+@pytest.mark.parametrize("where, value, fragment", [
+    (("graph", "pinning"), ["1", 0, 0], "graph.pinning: expected 3 numbers, got '1' (str) at [0]"),
+    (("graph", "pinning"), [0, False, 0], "graph.pinning: expected 3 numbers, got False (bool) at [1]"),
+    (("graph", "adjacency"), [[0, 0, "1"], [1, 0, 0], [0, 1, 0]], "graph.adjacency: expected a square matrix of "
+                                                                  "numbers, got '1' (str) at [0, 2]"),
+    (("graph", "adjacency"), [[0, 0, [1]], [1, 0, 0], [0, 1, 0]], "graph.adjacency: expected a square matrix of "
+                                                                  "numbers, got [[0, 0, [1]], [1, 0, 0]"),
+    (("plant", "weights"), [[2, 1, 2, 2, "1"]] * 3, "plant.weights: expected numbers, got '1'"),
+    (("plant", "initial_output"), [[1, 0.5], [3, None], [2, 4]], "plant.initial_output: expected numbers, got None"),
+    (("controller", "eta"), True, "controller.eta = True: expected a finite number"),
+    (("controller", "eta"), "0.1", "controller.eta = '0.1': expected a finite number"),
+    (("controller", "eta"), [[0.5], 0.1], "controller.eta: expected an array of numbers of shape (N,)"),
+    (("controller", "l"), [0.1] * 7 + ["x"], "controller.l: expected numbers, got text"),
+    (("controller", "u_init"), [[1, 2], [3, 4], [5, True]], "controller.u_init: expected numbers, got booleans"),
+    (("controller", "Ly"), 1.0, "controller.Ly = 1.0: expected an integer"),
+    (("disturbance", "period"), "1500", "disturbance.period = '1500': expected a finite number"),
+    (("steps",), True, "steps = True: expected an integer in [1, 2147483647]"),
+    (("steps",), 20.0, "steps = 20.0: expected an integer"),
+    (("steps",), 2 ** 40, "steps = 1099511627776: more than the limit of 2147483647 steps"),
+    (("steps",), 10 ** 400, "steps = <an integer of ~401 digits>: an integer outside the 64-bit range"),
+    (("controller", "rho"), 10 ** 400, "controller.rho = <an integer of ~401 digits>: an integer outside"),
+])
+def test_strict_types_name_the_key(where, value, fragment):
+
+    import tomllib
+
+    d = tomllib.loads(FULL)
+    if where[0] == "graph" and where[1] == "pinning":
+        d.pop("leader")
+    target = d
+    for k in where[:-1]:
+        target = target[k]
+    target[where[-1]] = value
+    with pytest.raises(ScenarioError) as e:
+        rmfac.scenario_from_dict(d)
+    assert fragment in str(e.value), str(e.value)
+    assert "\n" not in str(e.value) and len(str(e.value)) < 400
+
+
+def test_leaderless_pinning_text_speaks_of_the_pinning(tmp_path):
+    text = edit(MINIMAL, "[plant]", "pinning = [\"1\", 0, 0]\n\n[plant]")
+    load_error(tmp_path, text, "graph.pinning: expected 3 numbers, got '1' (str) at [0]")
+
+
+def test_load_with_steps_override(tmp_path):
+    path = write(tmp_path, edit(MINIMAL, "steps = 10", "steps = 2147483647"))
+    assert rmfac.load_scenario(path, steps=30).steps == 30
+    with pytest.raises(ScenarioError, match=r"--steps = 0: expected an integer in \[1, 2147483647\]"):
+        rmfac.load_scenario(path, steps=0)
+    with pytest.raises(ScenarioError, match=r"steps = 2147483648: more than the limit"):
+        rmfac.load_scenario(write(tmp_path, edit(MINIMAL, "steps = 10", "steps = 2147483648")), steps=30)
+
+
+def test_file_too_long_and_unreadable(tmp_path, monkeypatch):
+    from rmfac import limits
+
+    path = write(tmp_path, MINIMAL)
+    monkeypatch.setattr(limits, "MAX_FILE_BYTES", 100)
+    load_error(tmp_path, MINIMAL, "longer than the limit of 100 B of a scenario file")
+    monkeypatch.undo()
+    path.chmod(0)
+    try:
+        if not os.access(path, os.R_OK):           # (root reads anything)
+            with pytest.raises(ScenarioError, match="cannot read: Permission denied"):
+                rmfac.load_scenario(path)
+    finally:
+        path.chmod(0o644)
+
+
+def test_scenario_too_large_for_memory_is_refused_at_load(tmp_path, monkeypatch):
+    monkeypatch.setenv("RMFAC_MEMORY_LIMIT", "64M")
+    msg = load_error(tmp_path, edit(MINIMAL, "steps = 10", "steps = 1000000"), "steps = 1000000 with 3 agents needs ~",
+                     "(limit RMFAC_MEMORY_LIMIT = 64.0 MiB): use fewer steps")
+    assert len(msg) < 400
+    with pytest.raises(ScenarioError, match=r"^graph: 100000000 agents and ~200000000 edges needs ~"):
+        rmfac.scenario_from_dict({"steps": 10, "graph": {"generator": "ring_lattice", "agents": 10 ** 8, "k": 2},
+                                  "plant": {"initial_output": [1.0, 0.5]}})
