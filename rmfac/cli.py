@@ -157,6 +157,34 @@ def fail(msg):
 
 
 
+class status_after:
+    """A context manager that prints ``message`` on stderr if its block is still running after
+    ``seconds`` (so that nothing runs silently for long), and nothing otherwise.
+
+    Examples
+    --------
+    >>> import time
+    >>> with status_after(10.0, "never printed"):
+    ...     time.sleep(0.01)
+    """
+
+    def __init__(self, seconds, message, enabled=True):
+        import threading
+
+        self._timer = threading.Timer(seconds, lambda: print(message, file=sys.stderr, flush=True))
+        self._timer.daemon = True
+        self.enabled = enabled
+
+    def __enter__(self):
+        if self.enabled:
+            self._timer.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._timer.cancel()
+        return False
+
+
 def _simulate(args):
     from .engines import simulate
 
@@ -179,7 +207,9 @@ def _simulate(args):
             check_interrupt()
             bar.update(done - bar.n)
 
-        res = simulate(sc, engine=args.engine, progress=progress)
+        with status_after(2.0, f"simulate: running {sc.steps} steps x {sc.graph.n_agents} agents (batch engine)",
+                          enabled=args.engine != "control"):
+            res = simulate(sc, engine=args.engine, progress=progress)
     for w in caught:
         print(f"rmfac: warning: {w.message}", file=sys.stderr)
     res.save(out)
@@ -230,7 +260,9 @@ def _plot(args):
     missing = missing_parts(res)
     if missing:
         return fail(f"{bad} (no {', '.join(missing)})")
-    for path in save_figures(res.plot(title=args.title), out, dpi=args.dpi):
+    with status_after(2.0, "plot: drawing the figures"):
+        paths = save_figures(res.plot(title=args.title), out, dpi=args.dpi)
+    for path in paths:
         print(path)
     return 0
 

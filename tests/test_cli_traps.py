@@ -216,3 +216,14 @@ def test_cold_follows_the_source_stamp(monkeypatch):
     assert _jitcache.cold() is False
     monkeypatch.setattr(_jitcache, "_recorded", lambda: "another stamp")  # sources changed since the cache
     assert _jitcache.cold() is True
+
+
+def test_a_long_run_gets_a_status_line_and_a_short_one_none(capsys):
+    from rmfac.cli import status_after
+
+    with status_after(0.2, "still busy"):
+        time.sleep(0.6)
+    with status_after(5.0, "never"):
+        time.sleep(0.01)
+    time.sleep(0.3)
+    assert capsys.readouterr().err == "still busy\n"
