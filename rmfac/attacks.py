@@ -160,9 +160,12 @@ def _check_indices(value, key):
         return "all"
     if not isinstance(v, list) or not all(_is_int(x) for x in v):
         raise ScenarioError(f"{key}: expected \"all\" or a list of integer indices, got {_brief(value)}")
-    dups = sorted({x for x in v if v.count(x) > 1})
+    seen, dups = set(), set()
+    for x in v:                               # O(len): a long list of agents is no quadratic check
+        (dups if x in seen else seen).add(x)
+    dups = sorted(dups)
     if dups:
-        raise ScenarioError(f"{key}: indices {dups} repeated (expected distinct indices)")
+        raise ScenarioError(f"{key}: indices {_brief(dups)} repeated (expected distinct indices)")
     return [int(x) for x in v]
 
 
@@ -172,7 +175,7 @@ def _index_list(value, size, key):
         return list(range(size))
     bad = [v for v in value if not 0 <= v < size]
     if bad:
-        raise ScenarioError(f"{key}: indices {bad} out of range (expected 0..{size - 1})")
+        raise ScenarioError(f"{key}: indices {_brief(bad)} out of range (expected 0..{size - 1})")
     return list(value)
 
 

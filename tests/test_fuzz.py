@@ -528,3 +528,27 @@ def test_a_200000_entry_value_is_shown_in_a_short_message():
     with pytest.raises(ScenarioError) as e:
         rmfac.scenario_from_dict(d)
     assert len(str(e.value)) < 400 and "(200000 entries)" in str(e.value)
+
+
+@pytest.mark.parametrize("where, value, fragment", [
+    (("attack", "fdi"), {"model": "bias", "value": 1, "agents": list(range(200_000))},
+     "attack.fdi.agents: indices [6, 7, 8"),
+    (("attack", "fdi"), {"model": "bias", "value": 1, "agents": [1] * 200_000}, "attack.fdi.agents: indices [1] "
+                                                                                 "repeated"),
+    (("attack", "dos"), [{"intervals": [[0, 5]], "components": [0] * 200_000}], "attack.dos[0].components: indices "
+                                                                               "[0] repeated"),
+    (("attack", "dos"), [{"intervals": [[5, 2]] * 100_000}], "attack.dos[0].intervals: [[5, 2], [5, 2]"),
+    (("leader",), {f"k{i}": i for i in range(20_000)}, "leader: no model given"),
+    (("graph", "pinning"), list(range(200_000)), "graph.pinning: expected 6 numbers (one per agent), got shape"),
+])
+def test_long_values_give_short_messages_quickly(where, value, fragment):
+    """Lists of 200,000 agents, indices or keys: a short message, and no quadratic check on the way."""
+    d = copy.deepcopy(BASES["leader_follower"])
+    target = d
+    for k in where[:-1]:
+        target = target[k]
+    target[where[-1]] = value
+    with pytest.raises(ScenarioError) as e:
+        rmfac.scenario_from_dict(d)
+    msg = str(e.value)
+    assert msg.startswith(fragment) and len(msg) < 400, msg[:400]

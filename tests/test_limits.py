@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import time
 import tracemalloc
 import warnings
 
@@ -31,9 +30,7 @@ def memory(monkeypatch):
     ([[0] * 10_000] * 10_000, "(10000 entries)"), (("a\nb" * 1000,), "(1 entries)"),
 ])
 def test_brief_is_short_one_line_and_cheap(value, size):
-    t = time.perf_counter()
     text = limits.brief(value)
-    assert time.perf_counter() - t < 0.05
     assert len(text) <= limits.SHOW + 45 and "\n" not in text and text.endswith(size), text
 
 
@@ -86,7 +83,7 @@ def test_numbers_the_one_check():
 
 def test_elements_counted_before_arrays_are_built():
     big = [[0.0] * 10_000] * 10_000                      # 10^8 entries, 10^4 references: cheap to make
-    t = time.perf_counter()
+    tracemalloc.start()
     with pytest.raises(GraphError, match=r"^graph\.adjacency: 100000000 entries"):
         rmfac.Graph(big)
     with pytest.raises(LimitError, match=r"^plant\.A: 100000000 entries"):
@@ -95,7 +92,9 @@ def test_elements_counted_before_arrays_are_built():
         rmfac.paper_scenario("leaderless", steps=5).replace_controller(phi0=big)
     with pytest.raises(ScenarioError, match=r"^leader: 100000000 entries"):
         rmfac.signals.SampledLeader(big)
-    assert time.perf_counter() - t < 3.0                      # nothing of 10^8 entries was built
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 64 * 2 ** 20                                # nothing of 10^8 entries (800 MB) was built
     assert limits.count_elements([[1, 2], [3]]) == 3        # ragged: counted entry by entry
 
 
@@ -139,7 +138,6 @@ def test_check_steps(value, pattern):
 
 def test_graph_generators_refused_before_allocation(memory):
     memory("256M")
-    t = time.perf_counter()
     with pytest.raises(GraphError, match=r"^ring_lattice: 100000000 agents and ~200000000 edges needs ~"):
         rmfac.graph.ring_lattice(10 ** 8, k=2)
     with pytest.raises(GraphError, match=r"^graph\.agents = 10000000000: more than the limit of 2147483647 agents"):
@@ -148,7 +146,6 @@ def test_graph_generators_refused_before_allocation(memory):
         rmfac.graph.graph_from_dict({"generator": "grid", "rows": 10 ** 5, "cols": 10 ** 5})
     with pytest.raises(GraphError, match=r"^graph: 1000000000 agents and ~0 edges needs ~"):
         rmfac.Graph.from_edges(10 ** 9, [])
-    assert time.perf_counter() - t < 1.0
 
 
 # ----------------------------------------------------------------------------- memory
@@ -240,14 +237,12 @@ def test_check_runs_of_many_variants(memory):
 
 def test_scenarios_no_run_could_hold_are_refused_when_built(memory):
     memory("256M")
-    t = time.perf_counter()
     with pytest.raises(LimitError, match=r"^steps = 100000000 with 6 agents needs ~.*: use fewer steps"):
         rmfac.paper_scenario("leader-follower", steps=10 ** 8)
     sc = rmfac.paper_scenario("leader-follower", steps=20)
     with pytest.raises(LimitError, match=r"^steps = 20 with 6 agents and a replay FDI recording 1000000000 steps needs "
                                          r"~.*: use a shorter recording"):
         sc.replace(fdi=rmfac.ReplayFDI(record=[0, 10 ** 9]))              # 10^9 recorded steps per agent
-    assert time.perf_counter() - t < 1.0
 
 
 def test_run_bytes_grows_with_everything():

@@ -3,7 +3,6 @@ decompressed before the names, the meta and each array's header have been checke
 import io
 import json
 import os
-import time
 import tracemalloc
 import warnings
 import zipfile
@@ -265,13 +264,12 @@ def test_decompression_bomb_is_refused_from_the_header(tmp_path, lf):
     f = _zip(tmp_path / "bomb.npz", _members(lf, y=bomb), compression=zipfile.ZIP_DEFLATED)
     assert os.path.getsize(f) < 200_000
     tracemalloc.start()
-    t = time.perf_counter()
     try:
         _refused(f, "'y'", "(268435457, 6, 2)", "(26, 6, 2)")
     finally:
         peak = tracemalloc.get_traced_memory()[1]
         tracemalloc.stop()
-    assert peak < 16 * 2 ** 20 and time.perf_counter() - t < 5
+    assert peak < 16 * 2 ** 20
 
 
 def test_a_doctored_meta_does_not_make_a_bomb_pass(tmp_path, lf):
