@@ -92,6 +92,11 @@ def _sweep(args):
     P = 1
     for v in grid.values():
         P *= len(v)
+    from .sweep import MAX_GRID_POINTS
+
+    if P > MAX_GRID_POINTS:
+        return fail(f"--grid: {P} points ({' x '.join(str(len(v)) for v in grid.values())}), more than "
+                    f"{MAX_GRID_POINTS}: sweep fewer values (or split the grid over several sweeps)")
     from rmfac.checkpoint import CheckpointError
 
     checkpoint = os.path.abspath(args.out) + ".checkpoint"       # work saved as it completes, beside the output

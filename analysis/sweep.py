@@ -55,6 +55,10 @@ from rmfac.scenario import check_interval
 from .observer import spectral_radius_over
 from .verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS, SWEEP_PASS_NAME  # noqa: F401 (re-exported)
 
+#: the most values one gain of a grid may take (the grid is the product: check_sweep bounds its memory)
+MAX_GRID_VALUES = 1_000_000
+#: the most points a grid may have (one row each in the CSV)
+MAX_GRID_POINTS = 10_000_000
 #: the gains a sweep can vary: every scalar gain of the registry (rmfac.gains) except the reset thresholds
 GAINS = tuple(g for g in gains_registry.NAMES if g not in ("eps1", "eps2"))
 #: the keys of the sweep checks (analysis.verdicts), in the vocabulary's order
@@ -90,6 +94,8 @@ def parse_grid(spec: str):
             count = int(count)
             if count < 1:
                 raise ValueError(f"--grid {spec}: COUNT = {count}, expected at least 1")
+            if count > MAX_GRID_VALUES:
+                raise ValueError(f"--grid {spec}: COUNT = {count}, more than {MAX_GRID_VALUES} values of one gain")
             values = np.linspace(start, stop, count).tolist() if count > 1 else [start]
         else:
             values = [float(v) for v in rhs.split(",") if v.strip()]
@@ -229,6 +235,10 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
     if not 0 <= margin < 1:
         raise ValueError(f"margin: expected a number in [0, 1), got {margin!r}")
     names = list(grid)
+    P = math.prod(len(grid[n]) for n in names)
+    if P > MAX_GRID_POINTS:
+        raise ValueError(f"grid: {P} points ({' x '.join(str(len(grid[n])) for n in names)}), more than "
+                         f"{MAX_GRID_POINTS}: sweep fewer values (or split the grid over several sweeps)")
     points = list(itertools.product(*(grid[n] for n in names)))
     P, S = len(points), int(seeds)
     reps = max(S, 1)
@@ -249,6 +259,9 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
             max(1, math.ceil(P / 20)) if checkpoint is not None else P
     if isinstance(points_per_task, bool) or not isinstance(points_per_task, (int, np.integer)) or points_per_task < 1:
         raise ValueError(f"points_per_task: got {points_per_task!r}, expected a whole number >= 1")
+    from rmfac.limits import check_sweep
+
+    check_sweep(scenario, P, S, points_per_task)          # the largest chunk must fit in memory
     chunks = [(lo, min(P, lo + points_per_task)) for lo in range(0, P, points_per_task)]
     metrics = [None] * len(chunks)
     cp = None

@@ -916,6 +916,11 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     overrides, seeds, B = validate_overrides(scenario, overrides, seeds)
     if chunk_size is None:
         chunk_size = (256 if "fdi" in overrides else 2048) if metrics_only else B
+    from .limits import check_batch
+
+    schedules = len(np.unique(seeds)) if seeds is not None else B if "dos" in overrides else 1
+    check_batch(scenario, B, metrics_only=metrics_only, chunk_size=chunk_size,      # before any allocation
+                dos_schedules=schedules, fdi_variants="fdi" in overrides)
     settings = {"dos_mean_on": dos_mean_on, "dos_mean_off": dos_mean_off, "tail": tail, "tol": tol}
     T = scenario.steps
     gains, u_init, y_init = _per_variant(scenario, overrides, B)

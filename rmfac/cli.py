@@ -129,14 +129,10 @@ def load(args):
     if steps is not None and steps < 1:
         return None, f"--steps {steps}: expected a positive number of steps"
     try:
-        sc = load_scenario(args.file)
+        # --steps applies before the sizes are checked: a file too long to run can be run shorter
+        sc = load_scenario(args.file, steps=steps)
     except ScenarioError as e:
-        return None, str(e)
-    if steps is not None:
-        try:
-            sc = sc.replace(steps=steps)
-        except (ScenarioError, ValueError) as e:
-            return None, f"--steps {steps}: {args.file}: {e}"
+        return None, (f"--steps {steps}: " if steps is not None and "steps" in str(e) else "") + str(e)
     return sc, None
 
 
@@ -195,6 +191,16 @@ def _simulate(args):
     sc, bad = load(args)
     if bad:
         return fail(bad)
+    from .errors import ScenarioError
+    from .limits import check_simulate, result_file_bytes
+
+    try:
+        check_simulate(sc, args.engine)            # the trajectories must fit in memory
+    except ScenarioError as e:
+        return fail(f"{args.file}: {e}")
+    bad = check_out_file(args.out, (".npz",), size=result_file_bytes(sc))   # and the file on the disk
+    if bad:
+        return fail(bad)
     from tqdm import tqdm
 
     t = time.perf_counter()
@@ -226,6 +232,12 @@ def _reproduce(args):
 
     if args.steps < 1:
         return fail(f"--steps {args.steps}: expected a positive number of steps")
+    from .limits import LimitError, check_reproduce
+
+    try:
+        check_reproduce(args.steps)
+    except LimitError as e:
+        return fail(str(e))
     try:
         written = reproduce(args.out, steps=args.steps, engine=args.engine, log=stderr_log)
     except (FileNotFoundError, NotADirectoryError) as e:

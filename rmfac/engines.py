@@ -107,6 +107,9 @@ def simulate(scenario, engine="batch", progress=None):
 
         raise ValueError(f"engine: got {brief(engine)}, expected one of {ENGINES}")
     check_progress(progress)
+    from .limits import check_simulate
+
+    check_simulate(scenario, engine)              # the trajectories must fit in memory: refused before the run
     if engine == "batch":
         from .batch import simulate_batch
 

@@ -129,6 +129,9 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     mean_off = check_mean_length(mean_off, "mean_off")
     fdi_phase = check_flag(fdi_phase, "fdi_phase")
     check_progress(progress)
+    from .limits import check_montecarlo
+
+    check_montecarlo(scenario, runs)              # before the seeds are even listed
     seeds = np.arange(seed, seed + runs, dtype=np.int64)
     overrides, phases = {}, None
     if fdi_phase:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import math
+import os
 import tracemalloc
 import warnings
 
@@ -253,3 +254,21 @@ def test_run_bytes_grows_with_everything():
     assert limits.run_bytes(sc, 10, metrics_only=True) < base
     assert limits.run_bytes(sc.replace_controller(scheme="mfac")) < base
     assert limits.result_file_bytes(sc) < base
+
+
+def test_commands_refuse_runs_beyond_memory_with_one_line(tmp_path, capsys):
+    """The CLI refuses oversized runs before any work: one line with the estimate or the bound, status 2."""
+    from rmfac.cli import main
+
+    lf = "examples/scenarios/leader_follower.toml"
+    cases = [(["simulate", lf, "--steps", "10000000", "--out", str(tmp_path / "x.npz")], "needs ~"),
+             (["sweep", lf, "--grid", "eta=0.01:1:100000000", "--out", str(tmp_path / "x.csv")],
+              "more than 1000000 values"),
+             (["sweep", lf, "--grid", "eta=0.01:1:100000", "--grid", "mu=1:2:1000", "--out", str(tmp_path / "x.csv")],
+              "100000000 points"),
+             (["reproduce", "--steps", "100000000", "--out", str(tmp_path / "rep")], "needs ~")]
+    for argv, fragment in cases:
+        assert main(argv) == 2, argv
+        err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("rmfac: error:")]
+        assert len(err) == 1 and fragment in err[0], (argv, err)
+    assert os.listdir(tmp_path) == []
