@@ -175,6 +175,16 @@ def missing_parts(res):
     return missing
 
 
+def _norm_panels(k, *panels):
+    """A figure of one panel per (values (T, N), y label): a curve per agent, log axis when they span decades."""
+    fig, ax = _figure(len(panels))
+    for a, (values, label) in zip(ax, panels):
+        _per_agent(a, k, values)
+        a.set_ylabel(label)
+        set_scale(a, values)
+    return fig, ax
+
+
 def result_figures(res, title=None):
     """The figures of one run: {"outputs", "errors", "attacks"[, "estimation"]} (see :meth:`Result.plot`)."""
     T, N, n = res.xi.shape
@@ -192,14 +202,9 @@ def result_figures(res, title=None):
     against = "" if res.leaderless else " against the leader y0"
     figs["outputs"] = _finish(fig, ax, res, f"{head}: outputs y_i{against}")
 
-    fig, ax = _figure(2)
-    xi, fdi = norm(res.xi, axis=-1), norm(res.xi_measured - res.xi, axis=-1)
-    _per_agent(ax[0], k, xi)
-    ax[0].set_ylabel("true neighbourhood\nerror ||xi_i||")
-    set_scale(ax[0], xi)
-    _per_agent(ax[1], k, fdi)
-    ax[1].set_ylabel("FDI effect on the\nmeasured error\n||xi_a,i - xi_i||")
-    set_scale(ax[1], fdi)
+    fig, ax = _norm_panels(k, (norm(res.xi, axis=-1), "true neighbourhood\nerror ||xi_i||"),
+                           (norm(res.xi_measured - res.xi, axis=-1),
+                            "FDI effect on the\nmeasured error\n||xi_a,i - xi_i||"))
     figs["errors"] = _finish(fig, ax, res, f"{head}: neighbourhood errors (true, and the FDI's effect on the "
                                            "measured one)")
 
@@ -226,14 +231,8 @@ def result_figures(res, title=None):
                                             "measured outputs)", time_axes=ax[1:])
 
     if "chi_tilde" in res.arrays:
-        fig, ax = _figure(2)
-        chit, deh = norm(res.chi_tilde, axis=-1), norm(res.delta_hat, axis=-1)
-        _per_agent(ax[0], k, chit)
-        ax[0].set_ylabel("observer error\n||chi_i - chi-hat_i||")
-        set_scale(ax[0], chit)
-        _per_agent(ax[1], k, deh)
-        ax[1].set_ylabel("observers' FDI\nestimate ||delta-hat_i||")
-        set_scale(ax[1], deh)
+        fig, ax = _norm_panels(k, (norm(res.chi_tilde, axis=-1), "observer error\n||chi_i - chi-hat_i||"),
+                               (norm(res.delta_hat, axis=-1), "observers' FDI\nestimate ||delta-hat_i||"))
         figs["estimation"] = _finish(fig, ax, res, f"{head}: observer estimation error chi - chi-hat and FDI "
                                                    "estimate delta-hat")
     return figs
