@@ -53,7 +53,12 @@ def test_stop_pool_terminates_running_workers_at_once():
     assert len(pids) == 2 and set(pids) <= set(_children(os.getpid()))
     stop_pool(ex, wait=False)
     assert _wait_gone(pids, 30) == []               # terminated, not waited for (the tasks sleep 30 s)
-    assert all(f.cancelled() or f.done() for f in futures[2:])
+    # the queued tasks end too: cancelled, or failed as the pool's manager thread sees its workers gone
+    # (asynchronously, so waited for; the tasks themselves would sleep 30 s)
+    end = time.monotonic() + 20
+    while time.monotonic() < end and not all(f.done() for f in futures):   # done() includes cancelled
+        time.sleep(0.05)
+    assert all(f.cancelled() or f.exception() is not None for f in futures)
 
 
 def _sweep(tmp_path):
