@@ -11,7 +11,7 @@ from rmfac.interrupt import check as check_interrupt
 
 
 def register(sub):
-    from rmfac.cli import add_steps
+    from rmfac.cli import add_resume, add_steps
 
     c = sub.add_parser("certify", help="simulate a scenario and certify its gains (contraction checks, SDP, DoS)",
                        description="Simulate a scenario, run the formal analysis (gamma_i(k) Gershgorin and "
@@ -44,9 +44,7 @@ def register(sub):
     w.add_argument("--mean-off", type=float, default=150.0, help="mean received run length of the random DoS")
     w.add_argument("--workers", type=int, default=0, help="processes (default 0: this process only)")
     w.add_argument("--out", required=True, metavar="SWEEP.csv", help="CSV file to write (.csv; SWEEP.json beside it)")
-    w.add_argument("--resume", action="store_true",
-                   help="continue an interrupted sweep from SWEEP.csv.checkpoint (the same command and file; "
-                        "default: start afresh, refused while a checkpoint exists)")
+    add_resume(w, "sweep", "SWEEP.csv")
     add_steps(w)
     r = sub.add_parser("report", help="HTML + Markdown report of a sweep (figures, best points, certificate)",
                        description="Make DIR/index.html (offline, PNG figures beside it) and DIR/report.md from a "
@@ -59,9 +57,7 @@ def register(sub):
 
 
 def _sweep(args):
-    from tqdm import tqdm
-
-    from rmfac.cli import fail, load
+    from rmfac.cli import checkpoint_path, fail, keeping_checkpoint, load, progress_bar
     from rmfac.files import check_out_file
     from rmfac.workers import process_pool, stop_pool
 
@@ -99,16 +95,12 @@ def _sweep(args):
                     f"{MAX_GRID_POINTS}: sweep fewer values (or split the grid over several sweeps)")
     from rmfac.checkpoint import CheckpointError
 
-    checkpoint = os.path.abspath(args.out) + ".checkpoint"       # work saved as it completes, beside the output
+    checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output
     t = time.perf_counter()
     ex = process_pool(args.workers) if args.workers else None
     finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
     try:
-        with tqdm(total=P, unit="point", file=sys.stderr, desc="sweep", mininterval=0.5) as bar:
-            def progress(done, total):
-                check_interrupt()
-                bar.update(done - bar.n)
-
+        with progress_bar(P, "point", "sweep") as progress, keeping_checkpoint("sweep", checkpoint, progress):
             try:
                 # chunks independent of --workers, so that a sweep can be resumed with another count
                 sw = sweep(sc, grid, seeds=args.seeds, margin=args.margin, executor=ex, progress=progress,
@@ -119,11 +111,6 @@ def _sweep(args):
                 return fail(str(e))
             except ValueError as e:
                 return fail(f"{args.file}: {e}")
-            except KeyboardInterrupt:
-                bar.close()
-                print(f"sweep: the completed chunks are saved in {checkpoint}; the same command with --resume "
-                      f"continues", file=sys.stderr)
-                raise
         finished = True
     finally:
         stop_pool(ex, wait=finished)
@@ -164,9 +151,7 @@ def _report(args):
 
 
 def _certify(args):
-    from tqdm import tqdm
-
-    from rmfac.cli import fail, load
+    from rmfac.cli import fail, load, progress_bar
     from rmfac.engines import simulate
     from rmfac.files import check_out_file, write_atomic
 
@@ -189,12 +174,7 @@ def _certify(args):
     t = time.perf_counter()
     status = _status("certify")
     status(f"simulating {sc.steps} steps ({args.engine} engine)")
-    with tqdm(total=sc.steps, unit="step", file=sys.stderr, desc="certify: simulate", mininterval=0.5,
-              disable=args.engine != "control") as bar:
-        def progress(done, total):
-            check_interrupt()
-            bar.update(done - bar.n)
-
+    with progress_bar(sc.steps, "step", "certify: simulate", enabled=args.engine == "control") as progress:
         res = simulate(sc, engine=args.engine, progress=progress)
     status("checking the conditions (gamma, PPJM, eta-mu region, observer map and gain box SDP, DoS, bound)")
     cert = certify(res, margin=args.margin, window=args.window, tau_d=args.tau_d, t_a=args.t_a)

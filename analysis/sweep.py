@@ -48,8 +48,10 @@ import numpy as np
 
 from rmfac import gains as gains_registry
 from rmfac.batch import simulate_batch
+from rmfac.checkpoint import run_chunks
 from rmfac.errors import ScenarioError
 from rmfac.files import write_atomic
+from rmfac.results import check_flag
 from rmfac.scenario import check_interval
 
 from .observer import spectral_radius_over
@@ -234,6 +236,7 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
         raise ValueError(f"seeds: expected a number of seeds >= 0, got {seeds!r}")
     if not 0 <= margin < 1:
         raise ValueError(f"margin: expected a number in [0, 1), got {margin!r}")
+    resume = check_flag(resume, "resume")
     names = list(grid)
     P = math.prod(len(grid[n]) for n in names)
     if P > MAX_GRID_POINTS:
@@ -263,7 +266,6 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
 
     check_sweep(scenario, P, S, points_per_task)          # the largest chunk must fit in memory
     chunks = [(lo, min(P, lo + points_per_task)) for lo in range(0, P, points_per_task)]
-    metrics = [None] * len(chunks)
     cp = None
     if checkpoint is not None:
         from rmfac import __version__
@@ -273,38 +275,17 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
             "scenario": scenario.to_dict(), "grid": grid, "seeds": S, "margin": float(margin),
             "dos_mean_on": float(dos_mean_on), "dos_mean_off": float(dos_mean_off),
             "points_per_task": int(points_per_task), "version": __version__}, chunks=len(chunks), resume=resume)
-        for j, arrays in cp.done().items():
-            if all(len(a) == (chunks[j][1] - chunks[j][0]) * reps for a in arrays.values()):
-                metrics[j] = arrays
     elif resume:
         raise ValueError("resume: True needs a checkpoint folder (checkpoint=PATH)")
 
-    def args(lo, hi):
-        sl = slice(lo * reps, hi * reps)
-        return (scenario, {n: v[sl] for n, v in overrides.items()}, None if seed_arr is None else seed_arr[sl],
-                dos_mean_on, dos_mean_off)
+    def task(j):
+        sl = slice(chunks[j][0] * reps, chunks[j][1] * reps)
+        return _run_points, (scenario, {n: v[sl] for n, v in overrides.items()},
+                             None if seed_arr is None else seed_arr[sl], dos_mean_on, dos_mean_off)
 
-    todo = [j for j in range(len(chunks)) if metrics[j] is None]
-    done = P - sum(chunks[j][1] - chunks[j][0] for j in todo)
-    if progress is not None and done:
-        progress(done, P)
-
-    def finish(j, arrays):
-        nonlocal done
-        metrics[j] = arrays
-        if cp is not None:
-            cp.save(j, arrays)
-        done += chunks[j][1] - chunks[j][0]
-        if progress is not None:
-            progress(done, P)
-
-    if executor is None:
-        for j in todo:
-            finish(j, _run_points(*args(*chunks[j])))
-    else:
-        futures = {executor.submit(_run_points, *args(*chunks[j])): j for j in todo}
-        for f in _as_completed(list(futures)):
-            finish(futures[f], f.result())
+    sizes = [hi - lo for lo, hi in chunks]
+    metrics = run_chunks(sizes, task, checkpoint=cp, progress=progress, executor=executor,
+                         lengths=[s * reps for s in sizes])
     m = {k: np.concatenate([c[k] for c in metrics]).reshape(P, reps) for k in metrics[0]}
     rows = []
     with np.errstate(invalid="ignore"), _quiet_nanmean():
@@ -331,16 +312,6 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
                 "version": __version__, "elapsed_s": time.perf_counter() - t0, "runs": P * reps,
                 "tasks": len(chunks), "executor": None if executor is None else type(executor).__name__}
     return SweepResult(rows, settings)
-
-
-def _as_completed(futures):
-    """The futures in the order they complete (concurrent.futures ones), else in the order given (any
-    object with ``result()``, e.g. a dask future)."""
-    from concurrent.futures import Future, as_completed
-
-    if all(isinstance(f, Future) for f in futures):
-        return as_completed(futures)
-    return futures
 
 
 class _quiet_nanmean:

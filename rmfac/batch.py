@@ -79,6 +79,8 @@ METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_
            "reset_count", "max_gamma_radius", "min_sigma_phi", "max_du")
 # also in BatchResult.metrics: the bound terms of the paper's proof (resilient scheme)
 BOUND_METRICS = ("psi1", "varpi", "bound_estimate")
+TAIL = 0.2      # default tail fraction of the metrics
+TOL = 0.2       # default settling threshold
 
 
 # ============================================================================ compiled parts
@@ -690,11 +692,14 @@ def validate_overrides(scenario, overrides, seeds):
 
 
 def _all_numbers(v):
+    """Every entry a real number (booleans and strings are not, even where numpy would convert them)."""
+    from .limits import first_non_number
+
     try:
         arr = np.asarray(v)
     except Exception:
         return False
-    return arr.dtype.kind in "fiu"
+    return arr.dtype.kind in "fiu" and first_non_number(v) is None
 
 
 def variant_scenario(scenario, overrides, seeds, b, settings):
@@ -836,7 +841,7 @@ def _metrics_from_acc(acc, steps, resilient):
 
 # ============================================================================ the driver
 
-def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chunk_size=None, tail=0.2, tol=0.2,
+def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chunk_size=None, tail=TAIL, tol=TOL,
                    dos_mean_on=20.0, dos_mean_off=150.0, progress=None):
     """Run many variants of a scenario.
 

@@ -75,7 +75,12 @@ class Checkpoint:
     """
 
     def __init__(self, path, kind, settings, chunks, resume=False):
-        self.path = os.fspath(path)
+        try:
+            self.path = os.fspath(path)
+        except TypeError:
+            from .limits import brief
+
+            raise TypeError(f"checkpoint: got {brief(path)}, expected a folder path (str or path-like)") from None
         self.kind = kind
         self.chunks = int(chunks)
         self.settings = _canonical(settings)
@@ -180,3 +185,95 @@ class Checkpoint:
         False
         """
         shutil.rmtree(self.path, ignore_errors=True)
+
+
+def as_completed(futures):
+    """The futures in the order they complete (concurrent.futures ones), else in the order given (any
+    object with ``result()``, e.g. a dask future).
+
+    Parameters
+    ----------
+    futures : list
+
+    Returns
+    -------
+    iterable
+
+    Examples
+    --------
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> with ThreadPoolExecutor(1) as ex:
+    ...     sorted(f.result() for f in as_completed([ex.submit(abs, -2), ex.submit(abs, -1)]))
+    [1, 2]
+    """
+    from concurrent.futures import Future
+    from concurrent.futures import as_completed as completed
+
+    if all(isinstance(f, Future) for f in futures):
+        return completed(futures)
+    return futures
+
+
+def run_chunks(sizes, task, checkpoint=None, progress=None, executor=None, lengths=None):
+    """Every chunk of a run: loaded from ``checkpoint`` where saved there, else computed (on ``executor``
+    when given) and saved as it completes.
+
+    Parameters
+    ----------
+    sizes : list of int
+        The work of each chunk, in the units of ``progress`` (grid points, runs).
+    task : callable(j) -> (fn, args)
+        Chunk ``j`` is ``fn(*args)``, a dict of arrays (module-level ``fn`` for a process pool).
+    checkpoint : Checkpoint, optional
+        Where completed chunks are saved (and found again when resuming).
+    progress : callable(done, total), optional
+        Called with the work done so far: first once the chunks to compute are known (0, or the part
+        found in the checkpoint), then after each chunk.
+    executor : optional
+        Anything with ``submit(fn, *args)`` returning a future.
+    lengths : list of int, optional
+        The length of every array of each chunk (default ``sizes``): a saved chunk of other lengths
+        is computed again.
+
+    Returns
+    -------
+    list of dict
+        The arrays of every chunk, in chunk order.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> parts = run_chunks([2, 1], lambda j: (dict, ({"x": np.arange(2 - j)},)))
+    >>> [p["x"].tolist() for p in parts]
+    [[0, 1], [0]]
+    """
+    lengths = list(sizes) if lengths is None else list(lengths)
+    out = [None] * len(sizes)
+    if checkpoint is not None:
+        for j, arrays in checkpoint.done().items():
+            if arrays and all(len(a) == lengths[j] for a in arrays.values()):
+                out[j] = arrays
+    todo = [j for j in range(len(sizes)) if out[j] is None]
+    total = int(sum(sizes))
+    done = total - int(sum(sizes[j] for j in todo))
+    if progress is not None:            # the work to do is known: the bar can be drawn
+        progress(done, total)
+
+    def finish(j, arrays):
+        nonlocal done
+        out[j] = arrays
+        if checkpoint is not None:
+            checkpoint.save(j, arrays)
+        done += sizes[j]
+        if progress is not None:
+            progress(done, total)
+
+    if executor is None:
+        for j in todo:
+            fn, args = task(j)
+            finish(j, fn(*args))
+    else:
+        futures = {executor.submit(fn, *args): j for j, (fn, args) in ((j, task(j)) for j in todo)}
+        for f in as_completed(list(futures)):
+            finish(futures[f], f.result())
+    return out

@@ -4,6 +4,7 @@
     rmfac reproduce --out DIR [--steps T] [--engine batch|control]
     rmfac plot RESULT.npz --out DIR [--dpi D] [--title TEXT]
     rmfac montecarlo FILE.toml --seeds S --out MC.csv [--steps T] [--mean-on L] [--mean-off L] [--fdi-phase]
+                     [--resume]
 
 Bad input exits with status 2 and one line ``rmfac: error: ...`` naming the
 file and key; no output file is created or left half-written. Ctrl-C ends any
@@ -106,6 +107,7 @@ def _parser():
     mc.add_argument("--mean-on", type=float, default=20.0, help="mean jammed run length in steps (default 20)")
     mc.add_argument("--mean-off", type=float, default=150.0, help="mean received run length in steps (default 150)")
     mc.add_argument("--fdi-phase", action="store_true", help="also draw a random phase of the paper's FDI per run")
+    add_resume(mc, "Monte Carlo", "MC.csv")
     for register in _plugins():
         HANDLERS.update(register(sub))
     return p
@@ -118,6 +120,83 @@ def add_steps(parser):
     """The ``--steps`` option of a command that reads a scenario file."""
     parser.add_argument("--steps", type=int, default=None, metavar="T",
                         help="run T steps instead of the file's `steps` (default: the file's)")
+
+
+def add_resume(parser, what, out):
+    """The ``--resume`` option of a command whose work is checkpointed beside its output ``out``."""
+    parser.add_argument("--resume", action="store_true",
+                        help=f"continue an interrupted {what} from {out}.checkpoint (the same command and files; "
+                             f"default: start afresh, refused while a checkpoint exists)")
+
+
+def checkpoint_path(out):
+    """The checkpoint folder of the output ``out``: beside it, ``OUT.checkpoint``."""
+    return os.path.abspath(out) + ".checkpoint"
+
+
+class progress_bar:
+    """The progress bar of a command (tqdm on stderr), drawn from the first call ``bar(done, total)``,
+    so that an error found before the work starts is the only line printed. Every call first raises
+    a pending interruption (:func:`rmfac.interrupt.check`).
+
+    Parameters
+    ----------
+    total : int
+        The amount of work.
+    unit, desc : str
+        tqdm's unit and label.
+    enabled : bool
+        Draw the bar (default True); without, calls only check for an interruption.
+
+    Examples
+    --------
+    >>> with progress_bar(3, "run", "demo", enabled=False) as bar:
+    ...     bar(1, 3)
+    """
+
+    def __init__(self, total, unit, desc, enabled=True):
+        self.total, self.unit, self.desc, self.enabled = total, unit, desc, enabled
+        self._bar = None
+
+    def __call__(self, done, total=None):
+        check_interrupt()
+        if not self.enabled:
+            return
+        if self._bar is None:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=self.total, unit=self.unit, file=sys.stderr, desc=self.desc, mininterval=0.5)
+        self._bar.update(max(0, done - self._bar.n))
+
+    def close(self):
+        if self._bar is not None:
+            self._bar.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+class keeping_checkpoint:
+    """A context manager for a checkpointed run: an interruption says where the work is kept and how
+    to continue (then goes on as an interruption); leaving normally does nothing."""
+
+    def __init__(self, what, path, bar=None):
+        self.what, self.path, self.bar = what, path, bar
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if kind is not None and issubclass(kind, KeyboardInterrupt) and os.path.isdir(self.path):
+            if self.bar is not None:
+                self.bar.close()          # the message below the bar
+            print(f"{self.what}: the completed chunks are saved in {self.path}; the same command with --resume "
+                  f"continues", file=sys.stderr)
+        return False
 
 
 def load(args):
@@ -201,18 +280,10 @@ def _simulate(args):
     bad = check_out_file(args.out, (".npz",), size=result_file_bytes(sc))   # and the file on the disk
     if bad:
         return fail(bad)
-    from tqdm import tqdm
-
     t = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught, \
-            tqdm(total=sc.steps, unit="step", file=sys.stderr, desc="simulate", mininterval=0.5,
-                 disable=args.engine != "control") as bar:
+            progress_bar(sc.steps, "step", "simulate", enabled=args.engine == "control") as progress:
         warnings.simplefilter("always", RuntimeWarning)
-
-        def progress(done, total):
-            check_interrupt()
-            bar.update(done - bar.n)
-
         with status_after(2.0, f"simulate: running {sc.steps} steps x {sc.graph.n_agents} agents (batch engine)",
                           enabled=args.engine != "control"):
             res = simulate(sc, engine=args.engine, progress=progress)
@@ -293,21 +364,23 @@ def _montecarlo(args):
     sc, bad = load(args)
     if bad:
         return fail(bad)
-    from tqdm import tqdm
+    from .checkpoint import CheckpointError
 
+    checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output
     t = time.perf_counter()
-    with tqdm(total=args.seeds, unit="run", file=sys.stderr, desc="montecarlo",
-              mininterval=0.5) as bar:
-        def progress(done, total):
-            check_interrupt()
-            bar.update(done - bar.n)
-
+    with progress_bar(args.seeds, "run", "montecarlo") as progress, keeping_checkpoint("montecarlo", checkpoint,
+                                                                                        progress):
         try:
             mc = montecarlo(sc, args.seeds, seed=args.seed0, mean_on=args.mean_on, mean_off=args.mean_off,
-                            fdi_phase=args.fdi_phase, progress=progress)
+                            fdi_phase=args.fdi_phase, progress=progress, checkpoint=checkpoint, resume=args.resume)
+        except CheckpointError as e:
+            return fail(str(e))
         except ValueError as e:
             return fail(f"{args.file}: {e}")
     mc.save_csv(args.out)
+    import shutil
+
+    shutil.rmtree(checkpoint, ignore_errors=True)
     print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {args.seeds} runs in "
           f"{time.perf_counter() - t:.2f} s -> {args.out}")
     print(mc.report())

@@ -20,7 +20,8 @@ import math
 import numpy as np
 
 from .attacks import PaperFDI
-from .batch import METRICS, simulate_batch
+from .batch import METRICS, TAIL, TOL, BatchResult, simulate_batch, validate_overrides
+from .checkpoint import Checkpoint, run_chunks
 from .files import write_atomic
 from .results import check_count, check_flag, check_mean_length, check_progress
 
@@ -82,7 +83,8 @@ def _plain(v):
     return "" if math.isnan(v) else (int(v) if v.is_integer() and abs(v) < 2 ** 53 else v)
 
 
-def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=False, progress=None):
+def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=False, progress=None,
+               checkpoint=None, resume=False):
     """``runs`` runs of ``scenario`` with seeded random DoS schedules (seeds
     ``seed .. seed + runs - 1``) and, with ``fdi_phase``, random phases of the
     paper's FDI drawn uniformly in [0, period) from ``seed`` (the period of the
@@ -102,6 +104,13 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
         Draw a random phase of the paper's FDI per run (default False).
     progress : callable(done, total), optional
         Called after each chunk of runs.
+    checkpoint : str or path-like, optional
+        A folder (:class:`rmfac.checkpoint.Checkpoint`) where every chunk of runs (seeds) is saved as
+        it completes; it must not exist unless ``resume``.
+    resume : bool
+        Continue from ``checkpoint`` (made with the same arguments): the chunks saved there are
+        loaded, the others computed. The rows equal those of an uninterrupted run (each run depends
+        on its seed only). Default False.
 
     Returns
     -------
@@ -116,6 +125,9 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     ValueError
         ``runs`` < 1, ``seed`` < 0, a mean < 1, or ``fdi_phase`` without a paper FDI entry.
         Everything is checked before any run.
+    rmfac.checkpoint.CheckpointError
+        ``checkpoint`` exists without ``resume``, is missing with it, or was made with other
+        arguments.
     """
     from .scenario import Scenario
 
@@ -129,6 +141,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     mean_off = check_mean_length(mean_off, "mean_off")
     fdi_phase = check_flag(fdi_phase, "fdi_phase")
     check_progress(progress)
+    resume = check_flag(resume, "resume")
     from .limits import check_montecarlo
 
     check_montecarlo(scenario, runs)              # before the seeds are even listed
@@ -140,7 +153,30 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
             raise ValueError("fdi_phase: the scenario has no paper FDI attack ([attack.fdi] model = \"paper\")")
         phases = np.random.default_rng(seed).uniform(0.0, paper[0].period, size=runs)
         overrides["fdi_phase"] = phases
+    overrides, _, _ = validate_overrides(scenario, overrides, seeds)
     chunk = int(min(2048, max(64, math.ceil(runs / 20))))
-    batch = simulate_batch(scenario, overrides=overrides, seeds=seeds, metrics_only=True, chunk_size=chunk,
-                           dos_mean_on=mean_on, dos_mean_off=mean_off, progress=progress)
-    return MonteCarlo(batch, seeds, phases)
+    bounds = [(lo, min(runs, lo + chunk)) for lo in range(0, runs, chunk)]
+    cp = None
+    if checkpoint is not None:
+        from . import __version__
+
+        cp = Checkpoint(checkpoint, "montecarlo", {
+            "scenario": scenario.to_dict(), "runs": runs, "seed": seed, "mean_on": mean_on, "mean_off": mean_off,
+            "fdi_phase": fdi_phase, "chunk": chunk, "version": __version__}, chunks=len(bounds), resume=resume)
+    elif resume:
+        raise ValueError("resume: True needs a checkpoint folder (checkpoint=PATH)")
+
+    def task(j):
+        sl = slice(*bounds[j])
+        return _run_seeds, (scenario, {k: v[sl] for k, v in overrides.items()}, seeds[sl], chunk, mean_on, mean_off)
+
+    parts = run_chunks([hi - lo for lo, hi in bounds], task, checkpoint=cp, progress=progress)
+    metrics = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+    settings = {"dos_mean_on": mean_on, "dos_mean_off": mean_off, "tail": TAIL, "tol": TOL}
+    return MonteCarlo(BatchResult(scenario, metrics, None, overrides, seeds, settings), seeds, phases)
+
+
+def _run_seeds(scenario, overrides, seeds, chunk, mean_on, mean_off):
+    """The metrics of the runs of ``seeds`` (one chunk of a Monte Carlo)."""
+    return simulate_batch(scenario, overrides=overrides, seeds=seeds, metrics_only=True, chunk_size=chunk,
+                          dos_mean_on=mean_on, dos_mean_off=mean_off).metrics

@@ -81,6 +81,8 @@ def _short(e):
     ({"overrides": {"eta": [[0.1], 0.2]}}, ValueError, r"^overrides\['eta'\]"),
     ({"overrides": {"dos": 5}}, ValueError, r"^overrides\['dos'\]: expected a list"),
     ({"overrides": {"eta": "abc"}}, ValueError, r"^overrides\['eta'\]"),
+    ({"overrides": {"eta": [True, 0.2]}}, ValueError, r"^overrides\['eta'\]: expected 2 numbers"),
+    ({"overrides": {"l3": ["1.5", 1.2]}}, ValueError, r"^overrides\['l3'\]: expected 2 numbers"),
     ({"progress": 5}, TypeError, r"^progress: got 5, expected a callable progress\(done, total\) or None"),
     ({"seeds": "x"}, ValueError, r"^seeds: got 'x', expected a 1-D array of integers"),
     ({"seeds": [1.5]}, ValueError, r"^seeds: got \[1.5\]"),
