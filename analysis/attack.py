@@ -43,6 +43,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import pickle
 import re
 import time
 import warnings
@@ -1139,31 +1140,44 @@ def _workers(executor):
 
 
 class _Evaluator:
-    """Runs populations in-process or on an executor, counts evaluations and reports progress."""
+    """Runs populations in-process or on an executor, counts evaluations and reports progress; with
+    ``chunks`` (a :class:`rmfac.checkpoint.ChunkSequence`) every population is a chunk, saved once
+    evaluated and handed back from the checkpoint when a resumed search asks for it again."""
 
-    def __init__(self, scenario, objective, executor, tasks, chunk_size, progress, total):
+    def __init__(self, scenario, objective, executor, tasks, chunk_size, progress, total, chunks=None):
         self.scenario, self.objective, self.executor = scenario, objective, executor
         self.tasks = tasks if tasks is not None else (1 if executor is None else 2 * _workers(executor))
         self.chunk_size, self.progress, self.total = chunk_size, progress, total
+        self.chunks = chunks
         self.done = 0
 
     def submit(self, attacks):
         """Start a population; returns a handle for :meth:`collect`."""
         attacks = list(attacks)
+        j = data = None
+        if self.chunks is not None:
+            data = pickle.dumps(attacks, protocol=4)             # what the population's numbers depend on
+            j, saved = self.chunks.take(data, len(attacks))
+            if saved is not None:
+                return ("saved", saved, j, data)
         if self.executor is None or len(attacks) <= 1:
-            return ("now", attacks)
+            return ("now", attacks, j, data)
         parts = np.array_split(np.arange(len(attacks)), min(self.tasks, len(attacks)))
         futs = [self.executor.submit(evaluate_attacks, self.scenario, [attacks[j] for j in p], self.chunk_size)
                 for p in parts if len(p)]
-        return ("futures", futs)
+        return ("futures", futs, j, data)
 
     def collect(self, handle):
-        kind, obj = handle
-        if kind == "now":
+        kind, obj, j, data = handle
+        if kind == "saved":
+            m = obj
+        elif kind == "now":
             m = evaluate_attacks(self.scenario, obj, self.chunk_size)
         else:
             parts = [f.result() for f in obj]
             m = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        if kind != "saved" and self.chunks is not None:
+            self.chunks.save(j, data, m)
         n = len(m[self.objective])
         self.done += n
         if self.progress is not None:
@@ -1365,6 +1379,56 @@ def _check_objective(objective):
         raise ValueError(f"objective: expected one of {list(OBJECTIVES)}, got {objective!r}")
 
 
+def chunk_sequence(checkpoint, resume, kind, settings, chunks, time_limit=None):
+    """The :class:`rmfac.checkpoint.ChunkSequence` of a search's ``checkpoint`` argument (None without).
+
+    Parameters
+    ----------
+    checkpoint : str, path-like, ChunkSequence or None
+        A folder, or the sequence of an enclosing study (used as it is).
+    resume : bool
+        Continue from the folder (made with the same ``settings``).
+    kind : str
+        The kind of run recorded in the folder.
+    settings : callable() -> dict
+        What the numbers depend on (called only for a folder).
+    chunks : int
+        An upper bound of the number of populations.
+    time_limit : float or None
+        A search stopped by the clock does not replay, so it cannot be checkpointed.
+
+    Returns
+    -------
+    ChunkSequence or None
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> chunk_sequence(None, False, "attack", dict, 10) is None
+    True
+    >>> seq = chunk_sequence(os.path.join(tempfile.mkdtemp(), "c"), False, "attack", dict, 10)
+    >>> chunk_sequence(seq, False, "attack", dict, 10) is seq, seq.checkpoint.chunks
+    (True, 10)
+    """
+    from rmfac.checkpoint import Checkpoint, ChunkSequence
+    from rmfac.results import check_flag
+
+    resume = check_flag(resume, "resume")
+    if checkpoint is None:
+        if resume:
+            raise ValueError("resume: True needs a checkpoint folder (checkpoint=PATH)")
+        return None
+    if time_limit is not None:
+        raise ValueError(f"time_limit: got {time_limit}, but a search stopped by the clock cannot be replayed from a "
+                         f"checkpoint; give time_limit or checkpoint, not both")
+    if isinstance(checkpoint, ChunkSequence):
+        return checkpoint
+    from rmfac import __version__
+
+    return ChunkSequence(Checkpoint(checkpoint, kind, {**settings(), "version": __version__}, chunks=chunks,
+                                    resume=resume))
+
+
 def _check_count(value, name, lo):
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < lo:
         raise ValueError(f"{name}: expected an integer >= {lo}, got {value!r}")
@@ -1374,7 +1438,7 @@ def _check_count(value, name, lo):
 def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, optimizer="cmaes", seed=0,
                  executor=None, *, intervals=None, pieces=4, breaks="dos", lead=20, population=None, sigma0=0.3,
                  cma_options=None, compare=True, tasks=None, chunk_size=None, time_limit=None,
-                 progress=None) -> AttackResult:
+                 progress=None, checkpoint=None, resume=False) -> AttackResult:
     """Search the budget for the attack that maximises ``objective``.
 
     Parameters
@@ -1418,6 +1482,14 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
         Stop each optimiser after this many seconds (the result then depends on the machine).
     progress : callable(done, total), optional
         Called with the number of evaluations done (over every optimiser run).
+    checkpoint : str or path-like, optional
+        A folder (:class:`rmfac.checkpoint.Checkpoint`) where every evaluated population is saved;
+        it must not exist unless ``resume`` (or the :class:`rmfac.checkpoint.ChunkSequence` of an
+        enclosing study). Not with ``time_limit``.
+    resume : bool
+        Continue from ``checkpoint`` (made with the same arguments): the search is replayed, the
+        populations saved there are taken from it instead of being simulated, so the result is that
+        of an uninterrupted search (the timings aside).
 
     Returns
     -------
@@ -1429,7 +1501,10 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
     TypeError
         ``scenario`` or ``budget`` of the wrong type.
     ValueError
-        An unknown objective or optimiser, or a count out of range.
+        An unknown objective or optimiser, a count out of range, or ``time_limit`` with ``checkpoint``.
+    rmfac.checkpoint.CheckpointError
+        ``checkpoint`` exists without ``resume``, is missing with it, or was made with other
+        arguments.
 
     Examples
     --------
@@ -1459,7 +1534,12 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
     space = AttackSpace(scenario, budget, intervals=intervals, pieces=pieces, breaks=breaks, lead=lead)
     runs = [optimizer] + (["random"] if compare and optimizer == "cmaes" and space.dim else [])
     total = evaluations * len(runs) if space.dim else 1
-    ev = _Evaluator(scenario, objective, executor, tasks, chunk_size, progress, total)
+    chunks = chunk_sequence(checkpoint, resume, "attack", lambda: {
+        "scenario": scenario.to_dict(), "budget": _jsonable(budget.describe()), "objective": objective,
+        "evaluations": evaluations, "optimizer": optimizer, "seed": seed, "population": population, "sigma0": sigma0,
+        "cma_options": _jsonable(dict(cma_options or {})), "compare": bool(compare), "space": space.describe()},
+        total, time_limit)
+    ev = _Evaluator(scenario, objective, executor, tasks, chunk_size, progress, total, chunks)
     t_all = time.perf_counter()
     results, info, elapsed = {}, {}, {}
     if space.dim == 0:  # nothing to search: the null attack
@@ -1548,7 +1628,7 @@ class BaselineResult:
 
 
 def constant_bias_baseline(scenario, budget, objective="tail_max_xi", executor=None, tasks=None, chunk_size=None,
-                           max_patterns=1 << 16, progress=None) -> BaselineResult:
+                           max_patterns=1 << 16, progress=None, checkpoint=None, resume=False) -> BaselineResult:
     """Every sign pattern of a constant bias +-a_c per attacked agent and component, at full
     amplitude for the whole run, each with the scenario's own DoS; batch-evaluated.
 
@@ -1570,6 +1650,8 @@ def constant_bias_baseline(scenario, budget, objective="tail_max_xi", executor=N
         Refuse budgets with more than this many sign patterns (default 65536, i.e. 16 channels).
     progress : callable(done, total), optional
         Called with the number of patterns evaluated.
+    checkpoint, resume
+        As for :func:`worst_attack` (one chunk per batch of patterns).
 
     Returns
     -------
@@ -1603,9 +1685,11 @@ def constant_bias_baseline(scenario, budget, objective="tail_max_xi", executor=N
         patterns[:, i, c] = 1.0 - 2.0 * bits[:, j]  # pattern 0: every sign +
     amp = res["amplitude"]
     t0 = time.perf_counter()
-    ev = _Evaluator(scenario, objective, executor, tasks, chunk_size, progress, count)
-    dos = scenario.dos
     parts = np.array_split(np.arange(count), max(1, math.ceil(count / 512)))
+    chunks = chunk_sequence(checkpoint, resume, "attack baseline", lambda: {
+        "scenario": scenario.to_dict(), "budget": _jsonable(budget.describe()), "objective": objective}, len(parts))
+    ev = _Evaluator(scenario, objective, executor, tasks, chunk_size, progress, count, chunks)
+    dos = scenario.dos
     handles = []
     for p in parts:
         sig = [_ConstantAttack(patterns[j] * amp, T, dos) for j in p]

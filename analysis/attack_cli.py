@@ -5,7 +5,7 @@
                  [--fdi-bound A] [--fdi-rate R] [--max-intervals M] [--objective NAME] [--evaluations E]
                  [--optimizer cmaes|random] [--seed S] [--schemes all|resilient,mfac,...]
                  [--robustness 0:1:5] [--robustness-vary fdi_scale|dos_scale|fdi_amplitude]
-                 [--no-baseline] [--workers W]
+                 [--no-baseline] [--workers W] [--resume]
 
 The budget is either the scenario's own attack (``--budget-of-scenario``, also the default when no
 budget option is given: kappa and Xi0 the smallest constants of its DoS for ``--tau-d`` / ``--t-a``,
@@ -23,8 +23,6 @@ import os
 import sys
 import time
 import warnings
-
-from rmfac.interrupt import check as check_interrupt
 
 __all__ = ["register", "attack_command", "prepare", "BadOption"]
 
@@ -87,6 +85,9 @@ def register(sub):
                    help="skip the constant-bias baseline (every sign pattern at full amplitude, computed when there "
                         "are at most 4096 patterns)")
     s.add_argument("--workers", metavar="W", default="0", help="processes (default 0: this process only)")
+    from rmfac.cli import add_resume
+
+    add_resume(s, "attack study", "DIR")
     return {"attack": attack_command}
 
 
@@ -270,6 +271,12 @@ def prepare(args):
     if args.robustness_vary not in VARY:
         raise BadOption(f"--robustness-vary {args.robustness_vary}: expected one of {', '.join(VARY)}")
     workers = _integer("--workers", args.workers, 0)
+    from rmfac.checkpoint import presence_error
+    from rmfac.cli import checkpoint_path
+
+    bad = presence_error(checkpoint_path(out), args.resume)
+    if bad:
+        raise BadOption(bad)
     if not os.path.isfile(args.file):
         raise BadOption(f"{args.file}: no such file")
     from rmfac.cli import load
@@ -329,30 +336,33 @@ def attack_command(args):
     print(f"budget {p['budget_mode']}:", file=sys.stderr)
     for line in describe_budget(budget):
         print(f"  {line}", file=sys.stderr)
-    from tqdm import tqdm
-
+    from rmfac.checkpoint import CheckpointError
+    from rmfac.cli import checkpoint_path, keeping_checkpoint, progress_bar
     from rmfac.workers import process_pool, stop_pool
 
+    checkpoint = checkpoint_path(p["out"])          # every evaluated population saved, beside the folder
     t = time.perf_counter()
     ex = process_pool(p["workers"]) if p["workers"] else None
     finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
-    try:
-        with tqdm(total=total, unit="attack", file=sys.stderr, desc="attack", mininterval=0.5) as bar:
-            def progress(done, _total):
-                check_interrupt()
-                bar.update(max(0, done - bar.n))
-
-            study = run_study(sc, budget, objective=p["objective"], evaluations=p["evaluations"],
-                              optimizer=p["optimizer"], seed=p["seed"], schemes=p["schemes"],
-                              robustness=p["robustness"], robustness_vary=p["robustness_vary"],
-                              baseline=p["baseline"], executor=ex, progress=progress,
-                              settings={"scenario_file": os.path.abspath(args.file),
-                                        "scenario_name": os.path.basename(args.file),
-                                        "budget_mode": p["budget_mode"], "workers": p["workers"]})
+    with keeping_checkpoint("attack", checkpoint) as keep:
+        try:
+            with progress_bar(total, "attack", "attack") as progress:
+                try:
+                    study = run_study(sc, budget, objective=p["objective"], evaluations=p["evaluations"],
+                                      optimizer=p["optimizer"], seed=p["seed"], schemes=p["schemes"],
+                                      robustness=p["robustness"], robustness_vary=p["robustness_vary"],
+                                      baseline=p["baseline"], executor=ex, progress=progress,
+                                      settings={"scenario_file": os.path.abspath(args.file),
+                                                "scenario_name": os.path.basename(args.file),
+                                                "budget_mode": p["budget_mode"], "workers": p["workers"]},
+                                      checkpoint=checkpoint, resume=args.resume)
+                except CheckpointError as e:
+                    return fail(str(e))
+            finished = True
+        finally:
+            stop_pool(ex, wait=finished)
         files = study.write(p["out"])
-        finished = True
-    finally:
-        stop_pool(ex, wait=finished)
+        keep.done()
     m, c = study.main, study.main.comparisons
     extra = []
     if "random_value" in c and p["optimizer"] != "random":

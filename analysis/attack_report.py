@@ -48,6 +48,8 @@ from .attack import (
     AttackBudget,
     AttackResult,
     AttackSpace,
+    _jsonable,
+    chunk_sequence,
     compare_schemes,
     constant_bias_baseline,
     robustness_curve,
@@ -357,7 +359,7 @@ class AttackStudy:
 
 def run_study(scenario, budget, objective="tail_max_xi", evaluations=5000, optimizer="cmaes", seed=0,
               schemes=SCHEMES, robustness=None, robustness_vary="fdi_scale", baseline=True, executor=None,
-              progress=None, settings=None, **search) -> AttackStudy:
+              progress=None, settings=None, checkpoint=None, resume=False, **search) -> AttackStudy:
     """Run a worst-case attack study (the searches behind ``rmfac attack``).
 
     Parameters
@@ -388,6 +390,14 @@ def run_study(scenario, budget, objective="tail_max_xi", evaluations=5000, optim
         Candidate attacks evaluated so far, over every search (:func:`planned_evaluations`).
     settings : dict, optional
         Extra settings stored with the study (scenario file, budget mode, ...).
+    checkpoint : str or path-like, optional
+        A folder where every evaluated population of every search is saved (one
+        :class:`rmfac.checkpoint.ChunkSequence` over the whole study); it must not exist unless
+        ``resume``.
+    resume : bool
+        Continue from ``checkpoint`` (made with the same arguments): the study is replayed, the
+        populations saved there are not simulated again; the result equals that of an
+        uninterrupted study, the timings aside.
     **search
         Passed to :func:`analysis.attack.worst_attack` (``intervals``, ``pieces``, ...).
 
@@ -400,10 +410,18 @@ def run_study(scenario, budget, objective="tail_max_xi", evaluations=5000, optim
     t0 = time.perf_counter()
     own = scenario.controller.scheme
     order = [own] + [s for s in dict.fromkeys(schemes) if s != own]
-    stages = _Stages(progress, planned_evaluations(scenario, budget, evaluations, optimizer, order, robustness,
-                                                   baseline))
+    planned = planned_evaluations(scenario, budget, evaluations, optimizer, order, robustness, baseline)
+    chunks = chunk_sequence(checkpoint, resume, "attack study", lambda: {
+        "scenario": scenario.to_dict(), "budget": _jsonable(budget.describe()), "objective": objective,
+        "evaluations": evaluations, "optimizer": optimizer, "seed": seed, "schemes": order,
+        "robustness": None if robustness is None else [float(v) for v in robustness],
+        "robustness_vary": robustness_vary, "baseline": bool(baseline), "search": _jsonable(search)},
+        planned, search.get("time_limit"))
+    stages = _Stages(progress, planned)
+    if progress is not None:
+        progress(0, planned)            # the study is set up: the bar can be drawn
     kw = dict(objective=objective, evaluations=evaluations, optimizer=optimizer, seed=seed, executor=executor,
-              **search)
+              checkpoint=chunks, **search)
     main = worst_attack(scenario, budget, compare=True, progress=stages.stage(evaluations * _searches(optimizer)),
                         **kw)
     results = {own: main}
@@ -429,7 +447,7 @@ def run_study(scenario, budget, objective="tail_max_xi", evaluations=5000, optim
             note = ("with the worst attack's DoS" if main.scenario.dos.blocks else "without DoS") + \
                 " (the scenario's own DoS is outside the budget)"
         base = constant_bias_baseline(sc_b, budget, objective=objective, executor=executor,
-                                      progress=stages.stage(n_pat))
+                                      progress=stages.stage(n_pat), checkpoint=chunks)
         bcheck = _quiet(budget.check_scenario, base.scenario)
     curve = None
     if robustness:

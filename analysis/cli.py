@@ -57,13 +57,14 @@ def register(sub):
 
 
 def _sweep(args):
+    from rmfac.checkpoint import presence_error
     from rmfac.cli import checkpoint_path, fail, keeping_checkpoint, load, progress_bar
     from rmfac.files import check_out_file
     from rmfac.workers import process_pool, stop_pool
 
     from .sweep import SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME, parse_grid, sweep, validate_grid
 
-    bad = check_out_file(args.out, (".csv",))
+    bad = check_out_file(args.out, (".csv",)) or presence_error(checkpoint_path(args.out), args.resume)
     if bad:
         return fail(bad)
     try:
@@ -99,25 +100,24 @@ def _sweep(args):
     t = time.perf_counter()
     ex = process_pool(args.workers) if args.workers else None
     finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
-    try:
-        with progress_bar(P, "point", "sweep") as progress, keeping_checkpoint("sweep", checkpoint, progress):
-            try:
-                # chunks independent of --workers, so that a sweep can be resumed with another count
-                sw = sweep(sc, grid, seeds=args.seeds, margin=args.margin, executor=ex, progress=progress,
-                           dos_mean_on=args.mean_on, dos_mean_off=args.mean_off,
-                           scenario_file=os.path.abspath(args.file), points_per_task=max(1, -(-P // 20)),
-                           checkpoint=checkpoint, resume=args.resume)
-            except CheckpointError as e:
-                return fail(str(e))
-            except ValueError as e:
-                return fail(f"{args.file}: {e}")
-        finished = True
-    finally:
-        stop_pool(ex, wait=finished)
-    csv_path, json_path = sw.save(args.out)
-    import shutil
-
-    shutil.rmtree(checkpoint, ignore_errors=True)
+    with keeping_checkpoint("sweep", checkpoint) as keep:
+        try:
+            with progress_bar(P, "point", "sweep") as progress:
+                try:
+                    # chunks independent of --workers, so that a sweep can be resumed with another count
+                    sw = sweep(sc, grid, seeds=args.seeds, margin=args.margin, executor=ex, progress=progress,
+                               dos_mean_on=args.mean_on, dos_mean_off=args.mean_off,
+                               scenario_file=os.path.abspath(args.file), points_per_task=max(1, -(-P // 20)),
+                               checkpoint=checkpoint, resume=args.resume)
+                except CheckpointError as e:
+                    return fail(str(e))
+                except ValueError as e:
+                    return fail(f"{args.file}: {e}")
+            finished = True
+        finally:
+            stop_pool(ex, wait=finished)
+        csv_path, json_path = sw.save(args.out)
+        keep.done()
     best = sw.best()
     print(f"{args.file}: {P} grid points x {max(args.seeds, 1)} runs in {time.perf_counter() - t:.1f} s -> "
           f"{csv_path} (+ {os.path.basename(json_path)})")

@@ -50,6 +50,35 @@ def _short(v):
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def presence_error(path, resume):
+    """Why a run cannot start on the checkpoint folder ``path``: it exists without ``resume`` or is
+    missing with it (the message), else None. Commands check it before anything else.
+
+    Parameters
+    ----------
+    path : str
+    resume : bool
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> presence_error(tempfile.mkdtemp(), resume=True) is None
+    True
+    >>> presence_error("/nonexistent/c", resume=True)
+    'checkpoint /nonexistent/c: does not exist; nothing to resume (run without --resume / resume=True)'
+    """
+    if os.path.lexists(path) and not resume:
+        return (f"checkpoint {path}: exists (left by an interrupted run?): resume it (--resume, or resume=True) "
+                f"or remove it")
+    if resume and not os.path.lexists(path):
+        return f"checkpoint {path}: does not exist; nothing to resume (run without --resume / resume=True)"
+    return None
+
+
 class Checkpoint:
     """The checkpoint folder of one run.
 
@@ -85,10 +114,10 @@ class Checkpoint:
         self.chunks = int(chunks)
         self.settings = _canonical(settings)
         manifest = os.path.join(self.path, "manifest.json")
+        bad = presence_error(self.path, resume)
+        if bad:
+            raise CheckpointError(bad)
         if os.path.lexists(self.path):
-            if not resume:
-                raise CheckpointError(f"checkpoint {self.path}: exists (left by an interrupted run?): resume it "
-                                      f"(--resume, or resume=True) or remove it")
             try:
                 with open(manifest) as fh:
                     head = json.load(fh)
@@ -109,9 +138,6 @@ class Checkpoint:
                 raise CheckpointError(f"checkpoint {self.path}: made with other settings ({'; '.join(diff[:4])}"
                                       f"{'; ...' if len(diff) > 4 else ''}); remove it to start afresh")
         else:
-            if resume:
-                raise CheckpointError(f"checkpoint {self.path}: does not exist; nothing to resume (run without "
-                                      f"--resume / resume=True)")
             os.mkdir(self.path)
             write_atomic(manifest, json.dumps({"format": FORMAT, "kind": kind, "chunks": self.chunks,
                                                "settings": self.settings}, indent=1, sort_keys=True) + "\n")
@@ -277,3 +303,94 @@ def run_chunks(sizes, task, checkpoint=None, progress=None, executor=None, lengt
         for f in as_completed(list(futures)):
             finish(futures[f], f.result())
     return out
+
+
+class ChunkSequence:
+    """The chunks of a deterministic run whose number of chunks is not known ahead (an attack search:
+    one chunk per population), numbered in the order the run asks for them. Resuming replays the run:
+    a chunk found in the checkpoint is handed back instead of being computed again, after a check that
+    the run asks for the same work (a digest of the chunk's input saved beside its arrays).
+
+    Parameters
+    ----------
+    checkpoint : Checkpoint
+        Where the chunks are saved; its ``chunks`` is an upper bound of their number.
+
+    Examples
+    --------
+    >>> import os, tempfile, numpy as np
+    >>> path = os.path.join(tempfile.mkdtemp(), "c")
+    >>> seq = ChunkSequence(Checkpoint(path, "demo", {}, chunks=10))
+    >>> j, saved = seq.take(b"input 0", 2); j, saved
+    (0, None)
+    >>> seq.save(j, b"input 0", {"x": np.arange(2.0)})
+    >>> again = ChunkSequence(Checkpoint(path, "demo", {}, chunks=10, resume=True))
+    >>> again.take(b"input 0", 2)[1]["x"].tolist(), again.reused
+    ([0.0, 1.0], 1)
+    """
+
+    _DIGEST = "__input_digest__"
+
+    def __init__(self, checkpoint):
+        self.checkpoint = checkpoint
+        self._saved = checkpoint.done()
+        self.next = 0
+        self.reused = 0
+
+    @staticmethod
+    def _digest(data):
+        import hashlib
+
+        import numpy as np
+
+        return np.frombuffer(hashlib.sha256(data).digest(), dtype=np.uint8)
+
+    def take(self, data, length):
+        """The index of the next chunk and its saved arrays (None: compute it).
+
+        Parameters
+        ----------
+        data : bytes
+            The chunk's input (what its numbers depend on).
+        length : int
+            The length of each of its arrays.
+
+        Returns
+        -------
+        (int, dict or None)
+
+        Raises
+        ------
+        CheckpointError
+            The saved chunk was computed from another input: the run does not replay (other code or
+            numbers); the checkpoint cannot be used.
+        """
+        import numpy as np
+
+        j = self.next
+        if j >= self.checkpoint.chunks:
+            raise CheckpointError(f"checkpoint {self.checkpoint.path}: more chunks than the {self.checkpoint.chunks} "
+                                  f"planned")
+        self.next += 1
+        arrays = self._saved.pop(j, None)
+        if arrays is None:
+            return j, None
+        digest = arrays.pop(self._DIGEST, None)
+        if digest is None or not np.array_equal(digest, self._digest(data)):
+            raise CheckpointError(f"checkpoint {self.checkpoint.path}: chunk {j} was computed for other input than "
+                                  f"this run asks for (not the same code or numbers); remove it to start afresh")
+        if not arrays or any(len(a) != length for a in arrays.values()):
+            return j, None
+        self.reused += 1
+        return j, arrays
+
+    def save(self, j, data, arrays):
+        """Save chunk ``j`` (its arrays and the digest of its input ``data``).
+
+        Parameters
+        ----------
+        j : int
+        data : bytes
+        arrays : dict
+        """
+        self.checkpoint.save(j, {**arrays, self._DIGEST: self._digest(data)})

@@ -181,19 +181,34 @@ class progress_bar:
 
 
 class keeping_checkpoint:
-    """A context manager for a checkpointed run: an interruption says where the work is kept and how
-    to continue (then goes on as an interruption); leaving normally does nothing."""
+    """A context manager around a checkpointed run and the writing of its output: an interruption
+    says where the work is kept and how to continue (then goes on as an interruption); :meth:`done`,
+    once the output is written, removes the checkpoint.
 
-    def __init__(self, what, path, bar=None):
-        self.what, self.path, self.bar = what, path, bar
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> path = tempfile.mkdtemp()
+    >>> with keeping_checkpoint("demo", path) as keep:
+    ...     keep.done()
+    >>> os.path.exists(path)
+    False
+    """
+
+    def __init__(self, what, path):
+        self.what, self.path = what, path
+
+    def done(self):
+        """The output is written: the checkpoint is no longer needed."""
+        import shutil
+
+        shutil.rmtree(self.path, ignore_errors=True)
 
     def __enter__(self):
         return self
 
     def __exit__(self, kind, exc, tb):
         if kind is not None and issubclass(kind, KeyboardInterrupt) and os.path.isdir(self.path):
-            if self.bar is not None:
-                self.bar.close()          # the message below the bar
             print(f"{self.what}: the completed chunks are saved in {self.path}; the same command with --resume "
                   f"continues", file=sys.stderr)
         return False
@@ -351,9 +366,10 @@ def _plot(args):
 
 
 def _montecarlo(args):
+    from .checkpoint import presence_error
     from .montecarlo import montecarlo
 
-    bad = check_out_file(args.out, (".csv",))
+    bad = check_out_file(args.out, (".csv",)) or presence_error(checkpoint_path(args.out), args.resume)
     if bad:
         return fail(bad)
     if args.seeds < 1:
@@ -368,19 +384,18 @@ def _montecarlo(args):
 
     checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output
     t = time.perf_counter()
-    with progress_bar(args.seeds, "run", "montecarlo") as progress, keeping_checkpoint("montecarlo", checkpoint,
-                                                                                        progress):
-        try:
-            mc = montecarlo(sc, args.seeds, seed=args.seed0, mean_on=args.mean_on, mean_off=args.mean_off,
-                            fdi_phase=args.fdi_phase, progress=progress, checkpoint=checkpoint, resume=args.resume)
-        except CheckpointError as e:
-            return fail(str(e))
-        except ValueError as e:
-            return fail(f"{args.file}: {e}")
-    mc.save_csv(args.out)
-    import shutil
-
-    shutil.rmtree(checkpoint, ignore_errors=True)
+    with keeping_checkpoint("montecarlo", checkpoint) as keep:
+        with progress_bar(args.seeds, "run", "montecarlo") as progress:
+            try:
+                mc = montecarlo(sc, args.seeds, seed=args.seed0, mean_on=args.mean_on, mean_off=args.mean_off,
+                                fdi_phase=args.fdi_phase, progress=progress, checkpoint=checkpoint,
+                                resume=args.resume)
+            except CheckpointError as e:
+                return fail(str(e))
+            except ValueError as e:
+                return fail(f"{args.file}: {e}")
+        mc.save_csv(args.out)
+        keep.done()
     print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {args.seeds} runs in "
           f"{time.perf_counter() - t:.2f} s -> {args.out}")
     print(mc.report())

@@ -237,8 +237,16 @@ def test_interrupt_leaves_nothing(tmp_path, capsys, monkeypatch):
     out = tmp_path / "a"
     assert main(["attack", f, "--out", str(out), "--fdi-bound", "0.2", "--evaluations", "8", "--optimizer", "random",
                  "--schemes", "resilient", "--no-baseline"]) == 130
-    assert capsys.readouterr().err.strip().splitlines()[-1] == "rmfac: interrupted"
-    assert sorted(os.listdir(tmp_path)) == ["sc.toml"]
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "rmfac: interrupted"
+    # the searched populations are kept for --resume (and said so), nothing else is left
+    assert err[-2].startswith(f"attack: the completed chunks are saved in {out}.checkpoint; the same command with "
+                              f"--resume continues")
+    assert sorted(os.listdir(tmp_path)) == ["a.checkpoint", "sc.toml"]
+    monkeypatch.undo()
+    assert main(["attack", f, "--out", str(out), "--fdi-bound", "0.2", "--evaluations", "8", "--optimizer", "random",
+                 "--schemes", "resilient", "--no-baseline", "--resume"]) == 0
+    assert sorted(os.listdir(tmp_path)) == ["a", "sc.toml"]
 
 
 def test_rewrite_into_existing_folder(tmp_path):
