@@ -165,12 +165,12 @@ def parse_sizes(text):
 
 
 def _check_out_dir(out_arg):
-    out = os.path.abspath(out_arg)
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise BadOption(f"--out {out_arg}: is a file, expected a folder")
-    if not os.path.isdir(os.path.dirname(out)):
-        raise BadOption(f"--out {out_arg}: folder {os.path.dirname(out)} does not exist")
-    return out
+    from rmfac.files import check_out_folder
+
+    bad = check_out_folder(out_arg)
+    if bad:
+        raise BadOption(bad)
+    return os.path.abspath(out_arg)
 
 
 def _budget(args, sc):

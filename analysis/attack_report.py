@@ -43,6 +43,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmfac.files import write_folder
+
 from .attack import (
     SCHEMES,
     AttackBudget,
@@ -56,7 +58,7 @@ from .attack import (
     worst_attack,
 )
 from .report_figures import _figure
-from .report_pages import _fmt, _render_html, _render_md, write_folder
+from .report_pages import _fmt, _render_html, _render_md
 
 __all__ = ["AttackStudy", "run_study", "planned_evaluations", "baseline_patterns", "describe_budget", "answer",
            "MAX_BASELINE_PATTERNS", "VARY", "search_dimension"]

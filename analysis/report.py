@@ -36,12 +36,13 @@ import os
 import numpy as np
 
 from rmfac import gains as gains_registry
+from rmfac.files import write_folder
 
 # re-exported, not used here: REQUIRED_COLUMNS (the sweep file's contract), _figure and _runs (analysis.attack_report
 # imports them from here)
 from .report_data import N_BEST, REQUIRED_COLUMNS, read_sweep  # noqa: F401
 from .report_figures import _curve_plot, _figure, _heatmap, _runs, _scatter  # noqa: F401
-from .report_pages import _fmt, _render_html, _render_md, _toml, _yes, write_folder
+from .report_pages import _fmt, _render_html, _render_md, _toml, _yes
 from .sweep import GAMMA_CONTRACTS, OBSERVER_CONTRACTS, RUN_FINITE, SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME
 from .verdicts import CERTIFIED, CHECKS
 
@@ -382,9 +383,14 @@ def report_command(args, progress=None):
     """
     from rmfac.cli import fail
 
+    from rmfac.files import check_out_folder
+
     path = os.fspath(args.file)
     if not os.path.isfile(path):
         return fail(f"{path}: no such file")
+    bad = check_out_folder(args.out)             # before the work (the best point's certificate)
+    if bad:
+        return fail(bad)
     try:
         files = make_report(path, args.out, certify_best=not getattr(args, "no_certify", False), progress=progress)
     except ValueError as e:

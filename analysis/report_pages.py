@@ -32,10 +32,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import os
-import shutil
-
-from rmfac.files import temp_folder
 
 # the fields of each kind of block, after the kind
 _FIELDS = {"h": ("text",), "p": ("text",), "warn": ("text",), "list": ("entries",), "pre": ("text",),
@@ -118,32 +114,3 @@ def _render_html(title, blocks):
     """The document as one HTML page (``page.html.j2``; inline CSS, links to the figures beside it)."""
     return _render("page.html.j2", title, blocks)
 
-
-def write_folder(out_dir, fill, stale=()):
-    """Write a folder of files atomically: ``fill(tmp)`` writes them into a temporary folder beside
-    ``out_dir`` and returns their names (pages last); the folder is then renamed into place, or, when
-    ``out_dir`` exists, the files are moved in one by one with ``os.replace`` in that order (other files
-    are left alone, except the names in ``stale`` that this run did not write, which are removed).
-    Nothing is left behind on failure or Ctrl-C. Returns the absolute paths written."""
-    out = os.path.abspath(os.fspath(out_dir))
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise ValueError(f"out_dir: {out} exists and is not a folder")
-    parent = os.path.dirname(out)
-    if not os.path.isdir(parent):
-        raise ValueError(f"out_dir: the parent folder {parent} does not exist")
-    tmp = temp_folder(parent, f".{os.path.basename(out)}.tmp-")   # renamed into place: a new folder's mode
-    try:
-        names = fill(tmp)
-        if not os.path.exists(out):
-            os.rename(tmp, out)
-        else:
-            for nm in names:  # the pages last, so they never link to a missing figure
-                os.replace(os.path.join(tmp, nm), os.path.join(out, nm))
-            for nm in stale:
-                if nm not in names and os.path.isfile(os.path.join(out, nm)):
-                    os.unlink(os.path.join(out, nm))
-            shutil.rmtree(tmp, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return [os.path.join(out, nm) for nm in names]

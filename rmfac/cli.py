@@ -31,7 +31,7 @@ import sys
 import time
 import warnings
 
-from .files import check_out_file  # a light module (os, tempfile): the parser stays quick
+from .files import check_out_file, check_out_folder  # a light module (os, tempfile): the parser stays quick
 from .interrupt import check as check_interrupt
 
 
@@ -321,13 +321,13 @@ def _reproduce(args):
     from .limits import LimitError, check_reproduce
 
     try:
-        check_reproduce(args.steps)
+        need = check_reproduce(args.steps)
     except LimitError as e:
         return fail(str(e))
-    try:
-        written = reproduce(args.out, steps=args.steps, engine=args.engine, log=stderr_log)
-    except (FileNotFoundError, NotADirectoryError) as e:
-        return fail(str(e))
+    bad = check_out_folder(args.out, size=need)        # the 12 result files are about the runs' size
+    if bad:
+        return fail(bad)
+    written = reproduce(args.out, steps=args.steps, engine=args.engine, log=stderr_log)
     print(f"wrote {len(written)} files to {args.out} (summary: {os.path.join(args.out, 'summary.md')})")
     return 0
 
@@ -338,10 +338,9 @@ def _plot(args):
     if not os.path.isfile(args.file):
         return fail(f"{args.file}: no such file" if not os.path.exists(args.file) else f"{args.file}: not a file")
     out = os.path.abspath(args.out)
-    if os.path.exists(out) and not os.path.isdir(out):
-        return fail(f"--out {args.out}: exists and is not a folder")
-    if not os.path.isdir(os.path.dirname(out)):
-        return fail(f"--out {args.out}: parent folder {os.path.dirname(out)} does not exist")
+    bad = check_out_folder(args.out)
+    if bad:
+        return fail(bad)
     if not 10 <= args.dpi <= 1200:
         return fail(f"--dpi {args.dpi}: expected a resolution between 10 and 1200 dots per inch")
     from .plotting import missing_parts, save_figures

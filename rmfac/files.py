@@ -159,3 +159,109 @@ def check_out_file(out_arg, extensions=None, option="--out", size=None):
     if kind == "through":
         return None if os.access(out, os.W_OK) else f"{option} {out_arg}: not writable"
     return check_folder(os.path.dirname(out), option, out_arg, size)
+
+
+def check_out_folder(out_arg, option="--out", size=None):
+    """None if ``out_arg`` can be written as an output folder (a report, ``reproduce``), else the
+    one-line error message. Checked before any work: an existing ``out_arg`` must be a writable
+    folder; a new one needs its parent folder to exist and be writable; with ``size`` (bytes, an
+    estimate) there must be that much free space.
+
+    Parameters
+    ----------
+    out_arg : str or path-like
+        The folder as the user gave it (named in the message).
+    option : str
+        The option named in the message.
+    size : int, optional
+        The estimated size of what is written.
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> d = tempfile.mkdtemp()
+    >>> check_out_folder(os.path.join(d, "new")) is None
+    True
+    >>> check_out_folder("/no/such/parent/rep")
+    '--out /no/such/parent/rep: folder /no/such/parent does not exist'
+    """
+    text = os.fspath(out_arg)
+    out = os.path.abspath(text)
+    if os.path.exists(out):
+        if not os.path.isdir(out):
+            return f"{option} {text}: exists and is not a folder"
+        return check_folder(out, option, text, size)
+    return check_folder(os.path.dirname(out), option, text, size)
+
+
+def write_folder(out_dir, fill, stale=()):
+    """Write a folder of files atomically.
+
+    ``fill(tmp)`` writes the files into a temporary folder beside ``out_dir`` and returns their
+    names relative to it (subfolders allowed; pages last). The folder is then renamed into place,
+    or, when ``out_dir`` exists, the files are moved in one by one with ``os.replace`` in that order
+    (other files are left alone, except the names in ``stale`` that this run did not write, which
+    are removed). Nothing is left behind on failure or Ctrl-C.
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+    fill : callable(tmp) -> list of str
+    stale : sequence of str
+        Names of optional files of an earlier run to remove when not written again.
+
+    Returns
+    -------
+    list of str
+        The absolute paths written.
+
+    Raises
+    ------
+    NotADirectoryError
+        ``out_dir`` exists and is not a folder.
+    FileNotFoundError
+        The parent folder of ``out_dir`` does not exist.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> def fill(tmp):
+    ...     os.mkdir(os.path.join(tmp, "sub"))
+    ...     for name in ("sub/a.txt", "index.txt"):
+    ...         open(os.path.join(tmp, name), "w").close()
+    ...     return ["sub/a.txt", "index.txt"]
+    >>> out = os.path.join(tempfile.mkdtemp(), "rep")
+    >>> [os.path.relpath(p, out) for p in write_folder(out, fill)]
+    ['sub/a.txt', 'index.txt']
+    """
+    out = os.path.abspath(os.fspath(out_dir))
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise NotADirectoryError(f"out_dir: {out} exists and is not a folder")
+    parent = os.path.dirname(out)
+    if not os.path.isdir(parent):
+        raise FileNotFoundError(f"out_dir: the parent folder {parent} does not exist")
+    tmp = temp_folder(parent, f".{os.path.basename(out)}.tmp-")   # renamed into place: a new folder's mode
+    try:
+        names = fill(tmp)
+        _check_interrupt()
+        if not os.path.exists(out):
+            os.rename(tmp, out)
+        else:
+            for nm in names:  # the pages last, so they never link to a missing figure
+                dest = os.path.join(out, nm)
+                if not os.path.isdir(os.path.dirname(dest)):
+                    os.makedirs(os.path.dirname(dest))
+                    publish(os.path.dirname(dest), folder=True)
+                os.replace(os.path.join(tmp, nm), dest)
+            for nm in stale:
+                if nm not in names and os.path.isfile(os.path.join(out, nm)):
+                    os.unlink(os.path.join(out, nm))
+            shutil.rmtree(tmp, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return [os.path.join(out, nm) for nm in names]

@@ -8,14 +8,13 @@ into place at the end, so a failed run leaves nothing half-written.
 from __future__ import annotations
 
 import os
-import shutil
 import sys
 import time
 
 import numpy as np
 
 from .engines import simulate
-from .files import temp_folder
+from .files import write_folder
 from .interrupt import check as check_interrupt
 from .kernel import SCHEMES
 from .plotting import (
@@ -390,8 +389,8 @@ def reproduce(out, steps=1500, engine="batch", log=None, save_runs=True):
     if not os.path.isdir(parent):
         raise FileNotFoundError(f"--out {out}: parent folder {parent} does not exist")
     results = run_all(steps, engine, log)
-    tmp = temp_folder(parent, ".rmfac-reproduce-")
-    try:
+
+    def fill(tmp):
         written, figlines = [], []
 
         def savefig(fig, name, caption):
@@ -418,24 +417,18 @@ def reproduce(out, steps=1500, engine="batch", log=None, save_runs=True):
             for a in ATTACKS:
                 savefig(_comparison_figure(results, s, a), f"{tag}_schemes_{a.replace('+', '_')}.png",
                         f"{s}: the three schemes, attacks = {a}")
-        lines = _summary(results, steps, engine) + figlines
-        with open(os.path.join(tmp, "summary.md"), "w") as fh:
-            fh.write("\n".join(lines) + "\n")
-        written.append("summary.md")
         if save_runs:
             os.makedirs(os.path.join(tmp, "runs"))
             for (s, sch, a), r in results.items():
                 name = os.path.join("runs", f"{s}_{sch}_{a.replace('+', '_')}.npz")
                 r.save(os.path.join(tmp, name))
                 written.append(name)
-        os.makedirs(out, exist_ok=True)
-        for name in written:
-            dest = os.path.join(out, name)
-            os.makedirs(os.path.dirname(dest), exist_ok=True)
-            os.replace(os.path.join(tmp, name), dest)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return written
+        lines = _summary(results, steps, engine) + figlines
+        with open(os.path.join(tmp, "summary.md"), "w") as fh:       # the page last: never a missing figure
+            fh.write("\n".join(lines) + "\n")
+        return written + ["summary.md"]
+
+    return [os.path.relpath(p, out) for p in write_folder(out, fill)]
 
 
 def stderr_log(msg):

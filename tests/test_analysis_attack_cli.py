@@ -210,7 +210,7 @@ def test_bad_files_are_refused(tmp_path, capsys):
     assert main(["attack", str(tmp_path / "none.toml"), "--out", str(tmp_path / "a")]) == 2
     assert "none.toml: no such file" in capsys.readouterr().err
     assert main(["attack", f, "--out", f]) == 2
-    assert "is a file, expected a folder" in capsys.readouterr().err
+    assert "exists and is not a folder" in capsys.readouterr().err
     assert main(["attack", f, "--out", str(tmp_path / "no" / "a")]) == 2
     assert "does not exist" in capsys.readouterr().err
     bad = tmp_path / "bad.toml"

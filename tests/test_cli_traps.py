@@ -72,7 +72,7 @@ def test_a_wrong_out_extension_is_refused(tmp_path, capsys, argv, name):
 def test_files_and_folders_get_a_new_files_mode(tmp_path):
     """Written files 0666 & ~umask, report folders 0777 & ~umask (0644 / 0755 under umask 022), not the
     0600 / 0700 of the temporary names they are written under."""
-    from analysis.report import write_folder
+    from rmfac.files import write_folder
 
     old = os.umask(0o022)
     try:

@@ -105,3 +105,37 @@ def test_disk_full_after_the_work_is_one_line_status_1(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1] == "rmfac: error: /dev/full: No space left on device"
     assert sorted(os.listdir(tmp_path)) == ["r.npz"] and link.is_symlink()
+
+
+def test_output_folders_are_checked_before_any_work(tmp_path, monkeypatch, capsys):
+    """reproduce, report, attack and plot: an output folder that is a file, has no parent, is not
+    writable or lacks room is one line and status 2 before anything runs."""
+    from rmfac.cli import main
+    from rmfac.files import check_out_folder
+
+    f = tmp_path / "file"
+    f.write_text("")
+    assert check_out_folder(str(f)) == f"--out {f}: exists and is not a folder"
+    assert check_out_folder(str(tmp_path / "no" / "rep")) == f"--out {tmp_path / 'no' / 'rep'}: folder " \
+                                                             f"{tmp_path / 'no'} does not exist"
+    assert check_out_folder(str(tmp_path / "new")) is None and check_out_folder(str(tmp_path)) is None
+    free = __import__("shutil").disk_usage(tmp_path).free
+    assert "the output needs about" in check_out_folder(str(tmp_path / "new"), size=free * 4)
+    real_access = os.access
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    monkeypatch.setattr(os, "access", lambda p, mode: False if str(p) == str(ro) else real_access(p, mode))
+    assert check_out_folder(str(ro / "rep")) == f"--out {ro / 'rep'}: folder {ro} is not writable"
+    assert check_out_folder(str(ro)) == f"--out {ro}: folder {ro} is not writable"
+    lf = os.path.join(os.path.dirname(__file__), "..", "examples", "scenarios", "leader_follower.toml")
+    sweep_csv = tmp_path / "sw.csv"
+    sweep_csv.write_text("point\n")            # never read: the folder is refused first
+    for argv in (["reproduce", "--steps", "20", "--out", str(ro / "rep")],
+                 ["report", str(sweep_csv), "--out", str(ro / "rep")],
+                 ["attack", lf, "--steps", "20", "--out", str(ro / "rep")],
+                 ["plot", str(sweep_csv), "--out", str(ro / "rep")]):
+        capsys.readouterr()
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert err == [f"rmfac: error: --out {ro / 'rep'}: folder {ro} is not writable"], (argv, err)
+    assert sorted(os.listdir(tmp_path)) == ["file", "ro", "sw.csv"] and os.listdir(ro) == []
