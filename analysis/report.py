@@ -382,7 +382,6 @@ def report_command(args, progress=None):
     2
     """
     from rmfac.cli import fail
-
     from rmfac.files import check_out_folder
 
     path = os.fspath(args.file)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rmfac.plotting import legend
+
 from .sweep import SWEEP_PASS, SWEEP_PASS_NAME
 
 # the measured / theoretical series of the bound-versus-gain curves: column, label, style
@@ -85,7 +87,7 @@ def _curve_plot(path, x, cols, passes, diverged, gain, title):
     ax.set_ylabel("bound")
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7, loc="best")
+    legend(ax)                              # beside the axes, never over the curves
     fig.savefig(path)
 
 
@@ -162,7 +164,8 @@ def _heatmap(path, sweep, gx, gy, name):
         ax.plot([], [], color="red", lw=2, label=PASS_REGION if segs else None)
         handles, labels = ax.get_legend_handles_labels()
         keep = {lab: h for h, lab in zip(handles, labels) if lab and not lab.startswith("_")}
-        ax.legend(keep.values(), keep.keys(), fontsize=7, loc="upper right", framealpha=0.8)
+        ax.legend(keep.values(), keep.keys(), fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+                  ncol=min(len(keep), 4), frameon=False)     # below the axes: the colour bar is beside them
     fig.savefig(path)
     return int(np.isfinite(has).sum()), z.shape
 
@@ -189,7 +192,7 @@ def _scatter(path, sweep):
         ax.set_yscale("log")
         ax.set_xlim(lo, hi)
         ax.set_ylim(lo, hi)
-        ax.legend(fontsize=8)
+        legend(ax)
     else:
         ax.text(0.5, 0.5, "no point with a finite bound estimate and tail max", ha="center", va="center",
                 transform=ax.transAxes)

@@ -595,31 +595,9 @@ def _is_num(v):
     return limits.is_number(v)
 
 
-def _bad_leaf(v):
-    """The first entry of ``v`` that is not a real number (a list of one), or [] if all are
-    (:func:`rmfac.limits.first_non_number`)."""
-    bad = limits.first_non_number(v)
-    return [] if bad is None else [bad[1]]
-
-
 def _numbers(value, key):
-    """A finite float array from nested lists/arrays of real numbers, else ScenarioError naming ``key``
-    (the entries counted first, :func:`rmfac.limits.check_elements`)."""
-    limits.check_elements(value, key)
-    bad = _bad_leaf(value)
-    if bad:
-        what = "booleans" if isinstance(bad[0], (bool, np.bool_)) else brief(bad[0])
-        raise ScenarioError(f"{key}: expected numbers, got {what} in {brief(value)}")
-    try:
-        a = np.array(value, dtype=float)
-    except OverflowError:
-        raise ScenarioError(f"{key}: expected finite numbers, got an integer too large for a float in "
-                            f"{brief(value)}") from None
-    except (TypeError, ValueError):
-        raise ScenarioError(f"{key}: expected a rectangular array of numbers, got {brief(value)}") from None
-    if not np.all(np.isfinite(a)):
-        raise ScenarioError(f"{key}: expected finite numbers")
-    return a
+    """A finite float array of real numbers, else ScenarioError naming ``key``: :func:`rmfac.limits.numbers`."""
+    return limits.numbers(value, key)
 
 
 def _shape(*dims):

@@ -26,6 +26,7 @@ from .attacks import FDI, DosBlock, DosSchedule, PaperFDI, dos_from_toml, fdi_fr
 from .errors import ScenarioError
 from .gains import GAINS, PAPER_L
 from .graph import Graph, graph_from_dict
+from .limits import brief  # noqa: F401 (re-exported: rmfac.scenario.brief)
 from .plants import PaperPlant, Plant, plant_from_toml
 from .signals import Disturbance, Leader, PaperDisturbance, leader_from_toml, make_disturbance, make_leader
 
@@ -69,39 +70,9 @@ def check_interval(value, key, iv, integer=False):
 
 
 def check_matrix(value, key, shape):
-    """A finite float array of the given shape (None in shape = any size).
-
-    The entries are checked by :func:`rmfac.limits.first_non_number` (strings and booleans refused,
-    naming the key) and counted before the array is built (:func:`rmfac.limits.check_elements`).
-    """
-    limits.check_elements(value, key)
-    bad = limits.first_non_number(value)
-    if bad is not None and not isinstance(bad[1], (str, bytes, np.str_, bool, np.bool_)):
-        raise ScenarioError(f"{key}: expected an array of numbers of shape {_shape_str(shape)}, "
-                            f"got {brief(value)}")
-    if bad is not None and isinstance(bad[1], (bool, np.bool_)):
-        raise ScenarioError(f"{key}: expected numbers, got booleans in {brief(value)}")
-    if bad is not None:
-        raise ScenarioError(f"{key}: expected numbers, got text in {brief(value)}")
-    try:
-        a = np.array(value, dtype=float)
-    except OverflowError:
-        raise ScenarioError(f"{key}: expected finite numbers, got an integer too large for a float in "
-                            f"{brief(value)}") from None
-    except (TypeError, ValueError):
-        raise ScenarioError(f"{key}: expected an array of numbers of shape {_shape_str(shape)}, "
-                            f"got {brief(value)}") from None
-    if a.ndim != len(shape) or any(s is not None and s != t for s, t in zip(shape, a.shape)):
-        raise ScenarioError(f"{key}: expected shape {_shape_str(shape)}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ScenarioError(f"{key}: expected finite numbers")
-    return a
-
-
-def brief(value, limit=200):
-    """repr(value), cut to ``limit`` characters (error messages never repeat a huge value):
-    :func:`rmfac.limits.brief`."""
-    return limits.brief(value, limit)
+    """A finite float array of the given shape (None in shape = any size): :func:`rmfac.limits.numbers`
+    (strings and booleans refused, the entries counted before the array is built, the key named)."""
+    return limits.numbers(value, key, shape)
 
 
 def _same(a, b):

@@ -524,7 +524,7 @@ def test_inline_adjacency_of_a_hundred_million_entries_is_refused_by_count():
 
 def test_a_200000_entry_value_is_shown_in_a_short_message():
     d = copy.deepcopy(BASES["leaderless"])
-    d["controller"]["u_init"] = list(range(199_999)) + ["x"]
+    d["controller"]["u_init"] = list(range(199_999)) + [[1]]          # ragged: the message shows the value
     with pytest.raises(ScenarioError) as e:
         rmfac.scenario_from_dict(d)
     assert len(str(e.value)) < 400 and "(200000 entries)" in str(e.value)

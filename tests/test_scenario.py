@@ -399,7 +399,7 @@ def test_non_finite_initial_output(tmp_path):
 
 def test_boolean_matrix_entries(tmp_path):
     load_error(tmp_path, edit(FULL, "phi0 = [[-2,0],[0.5,-1]]", "phi0 = [[true,0],[0,-1]]"),
-               "controller.phi0", "booleans")
+               "controller.phi0", "got True (bool) at [0, 0]")
 
 
 # ----------------------------------------------------------------------------- graph and leader
@@ -835,9 +835,9 @@ def test_callable_parts_have_no_file_form():
     (("plant", "initial_output"), [[1, 0.5], [3, None], [2, 4]], "plant.initial_output: expected numbers, got None"),
     (("controller", "eta"), True, "controller.eta = True: expected a finite number"),
     (("controller", "eta"), "0.1", "controller.eta = '0.1': expected a finite number"),
-    (("controller", "eta"), [[0.5], 0.1], "controller.eta: expected an array of numbers of shape (N,)"),
-    (("controller", "l"), [0.1] * 7 + ["x"], "controller.l: expected numbers, got text"),
-    (("controller", "u_init"), [[1, 2], [3, 4], [5, True]], "controller.u_init: expected numbers, got booleans"),
+    (("controller", "eta"), [[0.5], 0.1], "controller.eta: expected a rectangular array of numbers"),
+    (("controller", "l"), [0.1] * 7 + ["x"], "controller.l: expected an array of numbers of shape (8,), got 'x' (str) at [7]"),
+    (("controller", "u_init"), [[1, 2], [3, 4], [5, True]], "controller.u_init: expected an array of numbers of shape (3, 2), got True (bool) at [2, 1]"),
     (("controller", "Ly"), 1.0, "controller.Ly = 1.0: expected an integer"),
     (("disturbance", "period"), "1500", "disturbance.period = '1500': expected a finite number"),
     (("steps",), True, "steps = True: expected an integer in [1, 2147483647]"),
