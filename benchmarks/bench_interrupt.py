@@ -1,6 +1,7 @@
-"""How fast commands stop: SIGINT and SIGTERM to `rmfac sweep --workers 2` and to `rmfac simulate
---engine control` mid-run; prints the time from the signal to the exit, the exit status and whether any
-worker process is left (issue goal: within 2 s, 130 / 143, none left).
+"""How fast commands stop: SIGINT and SIGTERM to every long-running command mid-run (sweep and attack
+with --workers 2, montecarlo, simulate --engine control, certify, reproduce); prints the time from the
+signal to the exit, the exit status, whether any worker process is left and whether the output was
+written (issue goal: within 2 s, 130 / 143, none left, no output; a checkpoint folder may stay).
 
     python benchmarks/bench_interrupt.py [--repeat 3]
 """
@@ -16,9 +17,13 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 LF = os.path.join(HERE, "..", "examples", "scenarios", "leader_follower.toml")
 RMFAC = [shutil.which("rmfac")] if shutil.which("rmfac") else [sys.executable, "-m", "rmfac.cli"]
-COMMANDS = {
-    "sweep --workers 2": ["sweep", LF, "--grid", "eta=0.02:0.3:800", "--seeds", "10", "--workers", "2"],
-    "simulate --engine control": ["simulate", LF, "--engine", "control", "--steps", "20000"],
+COMMANDS = {       # name: (arguments, output)
+    "sweep --workers 2": (["sweep", LF, "--grid", "eta=0.02:0.3:800", "--seeds", "10", "--workers", "2"], "r.csv"),
+    "attack --workers 2": (["attack", LF, "--evaluations", "20000", "--workers", "2"], "att"),
+    "montecarlo": (["montecarlo", LF, "--seeds", "200000"], "mc.csv"),
+    "simulate --engine control": (["simulate", LF, "--engine", "control", "--steps", "20000"], "r.npz"),
+    "certify --engine control": (["certify", LF, "--engine", "control", "--steps", "20000"], "c.json"),
+    "reproduce": (["reproduce", "--steps", "20000"], "rep"),
 }
 
 
@@ -47,8 +52,8 @@ def alive(pid):
         return False
 
 
-def one(args, sig, out_dir):
-    out = os.path.join(out_dir, "r.csv" if args[0] == "sweep" else "r.npz")
+def one(args, out_name, sig, out_dir):
+    out = os.path.join(out_dir, out_name)
     proc = subprocess.Popen(RMFAC + args + ["--out", out], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     want = 2 if "--workers" in args else 0
     end = time.monotonic() + 300
@@ -74,11 +79,11 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
     print(f"{'command':<28}{'signal':<9}{'stop (s)':>10}{'status':>8}{'workers left':>14}{'output':>8}")
-    for name, args in COMMANDS.items():
+    for name, (args, out_name) in COMMANDS.items():
         for sig in (signal.SIGINT, signal.SIGTERM):
             for _ in range(a.repeat):
                 with tempfile.TemporaryDirectory() as d:
-                    r = one(args, sig, d)
+                    r = one(args, out_name, sig, d)
                 if r is None:
                     print(f"{name:<28}{sig.name:<9}  ended before the signal")
                     continue

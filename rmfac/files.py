@@ -198,6 +198,43 @@ def check_out_folder(out_arg, option="--out", size=None):
     return check_folder(os.path.dirname(out), option, text, size)
 
 
+def output_folder(out_dir, name="out_dir"):
+    """The absolute path of an output folder that can be written: it is a folder or does not exist,
+    and its parent folder exists (raised otherwise, naming ``name``).
+
+    Parameters
+    ----------
+    out_dir : str or path-like
+    name : str
+        The argument named by the messages.
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    NotADirectoryError
+        ``out_dir`` exists and is not a folder.
+    FileNotFoundError
+        Its parent folder does not exist.
+
+    Examples
+    --------
+    >>> output_folder("/no/such/parent/rep")
+    Traceback (most recent call last):
+    ...
+    FileNotFoundError: out_dir: the parent folder /no/such/parent does not exist
+    """
+    out = os.path.abspath(os.fspath(out_dir))
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise NotADirectoryError(f"{name}: {out} exists and is not a folder")
+    parent = os.path.dirname(out)
+    if not os.path.isdir(parent):
+        raise FileNotFoundError(f"{name}: the parent folder {parent} does not exist")
+    return out
+
+
 def write_folder(out_dir, fill, stale=()):
     """Write a folder of files atomically.
 
@@ -238,12 +275,8 @@ def write_folder(out_dir, fill, stale=()):
     >>> [os.path.relpath(p, out) for p in write_folder(out, fill)]
     ['sub/a.txt', 'index.txt']
     """
-    out = os.path.abspath(os.fspath(out_dir))
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise NotADirectoryError(f"out_dir: {out} exists and is not a folder")
+    out = output_folder(out_dir)
     parent = os.path.dirname(out)
-    if not os.path.isdir(parent):
-        raise FileNotFoundError(f"out_dir: the parent folder {parent} does not exist")
     tmp = temp_folder(parent, f".{os.path.basename(out)}.tmp-")   # renamed into place: a new folder's mode
     try:
         names = fill(tmp)

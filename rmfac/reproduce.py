@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from .engines import simulate
-from .files import write_folder
+from .files import output_folder, write_folder
 from .interrupt import check as check_interrupt
 from .kernel import SCHEMES
 from .plotting import (
@@ -382,12 +382,7 @@ def reproduce(out, steps=1500, engine="batch", log=None, save_runs=True):
     import matplotlib
 
     matplotlib.use("Agg")
-    out = os.path.abspath(os.fspath(out))
-    if os.path.exists(out) and not os.path.isdir(out):
-        raise NotADirectoryError(f"--out {out}: exists and is not a folder")
-    parent = os.path.dirname(out)
-    if not os.path.isdir(parent):
-        raise FileNotFoundError(f"--out {out}: parent folder {parent} does not exist")
+    out = output_folder(out, "out")          # before the runs
     results = run_all(steps, engine, log)
 
     def fill(tmp):

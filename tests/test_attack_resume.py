@@ -4,13 +4,10 @@ same files (the timings aside)."""
 import importlib
 import json
 import os
-import signal
-import subprocess
-import time
 
 import numpy as np
 import pytest
-from test_sweep_resume import LF, _rmfac
+from test_sweep_resume import LF, kill_after_chunks
 
 import rmfac
 from analysis.attack import AttackBudget, DosBudget, worst_attack
@@ -117,16 +114,7 @@ def test_attack_killed_half_way_resumes_to_the_same_files(tmp_path, capsys):
     assert main(args + ["--out", str(ref)]) == 0
     out = tmp_path / "run"
     cp = tmp_path / "run.checkpoint"
-    proc = subprocess.Popen(_rmfac() + args + ["--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    end = time.monotonic() + 300
-    while time.monotonic() < end and proc.poll() is None:
-        if cp.exists() and len([f for f in os.listdir(cp) if f.startswith("chunk-")]) >= 6:
-            break
-        time.sleep(0.01)
-    assert proc.poll() is None, "the search ended before it could be killed"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(30)
+    assert kill_after_chunks(args, out, cp, 6) >= 6
     assert not out.exists()
     capsys.readouterr()
     assert main(args + ["--out", str(out)]) == 2                 # a checkpoint exists: --resume or remove it

@@ -259,7 +259,8 @@ JUNK = st.one_of(
 def _special(v):
     return {"big_text": "x" * 200_000, "big_list": list(range(200_000)), "deep": _nested(40), "none": None,
             "empty_list": [], "empty_table": {}, "deeper": _nested(1000), "big_int": 10 ** 5000,
-            "big_table": {f"k{i}": i for i in range(20_000)}}.get(v, v) if isinstance(v, str) else v
+            "big_table": {f"k{i}": i for i in range(20_000)}}.get(v, v) if isinstance(v, str) else \
+        copy.deepcopy(v)        # a list drawn from a strategy is shared between examples: never mutate it
 
 
 #: values every parser must survive: huge, deep, beyond 64 bits, not finite, nothing
@@ -441,7 +442,10 @@ def test_mutated_files(case):
             f.write(text)
         loaded = _load_and_run(lambda: rmfac.load_scenario(path), path)
         cli = _cli(path, folder)
-        assert cli == loaded, (cli, loaded)            # the command line judges a file as the loader does
+        # the command line judges a file as the loader does with the same --steps (which applies before
+        # the file's sizes are checked: a file too long to run may be run shorter)
+        short = loaded if loaded == "ran" else _load_and_run(lambda: rmfac.load_scenario(path, steps=STEPS), path)
+        assert cli == short, (cli, short)
         STATS["toml"][loaded] += 1
         STATS["cli"][cli] += 1
 

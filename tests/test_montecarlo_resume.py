@@ -2,13 +2,10 @@
 identical file; the rows equal a direct batched run of the same seeds."""
 import importlib
 import os
-import signal
-import subprocess
-import time
 
 import numpy as np
 import pytest
-from test_sweep_resume import LF, _rmfac
+from test_sweep_resume import LF, kill_after_chunks
 
 import rmfac
 from rmfac.batch import METRICS
@@ -99,17 +96,7 @@ def test_montecarlo_killed_half_way_resumes_to_the_identical_csv(tmp_path, monke
     run = tmp_path / "run"
     run.mkdir()
     out, cp = run / "mc.csv", run / "mc.csv.checkpoint"
-    proc = subprocess.Popen(_rmfac() + args + ["--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    end = time.monotonic() + 300
-    while time.monotonic() < end and proc.poll() is None:
-        if cp.exists() and len([f for f in os.listdir(cp) if f.startswith("chunk-")]) >= 8:
-            break
-        time.sleep(0.01)
-    assert proc.poll() is None, "the Monte Carlo ended before it could be killed"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(30)
-    saved = len([f for f in os.listdir(cp) if f.startswith("chunk-")])
+    saved = kill_after_chunks(args, out, cp, 8)
     assert 8 <= saved < 20 and not out.exists()
     capsys.readouterr()
     assert main(args + ["--out", str(out)]) == 2                 # a checkpoint exists: --resume or remove it

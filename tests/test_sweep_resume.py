@@ -77,6 +77,24 @@ def _rmfac():
     return [exe] if exe else [sys.executable, "-m", "rmfac.cli"]
 
 
+def _chunks(cp):
+    return len([f for f in os.listdir(cp) if f.startswith("chunk-")]) if os.path.isdir(cp) else 0
+
+
+def kill_after_chunks(args, out, cp, count):
+    """Run ``rmfac ARGS --out OUT`` in a process, SIGKILL it once ``count`` chunks are saved in the
+    checkpoint ``cp``; returns the number of chunks saved (fails if the command ends first)."""
+    proc = subprocess.Popen(_rmfac() + args + ["--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    end = time.monotonic() + 300
+    while time.monotonic() < end and proc.poll() is None and _chunks(cp) < count:
+        time.sleep(0.01)
+    assert proc.poll() is None, f"{args[0]} ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    return _chunks(cp)
+
+
 @pytest.mark.slow
 def test_sweep_killed_half_way_resumes_to_the_identical_csv(tmp_path, monkeypatch, capsys):
     """SIGKILL at half-way, then the same command with --resume: the identical CSV, and no chunk that
@@ -89,17 +107,7 @@ def test_sweep_killed_half_way_resumes_to_the_identical_csv(tmp_path, monkeypatc
     run.mkdir()
     out = run / "sw.csv"
     cp = run / "sw.csv.checkpoint"
-    proc = subprocess.Popen(_rmfac() + args + ["--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    end = time.monotonic() + 300
-    while time.monotonic() < end and proc.poll() is None:
-        if cp.exists() and len([f for f in os.listdir(cp) if f.startswith("chunk-")]) >= 10:
-            break
-        time.sleep(0.02)
-    assert proc.poll() is None, "the sweep ended before it could be killed"
-    proc.send_signal(signal.SIGKILL)
-    proc.wait(30)
-    saved = len([f for f in os.listdir(cp) if f.startswith("chunk-")])
+    saved = kill_after_chunks(args, out, cp, 10)
     assert 10 <= saved < 20 and not out.exists()
     assert main(args + ["--out", str(out)]) == 2                 # a checkpoint exists: --resume or remove it
     assert "--resume" in capsys.readouterr().err
