@@ -28,6 +28,7 @@ import datetime
 import glob
 import io
 import json
+import math
 import os
 import re
 import shutil
@@ -325,8 +326,9 @@ def mutated(draw, allow_none=True):
             c[k] = "none" if new is None and not allow_none else new
         elif op == "number":
             if isinstance(v, (int, float)) and not isinstance(v, bool):
-                c[k] = draw(st.sampled_from([-v, 0, -1, v * 10 ** 6, v + 0.5, float(v), 2 ** 63 - 1, -2 ** 63,
-                                             float("nan"), float("inf")]))
+                as_float = float(v) if abs(v) < 1e308 else math.copysign(math.inf, v)   # an int of 400 digits
+                c[k] = draw(st.sampled_from([-v, 0, -1, v * 10 ** 6, as_float + 0.5, as_float, 2 ** 63 - 1,
+                                             -2 ** 63, float("nan"), float("inf")]))
             else:
                 c[k] = draw(st.sampled_from([0, -1, 1.5, 10 ** 12]))
         elif op == "tweak":
