@@ -19,6 +19,7 @@ LF = os.path.join(HERE, "..", "examples", "scenarios", "leader_follower.toml")
 RMFAC = [shutil.which("rmfac")] if shutil.which("rmfac") else [sys.executable, "-m", "rmfac.cli"]
 COMMANDS = {       # name: (arguments, output)
     "sweep --workers 2": (["sweep", LF, "--grid", "eta=0.02:0.3:800", "--seeds", "10", "--workers", "2"], "r.csv"),
+    "sweep": (["sweep", LF, "--grid", "eta=0.02:0.3:800", "--seeds", "10"], "r.csv"),
     "attack --workers 2": (["attack", LF, "--evaluations", "20000", "--workers", "2"], "att"),
     "montecarlo": (["montecarlo", LF, "--seeds", "200000"], "mc.csv"),
     "simulate --engine control": (["simulate", LF, "--engine", "control", "--steps", "20000"], "r.npz"),
@@ -77,9 +78,12 @@ def one(args, out_name, sig, out_dir):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.partition("\n")[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", nargs="*", metavar="NAME", help="the commands to measure (default: all)")
     a = ap.parse_args()
     print(f"{'command':<28}{'signal':<9}{'stop (s)':>10}{'status':>8}{'workers left':>14}{'output':>8}")
     for name, (args, out_name) in COMMANDS.items():
+        if a.only and name.split()[0] not in a.only:
+            continue
         for sig in (signal.SIGINT, signal.SIGTERM):
             for _ in range(a.repeat):
                 with tempfile.TemporaryDirectory() as d:

@@ -867,8 +867,9 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     metrics_only : bool
         Keep no trajectories, only :data:`METRICS` (memory O(B x N)).
     chunk_size : int, optional
-        Variants per chunk (default: all at once with trajectories, 2048 in
-        metrics-only mode). Results do not depend on it.
+        Variants per compiled call (default: about ``rmfac.limits.CHUNK_AGENT_STEPS`` agent-steps, a
+        fraction of a second, so that Ctrl-C and progress are never held up for long; at most 2048,
+        256 with per-variant FDI). Results do not depend on it.
     tail, tol : float
         Tail fraction and settling threshold of the metrics (as in
         :meth:`rmfac.Result.metric_values`).
@@ -919,9 +920,10 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     dos_mean_off = check_mean_length(dos_mean_off, "dos_mean_off")
     check_progress(progress)
     overrides, seeds, B = validate_overrides(scenario, overrides, seeds)
+    from .limits import check_batch, default_chunk_size
+
     if chunk_size is None:
-        chunk_size = (256 if "fdi" in overrides else 2048) if metrics_only else B
-    from .limits import check_batch
+        chunk_size = default_chunk_size(scenario, "fdi" in overrides)
 
     schedules = len(np.unique(seeds)) if seeds is not None else B if "dos" in overrides else 1
     check_batch(scenario, B, metrics_only=metrics_only, chunk_size=chunk_size,      # before any allocation

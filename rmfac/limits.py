@@ -856,6 +856,35 @@ def graph_bytes(n_agents, n_edges) -> int:
     return 128 * int(n_edges) + 80 * int(n_agents)
 
 
+#: agent-steps of one compiled call of the batched engine by default (about 0.2-0.4 s of CPU here, so
+#: that an interruption or a progress report never waits longer than that)
+CHUNK_AGENT_STEPS = 2_000_000
+
+
+def default_chunk_size(scenario, fdi_variants=False) -> int:
+    """The variants per compiled call of :func:`rmfac.simulate_batch` by default: about
+    :data:`CHUNK_AGENT_STEPS` agent-steps, at most 2048 (256 with per-variant FDI), at least 1.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    fdi_variants : bool
+        ``"fdi" in overrides``.
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> default_chunk_size(rmfac.paper_scenario("leader-follower", steps=1500))     # 9,000 agent-steps each
+    222
+    """
+    per_variant = max(1, scenario.steps * scenario.n_agents)
+    return max(1, min(256 if fdi_variants else 2048, CHUNK_AGENT_STEPS // per_variant))
+
+
 def run_bytes(scenario, variants=1, metrics_only=False, chunk_size=None, dos_schedules=1, fdi_variants=False,
               engine="batch", result_copy=False) -> int:
     """An estimate of the memory a run of ``scenario`` takes (bytes).
@@ -873,8 +902,7 @@ def run_bytes(scenario, variants=1, metrics_only=False, chunk_size=None, dos_sch
     metrics_only : bool
         No trajectories (``simulate_batch(..., metrics_only=True)``).
     chunk_size : int, optional
-        Variants per chunk (default as :func:`rmfac.simulate_batch`: all with trajectories, 2048
-        metrics-only, 256 with per-variant FDI).
+        Variants per chunk (default as :func:`rmfac.simulate_batch`: :func:`default_chunk_size`).
     dos_schedules : int
         Distinct DoS schedules in a chunk (the ``seeds``, or B with ``overrides["dos"]``; default 1).
     fdi_variants : bool
@@ -899,7 +927,7 @@ def run_bytes(scenario, variants=1, metrics_only=False, chunk_size=None, dos_sch
     s = _sizes(scenario)
     B = max(1, int(variants))
     if chunk_size is None:
-        chunk_size = (256 if fdi_variants else 2048) if metrics_only else B
+        chunk_size = default_chunk_size(scenario, fdi_variants)
     C = max(1, min(B, int(chunk_size)))
     tnn = s.T * s.N * s.n
     world = world_bytes(s.T, s.N, s.n, s.paper, s.replay, s.tables, s.leader)
@@ -1169,7 +1197,7 @@ def check_montecarlo(scenario, runs) -> int:
     True
     """
     runs = int(runs)
-    chunk = int(min(2048, max(64, math.ceil(runs / 20))))
+    chunk = min(runs, default_chunk_size(scenario))     # one compiled call: its own DoS schedules
     need = run_bytes(scenario, runs, True, chunk, dos_schedules=chunk)
     return check_memory(need, f"{runs} Monte Carlo runs of {_scenario_text(scenario)}",
                         "use fewer runs (--seeds) or fewer steps (--steps)")

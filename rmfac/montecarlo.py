@@ -168,7 +168,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
 
     def task(j):
         sl = slice(*bounds[j])
-        return _run_seeds, (scenario, {k: v[sl] for k, v in overrides.items()}, seeds[sl], chunk, mean_on, mean_off)
+        return _run_seeds, (scenario, {k: v[sl] for k, v in overrides.items()}, seeds[sl], mean_on, mean_off)
 
     parts = run_chunks([hi - lo for lo, hi in bounds], task, checkpoint=cp, progress=progress)
     metrics = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -176,7 +176,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     return MonteCarlo(BatchResult(scenario, metrics, None, overrides, seeds, settings), seeds, phases)
 
 
-def _run_seeds(scenario, overrides, seeds, chunk, mean_on, mean_off):
+def _run_seeds(scenario, overrides, seeds, mean_on, mean_off):
     """The metrics of the runs of ``seeds`` (one chunk of a Monte Carlo)."""
-    return simulate_batch(scenario, overrides=overrides, seeds=seeds, metrics_only=True, chunk_size=chunk,
-                          dos_mean_on=mean_on, dos_mean_off=mean_off).metrics
+    return simulate_batch(scenario, overrides=overrides, seeds=seeds, metrics_only=True, dos_mean_on=mean_on,
+                          dos_mean_off=mean_off).metrics
