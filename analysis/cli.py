@@ -94,6 +94,10 @@ def _sweep(args):
     if P > MAX_GRID_POINTS:
         return fail(f"--grid: {P} points ({' x '.join(str(len(v)) for v in grid.values())}), more than "
                     f"{MAX_GRID_POINTS}: sweep fewer values (or split the grid over several sweeps)")
+    # room for the CSV and the JSON beside it (about 400 and 600 bytes a point) and the checkpoint
+    bad = check_out_file(args.out, (".csv",), size=P * 1500)
+    if bad:
+        return fail(bad)
     from rmfac.checkpoint import CheckpointError
 
     checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output

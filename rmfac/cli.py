@@ -373,6 +373,9 @@ def _montecarlo(args):
         return fail(bad)
     if args.seeds < 1:
         return fail(f"--seeds {args.seeds}: expected a positive number of runs")
+    bad = check_out_file(args.out, (".csv",), size=args.seeds * 800)     # the CSV and the checkpoint
+    if bad:
+        return fail(bad)
     for name, v in (("--mean-on", args.mean_on), ("--mean-off", args.mean_off)):
         if not v >= 1:
             return fail(f"{name} {v}: expected a mean run length >= 1 step")
