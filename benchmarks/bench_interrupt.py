@@ -22,6 +22,7 @@ COMMANDS = {       # name: (arguments, output)
     "sweep": (["sweep", LF, "--grid", "eta=0.02:0.3:800", "--seeds", "10"], "r.csv"),
     "attack --workers 2": (["attack", LF, "--evaluations", "20000", "--workers", "2"], "att"),
     "montecarlo": (["montecarlo", LF, "--seeds", "200000"], "mc.csv"),
+    "simulate 10,000 agents": (["simulate", os.path.join(HERE, "large_network.toml")], "r.npz"),
     "simulate --engine control": (["simulate", LF, "--engine", "control", "--steps", "20000"], "r.npz"),
     "certify --engine control": (["certify", LF, "--engine", "control", "--steps", "20000"], "c.json"),
     "reproduce": (["reproduce", "--steps", "20000"], "rep"),

@@ -38,6 +38,7 @@ import numpy as np
 from . import gains as gains_mod
 from .attacks import FDI, DosSchedule, PaperFDI, fdi_memory, fdi_program_delta, make_fdi, random_dos, user_array
 from .errors import ScenarioError
+from .interrupt import check as check_interrupt
 from .kernel import (
     NORM_CODE,
     SCHEME_CODE,
@@ -51,6 +52,7 @@ from .kernel import (
     norm_lane,
     singular_extremes,
 )
+from .limits import CHUNK_AGENT_STEPS
 from .plants import PaperPlant, paper_plant_lane
 from .results import (
     DIVERGENCE_LIMIT,
@@ -343,24 +345,29 @@ def _init_acc(acc, agent):
 
 
 @hot_parallel
-def _run_paper(T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
-    """All variants of a paper-plant scenario (plant weights ``w``) with a compiled FDI program,
-    variants in parallel."""
+def _run_paper(T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
+    """Steps k_lo..k_hi - 1 (and, when k_hi = T, the last output y(T)) of all variants of a
+    paper-plant scenario (plant weights ``w``) with a compiled FDI program, variants in parallel.
+    Every state lives in the arrays passed, so the run can be split into segments of steps (between
+    which Python can act on Ctrl-C)."""
     for b in nb.prange(y_init.shape[0]):
-        _run_paper_variant(b, T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
+        _run_paper_variant(b, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
 
 
 @hot
-def _run_paper_variant(b, T, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
+def _run_paper_variant(b, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
     """Variant b of :func:`_run_paper` (its own function: numba's parallel loops mishandle the scratch tuple)."""
     N, n = y_init.shape[1], y_init.shape[2]
     s = variant_scratch(scratch, b)
     y, ynext = s.y, s.ynext
-    for i in range(N):
-        for q in range(n):
-            y[i, q] = y_init[b, i, q]
-    _init_acc(acc[b], agent[b])
-    for k in range(T + 1):
+    if k_lo == 0:
+        for i in range(N):
+            for q in range(n):
+                y[i, q] = y_init[b, i, q]
+        _init_acc(acc[b], agent[b])
+    elif acc[b, _DIVERGED] >= 0:          # stopped in an earlier segment
+        return
+    for k in range(k_lo, k_hi + 1 if k_hi >= T else k_hi):
         if o.record:
             record_output(r, b, k, y)
         if diverged(y):
@@ -1028,7 +1035,13 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
     world = World(y0, *nbrs, g, d, H, hidx)
     att = None if prog is None else Attack(fdi_memory(prog, Bc, N, n), sig, amp, _c(phase), bool(use_phase))
     if isinstance(sc.plant, PaperPlant) and att is not None:
-        _run_paper(T, o, _c(y_init), _c(sc.plant.weights), world, prog, att, ctl, p, acc, agent, r, scratch)
+        # segments of about CHUNK_AGENT_STEPS agent-steps: a long run or a large network never holds up
+        # an interruption (the signal is acted on between segments)
+        seg = max(1, CHUNK_AGENT_STEPS // max(1, Bc * N))
+        yi, w = _c(y_init), _c(sc.plant.weights)
+        for k_lo in range(0, T, seg):
+            _run_paper(T, k_lo, min(T, k_lo + seg), o, yi, w, world, prog, att, ctl, p, acc, agent, r, scratch)
+            check_interrupt()
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
     _init_rows(acc, agent)

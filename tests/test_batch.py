@@ -255,3 +255,25 @@ def test_per_variant_fdi_override_equals_single_runs(mixed):
         assert np.abs(out.result(b).delta).max() > 0.05
     with pytest.raises(ValueError, match=r"overrides\['fdi'\]\[1\]: .*expected"):
         rmfac.simulate_batch(sc, overrides={"fdi": [fdis[0], 3.0]})
+
+
+@pytest.mark.parametrize("make", [lambda: rmfac.paper_scenario("leader-follower", steps=200), _paper_runaway],
+                         ids=["paper", "paper-runaway"])
+def test_a_run_split_into_segments_of_steps_is_the_same_run(make, monkeypatch):
+    """The compiled paper-plant path runs in segments of about CHUNK_AGENT_STEPS agent-steps (so that
+    Ctrl-C is acted on between them): segments of 1, 7 and 61 steps give bit for bit the one-segment
+    run, trajectories and metrics, also for a variant that diverges inside a segment."""
+    import rmfac.batch as batch
+
+    sc = make()
+    eta = [1e-3, 1.0, 2e-3]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        whole = rmfac.simulate_batch(sc, overrides={"eta": eta})
+        for steps_per_segment in (1, 7, 61):
+            monkeypatch.setattr(batch, "CHUNK_AGENT_STEPS", steps_per_segment * len(eta) * sc.n_agents)
+            split = rmfac.simulate_batch(sc, overrides={"eta": eta})
+            for k in whole.metrics:
+                np.testing.assert_array_equal(split.metrics[k], whole.metrics[k], err_msg=f"{k}, {steps_per_segment}")
+            for k in whole.arrays:
+                np.testing.assert_array_equal(split.arrays[k], whole.arrays[k], err_msg=f"{k}, {steps_per_segment}")
