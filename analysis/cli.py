@@ -64,9 +64,6 @@ def _sweep(args):
 
     from .sweep import SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME, parse_grid, sweep, validate_grid
 
-    bad = check_out_file(args.out, (".csv",)) or presence_error(checkpoint_path(args.out), args.resume)
-    if bad:
-        return fail(bad)
     try:
         grid = {}
         for spec in args.grid:
@@ -83,9 +80,6 @@ def _sweep(args):
         return fail(f"--margin {args.margin}: expected a margin in [0, 1)")
     if args.workers < 0:
         return fail(f"--workers {args.workers}: expected a number >= 0")
-    sc, bad = load(args)
-    if bad:
-        return fail(bad)
     P = 1
     for v in grid.values():
         P *= len(v)
@@ -95,7 +89,10 @@ def _sweep(args):
         return fail(f"--grid: {P} points ({' x '.join(str(len(v)) for v in grid.values())}), more than "
                     f"{MAX_GRID_POINTS}: sweep fewer values (or split the grid over several sweeps)")
     # room for the CSV and the JSON beside it (about 400 and 600 bytes a point) and the checkpoint
-    bad = check_out_file(args.out, (".csv",), size=P * 1500)
+    bad = check_out_file(args.out, (".csv",), size=P * 1500) or presence_error(checkpoint_path(args.out), args.resume)
+    if bad:
+        return fail(bad)
+    sc, bad = load(args)
     if bad:
         return fail(bad)
     from rmfac.checkpoint import CheckpointError

@@ -52,7 +52,7 @@ from .kernel import (
     norm_lane,
     singular_extremes,
 )
-from .limits import CHUNK_AGENT_STEPS
+from .limits import CHUNK_AGENT_STEPS, first_non_number, numbers
 from .plants import PaperPlant, paper_plant_lane
 from .results import (
     DIVERGENCE_LIMIT,
@@ -612,7 +612,7 @@ def validate_overrides(scenario, overrides, seeds):
 
     Returns ``(overrides as arrays, seeds as int array or None, B)``.
     """
-    from .scenario import brief, check_interval, check_matrix
+    from .scenario import brief, check_interval
 
     if overrides is not None and not isinstance(overrides, dict):
         raise TypeError(f"overrides: expected a dict of parameter name -> values, got {brief(overrides)}")
@@ -675,7 +675,7 @@ def validate_overrides(scenario, overrides, seeds):
         else:
             shape = {"l": (8,), "phi0": (n, L), "u_init": (N, m), "initial_output": (N, n)}[k]
         try:
-            out[k] = check_matrix(v, f"overrides[{k!r}]", (B,) + shape)
+            out[k] = numbers(v, f"overrides[{k!r}]", (B,) + shape)
         except ScenarioError as e:
             raise ValueError(str(e)) from None
         if k == "eta":
@@ -700,8 +700,6 @@ def validate_overrides(scenario, overrides, seeds):
 
 def _all_numbers(v):
     """Every entry a real number (booleans and strings are not, even where numpy would convert them)."""
-    from .limits import first_non_number
-
     try:
         arr = np.asarray(v)
     except Exception:

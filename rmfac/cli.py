@@ -368,12 +368,10 @@ def _montecarlo(args):
     from .checkpoint import presence_error
     from .montecarlo import montecarlo
 
-    bad = check_out_file(args.out, (".csv",)) or presence_error(checkpoint_path(args.out), args.resume)
-    if bad:
-        return fail(bad)
     if args.seeds < 1:
         return fail(f"--seeds {args.seeds}: expected a positive number of runs")
-    bad = check_out_file(args.out, (".csv",), size=args.seeds * 800)     # the CSV and the checkpoint
+    bad = (check_out_file(args.out, (".csv",), size=args.seeds * 800)     # the CSV and the checkpoint
+           or presence_error(checkpoint_path(args.out), args.resume))
     if bad:
         return fail(bad)
     for name, v in (("--mean-on", args.mean_on), ("--mean-off", args.mean_off)):

@@ -338,7 +338,7 @@ class PaperPlant(Plant):
 
     def __init__(self, weights):
         numeric = isinstance(weights, np.ndarray) and weights.dtype.kind in "iuf"
-        w = np.array(weights, dtype=float) if numeric else _numbers(weights, "plant.weights")
+        w = np.array(weights, dtype=float) if numeric else limits.numbers(weights, "plant.weights")
         if w.ndim != 2 or w.shape[1] != 5:
             raise ScenarioError(f"plant.weights: expected one row of 5 weights (w1..w5) per agent, got shape {w.shape}")
         bad = np.argwhere(~np.isfinite(w) | (w <= 0))
@@ -512,7 +512,7 @@ class SystemPlant(Plant):
             raise ScenarioError(f"plant.x0: expected one initial state per agent ({len(systems)}), got {brief(x0)}")
         out = []
         for i, (v, s) in enumerate(zip(rows, systems)):
-            a = _numbers(v, f"plant.x0[{i}]").reshape(-1)
+            a = limits.numbers(v, f"plant.x0[{i}]").reshape(-1)
             if a.size != s.nstates:
                 raise ScenarioError(f"plant.x0[{i}]: expected {s.nstates} entries (the states of system {i}), "
                                     f"got {a.size}")
@@ -593,11 +593,6 @@ class SystemPlant(Plant):
 
 def _is_num(v):
     return limits.is_number(v)
-
-
-def _numbers(value, key):
-    """A finite float array of real numbers, else ScenarioError naming ``key``: :func:`rmfac.limits.numbers`."""
-    return limits.numbers(value, key)
 
 
 def _shape(*dims):
@@ -685,28 +680,28 @@ class LinearPlant(Plant):
     """
 
     def __init__(self, A, B, C, x0=None, E=None, n_agents=None, *, key="plant"):
-        A = _numbers(A, f"{key}.A")
+        A = limits.numbers(A, f"{key}.A")
         if A.ndim not in (2, 3) or A.shape[-1] != A.shape[-2] or A.shape[-1] == 0:
             raise ScenarioError(f"{key}.A: expected shape (nx, nx) or (N, nx, nx), got {A.shape}")
         nx = A.shape[-1]
-        B = _numbers(B, f"{key}.B")
+        B = limits.numbers(B, f"{key}.B")
         if B.ndim not in (2, 3) or B.shape[-2] != nx or B.shape[-1] == 0:
             raise ScenarioError(f"{key}.B: expected shape {_shape(nx, 'm')} or {_shape('N', nx, 'm')} "
                                 f"(nx = {nx} from {key}.A), got {B.shape}")
-        C = _numbers(C, f"{key}.C")
+        C = limits.numbers(C, f"{key}.C")
         if C.ndim not in (2, 3) or C.shape[-1] != nx or C.shape[-2] == 0:
             raise ScenarioError(f"{key}.C: expected shape {_shape('n', nx)} or {_shape('N', 'n', nx)} "
                                 f"(nx = {nx} from {key}.A), got {C.shape}")
         n, m = C.shape[-2], B.shape[-1]
         if E is not None:
-            E = _numbers(E, f"{key}.E")
+            E = limits.numbers(E, f"{key}.E")
             if E.ndim not in (2, 3) or E.shape[-2:] != (nx, n):
                 raise ScenarioError(f"{key}.E: expected shape {_shape(nx, n)} or {_shape('N', nx, n)} "
                                     f"(nx = {nx} from {key}.A, n = {n} from {key}.C), got {E.shape}")
         mats = [(f"{key}.{nm}", M) for nm, M in (("A", A), ("B", B), ("C", C), ("E", E)) if M is not None]
         sources = [(nm, M.shape[0]) for nm, M in mats if M.ndim == 3]
         if x0 is not None:
-            x0 = _numbers(x0, f"{key}.x0")
+            x0 = limits.numbers(x0, f"{key}.x0")
             if x0.ndim != 2 or x0.shape[1] != nx:
                 raise ScenarioError(f"{key}.x0: expected shape {_shape('N', nx)} (one row of nx = {nx} states per "
                                     f"agent), got {x0.shape}")
@@ -875,7 +870,7 @@ class HouJinPlant(Plant):
     def __init__(self, x0=None, n_agents=None, *, key="plant"):
         sources = []
         if x0 is not None:
-            x0 = _numbers(x0, f"{key}.x0")
+            x0 = limits.numbers(x0, f"{key}.x0")
             if x0.ndim != 2 or x0.shape[1] != 2:
                 raise ScenarioError(f"{key}.x0: expected shape (N, 2) (one row x1, x2 per agent), got {x0.shape}")
             sources.append((f"{key}.x0", x0.shape[0]))
@@ -1074,7 +1069,7 @@ def plant_from_toml(table, n_agents, key="plant"):
                             n_agents=N, key=key)
         return plant, None
     if model == "paper":
-        w = _numbers(table.get("weights", PaperPlant.default_weights(N)), f"{key}.weights")
+        w = limits.numbers(table.get("weights", PaperPlant.default_weights(N)), f"{key}.weights")
         if w.shape == (5,):         # one row for every agent (large generated graphs)
             w = np.tile(w, (N, 1))
         if w.shape != (N, 5):
@@ -1092,7 +1087,7 @@ def plant_from_toml(table, n_agents, key="plant"):
             raise ScenarioError(f"{key}.initial_output: not allowed for model {model!r} with {key}.x0: "
                                 "y(0) is given by x0")
         return plant, None
-    y = _numbers(require("initial_output"), f"{key}.initial_output")
+    y = limits.numbers(require("initial_output"), f"{key}.initial_output")
     if y.shape == (plant.n,):       # one y(0) for every agent (large generated graphs)
         y = np.tile(y, (N, 1))
     if y.shape != (N, plant.n):

@@ -69,12 +69,6 @@ def check_interval(value, key, iv, integer=False):
                         lo_open=lo_open, hi_open=hi_open, integer=integer)
 
 
-def check_matrix(value, key, shape):
-    """A finite float array of the given shape (None in shape = any size): :func:`rmfac.limits.numbers`
-    (strings and booleans refused, the entries counted before the array is built, the key named)."""
-    return limits.numbers(value, key, shape)
-
-
 def _same(a, b):
     try:
         return np.array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
@@ -244,7 +238,7 @@ class Controller:
         if self.l is None and self.scheme == "resilient":
             self.l = np.array(gains_mod.PAPER_L)
         if self.l is not None:
-            self.l = check_matrix(self.l, f"{key}.l", (8,))
+            self.l = limits.numbers(self.l, f"{key}.l", (8,))
             if self.scheme == "resilient":
                 values.update({f"l{j + 1}": float(v) for j, v in enumerate(self.l)})
         L = n * self.Ly + m * self.Lu
@@ -254,10 +248,10 @@ class Controller:
             else:
                 self.phi0 = np.zeros((n, L))
                 self.phi0[:, n * self.Ly:n * self.Ly + m] = np.eye(n, m)
-        self.phi0 = check_matrix(self.phi0, f"{key}.phi0", (n, L))
+        self.phi0 = limits.numbers(self.phi0, f"{key}.phi0", (n, L))
         if self.u_init is None:
             self.u_init = np.zeros((n_agents, m))
-        self.u_init = check_matrix(self.u_init, f"{key}.u_init", (n_agents, m))
+        self.u_init = limits.numbers(self.u_init, f"{key}.u_init", (n_agents, m))
         if warn:
             gains_mod.warn_outside_theorem(values, key, stacklevel=5)
 
@@ -269,7 +263,7 @@ class Controller:
             v = check_interval(self.eta.item() if isinstance(self.eta, np.ndarray) else self.eta, f"{key}.eta",
                                g.accepted)
             return v if L == 1 else np.full(L, v)
-        arr = check_matrix(self.eta, f"{key}.eta", (None,))
+        arr = limits.numbers(self.eta, f"{key}.eta", (None,))
         if arr.shape != (L,):
             raise ScenarioError(f"{key}.eta: expected one number or Ly + Lu = {L} numbers (eta_1 .. eta_{L}), "
                                 f"got {arr.size}")
@@ -410,7 +404,7 @@ class Scenario:
             self.initial_output = np.array(own, dtype=float)
         if self.initial_output is None:
             raise ScenarioError("plant.initial_output: required (y_i(0), one row per agent)")
-        self.initial_output = check_matrix(self.initial_output, "plant.initial_output", (N, self.n))
+        self.initial_output = limits.numbers(self.initial_output, "plant.initial_output", (N, self.n))
         self.leader = make_leader(self.leader)
         if self.graph.leaderless and self.leader is not None:
             raise ScenarioError("leader: a leader block is refused in a leaderless scenario (all pinning gains are 0)")
