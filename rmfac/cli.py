@@ -93,7 +93,7 @@ def _parser():
                                                                 "exist)")
     pl.add_argument("--dpi", type=int, default=110, help="resolution of the PNG files, dots per inch")
     pl.add_argument("--title", default=None,
-                    help="title of the figures (default: the result's scheme)")
+                    help="title of the figures (default: the scenario file's name and the scheme)")
     mc = sub.add_parser("montecarlo", help="S runs with random DoS schedules (seeded): distribution of the tail error",
                         description="Run a scenario S times with seeded random aperiodic DoS schedules (and "
                                     "optionally random phases of the paper's FDI) on the batched engine; write one "

@@ -371,7 +371,11 @@ def _summary(results, steps, engine):
               "Light red bands: steps at which the DoS is active (some channel jammed). "
               f"Schemes: {style_legend_text()}; "
               "the wide solid line is drawn first, so curves that coincide stay visible. Norms and errors get a log "
-              f"axis when they span more than {DECADES} decades. Agents are numbered 1..N.", ""]
+              f"axis when they span more than {DECADES} decades (the two panels of a scheme comparison share "
+              "the kind of axis). The estimation figures draw the injected max_i ||delta_i(k)|| (black, dashed) "
+              "beside the observers' FDI estimate ||delta-hat_i||, for scale (eq8-eq9 drive the estimate by the "
+              "predicted increment p, not by delta_i itself). "
+              "Agents are numbered 1..N.", ""]
     return lines
 
 

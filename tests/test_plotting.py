@@ -71,8 +71,15 @@ def _labelled(ax):
 
 
 def _bands(ax):
-    """The x spans of the shaded bands (axvspan rectangles) of ``ax``."""
-    return sorted((round(p.get_x()), round(p.get_x() + p.get_width())) for p in ax.patches)
+    """The x spans of the shaded bands (axvspan rectangles) of ``ax``, adjacent ones merged."""
+    spans = sorted((round(p.get_x()), round(p.get_x() + p.get_width())) for p in ax.patches)
+    merged = []
+    for a, b in spans:
+        if merged and a == merged[-1][1]:
+            merged[-1] = (merged[-1][0], b)
+        else:
+            merged.append((a, b))
+    return merged
 
 
 # ------------------------------------------------------------------ the pieces
@@ -88,8 +95,9 @@ def test_jammed_intervals():
 def test_choose_scale():
     assert plotting.choose_scale([1.0, 2.0, 3.0]) == "linear"
     assert plotting.choose_scale(np.zeros(10)) == "linear"                  # flat
-    assert plotting.choose_scale([0.0, 1e-3, 0.5]) == "linear"               # 2.7 decades
-    assert plotting.choose_scale([0.0, 1e-4, 0.5, np.nan]) == "log"          # 3.7 decades
+    assert plotting.choose_scale([0.2, 0.36]) == "linear"                    # 0.26 decades
+    assert plotting.choose_scale([0.0, 0.1, 3.1]) == "linear"                # 1.49 decades
+    assert plotting.choose_scale([0.0, 0.1, 3.2, np.nan]) == "log"           # 1.505 decades
     assert plotting.choose_scale([1.0], [1e-6]) == "log"                     # over several arrays
     assert plotting.choose_scale([np.inf, -5.0, 2.0]) == "linear"            # only positive finite values count
 
@@ -103,7 +111,23 @@ def test_dos_shading_equals_the_jammed_intervals(lf, schemes):
         assert axes, name
         for ax in axes:
             assert _bands(ax) == want, (name, ax.get_ylabel())
-            assert "DoS active (some channel jammed)" in _labelled(ax), (name, ax.get_ylabel())
+            assert [lab for lab in _labelled(ax) if lab.startswith("DoS")] == [
+                "DoS active (some channel jammed;\ndarker: a larger share jammed)"], (name, ax.get_ylabel())
+
+
+def test_dos_shade_grows_with_the_share_of_channels_jammed(lf):
+    N, n = lf.dos.shape[1:]
+    share = [sum(lf.dos[k, i, c] == 0 for i in range(N) for c in range(n)) / (N * n) for k in range(lf.steps)]
+    ax = lf.plot()["errors"].axes[0]
+    seen = {}
+    for p in ax.patches:
+        a, b = round(p.get_x()), round(p.get_x() + p.get_width())
+        s = {share[k] for k in range(a, b)}
+        assert len(s) == 1 and s.pop() > 0, (a, b)          # one band: one share, never an unjammed step
+        seen.setdefault(share[a], set()).add(round(p.get_alpha(), 12))
+    assert len(seen) == 2 and all(len(al) == 1 for al in seen.values())       # the test's DoS: 1 and 4 of 12
+    alphas = [seen[s].pop() for s in sorted(seen)]
+    assert alphas == sorted(alphas) and len(set(alphas)) == len(alphas)         # darker with a larger share
 
 
 def test_every_channel_band_label_and_no_band_without_dos():
@@ -140,7 +164,9 @@ def test_agents_are_numbered_from_one(lf):
             agents = [lab for lab in _labelled(ax) if lab.startswith("agent")]
             assert agents == want, (name, ax.get_ylabel())
     image = figs["attacks"].axes[0]
-    assert image.get_images() and [t.get_text() for t in image.get_yticklabels()] == want
+    n = lf.delta.shape[2]
+    rows = [f"agent {i}, 1" if c == 1 else str(c) for i in range(1, N + 1) for c in range(1, n + 1)]
+    assert image.get_images() and [t.get_text() for t in image.get_yticklabels()] == rows
     text = " ".join(t.get_text() for f in figs.values() for ax in f.axes for t in ax.get_legend().get_texts())
     assert "agent 0" not in text and "y0,1" in text and "y[0]" not in " ".join(
         ax.get_ylabel() for f in figs.values() for ax in f.axes)
@@ -189,6 +215,59 @@ def test_log_axes_where_the_data_span_decades():
     assert 3 <= len(ticks) <= 8                                          # readable: a few decade ticks
     assert all(np.isclose(np.log10(t), round(np.log10(t))) for t in ticks)
     assert all("10^" in t.get_text() for t in xi_ax.get_yticklabels() if t.get_text())
+
+
+def test_scheme_comparison_panels_share_the_kind_of_axis(schemes):
+    fig = plotting.scheme_figure(schemes, "t")
+    xi = [np.linalg.norm(r.xi, axis=-1).max(axis=1) for r in schemes.values()]
+    te = [r.tracking_error().max(axis=1) for r in schemes.values()]
+    v = np.concatenate(xi + te)
+    v = v[np.isfinite(v) & (v > 0)]
+    want = "log" if v.max() / v.min() > 10 ** plotting.DECADES else "linear"
+    assert [ax.get_yscale() for ax in fig.axes] == [want, want]
+
+
+def test_symlog_when_one_agents_signal_dwarfs_the_others():
+    from matplotlib.figure import Figure
+
+    k = np.arange(200)
+    big, small = 8.0 * np.sin(k / 9.0), 0.04 * np.sin(k / 5.0)
+    ax = Figure().subplots()
+    assert plotting.set_symlog(ax, np.stack([big, small, -small], axis=1))
+    assert ax.get_yscale() == "symlog"
+    assert np.isclose(ax.yaxis.get_transform().linthresh, np.abs(small).max())
+    assert 0.0 in ax.get_yticks() and 1.0 in ax.get_yticks() and -1.0 in ax.get_yticks()
+    labels = [ax.yaxis.get_major_formatter()(t, 0) for t in ax.get_yticks()]
+    assert "0" in labels and "$10^{0}$" in labels and "$-10^{0}$" in labels
+    ax = Figure().subplots()
+    assert not plotting.set_symlog(ax, np.stack([big, -big / 3], axis=1)) and ax.get_yscale() == "linear"
+    assert not plotting.set_symlog(ax, np.zeros((5, 2)))                      # no FDI: a flat zero
+
+
+def test_estimation_figure_draws_the_injected_fdi_for_scale(lf):
+    ax = lf.plot()["estimation"].axes[1]
+    line = next(ln for ln in ax.get_lines() if ln.get_label().startswith("injected FDI"))
+    want = [max(float(np.sqrt(sum(lf.delta[k, i, c] ** 2 for c in range(lf.delta.shape[2]))))
+                for i in range(lf.delta.shape[1])) for k in range(lf.steps)]
+    np.testing.assert_allclose(line.get_ydata(), want, rtol=1e-12, atol=0)
+
+
+def test_a_log_axis_says_when_it_cuts_small_values():
+    from matplotlib.figure import Figure
+
+    ax = Figure().subplots()
+    plotting.set_scale(ax, [1.0, 1e-3, 1e-20])
+    assert ax.get_ylim()[0] > 1e-20
+    assert any("not drawn" in t.get_text() for t in ax.texts)
+    ax = Figure().subplots()
+    plotting.set_scale(ax, [1.0, 1e-3, 1e-9])
+    assert ax.get_yscale() == "log" and not ax.texts
+
+
+def test_default_title_names_the_scenario_file(lf):
+    assert lf.plot()["outputs"].get_suptitle().startswith("resilient: outputs")     # no file: the scheme
+    res = rmfac.Result(lf.arrays, dict(lf.meta, source="some/dir/my_case.toml"))
+    assert res.plot()["outputs"].get_suptitle().startswith("my_case, resilient: outputs")
 
 
 # ------------------------------------------------------------------ rmfac plot
@@ -245,7 +324,8 @@ def test_plot_help_shows_defaults():
 
     sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
     text = " ".join(sub.choices["plot"].format_help().split())
-    assert "(default: 110)" in text and "default: the result's scheme" in text and "--out DIR" in text
+    assert "(default: 110)" in text and "--out DIR" in text
+    assert "default: the scenario file's name and the scheme" in text
 
 
 def test_compare_schemes_writes_the_comparison(tmp_path):
