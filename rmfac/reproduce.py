@@ -368,7 +368,8 @@ def _summary(results, steps, engine):
               + ("" if missing else " Every run settles."), ""]
     lines += missing
     lines += ["", "## Figures", "",
-              "Light red bands: steps at which the DoS is active (some channel jammed). "
+              "Light red bands: steps at which the DoS is active (some channel jammed; where only some channels "
+              "are jammed, the band is darker the larger the share of jammed channels). "
               f"Schemes: {style_legend_text()}; "
               "the wide solid line is drawn first, so curves that coincide stay visible. Norms and errors get a log "
               f"axis when they span more than {DECADES} decades (the two panels of a scheme comparison share "
