@@ -66,6 +66,67 @@ class Gains(NamedTuple):
 
     Scalars may be arrays that broadcast against the leading batch axes;
     ``l`` has shape ``(..., 8)`` holding l1..l8; ``phi0`` is ``(..., n, m)``.
+    Here n is the output dimension and m the input dimension of an agent; the
+    MFAC family (docs/family.rst) widens the PPJM to ``n x L`` with
+    ``L = n Ly + m Lu``.
+
+    Parameters
+    ----------
+    eta : float or array_like
+        Control-law step eta (eq12), shape ``(...)``. For ``Ly + Lu > 1`` (PFDL,
+        FFDL) the last axis may hold eta_1 .. eta_{Ly+Lu}, shape ``(..., Ly + Lu)``;
+        a scalar means the same value for every j.
+    rho : float or array_like
+        Estimator step rho of the PPJM estimate (eq10), shape ``(...)``.
+    lam : float or array_like
+        Estimator weight lambda (eq10), shape ``(...)``.
+    mu : float or array_like
+        Control-law weight mu (eq12), shape ``(...)``.
+    l : array_like
+        Observer gains l1 .. l8, shape ``(..., 8)``: l1, l2, l3 in the control law
+        (eq12) and eq6, l4 .. l6 in eq7, l7 in eq8, l8 in eq9. Only the
+        ``resilient`` scheme uses them.
+    phi0 : array_like
+        Initial PPJM Phi0, also the value of the reset (eq11), shape
+        ``(..., n, m)``; ``(..., n, n Ly + m Lu)`` for PFDL and FFDL.
+    eps1 : float or array_like, default 1e-5
+        Reset threshold on ||Phi(k)|| (eq11).
+    eps2 : float or array_like, default 1e-5
+        Reset threshold on |du(k-1)| (on |H(k-1)| for PFDL and FFDL; eq11).
+    matrix_norm : {"2", "fro"}, default "2"
+        The matrix norm ||Phi|| of the reset test and of the control law: the
+        2-norm (largest singular value) or the Frobenius norm.
+    estimator : {"neighborhood", "output"}, default "neighborhood"
+        What the PPJM explains: the neighbourhood error chi (the paper's
+        estimator) or the agent's own output y (docs/family.rst).
+    Ly : int, default 0
+        Output pseudo-order of the dynamic linearisation (0 for CFDL and PFDL).
+    Lu : int, default 1
+        Input pseudo-order (1 for CFDL, the paper's form).
+
+    See Also
+    --------
+    form_sizes : (Ly, Lu, n, m) of the gains.
+    initial_state : the state before step 0 for these gains.
+
+    Examples
+    --------
+    The paper's scheme (CFDL, neighbourhood estimator) for n = m = 2:
+
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> gains = kernel.Gains(eta=0.1, rho=0.1, lam=1.0, mu=1.0, l=np.zeros(8),
+    ...                      phi0=-np.eye(2))
+    >>> gains.eps1, gains.matrix_norm, gains.estimator, gains.Ly, gains.Lu
+    (1e-05, '2', 'neighborhood', 0, 1)
+
+    FFDL with Ly = 1, Lu = 2 for one output and one input (Phi0 is 1 x 3):
+
+    >>> ffdl = kernel.Gains(eta=np.array([1.0, 1.0, 0.5]), rho=1.0, lam=1.0, mu=1.0,
+    ...                     l=np.zeros(8), phi0=np.array([[0.0, 1.0, 0.0]]),
+    ...                     estimator="output", Ly=1, Lu=2)
+    >>> kernel.form_sizes(ffdl)          # (Ly, Lu, n, m)
+    (1, 2, 1, 1)
     """
 
     eta: object
@@ -93,6 +154,60 @@ class State(NamedTuple):
     ``dy`` dy(k-1) .. dy(k-Ly) ``(..., Ly, n)`` and ``y_prev`` the measured output
     y(k-1) ``(..., n)`` (NaN before step 0: "not measured yet", so that y(-1) = y(0)).
     They may be None for CFDL with the neighbourhood estimator (the paper's scheme).
+
+    Shapes: ``...`` are any leading batch axes, n the output and m the input
+    dimension, ``L = n Ly + m Lu`` (``L = m`` for CFDL).
+
+    Parameters
+    ----------
+    u : ndarray, shape (..., m)
+        u(k-1), the input applied at the last step.
+    du : ndarray, shape (..., m)
+        du(k-1) = u(k-1) - u(k-2).
+    phi : ndarray, shape (..., n, L)
+        Phi(k-1), the PPJM estimate of the last step (after its reset test).
+    chi : ndarray, shape (..., n)
+        chi(k-1), the neighbourhood error that the controller received at the
+        last step (after the DoS compensation of eq4).
+    chih : ndarray, shape (..., n)
+        chi-hat(k), the observer's estimate of chi for step k (eq6).
+    thh : ndarray, shape (..., n)
+        theta-hat(k), the estimate of the lumped disturbance (eq7).
+    dh : ndarray, shape (..., n)
+        d-hat(k), the estimate of the external disturbance (eq8).
+    deh : ndarray, shape (..., n)
+        delta-hat(k), the estimate of the FDI signal (eq9).
+    du_past : ndarray, shape (..., Lu - 1, m), optional
+        du(k-2) .. du(k-Lu); None reads as zeros.
+    dy : ndarray, shape (..., Ly, n), optional
+        dy(k-1) .. dy(k-Ly); None reads as zeros.
+    y_prev : ndarray, shape (..., n), optional
+        y(k-1), used by the output estimator only; NaN or None: not measured yet.
+
+    See Also
+    --------
+    initial_state : the state before step 0.
+    controller_step : returns the state for the next step.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> gains = kernel.Gains(eta=0.1, rho=0.1, lam=1.0, mu=1.0, l=np.zeros(8),
+    ...                      phi0=-np.eye(2))
+    >>> state = kernel.initial_state(gains, u_init=np.array([1.0, 2.0]))
+    >>> state.u, state.phi.shape, float(state.phi[0, 0])
+    (array([1., 2.]), (2, 2), -1.0)
+    >>> state.du_past.shape, state.dy.shape       # CFDL: no older increments
+    ((0, 2), (0, 2))
+
+    The paper's scheme built by hand, without the PFDL/FFDL fields:
+
+    >>> z = np.zeros(2)
+    >>> state = kernel.State(u=z, du=z, phi=-np.eye(2), chi=np.array([0.5, -0.5]),
+    ...                      chih=z, thh=z, dh=z, deh=z)
+    >>> state.du_past is None
+    True
     """
 
     u: np.ndarray
@@ -109,7 +224,48 @@ class State(NamedTuple):
 
 
 class StepOutput(NamedTuple):
-    """What one controller step produces at step k (recorded by the drivers)."""
+    """What one controller step produces at step k (recorded by the drivers).
+
+    Shapes as in :class:`State`: ``...`` are the leading batch axes, n the
+    output and m the input dimension, ``L = n Ly + m Lu``. The observer values
+    are those used at step k, before the update of step 9; for the baselines
+    (``mfac``, ``dos-compensation``) ``chi_tilde`` is 0 and the hats keep the
+    values of the state.
+
+    Parameters
+    ----------
+    u : ndarray, shape (..., m)
+        u(k), the input of the control law (eq12).
+    phi : ndarray, shape (..., n, L)
+        Phi(k), the PPJM estimate after the reset test (eq10, eq11).
+    reset : ndarray of bool, shape (...)
+        Whether the reset (eq11) fired at step k.
+    chi_hat : ndarray, shape (..., n)
+        chi-hat(k).
+    chi_tilde : ndarray, shape (..., n)
+        chi-tilde(k) = chi(k) - chi-hat(k), the observer error.
+    theta_hat : ndarray, shape (..., n)
+        theta-hat(k).
+    d_hat : ndarray, shape (..., n)
+        d-hat(k).
+    delta_hat : ndarray, shape (..., n)
+        delta-hat(k).
+
+    See Also
+    --------
+    controller_step, step : return one.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> gains = kernel.Gains(eta=0.1, rho=0.1, lam=1.0, mu=1.0, l=np.zeros(8),
+    ...                      phi0=-np.eye(1))
+    >>> state = kernel.initial_state(gains, u_init=np.zeros(1))
+    >>> _, out = kernel.controller_step(state, np.array([2.0]), gains)
+    >>> out.u, out.reset, out.chi_hat, out.chi_tilde
+    (array([0.]), array(True), array([0.]), array([2.]))
+    """
 
     u: np.ndarray       # u(k)
     phi: np.ndarray     # Phi(k) after the reset test
@@ -130,7 +286,59 @@ class StepOutput(NamedTuple):
 class Ctl(NamedTuple):
     """The controller states of variants b and agents i (:class:`State`, leading axes (B, N)):
     u(k-1), du(k-1), du(k-2)..du(k-Lu) ``(B, N, Lu-1, m)``, dy(k-1)..dy(k-Ly) ``(B, N, Ly, n)``,
-    y(k-1), Phi(k-1) ``(B, N, n, L)``, chi(k-1) and the observer hats used at step k."""
+    y(k-1), Phi(k-1) ``(B, N, n, L)``, chi(k-1) and the observer hats used at step k.
+
+    B is the number of variants (scenarios run side by side), N of agents, n the
+    output and m the input dimension, ``L = n Ly + m Lu``. Every field is a
+    C-contiguous float64 array; :func:`controller_lane` updates lane (b, i) in
+    place to the values stored for step k+1.
+
+    Parameters
+    ----------
+    u : ndarray, shape (B, N, m)
+        u(k-1).
+    du : ndarray, shape (B, N, m)
+        du(k-1) = u(k-1) - u(k-2).
+    du_past : ndarray, shape (B, N, Lu - 1, m)
+        du(k-2) .. du(k-Lu).
+    dy : ndarray, shape (B, N, Ly, n)
+        dy(k-1) .. dy(k-Ly).
+    y_prev : ndarray, shape (B, N, n)
+        y(k-1) (output estimator; NaN before step 0: not measured yet).
+    phi : ndarray, shape (B, N, n, L)
+        Phi(k-1).
+    chi_prev : ndarray, shape (B, N, n)
+        chi(k-1).
+    chih : ndarray, shape (B, N, n)
+        chi-hat(k).
+    thh : ndarray, shape (B, N, n)
+        theta-hat(k).
+    dh : ndarray, shape (B, N, n)
+        d-hat(k).
+    deh : ndarray, shape (B, N, n)
+        delta-hat(k).
+
+    See Also
+    --------
+    State : the same values for the NumPy-level functions.
+    Params : the gains that go with it.
+
+    Examples
+    --------
+    The initial state of B = 2 variants of N = 3 agents with n = m = 1 (CFDL):
+
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> B, N, n, m, Ly, Lu = 2, 3, 1, 1, 0, 1
+    >>> L = n * Ly + m * Lu
+    >>> z = np.zeros((B, N, n))
+    >>> c = kernel.Ctl(u=np.zeros((B, N, m)), du=np.zeros((B, N, m)),
+    ...                du_past=np.zeros((B, N, Lu - 1, m)), dy=np.zeros((B, N, Ly, n)),
+    ...                y_prev=np.full((B, N, n), np.nan), phi=np.full((B, N, n, L), -1.0),
+    ...                chi_prev=z.copy(), chih=z.copy(), thh=z.copy(), dh=z.copy(), deh=z.copy())
+    >>> c.phi.shape, c.du_past.shape
+    ((2, 3, 1, 1), (2, 3, 0, 1))
+    """
 
     u: np.ndarray
     du: np.ndarray
@@ -146,7 +354,45 @@ class Ctl(NamedTuple):
 
 
 class Params(NamedTuple):
-    """Per-variant gains: ``eta`` (B, Ly+Lu), ``rho`` .. ``eps2`` (B,), ``l`` (B, 8), ``phi0`` (B, n, L)."""
+    """Per-variant gains: ``eta`` (B, Ly+Lu), ``rho`` .. ``eps2`` (B,), ``l`` (B, 8), ``phi0`` (B, n, L).
+
+    The fields of :class:`Gains` as C-contiguous float64 arrays, one row per
+    variant b (B variants, n the output dimension, ``L = n Ly + m Lu``); the
+    options of :class:`Gains` (norm, estimator) are arguments of
+    :func:`controller_lane`, and Ly, Lu are read from the shapes of :class:`Ctl`.
+
+    Parameters
+    ----------
+    eta : ndarray, shape (B, Ly + Lu)
+        Control-law steps eta_1 .. eta_{Ly+Lu} (eq12; CFDL: eta).
+    rho : ndarray, shape (B,)
+        Estimator step (eq10).
+    lam : ndarray, shape (B,)
+        Estimator weight lambda (eq10).
+    mu : ndarray, shape (B,)
+        Control-law weight (eq12).
+    l : ndarray, shape (B, 8)
+        Observer gains l1 .. l8 (eq6-eq9, eq12).
+    phi0 : ndarray, shape (B, n, L)
+        Initial PPJM and reset value (eq11).
+    eps1 : ndarray, shape (B,)
+        Reset threshold on ||Phi(k)|| (eq11).
+    eps2 : ndarray, shape (B,)
+        Reset threshold on |H(k-1)| (CFDL: |du(k-1)|; eq11).
+
+    Examples
+    --------
+    The gains of one variant (B = 1) of the paper's scheme with n = m = 1:
+
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> B = 1
+    >>> p = kernel.Params(eta=np.full((B, 1), 0.1), rho=np.full(B, 0.1), lam=np.ones(B),
+    ...                   mu=np.ones(B), l=np.zeros((B, 8)), phi0=np.full((B, 1, 1), -1.0),
+    ...                   eps1=np.full(B, 1e-5), eps2=np.full(B, 1e-5))
+    >>> p.phi0.shape, float(p.eta[0, 0])
+    ((1, 1, 1), 0.1)
+    """
 
     eta: np.ndarray
     rho: np.ndarray
@@ -163,7 +409,52 @@ def singular_extremes(phi, b, i, c0, m, work):
     """(largest, smallest) singular value of the n x m block ``phi[b, i, :, c0:c0 + m]`` (the
     smallest of its min(n, m) singular values). Closed forms for min(n, m) <= 2 (free of
     cancellation where the two values are close), one-sided Jacobi otherwise (in ``work``,
-    scratch of at least n m entries); NaN for a non-finite matrix."""
+    scratch of at least n m entries); NaN for a non-finite matrix.
+
+    Compiled (numba) and inlined into the compiled loops; callable from Python too.
+
+    Parameters
+    ----------
+    phi : ndarray, shape (B, N, n, L)
+        PPJM estimates of B variants and N agents (the layout of :class:`Ctl`), float64.
+    b : int
+        Variant of the lane.
+    i : int
+        Agent of the lane.
+    c0 : int
+        First column of the block (``c0 + m <= L``).
+    m : int
+        Number of columns of the block.
+    work : ndarray, shape (n m,) or longer
+        float64 scratch, overwritten (only when min(n, m) > 2).
+
+    Returns
+    -------
+    smax : float
+        The largest singular value of the block (its 2-norm); NaN if the block is not finite.
+    smin : float
+        The smallest of its min(n, m) singular values; NaN if the block is not finite.
+
+    See Also
+    --------
+    norm_lane, matrix_norm
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> phi = np.array([[3.0, 0.0], [0.0, -4.0]]).reshape(1, 1, 2, 2)   # B = N = 1, n = m = 2
+    >>> kernel.singular_extremes(phi, 0, 0, 0, 2, np.empty(4))
+    (4.0, 3.0)
+
+    A 3 x 3 block (one-sided Jacobi), and the first column alone (3 x 1):
+
+    >>> phi = np.diag([1.0, -2.0, 0.5]).reshape(1, 1, 3, 3)
+    >>> kernel.singular_extremes(phi, 0, 0, 0, 3, np.empty(9))
+    (2.0, 0.5)
+    >>> kernel.singular_extremes(phi, 0, 0, 0, 1, np.empty(9))
+    (1.0, 1.0)
+    """
     n = phi.shape[2]
     ss = 0.0
     for p in range(n):
@@ -256,7 +547,46 @@ def _jacobi_extremes(phi, b, i, c0, m, work):
 
 @lane
 def norm_lane(phi, b, i, c0, m, norm_kind, work):
-    """||phi[b, i, :, c0:c0 + m]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1), steps 6 and 8."""
+    """||phi[b, i, :, c0:c0 + m]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1), steps 6 and 8.
+
+    Compiled (numba) and inlined into the compiled loops; callable from Python too.
+
+    Parameters
+    ----------
+    phi : ndarray, shape (B, N, n, L)
+        PPJM estimates of B variants and N agents (the layout of :class:`Ctl`), float64.
+    b : int
+        Variant of the lane.
+    i : int
+        Agent of the lane.
+    c0 : int
+        First column of the block (``c0 + m <= L``).
+    m : int
+        Number of columns of the block.
+    norm_kind : int
+        0 for the 2-norm, 1 for the Frobenius norm (``NORM_CODE`` of ``"2"``, ``"fro"``).
+    work : ndarray, shape (n m,) or longer
+        float64 scratch for :func:`singular_extremes`, overwritten.
+
+    Returns
+    -------
+    float
+        The norm of the block; NaN if the block is not finite.
+
+    See Also
+    --------
+    matrix_norm : the same over any batch axes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> phi = np.array([[3.0, 0.0], [0.0, -4.0]]).reshape(1, 1, 2, 2)   # B = N = 1, n = m = 2
+    >>> kernel.norm_lane(phi, 0, 0, 0, 2, 0, np.empty(4))
+    4.0
+    >>> kernel.norm_lane(phi, 0, 0, 0, 2, 1, np.empty(4))
+    5.0
+    """
     if norm_kind == 1:
         ss = 0.0
         for p in range(phi.shape[2]):
@@ -280,7 +610,49 @@ def _sign(x):
 @lane
 def hold_lane(chi_prev, b, i, xa, h, hold, out):
     """Step 4 (eq4, read as a hold) for agent i of variant b: out_i = H xa_i + (I - H) chi(k-1) (``hold``), or H xa_i.
-    ``chi_prev``: chi(k-1) (B, N, n); ``xa``, ``h``, ``out``: (N, n)."""
+    ``chi_prev``: chi(k-1) (B, N, n); ``xa``, ``h``, ``out``: (N, n).
+
+    Compiled (numba) and inlined into the compiled loops; callable from Python too.
+    B is the number of variants, N of agents, n the output dimension.
+
+    Parameters
+    ----------
+    chi_prev : ndarray, shape (B, N, n)
+        chi(k-1) of every variant and agent (read only with ``hold``).
+    b : int
+        Variant of the lane.
+    i : int
+        Agent of the lane.
+    xa : ndarray, shape (N, n)
+        The measured neighbourhood errors xi^a(k) of the agents of variant b (step 2).
+    h : ndarray, shape (N, n)
+        The DoS flags h(k) of step 3, one per component: 1 received, 0 jammed.
+    hold : bool
+        Hold the last received value (eq4; schemes ``resilient`` and
+        ``dos-compensation``), or read a jammed component as 0 (``mfac``).
+    out : ndarray, shape (N, n)
+        Row i receives chi_i(k); the other rows are not touched.
+
+    See Also
+    --------
+    dos_compensate : the same over any batch axes.
+
+    Examples
+    --------
+    One variant of one agent with n = 2, the second component jammed:
+
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> chi_prev = np.array([[[1.0, 2.0]]])           # (B, N, n) = (1, 1, 2)
+    >>> xa, h = np.array([[5.0, 6.0]]), np.array([[1.0, 0.0]])
+    >>> out = np.empty((1, 2))
+    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, True, out)
+    >>> out                                           # held: chi(k-1)
+    array([[5., 2.]])
+    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, False, out)
+    >>> out                                           # mfac baseline: lost reads 0
+    array([[5., 0.]])
+    """
     for q in range(xa.shape[1]):
         r = h[i, q] * xa[i, q]
         out[i, q] = r + (1.0 - h[i, q]) * chi_prev[b, i, q] if hold else r
@@ -291,7 +663,48 @@ def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
     """Step 2 (eq3, signs of its global form) for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
     g_i (y0 - y_i), the sum over the neighbour list (CSR: row i holds the j with a_ij > 0
     in ascending order, ``nbr[indptr[i]:indptr[i+1]]`` with weights ``w``, see
-    :func:`neighbor_lists`); ``y`` (N, n); the pinning term only when ``leader``."""
+    :func:`neighbor_lists`); ``y`` (N, n); the pinning term only when ``leader``.
+
+    Compiled (numba) and inlined into the compiled loops; callable from Python too.
+    N is the number of agents, n the output dimension, nnz the number of edges.
+
+    Parameters
+    ----------
+    indptr : ndarray of int64, shape (N + 1,)
+        Row pointers: the neighbours of agent i are ``nbr[indptr[i]:indptr[i + 1]]``.
+    nbr : ndarray of int64, shape (nnz,)
+        Neighbour indices j.
+    w : ndarray, shape (nnz,)
+        Edge weights a_ij.
+    g : ndarray, shape (N,)
+        Pinning gains g_i.
+    y : ndarray, shape (N, n)
+        The outputs y_j(k) (true or measured).
+    y0 : ndarray, shape (n,)
+        The leader's output y0(k) (read only when ``leader``).
+    leader : bool
+        Whether to add the pinning term (False: leaderless).
+    out : ndarray, shape (N, n)
+        Receives xi_i(k) for every agent.
+
+    See Also
+    --------
+    neighborhood_error : the same over any batch axes, from a dense adjacency.
+
+    Examples
+    --------
+    Agent 0 hears agent 1, agent 1 hears the leader:
+
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> indptr, nbr, w = kernel.neighbor_lists(np.array([[0.0, 1.0], [0.0, 0.0]]))
+    >>> out = np.empty((2, 1))
+    >>> kernel.neighborhood_lane(indptr, nbr, w, np.array([0.0, 1.0]),
+    ...                          np.array([[1.0], [3.0]]), np.array([5.0]), True, out)
+    >>> out
+    array([[2.],
+           [2.]])
+    """
     N, n = y.shape
     for i in range(N):
         for q in range(n):
@@ -319,6 +732,73 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     P^T [...] / (mu + ||P||^2)) instead of the paper's neighbourhood estimator.
     ``p.eta[b]`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
     estimator this is the paper's scheme: eq10 (step 5), eq11 (step 6), eq12 (step 8), eq6-eq9 (step 9).
+
+    Compiled (numba) and inlined into the compiled loops (the batched engine's
+    ``rmfac.batch.variant_step``, the python-control blocks and the loop of
+    :func:`controller_step`). B is the number of variants, N of agents, n the
+    output and m the input dimension, ``L = n Ly + m Lu``; Ly and Lu are read
+    from the shapes of ``c.dy`` and ``c.du_past``.
+
+    Parameters
+    ----------
+    c : Ctl
+        The controller states (leading axes (B, N)); lane (b, i) is updated in place.
+    p : Params
+        The gains (leading axis B); row b is read.
+    b : int
+        Variant of the lane.
+    i : int
+        Agent of the lane.
+    chi : ndarray, shape (N, n)
+        chi(k) of the agents of variant b (after step 4); row i is read.
+    yk : ndarray, shape (N, n)
+        The measured outputs y(k); row i is read by the output estimator only.
+    chit : ndarray, shape (N, n)
+        Row i receives chi-tilde(k) (0 unless ``scheme`` is 0).
+    hv : ndarray, shape (L,)
+        float64 scratch; receives H(k-1).
+    work : ndarray, shape (n L,)
+        float64 scratch for the norms (:func:`norm_lane`).
+    norm_kind : int
+        0 for the matrix 2-norm, 1 for the Frobenius norm (``NORM_CODE``).
+    scheme : int
+        0 ``resilient``, 1 ``mfac``, 2 ``dos-compensation`` (``SCHEME_CODE``).
+    output : bool
+        The output estimator (docs/family.rst) instead of the neighbourhood estimator.
+
+    Returns
+    -------
+    bool
+        Whether the reset (eq11) fired.
+
+    See Also
+    --------
+    controller_step : the same over any batch axes, on a :class:`State`.
+
+    Examples
+    --------
+    Calling the lane from Python compiles it as a function of its own (about
+    half a minute); the example runs it through the compiled loop of
+    :func:`controller_step`, ``_controller_lanes`` (this lane for every variant b,
+    agent axis of length 1), which any call of :func:`controller_step` has
+    compiled already. One variant of one agent, n = m = 1, scheme ``mfac``:
+
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> B, N, n, m = 1, 1, 1, 1
+    >>> z = np.zeros((B, N, n))
+    >>> c = kernel.Ctl(u=np.zeros((B, N, m)), du=np.zeros((B, N, m)),
+    ...                du_past=np.zeros((B, N, 0, m)), dy=np.zeros((B, N, 0, n)),
+    ...                y_prev=np.full((B, N, n), np.nan), phi=np.full((B, N, n, m), -1.0),
+    ...                chi_prev=z.copy(), chih=z.copy(), thh=z.copy(), dh=z.copy(), deh=z.copy())
+    >>> p = kernel.Params(eta=np.full((B, 1), 0.1), rho=np.full(B, 0.1), lam=np.ones(B),
+    ...                   mu=np.ones(B), l=np.zeros((B, 8)), phi0=np.full((B, n, m), -1.0),
+    ...                   eps1=np.full(B, 1e-5), eps2=np.full(B, 1e-5))
+    >>> chi, yk, chit = np.array([[2.0]]), np.zeros((B, n)), np.zeros((B, n))
+    >>> reset = np.zeros(B, dtype=bool)
+    >>> kernel._controller_lanes(c, p, chi, yk, 0, 1, False, chit, reset)
+    >>> bool(reset[0]), c.u, c.chi_prev       # u(0) = 0 - 0.1 * (-1) * 2 / (1 + 1)
+    (True, array([[[0.1]]]), array([[[2.]]]))
     """
     n, L = c.phi.shape[2], c.phi.shape[3]
     m = c.u.shape[2]
@@ -481,6 +961,27 @@ def neighbor_lists(adjacency):
     """The CSR neighbour lists ``(indptr, nbr, w)`` of a dense adjacency: row i holds the
     j with a_ij != 0 in ascending order (summing over them gives the dense sum exactly).
 
+    Parameters
+    ----------
+    adjacency : array_like, shape (N, N)
+        The adjacency matrix [a_ij] of N agents: a_ij is the weight with which
+        agent i hears agent j.
+
+    Returns
+    -------
+    indptr : ndarray of int64, shape (N + 1,)
+        Row pointers: the neighbours of agent i are ``nbr[indptr[i]:indptr[i + 1]]``.
+    nbr : ndarray of int64, shape (nnz,)
+        The neighbours j, row by row, ascending in each row.
+    w : ndarray of float64, shape (nnz,)
+        Their weights a_ij.
+
+    See Also
+    --------
+    neighborhood_lane : uses them.
+
+    Examples
+    --------
     >>> import numpy as np
     >>> neighbor_lists(np.array([[0.0, 2.0, 0.5], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
     (array([0, 2, 2, 3]), array([1, 2, 0]), array([2. , 0.5, 1. ]))
@@ -504,7 +1005,41 @@ def _lanes(x, lead, tail):
 
 
 def form_sizes(gains: Gains):
-    """(Ly, Lu, n, m) of the gains: Phi0 is n x (n Ly + m Lu)."""
+    """(Ly, Lu, n, m) of the gains: Phi0 is n x (n Ly + m Lu).
+
+    Parameters
+    ----------
+    gains : Gains
+        The controller parameters; ``gains.phi0`` (its last two axes),
+        ``gains.Ly`` and ``gains.Lu`` are read.
+
+    Returns
+    -------
+    Ly : int
+        Output pseudo-order.
+    Lu : int
+        Input pseudo-order.
+    n : int
+        Output dimension (rows of Phi0).
+    m : int
+        Input dimension.
+
+    Raises
+    ------
+    ValueError
+        If the columns of Phi0 are not n Ly + m Lu for some m >= 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> gains = kernel.Gains(eta=0.1, rho=0.1, lam=1.0, mu=1.0, l=np.zeros(8),
+    ...                      phi0=-np.eye(2, 3))
+    >>> kernel.form_sizes(gains)                     # CFDL, n = 2, m = 3
+    (0, 1, 2, 3)
+    >>> kernel.form_sizes(gains._replace(Lu=3))      # PFDL: 3 = m Lu, m = 1
+    (0, 3, 2, 1)
+    """
     phi0 = np.shape(gains.phi0)
     Ly, Lu = int(gains.Ly), int(gains.Lu)
     n, L = phi0[-2:]
@@ -521,6 +1056,34 @@ def initial_state(gains: Gains, u_init, batch_shape=()) -> State:
 
     ``u_init`` has shape ``(..., m)``; the result broadcasts ``batch_shape``
     with the shapes of ``u_init`` and ``gains.phi0``.
+
+    Parameters
+    ----------
+    gains : Gains
+        The controller parameters; Phi0 and the form (Ly, Lu) are read.
+    u_init : array_like, shape (..., m)
+        u(-1), the input before step 0.
+    batch_shape : tuple of int, default ()
+        Leading batch axes of the state, broadcast with those of ``u_init`` and
+        ``gains.phi0``.
+
+    Returns
+    -------
+    State
+        Fresh arrays with the leading axes ``...`` of the broadcast: ``u``
+        ``(..., m)``, ``phi`` ``(..., n, n Ly + m Lu)``, the others as in :class:`State`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> gains = kernel.Gains(eta=0.1, rho=0.1, lam=1.0, mu=1.0, l=np.zeros(8),
+    ...                      phi0=-np.eye(2))
+    >>> state = kernel.initial_state(gains, u_init=np.array([0.5, 1.0]), batch_shape=(3,))
+    >>> state.u.shape, state.phi.shape, state.chih.shape
+    ((3, 2), (3, 2, 2), (3, 2))
+    >>> state.u[0], state.du[0], state.y_prev[0]
+    (array([0.5, 1. ]), array([0., 0.]), array([nan, nan]))
     """
     phi0 = _f64(gains.phi0)
     Ly, Lu, n, m = form_sizes(gains)
@@ -547,6 +1110,29 @@ def matrix_norm(phi, kind: str = "2"):
     """||Phi|| over the last two axes: the 2-norm (largest singular value) or
     the Frobenius norm. Non-finite matrices give NaN instead of an exception.
 
+    Parameters
+    ----------
+    phi : array_like, shape (..., n, m)
+        Matrices over any leading batch axes.
+    kind : {"2", "fro"}, default "2"
+        The 2-norm (largest singular value) or the Frobenius norm.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        The norms (a 0-d array for a single matrix).
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``kind``.
+
+    See Also
+    --------
+    norm_lane, singular_extremes : the compiled lanes it runs.
+
+    Examples
+    --------
     >>> import numpy as np
     >>> float(matrix_norm(np.array([[3.0, 0.0], [0.0, -4.0]])))
     4.0
@@ -566,6 +1152,30 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
     """xi_i = sum_j a_ij (y_j - y_i) + g_i (y0 - y_i) (docs/algorithm.rst step 2, eq3).
 
     ``y`` has shape ``(..., N, n)``; ``y0`` ``(..., n)`` or None (leaderless).
+
+    Parameters
+    ----------
+    adjacency : array_like, shape (N, N)
+        The adjacency matrix [a_ij]: a_ij is the weight with which agent i hears agent j.
+    pinning : array_like, shape (N,)
+        The pinning gains g_i (the weight with which agent i hears the leader).
+    y : array_like, shape (..., N, n)
+        The outputs of the N agents (true or measured), over any leading batch axes.
+    y0 : array_like, shape (..., n), optional
+        The leader's output y0(k); None (or all g_i = 0) drops the pinning term.
+
+    Returns
+    -------
+    ndarray, shape (..., N, n)
+        xi_i(k) of every agent; the leading axes broadcast those of ``y`` and ``y0``.
+
+    See Also
+    --------
+    neighborhood_lane : the compiled lane it runs.
+
+    Examples
+    --------
+    Agent 0 hears agent 1, agent 1 hears the leader:
 
     >>> import numpy as np
     >>> A = np.array([[0.0, 1.0], [0.0, 0.0]]); g = np.array([0.0, 1.0])
@@ -592,6 +1202,37 @@ def dos_compensate(chi_prev, xa, h, hold: bool):
 
     ``h`` holds the per-component flags (1 received, 0 jammed); without the
     hold ``chi_prev`` is not used.
+
+    Parameters
+    ----------
+    chi_prev : array_like, shape (..., n)
+        chi(k-1) (chi(-1) = 0 before step 0).
+    xa : array_like, shape (..., n)
+        The measured neighbourhood error xi^a(k) (step 2).
+    h : array_like, shape (..., n)
+        The DoS flags h(k) of step 3, one per component: 1 received, 0 jammed.
+    hold : bool
+        Hold the last received value (schemes ``resilient`` and
+        ``dos-compensation``) or not (``mfac``).
+
+    Returns
+    -------
+    ndarray, shape (..., n)
+        chi(k); the leading axes broadcast those of the inputs.
+
+    See Also
+    --------
+    hold_lane : the compiled lane it runs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> chi_prev, xa, h = np.array([1.0, 2.0]), np.array([5.0, 6.0]), np.array([1.0, 0.0])
+    >>> kernel.dos_compensate(chi_prev, xa, h, hold=True)     # second component held
+    array([5., 2.])
+    >>> kernel.dos_compensate(chi_prev, xa, h, hold=False)    # lost reads 0
+    array([5., 0.])
     """
     xa, h = _f64(xa), _f64(h)
     chi_prev = _f64(chi_prev) if hold else np.zeros(xa.shape[-1:])
@@ -621,6 +1262,62 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     stay as they are. ``gains.estimator``, ``gains.Ly``, ``gains.Lu`` select the
     MFAC form (:mod:`rmfac.gains`); the paper's scheme is the default
     (neighbourhood estimator, CFDL).
+
+    Parameters
+    ----------
+    state : State
+        The stored values of step k-1 (:func:`initial_state` before step 0), over
+        any leading batch axes ``...``.
+    chi : array_like, shape (..., n)
+        chi(k), the neighbourhood error after the DoS compensation of step 4.
+    gains : Gains
+        The controller parameters; their leading axes broadcast with the state's.
+    scheme : {"resilient", "mfac", "dos-compensation"}, default "resilient"
+        The paper's observer-based scheme or one of the two baselines.
+    y : array_like, shape (..., n), optional
+        The agent's measured output y(k); required by the output estimator
+        (``gains.estimator == "output"``), not used otherwise.
+
+    Returns
+    -------
+    next_state : State
+        The values stored for step k+1 (u(k), du(k), Phi(k), chi(k), the updated
+        observer hats, ...), over the broadcast leading axes.
+    output : StepOutput
+        u(k), Phi(k), whether the reset fired and the observer values used at step k.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``scheme``, ``gains.estimator`` or ``gains.matrix_norm``, a
+        Phi0 that does not fit ``gains.Ly``, ``gains.Lu``, or the output estimator
+        without ``y``.
+
+    See Also
+    --------
+    step : steps 4-10.
+    controller_lane : the compiled lane it runs.
+
+    Examples
+    --------
+    Step 0 of one agent (n = m = 1), scheme ``mfac``, from the default initial values:
+
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> gains = kernel.Gains(eta=0.1, rho=0.1, lam=1.0, mu=1.0, l=np.zeros(8),
+    ...                      phi0=-np.eye(1))
+    >>> state = kernel.initial_state(gains, u_init=np.zeros(1))
+    >>> nxt, out = kernel.controller_step(state, np.array([2.0]), gains, scheme="mfac")
+    >>> out.u, bool(out.reset), nxt.chi          # u = 0 - 0.1 * (-1) * 2 / (1 + 1)
+    (array([0.1]), True, array([2.]))
+
+    Two variants side by side, the gain eta as a batch axis:
+
+    >>> gains2 = gains._replace(eta=np.array([0.1, 0.2]))
+    >>> _, out = kernel.controller_step(state, np.array([2.0]), gains2, scheme="mfac")
+    >>> out.u
+    array([[0.1],
+           [0.2]])
     """
     if scheme not in SCHEMES:
         raise ValueError(f"scheme: got {scheme!r}, expected one of {SCHEMES}")
@@ -675,6 +1372,56 @@ def step(state: State, xa, h, gains: Gains, scheme: str = "resilient", y=None):
     own output, for the output estimator).
 
     Returns ``(next_state, output, chi)``.
+
+    The hold of step 4 is on for ``resilient`` and ``dos-compensation``, off for
+    ``mfac``.
+
+    Parameters
+    ----------
+    state : State
+        The stored values of step k-1 (:func:`initial_state` before step 0), over
+        any leading batch axes ``...``.
+    xa : array_like, shape (..., n)
+        The measured neighbourhood error xi^a(k) (step 2).
+    h : array_like, shape (..., n)
+        The DoS flags h(k) of step 3, one per component: 1 received, 0 jammed.
+    gains : Gains
+        The controller parameters.
+    scheme : {"resilient", "mfac", "dos-compensation"}, default "resilient"
+        The paper's observer-based scheme or one of the two baselines.
+    y : array_like, shape (..., n), optional
+        The agent's measured output y(k), for the output estimator.
+
+    Returns
+    -------
+    next_state : State
+        The values stored for step k+1.
+    output : StepOutput
+        What the controller produced at step k.
+    chi : ndarray, shape (..., n)
+        chi(k), the neighbourhood error after the DoS compensation.
+
+    See Also
+    --------
+    dos_compensate, controller_step : the two halves.
+
+    Examples
+    --------
+    Two steps of one agent (n = m = 1) with the ``resilient`` scheme (l3 = 0.5);
+    at step 1 the only component is jammed and chi holds its value:
+
+    >>> import numpy as np
+    >>> from rmfac import kernel
+    >>> gains = kernel.Gains(eta=0.1, rho=0.1, lam=1.0, mu=1.0,
+    ...                      l=np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0]),
+    ...                      phi0=-np.eye(1))
+    >>> state = kernel.initial_state(gains, u_init=np.zeros(1))
+    >>> state, out, chi = kernel.step(state, np.array([2.0]), np.ones(1), gains)
+    >>> chi, out.u, out.chi_tilde, state.chih    # u = 0.1 * 0.5 * 2 / 2
+    (array([2.]), array([0.05]), array([2.]), array([0.95]))
+    >>> state, out, chi = kernel.step(state, np.array([1.5]), np.zeros(1), gains)
+    >>> chi, np.round(out.u, 6), bool(out.reset)
+    (array([2.]), array([0.12375]), False)
     """
     chi = dos_compensate(state.chi, xa, h, hold=(scheme != "mfac"))
     nxt, out = controller_step(state, chi, gains, scheme, y=y)
