@@ -579,13 +579,24 @@ def norm_lane(phi, b, i, c0, m, norm_kind, work):
 
     Examples
     --------
+    Calling the lane from Python compiles it as a function of its own (a few
+    seconds); the example runs it through the compiled loop of
+    :func:`matrix_norm`, ``_norm_lanes`` (this lane on the whole matrix of every
+    variant b, agent axis of length 1), which any call of :func:`matrix_norm` has
+    compiled already. Two variants (B = 2) of a 2 x 2 matrix:
+
     >>> import numpy as np
     >>> from rmfac import kernel
-    >>> phi = np.array([[3.0, 0.0], [0.0, -4.0]]).reshape(1, 1, 2, 2)   # B = N = 1, n = m = 2
-    >>> kernel.norm_lane(phi, 0, 0, 0, 2, 0, np.empty(4))
-    4.0
-    >>> kernel.norm_lane(phi, 0, 0, 0, 2, 1, np.empty(4))
-    5.0
+    >>> phi = np.array([[[3.0, 0.0], [0.0, -4.0]], [[1.0, 1.0], [1.0, 1.0]]])[:, None]
+    >>> phi.shape                                   # (B, N, n, m)
+    (2, 1, 2, 2)
+    >>> out = np.empty(2)
+    >>> kernel._norm_lanes(phi, 0, out)             # norm_kind 0: the 2-norm
+    >>> out
+    array([4., 2.])
+    >>> kernel._norm_lanes(phi, 1, out)             # norm_kind 1: Frobenius
+    >>> out
+    array([5., 2.])
     """
     if norm_kind == 1:
         ss = 0.0
