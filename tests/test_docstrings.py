@@ -2,25 +2,30 @@
 (in the style of python-control's ``docstrings_test.py``).
 
 The public names are ``rmfac.__all__`` and ``analysis.__all__`` (a module listed there, such as
-``rmfac.gains``, contributes its own ``__all__``), plus the public methods (no leading ``_``) and
+``rmfac.gains``, contributes its own ``__all__``) and every other object that ``docs/api.rst``
+documents (its ``autofunction``/``autoclass`` directives, such as those of ``rmfac.kernel``, and the
+members of an ``automodule`` with ``:members:``), plus the public methods (no leading ``_``) and
 properties of every public class, including those it inherits from a private base class of the
 project (checked once, where they are defined). For each of them, the docstring, parsed with
 :mod:`numpydoc.docscrape`:
 
 - has a "Parameters" section (or "Other Parameters") naming exactly the parameters of the
   signature (not ``self``/``cls``): every named parameter, keyword-only ones included, and no name
-  that the signature does not have. ``*args``/``**kwargs`` may be omitted; when documented they are
-  spelled with their stars (``**kwargs``); with ``**kwargs``, the keywords it takes may be documented
-  by name. A class documents its constructor's parameters in its own docstring (or in a docstring
-  of its ``__init__``). Properties need no Parameters;
+  that the signature does not have. ``*args``/``**kwargs`` may be omitted from a section that
+  documents other names; when documented they are spelled with their stars (``**kwargs``); with
+  ``**kwargs``, the keywords it takes may be documented by name. A signature of only ``*args``
+  and/or ``**kwargs`` still needs a Parameters section (what may be passed). A class documents its
+  constructor's parameters in its own docstring (or in a docstring of its ``__init__``); a
+  NamedTuple documents its fields there. Properties need no Parameters;
 - has a "Returns" (or "Yields") section when the function returns a value: its source has a
   ``return <value>`` (``return None`` does not count) or a ``yield``, found with :mod:`ast`.
   Classes and properties need none;
-- has an "Examples" section with doctest lines (``>>>``), and :mod:`doctest` finds them. The
-  project's pytest configuration runs the doctests of rmfac and analysis (``--doctest-modules``
-  with both packages in ``testpaths``), so here the examples are only required to be collected
-  from the defining module, under the object's name, exactly as pytest collects them; without
-  that configuration this test runs them itself.
+- has an "Examples" section with doctest lines (``>>>``), collected by :mod:`doctest` from the
+  defining module under the object's name (as pytest collects them), and they pass. A plain
+  ``pytest`` run (CI) collects the doctests of rmfac and analysis (``--doctest-modules`` with both
+  packages in ``testpaths``, asserted below), and this test does not run them a second time; when
+  the session does not hold an object's doctest item (``pytest tests/test_docstrings.py``, ``-k``,
+  a deselected doctest), this test runs its examples itself, with the module's globals.
 
 A method or property that overrides one of a project base class without a docstring of its own
 inherits the base's (as ``help()`` and :func:`inspect.getdoc` show it): that docstring is checked
@@ -31,11 +36,13 @@ A failure names the object and everything its docstring lacks.
 from __future__ import annotations
 
 import ast
+import copy
 import doctest
 import functools
 import importlib
 import inspect
 import os
+import re
 import textwrap
 import tomllib
 import types
@@ -47,16 +54,89 @@ import pytest
 
 PACKAGES = ("rmfac", "analysis")
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+API_RST = os.path.join(ROOT, "docs", "api.rst")
+
+# What docs/api.rst documents beyond the packages' __all__ (rmfac.kernel is not in rmfac.__all__): a
+# check on the parser below, which would otherwise let a page it cannot read pass with nothing found.
+KERNEL_API = {
+    "step", "controller_step", "dos_compensate", "neighborhood_error", "matrix_norm", "initial_state",
+    "form_sizes", "neighbor_lists", "Gains", "State", "StepOutput",
+    "controller_lane", "hold_lane", "neighborhood_lane", "singular_extremes", "norm_lane", "Ctl", "Params",
+}
+# Today's counts (recount when names are added or removed): 246 objects, 120 methods, 56 functions,
+# 46 classes, 24 properties (18 of the functions and classes are rmfac.kernel's). A lower bound a
+# little below them, so that a discovery bug cannot pass with few or no objects, while removing a
+# name or two needs no edit here.
+MIN_COUNTS = {"method": 116, "function": 54, "class": 44, "property": 23}
+MIN_TOTAL = 240
 
 
-def _pytest_runs_doctests_of(package):
-    """Whether plain ``pytest`` (pyproject.toml's options) collects the doctests of ``package``."""
+def _pytest_options():
     with open(os.path.join(ROOT, "pyproject.toml"), "rb") as f:
         opts = tomllib.load(f).get("tool", {}).get("pytest", {}).get("ini_options", {})
     addopts = opts.get("addopts", "")
     addopts = addopts.split() if isinstance(addopts, str) else list(addopts)
     testpaths = [os.path.normpath(p) for p in opts.get("testpaths", [])]
-    return "--doctest-modules" in addopts and package in testpaths
+    return addopts, testpaths
+
+
+_DIRECTIVE = re.compile(r"^\.\.\s+([\w:-]+)::\s*(\S+)\s*$")
+_OPTION = re.compile(r"^\s+:([\w-]+):\s*(.*)$")
+
+
+def _api_rst_directives():
+    """[(directive, target, {option: value})] of the directives of docs/api.rst (others: ``.. name::``)."""
+    out = []
+    with open(API_RST, encoding="utf-8") as f:
+        lines = f.read().splitlines()
+    for k, line in enumerate(lines):
+        match = _DIRECTIVE.match(line)
+        if not match:
+            continue
+        options = {}
+        for nxt in lines[k + 1:]:
+            opt = _OPTION.match(nxt)
+            if not opt:
+                break
+            options[opt.group(1)] = opt.group(2).strip()
+        out.append((match.group(1), match.group(2), options))
+    return out
+
+
+def _resolve(dotted):
+    """The object named ``pkg.module.name`` (the longest importable module prefix, then attributes)."""
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for part in parts[cut:]:
+            obj = getattr(obj, part)
+        return obj
+    raise ImportError(dotted)
+
+
+def _api_rst_objects():
+    """[(label, object)] that docs/api.rst documents besides the packages' ``__all__``; an autodoc or
+    rmfac directive that this test does not know fails here instead of being skipped silently."""
+    out = []
+    for directive, target, options in _api_rst_directives():
+        if directive == "rmfac-api":     # docs/_ext/rmfac_docs.py: the package's __all__, found below
+            assert target in PACKAGES, f"docs/api.rst: rmfac-api of {target}, not one of {PACKAGES}"
+        elif directive in ("autofunction", "autoclass"):
+            out.append((target, _resolve(target)))
+        elif directive == "automodule":
+            if "members" in options:
+                module = _resolve(target)
+                names = [n.strip() for n in options["members"].split(",") if n.strip()] or getattr(
+                    module, "__all__", [n for n in vars(module) if not n.startswith("_")])
+                out += [(f"{target}.{n}", getattr(module, n)) for n in names
+                        if _is_project(getattr(module, n))]
+        else:
+            assert not directive.startswith(("auto", "rmfac")), (
+                f"docs/api.rst: the directive {directive}:: {target} is not read by this test")
+    return out
 
 
 def _is_project(obj):
@@ -126,6 +206,8 @@ def _public_objects():
                         add_name(f"{pkg_name}.{name}.{sub}", member)
             else:
                 add_name(f"{pkg_name}.{name}", obj)
+    for label, obj in _api_rst_objects():
+        add_name(label, obj)
     return out
 
 
@@ -258,7 +340,9 @@ def _docstring_source(item):
     return None, item
 
 
-def _problems(item):
+def _problems(item, collected=frozenset()):
+    """What the docstring of ``item`` lacks; its examples run here unless ``collected`` (the names of
+    the doctest items of the pytest session) holds them."""
     kind, obj = item.kind, item.obj
     raw, source = _docstring_source(item)
     doc = inspect.cleandoc(raw) if raw else ""
@@ -283,6 +367,8 @@ def _problems(item):
                      and not any(v.startswith("**") for v in variadic)]  # **kwargs takes any keyword
             if missing and not documented:
                 problems.append(f"no Parameters section (the signature has {', '.join(missing)})")
+            elif variadic and not named and not documented:
+                problems.append(f"no Parameters section (the signature takes {', '.join(variadic)})")
             elif missing:
                 problems.append(f"no Parameters entry for {', '.join(missing)}")
             if extra:
@@ -301,26 +387,69 @@ def _problems(item):
         test = _doctest_of(source.obj, source.kind)
         if test is None or not test.examples:
             problems.append("Examples that doctest does not collect from its module")
-        elif not _pytest_runs_doctests_of(test.name.split(".")[0]):
-            runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
-            out = []
-            result = runner.run(test, out=out.append)
-            if result.failed:
-                problems.append(f"failing Examples ({result.failed} of {result.attempted} failed):\n"
-                                + "".join(out))
+        elif test.name not in collected:
+            failure = _run_examples(test)
+            if failure:
+                problems.append(failure)
     if problems and source is not item:
         problems[0] = f"its docstring, inherited from {source.label}: {problems[0]}"
     return problems
+
+
+_RAN = {}   # doctest name -> failure report (or None): an inherited docstring's examples run once
+
+
+def _run_examples(test):
+    """None, or the doctest report of the examples of ``test`` that fail (run as pytest runs them: the
+    module's globals, pytest's default option flag ELLIPSIS)."""
+    if test.name not in _RAN:
+        test = copy.copy(test)
+        test.globs = dict(test.globs)    # the runner clears the globals it was given
+        runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS)
+        out = []
+        result = runner.run(test, out=out.append)
+        _RAN[test.name] = (f"failing Examples ({result.failed} of {result.attempted} failed):\n" + "".join(out)
+                           if result.failed else None)
+    return _RAN[test.name]
+
+
+@pytest.fixture(scope="session")
+def collected_doctests(request):
+    """The names of the doctest items that this pytest session runs (``--doctest-modules``)."""
+    return frozenset(item.dtest.name for item in request.session.items
+                     if isinstance(getattr(item, "dtest", None), doctest.DocTest))
 
 
 def test_public_names_found():
     labels = [item.label for item in OBJECTS]
     assert "rmfac.simulate" in labels and "analysis.certify" in labels
     assert "rmfac.Scenario.replace" in labels and "rmfac.Graph.n_agents" in labels
+    assert "rmfac.kernel.controller_lane" in labels and "rmfac.kernel.Gains" in labels
     assert len(labels) == len(set(labels))
+    counts = {kind: sum(item.kind == kind for item in OBJECTS) for kind in MIN_COUNTS}
+    assert len(OBJECTS) >= MIN_TOTAL and all(counts[k] >= n for k, n in MIN_COUNTS.items()), (
+        f"{len(OBJECTS)} objects {counts}, expected at least {MIN_TOTAL} {MIN_COUNTS}")
+
+
+def test_api_rst_objects_checked():
+    """Every object that docs/api.rst documents is checked, and the page's kernel section is read."""
+    documented = _api_rst_objects()
+    kernel = {label.rsplit(".", 1)[1] for label, _ in documented if label.startswith("rmfac.kernel.")}
+    assert kernel == KERNEL_API
+    checked = {id(item.obj) for item in OBJECTS}
+    assert [label for label, obj in documented if id(obj) not in checked] == []
+    directives = {d for d, _, _ in _api_rst_directives()}
+    assert {"rmfac-api", "autofunction", "autoclass"} <= directives
+
+
+def test_pytest_runs_the_doctests():
+    """A plain ``pytest`` (CI) runs the examples of both packages, so this test need not run them again."""
+    addopts, testpaths = _pytest_options()
+    assert "--doctest-modules" in addopts
+    assert set(PACKAGES) <= set(testpaths)
 
 
 @pytest.mark.parametrize("item", OBJECTS, ids=[item.label for item in OBJECTS])
-def test_docstring(item):
-    problems = _problems(item)
+def test_docstring(item, collected_doctests):
+    problems = _problems(item, collected_doctests)
     assert not problems, f"{item.label} ({item.kind}): " + "; ".join(problems)
