@@ -57,13 +57,17 @@ def _lazy_exports(package_name, exports):
     binding the submodule to that name.
     """
     import importlib
-    import pkgutil
+    import os
     import sys
     import types
 
     package = sys.modules[package_name]
     namespace = package.__dict__
-    submodules = frozenset(m.name for m in pkgutil.iter_modules(package.__path__))
+    # the submodules, from the folder itself (pkgutil imports inspect: 20 ms more at every start)
+    submodules = frozenset(e.name[:-3] if e.name.endswith(".py") else e.name
+                           for folder in package.__path__ for e in os.scandir(folder)
+                           if (e.name.endswith(".py") and e.name != "__init__.py" and e.is_file())
+                           or (e.is_dir() and os.path.isfile(os.path.join(e.path, "__init__.py"))))
 
     def __getattr__(name):
         if name in exports:

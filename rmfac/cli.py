@@ -208,9 +208,10 @@ class keeping_checkpoint:
         return self
 
     def __exit__(self, kind, exc, tb):
-        if kind is not None and issubclass(kind, KeyboardInterrupt) and os.path.isdir(self.path):
-            print(f"{self.what}: the completed chunks are saved in {self.path}; the same command with --resume "
-                  f"continues", file=sys.stderr)
+        if kind is not None and issubclass(kind, KeyboardInterrupt) and os.path.isdir(self.path) and exc is not None:
+            # said on the one line of the interruption (main)
+            exc.rmfac_note = (f"{self.what}: the completed chunks are saved in {self.path}; the same command "
+                              "with --resume continues")
         return False
 
 
@@ -422,7 +423,8 @@ def main(argv=None):
         return status
     except KeyboardInterrupt as e:
         # the writers leave no partial output (rmfac.files); 128 + signal number, as a shell reports it
-        print("rmfac: interrupted", file=sys.stderr)
+        note = getattr(e, "rmfac_note", None)
+        print("rmfac: interrupted" + (f" ({note})" if note else ""), file=sys.stderr)
         return getattr(e, "status", 130)
     except OSError as e:
         # a failure of the system after the work (disk full, a folder removed meanwhile): one line, status 1;

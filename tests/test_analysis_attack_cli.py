@@ -238,10 +238,10 @@ def test_interrupt_leaves_nothing(tmp_path, capsys, monkeypatch):
     assert main(["attack", f, "--out", str(out), "--fdi-bound", "0.2", "--evaluations", "8", "--optimizer", "random",
                  "--schemes", "resilient", "--no-baseline"]) == 130
     err = capsys.readouterr().err.strip().splitlines()
-    assert err[-1] == "rmfac: interrupted"
-    # the searched populations are kept for --resume (and said so), nothing else is left
-    assert err[-2].startswith(f"attack: the completed chunks are saved in {out}.checkpoint; the same command with "
-                              f"--resume continues")
+    # one line; the searched populations are kept for --resume (and said so on it), nothing else is left
+    assert err[-1] == (f"rmfac: interrupted (attack: the completed chunks are saved in {out}.checkpoint; the same "
+                       "command with --resume continues)")
+    assert not any("completed chunks" in line for line in err[:-1])
     assert sorted(os.listdir(tmp_path)) == ["a.checkpoint", "sc.toml"]
     monkeypatch.undo()
     assert main(["attack", f, "--out", str(out), "--fdi-bound", "0.2", "--evaluations", "8", "--optimizer", "random",

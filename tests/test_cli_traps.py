@@ -21,7 +21,7 @@ LF = os.path.join(HERE, "..", "examples", "scenarios", "leader_follower.toml")
 
 def _rmfac():
     exe = shutil.which("rmfac")
-    return [exe] if exe else [sys.executable, "-m", "rmfac.cli"]
+    return [exe] if exe else [sys.executable, "-c", "import sys, rmfac.console; sys.exit(rmfac.console.run())"]
 
 
 def test_simulate_defaults_to_the_batched_engine(tmp_path, capsys):
@@ -120,6 +120,29 @@ def _start(args, cwd, marker="simulate"):
 
     threading.Thread(target=read, daemon=True).start()
     return proc, lines, seen
+
+
+@pytest.mark.parametrize("delay", [0.03, 0.06, 0.09, 0.12, 0.2])
+def test_ctrl_c_while_the_command_starts_is_one_line_too(tmp_path, delay):
+    """SIGINT while python and rmfac are still importing (the audit saw a traceback up to ~0.12 s):
+    no traceback from rmfac's code (Python's own start-up, before any rmfac module runs, can still be
+    interrupted so), status 130, nothing written."""
+    out = tmp_path / "r.npz"
+    proc = subprocess.Popen(_rmfac() + ["simulate", LF, "--steps", "50", "--out", str(out)], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    if proc.returncode == 0:             # a fast machine finished first: nothing to judge
+        return
+    assert not out.exists()
+    if "Traceback" in err:               # only python's own start-up (site) may still be interrupted so
+        assert os.path.dirname(rmfac.__file__) not in err, err
+        return
+    assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
+    if proc.returncode == 130:
+        assert err.strip().splitlines()[-1] == "rmfac: interrupted", err
+    assert not out.exists()
 
 
 @pytest.mark.slow

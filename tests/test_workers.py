@@ -100,7 +100,8 @@ def test_sweep_with_workers_stops_cleanly(tmp_path, sig, status):
     rc = proc.wait(60)               # how fast: benchmarks/bench_interrupt.py (no timed assertions here)
     text = "".join(lines)
     assert rc == status, text
-    assert "Traceback" not in text and text.strip().splitlines()[-1].strip().endswith("rmfac: interrupted")
+    assert "Traceback" not in text and text.strip().splitlines()[-1].strip().startswith("rmfac: interrupted")
+    assert sum("rmfac: interrupted" in line or "chunks are saved" in line for line in text.splitlines()) == 1
     assert _wait_gone(workers, 30) == []
     assert not [f for f in os.listdir(tmp_path) if f.endswith((".csv", ".json"))]
 
