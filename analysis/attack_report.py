@@ -44,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rmfac.files import write_folder
+from rmfac.plotting import DOS_COLOR, SCHEME_STYLE, agent_color, legend, mark_time, set_scale
 
 from .attack import (
     SCHEMES,
@@ -90,6 +91,35 @@ def _quiet(fn, *args, **kwargs):
 
 # ============================================================================ budget in words
 
+def _ranges(indices, shift=0):
+    """Sorted indices (+ ``shift``) as runs: [0, 1, 2, 4] -> "0-2, 4"."""
+    v = sorted(int(i) + shift for i in indices)
+    runs = []
+    for i in v:
+        if runs and i == runs[-1][1] + 1:
+            runs[-1][1] = i
+        else:
+            runs.append([i, i])
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+
+
+def _indices_text(v, what="agents", bare=False):
+    """0-based indices (of the scenario file) for the text: numbered from 1, the file's indices beside.
+
+    >>> _indices_text([0, 1, 2, 3, 4, 5]), _indices_text([2], "components"), _indices_text("all")
+    ('agents 1-6 (file indices 0-5)', 'component 3 (file index 2)', 'all agents')
+    >>> _indices_text([0, 3], bare=True), _indices_text([], bare=True)
+    ('1, 4 (file indices 0, 3)', 'none')
+    """
+    if isinstance(v, str) and v == "all":
+        return f"all {what}"
+    v = list(v)
+    if not v:
+        return "none" if bare else f"no {what}"
+    head = "" if bare else f"{what if len(v) > 1 else what.removesuffix('s')} "
+    return f"{head}{_ranges(v, 1)} (file {'index' if len(v) == 1 else 'indices'} {_ranges(v)})"
+
+
 def describe_budget(budget: AttackBudget) -> list:
     """The budget in words, one string per part.
 
@@ -105,14 +135,18 @@ def describe_budget(budget: AttackBudget) -> list:
     --------
     >>> from analysis.attack import AttackBudget
     >>> describe_budget(AttackBudget(dos={"kappa": 1, "tau_d": 100, "xi0": 20, "t_a": 10}, fdi_amplitude=0.5))
-    ['DoS on agents all, components all: onsets n(k0, k) <= 1 + (k - k0)/100, jammed steps Xi(k0, k) <= 20 + \
-(k - k0)/10', 'FDI on agents all: |delta_c(k)| <= a = 0.5; no rate bound']
+    ['DoS on all agents, all components: onsets n(k0, k) <= 1 + (k - k0)/100, jammed steps Xi(k0, k) <= 20 + \
+(k - k0)/10', 'FDI on all agents: |delta_c(k)| <= a = 0.5; no rate bound']
+
+    Agents and components are numbered from 1 in the text; the 0-based indices of the scenario file
+    (and of :class:`~analysis.attack.AttackBudget`) follow in parentheses:
+
+    >>> describe_budget(AttackBudget(fdi_amplitude=0.5, fdi_agents=[0, 1, 2, 4]))
+    ['DoS: none (no channel may be jammed)', 'FDI on agents 1-3, 5 (file indices 0-2, 4): |delta_c(k)| <= a = 0.5; \
+no rate bound']
     """
     out = []
-
-    def idx(v):
-        return "all" if v == "all" else ", ".join(str(i) for i in v)
-
+    idx = _indices_text
     for g in budget.dos:
         parts = []
         if g.kappa is not None:
@@ -123,7 +157,7 @@ def describe_budget(budget: AttackBudget) -> list:
                          + ("" if math.isinf(g.t_a) else f" + (k - k0)/{_fmt(g.t_a)}"))
         if g.max_intervals is not None:
             parts.append(f"at most {g.max_intervals} jammed intervals")
-        out.append(f"DoS on agents {idx(g.agents)}, components {idx(g.components)}: "
+        out.append(f"DoS on {idx(g.agents, 'agents')}, {idx(g.components, 'components')}: "
                    + (", ".join(parts) if parts else "no bound (any jamming)"))
     if not budget.dos:
         out.append("DoS: none (no channel may be jammed)")
@@ -132,7 +166,7 @@ def describe_budget(budget: AttackBudget) -> list:
     if (max(amp) if isinstance(amp, tuple) else amp) > 0:
         rate = "no rate bound" if budget.fdi_rate is None else \
             f"|delta_c(k) - delta_c(k-1)| <= r = {vec(budget.fdi_rate)}"
-        out.append(f"FDI on agents {idx(budget.fdi_agents)}: |delta_c(k)| <= a = {vec(amp)}; {rate}")
+        out.append(f"FDI on {idx(budget.fdi_agents, 'agents')}: |delta_c(k)| <= a = {vec(amp)}; {rate}")
     else:
         out.append("FDI: none (a = 0)")
     return out
@@ -155,7 +189,7 @@ def _check_words(check, budget, n_agents, n):
     if res["rate"] is not None:
         line += (f", max |delta_c(k) - delta_c(k-1)| = [{', '.join(_fmt(x) for x in check['max_rate'])}] "
                  f"(bound [{', '.join(_fmt(x) for x in res['rate'])}])")
-    line += f", agents touched: {check.get('agents_touched', [])}"
+    line += f", agents touched: {_indices_text(check.get('agents_touched', []), 'agents', bare=True)}"
     out.append(line)
     out.append(f"within the budget (recomputed from the replayed arrays): {'yes' if check.get('ok') else 'NO'}")
     return out
@@ -556,102 +590,142 @@ def answer(study: AttackStudy) -> str:
 
 
 # ============================================================================ figures
+#
+# The figures follow the conventions of rmfac.plotting: agents 1..N and components 1..n, the DoS
+# intervals shaded on every time plot (mark_time), the legend to the right of the axes (legend), a log
+# axis where the values span decades (set_scale), one colour and line style per scheme (SCHEME_STYLE).
+# Each ``*_figure(study)`` returns the matplotlib Figure; ``_*_figure(path, study)`` writes it.
 
-def _jammed_any(h):
-    """Steps with some channel jammed."""
-    return np.any(np.asarray(h).reshape(h.shape[0], -1) == 0, axis=1)
-
-
-def _shade(ax, mask, **kw):
-    from .report_figures import _runs
-
-    first = True
-    for a, b in _runs(mask):
-        ax.axvspan(a, b, lw=0, label=kw.pop("label", None) if first else None, **kw)
-        first = False
+#: the marker of each optimiser in convergence.png (the scheme is the colour and line style)
+OPTIMIZER_MARKER = {"cmaes": dict(marker="o", mfc=None), "random": dict(marker="s", mfc="white")}
+#: the marker of each scheme in robustness.png (besides its colour and line style; largest drawn first)
+SCHEME_MARKER = {"resilient": dict(marker="o", ms=9), "dos-compensation": dict(marker="s", ms=6.5),
+                 "mfac": dict(marker="D", ms=4.5)}
+_OPTIMIZER_NAME = {"cmaes": "CMA-ES", "random": "random search"}
+#: robustness.png gets a log axis when its values span more than this many decades
+ROBUSTNESS_DECADES = 2
 
 
 def _tail_start(T):
     return min(T - 1, int(np.floor(T * 0.8)))
 
 
-def _schedule_figure(path, study):
+def _scheme_order(names):
+    order = list(SCHEME_STYLE)
+    return sorted(names, key=lambda s: order.index(s) if s in order else len(order))
+
+
+def _style(scheme, j=0):
+    """The line style of ``scheme`` (SCHEME_STYLE; an unknown scheme gets a colour of its own)."""
+    st = dict(SCHEME_STYLE.get(scheme, dict(color=f"C{3 + j}", ls="-.", lw=1.4, zorder=2.4)))
+    st.pop("label", None)
+    return st
+
+
+def _time_axes_finish(ax, run, T):
+    """DoS bands (and a divergence) of ``run``, grid and the legend outside, on a time plot."""
+    mark_time(ax, run)
+    ax.grid(alpha=0.3)
+    ax.set_axisbelow(True)
+    ax.set_xlim(0, T)
+    legend(ax)
+
+
+def schedule_figure(study):
+    """attack_schedule.png: the DoS flags per channel (agent i, component c; 1-based) and the FDI
+    signals delta_i,c(k) of the worst attack (replayed), DoS shaded on the FDI panels."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
     run = study.worst_run
     h = np.asarray(run.arrays["dos"], float)
     d = np.asarray(run.arrays["delta"], float)
     T, N, n = h.shape
     amp = study.budget.resolved(N, n)["amplitude"]
-    fig = _figure(9.0, 2.4 * (1 + n))
+    fig = _figure(9.0, 0.9 + 2.3 * (1 + n))
     ax = fig.subplots(1 + n, 1, sharex=True, squeeze=False)[:, 0]
-    jam = 1.0 - h.reshape(T, -1)
-    ax[0].imshow(jam.T, aspect="auto", interpolation="nearest", cmap="Reds", vmin=0, vmax=1,
-                 extent=(0, T, N * n - 0.5, -0.5))
-    ax[0].set_yticks(range(N * n), [f"{i},{c}" for i in range(N) for c in range(n)], fontsize=6)
-    ax[0].set_ylabel("channel (agent, comp.)\nred = jammed")
-    n_jam = int(np.sum(jam > 0.5))
+    jam = (h == 0).reshape(T, N * n).astype(float)
+    ax[0].imshow(jam.T, aspect="auto", interpolation="nearest", cmap=ListedColormap(["white", DOS_COLOR]),
+                 vmin=0, vmax=1, extent=(0, T, N * n, 0))
+    step = max(1, int(np.ceil(N * n / 24)))
+    chans = [(i, c) for i in range(N) for c in range(n)][::step]
+    ax[0].set_yticks([i * n + c + 0.5 for i, c in chans], [f"{i + 1},{c + 1}" for i, c in chans], fontsize=6)
+    for i in range(1, N):
+        ax[0].axhline(i * n, color="0.6", lw=0.5)
+    ax[0].set_ylabel("channel i,c\n(agent, component)")
+    n_jam = int(jam.sum())
     ax[0].set_title(f"DoS flags of the worst attack: {n_jam} jammed channel-steps", fontsize=9)
+    legend(ax[0], [Patch(facecolor=DOS_COLOR, label="jammed (h = 0)"),
+                   Patch(facecolor="white", edgecolor="0.6", label="received (h = 1)")])
     k = np.arange(T)
     for c in range(n):
+        a = ax[1 + c]
         for i in range(N):
-            ax[1 + c].plot(k, d[:, i, c], lw=1, drawstyle="steps-post", label=f"agent {i}")
+            a.plot(k, d[:, i, c], lw=1, drawstyle="steps-post", color=agent_color(i, N), label=f"agent {i + 1}")
         if amp[c] > 0:
-            ax[1 + c].axhline(amp[c], color="k", ls=":", lw=1, label="bound +-a")
-            ax[1 + c].axhline(-amp[c], color="k", ls=":", lw=1)
-        ax[1 + c].set_ylabel(f"delta_i[{c}](k)")
-        ax[1 + c].grid(alpha=0.3)
-    ax[1].legend(ncol=min(N + 1, 7), fontsize=7, loc="upper right")
+            a.axhline(amp[c], color="k", ls=":", lw=1, label="bound +-a")
+            a.axhline(-amp[c], color="k", ls=":", lw=1)
+        a.set_ylabel(f"injected FDI\ndelta_i,{c + 1}(k)")
+        _time_axes_finish(a, run, T)
     ax[1].set_title("FDI signals delta_i(k) of the worst attack (replayed)", fontsize=9)
     ax[-1].set_xlabel("step k")
-    fig.savefig(path)
+    return fig
 
 
-def _xi_figure(path, study):
-    runs = (("the scenario's own attack", study.own_run, study.main.comparisons.get("own_value")),
+def _runs_of(study):
+    return (("the scenario's own attack", study.own_run, study.main.comparisons.get("own_value")),
             ("the worst attack found", study.worst_run, study.main.best_value))
-    fig = _figure(10.0, 4.2)
-    ax = fig.subplots(1, 2, sharey=True, squeeze=False)[0]
+
+
+def xi_figure(study):
+    """trajectories_xi.png: true ||xi_i(k)|| per agent under the scenario's own attack (top) and the
+    worst attack found (bottom), on one y axis (log when the values span decades)."""
+    runs = _runs_of(study)
+    fig = _figure(9.0, 6.4)
+    ax = fig.subplots(2, 1, sharex=True, sharey=True, squeeze=False)[:, 0]
+    values = []
     for a, (name, run, value) in zip(ax, runs):
         xi = np.linalg.norm(np.asarray(run.arrays["xi"], float), axis=-1)
         T, N = xi.shape
-        _shade(a, _jammed_any(run.arrays["dos"]), color="tab:red", alpha=0.12, label="some channel jammed")
+        values.append(xi)
         if study.objective.startswith("tail_"):
-            a.axvspan(_tail_start(T), T, color="0.5", alpha=0.12, lw=0, label="tail (objective window)")
+            a.axvspan(_tail_start(T), T, color="0.5", alpha=0.12, lw=0, zorder=0, label="tail (objective window)")
         for i in range(N):
-            v = xi[:, i].copy()
-            v[~(v > 0)] = np.nan
-            a.plot(np.arange(T), v, lw=1, label=f"agent {i}")
-        a.set_yscale("log")
+            a.plot(np.arange(T), xi[:, i], lw=1, color=agent_color(i, N), label=f"agent {i + 1}")
         a.set_title(f"{name}: {_label(study.objective)} = {_val(value)}", fontsize=9)
-        a.set_xlabel("step k")
-        a.grid(alpha=0.3, which="both")
-    ax[0].set_ylabel("||xi_i(k)|| (true)")
-    ax[1].legend(fontsize=7, loc="best")
-    fig.suptitle(f"{study.scheme}: true neighborhood errors, own attack vs worst attack", fontsize=10)
-    fig.savefig(path)
+        a.set_ylabel("||xi_i(k)|| (true)")
+        _time_axes_finish(a, run, T)
+    set_scale(ax[0], *values)
+    ax[0].grid(alpha=0.3, which="both")
+    ax[1].grid(alpha=0.3, which="both")
+    ax[-1].set_xlabel("step k")
+    fig.suptitle(f"{study.scheme}: true neighbourhood errors, own attack vs worst attack", fontsize=10)
+    return fig
 
 
-def _y_figure(path, study):
-    runs = (("own attack", study.own_run), ("worst attack", study.worst_run))
-    y0 = study.own_run.arrays["y"]
-    n = y0.shape[-1]
-    fig = _figure(10.0, 2.6 * n + 0.6)
-    ax = fig.subplots(n, 2, sharex=True, sharey="row", squeeze=False)
+def y_figure(study):
+    """trajectories_y.png: the outputs y_i,c(k) (and the leader) under the scenario's own attack (top
+    rows) and the worst attack (bottom rows), each panel on its own y axis."""
+    runs = (("the scenario's own attack", study.own_run), ("the worst attack found", study.worst_run))
+    n = study.own_run.arrays["y"].shape[-1]
+    fig = _figure(9.0, 0.9 + 2.1 * 2 * n)
+    ax = fig.subplots(2 * n, 1, sharex=True, squeeze=False)[:, 0]
     for j, (name, run) in enumerate(runs):
         y = np.asarray(run.arrays["y"], float)
         N = y.shape[1]
         for c in range(n):
-            a = ax[c, j]
+            a = ax[j * n + c]
             for i in range(N):
-                a.plot(np.arange(y.shape[0]), y[:, i, c], lw=1, label=f"agent {i}")
+                a.plot(np.arange(y.shape[0]), y[:, i, c], lw=1, color=agent_color(i, N), label=f"agent {i + 1}")
             if "y0" in run.arrays:
-                a.plot(np.arange(run.arrays["y0"].shape[0]), run.arrays["y0"][:, c], "k--", lw=1.3, label="leader")
-            a.set_ylabel(f"y_i[{c}]")
-            a.grid(alpha=0.3)
+                y0 = np.asarray(run.arrays["y0"], float)
+                a.plot(np.arange(y0.shape[0]), y0[:, c], "k--", lw=1.3, label=f"leader y0,{c + 1}")
+            a.set_ylabel(f"output y_i,{c + 1}")
             if c == 0:
-                a.set_title(f"outputs under the {name}", fontsize=9)
-        ax[-1, j].set_xlabel("step k")
-    ax[0, 1].legend(ncol=4, fontsize=7, loc="best")
-    fig.savefig(path)
+                a.set_title(f"outputs under {name}", fontsize=9)
+            _time_axes_finish(a, run, run.steps)
+    ax[-1].set_xlabel("step k")
+    return fig
 
 
 def _finite(v):
@@ -660,53 +734,81 @@ def _finite(v):
     return v
 
 
-def _convergence_figure(path, study):
-    fig = _figure(8.0, 4.5)
+def convergence_figure(study):
+    """convergence.png: best value so far vs evaluations, one curve per (scheme, optimiser): the scheme
+    by its colour and line style (SCHEME_STYLE), the optimiser by its marker (OPTIMIZER_MARKER)."""
+    fig = _figure(9.0, 4.8)
     a = fig.add_subplot()
-    for j, (opt, hist) in enumerate(study.main.history.items()):
-        e = np.array([x for x, _ in hist], float)
-        v = np.array([y for _, y in hist], float)
-        a.plot(e, _finite(v), drawstyle="steps-post", lw=2, color=f"C{j}", marker=".", ms=3,
-               label=f"{opt} ({study.scheme})")
-    for j, (s, r) in enumerate((s, r) for s, r in study.schemes.items() if s != study.scheme):
-        for opt, hist in r.history.items():
+    values = []
+    for j, s in enumerate(_scheme_order(study.schemes)):
+        for opt, hist in study.schemes[s].history.items():
             e = np.array([x for x, _ in hist], float)
-            v = np.array([y for _, y in hist], float)
-            a.plot(e, _finite(v), drawstyle="steps-post", lw=1, ls="--", color=f"C{j + 2}", label=f"{opt} ({s})")
+            v = _finite([y for _, y in hist])
+            values.append(v)
+            mk = dict(OPTIMIZER_MARKER.get(opt, dict(marker="^", mfc=None)))
+            if mk["mfc"] is None:
+                mk.pop("mfc")
+            a.plot(e, v, drawstyle="steps-post", ms=5, markevery=max(1, len(e) // 15), **mk, **_style(s, j),
+                   label=f"{s}{' (scenario)' if s == study.scheme else ''}, {_OPTIMIZER_NAME.get(opt, opt)}")
     own = study.main.comparisons.get("own_value")
     if own is not None and math.isfinite(own):
-        a.axhline(own, color="0.3", ls=":", lw=1.5, label=f"scenario's own attack ({study.scheme})")
+        a.axhline(own, color="0.3", ls=(0, (8, 3)), lw=1.3, zorder=1.5,
+                  label=f"scenario's own attack ({study.scheme})")
+        values.append([own])
     if study.baseline is not None and math.isfinite(study.baseline.best_value):
-        a.axhline(study.baseline.best_value, color="tab:purple", ls="-.", lw=1.2, label="constant-bias baseline")
-    ys = [y for _, h in study.main.history.items() for _, y in h]
-    if ys and all(y > 0 for y in ys if math.isfinite(y)) and (own is None or own > 0):
-        a.set_yscale("log")
+        a.axhline(study.baseline.best_value, color="tab:purple", ls="-.", lw=1.2, zorder=1.5,
+                  label=f"constant-bias baseline ({study.scheme})")
+        values.append([study.baseline.best_value])
+    set_scale(a, *values)
     a.set_xlabel("evaluations")
-    a.set_ylabel(f"best {_label(study.objective)} so far")
-    a.set_title("search convergence (best so far vs evaluations)", fontsize=10)
+    a.set_ylabel(f"best {_label(study.objective)}\nso far")
+    a.set_title("search convergence (best so far vs evaluations): colour and line style = scheme, "
+                "marker = optimiser", fontsize=9)
     a.grid(alpha=0.3, which="both")
-    a.legend(fontsize=7, loc="best")
-    fig.savefig(path)
+    a.set_axisbelow(True)
+    legend(a)
+    return fig
 
 
-def _robustness_figure(path, study):
+def robustness_figure(study):
+    """robustness.png: the worst value found vs the budget size, one curve per scheme (SCHEME_STYLE and
+    SCHEME_MARKER); a log axis when the values span more than ROBUSTNESS_DECADES decades."""
     rc = study.robustness
-    fig = _figure(7.0, 4.5)
+    fig = _figure(9.0, 4.8)
     a = fig.add_subplot()
     x = np.asarray(rc.sizes, float)
-    for j, (s, v) in enumerate(rc.values.items()):
-        v = np.asarray(v, float)
-        a.plot(x, _finite(v), marker="o", color=f"C{j}", label=s)
+    values = []
+    for j, s in enumerate(_scheme_order(rc.values)):
+        v = np.asarray(rc.values[s], float)
+        values.append(v)
+        mk = SCHEME_MARKER.get(s, dict(marker="v", ms=5))
+        a.plot(x, _finite(v), mfc="none" if s != "resilient" else None, mew=1.4, **mk, **_style(s, j), label=s)
         inf = np.isinf(v)
         if inf.any():
-            a.plot(x[inf], np.ones(inf.sum()), ls="none", marker="^", ms=9, color=f"C{j}", clip_on=False,
-                   transform=a.get_xaxis_transform(), label=f"{s}: diverged")
+            a.plot(x[inf], np.ones(inf.sum()), ls="none", marker="^", ms=9, color=_style(s, j)["color"],
+                   clip_on=False, transform=a.get_xaxis_transform(), label=f"{s}: diverged")
+    set_scale(a, *values, decades=ROBUSTNESS_DECADES)
     a.set_xlabel(VARY.get(rc.vary, rc.vary))
-    a.set_ylabel(f"worst {_label(study.objective)} found")
+    a.set_ylabel(f"worst {_label(study.objective)}\nfound")
     a.set_title("robustness: worst value vs budget size", fontsize=10)
-    a.grid(alpha=0.3)
-    a.legend(fontsize=8)
-    fig.savefig(path)
+    a.grid(alpha=0.3, which="both")
+    a.set_axisbelow(True)
+    legend(a)
+    return fig
+
+
+def _save(draw):
+    def write(path, study):
+        draw(study).savefig(path)
+    write.__doc__ = f"Write :func:`{draw.__name__}` of ``study`` to ``path``."
+    return write
+
+
+_schedule_figure = _save(schedule_figure)
+_xi_figure = _save(xi_figure)
+_y_figure = _save(y_figure)
+_convergence_figure = _save(convergence_figure)
+_robustness_figure = _save(robustness_figure)
 
 
 # ============================================================================ the document
@@ -755,21 +857,25 @@ def _blocks(study, folder, figs):
     blocks.append(("p", "Replay: rmfac simulate worst.toml --out R.npz (the scenario file with the worst attack: "
                         "DoS as jammed intervals, FDI as piecewise-constant biases)."))
     fig("attack_schedule.png", _schedule_figure,
-        "The worst attack: DoS flags per channel over k (red = jammed) and the FDI signals delta_i(k) per "
-        "component, from the replayed run; dotted: the FDI bound +-a.")
+        "The worst attack: DoS flags per channel i,c (agent i = 1..N, component c = 1..n) over k (red = jammed) "
+        "and the FDI signals delta_i,c(k) per component, from the replayed run (red band: DoS active); dotted: "
+        "the FDI bound +-a.")
 
     blocks.append(("h", "Trajectories: the scenario's own attack against the worst attack"))
     fig("trajectories_xi.png", _xi_figure,
-        "True ||xi_i(k)|| per agent (log scale) under the scenario's own attack (left) and the worst attack "
-        "found (right); red: steps with some channel jammed; grey: the tail window of the objective.")
+        "True ||xi_i(k)|| per agent (agents 1..N; log scale when the values span decades) under the scenario's "
+        "own attack (top) and the worst attack found (bottom), on one y axis; red band: DoS active; grey: the "
+        "tail window of the objective.")
     fig("trajectories_y.png", _y_figure,
-        "Outputs y_i(k) per component under the scenario's own attack (left) and the worst attack (right), with "
-        "the leader (dashed) when there is one.")
+        "Outputs y_i,c(k) per component c under the scenario's own attack (top rows) and the worst attack "
+        "(bottom rows), each panel on its own y axis, with the leader (dashed) when there is one; red band: "
+        "DoS active.")
 
     blocks.append(("h", "Search convergence"))
     fig("convergence.png", _convergence_figure,
-        "Best value so far versus evaluations, one line per optimiser (thick: the scenario's scheme; dashed: "
-        "the other schemes); dotted: the scenario's own attack; dash-dot: the constant-bias baseline.")
+        "Best value so far versus evaluations, one line per scheme and optimiser: the scheme by its colour and "
+        "line style, the optimiser by its marker (filled circle: CMA-ES, open square: random search); "
+        "grey long dashes: the scenario's own attack; purple dash-dot: the constant-bias baseline.")
     runs = []
     for s, r in study.schemes.items():
         for opt, info in r.settings.get("runs", {}).items():
@@ -785,8 +891,8 @@ def _blocks(study, folder, figs):
         rc = study.robustness
         blocks.append(("h", "Robustness curve"))
         fig("robustness.png", _robustness_figure,
-            f"The worst value found versus the budget size ({VARY.get(rc.vary, rc.vary)}), one line per scheme; "
-            f"^ at the top: the run diverged.")
+            f"The worst value found versus the budget size ({VARY.get(rc.vary, rc.vary)}), one line per scheme "
+            f"(its colour, line style and marker); ^ at the top: the run diverged.")
         names = list(rc.values)
         blocks.append(("table", ["size"] + names,
                        [[_fmt(sz)] + [_val(rc.values[s][j]) for s in names] for j, sz in enumerate(rc.sizes)]))

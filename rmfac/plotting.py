@@ -87,18 +87,20 @@ def _positive(values):
     return v[np.isfinite(v) & (v > 0)]
 
 
-def choose_scale(*values):
-    """"log" if the positive finite values span more than ``DECADES`` decades, else "linear"."""
+def choose_scale(*values, decades=DECADES):
+    """"log" if the positive finite values span more than ``decades`` decades (default
+    ``DECADES``), else "linear"."""
     v = _positive(values)
-    return "log" if v.size and v.max() > v.min() * 10.0 ** DECADES else "linear"
+    return "log" if v.size and v.max() > v.min() * 10.0 ** decades else "linear"
 
 
-def set_scale(ax, *values):
+def set_scale(ax, *values, decades=DECADES):
     """Give ``ax`` the y scale :func:`choose_scale` picks for the non-negative ``values`` plotted
-    there; a log axis gets decade ticks (10^k labels) and at most ``MAX_DECADES`` decades."""
+    there (log beyond ``decades`` decades, default ``DECADES``); a log axis gets decade ticks
+    (10^k labels) and at most ``MAX_DECADES`` decades."""
     from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
 
-    if choose_scale(*values) == "linear":
+    if choose_scale(*values, decades=decades) == "linear":
         return
     v = _positive(values)
     ax.set_yscale("log", nonpositive="mask")
