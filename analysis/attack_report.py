@@ -598,6 +598,8 @@ def answer(study: AttackStudy) -> str:
 
 #: the marker of each optimiser in convergence.png (the scheme is the colour and line style)
 OPTIMIZER_MARKER = {"cmaes": dict(marker="o", mfc=None), "random": dict(marker="s", mfc="white")}
+#: random search is drawn thinner, on top of CMA-ES, so that coinciding curves of one scheme stay visible
+OPTIMIZER_WIDTH = {"cmaes": 1.0, "random": 0.45}
 #: the marker of each scheme in robustness.png (besides its colour and line style; largest drawn first)
 SCHEME_MARKER = {"resilient": dict(marker="o", ms=9), "dos-compensation": dict(marker="s", ms=6.5),
                  "mfac": dict(marker="D", ms=4.5)}
@@ -696,8 +698,6 @@ def xi_figure(study):
         a.set_ylabel("||xi_i(k)|| (true)")
         _time_axes_finish(a, run, T)
     set_scale(ax[0], *values)
-    ax[0].grid(alpha=0.3, which="both")
-    ax[1].grid(alpha=0.3, which="both")
     ax[-1].set_xlabel("step k")
     fig.suptitle(f"{study.scheme}: true neighbourhood errors, own attack vs worst attack", fontsize=10)
     return fig
@@ -748,7 +748,10 @@ def convergence_figure(study):
             mk = dict(OPTIMIZER_MARKER.get(opt, dict(marker="^", mfc=None)))
             if mk["mfc"] is None:
                 mk.pop("mfc")
-            a.plot(e, v, drawstyle="steps-post", ms=5, markevery=max(1, len(e) // 15), **mk, **_style(s, j),
+            st = _style(s, j)
+            st["lw"] *= OPTIMIZER_WIDTH.get(opt, 0.7)
+            st["zorder"] += 0.05 * (opt != "cmaes")
+            a.plot(e, v, drawstyle="steps-post", ms=5, markevery=max(1, len(e) // 15), **mk, **st,
                    label=f"{s}{' (scenario)' if s == study.scheme else ''}, {_OPTIMIZER_NAME.get(opt, opt)}")
     own = study.main.comparisons.get("own_value")
     if own is not None and math.isfinite(own):
@@ -763,8 +766,8 @@ def convergence_figure(study):
     a.set_xlabel("evaluations")
     a.set_ylabel(f"best {_label(study.objective)}\nso far")
     a.set_title("search convergence (best so far vs evaluations): colour and line style = scheme, "
-                "marker = optimiser", fontsize=9)
-    a.grid(alpha=0.3, which="both")
+                "marker and width = optimiser", fontsize=9)
+    a.grid(alpha=0.3)
     a.set_axisbelow(True)
     legend(a)
     return fig
@@ -791,7 +794,7 @@ def robustness_figure(study):
     a.set_xlabel(VARY.get(rc.vary, rc.vary))
     a.set_ylabel(f"worst {_label(study.objective)}\nfound")
     a.set_title("robustness: worst value vs budget size", fontsize=10)
-    a.grid(alpha=0.3, which="both")
+    a.grid(alpha=0.3)
     a.set_axisbelow(True)
     legend(a)
     return fig
@@ -874,7 +877,7 @@ def _blocks(study, folder, figs):
     blocks.append(("h", "Search convergence"))
     fig("convergence.png", _convergence_figure,
         "Best value so far versus evaluations, one line per scheme and optimiser: the scheme by its colour and "
-        "line style, the optimiser by its marker (filled circle: CMA-ES, open square: random search); "
+        "line style, the optimiser by its marker and width (filled circle: CMA-ES; open square and a thinner line on top: random search); "
         "grey long dashes: the scenario's own attack; purple dash-dot: the constant-bias baseline.")
     runs = []
     for s, r in study.schemes.items():
