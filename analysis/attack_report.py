@@ -596,6 +596,8 @@ def answer(study: AttackStudy) -> str:
 # axis where the values span decades (set_scale), one colour and line style per scheme (SCHEME_STYLE).
 # Each ``*_figure(study)`` returns the matplotlib Figure; ``_*_figure(path, study)`` writes it.
 
+#: attack_schedule.png labels every channel "i,c" up to this many channels, else every agent (at most 16)
+MAX_CHANNEL_TICKS = 24
 #: the marker of each optimiser in convergence.png (the scheme is the colour and line style)
 OPTIMIZER_MARKER = {"cmaes": dict(marker="o", mfc=None), "random": dict(marker="s", mfc="white")}
 #: random search is drawn thinner, on top of CMA-ES, so that coinciding curves of one scheme stay visible
@@ -649,12 +651,18 @@ def schedule_figure(study):
     jam = (h == 0).reshape(T, N * n).astype(float)
     ax[0].imshow(jam.T, aspect="auto", interpolation="nearest", cmap=ListedColormap(["white", DOS_COLOR]),
                  vmin=0, vmax=1, extent=(0, T, N * n, 0))
-    step = max(1, int(np.ceil(N * n / 24)))
-    chans = [(i, c) for i in range(N) for c in range(n)][::step]
-    ax[0].set_yticks([i * n + c + 0.5 for i, c in chans], [f"{i + 1},{c + 1}" for i, c in chans], fontsize=6)
+    if N * n <= MAX_CHANNEL_TICKS:          # one tick per channel "i,c"
+        ax[0].set_yticks([i * n + c + 0.5 for i in range(N) for c in range(n)],
+                         [f"{i + 1},{c + 1}" for i in range(N) for c in range(n)], fontsize=6)
+        ax[0].set_ylabel("channel i,c\n(agent, component)")
+    else:                                   # one tick per agent (at most 16), its n rows beside it
+        step = max(1, int(np.ceil(N / 16)))
+        ax[0].set_yticks([i * n + n / 2 for i in range(0, N, step)], [f"agent {i + 1}" for i in range(0, N, step)],
+                         fontsize=6)
+        rows = "one row per agent" if n == 1 else f"rows: components\n1..{n} of each agent"
+        ax[0].set_ylabel(f"DoS flags\n({rows})")
     for i in range(1, N):
         ax[0].axhline(i * n, color="0.6", lw=0.5)
-    ax[0].set_ylabel("channel i,c\n(agent, component)")
     n_jam = int(jam.sum())
     ax[0].set_title(f"DoS flags of the worst attack: {n_jam} jammed channel-steps", fontsize=9)
     legend(ax[0], [Patch(facecolor=DOS_COLOR, label="jammed (h = 0)"),
@@ -877,8 +885,9 @@ def _blocks(study, folder, figs):
     blocks.append(("h", "Search convergence"))
     fig("convergence.png", _convergence_figure,
         "Best value so far versus evaluations, one line per scheme and optimiser: the scheme by its colour and "
-        "line style, the optimiser by its marker and width (filled circle: CMA-ES; open square and a thinner line on top: random search); "
-        "grey long dashes: the scenario's own attack; purple dash-dot: the constant-bias baseline.")
+        "line style, the optimiser by its marker and width (filled circle: CMA-ES; open square and a thinner line "
+        "on top: random search); grey long dashes: the scenario's own attack; purple dash-dot: the "
+        "constant-bias baseline.")
     runs = []
     for s, r in study.schemes.items():
         for opt, info in r.settings.get("runs", {}).items():
