@@ -2,6 +2,7 @@
 rmfac.plotting: agents 1..N and components 1..n, DoS shaded on every time plot, legends to the right
 of the axes, a log axis where the values span decades, one colour and line style per scheme."""
 import dataclasses
+import os
 import re
 
 import numpy as np
@@ -211,3 +212,19 @@ def test_describe_budget_numbers_agents_from_one():
     assert text[0].startswith("DoS on agents 1, 3 (file indices 0, 2), component 2 (file index 1): ")
     assert text[1].startswith("FDI on agent 1 (file index 0): ")
     assert attack_report.describe_budget(AttackBudget(fdi_amplitude=0.5))[1].startswith("FDI on all agents: ")
+
+
+def test_schedule_of_a_larger_network_labels_agents(study, tmp_path):
+    """Beyond MAX_CHANNEL_TICKS channels the DoS panel labels agents 1..N (not a thinned list of channels)."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    text = open(os.path.join(here, "..", "benchmarks", "large_network.toml")).read()
+    f = tmp_path / "n15.toml"
+    f.write_text(text.replace("agents = 10000", "agents = 15").replace("steps = 1500", "steps = 60")
+                 + '\n[[attack.dos]]\nintervals = [[10, 20]]\nagents = [0, 3]\n')
+    run = rmfac.simulate(rmfac.load_scenario(str(f)))
+    fig = attack_report.schedule_figure(dataclasses.replace(study, worst_run=run))
+    ticks = [t.get_text() for t in fig.axes[0].get_yticklabels()]
+    assert ticks == [f"agent {i}" for i in range(1, 16)]
+    for ax in _time_axes(fig):
+        assert _dos_bands(ax) == [(10, 20)]
+        assert [lab for lab in _labels(ax) if lab.startswith("agent")] == [f"agent {i}" for i in range(1, 16)]
