@@ -771,6 +771,11 @@ def convergence_figure(study):
                   label=f"constant-bias baseline ({study.scheme})")
         values.append([study.baseline.best_value])
     set_scale(a, *values)
+    v = np.concatenate([np.ravel(np.asarray(x, float)) for x in values]) if values else np.zeros(0)
+    v = v[np.isfinite(v)]
+    if a.get_yscale() == "linear" and v.size:   # the horizontal lines inside the axes, not on its edge
+        pad = 0.06 * (v.max() - v.min()) or 0.06 * abs(v.max()) or 1.0
+        a.set_ylim(v.min() - pad, v.max() + pad)
     a.set_xlabel("evaluations")
     a.set_ylabel(f"best {_label(study.objective)}\nso far")
     a.set_title("search convergence (best so far vs evaluations): colour and line style = scheme, "
