@@ -291,5 +291,8 @@ def test_html_renders_in_headless_chromium(run, tmp_path):
     assert np.mean(np.any(rgb < 245, axis=1)) > 0.05, "screenshot nearly blank"
     assert len(np.unique(rgb, axis=0)) > 50  # text, tables and the figures, not a flat page
     # the first figure (the attack schedule) is drawn: its red DoS band and coloured FDI lines are on the page
-    red = (rgb[:, 0] > 90) & (rgb[:, 1] < 30) & (rgb[:, 2] < 40)
+    # (the jammed cells are drawn in rmfac.plotting.DOS_COLOR, tab:red = (214, 39, 40); agent 4's thin curves
+    # have that colour too, so only pixels inside a solid red block (3 x 3 neighbourhood) count)
+    m = np.all(np.abs(rgb.astype(int) - [214, 39, 40]) < 25, axis=1).reshape(img.shape[:2])
+    red = m[1:-1, 1:-1] & m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
     assert red.sum() > 500, "no jammed (red) cells of the attack schedule on the page"
