@@ -92,6 +92,8 @@ def test_choose_scale():
     assert plotting.choose_scale([0.0, 1e-4, 0.5, np.nan]) == "log"          # 3.7 decades
     assert plotting.choose_scale([1.0], [1e-6]) == "log"                     # over several arrays
     assert plotting.choose_scale([np.inf, -5.0, 2.0]) == "linear"            # only positive finite values count
+    assert plotting.choose_scale([0.13, 72.0]) == "linear"                   # 2.7 decades: linear by default,
+    assert plotting.choose_scale([0.13, 72.0], decades=2) == "log"           # log beyond 2 decades
 
 
 # ------------------------------------------------------------------ the figures
