@@ -161,6 +161,10 @@ def check_out_file(out_arg, extensions=None, option="--out", size=None):
     return check_folder(os.path.dirname(out), option, out_arg, size)
 
 
+#: a new output folder with one of these endings is a file name given by mistake
+FILE_EXTENSIONS = (".npz", ".npy", ".csv", ".json", ".toml", ".png", ".pdf", ".svg", ".html", ".md", ".txt")
+
+
 def check_out_folder(out_arg, option="--out", size=None):
     """None if ``out_arg`` can be written as an output folder (a report, ``reproduce``), else the
     one-line error message. Checked before any work: an existing ``out_arg`` must be a writable
@@ -188,6 +192,8 @@ def check_out_folder(out_arg, option="--out", size=None):
     True
     >>> check_out_folder("/no/such/parent/rep")
     '--out /no/such/parent/rep: folder /no/such/parent does not exist'
+    >>> check_out_folder(os.path.join(d, "figs.png"))[-30:]
+    'got a file name ending in .png'
     """
     text = os.fspath(out_arg)
     out = os.path.abspath(text)
@@ -195,6 +201,9 @@ def check_out_folder(out_arg, option="--out", size=None):
         if not os.path.isdir(out):
             return f"{option} {text}: exists and is not a folder"
         return check_folder(out, option, text, size)
+    ext = os.path.splitext(out)[1]
+    if ext.lower() in FILE_EXTENSIONS:
+        return f"{option} {text}: expected a folder (the files are written into it), got a file name ending in {ext}"
     return check_folder(os.path.dirname(out), option, text, size)
 
 

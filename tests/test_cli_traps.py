@@ -250,3 +250,13 @@ def test_a_long_run_gets_a_status_line_and_a_short_one_none(capsys):
         time.sleep(0.01)
     time.sleep(0.3)
     assert capsys.readouterr().err == "still busy\n"
+
+
+@pytest.mark.parametrize("name", ["figs.png", "out.json", "r.CSV"])
+def test_a_file_name_for_an_output_folder_is_refused(tmp_path, capsys, name):
+    out = tmp_path / name
+    assert main(["reproduce", "--steps", "20", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"rmfac: error: --out {out}: expected a folder (the files are written into it), got a file name "
+                   f"ending in {os.path.splitext(name)[1]}")
+    assert os.listdir(tmp_path) == []
