@@ -9,7 +9,7 @@ An :class:`AttackBudget` bounds what the attacker may do:
 - FDI: |delta_c(k)| <= a_c (per component), optionally |delta_c(k) - delta_c(k-1)| <= r_c for
   k = 1..T-1, and only the agents ``fdi_agents``.
 
-:func:`worst_attack` searches it: a candidate is a vector x in the unit box (:class:`AttackSpace`:
+:func:`worst_attack` searches it: a candidate is a vector x in the unit box (:class:`analysis.attack.AttackSpace`:
 K jammed intervals (start, length) per DoS group; piecewise-constant FDI values per piece,
 attacked agent and component, with an FDI switch a few steps before every DoS onset plus free
 switch times), decoded into an :class:`Attack`, put onto the budget by :func:`repair` and
@@ -227,7 +227,7 @@ class DosBudget:
         Returns
         -------
         int
-            floor(Xi0 / (1 - 1/T_a)) (up to :data:`TOL`), at most ``steps``; ``steps``
+            floor(Xi0 / (1 - 1/T_a)) (up to :data:`analysis.attack.TOL`), at most ``steps``; ``steps``
             without a duration bound or with T_a <= 1.
 
         Examples
@@ -460,7 +460,7 @@ class AttackBudget:
             :func:`analysis.dos_assumptions`, the largest over the group's channels), ``intervals``
             (the most onsets of a channel) and ``ok``; ``jammed_outside`` (jammed steps on channels
             of no group); ``max_abs_delta`` and ``max_rate`` (per component); ``agents_touched``;
-            ``ok`` (everything within the budget, up to :data:`TOL`).
+            ``ok`` (everything within the budget, up to :data:`analysis.attack.TOL`).
 
         Examples
         --------
@@ -816,7 +816,7 @@ def _repair_dos_group_reference(ivs, steps, g):
 
 def _repair_fdi(values, r):
     """Zero the agents outside the budget, clip |v| to a, then limit the jumps between pieces to r
-    (forward pass); values already within the bounds (up to :data:`TOL`, as :meth:`AttackBudget.check`
+    (forward pass); values already within the bounds (up to :data:`analysis.attack.TOL`, as :meth:`AttackBudget.check`
     counts them) are left exactly as they are."""
     v = np.array(values, dtype=float)
     mask = np.zeros(v.shape[1], dtype=bool)
@@ -844,14 +844,14 @@ def repair(attack: Attack, budget: AttackBudget) -> Attack:
     schedule so far (the definitions of :func:`analysis.dos_assumptions`, computed on the
     interval lists) stay within the budget and the number of intervals within ``max_intervals``.
     FDI: agents outside ``fdi_agents`` are zeroed, values clipped to [-a_c, a_c], then the jumps
-    between consecutive pieces limited to r_c (forward pass). Every test allows :data:`TOL`, as
+    between consecutive pieces limited to r_c (forward pass). Every test allows :data:`analysis.attack.TOL`, as
     :meth:`AttackBudget.check` does. Intervals are taken inside [0, T).
 
     Parameters
     ----------
     attack : Attack
     budget : AttackBudget
-        Its DoS groups must be the attack's (as built by :class:`AttackSpace`).
+        Its DoS groups must be the attack's (as built by :class:`analysis.attack.AttackSpace`).
 
     Returns
     -------
@@ -1276,7 +1276,7 @@ class AttackResult:
     scenario : rmfac.Scenario
         The worst attack, replayable: FDI an FDISum of BiasFDI pieces, DoS DosBlock intervals.
     toml : str
-        The scenario as TOML text (:func:`to_toml`; :meth:`save` writes it).
+        The scenario as TOML text (:func:`analysis.attack.to_toml`; :meth:`save` writes it).
     budget_check : dict
         :meth:`AttackBudget.check` of the replayed run's ``dos`` and ``delta`` arrays, with
         ``replay_value`` (the objective of that run).
@@ -1463,7 +1463,7 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
         dask ``Client``): each population is split into ``tasks`` parts evaluated there. The
         result does not depend on it.
     intervals, pieces, breaks, lead
-        The parameterisation (:class:`AttackSpace`).
+        The parameterisation (:class:`analysis.attack.AttackSpace`).
     population : int, optional
         Candidates per generation (CMA-ES; default max(32, the cma default)) or per batch (random
         search; default 256).
@@ -1735,7 +1735,7 @@ def compare_schemes(scenario, budget, schemes=SCHEMES, **kwargs) -> dict:
     budget : AttackBudget
         The budget searched for every scheme.
     schemes : sequence of str
-        Names among :data:`SCHEMES` (default all three).
+        Names among :data:`analysis.attack.SCHEMES` (default all three).
     **kwargs
         Passed to :func:`worst_attack`.
 

@@ -269,7 +269,7 @@ def bound_estimate(result, tail=0.2) -> BoundEstimate:
     Returns
     -------
     BoundEstimate
-        ``.full`` and ``.tail_window`` (:class:`BoundTerms`), the measured tail sups, the
+        ``.full`` and ``.tail_window`` (``analysis.bounds.BoundTerms``), the measured tail sups, the
         ``within*`` flags, consistency residuals, ``.notes`` and ``.summary()``.
 
     Raises
@@ -283,7 +283,7 @@ def bound_estimate(result, tail=0.2) -> BoundEstimate:
     -----
     The recursions are exact consequences of the update rules, so with the measured sups the
     estimate is a valid bound for this run whenever both factors are < 1 (up to the decaying
-    transient |1 - l3|^k ||chit(0)||); :attr:`BoundEstimate.recursion_bound` adds that term.
+    transient |1 - l3|^k ||chit(0)||); ``BoundEstimate.recursion_bound`` adds that term.
 
     Examples
     --------

@@ -5,7 +5,7 @@ collects their verdicts in a :class:`Certificate`: a list of conditions (name,
 agent or None for global ones, holds, margin, worst step, detail), the
 figures behind them, and the notes where the computation and the paper's
 scalar argument disagree. ``Certificate.to_json()`` is the ``rmfac certify``
-file (schema ``rmfac.certificate/1``, documented in the README).
+file (schema ``rmfac.certificate/1``, documented in docs/certificates.rst).
 
 Examples
 --------

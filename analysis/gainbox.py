@@ -19,7 +19,7 @@ output components ``kron(P, I_n)`` certifies ``kron(R, I_n)`` the same way.
 
 :func:`observer_gain_box` bisects on the half-width h of the box
 ``nominal +- h`` (clipped to the allowed domain) and solves the LMIs with cvxpy
-and Clarabel.  Every certificate is re-checked by :meth:`GainBox.verify` with
+and Clarabel.  Every certificate is re-checked by ``GainBox.verify()`` with
 plain numpy (eigenvalues of P and of ``(1-c)^2 P - R^T P R`` at the vertices
 and at random interior points, spectral radius of R there) before its status
 is ``"verified"``.
@@ -380,7 +380,7 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
     this covers every gain of the box.  h is found by bisection (to ``tol``)
     between 0 and ``max_halfwidth``; a half-width is accepted only if its
     solution also passes a numpy check at the vertices, and the final
-    certificate goes through :meth:`GainBox.verify`.
+    certificate goes through ``GainBox.verify()``.
 
     Parameters
     ----------
@@ -398,10 +398,10 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
         Bisection tolerance on h.
     domain : {"paper"}, array_like of shape (8, 2), or None
         Allowed ranges (lower, upper] per gain: ``"paper"`` is Theorem 3's
-        (:data:`analysis.observer.PAPER_RANGES`), None means no restriction.
+        (``analysis.observer.PAPER_RANGES``), None means no restriction.
         The nominal must lie in it; the box is clipped to its closure.
     samples : int
-        Random interior points for :meth:`GainBox.verify`.
+        Random interior points for ``GainBox.verify()``.
     seed : int
         Seed of those points.
 

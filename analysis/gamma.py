@@ -530,7 +530,7 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
     Parameters
     ----------
     gammas : array_like (..., n, n) or GammaChecks
-        Matrices over any leading axes; non-finite ones are dropped. A :class:`GammaChecks` gives its
+        Matrices over any leading axes; non-finite ones are dropped. A ``analysis.gamma.GammaChecks`` gives its
         valid gammas.
     tol : float
         Bisection stops when the interval is shorter than this.

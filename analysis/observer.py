@@ -701,7 +701,7 @@ def best_gains(ranges=None, margin=1e-6, starts=6, seed=0, restarts=6, polish=Tr
     Parameters
     ----------
     ranges : array_like, shape (8, 2), optional
-        (lower, upper) per gain; default Theorem 3's ranges :data:`PAPER_RANGES`
+        (lower, upper) per gain; default Theorem 3's ranges ``analysis.observer.PAPER_RANGES``
         (l1, l2, l4, l5, l7, l8 in (0, 1], l3, l6 in (1, 2]).
     margin : float
         Distance kept from both ends of every range (so open lower ends are

@@ -21,7 +21,7 @@ Two planar gain regions, both derived exactly where the algebra allows it:
 
 Every region is a :class:`Region`: halfplanes ``A x <= b`` (x = the two gains; the last four rows are
 the box), ``status``, ``reason``, ``margin``, ``contains``, a Chebyshev centre from an LP,
-``vertices`` for plotting and :meth:`Region.verify`, which recomputes the actual matrices with numpy
+``vertices`` for plotting and ``Region.verify()``, which recomputes the actual matrices with numpy
 at every vertex and at random interior points (or, for an empty region, checks a Farkas certificate).
 
 Examples
@@ -609,7 +609,7 @@ def largest_margin(phi_hats, *, eta_bounds=(0.0, 1.0), mu_bounds=(1e-6, 1e3), me
 
     Each bisection step solves the feasibility LP "A(c) x <= b(c)" with cvxpy/Clarabel (c enters as a
     DPP parameter, so the problem is compiled once). The returned region is the one at the last
-    feasible c; it is re-verified with numpy (:meth:`Region.verify`) and the result is in
+    feasible c; it is re-verified with numpy (``Region.verify()``) and the result is in
     ``region.verification``.
 
     Parameters
@@ -761,7 +761,7 @@ def rho_lambda_region(du, margin=0.0, *, window=1, rho_bounds=(0.0, 1.0), lambda
     ----------
     du : array_like (K, m) or (T, N, m)
         Increments du(k) in time order (for (T, N, m) windows run along axis 0 for each agent).
-        :func:`analysis.ppjm.increments` gives them for a run.
+        ``analysis.ppjm.increments`` gives them for a run.
     margin : float in [0, 1)
     window : int >= 1
     rho_bounds, lambda_bounds : (low, high)

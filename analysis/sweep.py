@@ -131,7 +131,7 @@ def validate_grid(grid: dict) -> dict:
 
 
 class SweepResult:
-    """Rows (one dict per grid point, columns ``point``, the gains, then :data:`COLUMNS`) and settings."""
+    """Rows (one dict per grid point, columns ``point``, the gains, then :data:`analysis.sweep.COLUMNS`) and settings."""
 
     def __init__(self, rows, settings):
         self.rows = rows
@@ -218,7 +218,7 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
     Returns
     -------
     SweepResult
-        ``rows`` (one dict per grid point: ``point``, the gains, then :data:`COLUMNS`), ``settings``;
+        ``rows`` (one dict per grid point: ``point``, the gains, then :data:`analysis.sweep.COLUMNS`), ``settings``;
         ``save(csv_path)`` writes the CSV and the JSON beside it.
 
     Examples

@@ -45,7 +45,16 @@ root_doc = "index"
 exclude_patterns = ["_build"]
 pygments_style = "sphinx"
 
-nitpicky = False
+# Every cross-reference must resolve: a reference to an object that the docs do not describe is a
+# warning (an error in the -W build). There is no intersphinx (the site is built offline), so the
+# names of other projects have no target; they are the only exceptions.
+nitpicky = True
+nitpick_ignore_regex = [
+    # the standard library, NumPy, matplotlib, python-control, cvxpy and dask: no inventory offline
+    (r"py:.*", r"(numpy|np|matplotlib|control|cvxpy|dask|concurrent|tomllib|os|pathlib)(\..*)?"),
+    (r"py:.*", r"(ndarray|array_like|callable|optional|Figure|Axes|Path|PathLike|InputOutputSystem)"),
+    (r"py:exc", r"(ValueError|TypeError|KeyError|OSError|FileNotFoundError|RuntimeError|KeyboardInterrupt)"),
+]
 keep_warnings = False
 
 # ---------------------------------------------------------------- autodoc, numpydoc

@@ -41,9 +41,9 @@ model              delta_c(k) of an attacked agent
 - ``runner(steps, n_agents, n)``: a fresh stateful ``r(k, y) -> delta (N, n)``
   called once per step in order (:class:`FdiRunner`);
 - ``describe()``: a TOML-shaped dict (a list of dicts for a sum) that
-  :func:`fdi_from_toml` rebuilds into an equal FDI;
+  ``rmfac.attacks.fdi_from_toml`` rebuilds into an equal FDI;
 - ``compile(steps, n_agents, n)``: an :class:`FdiProgram` of plain arrays for
-  the compiled function :func:`fdi_program_delta` (None for callables).
+  the compiled function :func:`rmfac.attacks.fdi_program_delta` (None for callables).
 
 DoS models
 ----------
@@ -51,7 +51,7 @@ A :class:`DosSchedule` is the union of blocks (a step is jammed if any block
 jams it); :meth:`DosSchedule.flags` gives h_i(k) (1 received, 0 jammed).
 Blocks: :class:`DosBlock` (``intervals``), :class:`PeriodicDos`,
 :class:`RandomDos` and :class:`MarkovDos`, each for some ``agents`` and
-``components``. :func:`dos_from_toml` reads ``[[attack.dos]]`` blocks.
+``components``. ``rmfac.attacks.dos_from_toml`` reads ``[[attack.dos]]`` blocks.
 
 Examples
 --------
@@ -521,7 +521,7 @@ class FDI:
 
     @property
     def has_memory(self):
-        """Whether the model keeps a per-agent memory (then ``fdi(k, y)`` refuses; use :meth:`runner`).
+        """Whether the model keeps a per-agent memory (then ``fdi(k, y)`` refuses; use ``runner()``).
 
         Examples
         --------
@@ -645,7 +645,7 @@ class FDI:
         Raises
         ------
         TypeError
-            The model has memory (use :meth:`runner`).
+            The model has memory (use ``runner()``).
 
         Examples
         --------
@@ -771,7 +771,7 @@ class FDI:
         return {p: _plain(getattr(self, p)) for p in self._params if getattr(self, p) is not None}
 
     def describe(self):
-        """The entry as a TOML-shaped dict (:func:`fdi_from_toml` rebuilds it).
+        """The entry as a TOML-shaped dict (``rmfac.attacks.fdi_from_toml`` rebuilds it).
 
         Returns
         -------
@@ -798,7 +798,7 @@ class FDI:
         return d
 
     def compile(self, steps, n_agents, n):
-        """The FDI compiled to plain arrays for :func:`fdi_program_delta` (validates the sizes first).
+        """The FDI compiled to plain arrays for :func:`rmfac.attacks.fdi_program_delta` (validates the sizes first).
 
         Parameters
         ----------
@@ -1256,9 +1256,9 @@ class ReplayFDI(FDI):
     delta_i(k) = y_i(k0 + (k - w0) mod (k1 - k0)) - y_i(k).
 
     The model has memory (the recording, (k1 - k0) n numbers per agent):
-    use :meth:`runner` or the memory interface, not ``fdi(k, y)``. The
+    use ``runner()`` or the memory interface, not ``fdi(k, y)``. The
     window is the constructor's ``record`` and the attribute
-    :attr:`recording` (``record`` is the memory interface's method).
+    ``recording`` (``record`` is the memory interface's method).
 
     Parameters
     ----------
@@ -1480,7 +1480,7 @@ class FDISum(FDI):
     Parameters
     ----------
     entries : list
-        The entries: anything :func:`make_fdi` accepts (FDI models, "paper", callables, ...).
+        The entries: anything ``rmfac.attacks.make_fdi`` accepts (FDI models, "paper", callables, ...).
     agents, during, gain
         Not taken by a sum (they must keep their defaults "all", None and 1): give them to its entries.
     key : str, keyword-only
@@ -1645,7 +1645,7 @@ class FdiProgram(NamedTuple):
         The gain of each replay entry.
 
     The replay memory of one variant is an array (R, max(rep_len), N, n)
-    (:func:`fdi_memory`).
+    (``rmfac.attacks.fdi_memory``).
     """
 
     add: np.ndarray
@@ -1729,7 +1729,7 @@ def fdi_program_delta(prog, k, y, mem, phase_override, use_phase_override, out):
     y : ndarray (N, n)
         The true outputs.
     mem : ndarray (R, maxlen, N, n)
-        This variant's replay memory (:func:`fdi_memory`), updated in place.
+        This variant's replay memory (``rmfac.attacks.fdi_memory``), updated in place.
     phase_override : float
         With ``use_phase_override``, the phase of every paper entry.
     use_phase_override : bool
@@ -1797,7 +1797,7 @@ def make_fdi(spec) -> FDI:
 
     A list of callables and None only is today's per-agent
     :class:`FunctionFDI` (one callable per agent); any other list is an
-    :class:`FDISum` of its items (each through :func:`make_fdi`).
+    :class:`FDISum` of its items (each through ``rmfac.attacks.make_fdi``).
 
     >>> make_fdi([BiasFDI(1.0), "paper"]).describe()
     [{'model': 'bias', 'value': 1.0}, {'model': 'paper', 'period': 1500.0}]
@@ -1963,7 +1963,7 @@ class _Dos:
         return m
 
     def describe(self):
-        """The block as a ``[[attack.dos]]`` table (:func:`dos_from_toml` rebuilds it).
+        """The block as a ``[[attack.dos]]`` table (``rmfac.attacks.dos_from_toml`` rebuilds it).
 
         Returns
         -------
@@ -2403,7 +2403,7 @@ class DosSchedule:
         return DosSchedule(list(self.blocks) + list(other.blocks))
 
     def describe(self):
-        """The schedule as ``[[attack.dos]]`` tables (:func:`dos_from_toml` rebuilds it).
+        """The schedule as ``[[attack.dos]]`` tables (``rmfac.attacks.dos_from_toml`` rebuilds it).
 
         Returns
         -------

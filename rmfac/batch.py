@@ -431,7 +431,7 @@ class BatchResult:
     Attributes
     ----------
     metrics : dict of ndarray (B,)
-        See :data:`METRICS`; NaN where undefined (settling never reached, a
+        See :data:`rmfac.batch.METRICS`; NaN where undefined (settling never reached, a
         diverged variant's tail figures, ``diverged_at`` of a bounded run,
         the chi-tilde figures of the baselines).
     arrays : dict of ndarray or None
@@ -866,11 +866,11 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
         may also be (B, Ly + Lu).
     seeds : array of B ints, optional
         One seeded random aperiodic DoS schedule per variant
-        (:func:`~rmfac.attacks.random_dos` with ``dos_mean_on`` /
+        (:func:`~rmfac.random_dos` with ``dos_mean_on`` /
         ``dos_mean_off``, on every agent and component), replacing the
         scenario's DoS.
     metrics_only : bool
-        Keep no trajectories, only :data:`METRICS` (memory O(B x N)).
+        Keep no trajectories, only :data:`rmfac.batch.METRICS` (memory O(B x N)).
     chunk_size : int, optional
         Variants per compiled call (default: about ``rmfac.limits.CHUNK_AGENT_STEPS`` agent-steps, a
         fraction of a second, so that Ctrl-C and progress are never held up for long; at most 2048,

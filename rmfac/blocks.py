@@ -361,7 +361,7 @@ def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_ini
         +I in the Ly+1 block (output estimator).
     u_init : array_like (m,), optional
         u(-1); default 0. It is also the initial state (``X0``) the system
-        carries in its :attr:`x0` attribute.
+        carries in its ``x0`` attribute.
     matrix_norm : {"2", "fro"}
     name : str, optional
     guard : bool

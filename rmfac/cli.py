@@ -67,8 +67,9 @@ def _parser():
     p.add_argument("--version", action="version", version=f"rmfac {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     s = sub.add_parser("simulate", help="run one scenario file and write the result (.npz)",
-                       description="Run a scenario TOML file (README: scenario files) and write the result "
-                                   "file with the arrays of docs/results.rst and a JSON meta entry.")
+                       description="Run a scenario TOML file (the scenario-file reference: docs/scenario.rst in the "
+                                   "repository) and write the result file with the arrays of docs/results.rst "
+                                   "and a JSON meta entry.")
     s.add_argument("file", metavar="FILE.toml", help="scenario file")
     s.add_argument("--out", required=True, metavar="RESULT.npz", help="result file to write (.npz)")
     add_steps(s)

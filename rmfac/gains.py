@@ -96,6 +96,7 @@ _L_THEOREM = {1: (0.0, 1.0, True, False), 2: (0.0, 1.0, True, False), 3: (1.0, 2
               4: (0.0, 1.0, True, False), 5: (0.0, 1.0, True, False), 6: (1.0, 2.0, True, False),
               7: (0.0, 1.0, True, False), 8: (0.0, 1.0, True, False)}
 
+#: the registry: TOML name -> :class:`Gain` (field, default, the theorem's and the accepted interval)
 GAINS = dict([
     _row("eta", "eta", 0.1, (0.0, 1.0, True, False), _OPEN_POS, "control-law step (Hou: rho)"),
     _row("rho", "rho", 0.1, (0.0, 1.0, True, False), (0.0, 2.0, True, False), "estimator step (Hou: eta)"),
@@ -109,7 +110,9 @@ GAINS = dict([
 
 #: the scalar gains that are fields of rmfac.Controller (l1..l8 live in its vector ``l``)
 SCALAR = ("eta", "rho", "lambda", "mu", "eps1", "eps2")
+#: the observer gains l1..l8 (the entries of the list ``l``)
 OBSERVER = tuple(f"l{j}" for j in range(1, 9))
+#: every registry name, in the registry's order
 NAMES = tuple(GAINS)
 #: Controller attribute -> registry name (``lam`` -> ``lambda``)
 BY_FIELD = {g.field: g.name for g in GAINS.values()}
@@ -212,7 +215,7 @@ def warn_outside_theorem(values: dict, key: str = "controller", stacklevel: int 
     key : str
         The TOML table that the message names (default ``controller``).
     stacklevel : int
-        As for :func:`warnings.warn` (default 3: the caller's caller).
+        As for ``warnings.warn`` (default 3: the caller's caller).
 
     Returns
     -------

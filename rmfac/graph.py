@@ -10,7 +10,7 @@ Assumption 1 test cost O(N + E). The dense ``adjacency`` is built only when
 asked for. The generators :func:`ring_lattice`, :func:`random_digraph`,
 :func:`grid`, :func:`line` and :func:`star` build large networks directly in
 sparse form and remember how they were made (:attr:`Graph.generator`), so that a
-scenario file records them in a few keys (:func:`graph_from_dict`,
+scenario file records them in a few keys (``rmfac.graph.graph_from_dict``,
 :meth:`Graph.describe`).
 
 Examples
@@ -558,10 +558,10 @@ class Graph:
     # -- files
 
     def describe(self) -> dict:
-        """The ``[graph]`` table of a scenario file (:func:`graph_from_dict` reads it back).
+        """The ``[graph]`` table of a scenario file (``rmfac.graph.graph_from_dict`` reads it back).
 
         - a generated graph: its generator table (:attr:`generator`);
-        - otherwise, at most :data:`DENSE_MAX_AGENTS` agents: ``adjacency`` (N x N) and ``pinning``;
+        - otherwise, at most ``rmfac.graph.DENSE_MAX_AGENTS`` (100) agents: ``adjacency`` (N x N) and ``pinning``;
         - otherwise: ``agents`` (N), ``edges`` (``[i, j, a_ij]`` for every a_ij > 0, row-major:
           agent i hears agent j) and ``pinning``.
 

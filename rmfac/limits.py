@@ -412,7 +412,7 @@ def check_tree(data, key="", max_depth=MAX_DEPTH, max_elements=MAX_ELEMENTS) -> 
     Parameters
     ----------
     data : dict or list
-        As :func:`tomllib.load` gives it (or a dict built in Python).
+        As ``tomllib.load`` gives it (or a dict built in Python).
     key : str
         The key of ``data`` itself ("" for a whole file).
     max_depth, max_elements : int

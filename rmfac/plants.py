@@ -106,7 +106,7 @@ def _function_system(f, n, m, name, upd=None, agent=None):
 def paper_agent(weights, name=None):
     """The paper's benchmark agent as a python-control system (dt=True).
 
-    The update calls the compiled :func:`paper_plant_lane` (the batched engine's).
+    The update calls the compiled ``rmfac.plants.paper_plant_lane`` (the batched engine's).
 
     Parameters
     ----------
@@ -248,7 +248,7 @@ class Plant:
         u : ndarray, shape (N, m)
             u(k).
         d : ndarray, shape (N, n)
-            d(k) (ignored when :attr:`takes_disturbance` is False).
+            d(k) (ignored when ``takes_disturbance`` is False).
 
         Returns
         -------
@@ -278,7 +278,7 @@ class Plant:
         -------
         control.InputOutputSystem
             Discrete time (dt=True), with inputs ``u[j]`` (and ``d[j]`` when
-            :attr:`takes_disturbance`) and outputs ``y[j]``.
+            ``takes_disturbance``) and outputs ``y[j]``.
 
         Examples
         --------
@@ -443,7 +443,7 @@ class SystemPlant(Plant):
     ``x0`` gives each agent's initial state (N, nstates); by default the
     scenario's initial outputs are used, which needs nstates == n. With
     ``x0``, y(0) is the systems' output at x0 (:meth:`initial_output`).
-    :attr:`takes_disturbance` is True iff every agent's system has all the
+    ``takes_disturbance`` is True iff every agent's system has all the
     inputs ``d[0..n-1]``.
 
     Parameters
@@ -643,7 +643,7 @@ class LinearPlant(Plant):
         Initial states (default zeros); y(0) = C x0 (:meth:`initial_output`).
     E : array_like, shape (nx, n) or (N, nx, n), optional
         How d(k) enters the state. Default None: the disturbance is not
-        applied (:attr:`takes_disturbance` is False, the systems have no
+        applied (``takes_disturbance`` is False, the systems have no
         ``d[j]`` inputs). With C E = I, d(k) adds to y(k+1) one to one, the
         project's "added at the output" convention.
     n_agents : int, optional

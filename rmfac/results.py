@@ -1,4 +1,4 @@
-"""Result objects: the arrays of the result file (README: result files) by name, metrics,
+"""Result objects: the arrays of the result file (docs/results.rst) by name, metrics,
 ``.save()`` (the ``.npz`` result file) and ``.plot()``.
 
 Examples
@@ -122,7 +122,7 @@ def mask_divergence(arrays: dict, k):
 
 
 class Result:
-    """One simulation run (what :func:`rmfac.simulate` returns and :meth:`load` reads back).
+    """One simulation run (what :func:`rmfac.simulate` returns and :meth:`Result.load` reads back).
 
     Parameters
     ----------
@@ -397,7 +397,7 @@ class Result:
             The file cannot be read as a result file (not a zip archive, a truncated
             or damaged one, no or a foreign ``meta``, a missing, unexpected or
             mis-shaped array, an object array, ...): the message names the file and
-            what is wrong. A missing file raises :class:`ResultFileNotFoundError`,
+            what is wrong. A missing file raises ``rmfac.results.ResultFileNotFoundError``,
             a ResultFileError that is also a ``FileNotFoundError``.
         TypeError
             ``path`` is not a path.

@@ -1,5 +1,5 @@
 """Scenarios: the whole experiment in one object, loaded from TOML
-(README: scenario files) or built in Python, and the paper's two scenarios.
+(every table and key: docs/scenario.rst) or built in Python, and the paper's two scenarios.
 
 Examples
 --------
@@ -573,7 +573,7 @@ class Scenario:
 
         The ``graph`` table is :meth:`rmfac.Graph.describe`: a generated graph as its generator table
         (``generator = "ring_lattice"``, ``agents``, ...), a graph of at most
-        :data:`rmfac.graph.DENSE_MAX_AGENTS` agents as ``adjacency``/``pinning``, a larger one as
+        ``rmfac.graph.DENSE_MAX_AGENTS`` (100) agents as ``adjacency``/``pinning``, a larger one as
         ``agents``/``edges``/``pinning``; :func:`scenario_from_dict` reads each back to an equal graph.
 
         Returns
@@ -647,15 +647,15 @@ def _model(table, path, choices):
 def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
     """Build and validate a :class:`Scenario` from a TOML-shaped dict.
 
-    ``[graph]`` takes one of three forms (:func:`rmfac.graph.graph_from_dict`): ``adjacency`` (+
+    ``[graph]`` takes one of three forms (``rmfac.graph.graph_from_dict``): ``adjacency`` (+
     ``pinning``); ``agents`` + ``edges`` (+ ``pinning``); ``generator`` + its parameters.
 
     Parameters
     ----------
     d : dict
-        The file's tables (README: scenario files), as :func:`tomllib.load` gives them.
+        The file's tables (docs/scenario.rst), as ``tomllib.load`` gives them.
     source : str, optional
-        The file it came from (kept as :attr:`Scenario.source`).
+        The file it came from (kept as ``Scenario.source``).
 
     Returns
     -------
@@ -732,7 +732,7 @@ def load_scenario(path, steps=None) -> Scenario:
     Parameters
     ----------
     path : str or os.PathLike
-        The ``.toml`` file (README: scenario files).
+        The ``.toml`` file (docs/scenario.rst).
     steps : int, optional
         Run this many steps instead of the file's ``steps`` (which must still be a valid number of
         steps); the scenario is built, and its size checked, with these (``rmfac simulate --steps``).

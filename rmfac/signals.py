@@ -5,7 +5,7 @@ The leader's reference is a :class:`Reference`: piecewise constant
 (:class:`FunctionLeader`), a signal model (:class:`ConstantLeader`,
 :class:`SineLeader`, :class:`RampLeader`) or a sum of models
 (:class:`SumLeader`). :func:`make_leader` builds one from a Python value,
-:func:`leader_from_toml` from a ``[leader]`` table.
+``rmfac.signals.leader_from_toml`` from a ``[leader]`` table.
 
 Examples
 --------
@@ -109,7 +109,7 @@ class Reference:
     """Base class of the leader's reference y0(k), k = 0, 1, ...
 
     Subclasses implement :meth:`trajectory` and :meth:`describe` and, when
-    their parameters fix the number of output components, :attr:`n`.
+    their parameters fix the number of output components, ``n``.
     Two references are equal when they are of the same type and describe
     the same TOML table (``key``, used in messages, does not count).
 
@@ -143,7 +143,7 @@ class Reference:
         steps : int
             The horizon T >= 0.
         n : int, optional
-            The number of output components; None: the reference's own :attr:`n`.
+            The number of output components; None: the reference's own ``n``.
 
         Raises
         ------
@@ -187,7 +187,7 @@ class Reference:
         steps : int
             The horizon T >= 0.
         n : int, optional
-            The number of output components; may be None when the reference fixes it (:attr:`n`).
+            The number of output components; may be None when the reference fixes it (``n``).
 
         Returns
         -------
@@ -197,7 +197,7 @@ class Reference:
         Raises
         ------
         ScenarioError
-            As :meth:`validate`.
+            As :meth:`Leader.validate`.
 
         Examples
         --------
@@ -209,7 +209,7 @@ class Reference:
         raise NotImplementedError
 
     def describe(self) -> dict:
-        """The TOML ``[leader]`` table that :func:`leader_from_toml` turns back into this reference.
+        """The TOML ``[leader]`` table that ``rmfac.signals.leader_from_toml`` turns back into this reference.
 
         Returns
         -------
@@ -408,7 +408,7 @@ class FunctionLeader(Reference):
 
     :meth:`validate` evaluates ``fn`` for k = 0..steps-1. There is no TOML
     form: :meth:`describe` returns ``{"model": "callable"}``, which
-    :func:`leader_from_toml` refuses.
+    ``rmfac.signals.leader_from_toml`` refuses.
 
     Parameters
     ----------
@@ -716,7 +716,7 @@ def make_leader(spec, key: str = "leader") -> Reference | None:
     ----------
     spec : None, Reference, dict, callable or array_like
         None -> None; a :class:`Reference` -> itself; a dict -> the TOML
-        table form (:func:`leader_from_toml`); a callable ``k -> (n,)`` ->
+        table form (``rmfac.signals.leader_from_toml``); a callable ``k -> (n,)`` ->
         :class:`FunctionLeader`; a 2-D array of shape (rows, n) ->
         :class:`SampledLeader`.
     key : str, optional

@@ -7,7 +7,10 @@
 - ``.. rmfac-api:: PACKAGE`` -- autodoc entries for every name of ``PACKAGE.__all__``, grouped by the
   submodule that defines it;
 - ``.. rmfac-gains::`` -- the gain registry :data:`rmfac.gains.GAINS` as a table;
-- ``:src:`dotted.name``` -- a "[source]" link to the code of a function or class (viewcode's page).
+- ``.. rmfac-limits::`` -- the size limits of :mod:`rmfac.limits` as a table, from its constants;
+- ``:src:`dotted.name``` -- a "[source]" link to the code of a function or class (viewcode's page);
+  the object must be documented somewhere in the docs (viewcode anchors only those), else the build
+  warns.
 
 At ``builder-inited`` the extension also checks that ``results.rst`` names every array of the result
 file and ``scenario.rst`` every key and model the scenario loader accepts; a name that is missing is
@@ -270,6 +273,56 @@ class GainsDirective(SphinxDirective):
         return row
 
 
+# ============================================================================ rmfac-limits
+
+def limit_rows():
+    """(what, limit, constant) of every limit of :mod:`rmfac.limits`, from its constants."""
+    from rmfac import limits as L
+
+    return [
+        ("steps (the file's, or --steps), and every leader starts entry", f"1 to {L.MAX_STEPS:,}",
+         "MAX_STEPS"),
+        ("agents of a graph (graph.agents, a generator's agents, rows x cols)", f"1 to {L.MAX_AGENTS:,}",
+         "MAX_AGENTS"),
+        ("size of a scenario file", f"{L.MAX_FILE_BYTES:,} bytes ({L.format_bytes(L.MAX_FILE_BYTES)})",
+         "MAX_FILE_BYTES"),
+        ("nesting of tables and arrays, the file's own table included", f"{L.MAX_DEPTH} levels", "MAX_DEPTH"),
+        ("entries of one value given as a (nested) list: an adjacency, an edge list, leader samples, ...",
+         f"{L.MAX_ELEMENTS:,}", "MAX_ELEMENTS"),
+        ("an integer anywhere in the file", "-2**63 to 2**63 - 1 (64 bits)", "(TOML)"),
+        ("memory a run may take (estimated before anything is allocated)",
+         f"{L.MEMORY_FRACTION:.0%} of the machine's memory, or RMFAC_MEMORY_LIMIT", "MEMORY_FRACTION"),
+    ]
+
+
+class LimitsDirective(SphinxDirective):
+    """The limits of :mod:`rmfac.limits` as a table (what, limit, constant)."""
+
+    def run(self):
+        header = ("What", "Limit", "Constant")
+        table = nodes.table(classes=["rmfac-limits"])
+        tgroup = nodes.tgroup(cols=3)
+        table += tgroup
+        for w in (50, 30, 20):
+            tgroup += nodes.colspec(colwidth=w)
+        thead = nodes.thead()
+        tgroup += thead
+        thead += GainsDirective._row(header, literal=False)
+        tbody = nodes.tbody()
+        tgroup += tbody
+        for what, limit, const in limit_rows():
+            row = nodes.row()
+            shown = const if const.startswith("(") else f"rmfac.limits.{const}"
+            for j, text in enumerate((what, limit, shown)):
+                entry = nodes.entry()
+                p = nodes.paragraph()
+                p += nodes.literal(text, text) if j == 2 and shown != const else nodes.Text(text)
+                entry += p
+                row += entry
+            tbody += row
+        return [table]
+
+
 # ============================================================================ :src: role
 
 def _resolve(dotted):
@@ -310,8 +363,11 @@ def src_role(name, rawtext, text, lineno, inliner, options=None, content=None):
 
 
 def resolve_src_links(app, doctree, docname):
-    """Point a ``:src:`` link at the top of the module's source page when the object has no anchor
-    there (viewcode marks only the objects that the docs describe); warn when there is no page."""
+    """Check every ``:src:`` link against the source pages of viewcode: a warning (an error in the
+    ``-W`` build) when the module has no source page, or when the object has no anchor on it.
+    viewcode anchors only the objects that the docs describe (an ``autofunction`` or ``autoclass``
+    entry, e.g. on :doc:`api`), so a link to an undocumented object would land at the top of the
+    module's page; the link then points there, and the warning says which entry is missing."""
     modules = getattr(app.env, "_viewcode_modules", {})
     for node in doctree.findall(nodes.reference):
         if "rmfac_src" not in node:
@@ -321,6 +377,9 @@ def resolve_src_links(app, doctree, docname):
         if not entry:
             logger.warning(f"src: no source page for {target} (module {modname})", location=node)
         elif qualname not in entry[2]:
+            logger.warning(f"src: {target} has no anchor on the source page of {modname}: viewcode anchors "
+                           f"only documented objects; document it (e.g. an autofunction / autoclass entry in "
+                           f"api.rst)", location=node)
             node["refuri"] = node["refuri"].split("#")[0]
         del node["rmfac_src"]
 
@@ -441,6 +500,7 @@ def setup(app):
     app.add_directive("rmfac-cli", CliDirective)
     app.add_directive("rmfac-api", ApiDirective)
     app.add_directive("rmfac-gains", GainsDirective)
+    app.add_directive("rmfac-limits", LimitsDirective)
     app.add_role("src", src_role)
     app.connect("doctree-resolved", resolve_src_links)
     app.connect("builder-inited", _checks)
