@@ -66,7 +66,7 @@ __all__ = ["AttackBudget", "DosBudget", "Attack", "AttackSpace", "AttackResult",
            "repair", "evaluate_attacks", "worst_attack", "compare_schemes", "robustness_curve",
            "constant_bias_baseline", "to_toml", "SCHEMES", "OBJECTIVES"]
 
-#: the schemes :func:`compare_schemes` and :func:`robustness_curve` compare by default
+#: the schemes :func:`analysis.compare_schemes` and :func:`analysis.robustness_curve` compare by default
 SCHEMES = ("resilient", "dos-compensation", "mfac")
 #: the metrics an attack search may maximise
 OBJECTIVES = tuple(METRICS) + tuple(BOUND_METRICS)

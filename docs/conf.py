@@ -46,15 +46,11 @@ exclude_patterns = ["_build"]
 pygments_style = "sphinx"
 
 # Every cross-reference must resolve: a reference to an object that the docs do not describe is a
-# warning (an error in the -W build). There is no intersphinx (the site is built offline), so the
-# names of other projects have no target; they are the only exceptions.
+# warning (an error in the -W build). The docstrings name other projects' objects (NumPy,
+# python-control, the standard library) as ``literal`` text, not as references, because there is
+# no intersphinx inventory offline; so nothing needs to be ignored.
 nitpicky = True
-nitpick_ignore_regex = [
-    # the standard library, NumPy, matplotlib, python-control, cvxpy and dask: no inventory offline
-    (r"py:.*", r"(numpy|np|matplotlib|control|cvxpy|dask|concurrent|tomllib|os|pathlib)(\..*)?"),
-    (r"py:.*", r"(ndarray|array_like|callable|optional|Figure|Axes|Path|PathLike|InputOutputSystem)"),
-    (r"py:exc", r"(ValueError|TypeError|KeyError|OSError|FileNotFoundError|RuntimeError|KeyboardInterrupt)"),
-]
+nitpick_ignore = []
 keep_warnings = False
 
 # ---------------------------------------------------------------- autodoc, numpydoc

@@ -8,7 +8,7 @@ Sizes
     integer fits the 64 bits TOML allows.
 Memory
     :func:`trajectory_bytes` and :func:`run_bytes` estimate what a run allocates (the trajectory
-    arrays of :data:`rmfac.results.PER_STEP`, and what even a metrics-only run of
+    arrays of ``rmfac.results.PER_STEP``, and what even a metrics-only run of
     :func:`rmfac.simulate_batch` keeps per step: the disturbance, the DoS flags, the compiled FDI
     tables). The ``check_*`` functions compare the estimate with :func:`memory_limit` (a fraction
     :data:`MEMORY_FRACTION` of the machine's memory, or ``RMFAC_MEMORY_LIMIT``) and refuse with
@@ -760,7 +760,7 @@ def _sizes(sc):
 
 
 def trajectory_bytes(steps, n_agents, n=2, m=2, L=None, resilient=True, leader=True, variants=1) -> int:
-    """The bytes of the trajectory arrays of a run (:data:`rmfac.results.PER_STEP` and ``y``).
+    """The bytes of the trajectory arrays of a run (``rmfac.results.PER_STEP`` and ``y``).
 
     Per variant: ``y`` (T+1, N, n), ``u`` (T, N, m), ``xi``, ``xi_measured``, ``chi``, ``delta``,
     ``dos`` (T, N, n), ``phi_hat`` (T, N, n, L), ``reset`` (T, N) (one byte) and, for the
@@ -902,7 +902,7 @@ def run_bytes(scenario, variants=1, metrics_only=False, chunk_size=None, dos_sch
     metrics_only : bool
         No trajectories (``simulate_batch(..., metrics_only=True)``).
     chunk_size : int, optional
-        Variants per chunk (default as :func:`rmfac.simulate_batch`: :func:`default_chunk_size`).
+        Variants per chunk (default as :func:`rmfac.simulate_batch`: ``default_chunk_size()``).
     dos_schedules : int
         Distinct DoS schedules in a chunk (the ``seeds``, or B with ``overrides["dos"]``; default 1).
     fdi_variants : bool
@@ -944,7 +944,7 @@ def run_bytes(scenario, variants=1, metrics_only=False, chunk_size=None, dos_sch
 
 def result_file_bytes(scenario) -> int:
     """The size of the ``.npz`` result file of one run (uncompressed arrays), e.g. for
-    :func:`rmfac.files.check_out_file` ``size=``.
+    ``rmfac.files.check_out_file`` ``size=``.
 
     Parameters
     ----------

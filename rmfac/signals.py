@@ -197,7 +197,7 @@ class Reference:
         Raises
         ------
         ScenarioError
-            As :meth:`Leader.validate`.
+            As ``validate()``.
 
         Examples
         --------
