@@ -131,7 +131,8 @@ def validate_grid(grid: dict) -> dict:
 
 
 class SweepResult:
-    """Rows (one dict per grid point, columns ``point``, the gains, then :data:`analysis.sweep.COLUMNS`) and settings."""
+    """Rows (one dict per grid point, columns ``point``, the gains, then :data:`analysis.sweep.COLUMNS`) and
+    settings."""
 
     def __init__(self, rows, settings):
         self.rows = rows

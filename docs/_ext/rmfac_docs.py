@@ -384,6 +384,32 @@ def resolve_src_links(app, doctree, docname):
         del node["rmfac_src"]
 
 
+def add_viewcode_anchors(app, doctree, docname):
+    """Give a documented object the anchor that viewcode's "[docs]" link on the source page uses.
+
+    viewcode links back from a module's source page to ``#REFNAME.NAME``, with REFNAME the module
+    name under which the first object of that module was documented (``rmfac`` for
+    ``rmfac.simulate_batch``); an object of the same module documented under its own module name
+    (``rmfac.batch.variant_step``) has no such anchor. The anchor is added to its signature."""
+    from sphinx import addnodes
+
+    try:
+        from sphinx.ext.viewcode import _get_full_modname
+    except ImportError:         # pragma: no cover - another Sphinx: check_links.py reports any gap
+        return
+    modules = getattr(app.env, "_viewcode_modules", {})
+    for sig in doctree.findall(addnodes.desc_signature):
+        modname, fullname = sig.get("module"), sig.get("fullname")
+        if not modname or not fullname:
+            continue
+        entry = modules.get(_get_full_modname(modname, fullname))
+        if not entry or entry[3] == modname or entry[2].get(fullname) != docname:
+            continue
+        ident = f"{entry[3]}.{fullname}"
+        if ident not in sig["ids"]:
+            sig["ids"].append(ident)
+
+
 # ============================================================================ docstrings: plain-text |x|
 
 _CODE_SPAN = re.compile(r"(:[\w:.+-]+:)?(``.+?``|`[^`]+`_{0,2})")
@@ -503,6 +529,7 @@ def setup(app):
     app.add_directive("rmfac-limits", LimitsDirective)
     app.add_role("src", src_role)
     app.connect("doctree-resolved", resolve_src_links)
+    app.connect("doctree-resolved", add_viewcode_anchors)
     app.connect("builder-inited", _checks)
     app.connect("autodoc-process-docstring", escape_pipes, priority=600)   # after numpydoc
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}
