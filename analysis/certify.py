@@ -302,7 +302,8 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
             "of the steps")
         cn = common_norm(gam.gammas[ok, i])
         add("gamma_common_norm", i, cn.verified and cn.eps2 <= 1 - c, 1 - cn.eps2, None,
-            f"eps2 = {cn.eps2:.6g} in the norm x^T P x (P verified by numpy: {cn.verified})")
+            f"gamma contraction factor eps2 (eq21-eq22; not the reset threshold eps2) = {cn.eps2:.6g} in the "
+            f"norm x^T P x (P verified by numpy: {cn.verified})")
     figures["gamma"] = gam.summary()
     notes += gam.notes
 
