@@ -45,7 +45,12 @@ root_doc = "index"
 exclude_patterns = ["_build"]
 pygments_style = "sphinx"
 
-nitpicky = False
+# Every cross-reference must resolve: a reference to an object that the docs do not describe is a
+# warning (an error in the -W build). The docstrings name other projects' objects (NumPy,
+# python-control, the standard library) as ``literal`` text, not as references, because there is
+# no intersphinx inventory offline; so nothing needs to be ignored.
+nitpicky = True
+nitpick_ignore = []
 keep_warnings = False
 
 # ---------------------------------------------------------------- autodoc, numpydoc
