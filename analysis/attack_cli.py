@@ -369,13 +369,22 @@ def attack_command(args):
         extra.append(f"random search {_val(c['random_value'])}")
     if study.baseline is not None:
         extra.append(f"constant bias {_val(study.baseline.best_value)}")
-    print(f"{args.file}: {study.scheme}, {sc.steps} steps, {p['objective']}: worst attack found "
-          f"{_val(m.best_value)} (own attack {_val(c.get('own_value'))}"
-          + "".join(f", {x}" for x in extra) + f") in {time.perf_counter() - t:.1f} s -> {args.out}")
-    print(f"  within the budget: {'yes' if m.budget_check.get('ok') else 'NO'}; replayed value "
-          f"{_fmt(m.budget_check.get('replay_value'))}; {len(files)} files (report: "
-          f"{os.path.join(args.out, 'index.html')})")
-    from .attack_report import answer
+    import textwrap
 
-    print(f"  {answer(study)}")
+    from .attack_report import _OPTIMIZER_NAME, answer, random_beat_main
+
+    def say(text, first=""):
+        print(textwrap.fill(text, width=100, initial_indent=first, subsequent_indent="  ",
+                            break_on_hyphens=False, break_long_words=False))
+
+    by = _OPTIMIZER_NAME.get(p["optimizer"], p["optimizer"])
+    say(f"{args.file}: {study.scheme}, {sc.steps} steps, {p['objective']}: worst attack found by {by} "
+        f"{_val(m.best_value)} (own attack {_val(c.get('own_value'))}"
+        + "".join(f", {x}" for x in extra) + f") in {time.perf_counter() - t:.1f} s -> {args.out}")
+    if random_beat_main(study):
+        say(f"note: {random_beat_main(study)}", "  ")
+    say(f"within the budget: {'yes' if m.budget_check.get('ok') else 'NO'}; replayed value "
+        f"{_fmt(m.budget_check.get('replay_value'))}; {len(files)} files (report: "
+        f"{os.path.join(args.out, 'index.html')})", "  ")
+    say(answer(study), "  ")
     return 0

@@ -533,6 +533,27 @@ def _inf_note(objective):
     return "inf: the run diverged"
 
 
+def random_beat_main(study: AttackStudy):
+    """The sentence saying that random search (same evaluations, beside CMA-ES) found a worse attack
+    on the scenario's scheme than the main search, or None when it did not.
+
+    Parameters
+    ----------
+    study : AttackStudy
+
+    Returns
+    -------
+    str or None
+    """
+    c, opt = study.main.comparisons, study.settings.get("optimizer")
+    rv, mv = c.get("random_value"), study.main.best_value
+    if opt == "random" or rv is None or not rv > mv:
+        return None
+    return (f"random search found a worse attack ({_val(rv)}) than {_OPTIMIZER_NAME.get(opt, opt)} ({_val(mv)}) "
+            f"on the {study.scheme} scheme with the same evaluations: the worst case is at least {_val(rv)}, and "
+            f"worst.toml holds the {_OPTIMIZER_NAME.get(opt, opt)} attack")
+
+
 def answer(study: AttackStudy) -> str:
     """Plain words: does the resilient scheme help in the worst case (with the numbers)?
 
@@ -582,6 +603,9 @@ def answer(study: AttackStudy) -> str:
              + ".")
     if any(v is not None and math.isinf(v) for v in list(vals.values()) + list(own.values())):
         text += f" ({_inf_note(study.objective)}.)"
+    beat = random_beat_main(study)
+    if beat:
+        text += f" Note: {beat}."
     ev, opt = study.settings.get("evaluations"), study.settings.get("optimizer")
     text += (f" Each scheme was searched with {ev} evaluations of {opt} (seed {study.settings.get('seed')}) within "
              "the same budget; the values are the worst attacks the search found, so the true worst case of any "
@@ -860,6 +884,8 @@ def _blocks(study, folder, figs):
     if "random_value" in c and study.settings.get("optimizer") != "random":
         items.append(f"random search at the same number of evaluations: {_val(c['random_value'])} "
                      f"(worst / random = {_fmt(ratios['best_over_random'])})")
+        if random_beat_main(study):
+            items.append(random_beat_main(study))
     if study.baseline is not None:
         items.append(f"constant-bias baseline ({study.baseline.patterns.shape[0]} sign patterns at full amplitude, "
                      f"{study.baseline_note}): {_val(study.baseline.best_value)} (worst / constant bias = "

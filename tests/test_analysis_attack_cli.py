@@ -140,7 +140,9 @@ def test_progress_bar_and_summary(tmp_path, capsys):
     cap = capsys.readouterr()
     assert "attack:" in cap.err and "100%" in cap.err
     assert "budget explicit (--fdi-bound)" in cap.err
-    assert "worst attack found" in cap.out and "Not answered" in cap.out
+    assert "worst attack found by random search" in cap.out and "Not answered" in cap.out
+    assert max(len(line) for line in cap.out.splitlines()) <= 100 or any(
+        " " not in line.strip() for line in cap.out.splitlines() if len(line) > 100)      # only a long path
     data = json.loads((out / "result.json").read_text())
     assert data["budget"] == {"dos": [], "fdi_amplitude": 0.3, "fdi_rate": None, "fdi_agents": "all"}
     assert data["comparisons"]["constant_bias"] is None
@@ -296,3 +298,20 @@ def test_html_renders_in_headless_chromium(run, tmp_path):
     m = np.all(np.abs(rgb.astype(int) - [214, 39, 40]) < 25, axis=1).reshape(img.shape[:2])
     red = m[1:-1, 1:-1] & m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
     assert red.sum() > 500, "no jammed (red) cells of the attack schedule on the page"
+
+
+def test_random_search_beating_the_main_search_is_said():
+    from types import SimpleNamespace
+
+    from analysis.attack_report import random_beat_main
+
+    def study(random_value, best, optimizer="cmaes"):
+        main = SimpleNamespace(comparisons={"random_value": random_value}, best_value=best)
+        return SimpleNamespace(main=main, settings={"optimizer": optimizer}, scheme="resilient")
+
+    assert random_beat_main(study(49.76, 27.55)) == (
+        "random search found a worse attack (49.76) than CMA-ES (27.55) on the resilient scheme with the same "
+        "evaluations: the worst case is at least 49.76, and worst.toml holds the CMA-ES attack")
+    assert random_beat_main(study(20.0, 27.55)) is None
+    assert random_beat_main(study(27.55, 27.55)) is None
+    assert random_beat_main(study(49.76, 27.55, optimizer="random")) is None
