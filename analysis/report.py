@@ -41,7 +41,7 @@ from rmfac.files import write_folder
 # re-exported, not used here: REQUIRED_COLUMNS (the sweep file's contract), _figure and _runs (analysis.attack_report
 # imports them from here)
 from .report_data import N_BEST, REQUIRED_COLUMNS, read_sweep  # noqa: F401
-from .report_figures import _curve_plot, _figure, _heatmap, _runs, _scatter  # noqa: F401
+from .report_figures import _curve_plot, _figure, _heatmap, _runs, _scatter, column_name, curve_caption  # noqa: F401
 from .report_pages import _fmt, _render_html, _render_md, _toml, _yes
 from .sweep import GAMMA_CONTRACTS, OBSERVER_CONTRACTS, RUN_FINITE, SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME
 from .verdicts import CERTIFIED, CHECKS
@@ -239,21 +239,27 @@ def _build(sweep, tmp, certify_best, progress):
         order = np.argsort(c[g], kind="stable")
         blocks.append(("h", f"Bound versus {g}"))
         name = f"bounds_{g}.png"
-        _curve_plot(start_fig(name), c[g][order], {k: v[order] for k, v in c.items()},
-                    sweep.passes[order], sweep.diverged[order], g, f"bounds versus {g} ({n} points; log scale)")
-        add_fig(name, f"Measured tail max / mean of ||xi|| and ||chi-tilde|| and the theoretical bound estimate "
+        pos = np.flatnonzero(order == best[0]) if best.size else []
+        _, info = _curve_plot(start_fig(name), c[g][order], {k: v[order] for k, v in c.items()},
+                              sweep.passes[order], sweep.diverged[order], g,
+                              f"bounds versus {g} ({n} points; log scale)", best=int(pos[0]) if len(pos) else None)
+        add_fig(name, f"Measured tail max / mean of ||xi_i|| and ||chi-tilde_i|| and the theoretical bound estimate "
                       f"versus {g} (log scale); points that pass the sweep checks shaded green and circled; diverged "
-                      f"points marked x at the bottom; an infinite bound estimate marked ^ at the top.")
+                      f"points marked x at the bottom; an infinite bound estimate marked ^ at the top; star = best "
+                      f"point (smallest tail mean ||xi_i||).{curve_caption(info)}")
     elif len(gains) == 2:
         gx, gy = gains
         blocks.append(("h", f"Heatmaps over ({gx}, {gy})"))
         for col in ("tail_mean_xi", "tail_max_xi"):
             name = f"heatmap_{col}.png"
-            cells, zshape = _heatmap(start_fig(name), sweep, gx, gy, col)
-            add_fig(name, f"{col} over {gx} (x) and {gy} (y), log colour scale: heatmap cells: {zshape[1]} x "
-                          f"{zshape[0]} = {zshape[0] * zshape[1]} ({cells} with a grid point); the region of the "
-                          f"points that pass the sweep checks outlined in red; diverged cells hatched; grey = no "
-                          f"finite value; star = best point.")
+            _, info = _heatmap(start_fig(name), sweep, gx, gy, col)
+            cells, zshape = info["cells"], info["shape"]
+            scale = {"log": "log colour scale", "linear": "linear colour scale"}.get(info["scale"], "no finite value")
+            add_fig(name, f"{column_name(col)} ({col}) over {gx} (x) and {gy} (y), {scale}: heatmap cells: "
+                          f"{zshape[1]} x {zshape[0]} = {zshape[0] * zshape[1]} ({cells} with a grid point); the "
+                          f"region of the points that pass the sweep checks outlined in red ({info['passing']} of "
+                          f"{cells}; drawn just inside the frame where it follows the grid's border); diverged cells "
+                          f"hatched; grey = no finite value; star = best point.")
     if len(gains) >= 2:
         blocks.append(("h", "1-D slices through the best point"))
         blocks.append(("p", "Each slice varies one gain with the others held at the best point's values ("
@@ -261,13 +267,18 @@ def _build(sweep, tmp, certify_best, progress):
         for g in gains:
             rows = _slice_rows(sweep, g, anchor)
             name = f"slice_{g}.png"
-            _curve_plot(start_fig(name), c[g][rows], {k: v[rows] for k, v in c.items()}, sweep.passes[rows],
-                        sweep.diverged[rows], g,
-                        f"slice over {g} through point {_fmt(c['point'][anchor])} ({rows.size} points)")
-            add_fig(name, f"Slice over {g} ({rows.size} points): bounds as in the 1-D curves (log scale).")
+            fixed = ", ".join(f"{h} = {_fmt(c[h][anchor])}" for h in gains if h != g)
+            through = "best point" if best.size else "no best point: the smallest tail mean ||xi_i||"
+            pos = np.flatnonzero(rows == anchor) if best.size else []
+            _, info = _curve_plot(start_fig(name), c[g][rows], {k: v[rows] for k, v in c.items()},
+                                  sweep.passes[rows], sweep.diverged[rows], g,
+                                  f"slice over {g} through {fixed} ({through}; {rows.size} points)",
+                                  best=int(pos[0]) if len(pos) else None)
+            add_fig(name, f"Slice over {g} at {fixed} ({rows.size} points): bounds as in the 1-D curves (log scale); "
+                          f"star = best point.{curve_caption(info)}")
 
     blocks.append(("h", "Measured versus theoretical bound"))
-    n_sc = _scatter(start_fig("measured_vs_theory.png"), sweep)
+    _, n_sc = _scatter(start_fig("measured_vs_theory.png"), sweep)
     add_fig("measured_vs_theory.png", f"Measured tail max ||xi|| against the bound estimate, log-log, with y = x: "
                                       f"{n_sc} of {n} points have both finite and positive (points below the line "
                                       f"are covered by the estimate).")
