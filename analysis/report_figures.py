@@ -159,8 +159,8 @@ def _curve_plot(path, x, cols, passes, diverged, gain, title, best=None):
     ax.set_yscale("log" if any_line else "linear")
     if passes.any():
         yc = _positive(cols["tail_max_xi"])
-        ax.plot(x[passes], yc[passes], ls="none", marker="o", mfc="none", mec="tab:green", ms=9,
-                mew=1.5, label=f"point: {SWEEP_PASS_NAME}")
+        ax.plot(x[passes], yc[passes], ls="none", marker="o", mfc="none", mec="tab:green", ms=13,
+                mew=1.8, zorder=3.5, label=f"point: {SWEEP_PASS_NAME}")
     bound = np.asarray(cols["bound_estimate"], float)
     inf_b, nan_b = np.isinf(bound), np.isnan(bound)
     iso_b = _isolated(np.isfinite(_positive(bound)))
@@ -171,7 +171,7 @@ def _curve_plot(path, x, cols, passes, diverged, gain, title, best=None):
         why = ", ".join(s for s in (f"inf at {int(inf_b.sum())}" if inf_b.any() else "",
                                     f"unknown at {int(nan_b.sum())}" if nan_b.any() else "") if s)
         extra = "\n(isolated finite values: large ^)" if iso_b.any() else ""
-        ax.add_line(Line2D([], [], color="C3", ls=":", lw=1.5,
+        ax.add_line(Line2D([], [], ls="none",           # a note in the legend, no symbol
                            label=f"bound curve broken: not finite\n({why} of {x.size} points){extra}"))
     if diverged.any():
         ax.plot(x[diverged], np.full(diverged.sum(), 0.02), ls="none", marker="x", color="k", ms=8, mew=2,
@@ -266,18 +266,18 @@ def _colour_ticks(cbar, scale):
     when fewer than 4 decades are labelled."""
     from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter, ScalarFormatter
 
-    ax = cbar.ax.yaxis
     if scale == "log":
         lo, hi = cbar.norm.vmin, cbar.norm.vmax
         decades = np.floor(np.log10(hi)) - np.ceil(np.log10(lo)) + 1
         subs = (1.0,) if decades >= 4 else (1.0, 2.0, 5.0)
-        ax.set_major_locator(LogLocator(base=10, subs=subs, numticks=12))
-        ax.set_major_formatter(LogFormatterSciNotation(base=10, labelOnlyBase=False))
-        ax.set_minor_formatter(NullFormatter())
+        cbar.locator = LogLocator(base=10, subs=subs, numticks=12)
+        cbar.formatter = LogFormatterSciNotation(base=10, labelOnlyBase=False, minor_thresholds=(np.inf, np.inf))
+        cbar.minorformatter = NullFormatter()
     else:
         f = ScalarFormatter(useOffset=False)
         f.set_scientific(False)
-        ax.set_major_formatter(f)
+        cbar.formatter = f
+    cbar.update_ticks()
 
 
 def _heatmap(path, sweep, gx, gy, name):
@@ -366,7 +366,6 @@ def _scatter(path, sweep):
         ax.set_yscale("log")
         ax.set_xlim(lo, hi)
         ax.set_ylim(lo, hi)
-        ax.set_aspect("equal")
         legend(ax)
     else:
         ax.text(0.5, 0.5, "no point with a finite bound estimate and tail max", ha="center", va="center",

@@ -370,3 +370,214 @@ def test_cli_sweep_then_report_say_certified_only_of_a_certificate(tmp_path, cap
     # "certified" nowhere else: not in the summary's counts, the tables' heads or the figures' captions
     rest = md.split("## Certificate of the best point")[0].replace(f"full certificate of the best point: {verdict}", "")
     assert "certified" not in rest.replace(f"a point is {CERTIFIED} only when", "")
+
+
+# ------------------------------------------------------------------ the figures themselves (matplotlib Figure objects)
+def _drawn(fig):
+    fig.draw_without_rendering()           # tick labels and the legend's layout exist only once drawn
+    return fig
+
+
+def _heatmap_fig(tmp_path, grid, values=None, passes=None, name="tail_mean_xi"):
+    from analysis.report_figures import _heatmap
+
+    csv_path, rows = write_sweep(tmp_path, grid, json_too=False)
+    sweep = read_sweep(csv_path)
+    if values is not None:
+        sweep.columns[name][:] = values
+    if passes is not None:
+        sweep.columns[SWEEP_PASS][:] = passes
+    fig, info = _heatmap(None, sweep, *grid, name)
+    return _drawn(fig), info, sweep
+
+
+def _colourbar(fig):
+    mesh = next(c for c in fig.axes[0].collections if c.colorbar is not None)
+    return mesh.colorbar
+
+
+def _visible_cbar_labels(cbar):
+    lo, hi = cbar.norm.vmin, cbar.norm.vmax
+    return [t.get_text() for t, v in zip(cbar.ax.get_yticklabels(), cbar.ax.get_yticks()) if lo <= v <= hi
+            and t.get_text()]
+
+
+def test_heatmap_colour_bar_is_linear_unless_the_values_span_decades(tmp_path):
+    from matplotlib.colors import LogNorm
+
+    from rmfac.plotting import DECADES
+
+    grid = {"eta": [0.05, 0.1, 0.2, 0.3], "l3": [1.2, 1.4, 1.6, 1.8]}
+    # less than a decade (0.20 .. 0.36): a linear bar with plain decimals
+    fig, info, _ = _heatmap_fig(tmp_path, grid, values=np.linspace(0.20, 0.36, 16))
+    cbar = _colourbar(fig)
+    assert info["scale"] == "linear" and not isinstance(cbar.norm, LogNorm)
+    labels = _visible_cbar_labels(cbar)
+    assert len(labels) >= 4 and all(re.fullmatch(r"0\.\d+", s) for s in labels), labels
+    assert "(log" not in cbar.ax.get_ylabel()
+    # just within DECADES decades: still linear; beyond: log, with at least three readable labels
+    fig, info, _ = _heatmap_fig(tmp_path, grid, values=np.geomspace(1.0, 0.99 * 10.0 ** DECADES, 16))
+    assert info["scale"] == "linear" and not isinstance(_colourbar(fig).norm, LogNorm)
+    fig, info, _ = _heatmap_fig(tmp_path, grid, values=np.geomspace(2e-3, 3.0, 16))
+    cbar = _colourbar(fig)
+    assert info["scale"] == "log" and isinstance(cbar.norm, LogNorm) and "(log scale)" in cbar.ax.get_ylabel()
+    assert len(_visible_cbar_labels(cbar)) >= 4, _visible_cbar_labels(cbar)
+
+
+def test_heatmap_ticks_at_the_grid_values_and_limits_at_the_cell_edges(tmp_path):
+    from analysis.report_figures import _edges
+
+    eta = [0.05, 0.05 + 0.25 / 3, 0.05 + 0.5 / 3, 0.3]
+    l3 = [0.2, 0.75, 1.3, 1.85, 2.4]
+    fig, _, _ = _heatmap_fig(tmp_path, {"eta": eta, "l3": l3})
+    ax = fig.axes[0]
+    np.testing.assert_allclose(ax.get_xticks(), eta)
+    np.testing.assert_allclose(ax.get_yticks(), l3)
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["0.05", "0.133", "0.217", "0.3"]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["0.2", "0.75", "1.3", "1.85", "2.4"]
+    np.testing.assert_allclose(ax.get_xlim(), _edges(eta)[[0, -1]])
+    np.testing.assert_allclose(ax.get_ylim(), _edges(l3)[[0, -1]])
+
+
+def test_heatmap_names_are_readable_not_raw_keys(tmp_path):
+    from analysis.report_figures import COLUMN_NAMES
+
+    for key in ("tail_mean_xi", "tail_max_xi"):
+        fig, _, _ = _heatmap_fig(tmp_path, {"eta": [0.1, 0.2], "l3": [1.5, 1.6]}, name=key)
+        title = fig.axes[0].get_title()
+        assert title.startswith(COLUMN_NAMES[key]) and key not in title and "_xi" not in title, title
+        assert _colourbar(fig).ax.get_ylabel().startswith(COLUMN_NAMES[key])
+
+
+def test_heatmap_region_outline_visible_when_every_point_passes(tmp_path):
+    from matplotlib.collections import LineCollection
+
+    from analysis.report_figures import PASS_REGION
+
+    grid = {"eta": [0.1, 0.2, 0.3], "l3": [1.5, 1.6, 1.7]}
+    for passes in (np.ones(9), np.array([1, 1, 0, 1, 1, 0, 0, 0, 0])):
+        fig, info, _ = _heatmap_fig(tmp_path, grid, passes=passes)
+        ax = fig.axes[0]
+        (lines,) = [c for c in ax.collections if isinstance(c, LineCollection)]
+        pts = np.concatenate(lines.get_segments())
+        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+        # strictly inside the frame (not under it) and drawn above the spines
+        assert (pts[:, 0] > x0).all() and (pts[:, 0] < x1).all() and (pts[:, 1] > y0).all() and (pts[:, 1] < y1).all()
+        assert lines.get_zorder() > ax.spines["left"].get_zorder()
+        texts = [t.get_text() for t in ax.get_legend().get_texts()]
+        region = [t for t in texts if t.startswith(PASS_REGION)]
+        assert len(region) == 1 and info["passing"] == int(passes.sum())
+        assert ("all 9 points" in region[0]) == (passes.sum() == 9), region
+
+
+def test_heatmap_diverged_legend_is_a_hatched_patch(tmp_path):
+    from matplotlib.patches import Patch
+
+    from analysis.report_figures import BEST_POINT, DIVERGED_CELLS
+
+    csv_path, _ = write_sweep(tmp_path, {"eta": [0.1, 0.3, 0.5], "l3": [1.5, 1.9]}, json_too=False, diverged=(0, 3))
+    from analysis.report_figures import _heatmap
+
+    fig = _drawn(_heatmap(None, read_sweep(csv_path), "eta", "l3", "tail_mean_xi")[0])
+    leg = fig.axes[0].get_legend()
+    handles = dict(zip([t.get_text() for t in leg.get_texts()], leg.legend_handles))
+    h = handles[DIVERGED_CELLS]
+    assert isinstance(h, Patch) and h.get_hatch() and h.get_fill()
+    assert BEST_POINT in handles
+
+
+def _spy_report(monkeypatch, tmp_path, grid, **kw):
+    """make_report with every drawing function of analysis.report recorded: [(function name, figure, args)]."""
+    import analysis.report as report
+
+    drawn = []
+    for fn in ("_curve_plot", "_heatmap", "_scatter"):
+        real = getattr(report, fn)
+
+        def spy(*a, _real=real, _fn=fn, **k):
+            out = _real(*a, **k)
+            drawn.append((_fn, out[0], a, k))
+            return out
+        monkeypatch.setattr(report, fn, spy)
+    csv_path, rows = write_sweep(tmp_path, grid, json_too=False, **kw)
+    out = tmp_path / "rep"
+    make_report(csv_path, out, certify_best=False)
+    return drawn, rows, out
+
+
+def _star(ax):
+    return [ln for ln in ax.get_lines() if ln.get_marker() == "*"]
+
+
+def test_slices_name_the_fixed_gains_and_mark_the_best_point(monkeypatch, tmp_path):
+    drawn, rows, _ = _spy_report(monkeypatch, tmp_path, {"eta": [0.1, 0.3, 0.5, 0.7], "l3": [1.5, 1.9, 1.95]},
+                                 diverged=(0, 5))
+    best = min((r for r in rows if not r["diverged"]), key=lambda r: r["tail_mean_xi"])
+    slices = {a[5]: (fig, a) for fn, fig, a, k in drawn if fn == "_curve_plot"}
+    assert sorted(slices) == ["eta", "l3"]
+    for g, other in (("eta", "l3"), ("l3", "eta")):
+        fig, a = slices[g]
+        ax = fig.axes[0]
+        title = ax.get_title()
+        assert f"through {other} = {best[other]:g} (best point" in title and "point " not in title.split("(")[0], title
+        (star,) = _star(ax)
+        np.testing.assert_allclose(star.get_xdata(), [best[g]])
+        np.testing.assert_allclose(star.get_ydata(), [best["tail_mean_xi"]])
+
+
+def test_1d_bounds_mark_the_best_point(monkeypatch, tmp_path):
+    from analysis.report_figures import BEST_POINT
+
+    drawn, rows, _ = _spy_report(monkeypatch, tmp_path, {"eta": [0.9, 0.05, 0.5, 0.2, 0.7]}, diverged=(0,))
+    ((fig, a),) = [(f, a) for fn, f, a, k in drawn if fn == "_curve_plot"]
+    best = min((r for r in rows if not r["diverged"]), key=lambda r: r["tail_mean_xi"])
+    (star,) = _star(fig.axes[0])
+    assert star.get_label() == BEST_POINT
+    np.testing.assert_allclose(star.get_xdata(), [best["eta"]])
+    np.testing.assert_allclose(fig.axes[0].get_xticks(), sorted(r["eta"] for r in rows))
+
+
+def test_broken_bound_curve_draws_isolated_points_and_says_why(tmp_path):
+    from analysis.report_figures import _curve_plot, curve_caption
+
+    x = np.array([0.2, 0.75, 1.3, 1.85, 2.4])
+    cols = {k: np.array([np.nan, np.nan, np.nan, v, np.nan]) for k, v in
+            (("tail_max_xi", 1.0), ("tail_mean_xi", 0.2), ("tail_max_chit", 0.3), ("tail_mean_chit", 0.01),
+             ("bound_estimate", 800.0))}
+    cols["bound_estimate"][4] = np.inf
+    div = np.array([1, 1, 1, 0, 0], bool)
+    fig, info = _curve_plot(None, x, cols, ~div, div, "l3", "t", best=3)
+    ax = _drawn(fig).axes[0]
+    big = [ln for ln in ax.get_lines() if ln.get_marker() == "^" and ln.get_markersize() >= 8
+           and np.isfinite(np.asarray(ln.get_ydata(), float)).all() and ln.get_transform() == ax.transData]
+    assert any(np.allclose(ln.get_xdata(), [1.85]) and np.allclose(ln.get_ydata(), [800.0]) for ln in big)
+    assert info == {"bound_inf": 1, "bound_unknown": 3, "bound_isolated": 1}
+    texts = " ".join(t.get_text() for t in ax.get_legend().get_texts())
+    assert "bound curve broken" in texts and "inf at 1, unknown at 3 of 5 points" in texts
+    assert "not finite" in curve_caption(info) and curve_caption({**info, "bound_inf": 0, "bound_unknown": 0}) == ""
+    # a finite bound everywhere: no note
+    cols = {k: np.array([1.0, 2.0, 3.0]) for k in cols}
+    fig, info = _curve_plot(None, x[:3], cols, np.ones(3, bool), np.zeros(3, bool), "l3", "t")
+    assert "bound curve broken" not in " ".join(t.get_text() for t in fig.axes[0].get_legend().get_texts())
+
+
+def _css_content_width():
+    css = open(os.path.join(os.path.dirname(__file__), "..", "analysis", "templates", "page.css")).read()
+    body = re.search(r"^body\s*\{([^}]*)\}", css, re.M).group(1)
+    return int(re.search(r"max-width:\s*(\d+)px", body).group(1))
+
+
+@pytest.mark.parametrize("grid", [{"eta": [0.1, 0.3, 0.5]}, {"eta": [0.1, 0.3], "l3": [1.5, 1.9]}])
+def test_every_report_figure_is_at_least_as_wide_as_shown(monkeypatch, tmp_path, grid):
+    from analysis.report_figures import DISPLAY_WIDTH_PX
+
+    width = _css_content_width()
+    assert DISPLAY_WIDTH_PX >= width
+    drawn, _, out = _spy_report(monkeypatch, tmp_path, grid)
+    assert {fn for fn, *_ in drawn} >= {"_curve_plot", "_scatter"}
+    for fn, fig, *_ in drawn:
+        assert fig.get_size_inches()[0] * fig.dpi >= width, fn
+    pngs = [f for f in os.listdir(out) if f.endswith(".png")]
+    assert len(pngs) == len(drawn)
+    for f in pngs:
+        assert mpimg.imread(out / f).shape[1] >= width, f
