@@ -268,14 +268,14 @@ def _build(sweep, tmp, certify_best, progress):
             rows = _slice_rows(sweep, g, anchor)
             name = f"slice_{g}.png"
             fixed = ", ".join(f"{h} = {_fmt(c[h][anchor])}" for h in gains if h != g)
-            through = "best point" if best.size else "no best point: the smallest tail mean ||xi_i||"
+            through = "best point" if best.size else f"no best point: point {_fmt(c['point'][anchor])}"
             pos = np.flatnonzero(rows == anchor) if best.size else []
             _, info = _curve_plot(start_fig(name), c[g][rows], {k: v[rows] for k, v in c.items()},
                                   sweep.passes[rows], sweep.diverged[rows], g,
                                   f"slice over {g} through {fixed} ({through}; {rows.size} points)",
                                   best=int(pos[0]) if len(pos) else None)
             add_fig(name, f"Slice over {g} at {fixed} ({rows.size} points): bounds as in the 1-D curves (log scale); "
-                          f"star = best point.{curve_caption(info)}")
+                          f"{'star = best point.' if best.size else 'no best point.'}{curve_caption(info)}")
 
     blocks.append(("h", "Measured versus theoretical bound"))
     _, n_sc = _scatter(start_fig("measured_vs_theory.png"), sweep)

@@ -47,7 +47,7 @@ DIVERGED_CELLS = "diverged (hatched)"
 DISPLAY_WIDTH_PX = 1100
 _DPI = 160
 #: at most this many labelled ticks on a grid axis (every grid value gets a minor tick)
-_MAX_TICKS = 12
+_MAX_TICKS = 10
 
 
 def _figure(w=7.0, h=4.5):
@@ -72,26 +72,25 @@ def column_name(key):
     return COLUMN_NAMES.get(key, key)
 
 
-def _ticklabels(values):
-    """Compact labels of grid values: the fewest significant digits (2 to 6) that keep them apart and within 1 %
-    of the smallest step of their true values."""
+def _ticklabels(values, tol=0.01):
+    """Compact labels of grid values: the fewest significant digits (2 to 6) that keep them apart and within
+    ``tol`` times the smallest step of their true values."""
     v = np.asarray(values, float)
     step = np.min(np.diff(np.unique(v))) if np.unique(v).size > 1 else (abs(v[0]) or 1.0)
     for p in range(2, 7):
         labels = [f"{x:.{p}g}" for x in v]
-        if len(set(labels)) == len(set(v.tolist())) and all(abs(float(s) - x) <= 0.01 * step
+        if len(set(labels)) == len(set(v.tolist())) and all(abs(float(s) - x) <= tol * step
                                                             for s, x in zip(labels, v)):
             return labels
     return [f"{x:.6g}" for x in v]
 
 
 def _grid_ticks(axis, values):
-    """Ticks of ``axis`` at the grid values (labelled compactly; at most _MAX_TICKS labelled, every value a minor
-    tick)."""
+    """Ticks of ``axis`` at the grid values, labelled compactly; beyond _MAX_TICKS values every k-th one is
+    labelled (to 5 % of its step) and every value gets a minor tick."""
     v = np.asarray(values, float)
     step = int(np.ceil(v.size / _MAX_TICKS))
-    labels = _ticklabels(v)
-    axis.set_ticks(v[::step], labels[::step])
+    axis.set_ticks(v[::step], _ticklabels(v[::step], 0.01 if step == 1 else 0.05))
     axis.set_ticks(v if step > 1 else [], minor=True)
 
 
