@@ -100,8 +100,8 @@ def test_choose_scale():
     assert plotting.choose_scale([0.0, 0.1, 3.2, np.nan]) == "log"           # 1.505 decades
     assert plotting.choose_scale([1.0], [1e-6]) == "log"                     # over several arrays
     assert plotting.choose_scale([np.inf, -5.0, 2.0]) == "linear"            # only positive finite values count
-    assert plotting.choose_scale([0.13, 72.0]) == "linear"                   # 2.7 decades: linear by default,
-    assert plotting.choose_scale([0.13, 72.0], decades=2) == "log"           # log beyond 2 decades
+    assert plotting.choose_scale([0.13, 72.0]) == "log"                      # 2.7 decades
+    assert plotting.choose_scale([0.13, 72.0], decades=3) == "linear"        # a caller's own threshold
 
 
 # ------------------------------------------------------------------ the figures
