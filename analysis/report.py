@@ -96,9 +96,18 @@ def _certificate_blocks(sweep, row, progress):
     progress("certifying the best point (gamma, PPJM, eta-mu region, observer gain box SDP, DoS)")
     cert = certify(res, margin=margin)
     gains = ", ".join(f"{g} = {_fmt(sweep.columns[g][row])}" for g in sweep.gains)
+    from rmfac.reproduce import dos_text
+
+    resets = int(np.asarray(res.reset, dtype=bool).sum())
+    T, N = res.reset.shape
     blocks = [("p", f"Best point {_fmt(sweep.columns['point'][row])} ({gains}), {note}; one run of "
                     f"{sc.steps} steps with the scenario's own DoS on the batched engine, checked with "
                     f"margin {margin:g}."),
+              ("p", f"DoS in this run: {dos_text(res)}. PPJM resets (eq11: Phi_i set back to Phi0 when "
+                    f"||Phi_i|| < eps1, |du_i(k-1)| < eps2 or a sign changes): {resets} in {T * N} agent-steps "
+                    f"({resets / max(T * N, 1):.1%}), {int(np.asarray(res.reset, dtype=bool)[0].sum())} of them at "
+                    "k = 0 (du_i(-1) = 0 by construction); a share near 100 % means the estimate sits at Phi0 "
+                    "rather than tracking the plant."),
               ("p", f"Verdict: {cert.verdict}."
                     + ("" if not cert.failing else " Failing: " + "; ".join(cert.failing) + "."))]
     rows = []
@@ -134,6 +143,28 @@ def _point_head(sweep):
             + ["tail mean ||xi||", "tail max ||xi||", "tail mean ||chit||", "tail max ||chit||", "bound estimate",
                SWEEP_PASS_NAME, CHECKS[RUN_FINITE], CHECKS[OBSERVER_CONTRACTS], CHECKS[GAMMA_CONTRACTS],
                "gamma margin", "RMS tracking", "settling step", "diverged"])
+
+
+def _columns_text(sweep, rows):
+    """Plain words for the columns of the best-points table whose values need them (settling, diverged)."""
+    from rmfac.plotting import metric_defaults
+
+    tol = metric_defaults()[1]
+    settle = np.asarray(sweep.columns["settling_step"], dtype=float)[rows]
+    steps = (sweep.settings or {}).get("scenario", {}).get("steps") if isinstance(sweep.settings, dict) else None
+    run = f" (the {steps}-step run)" if isinstance(steps, int) else ""
+    missing = int(np.sum(~np.isfinite(settle)))
+    text = (f"settling step: the first step after which the largest tracking error over the agents stays <= {tol} "
+            f"to the end of the run{run}, mean over the seeds; '-' means some seed's run never settles")
+    if missing == len(rows):
+        text += (f" (so at every point listed the tracking error is still above {tol} somewhere in the last steps: "
+                 "the run ends before the agents settle, or they never do under this attack).")
+    elif missing:
+        text += f" ({missing} of the {len(rows)} points listed)."
+    else:
+        text += " (every point listed settles)."
+    return (text + " diverged: the fraction of the point's runs (seeds) that diverged. The certificate below "
+            "lists the DoS intervals and the PPJM resets of the best point's run.")
 
 
 def _settings_blocks(sweep):
@@ -292,6 +323,7 @@ def _build(sweep, tmp, certify_best, progress):
     if best.size:
         blocks.append(("table", ["rank"] + _point_head(sweep),
                        [[str(r + 1)] + _point_row(sweep, i) for r, i in enumerate(best)]))
+        blocks.append(("p", _columns_text(sweep, best)))
     else:
         blocks.append(("p", "No non-diverged grid point with a finite tail mean ||xi||."))
 

@@ -370,6 +370,15 @@ def test_cli_sweep_then_report_say_certified_only_of_a_certificate(tmp_path, cap
     # "certified" nowhere else: not in the summary's counts, the tables' heads or the figures' captions
     rest = md.split("## Certificate of the best point")[0].replace(f"full certificate of the best point: {verdict}", "")
     assert "certified" not in rest.replace(f"a point is {CERTIFIED} only when", "")
+    # the columns and the best point's run explained: settling, DoS intervals, resets (counted here on a direct run)
+    assert "settling step: the first step after which the largest tracking error" in md
+    best = re.search(r"best point \(smallest .*?\): point \d+, eta = ([\d.]+), mu = ([\d.]+)", md)
+    sc = rmfac.load_scenario(str(f)).replace_controller(eta=float(best.group(1)), mu=float(best.group(2)))
+    res = rmfac.simulate(sc)
+    jammed = [k for k in range(res.steps) if (res.dos[k] == 0).all()]
+    resets = re.search(r"PPJM resets \(eq11.*?\): (\d+) in (\d+) agent-steps", md)
+    assert (int(resets.group(1)), int(resets.group(2))) == (int(res.reset.sum()), res.reset.size)
+    assert f"DoS in this run: every agent and component jammed in steps {jammed[0]}-" in md
 
 
 # ------------------------------------------------------------------ the figures themselves (matplotlib Figure objects)
