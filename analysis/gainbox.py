@@ -1,4 +1,4 @@
-r"""Certified boxes of observer gains: one quadratic Lyapunov function for a whole box (an SDP).
+r"""Verified boxes of observer gains: one quadratic Lyapunov function for a whole box (an SDP).
 
 The reduced observer error map R(l) (:func:`analysis.observer.reduced_map`,
 3 x 3 per component on ``(chi_tilde, theta_tilde, r)``) has entries that are
@@ -15,7 +15,7 @@ is affine in R for fixed P, so if one P >= I satisfies it at all 256 vertices
 it satisfies it at every R of the box: ``||x+||_P <= (1 - c) ||x||_P`` with the
 same P for every gain in the box (even gains that vary with time inside it).
 That is a contraction with margin c of the reduced error dynamics; for n
-output components ``kron(P, I_n)`` certifies ``kron(R, I_n)`` the same way.
+output components ``kron(P, I_n)`` proves it for ``kron(R, I_n)`` the same way.
 
 :func:`observer_gain_box` bisects on the half-width h of the box
 ``nominal +- h`` (clipped to the allowed domain) and solves the LMIs with cvxpy
@@ -109,7 +109,8 @@ class GainBox:
         The allowed (lower, upper] per gain the box is clipped to.
     status : str
         ``"verified"`` (SDP solved and re-verified by numpy), ``"infeasible"``
-        (not even h = 0 works; see ``reason``) or ``"unverified"`` (a
+        (not even h = 0 works; see ``reason``), ``"inaccurate"`` (the LMI at
+        h = 0 was found infeasible only to low accuracy) or ``"unverified"`` (a
         certificate that :meth:`verify` rejected; see ``reason``).
     reason : str or None
         Why the status is not ``"verified"``.
@@ -410,7 +411,8 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
     GainBox
         ``status`` is ``"verified"``, or ``"infeasible"`` with ``reason`` (the
         nominal outside the domain, its reduced spectral radius >= 1 - c, or no
-        P at h = 0), or ``"unverified"`` if numpy rejected the SDP's answer.
+        P at h = 0), ``"inaccurate"`` (no P at h = 0, but the solver said so only
+        to low accuracy), or ``"unverified"`` if numpy rejected the SDP's answer.
 
     Raises
     ------
@@ -487,6 +489,7 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
             return None, f"spectral radius {rv[k]:.6g} >= 1 - c at vertex {k}"
         st, P = sdp.solve(Rv, c)
         if P is None:
+            inaccurate.append(st == cp.INFEASIBLE_INACCURATE)
             return None, f"LMI infeasible (solver status {st})"
         P = 0.5 * (P + P.T)
         scale = max(1.0, float(np.linalg.norm(P, 2)))
@@ -495,10 +498,15 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
             return None, f"solver status {st} but the numpy check fails (smallest LMI eigenvalue {m:.3g})"
         return P, ""
 
+    import cvxpy as cp
+
+    inaccurate = []          # per infeasible LMI: whether the solver said so only to low accuracy
     P0, why = attempt(0.0)
     box.history.append((0.0, P0 is not None, why))
     if P0 is None:
         box.reason = f"no common Lyapunov matrix P >= I even at h = 0: {why}"
+        if inaccurate and inaccurate[-1]:
+            box.status = "inaccurate"
         return box
     best_h, best_P = 0.0, P0
     P, why = attempt(hmax) if hmax > 0 else (None, "max_halfwidth = 0")

@@ -187,7 +187,7 @@ class GammaChecks:
         s(gamma); ||gamma||_2; max_p |g_pp| + sum_{q != p} |g_pq| (NaN where excluded).
     gershgorin_holds : ndarray (T, N) of bool
         Every Gershgorin disc lies strictly inside the unit circle (gershgorin_radius < 1), which by
-        Lemma 2 certifies |z| < 1 for every eigenvalue z. False where excluded.
+        Lemma 2 proves |z| < 1 for every eigenvalue z. False where excluded.
     centers, radii : ndarray (T, N, n)
         Disc centres g_pp and radii R_p = sum_{q != p} |g_pq|.
     valid : ndarray (T, N) of bool
@@ -237,8 +237,8 @@ class GammaChecks:
         frac_g = self.fraction_gershgorin_holds
         frac_s = self.fraction_spectral_holds
         if frac_g < frac_s:
-            notes.append(f"Gershgorin (Lemma 2, eq20) certifies fewer steps ({frac_g:.4f}) than the spectral radius "
-                         f"({frac_s:.4f}): the discs are a sufficient test, not an equivalent one.")
+            notes.append(f"Gershgorin (Lemma 2, eq20) proves contraction at fewer steps ({frac_g:.4f}) than the "
+                         f"spectral radius ({frac_s:.4f}): the discs are a sufficient test, not an equivalent one.")
         notes.append("eq20 prints the disc centre as |1 - alpha| and alpha, beta with rho; the centre is "
                      "g_pp = 1 - eta (Phi Phi^T)_pp/(mu + ||Phi||^2) (eta, not rho) and |z| <= |g_pp| + R_p is what "
                      "is computed here.")

@@ -63,6 +63,7 @@ STATUSES = {
     "degenerate": "non-empty, but numerically without interior",
     "unverified": "the solver returned a solution that failed the independent re-check",
     "infeasible": "proved empty: the solver's certificate or an exact argument",
+    "inaccurate": "the solver found it infeasible only to low accuracy: likely empty, not proved",
     "sampled": "non-empty on a grid of samples: evidence, not a proof",
     "none sampled": "no sample of the grid passed: evidence, not a proof of emptiness",
 }

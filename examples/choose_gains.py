@@ -9,7 +9,7 @@ l8 in (0, 1] and l3, l6 in (1, 2]). This script picks the defaults of
    stays below 1, for the gains with the smallest spectral radius of the reduced observer error
    map (eq16 with eq7-eq9, frozen PPJM): ``analysis.best_gains``;
 2. round them to two decimals;
-3. accept them only if a box of gains around them is certified at margin 0.05 by one common
+3. accept them only if a box of gains around them is verified at margin 0.05 by one common
    quadratic Lyapunov function (``analysis.observer_gain_box``, an SDP whose answer is checked
    again with numpy), and both paper scenarios stay bounded under all three schemes.
 

@@ -194,3 +194,17 @@ def test_chebyshev_center_is_inside_the_certified_box():
     assert box.contains(c)
     bad = observer_gain_box([0.14, 0.97, 0.0, 0.53, 0.25, 0.0, 0.64, 0.80], domain=None)
     assert bad.status == "infeasible" and bad.chebyshev_center is None
+
+
+@pytest.mark.parametrize("solver_status, want", [(cp.INFEASIBLE_INACCURATE, "inaccurate"),
+                                                 (cp.INFEASIBLE, "infeasible")])
+def test_an_inaccurate_infeasibility_is_not_called_proved(monkeypatch, solver_status, want):
+    """A solver that finds the LMI at h = 0 infeasible only to low accuracy: status "inaccurate", not
+    "infeasible" (which the vocabulary reserves for proved emptiness)."""
+    from analysis.verdicts import STATUSES
+
+    sdp = gb._sdp()
+    monkeypatch.setattr(sdp, "solve", lambda Rv, c: (solver_status, None))
+    res = gb.observer_gain_box(INTERIM, margin=0.05)
+    assert res.status == want and want in STATUSES
+    assert f"LMI infeasible (solver status {solver_status})" in res.reason
