@@ -330,7 +330,15 @@ def _reproduce(args):
     if bad:
         return fail(bad)
     written = reproduce(args.out, steps=args.steps, engine=args.engine, log=stderr_log)
-    print(f"wrote {len(written)} files to {args.out} (summary: {os.path.join(args.out, 'summary.md')})")
+    summary = os.path.join(args.out, "summary.md")
+    print(f"wrote {len(written)} files to {args.out} (summary: {summary})")
+    import textwrap
+
+    from .reproduce import findings
+
+    with open(summary, encoding="utf-8") as fh:
+        for line in findings(fh.read()):
+            print(textwrap.fill(line, width=100, subsequent_indent="  ", break_on_hyphens=False))
     return 0
 
 

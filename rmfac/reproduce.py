@@ -37,6 +37,27 @@ CANCEL = 0.1          # the FDI effect cancels for an agent when it is < 10 % of
 TAIL_FIGURES = ("tail_max_xi", "tail_rms_xi", "tail_max_tracking", "tail_rms_tracking")
 
 
+FINDINGS = "## What the computed figures say"
+
+
+def findings(summary):
+    """The bullets of the section "What the computed figures say" of a summary.md text (what
+    ``rmfac reproduce`` prints at its end).
+
+    >>> findings("\\n".join(["# t", FINDINGS, "", "- a", "- b", "", "### next", "- c"]))
+    ['- a', '- b']
+    """
+    out, inside = [], False
+    for line in summary.splitlines():
+        if line.startswith("#"):
+            if inside:
+                break
+            inside = line == FINDINGS
+        elif inside and line.startswith("- "):
+            out.append(line)
+    return out
+
+
 def _fmt(v):
     if v is None:
         return "-"
@@ -323,7 +344,7 @@ def _summary(results, steps, engine):
         lines.append(f"| {s} | {sch} | {a} | " + " | ".join(_fmt(m[k]) for k in (
             "tail_max_xi", "tail_rms_xi", "tail_max_tracking", "tail_rms_tracking", "settling_step",
             "reset_count", "diverged_at")) + " |")
-    lines += ["", "## What the computed figures say", ""]
+    lines += ["", FINDINGS, ""]
     for s in scenarios:
         if (s, "resilient", "fdi+dos") not in M or (s, "mfac", "fdi+dos") not in M:
             continue

@@ -133,8 +133,15 @@ def test_reproduce_short(tmp_path, capsys):
                 assert f"| {s} | {sch} | {a} |" in summary
     for p in pngs:
         assert f"]({p})" in summary
-    # progress went to stderr, one line per run
-    assert capsys.readouterr().err.count("[") >= 12
+    # progress went to stderr, one line per run; stdout ends with the computed figures, as in summary.md
+    cap = capsys.readouterr()
+    assert cap.err.count("[") >= 12
+    section = summary.split("## What the computed figures say")[1].split("\n#")[0]
+    bullets = [ln for ln in section.splitlines() if ln.startswith("- ")]
+    assert len(bullets) == 2 and "tail RMS tracking error" in bullets[0]
+    printed = " ".join(cap.out.split("summary.md)", 1)[1].split())
+    assert printed == " ".join(" ".join(bullets).split())
+    assert max(len(line) for line in cap.out.splitlines()[1:]) <= 100
     # nothing left behind beside the output folder
     assert os.listdir(tmp_path) == ["rep"]
 
