@@ -61,7 +61,8 @@ def register(sub):
     b.add_argument("--xi0", metavar="Z", help="DoS duration constant Xi0 >= 0 in steps (explicit budget)")
     b.add_argument("--max-intervals", metavar="M", help="at most M jammed intervals per channel (integer >= 0)")
     b.add_argument("--fdi-bound", metavar="A", help="FDI amplitude bound |delta_c(k)| <= a_c: one number >= 0 or "
-                                                    "one per component, comma-separated (explicit default 0)")
+                                                    "one per component, comma-separated (default 0: no FDI, "
+                                                    "unless --budget-of-scenario)")
     b.add_argument("--fdi-rate", metavar="R", help="FDI rate bound |delta_c(k) - delta_c(k-1)| <= r_c (one number "
                                                    "or one per component; default none)")
     s = a.add_argument_group("search")

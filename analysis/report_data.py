@@ -130,7 +130,11 @@ def read_sweep(sweep_csv):
     try:
         with open(path, newline="", encoding="utf-8") as fh:
             rows = list(csv.reader(fh))
-    except (UnicodeDecodeError, csv.Error) as e:
+    except UnicodeDecodeError:
+        hint = " (a result file: draw it with `rmfac plot`)" if path.endswith(".npz") else ""
+        raise ValueError(f"{path}: not a sweep CSV: not UTF-8 text{hint}; expected the CSV written by rmfac sweep") \
+            from None
+    except csv.Error as e:
         raise ValueError(f"{path}: not a sweep CSV ({e})") from None
     if not rows or not rows[0]:
         raise ValueError(f"{path}: not a sweep CSV (empty file; expected a header row starting with 'point')")

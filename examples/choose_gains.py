@@ -45,4 +45,7 @@ def main(starts=6, steps=1500):
 
 
 if __name__ == "__main__":
+    import argparse
+
+    argparse.ArgumentParser(description=__doc__.partition("\n")[0]).parse_args()   # --help, and no stray options
     main()

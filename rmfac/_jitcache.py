@@ -37,10 +37,11 @@ def _recorded():
 
 def cold():
     """Whether the compiled code will be compiled afresh on first use (no cached machine code for these
-    sources), so that a command can say why its first run takes a minute or two. False when numba
-    caches elsewhere (NUMBA_CACHE_DIR), where this cannot be known."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return False
+    sources), so that a command can say why its first run takes a minute or two. When numba caches
+    elsewhere (NUMBA_CACHE_DIR), only an empty cache is known to be cold (stale entries are not)."""
+    elsewhere = os.environ.get("NUMBA_CACHE_DIR")
+    if elsewhere:
+        return not glob.glob(os.path.join(glob.escape(elsewhere), "**", "batch.*.nbi"), recursive=True)
     return _recorded() != _stamp() or not glob.glob(os.path.join(CACHE, "batch.*.nbi"))
 
 

@@ -80,8 +80,8 @@ def _parser():
                        description="Run the paper's two scenarios under the three schemes, clean and under "
                                    "FDI + DoS; write PNG figures, summary.md and the result files to DIR.")
     r.add_argument("--out", required=True, metavar="DIR", help="output folder (created if missing)")
-    r.add_argument("--steps", type=int, default=1500, help="steps per run (default 1500)")
-    r.add_argument("--engine", choices=("control", "batch"), default="batch",
+    r.add_argument("--steps", type=int, default=1500, metavar="T", help="steps per run (default 1500)")
+    r.add_argument("--engine", choices=("batch", "control"), default="batch",
                    help="engine (default batch; control gives the same numbers, slower)")
     pl = sub.add_parser("plot", help="the figures of a result file (.npz) as PNG files",
                         description="Draw the figures of a result file written by `rmfac simulate` (or "
@@ -310,8 +310,13 @@ def _simulate(args):
     m = res.metrics
     print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, engine {args.engine}, "
           f"{time.perf_counter() - t:.2f} s -> {args.out}")
-    print(f"  tail max ||xi|| = {m['tail_max_xi']:.4g}, tail RMS tracking = {m['tail_rms_tracking']:.4g}, "
-          f"settling step = {m['settling_step']}, diverged at = {m['diverged_at']}")
+    from .plotting import metric_defaults
+
+    settle = m["settling_step"]
+    if settle is None:
+        settle = f"- (never stays <= {metric_defaults()[1]} to the end)"
+    print(f"  tail max ||xi|| = {m['tail_max_xi']:.4g}, tail RMS tracking = {m['tail_rms_tracking']:.4g}")
+    print(f"  settling step = {settle}, diverged at = {'-' if m['diverged_at'] is None else m['diverged_at']}")
     return 0
 
 

@@ -319,6 +319,12 @@ def test_not_a_sweep_csv(tmp_path):
                  + ",0" * (len(REQUIRED_COLUMNS) - 1) + "\n")
     with pytest.raises(ValueError, match=r"other\.csv: line 2, column 'eta': 'abc' is not a number"):
         read_sweep(p)
+    npz = tmp_path / "r.npz"
+    npz.write_bytes(b"PK\x03\x04\x14\x00\x00\x00\x08\x00\xc1\xa9\xff")
+    with pytest.raises(ValueError) as e:
+        read_sweep(npz)
+    assert str(e.value) == (f"{npz}: not a sweep CSV: not UTF-8 text (a result file: draw it with `rmfac plot`); "
+                            "expected the CSV written by rmfac sweep")
 
 
 def test_report_command(tmp_path, capsys):

@@ -31,7 +31,11 @@ def test_simulate_defaults_to_the_batched_engine(tmp_path, capsys):
     assert main(["simulate", LF, "--steps", "30", "--out", str(out)]) == 0
     res = rmfac.Result.load(out)
     assert res.meta["engine"] == "batch"
-    assert "engine batch" in capsys.readouterr().out
+    text = capsys.readouterr().out
+    assert "engine batch" in text and "None" not in text and max(len(ln) for ln in text.splitlines()[1:]) <= 100
+    # 30 steps: the leader-follower agents have not settled (checked on the arrays) -> said in words
+    err = res.tracking_error().max(axis=1)
+    assert err[-1] > 0.2 and "settling step = - (never stays <= 0.2 to the end), diverged at = -" in text
 
 
 @pytest.mark.parametrize("steps", [1, 25])
@@ -239,6 +243,16 @@ def test_cold_follows_the_source_stamp(monkeypatch):
     assert _jitcache.cold() is False
     monkeypatch.setattr(_jitcache, "_recorded", lambda: "another stamp")  # sources changed since the cache
     assert _jitcache.cold() is True
+
+
+def test_cold_with_a_cache_elsewhere(monkeypatch, tmp_path):
+    from rmfac import _jitcache
+
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    assert _jitcache.cold() is True                                       # an empty cache: compiled afresh
+    (tmp_path / "x" / "rmfac").mkdir(parents=True)
+    (tmp_path / "x" / "rmfac" / "batch._run-12.py311.nbi").write_bytes(b"")
+    assert _jitcache.cold() is False                                      # entries there: cannot be known
 
 
 def test_a_long_run_gets_a_status_line_and_a_short_one_none(capsys):
