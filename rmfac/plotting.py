@@ -179,10 +179,15 @@ def metric_defaults():
     return p["tail"].default, p["tol"].default
 
 
+#: the agents' colours up to 9 agents: tab10 without its red, which is the DoS colour
+AGENT_COLORS = ("C0", "C1", "C2", "C4", "C5", "C6", "C7", "C8", "C9")
+
+
 def agent_color(i, N):
-    """The colour of agent i (index from 0) among N: the tab10 cycle, viridis beyond 10 agents."""
-    if N <= 10:
-        return f"C{i}"
+    """The colour of agent i (index from 0) among N: tab10 without red (the DoS colour) up to 9
+    agents, viridis beyond."""
+    if N <= len(AGENT_COLORS):
+        return AGENT_COLORS[i]
     from matplotlib import colormaps
 
     return colormaps["viridis"](i / (N - 1))

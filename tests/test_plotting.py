@@ -427,3 +427,15 @@ def test_summary_explains_resets_and_missing_settling_steps(paper_runs, summary)
         said = f"- {s}, `{sch}` ({a}): never settles within the tolerance 0.2" in settling
         assert said == (r.metrics["settling_step"] is None and r.diverged_at is None), (s, sch, a)
     assert "never settles" in settling
+
+
+def test_no_agent_is_drawn_in_the_dos_colour(lf):
+    from matplotlib.colors import to_rgb
+
+    dos = to_rgb(plotting.DOS_COLOR)
+    for N in (1, 6, 9, 10, 40):
+        colours = [to_rgb(plotting.agent_color(i, N)) for i in range(N)]
+        assert dos not in colours and len(set(colours)) == N
+    for fig in lf.plot().values():
+        for ax in fig.axes:
+            assert all(to_rgb(ln.get_color()) != dos for ln in ax.get_lines() if ln.get_label().startswith("agent"))
