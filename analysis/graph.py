@@ -8,7 +8,8 @@ Leader-follower (some g_i > 0): Assumption 1 holds iff every agent is reachable 
 iff every eigenvalue of L + G has a positive real part (L + G is then a nonsingular M-matrix).
 Leaderless (g = 0): it holds iff the digraph has a directed spanning tree, iff 0 is a simple
 eigenvalue of L. Both sides are computed: the reachability search decides ``holds``, the
-spectrum is reported and cross-checked.
+spectrum is reported and cross-checked, up to N = :data:`EIG_LIMIT` agents (the dense
+eigenvalues cost O(N^3) time and N^2 memory; a larger graph is decided by the search alone, O(N + E)).
 
 Examples
 --------
@@ -22,10 +23,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
+from scipy.sparse import csgraph
 
-from rmfac.graph import reachable, validate_arrays
+from rmfac.graph import _edge_csr, _out_csr, _reach, _validate, reachable
 
-__all__ = ["GraphChecks", "graph_checks"]
+__all__ = ["EIG_LIMIT", "GraphChecks", "graph_checks"]
 
 
 @dataclass(frozen=True)
@@ -45,17 +48,20 @@ class GraphChecks:
         Leaderless: agents that are roots of a directed spanning tree (empty when none).
         Leader-follower: the pinned agents.
     eigenvalues : ndarray of complex, shape (N,)
-        Eigenvalues of L + G (L when leaderless), sorted by real part, then imaginary part.
+        Eigenvalues of L + G (L when leaderless), sorted by real part, then imaginary part; empty
+        (shape (0,)) when N > :data:`EIG_LIMIT` (the dense spectrum is not computed, the reachability
+        search decides ``holds`` on its own; the message says so).
     min_real : float
-        Smallest real part of those eigenvalues.
-    zero_multiplicity : int
+        Smallest real part of those eigenvalues (NaN when not computed).
+    zero_multiplicity : int or None
         Number of zero eigenvalues of L + G (N - rank, with numpy's rank tolerance; 0 is a
-        semisimple eigenvalue of a Laplacian, so this is also its algebraic multiplicity).
-    spectral_holds : bool
+        semisimple eigenvalue of a Laplacian, so this is also its algebraic multiplicity); None when
+        N > :data:`EIG_LIMIT`.
+    spectral_holds : bool or None
         Spectral form of Assumption 1: all real parts > 0 (leader-follower), or a simple zero
-        eigenvalue of L (leaderless).
-    laplacian : ndarray, shape (N, N)
-        L = D - A.
+        eigenvalue of L (leaderless); None when N > :data:`EIG_LIMIT`.
+    laplacian : ndarray, shape (N, N), or scipy.sparse.csr_array
+        L = D - A (sparse when N > :data:`EIG_LIMIT`).
     message : str
         One plain sentence on the outcome (names the agents when it fails).
     """
@@ -83,18 +89,55 @@ class GraphChecks:
                 "roots": list(self.roots), "min_real": self.min_real,
                 "zero_multiplicity": self.zero_multiplicity, "spectral_holds": self.spectral_holds,
                 "eigenvalues": [[float(z.real), float(z.imag)] for z in self.eigenvalues],
+                "eigenvalues_computed": self.zero_multiplicity is not None,
                 "message": self.message}
 
 
+#: the largest N for which the dense spectrum of L + G is computed (O(N^3) time, N^2 memory); above it
+#: the reachability search (O(N + E)) alone decides Assumption 1
+EIG_LIMIT = 2000
+
+
 def _arrays(adjacency, pinning):
+    """(csr adjacency, dense adjacency or None, pinning), without making a large sparse graph dense."""
     graph = getattr(adjacency, "graph", None)  # an rmfac.Scenario
     if graph is not None and hasattr(graph, "adjacency"):
         adjacency = graph
     if hasattr(adjacency, "adjacency") and hasattr(adjacency, "pinning"):  # an rmfac.Graph
         if pinning is not None:
             raise TypeError("pinning: give it only with a raw adjacency matrix, not with a Graph or Scenario")
-        adjacency, pinning = adjacency.adjacency, adjacency.pinning
-    return validate_arrays(adjacency, pinning, key="graph")
+        pinning = adjacency.pinning
+        dense = getattr(adjacency, "_dense", None)
+        if hasattr(adjacency, "sparse_adjacency") and dense is None:
+            adjacency = adjacency.sparse_adjacency()
+        else:
+            adjacency = adjacency.adjacency
+    return _validate(adjacency, pinning, key="graph")
+
+
+def _roots_and_unreachable(csr, n):
+    """Leaderless: (roots of a directed spanning tree, agents missed by the best root candidate), O(N + E).
+
+    The digraph has a directed spanning tree iff its strongly connected components have exactly one
+    source component (none with an edge coming in from another one); its agents are the roots. If
+    not, the agent that reaches most agents (the lowest index among ties) lies in a source component:
+    one search per source component finds it."""
+    out = _out_csr(_edge_csr(csr))
+    ncomp, labels = csgraph.connected_components(out, directed=True, connection="strong")
+    rows = np.repeat(np.arange(n), np.diff(csr.indptr))
+    cross = labels[rows] != labels[csr.indices]          # edge j -> i between components
+    has_in = np.zeros(ncomp, dtype=bool)
+    has_in[labels[rows[cross]]] = True
+    sources = np.flatnonzero(~has_in)
+    if sources.size == 1:
+        return np.flatnonzero(labels == sources[0]).tolist(), []
+    _, first = np.unique(labels, return_index=True)      # lowest agent of each component
+    best, best_count = None, -1
+    for r in np.sort(first[sources]):
+        seen = _reach(out, [r])
+        if int(seen.sum()) > best_count:
+            best, best_count = seen, int(seen.sum())
+    return [], np.flatnonzero(~best).tolist()
 
 
 def graph_checks(adjacency, pinning=None) -> GraphChecks:
@@ -133,35 +176,35 @@ def graph_checks(adjacency, pinning=None) -> GraphChecks:
     >>> print(bad.message)  # doctest: +ELLIPSIS
     Assumption 1 fails: agents [2] (0-based) are not reachable from the leader; ...
     """
-    a, g = _arrays(adjacency, pinning)
-    n = a.shape[0]
-    lap = np.diag(a.sum(axis=1)) - a
+    csr, dense, g = _arrays(adjacency, pinning)
+    n = csr.shape[0]
     leaderless = not np.any(g > 0)
-    m = lap + np.diag(g)
-    ev = np.linalg.eigvals(m)
-    ev = ev[np.lexsort((ev.imag, ev.real))]
-    scale = max(1.0, float(np.max(np.abs(m))))
-    ev = np.where(np.abs(ev.real) < 1e-13 * scale, 0.0, ev.real) + 1j * np.where(
-        np.abs(ev.imag) < 1e-13 * scale, 0.0, ev.imag)
-    min_real = float(np.min(ev.real))
-    zero_mult = int(n - np.linalg.matrix_rank(m))
     if leaderless:
-        roots = [r for r in range(n) if reachable(a, [r]).all()]
+        roots, unreachable = _roots_and_unreachable(csr, n)
         holds = bool(roots)
-        if holds:
-            unreachable = []
-        else:
-            best = max((reachable(a, [r]) for r in range(n)), key=lambda s: int(s.sum()))
-            unreachable = np.flatnonzero(~best).tolist()
-        spectral = zero_mult == 1
     else:
         roots = np.flatnonzero(g > 0).tolist()
-        seen = reachable(a, roots)
+        seen = reachable(csr, roots)
         unreachable = np.flatnonzero(~seen).tolist()
         holds = not unreachable
-        spectral = bool(min_real > 0) and zero_mult == 0
-    eig_txt = f"min Re eig(L + G) = {min_real:.6g}" if not leaderless else \
-        f"L has {zero_mult} zero eigenvalue{'s' if zero_mult != 1 else ''}"
+    if n <= EIG_LIMIT:
+        a = csr.toarray() if dense is None else dense
+        lap = np.diag(a.sum(axis=1)) - a
+        m = lap + np.diag(g)
+        ev = np.linalg.eigvals(m)
+        ev = ev[np.lexsort((ev.imag, ev.real))]
+        scale = max(1.0, float(np.max(np.abs(m))))
+        ev = np.where(np.abs(ev.real) < 1e-13 * scale, 0.0, ev.real) + 1j * np.where(
+            np.abs(ev.imag) < 1e-13 * scale, 0.0, ev.imag)
+        min_real = float(np.min(ev.real))
+        zero_mult = int(n - np.linalg.matrix_rank(m))
+        spectral = zero_mult == 1 if leaderless else bool(min_real > 0) and zero_mult == 0
+        eig_txt = f"min Re eig(L + G) = {min_real:.6g}" if not leaderless else \
+            f"L has {zero_mult} zero eigenvalue{'s' if zero_mult != 1 else ''}"
+    else:
+        lap = sp.diags_array(np.asarray(csr.sum(axis=1)).ravel()).tocsr() - csr
+        ev, min_real, zero_mult, spectral = np.zeros(0, dtype=complex), float("nan"), None, None
+        eig_txt = f"eigenvalues not computed for N > {EIG_LIMIT}; the reachability test decides"
     if holds:
         kind = ("the digraph has a directed spanning tree (roots: agents "
                 f"{roots}, 0-based)") if leaderless else "every agent is reachable from the leader"
@@ -172,7 +215,7 @@ def graph_checks(adjacency, pinning=None) -> GraphChecks:
     else:
         message = (f"Assumption 1 fails: agents {unreachable} (0-based) are not reachable from the leader; "
                    f"{eig_txt}.")
-    if spectral != holds:
+    if spectral is not None and spectral != holds:
         message += (" Warning: the spectral test disagrees with the reachability test (ill-conditioned weights?).")
     return GraphChecks(holds=holds, leaderless=leaderless, unreachable=unreachable, roots=roots, eigenvalues=ev,
                        min_real=min_real, zero_multiplicity=zero_mult, spectral_holds=spectral, laplacian=lap,
