@@ -26,7 +26,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from rmfac.graph import _edge_csr, _out_csr, _reach, _validate, reachable
+from rmfac.graph import Graph, _edge_csr, _out_csr, _reach, _validate, reachable
 
 __all__ = ["EIG_LIMIT", "GraphChecks", "graph_checks"]
 
@@ -93,25 +93,23 @@ class GraphChecks:
                 "message": self.message}
 
 
-#: the largest N for which the dense spectrum of L + G is computed (O(N^3) time, N^2 memory); above it
+#: the largest N for which the dense spectrum of L + G is computed (O(N^3) time, N^2 memory, one
+#: uninterruptible LAPACK call: seconds at N = 1000, about 15 s at 2000 with the rank); above it
 #: the reachability search (O(N + E)) alone decides Assumption 1
-EIG_LIMIT = 2000
+EIG_LIMIT = 1000
 
 
 def _arrays(adjacency, pinning):
-    """(csr adjacency, dense adjacency or None, pinning), without making a large sparse graph dense."""
+    """(csr adjacency, dense adjacency or None, pinning), without making a large sparse graph dense
+    (an rmfac.Graph's ``adjacency`` property builds the dense N x N array: not read for a Graph)."""
     graph = getattr(adjacency, "graph", None)  # an rmfac.Scenario
-    if graph is not None and hasattr(graph, "adjacency"):
+    if isinstance(graph, Graph) or (graph is not None and hasattr(graph, "adjacency")):
         adjacency = graph
-    if hasattr(adjacency, "adjacency") and hasattr(adjacency, "pinning"):  # an rmfac.Graph
+    if isinstance(adjacency, Graph) or (hasattr(adjacency, "adjacency") and hasattr(adjacency, "pinning")):
         if pinning is not None:
             raise TypeError("pinning: give it only with a raw adjacency matrix, not with a Graph or Scenario")
         pinning = adjacency.pinning
-        dense = getattr(adjacency, "_dense", None)
-        if hasattr(adjacency, "sparse_adjacency") and dense is None:
-            adjacency = adjacency.sparse_adjacency()
-        else:
-            adjacency = adjacency.adjacency
+        adjacency = adjacency.sparse_adjacency() if isinstance(adjacency, Graph) else adjacency.adjacency
     return _validate(adjacency, pinning, key="graph")
 
 
