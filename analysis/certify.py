@@ -38,6 +38,10 @@ from .verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED
 
 SCHEMA = "rmfac.certificate/1"
 
+#: above this many agents the common quadratic norm of each agent's gammas skips its SDP when the gammas
+#: are symmetric (always, by eq18) and P = I passes the numpy check: P = I is then optimal (eps2 = max s),
+#: the SDP would change eps2 in its last bits only, and it costs about 0.4 s an agent
+COMMON_NORM_SDP_AGENTS = 50
 
 
 def _f(x):
@@ -46,6 +50,89 @@ def _f(x):
         return None
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+#: what each check's margin must reach for the check to hold: "c" (>= the --margin c), "> 0" or ">= 0";
+#: a check without a margin (a yes/no test) is not listed
+NEEDS = {"graph_spanning_tree": "> 0", "gamma_contracts": "c", "gamma_common_norm": "c", "gamma_gershgorin": "c",
+         "ppjm_one_step": "> 0", "ppjm_window_contracts": "c", "observer_map_contracts": "c",
+         "observer_gain_box": "> 0", "dos_duration": ">= 0", "bound_covers_tail": ">= 0"}
+_NEEDS_WHAT = {"graph_spanning_tree": "the graph (min Re eig(L + G))", "gamma_contracts": "gamma contraction",
+               "gamma_common_norm": "gamma common norm", "gamma_gershgorin": "Gershgorin discs",
+               "ppjm_one_step": "PPJM one-step (1 - factor)", "ppjm_window_contracts": "PPJM window",
+               "observer_map_contracts": "observer map", "observer_gain_box": "gain box (half-width)",
+               "dos_duration": "DoS duration (1/T_a - jammed fraction)",
+               "bound_covers_tail": "bound (Upsilon - measured)"}
+
+
+def _margin_footnote(keys, c):
+    """The line under the table saying what each margin must exceed (c from the settings, if known)."""
+    groups = {}
+    for k in keys:
+        if k in NEEDS:
+            groups.setdefault(NEEDS[k], []).append(_NEEDS_WHAT[k])
+    cval = "c" if c is None else f"c = {c:g}"
+    label = {"c": f">= {cval} (--margin)", "> 0": "> 0", ">= 0": ">= 0"}
+    parts = [f"{label[g]} for {', '.join(groups[g])}" for g in ("c", "> 0", ">= 0") if g in groups]
+    return ("margin = the smallest slack over agents and steps; a check holds when it is " + "; ".join(parts) +
+            " (a row without a margin is a yes/no test)")
+
+
+def agent_list(agents, total=None, limit=12):
+    """A short text naming agents 1..N (from 0-based indices): ranges, at most ``limit`` items.
+
+    Parameters
+    ----------
+    agents : iterable of int
+        0-based agent indices (shown from 1).
+    total : int, optional
+        N: when every agent is named, the text is "all N agents".
+    limit : int
+        At most this many items (single agents or ranges); the rest is counted ("... and K more").
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> agent_list([2])
+    'agent 3'
+    >>> agent_list(range(6), 6)
+    'all 6 agents'
+    >>> agent_list([0, 1, 4, 6, 7, 8], 10)
+    'agents 1, 2, 5, 7-9'
+    >>> agent_list(list(range(250)) + [299] + list(range(401, 1000)), 1001)
+    'agents 1-250, 300, 402-1000'
+    >>> agent_list(range(0, 40, 2), limit=3)
+    'agents 1, 3, 5 ... and 17 more'
+    """
+    a = sorted({int(i) + 1 for i in agents})
+    if not a:
+        return "no agent"
+    if total is not None and len(a) == total and total > 1:
+        return f"all {total} agents"
+    if len(a) == 1:
+        return f"agent {a[0]}"
+    runs, start = [], a[0]
+    for prev, cur in zip(a, a[1:] + [None]):
+        if cur is None or cur != prev + 1:
+            runs.append((start, prev))
+            start = cur
+    items, shown = [], 0
+    for lo, hi in runs:
+        if len(items) >= limit:
+            break
+        if hi - lo >= 2:
+            items.append(f"{lo}-{hi}")
+            shown += hi - lo + 1
+        else:
+            for v in range(lo, hi + 1):
+                if len(items) < limit:
+                    items.append(str(v))
+                    shown += 1
+    text = "agents " + ", ".join(items)
+    return text + (f" ... and {len(a) - shown} more" if shown < len(a) else "")
 
 
 class Certificate:
@@ -174,14 +261,15 @@ class Certificate:
         ...                   "required": True, "agent": a, "holds": a == 0, "margin": 0.05 - 0.1 * a,
         ...                   "worst_step": 7, "detail": ""} for a in range(2)], {}, [], {}, {})
         >>> print(c.table().splitlines()[2])
-        gamma contraction along the run (eq21)  required    NO 1/2      -0.05  agent 2, k = 7
+        gamma contraction along the run (eq21)  required    NO 1/2   -0.05  agent 2, k = 7
         """
         import textwrap
 
         keys = list(dict.fromkeys(c["key"] for c in self.conditions))
+        if not keys:
+            return "\n".join(["(no conditions)", "", f"verdict: {self.verdict}"])
         name_w = max(len(CHECKS[k]) for k in keys) + 2
-        head = f"{'check':<{name_w}}{'role':<12}{'holds':<8}{'margin':>9}  worst at"
-        lines = [head, "-" * min(width, len(head) + 8)]
+        body = []
         for k in keys:
             rows = [c for c in self.conditions if c["key"] == k]
             per_agent = rows[0]["agent"] is not None
@@ -196,14 +284,26 @@ class Certificate:
             if worst is not None and worst["worst_step"] is not None:
                 where.append(f"k = {worst['worst_step']}")
             role = "required" if rows[0]["required"] else "diagnostic"
-            lines.append(f"{CHECKS[k]:<{name_w}}{role:<12}{holds:<8}{m:>9}  {', '.join(where)}".rstrip())
+            body.append((CHECKS[k], role, holds, m, ", ".join(where)))
+        # every column at least two spaces from the next, whatever N (holds reads "NO 999/1000")
+        hold_w = max(len("holds"), *(len(r[2]) for r in body)) + 2
+        marg_w = max(len("margin"), *(len(r[3]) for r in body))
+        head = f"{'check':<{name_w}}{'role':<12}{'holds':<{hold_w}}{'margin':>{marg_w}}  worst at"
+        lines = [head, "-" * min(width, len(head) + 8)]
+        for name, role, holds, m, where in body:
+            row = f"{name:<{name_w}}{role:<12}{holds:<{hold_w}}{m:>{marg_w}}"
+            if where and len(row) + 2 + len(where) > max(width, 100):
+                lines += [row, f"{'':<4}worst at {where}"]        # too wide (N >= 10000): on its own line
+            else:
+                lines.append(f"{row}  {where}".rstrip())
         wrap = textwrap.TextWrapper(width=width, subsequent_indent="  ", break_long_words=True)
+        lines += wrap.wrap(_margin_footnote(keys, self.settings.get("margin")))
         lines += ["", f"verdict: {self.verdict} (certified = every required check holds, for every agent)"]
         for k in keys:
             bad = [c for c in self.conditions if c["key"] == k and c["required"] and not c["holds"]]
             if bad:
-                who = "" if bad[0]["agent"] is None else ": agent" + ("s " if len(bad) > 1 else " ") + \
-                    ", ".join(str(c["agent"] + 1) for c in bad)
+                n_agents = sum(1 for c in self.conditions if c["key"] == k)
+                who = "" if bad[0]["agent"] is None else ": " + agent_list([c["agent"] for c in bad], n_agents)
                 lines += wrap.wrap(f"fails: {CHECKS[k]}{who}")
         lines += ["", "notes:"] + [ln for n in self.notes for ln in wrap.wrap(f"- {n}")]
         return "\n".join(lines)
@@ -212,7 +312,7 @@ class Certificate:
         return f"<Certificate {self.verdict}: {len(self.conditions)} conditions, {len(self.failing)} failing>"
 
 
-def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=None):
+def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=None, progress=None):
     """Check the conditions of the paper's proof along ``result`` (a resilient-scheme run).
 
     Parameters
@@ -226,6 +326,11 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         DoS frequency and duration parameters of Assumptions 6-7.
     box_margin : float, optional
         Margin of the observer gain box (default ``margin``).
+    progress : callable, optional
+        ``progress(phase, done, total)``, called before the work of each phase (``done = 0``) and after
+        each agent of the per-agent phases (``"gamma"``, ``"PPJM"``, ``"eta-mu region"``, ``"DoS"``,
+        ``"bound"``); the command line draws progress bars with it and stops there on a pending
+        Ctrl-C or SIGTERM (an exception it raises ends certify).
 
     Returns
     -------
@@ -273,6 +378,10 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         raise ValueError(f"result: scheme {ctrl['scheme']!r}; certify needs the resilient scheme (the observers)")
     T, N = result.arrays["reset"].shape
     conds, figures, notes = [], {}, []
+    if progress is None:
+        def progress(phase, done, total):
+            return None
+    shortcut = N > COMMON_NORM_SDP_AGENTS
 
     def add(key, agent, holds, margin_value=None, worst=None, detail=""):
         conds.append({"key": key, "name": CHECKS[key], "required": key in REQUIRED, "agent": agent,
@@ -280,14 +389,18 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
                       "worst_step": None if worst is None else int(worst), "detail": detail})
 
     div = result.diverged_at
+    progress("graph", 0, 1)
     add("run_finite", None, div is None, detail="" if div is None else f"diverged at k = {div}")
 
     gc = graph_checks(graph_from_dict(meta["scenario"]["graph"]))   # any [graph] form: matrix, edges, generator
     add("graph_spanning_tree", None, gc.holds, None if gc.leaderless else _f(gc.min_real), None, gc.message)
     figures["graph"] = gc.summary()
 
+    progress("gamma", 0, N)
     gam = gamma_checks(result)
     for i in range(N):
+        if i:
+            progress("gamma", i, N)
         s = gam.spectral_radius[:, i]
         ok = np.isfinite(s)
         if not ok.any():
@@ -300,15 +413,22 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         add("gamma_gershgorin", i, 1 - gr[kg] >= c, 1 - gr[kg], kg,
             f"max |g_pp| + R_p = {gr[kg]:.6g}; below 1 at {np.mean(gam.gershgorin_holds[ok, i]):.4f} "
             "of the steps")
-        cn = common_norm(gam.gammas[ok, i])
+        cn = common_norm(gam.gammas[ok, i], symmetric_shortcut=shortcut)
         add("gamma_common_norm", i, cn.verified and cn.eps2 <= 1 - c, 1 - cn.eps2, None,
             f"eps2 = {cn.eps2:.6g} in the norm x^T P x (P verified by numpy: {cn.verified})")
+    progress("gamma", N, N)
     figures["gamma"] = gam.summary()
     notes += gam.notes
+    if shortcut:
+        notes.append(f"N = {N} > {COMMON_NORM_SDP_AGENTS} agents: the common quadratic norm of each agent is P = I "
+                     "without an SDP where the gammas are symmetric (eq18) and P = I passes the numpy check, "
+                     "which is optimal (eps2 = max_k s(gamma_k)); the SDP is solved for the other agents.")
 
+    progress("PPJM", 0, N)
     one = ppjm_contraction(result, window=1)
     win = ppjm_contraction(result, window=window)
     for i in range(N):
+        progress("PPJM", i, N)
         f1 = one.factor[:, i]
         k1 = int(np.nanargmax(f1)) if np.isfinite(f1).any() else None
         add("ppjm_one_step", i, k1 is not None and f1[k1] < 1,
@@ -317,22 +437,28 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         kw = int(np.nanargmax(fw)) if np.isfinite(fw).any() else None
         add("ppjm_window_contracts", i, kw is not None and fw[kw] <= 1 - c,
             None if kw is None else 1 - fw[kw], kw, f"window W = {window}")
+    progress("PPJM", N, N)
     figures["ppjm"] = {"one_step": one.summary(), "window": win.summary(), "paper_scalar": _f(one.paper_scalar)}
     notes += one.notes + win.notes
 
     eta, mu = ctrl["eta"], ctrl["mu"]
     phis = result.arrays["phi_hat"]
+    progress("eta-mu region", 0, N)
     for i in range(N):
+        if i:
+            progress("eta-mu region", i, N)
         p = phis[:, i][np.all(np.isfinite(phis[:, i]), axis=(-2, -1))]
         reg = eta_mu_region(p, margin=c, matrix_norm=ctrl["matrix_norm"])
         inside = reg.status == "solved" and bool(reg.contains((eta, mu)))
         add("eta_mu_in_region", i, inside, None, None,
             f"region {reg.status}" + (f": {reg.reason}" if getattr(reg, "reason", "") else ""))
+    progress("eta-mu region", N, N)
     p_all = phis[np.all(np.isfinite(phis), axis=(-2, -1))]
     lm = largest_margin(p_all, matrix_norm=ctrl["matrix_norm"])
     figures["eta_mu"] = {"largest_margin": _f(lm.margin), "status": lm.status,
                          "chebyshev_center": _jsonable(lm.chebyshev_center)}
 
+    progress("observer", 0, 1)
     l = ctrl["l"]  # noqa: E741
     om = observer_error_map(l, n=result.arrays["chi"].shape[-1])
     add("observer_map_contracts", None, om.reduced_spectral_radius <= 1 - c,
@@ -359,12 +485,14 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
                            "upper": None if box.upper is None else np.asarray(box.upper).tolist(),
                            "P": None if box.P is None else np.asarray(box.P).tolist(), "verified": bool(box.verified)}
 
+    progress("DoS", 0, N)
     dos = dos_assumptions(result.arrays["dos"], tau_d=tau_d, t_a=t_a)
     for i in range(N):
         add("dos_frequency", i, True, None, None,
             f"kappa = {np.max(dos.kappa[i]):.4g} for tau_D = {tau_d:g}")
         frac = float(np.max(dos.jammed_fraction[i]))
-        add("dos_duration", i, frac <= 1 / t_a, None, None,
+        # margin: 1/T_a minus the jammed fraction of the agent's most jammed channel (>= 0 when it holds)
+        add("dos_duration", i, frac <= 1 / t_a, 1 / t_a - frac, None,
             f"Xi0 = {np.max(dos.xi0[i]):.4g} for T_a = {t_a:g}; jammed fraction {frac:.3f} "
             f"{'<=' if frac <= 1 / t_a else '>'} 1/T_a = {1 / t_a:.3f}")
     figures["dos"] = dos.summary()
@@ -373,8 +501,10 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         notes.append(f"the bound estimate needs at least 3 steps (the recursions and a tail); this run has {T}: "
                      "not estimated")
     elif div is None:
+        progress("bound", 0, N)
         be = bound_estimate(result)
         for i in range(N):
+            progress("bound", i, N)
             ups = float(be.full.upsilon[i])
             meas = float(be.tail_sup_chi[i])
             add("bound_covers_tail", i, bool(be.within[i]), None if not math.isfinite(ups) else

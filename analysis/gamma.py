@@ -516,7 +516,8 @@ def _verify_common(P, gams, tol):
     return worst >= -tol, eps, float(w[0]), worst
 
 
-def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=64, max_rounds=6):
+def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=64, max_rounds=6,
+                symmetric_shortcut=False):
     """One P > 0 with g_k^T P g_k <= eps2^2 P for every k, eps2 as small as found.
 
     The paper applies one induced norm ||.||_v to gamma_i(k) at every k (eq19-eq22); Lemma 3 gives
@@ -540,6 +541,11 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
         Tolerance (relative to ||P||) of the numpy eigenvalue check.
     working_set, max_rounds : int
         Constraint-generation controls (see above).
+    symmetric_shortcut : bool
+        When every gamma is symmetric and P = I passes the numpy check, return P = I without any SDP:
+        then eps2 = max_k ||g_k||_2 = max_k s(g_k), the lower bound, so no P does better (the SDP
+        would only move eps2 in its last bits). Default False (the SDP is always run); certify
+        uses it for large networks, where the SDP per agent dominates the time.
 
     Returns
     -------
@@ -589,6 +595,17 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
     sdp_eps = None
     order = np.argsort(-norms)
     work = list(order[:max(1, int(working_set))])
+    if symmetric_shortcut and ok_I and asym <= 1e-12 * max(1.0, upper):
+        notes.append("symmetric shortcut: no SDP; P = I is optimal up to rounding.")
+        notes.append(f"P = I gives eps2 = {eps_I:.6g}; lower bound max_k s(g_k) = {lower:.6g}.")
+        if eps_I >= 1:
+            notes.append(f"eps2 = {eps_I:.6g} >= 1: no common contraction; eq21's eps2 < 1 does not hold for this "
+                         "set.")
+        else:
+            notes.append(f"eps2 = {eps_I:.6g} < 1: x^T P x contracts by eps2 at every k (eq21-eq22 with one norm).")
+        return CommonNorm(P=np.eye(n), eps2=float(eps_I), verified=True, lower=lower, upper=upper,
+                          eps2_identity=float(eps_I), sdp_eps2=None, matrices=int(gams.shape[0]), notes=notes,
+                          statuses=statuses)
     if upper - lower > tol:
         for _ in range(max(1, int(max_rounds))):
             Pv = cp.Variable((n, n), symmetric=True)
