@@ -329,8 +329,9 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     progress : callable, optional
         ``progress(phase, done, total)``, called before the work of each phase (``done = 0``) and after
         each agent of the per-agent phases (``"gamma"``, ``"PPJM"``, ``"eta-mu region"``, ``"DoS"``,
-        ``"bound"``); the command line draws progress bars with it and stops there on a pending
-        Ctrl-C or SIGTERM (an exception it raises ends certify).
+        ``"bound"``; ``total = N``); ``total`` is None for a phase done in one piece (the graph, the
+        largest eta-mu margin, the observer SDP). The command line draws progress bars with it and
+        stops there on a pending Ctrl-C or SIGTERM (an exception it raises ends certify).
 
     Returns
     -------
@@ -389,7 +390,7 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
                       "worst_step": None if worst is None else int(worst), "detail": detail})
 
     div = result.diverged_at
-    progress("graph", 0, 1)
+    progress("graph: reachability search", 0, None)
     add("run_finite", None, div is None, detail="" if div is None else f"diverged at k = {div}")
 
     gc = graph_checks(graph_from_dict(meta["scenario"]["graph"]))   # any [graph] form: matrix, edges, generator
@@ -453,12 +454,13 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         add("eta_mu_in_region", i, inside, None, None,
             f"region {reg.status}" + (f": {reg.reason}" if getattr(reg, "reason", "") else ""))
     progress("eta-mu region", N, N)
+    progress("largest eta-mu margin (LP bisection)", 0, None)
     p_all = phis[np.all(np.isfinite(phis), axis=(-2, -1))]
     lm = largest_margin(p_all, matrix_norm=ctrl["matrix_norm"])
     figures["eta_mu"] = {"largest_margin": _f(lm.margin), "status": lm.status,
                          "chebyshev_center": _jsonable(lm.chebyshev_center)}
 
-    progress("observer", 0, 1)
+    progress("observer map and gain box (SDP)", 0, None)
     l = ctrl["l"]  # noqa: E741
     om = observer_error_map(l, n=result.arrays["chi"].shape[-1])
     add("observer_map_contracts", None, om.reduced_spectral_radius <= 1 - c,
@@ -488,6 +490,8 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     progress("DoS", 0, N)
     dos = dos_assumptions(result.arrays["dos"], tau_d=tau_d, t_a=t_a)
     for i in range(N):
+        if i:
+            progress("DoS", i, N)
         add("dos_frequency", i, True, None, None,
             f"kappa = {np.max(dos.kappa[i]):.4g} for tau_D = {tau_d:g}")
         frac = float(np.max(dos.jammed_fraction[i]))
@@ -495,6 +499,7 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         add("dos_duration", i, frac <= 1 / t_a, 1 / t_a - frac, None,
             f"Xi0 = {np.max(dos.xi0[i]):.4g} for T_a = {t_a:g}; jammed fraction {frac:.3f} "
             f"{'<=' if frac <= 1 / t_a else '>'} 1/T_a = {1 / t_a:.3f}")
+    progress("DoS", N, N)
     figures["dos"] = dos.summary()
 
     if div is None and T < 3:
@@ -509,6 +514,7 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
             meas = float(be.tail_sup_chi[i])
             add("bound_covers_tail", i, bool(be.within[i]), None if not math.isfinite(ups) else
                 ups - meas, None, f"Upsilon = {ups:.4g}, measured tail sup ||chi|| = {meas:.4g}")
+        progress("bound", N, N)
         figures["bounds"] = be.summary()
         notes += be.notes
     settings = {"margin": c, "window": int(window), "tau_d": float(tau_d), "t_a": float(t_a)}

@@ -145,6 +145,72 @@ def _status(command):
     return status
 
 
+class _one_line_warnings:
+    """Print the RuntimeWarnings of a block (a diverging run) as one line each, ``rmfac: warning: ...`` on
+    stderr, as ``rmfac simulate`` does (its code is inline in rmfac/cli.py, not a helper to import)."""
+
+    def __enter__(self):
+        import warnings
+
+        self._cm = warnings.catch_warnings(record=True)
+        self._caught = self._cm.__enter__()
+        warnings.simplefilter("always", RuntimeWarning)
+        return self
+
+    def __exit__(self, *exc):
+        self._cm.__exit__(*exc)
+        for w in self._caught:
+            if issubclass(w.category, RuntimeWarning):
+                print(f"rmfac: warning: {w.message}", file=sys.stderr)
+            else:           # not ours to reformat: shown as Python would
+                import warnings
+
+                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        return False
+
+
+#: the per-agent phases of certify draw progress bars above this many agents (below, they take seconds)
+PHASE_BARS_AGENTS = 50
+
+
+class _phase_bars:
+    """The ``progress(phase, done, total)`` callback of :func:`analysis.certify`: stop on a pending
+    Ctrl-C / SIGTERM at every call (between agents), and, when enabled, one progress bar per phase
+    (``certify: gamma``, ...) on stderr."""
+
+    def __init__(self, command, enabled=True):
+        self.command, self.enabled = command, enabled
+        self._phase, self._bar = None, None
+
+    def __call__(self, phase, done, total):
+        check_interrupt()
+        if not self.enabled:
+            return
+        if total is None:                 # a phase in one piece: a status line
+            self.close()
+            self._phase = phase
+            print(f"{self.command}: {phase}", file=sys.stderr, flush=True)
+            return
+        if phase != self._phase:
+            self.close()
+            from rmfac.cli import progress_bar
+
+            self._phase, self._bar = phase, progress_bar(total, "agent", f"{self.command}: {phase}")
+        self._bar(done, total)
+
+    def close(self):
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
 def _report(args):
     from .report import report_command
 
@@ -175,10 +241,13 @@ def _certify(args):
     t = time.perf_counter()
     status = _status("certify")
     status(f"simulating {sc.steps} steps ({args.engine} engine)")
-    with progress_bar(sc.steps, "step", "certify: simulate", enabled=args.engine == "control") as progress:
+    with _one_line_warnings(), \
+            progress_bar(sc.steps, "step", "certify: simulate", enabled=args.engine == "control") as progress:
         res = simulate(sc, engine=args.engine, progress=progress)
     status("checking the conditions (gamma, PPJM, eta-mu region, observer map and gain box SDP, DoS, bound)")
-    cert = certify(res, margin=args.margin, window=args.window, tau_d=args.tau_d, t_a=args.t_a)
+    with _phase_bars("certify", enabled=sc.graph.n_agents > PHASE_BARS_AGENTS) as phases:
+        cert = certify(res, margin=args.margin, window=args.window, tau_d=args.tau_d, t_a=args.t_a,
+                       progress=phases)
     check_interrupt()
     print(cert.table())
     print(f"({time.perf_counter() - t:.1f} s)", file=sys.stderr)

@@ -127,3 +127,68 @@ def test_type_errors():
         graph_checks([["a", 0], [0, 0]])
     with pytest.raises(ValueError, match="pinning: expected 2 numbers"):
         graph_checks([[0, 1], [1, 0]], pinning=["x", 0])
+
+
+def _random_sparse(n, mean_degree, seed):
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(seed)
+    e = n * mean_degree
+    rows, cols = rng.integers(0, n, e), rng.integers(0, n, e)
+    keep = rows != cols
+    a = sp.csr_array((np.ones(keep.sum()), (rows[keep], cols[keep])), shape=(n, n))
+    a.sum_duplicates()
+    return a
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_large_graph_is_decided_by_reachability_without_the_dense_spectrum(seed):
+    """N = 5000 > EIG_LIMIT: no O(N^3) eigenvalues, no N x N array; holds and unreachable agree with an
+    independent breadth-first search (scipy.sparse.csgraph on the transposed edges)."""
+    from scipy.sparse import csgraph
+
+    from analysis.graph import EIG_LIMIT
+    from rmfac.graph import Graph
+
+    n = 5000
+    assert n > EIG_LIMIT
+    a = _random_sparse(n, 1 if seed else 3, seed)         # mean in-degree 1: some agents cut off
+    g = np.zeros(n)
+    g[[0, 7]] = 1.0
+    chk = graph_checks(a, g)
+    order = csgraph.breadth_first_order(a.T.tocsr(), 0, directed=True, return_predecessors=False)
+    order7 = csgraph.breadth_first_order(a.T.tocsr(), 7, directed=True, return_predecessors=False)
+    seen = np.zeros(n, dtype=bool)
+    seen[order] = seen[order7] = True
+    assert chk.unreachable == np.flatnonzero(~seen).tolist()
+    assert chk.holds == bool(seen.all())
+    assert chk.eigenvalues.shape == (0,) and np.isnan(chk.min_real)
+    assert chk.zero_multiplicity is None and chk.spectral_holds is None
+    assert "eigenvalues not computed for N > 1000; the reachability test decides" in chk.message
+    assert "Warning" not in chk.message
+    s = chk.summary()
+    assert s["eigenvalues"] == [] and s["eigenvalues_computed"] is False
+    # a Graph built sparse stays sparse (its adjacency property would make the N x N array)
+    if chk.holds:
+        graph = Graph(a, g)
+        assert graph_checks(graph).holds and graph._dense is None
+
+
+def test_large_leaderless_graph_roots_match_a_search_from_every_agent():
+    from scipy.sparse import csgraph
+
+    n = 1200                                   # > EIG_LIMIT, small enough for N searches
+    for seed, deg in ((2, 3), (3, 1)):
+        a = _random_sparse(n, deg, seed)
+        out = a.T.tocsr()
+        reach_all = [r for r in range(n)
+                     if csgraph.breadth_first_order(out, r, directed=True, return_predecessors=False).size == n]
+        chk = graph_checks(a)
+        assert chk.roots == reach_all and chk.holds == bool(reach_all)
+        if not chk.holds:        # the best root candidate: most agents reached, lowest index among ties
+            counts = [csgraph.breadth_first_order(out, r, directed=True, return_predecessors=False).size
+                      for r in range(n)]
+            best = int(np.argmax(counts))
+            seen = np.zeros(n, dtype=bool)
+            seen[csgraph.breadth_first_order(out, best, directed=True, return_predecessors=False)] = True
+            assert chk.unreachable == np.flatnonzero(~seen).tolist()
