@@ -146,8 +146,9 @@ def _status(command):
 
 
 class _one_line_warnings:
-    """Print the RuntimeWarnings of a block (a diverging run) as one line each, ``rmfac: warning: ...`` on
-    stderr, as ``rmfac simulate`` does (its code is inline in rmfac/cli.py, not a helper to import)."""
+    """Print the warnings of a block as one line each, ``rmfac: warning: ...`` on stderr, instead of
+    Python's two lines with a source path: the RuntimeWarning of a diverging run (as ``rmfac simulate``
+    does; its code is inline in rmfac/cli.py, not a helper to import) and a scenario's GainRangeWarning."""
 
     def __enter__(self):
         import warnings
@@ -159,13 +160,8 @@ class _one_line_warnings:
 
     def __exit__(self, *exc):
         self._cm.__exit__(*exc)
-        for w in self._caught:
-            if issubclass(w.category, RuntimeWarning):
-                print(f"rmfac: warning: {w.message}", file=sys.stderr)
-            else:           # not ours to reformat: shown as Python would
-                import warnings
-
-                warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+        for w in dict.fromkeys((w.category, str(w.message)) for w in self._caught):
+            print(f"rmfac: warning: {w[1]}", file=sys.stderr)
         return False
 
 
@@ -235,7 +231,8 @@ def _certify(args):
         return fail(f"--window {args.window}: expected a positive window length")
     if not (args.tau_d > 0 and args.t_a > 0):
         return fail("--tau-d and --t-a: expected positive numbers of steps")
-    sc, bad = load(args)
+    with _one_line_warnings():
+        sc, bad = load(args)
     if bad:
         return fail(bad)
     t = time.perf_counter()

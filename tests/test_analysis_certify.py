@@ -1,5 +1,6 @@
 """certify() and `rmfac certify`: conditions, verdict, JSON, a deliberately bad gain choice."""
 import json
+import re
 
 import numpy as np
 import pytest
@@ -178,3 +179,126 @@ def test_bad_arguments_are_named():
         gamma_checks(res, eta=-1)
     with pytest.raises(ValueError, match="mu: got -2"):
         gamma_checks(res, mu=-2)
+
+
+def _synthetic(n, fail=(), positive_fail=False, settings=None):
+    """A certificate with every kind of row for n agents: per-agent rows fail for the agents in ``fail``."""
+    from analysis.certify import Certificate
+
+    conds = []
+    for key in CHECKS:
+        per_agent = key not in ("run_finite", "graph_spanning_tree", "observer_map_contracts",
+                                "observer_mode_at_rest", "observer_gain_box")
+        for a in (range(n) if per_agent else [None]):
+            bad = a in fail
+            m = None if key in ("eta_mu_in_region", "dos_frequency", "run_finite", "observer_mode_at_rest") else (
+                (2.89e-15 if positive_fail else -4.44e-16) if bad else 0.5)
+            conds.append({"key": key, "name": CHECKS[key], "required": key in REQUIRED, "agent": a,
+                          "holds": not bad, "margin": m, "worst_step": None if a is None else 1499,
+                          "detail": ""})
+    return Certificate(conds, {}, ["a note"], {"margin": 0.01} if settings is None else settings, {})
+
+
+@pytest.mark.parametrize("n", [6, 1000, 10000])
+def test_table_columns_stay_apart_and_fit_100_columns_for_any_n(n):
+    cert = _synthetic(n, fail=set(range(n)))
+    text = cert.table()
+    lines = text.splitlines()
+    assert max(len(line) for line in lines) <= 100
+    row = next(line for line in lines if line.startswith(CHECKS["gamma_contracts"]))
+    # "NO 0/1000", then at least two spaces, then the margin (never "NO 0/1000-4.44e-16")
+    assert re.search(rf"NO 0/{n}  +-4\.44e-16", row), row
+    assert re.search(rf"(agent {n}|agent 1), k = 1499", text)
+    # the failing agents in one compressed line per check, not one number per agent
+    fails = [line for line in lines if line.startswith("fails:")]
+    assert f"fails: {CHECKS['gamma_contracts']}: all {n} agents" in fails
+    assert len(lines) < 60
+
+
+def test_failing_agents_are_listed_as_ranges():
+    cert = _synthetic(1000, fail=set(range(250)) | {299} | set(range(401, 1000)))
+    assert f"fails: {CHECKS['gamma_contracts']}: agents 1-250, 300, 402-1000" in cert.table()
+    cert = _synthetic(1000, fail=set(range(0, 1000, 2)))
+    flat = " ".join(cert.table().split())                  # the fails line is wrapped at 100 columns
+    assert (f"fails: {CHECKS['gamma_contracts']}: agents 1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23 ... and 488 "
+            "more fails:") in flat
+
+
+def test_agent_list_by_hand():
+    from analysis.certify import agent_list
+
+    assert agent_list([0], 1) == "agent 1"
+    assert agent_list([4], 6) == "agent 5"
+    assert agent_list([0, 1], 2) == "all 2 agents"
+    assert agent_list([0, 1], 6) == "agents 1, 2"
+    assert agent_list([5, 0, 1, 2, 2], 10) == "agents 1-3, 6"
+    assert agent_list(range(10, 20), 1000) == "agents 11-20"
+    assert agent_list([0, 2, 3, 9, 10, 11, 12], 20, limit=2) == "agents 1, 3 ... and 5 more"
+    assert agent_list([0, 1, 2, 5, 6, 7], 20, limit=1) == "agents 1-3 ... and 3 more"
+    assert agent_list([], 3) == "no agent"
+
+
+def test_the_table_says_what_a_margin_must_exceed():
+    """A failing row may show a positive margin (below c): the table says the margin must reach c."""
+    cert = _synthetic(6, fail={2}, positive_fail=True)
+    text = cert.table()
+    row = next(line for line in text.splitlines() if line.startswith(CHECKS["ppjm_window_contracts"]))
+    assert "NO 5/6" in row and "+2.89e-15" in row
+    flat = " ".join(text.split())
+    assert ">= c = 0.01 (--margin) for" in flat and "PPJM window" in flat.split(">= c = 0.01")[1].split(";")[0]
+    assert ">= 0 for DoS duration (1/T_a - jammed fraction)" in flat
+    assert "c (--margin)" in " ".join(_synthetic(6, settings={}).table().split())
+
+
+def test_dos_duration_rows_have_a_margin_and_a_place():
+    res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=300), engine="batch")
+    cert = certify(res, t_a=1e6)
+    rows = [c for c in cert.conditions if c["key"] == "dos_duration"]
+    assert all(c["margin"] is not None and (c["margin"] >= 0) == c["holds"] for c in rows)
+    worst = min(rows, key=lambda c: c["margin"])
+    row = next(line for line in cert.table().splitlines() if line.startswith(CHECKS["dos_duration"]))
+    assert f"agent {worst['agent'] + 1}" in row
+
+
+def _certified(monkeypatch, verdict_holds):
+    """Make the certify function the CLI calls return a certificate built from a real one, with every
+    condition holding (or not)."""
+    import importlib
+
+    from analysis.certify import Certificate
+
+    mod = importlib.import_module("analysis.certify")
+    real = mod.certify
+
+    def fake(result, **kw):
+        c = real(result, **kw)
+        conds = [dict(x, holds=verdict_holds or x["key"] != "dos_duration") for x in c.conditions]
+        return Certificate(conds, c.figures, c.notes, c.settings, c.meta)
+
+    monkeypatch.setattr(mod, "certify", fake)
+
+
+@pytest.mark.parametrize("holds", [True, False])
+def test_strict_exits_0_when_certified_and_1_otherwise(holds, tmp_path, capsys, monkeypatch):
+    _certified(monkeypatch, holds)
+    out = tmp_path / "c.json"
+    assert main(["certify", LF, "--steps", "60", "--strict", "--out", str(out)]) == (0 if holds else 1)
+    d = json.loads(out.read_text())
+    assert d["verdict"] == (CERTIFIED if holds else NOT_CERTIFIED)
+    assert f"verdict: {CERTIFIED if holds else NOT_CERTIFIED}" in capsys.readouterr().out
+    assert main(["certify", LF, "--steps", "60"]) == 0         # without --strict: 0 either way
+
+
+def test_a_diverging_run_warns_in_one_line(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    text = open(LF).read()
+    assert "l = [0.53, 0.53, 1.90, 0.26, 0.07, 1.35, 0.50, 0.25]" in text
+    # l3 = 0.2: the reduced observer map is unstable and the run diverges (test_bad_gain_choice_...)
+    f.write_text(text.replace("l = [0.53, 0.53, 1.90, 0.26, 0.07, 1.35, 0.50, 0.25]",
+                              "l = [0.14, 0.97, 0.2, 0.53, 0.25, 1.90, 0.64, 0.80]"))
+    assert main(["certify", str(f), "--steps", "150"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    warn = [ln for ln in err if "warning" in ln.lower() or "diverged" in ln]
+    assert [ln.split(":")[:2] for ln in warn] == [["rmfac", " warning"]] * 2, err
+    assert "controller.l3 = 0.2" in warn[0] and "the run diverged at step" in warn[1]
+    assert not any("Warning:" in ln or ".py:" in ln for ln in err)
