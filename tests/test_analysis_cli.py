@@ -34,3 +34,52 @@ def test_a_status_call_stops_on_a_pending_interrupt(capsys, monkeypatch):
     with pytest.raises(interrupt.Interrupted):
         status("figure 2/2: b.png")
     assert capsys.readouterr().err == ""
+
+
+def test_certify_stops_between_agents_on_a_pending_signal(tmp_path, capsys, monkeypatch):
+    """A SIGTERM that arrives during an agent's work (and whose exception was swallowed) ends certify at the
+    next agent: one line, status 143, no certificate file."""
+    import importlib
+
+    mod = importlib.import_module("analysis.certify")      # the module (analysis.certify is the function)
+    monkeypatch.setattr(interrupt, "_pending", None)
+    calls = []
+    real = mod.common_norm
+
+    def common_norm(*a, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            interrupt._pending = 15               # the handler ran, its exception lost in C code
+        return real(*a, **kw)
+
+    monkeypatch.setattr(mod, "common_norm", common_norm)
+    out = tmp_path / "cert.json"
+    assert main(["certify", LF, "--steps", "60", "--out", str(out)]) == 143
+    assert len(calls) == 2 and not out.exists()
+    err = capsys.readouterr().err
+    assert err.rstrip().endswith("rmfac: interrupted")
+
+
+def test_certify_reports_per_agent_progress_and_the_bars_check_for_interrupts(capsys, monkeypatch):
+    import rmfac
+    from analysis import certify
+
+    res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=40), engine="batch")
+    seen = []
+    certify(res, progress=lambda phase, done, total: seen.append((phase, done, total)))
+    N = res.y.shape[1]
+    for phase in ("gamma", "PPJM", "eta-mu region", "DoS", "bound"):
+        done = [d for p, d, t in seen if p == phase]
+        assert all(t == N for p, d, t in seen if p == phase)
+        assert set(done) == set(range(N + 1)), phase          # before the work, between agents, at the end
+    assert any(t is None for _, _, t in seen)                   # the one-piece phases
+    bars = cli._phase_bars("certify")
+    bars("gamma", 0, 3)
+    bars("gamma", 3, 3)
+    bars("observer map and gain box (SDP)", 0, None)
+    bars.close()
+    err = capsys.readouterr().err
+    assert "certify: gamma" in err and "3/3" in err and "certify: observer map and gain box (SDP)\n" in err
+    monkeypatch.setattr(interrupt, "_pending", 2)
+    with pytest.raises(interrupt.Interrupted):
+        cli._phase_bars("certify", enabled=False)("DoS", 1, 3)
