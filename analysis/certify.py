@@ -28,6 +28,7 @@ from rmfac.graph import graph_from_dict
 
 from .bounds import bound_estimate
 from .dos import dos_assumptions
+from .errors import SolverFailure
 from .gainbox import observer_gain_box
 from .gamma import common_norm, gamma_checks
 from .graph import graph_checks
@@ -456,9 +457,15 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     progress("eta-mu region", N, N)
     progress("largest eta-mu margin (LP bisection)", 0, None)
     p_all = phis[np.all(np.isfinite(phis), axis=(-2, -1))]
-    lm = largest_margin(p_all, matrix_norm=ctrl["matrix_norm"])
-    figures["eta_mu"] = {"largest_margin": _f(lm.margin), "status": lm.status,
-                         "chebyshev_center": _jsonable(lm.chebyshev_center)}
+    try:
+        lm = largest_margin(p_all, matrix_norm=ctrl["matrix_norm"])
+    except SolverFailure as e:   # a figure, not a condition: say so and go on (seen at N = 10000: 2e6 LP rows)
+        figures["eta_mu"] = {"largest_margin": None, "status": "solver failed", "chebyshev_center": None}
+        notes.append(f"the largest eta-mu margin over all agents ({p_all.shape[0]} PPJM estimates) was not "
+                     f"computed: {e}")
+    else:
+        figures["eta_mu"] = {"largest_margin": _f(lm.margin), "status": lm.status,
+                             "chebyshev_center": _jsonable(lm.chebyshev_center)}
 
     progress("observer map and gain box (SDP)", 0, None)
     l = ctrl["l"]  # noqa: E741

@@ -242,9 +242,15 @@ def _certify(args):
             progress_bar(sc.steps, "step", "certify: simulate", enabled=args.engine == "control") as progress:
         res = simulate(sc, engine=args.engine, progress=progress)
     status("checking the conditions (gamma, PPJM, eta-mu region, observer map and gain box SDP, DoS, bound)")
-    with _phase_bars("certify", enabled=sc.graph.n_agents > PHASE_BARS_AGENTS) as phases:
-        cert = certify(res, margin=args.margin, window=args.window, tau_d=args.tau_d, t_a=args.t_a,
-                       progress=phases)
+    from .errors import AnalysisError
+
+    try:
+        with _phase_bars("certify", enabled=sc.graph.n_agents > PHASE_BARS_AGENTS) as phases:
+            cert = certify(res, margin=args.margin, window=args.window, tau_d=args.tau_d, t_a=args.t_a,
+                           progress=phases)
+    except AnalysisError as e:               # a solver crash: one line, no traceback, no file
+        print(f"rmfac: error: {args.file}: certify: {e}", file=sys.stderr)
+        return 1
     check_interrupt()
     print(cert.table())
     print(f"({time.perf_counter() - t:.1f} s)", file=sys.stderr)

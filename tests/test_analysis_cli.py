@@ -83,3 +83,29 @@ def test_certify_reports_per_agent_progress_and_the_bars_check_for_interrupts(ca
     monkeypatch.setattr(interrupt, "_pending", 2)
     with pytest.raises(interrupt.Interrupted):
         cli._phase_bars("certify", enabled=False)("DoS", 1, 3)
+
+
+def test_a_solver_failure_is_one_line_not_a_traceback(tmp_path, capsys, monkeypatch):
+    import importlib
+
+    import rmfac
+    from analysis.errors import SolverFailure
+
+    mod = importlib.import_module("analysis.certify")
+
+    def largest_margin(*a, **kw):
+        raise SolverFailure("largest_margin slack LP at c = 0.5: Clarabel failed")
+
+    monkeypatch.setattr(mod, "largest_margin", largest_margin)
+    res = mod.certify(rmfac.simulate(rmfac.paper_scenario("leaderless", steps=30), engine="batch"))
+    assert res.figures["eta_mu"]["status"] == "solver failed" and any("Clarabel failed" in n for n in res.notes)
+
+    def observer_gain_box(*a, **kw):
+        raise SolverFailure("gain box SDP: Clarabel failed")
+
+    monkeypatch.setattr(mod, "observer_gain_box", observer_gain_box)
+    out = tmp_path / "c.json"
+    assert main(["certify", LF, "--steps", "30", "--out", str(out)]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1] == f"rmfac: error: {LF}: certify: gain box SDP: Clarabel failed" and not out.exists()
+    assert not any("Traceback" in ln for ln in err)
