@@ -58,25 +58,24 @@ def _f(x):
 NEEDS = {"graph_spanning_tree": "> 0", "gamma_contracts": "c", "gamma_common_norm": "c", "gamma_gershgorin": "c",
          "ppjm_one_step": "> 0", "ppjm_window_contracts": "c", "observer_map_contracts": "c",
          "observer_gain_box": "> 0", "dos_duration": ">= 0", "bound_covers_tail": ">= 0"}
-_NEEDS_WHAT = {"graph_spanning_tree": "the graph (min Re eig(L + G))", "gamma_contracts": "gamma contraction",
-               "gamma_common_norm": "gamma common norm", "gamma_gershgorin": "Gershgorin discs",
-               "ppjm_one_step": "PPJM one-step (1 - factor)", "ppjm_window_contracts": "PPJM window",
+_NEEDS_WHAT = {"graph_spanning_tree": "graph (min Re eig(L + G))", "gamma_contracts": "gamma",
+               "gamma_common_norm": "common norm", "gamma_gershgorin": "Gershgorin",
+               "ppjm_one_step": "PPJM one-step", "ppjm_window_contracts": "PPJM window",
                "observer_map_contracts": "observer map", "observer_gain_box": "gain box (half-width)",
                "dos_duration": "DoS duration (1/T_a - jammed fraction)",
                "bound_covers_tail": "bound (Upsilon - measured)"}
 
 
 def _margin_footnote(keys, c):
-    """The line under the table saying what each margin must exceed (c from the settings, if known)."""
+    """The line under the table saying what each margin must reach (c from the settings, if known)."""
     groups = {}
     for k in keys:
         if k in NEEDS:
             groups.setdefault(NEEDS[k], []).append(_NEEDS_WHAT[k])
-    cval = "c" if c is None else f"c = {c:g}"
-    label = {"c": f">= {cval} (--margin)", "> 0": "> 0", ">= 0": ">= 0"}
+    label = {"c": f">= {'c' if c is None else f'c = {c:g}'} (--margin)", "> 0": "> 0", ">= 0": ">= 0"}
     parts = [f"{label[g]} for {', '.join(groups[g])}" for g in ("c", "> 0", ">= 0") if g in groups]
-    return ("margin = the smallest slack over agents and steps; a check holds when it is " + "; ".join(parts) +
-            " (a row without a margin is a yes/no test)")
+    return "margin = smallest slack over agents and steps; a check holds when it is " + "; ".join(parts) + \
+        ". No margin: a yes/no test."
 
 
 def agent_list(agents, total=None, limit=12):
