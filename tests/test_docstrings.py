@@ -124,8 +124,10 @@ def _api_rst_objects():
     for directive, target, options in _api_rst_directives():
         if directive == "rmfac-api":     # docs/_ext/rmfac_docs.py: the package's __all__, found below
             assert target in PACKAGES, f"docs/api.rst: rmfac-api of {target}, not one of {PACKAGES}"
-        elif directive in ("autofunction", "autoclass"):
+        elif directive in ("autofunction", "autoclass", "autoexception"):
             out.append((target, _resolve(target)))
+        elif directive == "autodata":    # a constant: its ``#:`` comment is its documentation, no signature
+            _resolve(target)
         elif directive == "automodule":
             if "members" in options:
                 module = _resolve(target)
