@@ -145,26 +145,6 @@ def _status(command):
     return status
 
 
-class _one_line_warnings:
-    """Print the warnings of a block as one line each, ``rmfac: warning: ...`` on stderr, instead of
-    Python's two lines with a source path: the RuntimeWarning of a diverging run (as ``rmfac simulate``
-    does; its code is inline in rmfac/cli.py, not a helper to import) and a scenario's GainRangeWarning."""
-
-    def __enter__(self):
-        import warnings
-
-        self._cm = warnings.catch_warnings(record=True)
-        self._caught = self._cm.__enter__()
-        warnings.simplefilter("always", RuntimeWarning)
-        return self
-
-    def __exit__(self, *exc):
-        self._cm.__exit__(*exc)
-        for w in dict.fromkeys((w.category, str(w.message)) for w in self._caught):
-            print(f"rmfac: warning: {w[1]}", file=sys.stderr)
-        return False
-
-
 #: the per-agent phases of certify draw progress bars above this many agents (below, they take seconds)
 PHASE_BARS_AGENTS = 50
 
@@ -214,7 +194,7 @@ def _report(args):
 
 
 def _certify(args):
-    from rmfac.cli import fail, load, progress_bar
+    from rmfac.cli import fail, load, one_line_warnings, progress_bar
     from rmfac.engines import simulate
     from rmfac.files import check_out_file, write_atomic
 
@@ -231,14 +211,17 @@ def _certify(args):
         return fail(f"--window {args.window}: expected a positive window length")
     if not (args.tau_d > 0 and args.t_a > 0):
         return fail("--tau-d and --t-a: expected positive numbers of steps")
-    with _one_line_warnings():
+    with one_line_warnings():
         sc, bad = load(args)
     if bad:
         return fail(bad)
+    if sc.controller.scheme != "resilient":
+        return fail(f"{args.file}: controller.scheme = {sc.controller.scheme!r}: certify checks the proof of the "
+                    "resilient scheme (its observers); the baselines have none to check")
     t = time.perf_counter()
     status = _status("certify")
     status(f"simulating {sc.steps} steps ({args.engine} engine)")
-    with _one_line_warnings(), \
+    with one_line_warnings(), \
             progress_bar(sc.steps, "step", "certify: simulate", enabled=args.engine == "control") as progress:
         res = simulate(sc, engine=args.engine, progress=progress)
     status("checking the conditions (gamma, PPJM, eta-mu region, observer map and gain box SDP, DoS, bound)")

@@ -181,6 +181,34 @@ class progress_bar:
         return False
 
 
+class one_line_warnings:
+    """Print the warnings of a block as one line each, ``rmfac: warning: ...`` on stderr (each
+    distinct one once), instead of Python's two lines with a source path: the RuntimeWarning of a
+    diverging run, a scenario's GainRangeWarning.
+
+    Examples
+    --------
+    >>> import contextlib, io, warnings
+    >>> err = io.StringIO()
+    >>> with contextlib.redirect_stderr(err), one_line_warnings():
+    ...     warnings.warn("the run diverged at step k = 3", RuntimeWarning)
+    >>> err.getvalue()
+    'rmfac: warning: the run diverged at step k = 3\\n'
+    """
+
+    def __enter__(self):
+        self._cm = warnings.catch_warnings(record=True)
+        self._caught = self._cm.__enter__()
+        warnings.simplefilter("always", RuntimeWarning)
+        return self
+
+    def __exit__(self, *exc):
+        self._cm.__exit__(*exc)
+        for message in dict.fromkeys(str(w.message) for w in self._caught):
+            print(f"rmfac: warning: {message}", file=sys.stderr)
+        return False
+
+
 class keeping_checkpoint:
     """A context manager around a checkpointed run and the writing of its output: an interruption
     says where the work is kept and how to continue (then goes on as an interruption); :meth:`done`,
@@ -284,7 +312,8 @@ def _simulate(args):
     bad = check_out_file(args.out, (".npz",))
     if bad:
         return fail(bad)
-    sc, bad = load(args)
+    with one_line_warnings():
+        sc, bad = load(args)
     if bad:
         return fail(bad)
     from .errors import ScenarioError
@@ -298,14 +327,11 @@ def _simulate(args):
     if bad:
         return fail(bad)
     t = time.perf_counter()
-    with warnings.catch_warnings(record=True) as caught, \
-            progress_bar(sc.steps, "step", "simulate", enabled=args.engine == "control") as progress:
-        warnings.simplefilter("always", RuntimeWarning)
-        with status_after(2.0, f"simulate: running {sc.steps} steps x {sc.graph.n_agents} agents (batch engine)",
-                          enabled=args.engine != "control"):
-            res = simulate(sc, engine=args.engine, progress=progress)
-    for w in caught:
-        print(f"rmfac: warning: {w.message}", file=sys.stderr)
+    with one_line_warnings(), \
+            progress_bar(sc.steps, "step", "simulate", enabled=args.engine == "control") as progress, \
+            status_after(2.0, f"simulate: running {sc.steps} steps x {sc.graph.n_agents} agents (batch engine)",
+                         enabled=args.engine != "control"):
+        res = simulate(sc, engine=args.engine, progress=progress)
     res.save(out)
     m = res.metrics
     print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, engine {args.engine}, "

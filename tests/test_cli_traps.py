@@ -274,3 +274,27 @@ def test_a_file_name_for_an_output_folder_is_refused(tmp_path, capsys, name):
     assert err == (f"rmfac: error: --out {out}: expected a folder (the files are written into it), got a file name "
                    f"ending in {os.path.splitext(name)[1]}")
     assert os.listdir(tmp_path) == []
+
+
+def test_warnings_are_one_line_each(tmp_path, capsys):
+    """A gain outside the theorem's range (GainRangeWarning, while the file loads) and a diverging run
+    (RuntimeWarning): ``rmfac: warning: ...`` lines, no source path, no second line."""
+    f = tmp_path / "lf.toml"
+    f.write_text(open(LF).read().replace("eta = 0.1", "eta = 1.9"))
+    main(["simulate", str(f), "--steps", "300", "--out", str(tmp_path / "r.npz")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err and all(line.startswith("rmfac: warning: ") for line in err), err
+    assert any("eta" in line for line in err) and not any(".py:" in line for line in err)
+
+
+def test_certify_refuses_a_baseline_scheme_before_simulating(tmp_path, capsys, monkeypatch):
+    import rmfac.engines
+
+    f = tmp_path / "mf.toml"
+    f.write_text(open(LF).read().replace('scheme = "resilient"', 'scheme = "mfac"'))
+    assert 'scheme = "mfac"' in f.read_text()
+    monkeypatch.setattr(rmfac.engines, "simulate", lambda *a, **k: pytest.fail("simulated"))
+    assert main(["certify", str(f), "--steps", "20"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (f"rmfac: error: {f}: controller.scheme = 'mfac': certify checks the proof of the resilient "
+                   "scheme (its observers); the baselines have none to check")
