@@ -17,4 +17,18 @@ class AnalysisError(RuntimeError):
 
 class SolverFailure(AnalysisError):
     """A solver (Clarabel through cvxpy) failed, or returned a status that is neither a solution nor
-    infeasibility. The message names the problem and the solver's status or error."""
+    infeasibility. The message names the problem and the solver's status or error.
+
+    Parameters
+    ----------
+    *args
+        The message (as for any exception).
+
+    Examples
+    --------
+    >>> try:
+    ...     raise SolverFailure("gain box: Clarabel returned status 'numerical_error'")
+    ... except AnalysisError as e:
+    ...     print(type(e).__name__, "-", e)
+    SolverFailure - gain box: Clarabel returned status 'numerical_error'
+    """

@@ -70,7 +70,34 @@ STATUSES = {
 
 
 def key_of(name: str) -> str:
-    """The key of a check given its display name (KeyError naming the known names otherwise)."""
+    """The key of a check given its display name (KeyError naming the known names otherwise).
+
+    Parameters
+    ----------
+    name : str
+        A display name, a value of :data:`CHECKS`.
+
+    Returns
+    -------
+    str
+        Its key in :data:`CHECKS`.
+
+    Raises
+    ------
+    KeyError
+        No check has this display name.
+
+    Examples
+    --------
+    >>> key_of("DoS frequency (Assumption 6)")
+    'dos_frequency'
+    >>> all(key_of(v) == k for k, v in CHECKS.items())
+    True
+    >>> key_of("no such check")
+    Traceback (most recent call last):
+        ...
+    KeyError: "name: no check 'no such check' (known: run stays finite, ...)"
+    """
     for k, v in CHECKS.items():
         if v == name:
             return k

@@ -263,7 +263,29 @@ def paper_fdi_time(k, period, phase):
 
 @jit
 def paper_fdi_apply(c5, c4, s2, y, out):
-    """delta(k, y) of the paper for one agent (n = 2) from the time factors (compiled)."""
+    """delta(k, y) of the paper for one agent (n = 2) from the time factors (compiled).
+
+    delta_1 = 0.5 c5 sin(y1) + 0.5 c4 sin(y1) cos(y2),  delta_2 = 0.5 c5 cos(y1) + 0.5 s2 sin(y1) cos(y2).
+
+    Parameters
+    ----------
+    c5, c4, s2 : float
+        The time factors cos(5 pi t/T), cos(4 pi t/T), sin(2 pi t/T) (``paper_fdi_time``).
+    y : ndarray, shape (2,)
+        The agent's true output.
+    out : ndarray, shape (2,)
+        Receives delta (written in place; nothing is returned).
+
+    Examples
+    --------
+    >>> out = np.empty(2)
+    >>> paper_fdi_apply(1.0, 1.0, 0.0, np.array([0.0, 0.0]), out)
+    >>> out.tolist()
+    [0.0, 0.5]
+    >>> paper_fdi_apply(1.0, 0.5, 1.0, np.array([np.pi / 2, 0.0]), out)
+    >>> out.round(12).tolist()
+    [0.75, 0.5]
+    """
     s1 = np.sin(y[0])
     s1c2 = s1 * np.cos(y[1])
     out[0] = 0.5 * c5 * s1 + 0.5 * c4 * s1c2
@@ -1646,6 +1668,22 @@ class FdiProgram(NamedTuple):
 
     The replay memory of one variant is an array (R, max(rep_len), N, n)
     (``rmfac.attacks.fdi_memory``).
+
+    Parameters
+    ----------
+    add, scale, paper_period, paper_phase, paper_mask, rep_k0, rep_len, rep_src, rep_agents, rep_gain
+        The fields above, in this order (T steps, N agents, n output components, P paper and R
+        replay entries). Programs are made by :meth:`FDI.compile`, not by hand.
+
+    Examples
+    --------
+    >>> prog = BiasFDI([0.5, -1.0], agents=[1]).compile(steps=5, n_agents=2, n=2)
+    >>> prog.add.shape, prog.add[0].tolist()
+    ((5, 2, 2), [[0.0, 0.0], [0.5, -1.0]])
+    >>> prog.paper_mask.shape, prog.rep_src.shape       # no paper entry (P = 0), no replay (R = 0)
+    ((0, 5, 2), (0, 5))
+    >>> PaperFDI().compile(5, 2, 2).paper_mask.shape    # P = 1, active (gain 1) at every step
+    (1, 5, 2)
     """
 
     add: np.ndarray
@@ -1740,6 +1778,21 @@ def fdi_program_delta(prog, k, y, mem, phase_override, use_phase_override, out):
     -----
     delta starts at 0.0 and only active terms are added, so a program of a
     single paper entry on every agent gives exactly :func:`paper_fdi_apply`.
+
+    Examples
+    --------
+    The paper's FDI on N = 3 agents (n = 2) at step 4 equals the one-agent lane:
+
+    >>> prog = PaperFDI().compile(10, 3, 2)
+    >>> mem = fdi_memory(prog)                  # no replay entry: shape (0, 0, 3, 2)
+    >>> y, out = np.ones((3, 2)), np.empty((3, 2))
+    >>> fdi_program_delta(prog, 4, y, mem, 0.0, False, out)
+    >>> out.round(6).tolist()
+    [[0.647563, 0.273723], [0.647563, 0.273723], [0.647563, 0.273723]]
+    >>> ref = np.empty(2)
+    >>> paper_fdi_lane(4, y[0], PaperFDI().period, PaperFDI().phase, ref)
+    >>> bool(np.array_equal(out[0], ref))
+    True
     """
     N, n = y.shape
     for i in range(N):

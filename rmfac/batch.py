@@ -124,7 +124,38 @@ class World(NamedTuple):
     """What the variants of a chunk share: the leader's trajectory ``y0`` (T, n), the graph's
     neighbour lists ``indptr``, ``nbr``, ``w`` (:meth:`rmfac.Graph.neighbors`) and pinning ``g`` (N,), the
     disturbance ``d`` (T, N, n) and the DoS flags ``H`` (S, T, N, n) with each variant's
-    schedule index ``hidx`` (B,)."""
+    schedule index ``hidx`` (B,).
+
+    Parameters
+    ----------
+    y0 : ndarray, shape (T, n)
+        The leader's output y0(k) (zeros for a leaderless network).
+    indptr : ndarray, shape (N + 1,)
+        Agent i's neighbours are ``nbr[indptr[i]:indptr[i + 1]]``.
+    nbr : ndarray
+        The neighbours of all agents, one after the other.
+    w : ndarray
+        The edge weights a_ij, in the order of ``nbr``.
+    g : ndarray, shape (N,)
+        The pinning gains (the leader's edges).
+    d : ndarray, shape (T, N, n)
+        The disturbance d_i(k).
+    H : ndarray, shape (S, T, N, n), uint8
+        The DoS flags of S distinct schedules (1: the channel is jammed).
+    hidx : ndarray, shape (B,), int64
+        The schedule (index into ``H``) of each variant.
+
+    Examples
+    --------
+    >>> import numpy as np, rmfac
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=20)
+    >>> T, N, n = sc.steps, sc.n_agents, sc.n
+    >>> H = sc.dos_flags().astype(np.uint8)[None]        # one schedule (S = 1) ...
+    >>> world = World(sc.reference(), *sc.graph.neighbors(), np.asarray(sc.graph.pinning, dtype=float),
+    ...               sc.disturbance_array(), H, np.zeros(3, dtype=np.int64))   # ... for B = 3 variants
+    >>> world.y0.shape == (T, n), world.d.shape == (T, N, n), world.H.shape == (1, T, N, n)
+    (True, True, True)
+    """
 
     y0: np.ndarray
     indptr: np.ndarray
@@ -190,6 +221,39 @@ def variant_step(k, b, y, world, o, c, p, s):
     flags (:class:`World`); the controller state ``c`` (variant b) is updated in place. Written
     into the scratch ``s``: ``xi``, ``xa`` (true and measured neighborhood errors), ``chi``, ``used``
     (4, N, n: the observer hats used at step k), ``chit``, ``reset`` (N,).
+
+    Parameters
+    ----------
+    k : int
+        The step.
+    b : int
+        The variant (row of ``c``, ``p`` and ``world.hidx``).
+    y : ndarray, shape (N, n)
+        The true outputs y(k) of variant b.
+    world : World
+        The leader, graph, disturbance and DoS flags shared by the chunk.
+    o : Opts
+        The run-wide settings (scheme, hold, norm, estimator, leader).
+    c : rmfac.kernel.Ctl
+        The controller states of the chunk, shape (B, N, ...); lane (b, i) is updated in place.
+    p : rmfac.kernel.Params
+        The gains of the chunk, one row per variant.
+    s : Scratch
+        Variant b's work arrays (:func:`variant_scratch`); ``s.yt`` (N, n) holds the attacked
+        outputs on entry, the fields above are written.
+
+    Examples
+    --------
+    :func:`rmfac.simulate_batch` runs every variant as a sequence of ``variant_step`` calls (the
+    compiled loop for the paper plant, a Python loop over time for a user plant); a variant equals
+    the same scenario run alone:
+
+    >>> import numpy as np, rmfac
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=50)
+    >>> out = simulate_batch(sc, overrides={"eta": [0.1, 0.2]}, metrics_only=True)
+    >>> one = simulate_batch(sc.replace_controller(eta=0.2), metrics_only=True)
+    >>> bool(np.isclose(out.metrics["tail_max_xi"][1], one.metrics["tail_max_xi"][0], rtol=1e-12))
+    True
     """
     y0k, h = world.y0[k], world.H[world.hidx[b], k]
     neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, y0k, o.leader, s.xi)

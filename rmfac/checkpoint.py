@@ -38,7 +38,25 @@ _CHUNK = re.compile(r"chunk-(\d{6})\.npz$")
 
 class CheckpointError(ValueError):
     """A checkpoint that cannot be used: absent when resuming, present when not, unreadable, or made
-    with other settings. The message names the folder and what to do."""
+    with other settings. The message names the folder and what to do.
+
+    A ``ValueError``, so code that catches bad arguments catches it too.
+
+    Parameters
+    ----------
+    *args
+        The message (as for any exception).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "missing")
+    >>> try:
+    ...     Checkpoint(path, "demo", {}, chunks=1, resume=True)
+    ... except CheckpointError as e:
+    ...     print(type(e).__name__, isinstance(e, ValueError))
+    CheckpointError True
+    """
 
 
 def _canonical(settings):
@@ -364,6 +382,25 @@ class ChunkSequence:
         CheckpointError
             The saved chunk was computed from another input: the run does not replay (other code or
             numbers); the checkpoint cannot be used.
+
+        Examples
+        --------
+        >>> import os, tempfile, numpy as np
+        >>> path = os.path.join(tempfile.mkdtemp(), "c")
+        >>> seq = ChunkSequence(Checkpoint(path, "demo", {}, chunks=2))
+        >>> seq.take(b"input 0", 3)                       # nothing saved: compute chunk 0
+        (0, None)
+        >>> seq.save(0, b"input 0", {"x": np.zeros(3)})
+        >>> again = ChunkSequence(Checkpoint(path, "demo", {}, chunks=2, resume=True))
+        >>> j, arrays = again.take(b"input 0", 3)         # saved: handed back
+        >>> j, arrays["x"].tolist()
+        (0, [0.0, 0.0, 0.0])
+        >>> again = ChunkSequence(Checkpoint(path, "demo", {}, chunks=2, resume=True))
+        >>> try:
+        ...     again.take(b"other input", 3)
+        ... except CheckpointError:
+        ...     print("other input")
+        other input
         """
         import numpy as np
 
@@ -390,7 +427,20 @@ class ChunkSequence:
         Parameters
         ----------
         j : int
+            The chunk's index (from :meth:`take`).
         data : bytes
-        arrays : dict
+            The chunk's input, as given to :meth:`take`.
+        arrays : dict of str to ndarray
+            The chunk's results.
+
+        Examples
+        --------
+        >>> import os, tempfile, numpy as np
+        >>> path = os.path.join(tempfile.mkdtemp(), "c")
+        >>> seq = ChunkSequence(Checkpoint(path, "demo", {}, chunks=2))
+        >>> j, _ = seq.take(b"input 0", 2)
+        >>> seq.save(j, b"input 0", {"x": np.arange(2.0)})
+        >>> sorted(os.listdir(path))[:1]
+        ['chunk-000000.npz']
         """
         self.checkpoint.save(j, {**arrays, self._DIGEST: self._digest(data)})

@@ -27,7 +27,31 @@ from .results import check_count, check_flag, check_mean_length, check_progress
 
 
 class MonteCarlo:
-    """Rows (one dict per run) and a summary of the tail-error distribution."""
+    """Rows (one dict per run) and a summary of the tail-error distribution.
+
+    Made by :func:`montecarlo`. ``rows`` holds one dict per run (``run``, ``seed``, ``fdi_phase``
+    and every metric of :data:`rmfac.batch.METRICS`; "" for a missing value); ``summary`` the
+    number of runs and of diverged runs, the mean, standard deviation and percentiles over runs of
+    the tail mean of ||xi_i||, the worst tail max ||xi|| and the mean tail RMS tracking error.
+
+    Parameters
+    ----------
+    batch : rmfac.batch.BatchResult
+        The runs' metrics (metrics only).
+    seeds : ndarray, shape (runs,), int64
+        The DoS seed of each run.
+    phases : ndarray, shape (runs,), or None
+        The FDI phase of each run (None: the scenario's own).
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> mc = montecarlo(rmfac.paper_scenario("leader-follower", steps=40), runs=3, seed=1)
+    >>> type(mc).__name__, mc.seeds.tolist(), mc.phases
+    ('MonteCarlo', [1, 2, 3], None)
+    >>> mc.summary["runs"], mc.summary["diverged"], [r["seed"] for r in mc.rows]
+    (3, 0, [1, 2, 3])
+    """
 
     def __init__(self, batch, seeds, phases):
         self.batch = batch
@@ -57,6 +81,22 @@ class MonteCarlo:
         }
 
     def csv_text(self) -> str:
+        """The rows as CSV text: a header, then one line per run.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> mc = montecarlo(rmfac.paper_scenario("leader-follower", steps=40), runs=3, seed=1)
+        >>> lines = mc.csv_text().splitlines()
+        >>> len(lines), lines[0][:40]
+        (4, 'run,seed,fdi_phase,tail_max_xi,tail_mean')
+        >>> lines[1][:7]
+        '0,1,,1.'
+        """
         buf = io.StringIO()
         w = csv.DictWriter(buf, fieldnames=list(self.rows[0]), lineterminator="\n")
         w.writeheader()
@@ -64,10 +104,40 @@ class MonteCarlo:
         return buf.getvalue()
 
     def save_csv(self, path):
-        """Write the rows as CSV atomically (temporary file, then rename)."""
+        """Write the rows as CSV atomically (temporary file, then rename).
+
+        Parameters
+        ----------
+        path : str or path-like
+            The CSV file (replaced if it exists); the text of :meth:`csv_text`.
+
+        Examples
+        --------
+        >>> import os, tempfile, rmfac
+        >>> mc = montecarlo(rmfac.paper_scenario("leader-follower", steps=40), runs=3, seed=1)
+        >>> path = os.path.join(tempfile.mkdtemp(), "mc.csv")
+        >>> mc.save_csv(path)
+        >>> open(path).read() == mc.csv_text()
+        True
+        """
         write_atomic(path, self.csv_text())
 
     def report(self) -> str:
+        """The summary in words: runs and diverged runs, E||xi|| and its spread, the worst tail
+        max ||xi|| and the mean tail RMS tracking error (four lines).
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> mc = montecarlo(rmfac.paper_scenario("leader-follower", steps=40), runs=3, seed=1)
+        >>> text = mc.report()
+        >>> text.splitlines()[0], len(text.splitlines())
+        ('3 runs, 0 diverged', 4)
+        """
         s = self.summary
         return (f"{s['runs']} runs, {s['diverged']} diverged\n"
                 f"E||xi|| (mean over runs of the tail mean of ||xi_i||) = {s['E_tail_mean_xi']:.4g} "
@@ -128,6 +198,17 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     rmfac.checkpoint.CheckpointError
         ``checkpoint`` exists without ``resume``, is missing with it, or was made with other
         arguments.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=40)
+    >>> mc = montecarlo(sc, runs=3, seed=1, fdi_phase=True)
+    >>> len(mc.rows), mc.seeds.tolist(), mc.phases.shape
+    (3, [1, 2, 3], (3,))
+    >>> again = montecarlo(sc, runs=3, seed=1, fdi_phase=True)      # reproducible for a given seed
+    >>> again.rows == mc.rows
+    True
     """
     from .scenario import Scenario
 

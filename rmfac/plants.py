@@ -75,8 +75,30 @@ def paper_f(y, u, w, d=0.0):
 
     y1+ = y1 u1 / (1 + |y1|^w1) + w2 u1,  y2+ = y2 u2 / (1 + |y1|^w3 + |y2|^w4) + w5 u2.
 
+    Parameters
+    ----------
+    y : array_like, shape (..., 2)
+        The outputs y(k) (n = 2).
+    u : array_like, shape (..., 2)
+        The inputs u(k) (m = 2).
+    w : array_like, shape (..., 5)
+        The weights w1 .. w5.
+    d : float or array_like, shape (..., 2)
+        The disturbance added to the result (default 0.0).
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        y(k+1), with the leading axes of the inputs broadcast together.
+
+    Examples
+    --------
     >>> float(paper_f([1.0, 0.5], [1.0, 1.0], [2, 1, 2, 2, 1])[1])   # 0.5/(1+1+0.25) + 1
     1.2222222222222223
+    >>> paper_f([1.0, 0.5], [1.0, 1.0], [2, 1, 2, 2, 1], d=[0.5, 0.0]).tolist()
+    [2.0, 1.2222222222222223]
+    >>> paper_f(np.zeros((3, 4, 2)), [1.0, 1.0], [2, 1, 2, 2, 1]).shape   # N = 4 agents, 3 variants
+    (3, 4, 2)
     """
     y, u, w, d = (np.asarray(x, dtype=np.float64) for x in (y, u, w, d))
     lead = np.broadcast_shapes(y.shape[:-1], u.shape[:-1], w.shape[:-1], d.shape[:-1] if d.ndim else ())
