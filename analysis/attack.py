@@ -983,16 +983,59 @@ class AttackSpace:
 
     @property
     def intervals(self):
-        """K of the first group (0 without DoS)."""
+        """K of the first group (0 without DoS).
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
+        >>> AttackSpace(sc, AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5)).intervals
+        1
+        >>> AttackSpace(sc, AttackBudget(fdi_amplitude=0.5)).intervals      # no DoS in the budget
+        0
+        """
         return self._K[0] if self._K else 0
 
     def describe(self) -> dict:
+        """The layout of the space as plain values (JSON-ready).
+
+        Returns
+        -------
+        dict
+            ``dim``; per DoS group ``intervals`` (K) and ``interval_length`` (L); ``breaks`` (the
+            mode, or the fixed boundaries); ``pieces`` (the number of FDI pieces); ``lead``;
+            ``fdi_channels`` (the attacked [agent, component] pairs).
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
+        >>> b = AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5, fdi_agents=[0])
+        >>> sp = AttackSpace(sc, b, pieces=2, breaks="equal")
+        >>> sp.describe()
+        {'dim': 6, 'intervals': [1], 'interval_length': [9], 'breaks': 'equal', 'pieces': 2, 'lead': 20, 'fdi_channels': [[0, 0], [0, 1]]}
+        """
         return {"dim": self.dim, "intervals": list(self._K), "interval_length": list(self._L),
                 "breaks": self.mode if self.mode != "fixed" else list(self._fixed), "pieces": self._P,
                 "lead": self.lead, "fdi_channels": [list(x) for x in self._fdi_idx]}
 
     def empty(self) -> Attack:
-        """The null attack (no DoS, delta = 0)."""
+        """The null attack (no DoS, delta = 0).
+
+        Returns
+        -------
+        Attack
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
+        >>> b = AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5, fdi_agents=[0])
+        >>> sp = AttackSpace(sc, b, pieces=2, breaks="equal")
+        >>> a = sp.empty()
+        >>> a.intervals, float(np.abs(a.delta()).max())
+        (((),), 0.0)
+        """
         return Attack(self.steps, self.n_agents, self.n, self.groups, tuple(() for _ in self.groups))
 
     def _split(self, x):
@@ -1021,7 +1064,28 @@ class AttackSpace:
         return starts, lengths, b, x[o:]
 
     def decode(self, x) -> Attack:
-        """The candidate attack of x (clipped to the box; not yet repaired)."""
+        """The candidate attack of x (clipped to the box; not yet repaired).
+
+        Parameters
+        ----------
+        x : array_like, shape (dim,)
+            A point of the box [0, 1]^dim (the layout of the class docstring).
+
+        Returns
+        -------
+        Attack
+            Not yet within the budget: see :func:`repair`.
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
+        >>> b = AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5, fdi_agents=[0])
+        >>> sp = AttackSpace(sc, b, pieces=2, breaks="equal")
+        >>> a = sp.decode(np.array([0.5, 1.0, 1.0, 0.5, 0.0, 0.5]))
+        >>> a.intervals, a.breaks, a.values[:, 0].tolist()
+        ((((50, 59),),), (0, 50, 100), [[0.5, 0.0], [-0.5, 0.0]])
+        """
         starts, lengths, b, xv = self._split(x)
         T = self.steps
         ivs = tuple(tuple((int(s), int(min(T, s + m))) for s, m in zip(st, ln) if m > 0)
@@ -1040,7 +1104,30 @@ class AttackSpace:
         """A vector x whose decoding is close to ``attack``: intervals to the grid (the first K of
         each group by start), "dos" boundaries at the starts, free boundaries at the attack's first
         other boundaries, and the values of delta at the start of every decoded piece (exact when
-        the attack's boundaries are among the decoded ones)."""
+        the attack's boundaries are among the decoded ones).
+
+        Parameters
+        ----------
+        attack : Attack
+            An attack of the space's sizes (T, N, n) and DoS groups.
+
+        Returns
+        -------
+        ndarray, shape (dim,)
+            A point of the box [0, 1]^dim.
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
+        >>> b = AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5, fdi_agents=[0])
+        >>> sp = AttackSpace(sc, b, pieces=2, breaks="equal")
+        >>> a = sp.decode(np.array([0.5, 1.0, 1.0, 0.5, 0.0, 0.5]))
+        >>> sp.encode(a).round(3).tolist()
+        [0.505, 1.0, 1.0, 0.5, 0.0, 0.5]
+        >>> sp.decode(sp.encode(a)) == a
+        True
+        """
         x = np.zeros(self.dim)
         o = 0
         anchors = []
@@ -1069,7 +1156,23 @@ class AttackSpace:
 
     def center(self):
         """The starting point of CMA-ES: no FDI, the K intervals of each group spread over the run
-        at half the longest length, boundaries half-way."""
+        at half the longest length, boundaries half-way.
+
+        Returns
+        -------
+        ndarray, shape (dim,)
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
+        >>> b = AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5, fdi_agents=[0])
+        >>> sp = AttackSpace(sc, b, pieces=2, breaks="equal")
+        >>> sp.center().tolist()                # FDI values 0.5: delta = 0
+        [0.5, 0.5, 0.5, 0.5, 0.5, 0.5]
+        >>> float(np.abs(sp.decode(sp.center()).delta()).max())
+        0.0
+        """
         x = np.full(self.dim, 0.5)
         o = 0
         for K in self._K:
@@ -1081,7 +1184,29 @@ class AttackSpace:
         return x
 
     def sample(self, rng, size):
-        """``size`` uniform points of the box, (size, d)."""
+        """``size`` uniform points of the box, (size, d).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The source of the numbers.
+        size : int
+            The number of points.
+
+        Returns
+        -------
+        ndarray, shape (size, dim)
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
+        >>> b = AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5, fdi_agents=[0])
+        >>> sp = AttackSpace(sc, b, pieces=2, breaks="equal")
+        >>> x = sp.sample(np.random.default_rng(0), 3)
+        >>> x.shape, bool(((0 <= x) & (x < 1)).all())
+        ((3, 6), True)
+        """
         return rng.random((size, self.dim))
 
 
@@ -1917,6 +2042,21 @@ def to_toml(d: dict) -> str:
     """A dict (e.g. :meth:`rmfac.Scenario.to_dict`) as TOML text; floats are written with ``repr``,
     so ``tomllib.loads`` gives them back exactly. Tables and arrays of tables for nested dicts and
     lists of dicts, inline values otherwise.
+
+    Parameters
+    ----------
+    d : dict
+        Keys are strings; values are numbers, strings, booleans, lists, dicts or lists of dicts.
+
+    Returns
+    -------
+    str
+        The TOML text (ends with a newline).
+
+    Raises
+    ------
+    TypeError
+        ``d`` is not a dict.
 
     Examples
     --------

@@ -228,6 +228,20 @@ def planned_evaluations(scenario, budget, evaluations, optimizer="cmaes", scheme
     Returns
     -------
     int
+
+    Examples
+    --------
+    Random search alone, CMA-ES with random search beside it, then one more scheme (the baseline
+    adds its 4 sign patterns each time):
+
+    >>> import rmfac
+    >>> from analysis.attack import AttackBudget
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    >>> b = AttackBudget(fdi_amplitude=0.2, fdi_agents=[0])
+    >>> planned_evaluations(sc, b, 8, optimizer="random"), planned_evaluations(sc, b, 8)
+    (12, 20)
+    >>> planned_evaluations(sc, b, 8, schemes=("mfac",)), planned_evaluations(sc, b, 8, baseline=False)
+    (28, 16)
     """
     own = scenario.controller.scheme
     others = [s for s in schemes if s != own]
@@ -440,6 +454,22 @@ def run_study(scenario, budget, objective="tail_max_xi", evaluations=5000, optim
     Returns
     -------
     AttackStudy
+
+    Examples
+    --------
+    A tiny study (60 steps, 8 random candidates, the scenario's scheme only):
+
+    >>> import rmfac
+    >>> from analysis.attack import AttackBudget
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    >>> b = AttackBudget(fdi_amplitude=0.2, fdi_agents=[0])
+    >>> calls = []
+    >>> st = run_study(sc, b, evaluations=8, optimizer="random", schemes=(),
+    ...                progress=lambda done, total: calls.append((done, total)))
+    >>> type(st).__name__, sorted(st.schemes), st.objective
+    ('AttackStudy', ['resilient'], 'tail_max_xi')
+    >>> calls[-1] == (planned_evaluations(sc, b, 8, "random", ["resilient"]),) * 2
+    True
     """
     from rmfac import simulate
 
