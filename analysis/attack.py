@@ -1012,8 +1012,11 @@ class AttackSpace:
         >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
         >>> b = AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5, fdi_agents=[0])
         >>> sp = AttackSpace(sc, b, pieces=2, breaks="equal")
-        >>> sp.describe()
-        {'dim': 6, 'intervals': [1], 'interval_length': [9], 'breaks': 'equal', 'pieces': 2, 'lead': 20, 'fdi_channels': [[0, 0], [0, 1]]}
+        >>> d = sp.describe()
+        >>> d["dim"], d["intervals"], d["interval_length"], d["breaks"], d["pieces"]
+        (6, [1], [9], 'equal', 2)
+        >>> d["lead"], d["fdi_channels"]
+        (20, [[0, 0], [0, 1]])
         """
         return {"dim": self.dim, "intervals": list(self._K), "interval_length": list(self._L),
                 "breaks": self.mode if self.mode != "fixed" else list(self._fixed), "pieces": self._P,
