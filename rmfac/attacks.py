@@ -1673,7 +1673,7 @@ class FdiProgram(NamedTuple):
     ----------
     add, scale, paper_period, paper_phase, paper_mask, rep_k0, rep_len, rep_src, rep_agents, rep_gain
         The fields above, in this order (T steps, N agents, n output components, P paper and R
-        replay entries). Programs are made by :meth:`FDI.compile`, not by hand.
+        replay entries). Programs are made by :meth:`rmfac.FDI.compile`, not by hand.
 
     Examples
     --------

@@ -239,7 +239,7 @@ def variant_step(k, b, y, world, o, c, p, s):
     p : rmfac.kernel.Params
         The gains of the chunk, one row per variant.
     s : Scratch
-        Variant b's work arrays (:func:`variant_scratch`); ``s.yt`` (N, n) holds the attacked
+        Variant b's work arrays (``variant_scratch(scratch, b)``); ``s.yt`` (N, n) holds the attacked
         outputs on entry, the fields above are written.
 
     Examples
