@@ -455,7 +455,7 @@ def main(argv=None):
 
     install()
     if args.command != "plot" and _jitcache.cold():
-        print("rmfac: first use of these sources: compiling the engine (1-3 minutes, once; cached afterwards)",
+        print("rmfac: first use of these sources: compiling the engine (1-4 minutes, once; cached afterwards)",
               file=sys.stderr, flush=True)
     try:
         status = handlers[args.command](args)
