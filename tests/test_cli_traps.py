@@ -140,8 +140,13 @@ def test_ctrl_c_while_the_command_starts_is_one_line_too(tmp_path, delay):
     if proc.returncode == 0:             # a fast machine finished first: nothing to judge
         return
     assert not out.exists()
-    if "Traceback" in err:               # only python's own start-up (site) may still be interrupted so
-        assert os.path.dirname(rmfac.__file__) not in err, err
+    if "Traceback" in err:
+        # only python's own start-up (site) and the few lines before rmfac.console.run installs its
+        # handler (the package's __init__, console's own import) may still be interrupted so
+        import re
+
+        frames = set(re.findall(r'File "' + re.escape(os.path.dirname(rmfac.__file__)) + r'/([\w/]+\.py)"', err))
+        assert frames <= {"__init__.py", "console.py"} and "in run" not in err, err
         return
     assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
     if proc.returncode == 130:
