@@ -263,14 +263,45 @@ class Certificate:
         >>> print(c.table().splitlines()[2])
         gamma contraction along the run (eq21)  required    NO 1/2   -0.05  agent 2, k = 7
         """
-        import textwrap
-
         keys = list(dict.fromkeys(c["key"] for c in self.conditions))
         if not keys:
             return "\n".join(["(no conditions)", "", f"verdict: {self.verdict}"])
-        name_w = max(len(CHECKS[k]) for k in keys) + 2
+        body = self.rows()
+        name_w = max(len(r[0]) for r in body) + 2
+        # every column at least two spaces from the next, whatever N (holds reads "NO 999/1000")
+        hold_w = max(len("holds"), *(len(r[2]) for r in body)) + 2
+        marg_w = max(len("margin"), *(len(r[3]) for r in body))
+        head = f"{'check':<{name_w}}{'role':<12}{'holds':<{hold_w}}{'margin':>{marg_w}}  worst at"
+        lines = [head, "-" * min(width, len(head) + 8)]
+        for name, role, holds, m, where in body:
+            row = f"{name:<{name_w}}{role:<12}{holds:<{hold_w}}{m:>{marg_w}}"
+            if where and len(row) + 2 + len(where) > max(width, 100):
+                lines += [row, f"{'':<4}worst at {where}"]        # too wide (N >= 10000): on its own line
+            else:
+                lines.append(f"{row}  {where}".rstrip())
+        return "\n".join(lines + [self.after_table(width)])
+
+    #: the columns of :meth:`rows`, as :meth:`table` heads them
+    COLUMNS = ("check", "role", "holds", "margin", "worst at")
+
+    def rows(self) -> list:
+        """The rows of :meth:`table`: one (check, role, holds, margin, worst at) tuple of strings per
+        check, in the order of :attr:`conditions` (the sweep report shows the same rows).
+
+        Returns
+        -------
+        list of tuple of str
+
+        Examples
+        --------
+        >>> c = Certificate([{"key": "run_finite", "name": "run stays finite", "required": True,
+        ...                   "agent": None, "holds": True, "margin": None, "worst_step": None, "detail": ""}],
+        ...                 {}, [], {}, {})
+        >>> c.rows()
+        [('run stays finite', 'required', 'yes', '', '')]
+        """
         body = []
-        for k in keys:
+        for k in dict.fromkeys(c["key"] for c in self.conditions):
             rows = [c for c in self.conditions if c["key"] == k]
             per_agent = rows[0]["agent"] is not None
             ok = sum(c["holds"] for c in rows)
@@ -285,19 +316,35 @@ class Certificate:
                 where.append(f"k = {worst['worst_step']}")
             role = "required" if rows[0]["required"] else "diagnostic"
             body.append((CHECKS[k], role, holds, m, ", ".join(where)))
-        # every column at least two spaces from the next, whatever N (holds reads "NO 999/1000")
-        hold_w = max(len("holds"), *(len(r[2]) for r in body)) + 2
-        marg_w = max(len("margin"), *(len(r[3]) for r in body))
-        head = f"{'check':<{name_w}}{'role':<12}{'holds':<{hold_w}}{'margin':>{marg_w}}  worst at"
-        lines = [head, "-" * min(width, len(head) + 8)]
-        for name, role, holds, m, where in body:
-            row = f"{name:<{name_w}}{role:<12}{holds:<{hold_w}}{m:>{marg_w}}"
-            if where and len(row) + 2 + len(where) > max(width, 100):
-                lines += [row, f"{'':<4}worst at {where}"]        # too wide (N >= 10000): on its own line
-            else:
-                lines.append(f"{row}  {where}".rstrip())
+        return body
+
+    def after_table(self, width=100) -> str:
+        """What :meth:`table` prints below its rows: the margin footnote, the verdict, the failing
+        required checks (agents compressed) and the notes, wrapped at ``width``.
+
+        Parameters
+        ----------
+        width : int
+            Wrap at this many columns.
+
+        Returns
+        -------
+        str
+
+        Examples
+        --------
+        >>> c = Certificate([{"key": "run_finite", "name": "run stays finite", "required": True,
+        ...                   "agent": None, "holds": False, "margin": None, "worst_step": None, "detail": ""}],
+        ...                 {}, [], {}, {})
+        >>> [ln for ln in c.after_table().splitlines() if ln.startswith(("verdict", "fails"))]
+        ['verdict: not certified (certified = every required check holds, for every agent)', \
+'fails: run stays finite']
+        """
+        import textwrap
+
+        keys = list(dict.fromkeys(c["key"] for c in self.conditions))
         wrap = textwrap.TextWrapper(width=width, subsequent_indent="  ", break_long_words=True)
-        lines += wrap.wrap(_margin_footnote(keys, self.settings.get("margin")))
+        lines = wrap.wrap(_margin_footnote(keys, self.settings.get("margin")))
         lines += ["", f"verdict: {self.verdict} (certified = every required check holds, for every agent)"]
         for k in keys:
             bad = [c for c in self.conditions if c["key"] == k and c["required"] and not c["holds"]]

@@ -108,21 +108,10 @@ def _certificate_blocks(sweep, row, progress):
                     f"({resets / max(T * N, 1):.1%}), {int(np.asarray(res.reset, dtype=bool)[0].sum())} of them at "
                     "k = 0 (du_i(-1) = 0 by construction); a share near 100 % means the estimate sits at Phi0 "
                     "rather than tracking the plant."),
-              ("p", f"Verdict: {cert.verdict}."
-                    + ("" if not cert.failing else " Failing: " + "; ".join(cert.failing) + "."))]
-    rows = []
-    for key in dict.fromkeys(c["key"] for c in cert.conditions):
-        cs = [c for c in cert.conditions if c["key"] == key]
-        held = sum(c["holds"] for c in cs)
-        where = "global" if all(c["agent"] is None for c in cs) else f"{held}/{len(cs)} agents"
-        ms = [c["margin"] for c in cs if c["margin"] is not None]
-        worst = [c["worst_step"] for c in cs if c["worst_step"] is not None]
-        rows.append([CHECKS[key], "yes" if cs[0]["required"] else "no", "holds" if held == len(cs) else "FAILS",
-                     where if where == "global" else f"holds for {where}", _fmt(min(ms)) if ms else "-",
-                     _fmt(worst[int(np.argmin(ms))]) if ms and len(worst) == len(ms) else "-"])
-    blocks.append(("table", ["condition", "required", "status", "where", "smallest margin", "at step"], rows))
-    blocks.append(("p", "Full table and notes:"))
-    blocks.append(("pre", cert.table()))
+              ("p", f"Verdict: {cert.verdict}. The conditions, as `rmfac certify` prints them (a per-agent "
+                    "check's holds column counts the agents it holds for):")]
+    blocks.append(("table", list(cert.COLUMNS), [list(r) for r in cert.rows()]))
+    blocks.append(("pre", cert.after_table()))
     return blocks, cert.verdict
 
 

@@ -370,9 +370,14 @@ def test_cli_sweep_then_report_say_certified_only_of_a_certificate(tmp_path, cap
     verdict = re.search(r"^Verdict: (.*?)\.", md, re.M).group(1)
     assert verdict in (CERTIFIED, NOT_CERTIFIED) and f"- full certificate of the best point: {verdict}\n" in md
     conditions = _md_table(md, "Certificate of the best point")
-    assert {r[0] for r in conditions if r[1] == "yes"} == {CHECKS[k] for k in REQUIRED}
+    assert {r[0] for r in conditions if r[1] == "required"} == {CHECKS[k] for k in REQUIRED}
+    assert {r[1] for r in conditions} == {"required", "diagnostic"}
     assert {r[0] for r in conditions} <= set(CHECKS.values())
-    assert (verdict == CERTIFIED) == all(r[2] == "holds" for r in conditions if r[1] == "yes")
+    assert (verdict == CERTIFIED) == all(not r[2].startswith("NO") for r in conditions if r[1] == "required")
+    # one vocabulary, shown once: the rows are certify's own rows, and the table is not repeated below
+    cert_section = md.split("## Certificate of the best point")[1].split("\n## ")[0]
+    assert cert_section.count("PPJM window contraction (eq14-eq15)") == 1 + cert_section.count("fails: PPJM window")
+    assert "| check | role | holds | margin | worst at |" in cert_section
     # "certified" nowhere else: not in the summary's counts, the tables' heads or the figures' captions
     rest = md.split("## Certificate of the best point")[0].replace(f"full certificate of the best point: {verdict}", "")
     assert "certified" not in rest.replace(f"a point is {CERTIFIED} only when", "")
