@@ -286,7 +286,7 @@ class Certificate:
 
     def rows(self) -> list:
         """The rows of :meth:`table`: one (check, role, holds, margin, worst at) tuple of strings per
-        check, in the order of :attr:`conditions` (the sweep report shows the same rows).
+        check, in the order of ``conditions`` (the sweep report shows the same rows).
 
         Returns
         -------
