@@ -52,8 +52,7 @@ def dos_jammed(res, agent=None):
 
     ``res.dos`` holds the flags h_i(k) (1 = received, 0 = jammed; NaN after a divergence,
     which counts as not jammed)."""
-    flags = res.dos if agent is None else res.dos[:, agent]
-    return (flags == 0).reshape(len(flags), -1).any(axis=1)
+    return jammed_share(res, agent) > 0
 
 
 def jammed_share(res, agent=None):
@@ -83,7 +82,7 @@ def mark_time(ax, res, agent=None):
     label = dos_band_label(res, agent)
     share = jammed_share(res, agent)
     if _every_channel(share):
-        runs = [(a, b, 0.13) for a, b in jammed_intervals(share > 0)]
+        runs = [(a, b, 0.13) for a, b in jammed_intervals(dos_jammed(res, agent))]
     else:
         edges = np.flatnonzero(np.diff(share)) + 1
         starts = np.concatenate([[0], edges]).tolist()
@@ -116,14 +115,13 @@ def choose_scale(*values, decades=DECADES):
     return "log" if v.size and v.max() > v.min() * 10.0 ** decades else "linear"
 
 
-def set_scale(ax, *values, scale=None, decades=DECADES):
+def set_scale(ax, *values, scale=None):
     """Give ``ax`` the y scale :func:`choose_scale` picks for the non-negative ``values`` plotted
-    there (log beyond ``decades`` decades, default ``DECADES``; or ``scale``: "log" / "linear"); a
-    log axis gets decade ticks (10^k labels) and at most ``MAX_DECADES`` decades, and says so in a
-    corner when smaller values are cut off."""
+    there (or ``scale``: "log" / "linear"); a log axis gets decade ticks (10^k labels) and at most
+    ``MAX_DECADES`` decades, and says so in a corner when smaller values are cut off."""
     from matplotlib.ticker import LogFormatterSciNotation, LogLocator, NullFormatter
 
-    if (scale or choose_scale(*values, decades=decades)) == "linear":
+    if (scale or choose_scale(*values)) == "linear":
         return
     v = _positive(values)
     if not v.size:
