@@ -93,14 +93,9 @@ def _quiet(fn, *args, **kwargs):
 
 def _ranges(indices, shift=0):
     """Sorted indices (+ ``shift``) as runs: [0, 1, 2, 4] -> "0-2, 4"."""
-    v = sorted(int(i) + shift for i in indices)
-    runs = []
-    for i in v:
-        if runs and i == runs[-1][1] + 1:
-            runs[-1][1] = i
-        else:
-            runs.append([i, i])
-    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in runs)
+    from .certify import index_runs
+
+    return ", ".join(str(a) if a == b else f"{a}-{b}" for a, b in index_runs(int(i) + shift for i in indices))
 
 
 def _indices_text(v, what="agents", bare=False):
@@ -660,7 +655,6 @@ OPTIMIZER_WIDTH = {"cmaes": 1.0, "random": 0.45}
 SCHEME_MARKER = {"resilient": dict(marker="o", ms=9), "dos-compensation": dict(marker="s", ms=6.5),
                  "mfac": dict(marker="D", ms=4.5)}
 _OPTIMIZER_NAME = {"cmaes": "CMA-ES", "random": "random search"}
-#: robustness.png gets a log axis when its values span more than this many decades
 
 
 def _tail_start(T):

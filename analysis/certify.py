@@ -78,6 +78,31 @@ def _margin_footnote(keys, c):
         ". No margin: a yes/no test."
 
 
+def index_runs(values):
+    """The distinct integers of ``values``, sorted, as (first, last) runs of consecutive values.
+
+    Parameters
+    ----------
+    values : iterable of int
+
+    Returns
+    -------
+    list of tuple of int
+
+    Examples
+    --------
+    >>> index_runs([4, 0, 1, 2, 2, 7])
+    [(0, 2), (4, 4), (7, 7)]
+    """
+    runs = []
+    for v in sorted({int(i) for i in values}):
+        if runs and v == runs[-1][1] + 1:
+            runs[-1] = (runs[-1][0], v)
+        else:
+            runs.append((v, v))
+    return runs
+
+
 def agent_list(agents, total=None, limit=12):
     """A short text naming agents 1..N (from 0-based indices): ranges, at most ``limit`` items.
 
@@ -114,13 +139,8 @@ def agent_list(agents, total=None, limit=12):
         return f"all {total} agents"
     if len(a) == 1:
         return f"agent {a[0]}"
-    runs, start = [], a[0]
-    for prev, cur in zip(a, a[1:] + [None]):
-        if cur is None or cur != prev + 1:
-            runs.append((start, prev))
-            start = cur
     items, shown = [], 0
-    for lo, hi in runs:
+    for lo, hi in index_runs(a):
         if len(items) >= limit:
             break
         if hi - lo >= 2:
