@@ -24,9 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse import csgraph
 
-from rmfac.graph import Graph, _edge_csr, _out_csr, _reach, _validate, reachable
+from rmfac.graph import Graph, _edge_csr, _out_csr, _validate, reachable, spanning_roots
 
 __all__ = ["EIG_LIMIT", "GraphChecks", "graph_checks"]
 
@@ -113,31 +112,6 @@ def _arrays(adjacency, pinning):
     return _validate(adjacency, pinning, key="graph")
 
 
-def _roots_and_unreachable(csr, n):
-    """Leaderless: (roots of a directed spanning tree, agents missed by the best root candidate), O(N + E).
-
-    The digraph has a directed spanning tree iff its strongly connected components have exactly one
-    source component (none with an edge coming in from another one); its agents are the roots. If
-    not, the agent that reaches most agents (the lowest index among ties) lies in a source component:
-    one search per source component finds it."""
-    out = _out_csr(_edge_csr(csr))
-    ncomp, labels = csgraph.connected_components(out, directed=True, connection="strong")
-    rows = np.repeat(np.arange(n), np.diff(csr.indptr))
-    cross = labels[rows] != labels[csr.indices]          # edge j -> i between components
-    has_in = np.zeros(ncomp, dtype=bool)
-    has_in[labels[rows[cross]]] = True
-    sources = np.flatnonzero(~has_in)
-    if sources.size == 1:
-        return np.flatnonzero(labels == sources[0]).tolist(), []
-    _, first = np.unique(labels, return_index=True)      # lowest agent of each component
-    best, best_count = None, -1
-    for r in np.sort(first[sources]):
-        seen = _reach(out, [r])
-        if int(seen.sum()) > best_count:
-            best, best_count = seen, int(seen.sum())
-    return [], np.flatnonzero(~best).tolist()
-
-
 def graph_checks(adjacency, pinning=None) -> GraphChecks:
     """Check Assumption 1 and compute the spectrum of L + G.
 
@@ -178,7 +152,7 @@ def graph_checks(adjacency, pinning=None) -> GraphChecks:
     n = csr.shape[0]
     leaderless = not np.any(g > 0)
     if leaderless:
-        roots, unreachable = _roots_and_unreachable(csr, n)
+        roots, unreachable = spanning_roots(csr, _out_csr(_edge_csr(csr)))
         holds = bool(roots)
     else:
         roots = np.flatnonzero(g > 0).tolist()

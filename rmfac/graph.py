@@ -232,6 +232,53 @@ def _out_csr(csr):
     return out
 
 
+def spanning_roots(csr, out):
+    """Leaderless Assumption 1, O(N + E): (roots of a directed spanning tree, agents missed by the
+    best root candidate); one of the two lists is empty.
+
+    The digraph has a directed spanning tree iff its strongly connected components have exactly one
+    source component (none with an edge coming in from another one); its agents are the roots. If
+    not, the agent that reaches most agents (the lowest index among ties) lies in a source component:
+    one search per source component finds it.
+
+    Parameters
+    ----------
+    csr : scipy.sparse.csr_array, shape (N, N)
+        The adjacency (a_ij: agent i hears agent j).
+    out : scipy.sparse.csr_array, shape (N, N)
+        Its successor lists (``_out_csr(csr)``).
+
+    Returns
+    -------
+    (list of int, list of int)
+
+    Examples
+    --------
+    >>> a = sp.csr_array(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0]], dtype=float))
+    >>> spanning_roots(a, _out_csr(a))
+    ([0], [])
+    >>> b = sp.csr_array(np.array([[0, 0, 0], [0, 0, 0], [1, 1, 0]], dtype=float))
+    >>> spanning_roots(b, _out_csr(b))
+    ([], [1])
+    """
+    n = csr.shape[0]
+    ncomp, labels = csgraph.connected_components(out, directed=True, connection="strong")
+    rows = np.repeat(np.arange(n), np.diff(csr.indptr))
+    cross = labels[rows] != labels[csr.indices]          # edge j -> i between components
+    has_in = np.zeros(ncomp, dtype=bool)
+    has_in[labels[rows[cross]]] = True
+    sources = np.flatnonzero(~has_in)
+    if sources.size == 1:
+        return np.flatnonzero(labels == sources[0]).tolist(), []
+    _, first = np.unique(labels, return_index=True)      # lowest agent of each component
+    best, best_count = None, -1
+    for r in np.sort(first[sources]):
+        seen = _reach(out, [r])
+        if int(seen.sum()) > best_count:
+            best, best_count = seen, int(seen.sum())
+    return [], np.flatnonzero(~best).tolist()
+
+
 def _reach(out, sources) -> np.ndarray:
     """Boolean mask of the nodes reachable from ``sources`` in the graph whose CSR ``out`` lists each
     node's successors; one breadth-first search, O(N + E) (several sources: through a virtual node)."""
@@ -504,26 +551,7 @@ class Graph:
         if not self.leaderless:
             seen = _reach(out, np.flatnonzero(self.pinning > 0))
             return np.flatnonzero(~seen).tolist()
-        n = self.n_agents
-        ncomp, labels = csgraph.connected_components(out, directed=True, connection="strong")
-        if ncomp == 1:
-            return []
-        a = self._csr
-        rows = np.repeat(np.arange(n), np.diff(a.indptr))
-        cross = labels[rows] != labels[a.indices]        # edge j -> i between components
-        has_in = np.zeros(ncomp, dtype=bool)
-        has_in[labels[rows[cross]]] = True
-        sources = np.flatnonzero(~has_in)
-        if sources.size == 1:
-            return []
-        _, first = np.unique(labels, return_index=True)   # lowest agent of each component
-        best, best_count = None, -1
-        for r in np.sort(first[sources]):
-            seen = _reach(out, [r])
-            count = int(seen.sum())
-            if count > best_count:
-                best, best_count = seen, count
-        return np.flatnonzero(~best).tolist()
+        return spanning_roots(self._csr, out)[1]
 
     def check_spanning_tree(self) -> None:
         """Raise :class:`GraphError` unless Assumption 1 holds.
