@@ -157,6 +157,7 @@ class _phase_bars:
     def __init__(self, command, enabled=True):
         self.command, self.enabled = command, enabled
         self._phase, self._bar = None, None
+        self._status = _status(command)
 
     def __call__(self, phase, done, total):
         check_interrupt()
@@ -165,7 +166,7 @@ class _phase_bars:
         if total is None:                 # a phase in one piece: a status line
             self.close()
             self._phase = phase
-            print(f"{self.command}: {phase}", file=sys.stderr, flush=True)
+            self._status(phase)
             return
         if phase != self._phase:
             self.close()

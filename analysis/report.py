@@ -140,7 +140,8 @@ def _columns_text(sweep, rows):
 
     tol = metric_defaults()[1]
     settle = np.asarray(sweep.columns["settling_step"], dtype=float)[rows]
-    steps = (sweep.settings or {}).get("scenario", {}).get("steps") if isinstance(sweep.settings, dict) else None
+    scenario = sweep.settings.get("scenario") if isinstance(sweep.settings, dict) else None
+    steps = scenario.get("steps") if isinstance(scenario, dict) else None
     run = f" (the {steps}-step run)" if isinstance(steps, int) else ""
     missing = int(np.sum(~np.isfinite(settle)))
     text = (f"settling step: the first step after which the largest tracking error over the agents stays <= {tol} "
