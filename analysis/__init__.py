@@ -1,5 +1,6 @@
 """Formal analysis of rmfac runs: contraction checks along trajectories, cvxpy gain
-regions and verifiable certificates. This package imports :mod:`rmfac`, never the reverse.
+regions and verifiable certificates. This package (``rmfac.analysis``;
+its folder in the repository is ``analysis/``) imports the rest of :mod:`rmfac`, never the reverse.
 
 - :func:`gamma_checks`, :func:`induced_norm`, :func:`common_norm` (gamma_i(k) of eq18: Gershgorin
   discs, spectral radius, Lemma 3's induced norm, one quadratic norm for the whole run);
@@ -15,35 +16,28 @@ regions and verifiable certificates. This package imports :mod:`rmfac`, never th
 
 Examples
 --------
->>> import analysis
+>>> from rmfac import analysis
 >>> round(analysis.observer_error_map([0.53, 0.53, 1.9, 0.26, 0.07, 1.35, 0.5, 0.25]).reduced_spectral_radius, 3)
 0.455
 """
-from rmfac import _lazy_exports
+from rmfac._api import lazy_api
 
-# public name -> the submodule defining it, imported on first use (PEP 562, as in rmfac): importing
-# analysis loads neither cvxpy, scipy nor numba; the submodules (analysis.observer, ...) are attributes too.
-# analysis.certify and analysis.sweep are the functions (their modules: importlib.import_module("analysis.sweep")).
-_EXPORTS = {name: module for module, names in {
-    "attack": "AttackBudget AttackResult DosBudget compare_schemes constant_bias_baseline repair robustness_curve "
-              "worst_attack",
-    "bounds": "bound_estimate",
-    "certify": "Certificate certify",
-    "dos": "dos_assumptions",
-    "gainbox": "observer_gain_box",
-    "gamma": "common_norm gamma_checks gamma_matrices induced_norm",
-    "graph": "graph_checks",
-    "observer": "best_gains observer_error_map reduced_map reduced_spectral_radius",
-    "ppjm": "ppjm_contraction",
-    "regions": "eta_mu_region largest_margin rho_lambda_region",
-    "report": "make_report",
-    "sweep": "sweep",
-}.items() for name in names.split()}
+# public name lists per submodule (each the submodule's __all__), imported on first use: importing
+# rmfac.analysis loads neither cvxpy, scipy nor numba
+API = {
+    "attack.search": "AttackBudget AttackResult DosBudget compare_schemes constant_bias_baseline repair "
+                     "robustness_curve worst_attack",
+    "checks.bounds": "bound_estimate",
+    "certificates": "Certificate certify",
+    "checks.dos": "dos_assumptions",
+    "checks.gainbox": "observer_gain_box",
+    "checks.gamma": "common_norm gamma_checks gamma_matrices induced_norm",
+    "checks.graph": "graph_checks",
+    "checks.observer": "best_gains observer_error_map reduced_map reduced_spectral_radius",
+    "checks.ppjm": "ppjm_contraction",
+    "checks.regions": "eta_mu_region largest_margin rho_lambda_region",
+    "report.sweep": "make_report",
+    "sweeps": "sweep",
+}
 
-__all__ = ["bound_estimate", "Certificate", "certify", "dos_assumptions", "observer_gain_box", "common_norm",
-           "gamma_checks", "gamma_matrices", "induced_norm", "graph_checks", "best_gains", "observer_error_map",
-           "reduced_map", "reduced_spectral_radius", "ppjm_contraction", "eta_mu_region", "largest_margin",
-           "rho_lambda_region", "make_report", "sweep", "AttackBudget", "AttackResult", "DosBudget", "compare_schemes",
-           "constant_bias_baseline", "repair", "robustness_curve", "worst_attack"]
-
-__getattr__, __dir__ = _lazy_exports(__name__, _EXPORTS)
+__all__, __getattr__, __dir__ = lazy_api(__name__, API)

@@ -11,7 +11,7 @@ from rmfac.interrupt import check as check_interrupt
 
 
 def register(sub):
-    from rmfac.cli import add_resume, add_steps
+    from rmfac.cli.commands import add_resume, add_steps
 
     c = sub.add_parser("certify", help="simulate a scenario and certify its gains (contraction checks, SDP, DoS)",
                        description="Simulate a scenario, run the formal analysis (gamma_i(k) Gershgorin and "
@@ -51,18 +51,18 @@ def register(sub):
                                    "sweep CSV (and the JSON beside it).")
     r.add_argument("file", metavar="SWEEP.csv", help="sweep file written by rmfac sweep")
     r.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    from .attack_cli import register as register_attack
+    from rmfac.analysis.attack.cli import register as register_attack
 
     return {"certify": _certify, "sweep": _sweep, "report": _report, **register_attack(sub)}
 
 
 def _sweep(args):
-    from rmfac.checkpoint import presence_error
-    from rmfac.cli import checkpoint_path, fail, keeping_checkpoint, load, progress_bar
-    from rmfac.files import check_out_file
-    from rmfac.workers import process_pool, stop_pool
+    from rmfac.analysis.sweeps import SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME, parse_grid, sweep, validate_grid
 
-    from .sweep import SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME, parse_grid, sweep, validate_grid
+    from rmfac.checkpoint import presence_error
+    from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, progress_bar
+    from rmfac.cli.workers import process_pool, stop_pool
+    from rmfac.files import check_out_file
 
     try:
         grid = {}
@@ -83,7 +83,7 @@ def _sweep(args):
     P = 1
     for v in grid.values():
         P *= len(v)
-    from .sweep import MAX_GRID_POINTS
+    from rmfac.analysis.sweeps import MAX_GRID_POINTS
 
     if P > MAX_GRID_POINTS:
         return fail(f"--grid: {P} points ({' x '.join(str(len(v)) for v in grid.values())}), more than "
@@ -150,7 +150,7 @@ PHASE_BARS_AGENTS = 50
 
 
 class _phase_bars:
-    """The ``progress(phase, done, total)`` callback of :func:`analysis.certify`: stop on a pending
+    """The ``progress(phase, done, total)`` callback of :func:`rmfac.analysis.certify`: stop on a pending
     Ctrl-C / SIGTERM at every call (between agents), and, when enabled, one progress bar per phase
     (``certify: gamma``, ...) on stderr."""
 
@@ -170,7 +170,7 @@ class _phase_bars:
             return
         if phase != self._phase:
             self.close()
-            from rmfac.cli import progress_bar
+            from rmfac.cli.commands import progress_bar
 
             self._phase, self._bar = phase, progress_bar(total, "agent", f"{self.command}: {phase}")
         self._bar(done, total)
@@ -189,18 +189,18 @@ class _phase_bars:
 
 
 def _report(args):
-    from .report import report_command
+    from rmfac.analysis.report.sweep import report_command
 
     return report_command(args, progress=_status("report"))
 
 
 def _certify(args):
-    from rmfac.cli import fail, load, one_line_warnings, progress_bar
-    from rmfac.engines import simulate
-    from rmfac.files import check_out_file, write_atomic
+    from rmfac.analysis.certificates import certify
+    from rmfac.analysis.verdicts import CERTIFIED
 
-    from .certify import certify
-    from .verdicts import CERTIFIED
+    from rmfac.cli.commands import fail, load, one_line_warnings, progress_bar
+    from rmfac.files import check_out_file, write_atomic
+    from rmfac.sim.engines import simulate
 
     if args.out is not None:
         bad = check_out_file(args.out, (".json",))
@@ -226,7 +226,7 @@ def _certify(args):
             progress_bar(sc.steps, "step", "certify: simulate", enabled=args.engine == "control") as progress:
         res = simulate(sc, engine=args.engine, progress=progress)
     status("checking the conditions (gamma, PPJM, eta-mu region, observer map and gain box SDP, DoS, bound)")
-    from .errors import AnalysisError
+    from rmfac.analysis.errors import AnalysisError
 
     try:
         with _phase_bars("certify", enabled=sc.graph.n_agents > PHASE_BARS_AGENTS) as phases:

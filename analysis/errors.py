@@ -4,7 +4,7 @@
 ends with a status that is neither a solution nor a proof of infeasibility. Bad arguments raise
 ``ValueError`` / ``TypeError`` naming the argument, as everywhere in rmfac; an empty region or an
 infeasible gain box is not an error but a result (status ``"infeasible"``, see
-:data:`analysis.verdicts.STATUSES`).
+:data:`rmfac.analysis.verdicts.STATUSES`).
 
 >>> issubclass(SolverFailure, AnalysisError) and issubclass(SolverFailure, RuntimeError)
 True

@@ -8,7 +8,7 @@ check in :data:`REQUIRED`. A check is named for what it checks. Some checks are 
 explain a run (a sufficient test that is stricter than needed, a consequence of the others) but do
 not enter the verdict. A sweep checks only a few of the required conditions at every grid point (the
 cheap ones); a point where they hold is a point that *passes the sweep checks*, never "certified";
-only :func:`analysis.certify` certifies.
+only :func:`rmfac.analysis.certify` certifies.
 
 Each check has a key (a column or field name: letters, digits and ``_``) and a display name.
 

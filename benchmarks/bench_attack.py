@@ -36,8 +36,15 @@ def main():
     if E < 1:
         ap.error(f"--evaluations {E}: expected an integer >= 1")
     t_all = time.perf_counter()
+    from rmfac.analysis.attack.search import (
+        AttackBudget,
+        AttackSpace,
+        constant_bias_baseline,
+        evaluate_attacks,
+        worst_attack,
+    )
+
     import rmfac
-    from analysis.attack import AttackBudget, AttackSpace, constant_bias_baseline, evaluate_attacks, worst_attack
 
     sc = rmfac.paper_scenario("leader-follower")
     budget = AttackBudget.of(sc, tau_d=100, t_a=10)

@@ -16,7 +16,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 LF = os.path.join(HERE, "..", "examples", "scenarios", "leader_follower.toml")
-RMFAC = [shutil.which("rmfac")] if shutil.which("rmfac") else [sys.executable, "-m", "rmfac.cli"]
+RMFAC = [shutil.which("rmfac")] if shutil.which("rmfac") else [sys.executable, "-m", "rmfac.cli.commands"]
 COMMANDS = {       # name: (arguments, output)
     "sweep --workers 2": (["sweep", LF, "--grid", "eta=0.02:0.3:800", "--seeds", "10", "--workers", "2"], "r.csv"),
     "sweep": (["sweep", LF, "--grid", "eta=0.02:0.3:800", "--seeds", "10"], "r.csv"),

@@ -40,7 +40,7 @@ def scenario(n_agents, graph="random_digraph", steps=1500):
     import numpy as np
 
     import rmfac
-    from rmfac.graph import random_digraph, ring_lattice
+    from rmfac.model.graph import random_digraph, ring_lattice
 
     base = rmfac.paper_scenario("leader-follower", steps=steps)
     if graph == "random_digraph":

@@ -21,10 +21,10 @@ def main():
     a = ap.parse_args()
     t = time.perf_counter()
     import numpy as np
+    from rmfac.analysis.sweeps import sweep
+    from rmfac.analysis.verdicts import SWEEP_PASS
 
     import rmfac
-    from analysis.sweep import sweep
-    from analysis.verdicts import SWEEP_PASS
 
     sc = rmfac.paper_scenario("leader-follower")
     sweep(sc.replace(steps=10), {"eta": [0.1]}, seeds=1)          # load (or compile) the compiled code

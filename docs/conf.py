@@ -9,7 +9,7 @@ The site is self-contained: no intersphinx, MathJax served from the build folder
 (``sphinx-mathjax-offline``), no theme links to outside pages. The gallery runs
 ``examples/*.py`` with sphinx-gallery (see ``_ext/rmfac_gallery.py``); the command
 line page is generated from the ``rmfac`` argument parser and the API page from
-``rmfac.__all__`` and ``analysis.__all__`` (``_ext/rmfac_docs.py``), so that all three
+``rmfac.__all__`` and ``rmfac.analysis.__all__`` (``_ext/rmfac_docs.py``), so that all three
 follow the code without editing.
 """
 import os

@@ -3,14 +3,14 @@
 
 The paper gives no values for the observer gains; its Theorem 3 gives ranges (l1, l2, l4, l5, l7,
 l8 in (0, 1] and l3, l6 in (1, 2]). This script picks the defaults of
-``rmfac.gains.PAPER_L`` (:ref:`default-observer-gains`):
+``rmfac.model.gains.PAPER_L`` (:ref:`default-observer-gains`):
 
 1. search the paper's ranges, with l3 and l6 kept at most 1.9 so that eq17's factor ``|1 - l3|``
    stays below 1, for the gains with the smallest spectral radius of the reduced observer error
-   map (eq16 with eq7-eq9, frozen PPJM): ``analysis.best_gains``;
+   map (eq16 with eq7-eq9, frozen PPJM): ``rmfac.analysis.best_gains``;
 2. round them to two decimals;
 3. accept them only if a box of gains around them is verified at margin 0.05 by one common
-   quadratic Lyapunov function (``analysis.observer_gain_box``, an SDP whose answer is checked
+   quadratic Lyapunov function (``rmfac.analysis.observer_gain_box``, an SDP whose answer is checked
    again with numpy), and both paper scenarios stay bounded under all three schemes.
 
 Run it as a script::
@@ -18,19 +18,18 @@ Run it as a script::
     python examples/choose_gains.py
 """
 import numpy as np
+from rmfac.analysis.checks.observer import PAPER_RANGES
 
-import analysis
 import rmfac
-from analysis.observer import PAPER_RANGES
 
 
 def main(starts=6, steps=1500):
     ranges = np.array(PAPER_RANGES, dtype=float)
     ranges[[2, 5], 1] = 1.9
-    best = analysis.best_gains(ranges=ranges, starts=starts)
+    best = rmfac.analysis.best_gains(ranges=ranges, starts=starts)
     l = np.round(best.gains, 2)  # noqa: E741
-    radius = analysis.reduced_spectral_radius(l)
-    box = analysis.observer_gain_box(l, margin=0.05)
+    radius = rmfac.analysis.reduced_spectral_radius(l)
+    box = rmfac.analysis.observer_gain_box(l, margin=0.05)
     box.verify()
     print(f"best gains {np.round(best.gains, 4).tolist()} (reduced radius {best.radius:.4f})")
     print(f"rounded    {l.tolist()} (reduced radius {radius:.4f}); gain box at margin 0.05: {box.status}, "

@@ -3,7 +3,7 @@ r"""Textbook single-loop MFAC: CFDL, PFDL and FFDL on Hou and Jin's plant
 
 One agent (N = 1, adjacency ``[[0]]``, pinning ``[1]``) is the time-varying nonlinear benchmark of
 Z. Hou and S. Jin, *Model Free Adaptive Control: Theory and Applications* (CRC Press, 2013),
-``rmfac.plants.HouJinPlant`` (TOML ``model = "hou-jin-tv"``):
+``rmfac.model.plants.HouJinPlant`` (TOML ``model = "hou-jin-tv"``):
 
 .. math::
 
@@ -43,7 +43,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rmfac  # noqa: E402
-from rmfac.plants import HouJinPlant  # noqa: E402
+from rmfac.model.plants import HouJinPlant  # noqa: E402
 
 #: shared gains (rmfac letters; see the module docstring for Hou and Jin's)
 GAINS = {"rho": 0.1, "lambda": 5.0, "mu": 5e-6}

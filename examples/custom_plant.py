@@ -32,7 +32,7 @@ def user_agent(name):
 
 GRAPH = rmfac.Graph([[0, 0, 0], [1, 0, 0], [0, 1, 0]], pinning=[1, 0, 0])
 GAINS = {"eta": 0.3, "rho": 0.2, "lambda": 1.0, "mu": 1.0,
-         **{f"l{j + 1}": v for j, v in enumerate(rmfac.scenario.PAPER_L)}}
+         **{f"l{j + 1}": v for j, v in enumerate(rmfac.model.scenario.PAPER_L)}}
 Y_INIT = [0.5, -0.3, 1.0]
 
 

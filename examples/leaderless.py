@@ -18,7 +18,7 @@ import argparse
 import os
 
 import rmfac
-from rmfac.reproduce import compare_schemes
+from rmfac.cli.reproduce import compare_schemes
 
 SCENARIO = os.path.join(os.path.dirname(os.path.abspath(__file__)), "scenarios", "leaderless.toml")
 

@@ -12,11 +12,12 @@ import os
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # the modules that define compiled functions (add a module here when it gets one)
-JIT_MODULES = ("_jitcache.py", "kernel.py", "plants.py", "attacks.py", "batch.py")
-
-
+JIT_MODULES = ("_jitcache.py", "kernel.py", "model/plants.py", "model/attacks.py", "sim/batch.py")
+# numba caches a module's machine code in the __pycache__ folder beside it
+CACHES = sorted({os.path.join(HERE, os.path.dirname(name), "__pycache__") for name in JIT_MODULES})
 CACHE = os.path.join(HERE, "__pycache__")
 STAMP_FILE = os.path.join(CACHE, "rmfac-jit-sources.sha256")
+BATCH_CACHE = os.path.join(HERE, "sim", "__pycache__")
 
 
 def _stamp():
@@ -42,20 +43,19 @@ def cold():
     elsewhere = os.environ.get("NUMBA_CACHE_DIR")
     if elsewhere:
         return not glob.glob(os.path.join(glob.escape(elsewhere), "**", "batch.*.nbi"), recursive=True)
-    return _recorded() != _stamp() or not glob.glob(os.path.join(CACHE, "batch.*.nbi"))
+    return _recorded() != _stamp() or not glob.glob(os.path.join(BATCH_CACHE, "batch.*.nbi"))
 
 
 def refresh():
     stamp = _stamp()
-    cache = CACHE
-    stamp_file = STAMP_FILE
     if _recorded() == stamp:
         return
     try:
-        for path in glob.glob(os.path.join(cache, "*.nb[ic]")):
-            os.unlink(path)
-        os.makedirs(cache, exist_ok=True)
-        with open(stamp_file, "w") as fh:
+        for cache in CACHES:
+            for path in glob.glob(os.path.join(cache, "*.nb[ic]")):
+                os.unlink(path)
+        os.makedirs(CACHE, exist_ok=True)
+        with open(STAMP_FILE, "w") as fh:
             fh.write(stamp)
     except OSError:  # read-only install: numba then caches elsewhere or not at all
         pass

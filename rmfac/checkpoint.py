@@ -30,7 +30,7 @@ import os
 import re
 import shutil
 
-from .files import write_atomic
+from rmfac.files import write_atomic
 
 FORMAT = "rmfac.checkpoint/1"
 _CHUNK = re.compile(r"chunk-(\d{6})\.npz$")
@@ -125,7 +125,7 @@ class Checkpoint:
         try:
             self.path = os.fspath(path)
         except TypeError:
-            from .limits import brief
+            from rmfac.limits import brief
 
             raise TypeError(f"checkpoint: got {brief(path)}, expected a folder path (str or path-like)") from None
         self.kind = kind

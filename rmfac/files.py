@@ -33,7 +33,7 @@ import shutil
 import stat
 import tempfile
 
-from .interrupt import check as _check_interrupt
+from rmfac.interrupt import check as _check_interrupt
 
 
 def current_umask() -> int:

@@ -10,7 +10,7 @@ Everything else calls them:
   :func:`dos_compensate`, :func:`neighborhood_error`, :func:`matrix_norm`),
   pure and over arbitrary leading batch axes (scenario, agent, ...), used by
   the python-control blocks and the tests;
-- the batched engine (:mod:`rmfac.batch`), which calls the lane functions
+- the batched engine (:mod:`rmfac.sim.batch`), which calls the lane functions
   from its compiled loops.
 
 A vector quantity has shape ``(..., n)``, the PPJM ``(..., n, m)``, a scalar
@@ -41,7 +41,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from . import _jitcache
+from rmfac import _jitcache
 
 _jitcache.refresh()
 
@@ -745,7 +745,7 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     estimator this is the paper's scheme: eq10 (step 5), eq11 (step 6), eq12 (step 8), eq6-eq9 (step 9).
 
     Compiled (numba) and inlined into the compiled loops (the batched engine's
-    ``rmfac.batch.variant_step``, the python-control blocks and the loop of
+    ``rmfac.sim.batch.variant_step``, the python-control blocks and the loop of
     :func:`controller_step`). B is the number of variants, N of agents, n the
     output and m the input dimension, ``L = n Ly + m Lu``; Ly and Lu are read
     from the shapes of ``c.dy`` and ``c.du_past``.
@@ -1271,7 +1271,7 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     baselines (``mfac``, ``dos-compensation``) there are no observers: the
     control law uses chi(k) in place of the bracket and the observer fields
     stay as they are. ``gains.estimator``, ``gains.Ly``, ``gains.Lu`` select the
-    MFAC form (:mod:`rmfac.gains`); the paper's scheme is the default
+    MFAC form (:mod:`rmfac.model.gains`); the paper's scheme is the default
     (neighbourhood estimator, CFDL).
 
     Parameters

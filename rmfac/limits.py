@@ -8,7 +8,7 @@ Sizes
     integer fits the 64 bits TOML allows.
 Memory
     :func:`trajectory_bytes` and :func:`run_bytes` estimate what a run allocates (the trajectory
-    arrays of ``rmfac.results.PER_STEP``, and what even a metrics-only run of
+    arrays of ``rmfac.sim.result.PER_STEP``, and what even a metrics-only run of
     :func:`rmfac.simulate_batch` keeps per step: the disturbance, the DoS flags, the compiled FDI
     tables). The ``check_*`` functions compare the estimate with :func:`memory_limit` (a fraction
     :data:`MEMORY_FRACTION` of the machine's memory, or ``RMFAC_MEMORY_LIMIT``) and refuse with
@@ -44,7 +44,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .errors import ScenarioError
+from rmfac.errors import ScenarioError
 
 __all__ = ["MAX_STEPS", "MAX_AGENTS", "MAX_DEPTH", "MAX_ELEMENTS", "MAX_FILE_BYTES", "MEMORY_FRACTION", "SHOW",
            "LimitError", "brief", "key_text", "is_number", "first_non_number", "count_elements", "check_elements",
@@ -760,7 +760,7 @@ def _sizes(sc):
 
 
 def trajectory_bytes(steps, n_agents, n=2, m=2, L=None, resilient=True, leader=True, variants=1) -> int:
-    """The bytes of the trajectory arrays of a run (``rmfac.results.PER_STEP`` and ``y``).
+    """The bytes of the trajectory arrays of a run (``rmfac.sim.result.PER_STEP`` and ``y``).
 
     Per variant: ``y`` (T+1, N, n), ``u`` (T, N, m), ``xi``, ``xi_measured``, ``chi``, ``delta``,
     ``dos`` (T, N, n), ``phi_hat`` (T, N, n, L), ``reset`` (T, N) (one byte) and, for the
@@ -910,7 +910,7 @@ def run_bytes(scenario, variants=1, metrics_only=False, chunk_size=None, dos_sch
     engine : {"batch", "control"}
         The control engine keeps python-control's response too (~5 times the trajectories).
     result_copy : bool
-        Whether a :class:`~rmfac.results.Result` copy of the trajectories is made
+        Whether a :class:`~rmfac.sim.result.Result` copy of the trajectories is made
         (``rmfac.simulate`` does: twice the trajectories at the peak).
 
     Returns
@@ -1172,7 +1172,7 @@ MiB): use metrics_only=True, fewer variants or fewer steps
 
 
 def check_montecarlo(scenario, runs) -> int:
-    """Refuse a :func:`rmfac.montecarlo.montecarlo` run (metrics only, seeded DoS per run, chunks as
+    """Refuse a :func:`rmfac.sim.montecarlo.montecarlo` run (metrics only, seeded DoS per run, chunks as
     montecarlo makes them) that would not fit in memory.
 
     Parameters
@@ -1204,7 +1204,7 @@ def check_montecarlo(scenario, runs) -> int:
 
 
 def check_sweep(scenario, points, seeds=0, points_per_task=None) -> int:
-    """Refuse an ``analysis.sweep.sweep`` (metrics only; ``points_per_task`` grid points x max(1, seeds)
+    """Refuse an ``rmfac.analysis.sweeps.sweep`` (metrics only; ``points_per_task`` grid points x max(1, seeds)
     variants per :func:`rmfac.simulate_batch` call) that would not fit in memory.
 
     Parameters

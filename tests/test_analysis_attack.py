@@ -10,9 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-import rmfac
-from analysis.attack import (
+from rmfac.analysis.attack.search import (
     Attack,
     AttackBudget,
     AttackSpace,
@@ -28,8 +26,10 @@ from analysis.attack import (
     to_toml,
     worst_attack,
 )
-from analysis.dos import dos_assumptions
-from rmfac.cli import main
+from rmfac.analysis.checks.dos import dos_assumptions
+
+import rmfac
+from rmfac.cli.commands import main
 
 EPS = 1e-9
 

@@ -1,4 +1,4 @@
-"""Tests of ``rmfac attack`` (analysis.attack_cli) and its folder (analysis.attack_report)."""
+"""Tests of ``rmfac attack`` (rmfac.analysis.attack.cli) and its folder (rmfac.analysis.report.attack)."""
 import csv
 import json
 import math
@@ -10,10 +10,10 @@ import subprocess
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+from rmfac.analysis.report import attack as attack_report
 
 import rmfac
-from analysis import attack_report
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 LF = os.path.join(HERE, "..", "examples", "scenarios", "leader_follower.toml")
@@ -98,7 +98,7 @@ def test_replay_gives_the_reported_value(run, tmp_path):
     assert data["replay_value"] == data["best_value"]
     # the replayed attack is inside the budget
     res = rmfac.Result.load(r)
-    from analysis.attack import AttackBudget
+    from rmfac.analysis.attack.search import AttackBudget
 
     b = AttackBudget.of(rmfac.load_scenario(run[1]), tau_d=100, t_a=10)
     assert b.check(res.arrays["dos"], res.arrays["delta"])["ok"]
@@ -293,7 +293,7 @@ def test_html_renders_in_headless_chromium(run, tmp_path):
     assert np.mean(np.any(rgb < 245, axis=1)) > 0.05, "screenshot nearly blank"
     assert len(np.unique(rgb, axis=0)) > 50  # text, tables and the figures, not a flat page
     # the first figure (the attack schedule) is drawn: its red DoS band and coloured FDI lines are on the page
-    # (the jammed cells are drawn in rmfac.plotting.DOS_COLOR, tab:red = (214, 39, 40); agent 4's thin curves
+    # (the jammed cells are drawn in rmfac.plot.figures.DOS_COLOR, tab:red = (214, 39, 40); agent 4's thin curves
     # have that colour too, so only pixels inside a solid red block (3 x 3 neighbourhood) count)
     m = np.all(np.abs(rgb.astype(int) - [214, 39, 40]) < 25, axis=1).reshape(img.shape[:2])
     red = m[1:-1, 1:-1] & m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
@@ -303,7 +303,7 @@ def test_html_renders_in_headless_chromium(run, tmp_path):
 def test_random_search_beating_the_main_search_is_said():
     from types import SimpleNamespace
 
-    from analysis.attack_report import random_beat_main
+    from rmfac.analysis.report.attack import random_beat_main
 
     def study(random_value, best, optimizer="cmaes"):
         main = SimpleNamespace(comparisons={"random_value": random_value}, best_value=best)

@@ -1,5 +1,5 @@
-"""The figures and the text of the attack report (analysis.attack_report) follow the conventions of
-rmfac.plotting: agents 1..N and components 1..n, DoS shaded on every time plot, legends to the right
+"""The figures and the text of the attack report (rmfac.analysis.report.attack) follow the conventions of
+rmfac.plot.figures: agents 1..N and components 1..n, DoS shaded on every time plot, legends to the right
 of the axes, a log axis where the values span decades, one colour and line style per scheme."""
 import dataclasses
 import os
@@ -8,11 +8,11 @@ import re
 import numpy as np
 import pytest
 from matplotlib.colors import to_rgba
+from rmfac.analysis.attack.search import AttackBudget
+from rmfac.analysis.report import attack as attack_report
 
 import rmfac
-from analysis import attack_report
-from analysis.attack import AttackBudget
-from rmfac import plotting
+from rmfac.plot import figures as plotting
 
 STEPS = 200  # the paper's first DoS interval [150, 190) is inside, so the budget has DoS and FDI
 SCHEMES = ("resilient", "dos-compensation", "mfac")

@@ -1,12 +1,12 @@
-"""analysis.bounds: the ultimate-bound estimate of the paper's final set (eq16-eq22)."""
+"""rmfac.analysis.checks.bounds: the ultimate-bound estimate of the paper's final set (eq16-eq22)."""
 import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from rmfac.analysis.checks.bounds import bound_estimate, gamma_matrices
 
 import rmfac
-from analysis.bounds import bound_estimate, gamma_matrices
 
 TOL = {"rtol": 0, "atol": 1e-12}
 

@@ -4,13 +4,13 @@ import re
 
 import numpy as np
 import pytest
+from rmfac.analysis import certify
+from rmfac.analysis.certificates import SCHEMA
+from rmfac.analysis.checks.observer import reduced_spectral_radius
+from rmfac.analysis.verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED, key_of
 
 import rmfac
-from analysis import certify
-from analysis.certify import SCHEMA
-from analysis.observer import reduced_spectral_radius
-from analysis.verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED, key_of
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
 LF = "examples/scenarios/leader_follower.toml"
 
@@ -107,7 +107,7 @@ def test_cli_certify(tmp_path, capsys):
 def test_generated_graph_is_checked_like_its_matrix():
     """A result whose scenario records its graph as a generator table (or an edge list) gets the same
     graph condition as the same graph given as a matrix."""
-    from rmfac.graph import Graph, ring_lattice
+    from rmfac.model.graph import Graph, ring_lattice
 
     ring = ring_lattice(6, k=1, pinned=[0])
     base = rmfac.paper_scenario("leader-follower", steps=60)
@@ -174,7 +174,7 @@ def test_bad_arguments_are_named():
         certify(res, window=0)
     with pytest.raises(ValueError, match="t_a: got -1"):
         certify(res, t_a=-1)
-    from analysis import gamma_checks
+    from rmfac.analysis import gamma_checks
     with pytest.raises(ValueError, match=r"eta: got -1, expected a number in \(0, inf\)"):
         gamma_checks(res, eta=-1)
     with pytest.raises(ValueError, match="mu: got -2"):
@@ -183,7 +183,7 @@ def test_bad_arguments_are_named():
 
 def _synthetic(n, fail=(), positive_fail=False, settings=None):
     """A certificate with every kind of row for n agents: per-agent rows fail for the agents in ``fail``."""
-    from analysis.certify import Certificate
+    from rmfac.analysis.certificates import Certificate
 
     conds = []
     for key in CHECKS:
@@ -225,7 +225,7 @@ def test_failing_agents_are_listed_as_ranges():
 
 
 def test_agent_list_by_hand():
-    from analysis.certify import agent_list
+    from rmfac.analysis.certificates import agent_list
 
     assert agent_list([0], 1) == "agent 1"
     assert agent_list([4], 6) == "agent 5"
@@ -265,9 +265,9 @@ def _certified(monkeypatch, verdict_holds):
     condition holding (or not)."""
     import importlib
 
-    from analysis.certify import Certificate
+    from rmfac.analysis.certificates import Certificate
 
-    mod = importlib.import_module("analysis.certify")
+    mod = importlib.import_module("rmfac.analysis.certificates")
     real = mod.certify
 
     def fake(result, **kw):

@@ -4,11 +4,11 @@ import json
 import os
 
 import pytest
+from rmfac.analysis import cli
+from rmfac.analysis.verdicts import CERTIFIED, NOT_CERTIFIED
 
-from analysis import cli
-from analysis.verdicts import CERTIFIED, NOT_CERTIFIED
 from rmfac import interrupt
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
 LF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples", "scenarios", "leader_follower.toml")
 
@@ -41,7 +41,8 @@ def test_certify_stops_between_agents_on_a_pending_signal(tmp_path, capsys, monk
     next agent: one line, status 143, no certificate file."""
     import importlib
 
-    mod = importlib.import_module("analysis.certify")      # the module (analysis.certify is the function)
+    # the module (rmfac.analysis.certify is the function)
+    mod = importlib.import_module("rmfac.analysis.certificates")
     monkeypatch.setattr(interrupt, "_pending", None)
     calls = []
     real = mod.common_norm
@@ -61,8 +62,9 @@ def test_certify_stops_between_agents_on_a_pending_signal(tmp_path, capsys, monk
 
 
 def test_certify_reports_per_agent_progress_and_the_bars_check_for_interrupts(capsys, monkeypatch):
+    from rmfac.analysis import certify
+
     import rmfac
-    from analysis import certify
 
     res = rmfac.simulate(rmfac.paper_scenario("leaderless", steps=40), engine="batch")
     seen = []
@@ -88,10 +90,11 @@ def test_certify_reports_per_agent_progress_and_the_bars_check_for_interrupts(ca
 def test_a_solver_failure_is_one_line_not_a_traceback(tmp_path, capsys, monkeypatch):
     import importlib
 
-    import rmfac
-    from analysis.errors import SolverFailure
+    from rmfac.analysis.errors import SolverFailure
 
-    mod = importlib.import_module("analysis.certify")
+    import rmfac
+
+    mod = importlib.import_module("rmfac.analysis.certificates")
 
     def largest_margin(*a, **kw):
         raise SolverFailure("largest_margin slack LP at c = 0.5: Clarabel failed")

@@ -1,12 +1,12 @@
-"""analysis.dos: smallest kappa / Xi0 of the DoS assumptions (docs/algorithm.rst "DoS assumptions")."""
+"""rmfac.analysis.checks.dos: smallest kappa / Xi0 of the DoS assumptions (docs/algorithm.rst "DoS assumptions")."""
 import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
+from rmfac.analysis.checks.dos import dos_assumptions, onset_flags
 
 import rmfac
-from analysis.dos import dos_assumptions, onset_flags
 
 TOL = {"rtol": 0, "atol": 1e-12}
 

@@ -1,13 +1,12 @@
-"""Tests of analysis.gainbox: common quadratic Lyapunov certificates for boxes of observer gains."""
+"""Tests of rmfac.analysis.checks.gainbox: common quadratic Lyapunov certificates for boxes of observer gains."""
 import copy
 
 import cvxpy as cp
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-
-from analysis import gainbox as gb
-from analysis import observer as ob
+from rmfac.analysis.checks import gainbox as gb
+from rmfac.analysis.checks import observer as ob
 
 INTERIM = [0.14, 0.97, 1.98, 0.53, 0.25, 1.90, 0.64, 0.80]
 
@@ -185,8 +184,9 @@ def test_box_vertices_order():
 
 
 def test_chebyshev_center_is_inside_the_certified_box():
-    from analysis import observer_gain_box
-    from rmfac.scenario import PAPER_L
+    from rmfac.analysis import observer_gain_box
+
+    from rmfac.model.scenario import PAPER_L
 
     box = observer_gain_box(PAPER_L, margin=0.05)
     c = box.chebyshev_center
@@ -201,7 +201,7 @@ def test_chebyshev_center_is_inside_the_certified_box():
 def test_an_inaccurate_infeasibility_is_not_called_proved(monkeypatch, solver_status, want):
     """A solver that finds the LMI at h = 0 infeasible only to low accuracy: status "inaccurate", not
     "infeasible" (which the vocabulary reserves for proved emptiness)."""
-    from analysis.verdicts import STATUSES
+    from rmfac.analysis.verdicts import STATUSES
 
     sdp = gb._sdp()
     monkeypatch.setattr(sdp, "solve", lambda Rv, c: (solver_status, None))

@@ -1,10 +1,10 @@
-"""Tests of analysis.gamma: gamma matrices, Gershgorin/spectral checks, Lemma 3 norms, common norms."""
+"""Tests of rmfac.analysis.checks.gamma: gamma matrices, Gershgorin/spectral checks, Lemma 3 norms, common norms."""
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from rmfac.analysis.checks.gamma import common_norm, gamma_checks, gamma_matrices, induced_norm
 
 import rmfac
-from analysis.gamma import common_norm, gamma_checks, gamma_matrices, induced_norm
 
 
 def _as_run(phi):

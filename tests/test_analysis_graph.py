@@ -1,10 +1,10 @@
-"""analysis.graph: Assumption 1 and the spectrum of L + G from raw arrays."""
+"""rmfac.analysis.checks.graph: Assumption 1 and the spectrum of L + G from raw arrays."""
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from rmfac.analysis.checks.graph import graph_checks
 
 import rmfac
-from analysis.graph import graph_checks
 
 TOL = {"rtol": 0, "atol": 1e-12}
 
@@ -145,10 +145,10 @@ def _random_sparse(n, mean_degree, seed):
 def test_large_graph_is_decided_by_reachability_without_the_dense_spectrum(seed):
     """N = 5000 > EIG_LIMIT: no O(N^3) eigenvalues, no N x N array; holds and unreachable agree with an
     independent breadth-first search (scipy.sparse.csgraph on the transposed edges)."""
+    from rmfac.analysis.checks.graph import EIG_LIMIT
     from scipy.sparse import csgraph
 
-    from analysis.graph import EIG_LIMIT
-    from rmfac.graph import Graph
+    from rmfac.model.graph import Graph
 
     n = 5000
     assert n > EIG_LIMIT

@@ -1,9 +1,9 @@
-"""Tests of analysis.observer: the observer group's error map (docs/algorithm.rst step 9, paper eq16)."""
+"""Tests of rmfac.analysis.checks.observer: the observer group's error map (docs/algorithm.rst step 9, paper eq16)."""
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from rmfac.analysis.checks import observer as ob
 
-from analysis import observer as ob
 from rmfac import kernel
 
 INTERIM = [0.14, 0.97, 1.98, 0.53, 0.25, 1.90, 0.64, 0.80]

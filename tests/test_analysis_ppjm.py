@@ -1,10 +1,10 @@
-"""Tests of analysis.ppjm: eq13-eq14 one-step and windowed contraction factors."""
+"""Tests of rmfac.analysis.checks.ppjm: eq13-eq14 one-step and windowed contraction factors."""
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from rmfac.analysis.checks.ppjm import increments, ppjm_contraction, ppjm_matrices, regressors, window_factor
 
 import rmfac
-from analysis.ppjm import increments, ppjm_contraction, ppjm_matrices, regressors, window_factor
 
 
 def test_one_step_factor_is_one_for_m_ge_2():

@@ -1,12 +1,12 @@
-"""Tests of analysis.regions: exact eta-mu / rho-lambda regions, infeasibility reasons, numpy verify."""
+"""Tests of rmfac.analysis.checks.regions: exact eta-mu / rho-lambda regions, infeasibility reasons, numpy verify."""
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from rmfac.analysis.checks.gamma import gamma_checks
+from rmfac.analysis.checks.ppjm import increments
+from rmfac.analysis.checks.regions import eta_mu_region, largest_margin, rho_lambda_region
 
 import rmfac
-from analysis.gamma import gamma_checks
-from analysis.ppjm import increments
-from analysis.regions import eta_mu_region, largest_margin, rho_lambda_region
 
 
 def _s_1x1(phi, eta, mu):
@@ -199,17 +199,18 @@ def test_rho_lambda_nearly_parallel_window_is_empty_on_the_grid():
 
 
 def test_one_solver_failure_class_for_the_whole_analysis_package():
-    """gainbox, regions and common_norm raise the same analysis.errors.SolverFailure (one except clause)."""
-    from analysis import errors, gainbox, gamma, regions
+    """gainbox, regions and common_norm raise the same rmfac.analysis.errors.SolverFailure (one except clause)."""
+    from rmfac.analysis import errors
+    from rmfac.analysis.checks import gainbox, gamma, regions
 
     assert gainbox.SolverFailure is regions.SolverFailure is gamma.SolverFailure is errors.SolverFailure
     assert issubclass(errors.SolverFailure, RuntimeError)
 
 
 def test_status_names_come_from_one_set():
-    """Every status a region or gain box reports is one of analysis.verdicts.STATUSES."""
-    from analysis.gainbox import observer_gain_box
-    from analysis.verdicts import STATUSES
+    """Every status a region or gain box reports is one of rmfac.analysis.verdicts.STATUSES."""
+    from rmfac.analysis.checks.gainbox import observer_gain_box
+    from rmfac.analysis.verdicts import STATUSES
 
     du = np.array([[1.0, 0.0], [1.0, 1e-4], [1.0, 0.0]])
     seen = [rho_lambda_region(du, margin=0.01, window=2, grid=(11, 11)).status,          # no cell passes

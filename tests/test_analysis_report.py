@@ -1,4 +1,4 @@
-"""Tests of analysis.report: sweep reports (HTML + Markdown + PNG figures)."""
+"""Tests of rmfac.analysis.report.sweep: sweep reports (HTML + Markdown + PNG figures)."""
 import csv
 import html
 import json
@@ -11,13 +11,13 @@ import types
 import matplotlib.image as mpimg
 import numpy as np
 import pytest
+from rmfac.analysis.report.sweep import REQUIRED_COLUMNS, make_report, read_sweep, report_command
+from rmfac.analysis.report.sweep_figures import _grid2d
+from rmfac.analysis.sweeps import GAMMA_CONTRACTS, OBSERVER_CONTRACTS, RUN_FINITE, SWEEP_PASS_NAME
+from rmfac.analysis.verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED, SWEEP_CHECKS, SWEEP_PASS
 
 import rmfac
-from analysis.report import REQUIRED_COLUMNS, make_report, read_sweep, report_command
-from analysis.report_figures import _grid2d
-from analysis.sweep import GAMMA_CONTRACTS, OBSERVER_CONTRACTS, RUN_FINITE, SWEEP_PASS_NAME
-from analysis.verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED, SWEEP_CHECKS, SWEEP_PASS
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 LF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples", "scenarios", "leader_follower.toml")
@@ -120,7 +120,7 @@ def _check_common(out, files, rows):
     gains = [h for h in rows[0] if h not in REQUIRED_COLUMNS]
     assert head[:2 + len(gains)] == ["rank", "point"] + gains and len(head) == 2 + len(gains) + 13
     assert all(len(b) == len(head) for b in best)
-    # the sweep checks under the names of analysis.verdicts; never "certified" for a grid point
+    # the sweep checks under the names of rmfac.analysis.verdicts; never "certified" for a grid point
     by_id = {r["point"]: r for r in rows}
     for key, name in [(SWEEP_PASS, SWEEP_PASS_NAME)] + [(k, CHECKS[k]) for k in SWEEP_CHECKS]:
         j = head.index(name)
@@ -344,7 +344,7 @@ def test_report_command(tmp_path, capsys):
 
 def test_cli_sweep_then_report_say_certified_only_of_a_certificate(tmp_path, capsys):
     """``rmfac sweep`` then ``rmfac report``: the CSV header and the report's columns are the keys and display names
-    of analysis.verdicts; "certified" / "not certified" is said only of the best point, from its full certificate,
+    of rmfac.analysis.verdicts; "certified" / "not certified" is said only of the best point, from its full certificate,
     whose required conditions are those of verdicts.REQUIRED; ``rmfac report`` prints a status line per phase."""
     f = tmp_path / "lf.toml"
     f.write_text(open(LF).read().replace("steps = 1500", "steps = 200"))
@@ -399,7 +399,7 @@ def _drawn(fig):
 
 
 def _heatmap_fig(tmp_path, grid, values=None, passes=None, name="tail_mean_xi"):
-    from analysis.report_figures import _heatmap
+    from rmfac.analysis.report.sweep_figures import _heatmap
 
     csv_path, rows = write_sweep(tmp_path, grid, json_too=False)
     sweep = read_sweep(csv_path)
@@ -425,7 +425,7 @@ def _visible_cbar_labels(cbar):
 def test_heatmap_colour_bar_is_linear_unless_the_values_span_decades(tmp_path):
     from matplotlib.colors import LogNorm
 
-    from rmfac.plotting import DECADES
+    from rmfac.plot.figures import DECADES
 
     grid = {"eta": [0.05, 0.1, 0.2, 0.3], "l3": [1.2, 1.4, 1.6, 1.8]}
     # less than a decade (0.20 .. 0.36): a linear bar with plain decimals
@@ -445,7 +445,7 @@ def test_heatmap_colour_bar_is_linear_unless_the_values_span_decades(tmp_path):
 
 
 def test_heatmap_ticks_at_the_grid_values_and_limits_at_the_cell_edges(tmp_path):
-    from analysis.report_figures import _edges
+    from rmfac.analysis.report.sweep_figures import _edges
 
     eta = [0.05, 0.05 + 0.25 / 3, 0.05 + 0.5 / 3, 0.3]
     l3 = [0.2, 0.75, 1.3, 1.85, 2.4]
@@ -460,7 +460,7 @@ def test_heatmap_ticks_at_the_grid_values_and_limits_at_the_cell_edges(tmp_path)
 
 
 def test_heatmap_names_are_readable_not_raw_keys(tmp_path):
-    from analysis.report_figures import COLUMN_NAMES
+    from rmfac.analysis.report.sweep_figures import COLUMN_NAMES
 
     for key in ("tail_mean_xi", "tail_max_xi"):
         fig, _, _ = _heatmap_fig(tmp_path, {"eta": [0.1, 0.2], "l3": [1.5, 1.6]}, name=key)
@@ -471,8 +471,7 @@ def test_heatmap_names_are_readable_not_raw_keys(tmp_path):
 
 def test_heatmap_region_outline_visible_when_every_point_passes(tmp_path):
     from matplotlib.collections import LineCollection
-
-    from analysis.report_figures import PASS_REGION
+    from rmfac.analysis.report.sweep_figures import PASS_REGION
 
     grid = {"eta": [0.1, 0.2, 0.3], "l3": [1.5, 1.6, 1.7]}
     for passes in (np.ones(9), np.array([1, 1, 0, 1, 1, 0, 0, 0, 0])):
@@ -492,11 +491,10 @@ def test_heatmap_region_outline_visible_when_every_point_passes(tmp_path):
 
 def test_heatmap_diverged_legend_is_a_hatched_patch(tmp_path):
     from matplotlib.patches import Patch
-
-    from analysis.report_figures import BEST_POINT, DIVERGED_CELLS
+    from rmfac.analysis.report.sweep_figures import BEST_POINT, DIVERGED_CELLS
 
     csv_path, _ = write_sweep(tmp_path, {"eta": [0.1, 0.3, 0.5], "l3": [1.5, 1.9]}, json_too=False, diverged=(0, 3))
-    from analysis.report_figures import _heatmap
+    from rmfac.analysis.report.sweep_figures import _heatmap
 
     fig = _drawn(_heatmap(None, read_sweep(csv_path), "eta", "l3", "tail_mean_xi")[0])
     leg = fig.axes[0].get_legend()
@@ -507,8 +505,9 @@ def test_heatmap_diverged_legend_is_a_hatched_patch(tmp_path):
 
 
 def _spy_report(monkeypatch, tmp_path, grid, **kw):
-    """make_report with every drawing function of analysis.report recorded: [(function name, figure, args)]."""
-    import analysis.report as report
+    """make_report with every drawing function of rmfac.analysis.report.sweep recorded: [(function name, figure,
+    args)]."""
+    import rmfac.analysis.report.sweep as report
 
     drawn = []
     for fn in ("_curve_plot", "_heatmap", "_scatter"):
@@ -546,7 +545,7 @@ def test_slices_name_the_fixed_gains_and_mark_the_best_point(monkeypatch, tmp_pa
 
 
 def test_1d_bounds_mark_the_best_point(monkeypatch, tmp_path):
-    from analysis.report_figures import BEST_POINT
+    from rmfac.analysis.report.sweep_figures import BEST_POINT
 
     drawn, rows, _ = _spy_report(monkeypatch, tmp_path, {"eta": [0.9, 0.05, 0.5, 0.2, 0.7]}, diverged=(0,))
     ((fig, a),) = [(f, a) for fn, f, a, k in drawn if fn == "_curve_plot"]
@@ -558,7 +557,7 @@ def test_1d_bounds_mark_the_best_point(monkeypatch, tmp_path):
 
 
 def test_broken_bound_curve_draws_isolated_points_and_says_why(tmp_path):
-    from analysis.report_figures import _curve_plot, curve_caption
+    from rmfac.analysis.report.sweep_figures import _curve_plot, curve_caption
 
     x = np.array([0.2, 0.75, 1.3, 1.85, 2.4])
     cols = {k: np.array([np.nan, np.nan, np.nan, v, np.nan]) for k, v in
@@ -589,7 +588,7 @@ def _css_content_width():
 
 @pytest.mark.parametrize("grid", [{"eta": [0.1, 0.3, 0.5]}, {"eta": [0.1, 0.3], "l3": [1.5, 1.9]}])
 def test_every_report_figure_is_at_least_as_wide_as_shown(monkeypatch, tmp_path, grid):
-    from analysis.report_figures import DISPLAY_WIDTH_PX
+    from rmfac.analysis.report.sweep_figures import DISPLAY_WIDTH_PX
 
     width = _css_content_width()
     assert DISPLAY_WIDTH_PX >= width

@@ -7,10 +7,8 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
-
-import rmfac
-from analysis.observer import reduced_spectral_radius
-from analysis.sweep import (
+from rmfac.analysis.checks.observer import reduced_spectral_radius
+from rmfac.analysis.sweeps import (
     COLUMNS,
     GAMMA_CONTRACTS,
     OBSERVER_CONTRACTS,
@@ -20,8 +18,10 @@ from analysis.sweep import (
     sweep,
     validate_grid,
 )
-from analysis.verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS
-from rmfac.cli import main
+from rmfac.analysis.verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS
+
+import rmfac
+from rmfac.cli.commands import main
 
 LF = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "examples", "scenarios", "leader_follower.toml")
 
@@ -120,9 +120,9 @@ def test_cli_sweep_writes_csv_and_json(tmp_path, capsys):
 
 
 def test_csv_columns_are_the_vocabulary_of_verdicts(scenario, tmp_path):
-    """The sweep's bool columns are the keys of analysis.verdicts: SWEEP_PASS and every one of SWEEP_CHECKS, each
+    """The sweep's bool columns are the keys of rmfac.analysis.verdicts: SWEEP_PASS and every one of SWEEP_CHECKS, each
     a condition of the proof (REQUIRED); no column is called "certified" (only a certificate certifies)."""
-    from analysis.verdicts import REQUIRED
+    from rmfac.analysis.verdicts import REQUIRED
 
     sw = sweep(scenario, {"eta": [0.05, 0.2]})
     csv_path, _ = sw.save(tmp_path / "s.csv")

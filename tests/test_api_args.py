@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import rmfac
-from rmfac.attacks import (
+from rmfac.cli.commands import main
+from rmfac.model.attacks import (
     BiasFDI,
     DosBlock,
     DosSchedule,
@@ -25,8 +26,7 @@ from rmfac.attacks import (
     SineFDI,
     random_dos,
 )
-from rmfac.cli import main
-from rmfac.montecarlo import montecarlo
+from rmfac.sim.montecarlo import montecarlo
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 LF = os.path.join(HERE, "..", "examples", "scenarios", "leader_follower.toml")
@@ -331,7 +331,7 @@ def _record(fn):
 
 def _diverging():
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", rmfac.gains.GainRangeWarning)
+        warnings.simplefilter("ignore", rmfac.model.gains.GainRangeWarning)
         return {"l": rmfac.paper_scenario("leader-follower", steps=150, l=DIVERGING_L),
                 "eta": rmfac.paper_scenario("leader-follower", steps=60).replace_controller(eta=1e5),
                 "phi0": rmfac.paper_scenario("leader-follower", steps=60).replace_controller(
@@ -411,7 +411,7 @@ def test_cli_simulate_with_a_huge_phi0_writes_a_result_not_a_traceback(tmp_path,
     f.write_text(text.replace("phi0 = [[-1, 0], [0, -1]]", "phi0 = [[1e160, 0], [0, -1]]"))
     out = tmp_path / "r.npz"
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", rmfac.gains.GainRangeWarning)
+        warnings.simplefilter("ignore", rmfac.model.gains.GainRangeWarning)
         assert main(["simulate", str(f), "--steps", "40", "--out", str(out)]) == 0
     cap = capsys.readouterr()
     assert "Traceback" not in cap.err and "LinAlgError" not in cap.err

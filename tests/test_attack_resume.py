@@ -7,15 +7,15 @@ import os
 
 import numpy as np
 import pytest
+from rmfac.analysis.attack.search import AttackBudget, DosBudget, worst_attack
+from rmfac.analysis.report.attack import run_study
 from test_sweep_resume import LF, kill_after_chunks
 
 import rmfac
-from analysis.attack import AttackBudget, DosBudget, worst_attack
-from analysis.attack_report import run_study
 from rmfac.checkpoint import CheckpointError
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
-attack_module = importlib.import_module("analysis.attack")
+attack_module = importlib.import_module("rmfac.analysis.attack.search")
 SAME = ("worst.toml", "history.csv", "robustness.csv", "attack_schedule.png", "convergence.png", "robustness.png")
 
 

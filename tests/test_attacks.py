@@ -8,7 +8,7 @@ import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
 from rmfac import FDI, DosBlock, DosSchedule, FunctionFDI, PaperFDI, ScenarioError, random_dos
-from rmfac.attacks import (
+from rmfac.model.attacks import (
     BiasFDI,
     FDISum,
     MarkovDos,

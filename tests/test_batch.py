@@ -10,10 +10,10 @@ from hypothesis import strategies as st
 from test_engines import EXAMPLES, scenarios
 
 import rmfac
-from rmfac.batch import METRICS
-from rmfac.cli import main
+from rmfac.cli.commands import main
 from rmfac.kernel import SCHEMES
-from rmfac.montecarlo import montecarlo
+from rmfac.sim.batch import METRICS
+from rmfac.sim.montecarlo import montecarlo
 
 
 def _metric_equal(batch_value, single_value, rtol=1e-12):
@@ -56,7 +56,7 @@ def test_batch_of_variants_equals_single_control_runs(case):
 @pytest.mark.parametrize("scheme", SCHEMES)
 def test_metrics_only_equal_metrics_from_trajectories(name, scheme):
     sc = rmfac.paper_scenario(name, scheme=scheme, steps=400)
-    ov = {"eta": [0.05, 0.1, 0.3], "rho": [0.1, 0.5, 1.0], "l": np.tile(rmfac.scenario.PAPER_L, (3, 1))}
+    ov = {"eta": [0.05, 0.1, 0.3], "rho": [0.1, 0.5, 1.0], "l": np.tile(rmfac.model.scenario.PAPER_L, (3, 1))}
     fast = rmfac.simulate_batch(sc, overrides=ov, metrics_only=True)
     full = rmfac.simulate_batch(sc, overrides=ov)
     for b in range(3):
@@ -219,8 +219,9 @@ def test_montecarlo_cli(tmp_path, capsys):
 
 @pytest.mark.parametrize("name", ["leaderless", "leader-follower"])
 def test_bound_metrics_equal_analysis_bound_estimate(name):
-    """The online psi1 / varpi / Upsilon of the batch engine against analysis.bounds on the stored arrays."""
-    from analysis.bounds import bound_estimate
+    """The online psi1 / varpi / Upsilon of the batch engine against rmfac.analysis.checks.bounds on the stored
+    arrays."""
+    from rmfac.analysis.checks.bounds import bound_estimate
 
     sc = rmfac.paper_scenario(name, steps=300)
     ov = {"eta": [0.1, 0.25], "l3": [1.9, 1.5]}
@@ -240,7 +241,7 @@ def test_per_variant_fdi_override_equals_single_runs(mixed):
     """overrides['fdi'] replaces the scenario's FDI per variant: time-only models are stacked into the
     compiled loop, a state-dependent one (scaling) sends the chunk through the Python loop; each variant
     equals its own single run (the independent path: one scenario per attack)."""
-    from rmfac.attacks import BiasFDI, DosBlock, DosSchedule, FDISum, ScalingFDI, SineFDI
+    from rmfac.model.attacks import BiasFDI, DosBlock, DosSchedule, FDISum, ScalingFDI, SineFDI
 
     sc = rmfac.paper_scenario("leader-follower", steps=200)
     fdis = [FDISum([BiasFDI([0.3, -0.2], agents=[1], during=[[50, 120]]), SineFDI([0.1, 0.0], period=[30, 40])]),
@@ -263,7 +264,7 @@ def test_a_run_split_into_segments_of_steps_is_the_same_run(make, monkeypatch):
     """The compiled paper-plant path runs in segments of about CHUNK_AGENT_STEPS agent-steps (so that
     Ctrl-C is acted on between them): segments of 1, 7 and 61 steps give bit for bit the one-segment
     run, trajectories and metrics, also for a variant that diverges inside a segment."""
-    import rmfac.batch as batch
+    import rmfac.sim.batch as batch
 
     sc = make()
     eta = [1e-3, 1.0, 2e-3]

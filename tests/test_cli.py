@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import rmfac
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 EXAMPLES = os.path.join(HERE, "..", "examples", "scenarios")
@@ -184,17 +184,17 @@ def _fresh_python(code):
 
 
 def _commands():
-    from rmfac.cli import _parser
+    from rmfac.cli.commands import _parser
 
     sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
     return sub.choices
 
 
 def test_every_help_exits_0_and_imports_nothing_heavy():
-    # the console script is rmfac.cli:main (pyproject.toml [project.scripts])
+    # the console script is rmfac.cli.commands:main (pyproject.toml [project.scripts])
     got = _fresh_python(f"""
 import contextlib, io, json, sys
-from rmfac.cli import _parser, main
+from rmfac.cli.commands import _parser, main
 import argparse
 sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
 codes = {{}}
@@ -213,7 +213,7 @@ print(json.dumps({{"codes": codes, "heavy": sorted(m for m in sys.modules if m.s
         c.split()[0] for c in got["codes"] if c != "--help"}
     assert all(code == 0 for code in got["codes"].values()), got["codes"]
     assert got["heavy"] == []
-    assert set(got["analysis"]) <= {"analysis.cli", "analysis.attack_cli"}   # the parsers only
+    assert set(got["analysis"]) <= {"rmfac.analysis.cli", "rmfac.analysis.attack.cli"}   # the parsers only
 
 
 @pytest.mark.parametrize("command", ["--help", "simulate", "reproduce", "montecarlo", "certify", "sweep", "report",
@@ -246,7 +246,7 @@ def test_import_rmfac_and_analysis_are_lazy():
 import json, sys
 import rmfac
 after_rmfac = sorted(m for m in sys.modules if m.split(".")[0] in {HEAVY!r})
-import analysis
+from rmfac import analysis
 after_analysis = sorted(m for m in sys.modules if m.split(".")[0] in {HEAVY!r})
 print(json.dumps([after_rmfac, after_analysis, rmfac.__version__]))
 """)
@@ -254,7 +254,7 @@ print(json.dumps([after_rmfac, after_analysis, rmfac.__version__]))
 
 
 def test_public_names_resolve_and_are_listed():
-    import analysis
+    from rmfac import analysis
 
     for package in (rmfac, analysis):
         listed = dir(package)
@@ -266,23 +266,38 @@ def test_public_names_resolve_and_are_listed():
             assert scope[name] is getattr(package, name)
         with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
             package.no_such_name  # noqa: B018
-    assert isinstance(rmfac.gains, type(rmfac)) and rmfac.gains.__name__ == "rmfac.gains"
-    for sub in ("kernel", "network", "batch", "engines", "scenario", "plants", "blocks"):
+    assert isinstance(rmfac.model.gains, type(rmfac)) and rmfac.model.gains.__name__ == "rmfac.model.gains"
+    for sub in ("kernel", "model", "sim", "plot", "cli", "analysis"):
         assert getattr(rmfac, sub).__name__ == f"rmfac.{sub}"
         assert sub in dir(rmfac)
-    assert rmfac.simulate is rmfac.engines.simulate and rmfac.Scenario is rmfac.scenario.Scenario
+    for sub in ("sim.network", "sim.batch", "sim.engines", "model.scenario", "model.plants", "sim.blocks"):
+        parent, leaf = sub.split(".")
+        assert getattr(getattr(rmfac, parent), leaf).__name__ == f"rmfac.{sub}"
+    assert rmfac.simulate is rmfac.sim.engines.simulate and rmfac.Scenario is rmfac.model.scenario.Scenario
 
 
-def test_function_wins_over_its_submodule_of_the_same_name():
-    # analysis.certify and analysis.sweep are functions, as with eager imports, even when the modules
-    # analysis/certify.py and analysis/sweep.py are imported first (analysis.report imports analysis.sweep)
+def test_no_name_is_both_a_function_and_a_submodule():
+    # rmfac.analysis.certify and rmfac.analysis.sweep are functions; their modules are named certificates and
+    # sweeps, so importing the modules first (rmfac.analysis.report.sweep imports rmfac.analysis.sweeps) changes
+    # nothing, and a package whose API map names one of its submodules is refused at import
     got = _fresh_python("""
-import argparse
 import json
-import analysis.report, analysis.certify
-import analysis
-from analysis import sweep
-print(json.dumps([callable(analysis.certify), type(analysis.certify).__name__, type(sweep).__name__,
-                  type(analysis.observer).__name__]))
+import rmfac.analysis.report.sweep, rmfac.analysis.certificates
+from rmfac import analysis
+from rmfac.analysis import sweep
+print(json.dumps([callable(rmfac.analysis.certify), type(rmfac.analysis.certify).__name__, type(sweep).__name__,
+                  type(rmfac.analysis.checks.observer).__name__, type(rmfac.analysis.certificates).__name__]))
 """)
-    assert got == [True, "function", "function", "module"]
+    assert got == [True, "function", "function", "module", "module"]
+    import types
+
+    from rmfac._api import lazy_api
+
+    fake = types.ModuleType("rmfac_fake_pkg")
+    fake.__path__ = [os.path.join(os.path.dirname(rmfac.__file__), "sim")]
+    sys.modules["rmfac_fake_pkg"] = fake
+    try:
+        with pytest.raises(ValueError, match=r"\['batch'\] name both a submodule and an exported object"):
+            lazy_api("rmfac_fake_pkg", {"engines": "batch"})
+    finally:
+        del sys.modules["rmfac_fake_pkg"]

@@ -12,7 +12,7 @@ import time
 import pytest
 
 import rmfac
-from rmfac.cli import main
+from rmfac.cli.commands import main
 from rmfac.files import current_umask, write_atomic
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -21,7 +21,7 @@ LF = os.path.join(HERE, "..", "examples", "scenarios", "leader_follower.toml")
 
 def _rmfac():
     exe = shutil.which("rmfac")
-    return [exe] if exe else [sys.executable, "-c", "import sys, rmfac.console; sys.exit(rmfac.console.run())"]
+    return [exe] if exe else [sys.executable, "-c", "import sys, rmfac.cli.console; sys.exit(rmfac.cli.console.run())"]
 
 
 def test_simulate_defaults_to_the_batched_engine(tmp_path, capsys):
@@ -141,7 +141,7 @@ def test_ctrl_c_while_the_command_starts_is_one_line_too(tmp_path, delay):
         return
     assert not out.exists()
     if "Traceback" in err:
-        # only python's own start-up (site) and the few lines before rmfac.console.run installs its
+        # only python's own start-up (site) and the few lines before rmfac.cli.console.run installs its
         # handler (the package's __init__, console's own import) may still be interrupted so
         import re
 
@@ -261,7 +261,7 @@ def test_cold_with_a_cache_elsewhere(monkeypatch, tmp_path):
 
 
 def test_a_long_run_gets_a_status_line_and_a_short_one_none(capsys):
-    from rmfac.cli import status_after
+    from rmfac.cli.commands import status_after
 
     with status_after(0.2, "still busy"):
         time.sleep(0.6)
@@ -293,12 +293,12 @@ def test_warnings_are_one_line_each(tmp_path, capsys):
 
 
 def test_certify_refuses_a_baseline_scheme_before_simulating(tmp_path, capsys, monkeypatch):
-    import rmfac.engines
+    import rmfac.sim.engines
 
     f = tmp_path / "mf.toml"
     f.write_text(open(LF).read().replace('scheme = "resilient"', 'scheme = "mfac"'))
     assert 'scheme = "mfac"' in f.read_text()
-    monkeypatch.setattr(rmfac.engines, "simulate", lambda *a, **k: pytest.fail("simulated"))
+    monkeypatch.setattr(rmfac.sim.engines, "simulate", lambda *a, **k: pytest.fail("simulated"))
     assert main(["certify", str(f), "--steps", "20"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == (f"rmfac: error: {f}: controller.scheme = 'mfac': certify checks the proof of the resilient "

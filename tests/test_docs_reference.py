@@ -9,7 +9,7 @@ import re
 import pytest
 
 from rmfac import limits
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 LL = os.path.join(ROOT, "examples", "scenarios", "leaderless.toml")
@@ -86,7 +86,7 @@ def test_limits_are_documented():
     text = _page("scenario.rst")
     assert ".. rmfac-limits::" in text              # the table generated from rmfac.limits
     assert "integer in :math:`[1, 2^{31} - 1]`" in text and limits.MAX_STEPS == 2 ** 31 - 1
-    # the stricter nesting limit inside an FDI entry or a DoS block is a literal of rmfac.attacks
+    # the stricter nesting limit inside an FDI entry or a DoS block is a literal of rmfac.model.attacks
     with open(os.path.join(ROOT, "rmfac", "attacks.py"), encoding="utf-8") as fh:
         depths = set(re.findall(r"check_tree\(\w+, \w+, max_depth=(\d+)\)", fh.read()))
     assert len(depths) == 1

@@ -1,8 +1,8 @@
 """Every public name has a numpydoc docstring with Parameters, Returns and an Example that runs
 (in the style of python-control's ``docstrings_test.py``).
 
-The public names are ``rmfac.__all__`` and ``analysis.__all__`` (a module listed there, such as
-``rmfac.gains``, contributes its own ``__all__``) and every other object that ``docs/api.rst``
+The public names are ``rmfac.__all__`` and ``rmfac.analysis.__all__`` (a module listed there, such as
+``rmfac.model.gains``, contributes its own ``__all__``) and every other object that ``docs/api.rst``
 documents (its ``autofunction``/``autoclass`` directives, such as those of ``rmfac.kernel``, and the
 members of an ``automodule`` with ``:members:``), plus the public methods (no leading ``_``) and
 properties of every public class, including those it inherits from a private base class of the
@@ -52,7 +52,8 @@ from typing import NamedTuple
 import numpydoc.docscrape as numpydoc_docscrape  # the test extra installs numpydoc
 import pytest
 
-PACKAGES = ("rmfac", "analysis")
+PACKAGES = ("rmfac", "rmfac.analysis")
+TESTPATHS = ("rmfac", "analysis")   # rmfac.analysis lives in the folder analysis/
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 API_RST = os.path.join(ROOT, "docs", "api.rst")
 
@@ -424,7 +425,7 @@ def collected_doctests(request):
 
 def test_public_names_found():
     labels = [item.label for item in OBJECTS]
-    assert "rmfac.simulate" in labels and "analysis.certify" in labels
+    assert "rmfac.simulate" in labels and "rmfac.analysis.certify" in labels
     assert "rmfac.Scenario.replace" in labels and "rmfac.Graph.n_agents" in labels
     assert "rmfac.kernel.controller_lane" in labels and "rmfac.kernel.Gains" in labels
     assert len(labels) == len(set(labels))
@@ -448,7 +449,7 @@ def test_pytest_runs_the_doctests():
     """A plain ``pytest`` (CI) runs the examples of both packages, so this test need not run them again."""
     addopts, testpaths = _pytest_options()
     assert "--doctest-modules" in addopts
-    assert set(PACKAGES) <= set(testpaths)
+    assert set(TESTPATHS) <= set(testpaths)
 
 
 @pytest.mark.parametrize("item", OBJECTS, ids=[item.label for item in OBJECTS])

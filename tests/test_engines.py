@@ -159,9 +159,9 @@ def test_divergence_same_in_both_engines(scheme):
 def test_params_override_in_input_output_response():
     sc = rmfac.paper_scenario("leader-follower", steps=60)
     sys = rmfac.build_closed_loop(sc)
-    t, U = rmfac.network.input_signals(sc)
+    t, U = rmfac.sim.network.input_signals(sc)
     resp = ct.input_output_response(sys, t, U, X0=sys.x0, params={"eta": 0.2, "l3": 1.9})
-    l = list(rmfac.scenario.PAPER_L)
+    l = list(rmfac.model.scenario.PAPER_L)
     l[2] = 1.9
     ref = rmfac.simulate(rmfac.paper_scenario("leader-follower", steps=60, l=l).replace_controller(eta=0.2),
                          engine="batch")

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 import rmfac
-from rmfac import gains as gains_mod
 from rmfac import kernel
-from rmfac.blocks import resilient_controller
-from rmfac.scenario import Controller, scenario_from_dict
+from rmfac.model import gains as gains_mod
+from rmfac.model.scenario import Controller, scenario_from_dict
+from rmfac.sim.blocks import resilient_controller
 
 # docs/family.rst, "Known-answer test" (MATLAB Data-Driven Control Toolbox golden values), k = 0..9
 GOLD_U = [0.5, 0.87292817679558, 1.05400977731697, 1.03593864372082, 0.862695901712187,
@@ -103,7 +103,7 @@ def test_known_answer_through_cli(tmp_path):
     f = _kat_file(tmp_path)
     out = tmp_path / "kat.npz"
     exe = _rmfac_exe()
-    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "rmfac.cli"]
+    cmd = [exe] if os.path.exists(exe) else [sys.executable, "-m", "rmfac.cli.commands"]
     proc = subprocess.run(cmd + ["simulate", str(f), "--out", str(out)],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr

@@ -96,7 +96,7 @@ def test_disk_full_after_the_work_is_one_line_status_1(tmp_path, capsys):
     prints one line naming the file and exits 1."""
     if not os.path.exists("/dev/full"):
         pytest.skip("no /dev/full on this system")
-    from rmfac.cli import main
+    from rmfac.cli.commands import main
 
     link = tmp_path / "r.npz"
     link.symlink_to("/dev/full")
@@ -110,7 +110,7 @@ def test_disk_full_after_the_work_is_one_line_status_1(tmp_path, capsys):
 def test_output_folders_are_checked_before_any_work(tmp_path, monkeypatch, capsys):
     """reproduce, report, attack and plot: an output folder that is a file, has no parent, is not
     writable or lacks room is one line and status 2 before anything runs."""
-    from rmfac.cli import main
+    from rmfac.cli.commands import main
     from rmfac.files import check_out_folder
 
     f = tmp_path / "file"

@@ -39,10 +39,10 @@ import warnings
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from rmfac.analysis.attack.search import to_toml
 
 import rmfac
-from analysis.attack import to_toml
-from rmfac.cli import main
+from rmfac.cli.commands import main
 from rmfac.errors import ScenarioError
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -1,4 +1,4 @@
-"""The gain registry (rmfac.gains): rows, intervals, the theorem warning and its use by the loader,
+"""The gain registry (rmfac.model.gains): rows, intervals, the theorem warning and its use by the loader,
 the batched engine's overrides, the python-control blocks and the analysis package."""
 import importlib
 import math
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import rmfac
-from rmfac import blocks
-from rmfac import gains as G
-from rmfac.scenario import Controller, scenario_from_dict
+from rmfac.model import gains as G
+from rmfac.model.scenario import Controller, scenario_from_dict
+from rmfac.sim import blocks
 
 INF = math.inf
 
@@ -247,7 +247,8 @@ def test_block_params_checked_against_the_registry():
 
 
 def test_sweep_gains_are_registry_names():
-    sweep = importlib.import_module("analysis.sweep")   # analysis.sweep is also a function in analysis/__init__
+    # rmfac.analysis.sweep is also a function in analysis/__init__
+    sweep = importlib.import_module("rmfac.analysis.sweeps")
 
     assert set(sweep.GAINS) <= set(G.NAMES)
     assert "eps1" not in sweep.GAINS and "rho" in sweep.GAINS and "l3" in sweep.GAINS

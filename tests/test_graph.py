@@ -201,7 +201,7 @@ import scipy.sparse as sp  # noqa: E402
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from rmfac.graph import (  # noqa: E402
+from rmfac.model.graph import (  # noqa: E402
     DENSE_MAX_AGENTS,
     graph_from_dict,
     grid,

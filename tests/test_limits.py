@@ -92,7 +92,7 @@ def test_elements_counted_before_arrays_are_built():
     with pytest.raises(ScenarioError, match=r"^controller\.phi0: 100000000 entries"):
         rmfac.paper_scenario("leaderless", steps=5).replace_controller(phi0=big)
     with pytest.raises(ScenarioError, match=r"^leader: 100000000 entries"):
-        rmfac.signals.SampledLeader(big)
+        rmfac.model.signals.SampledLeader(big)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 64 * 2 ** 20                                # nothing of 10^8 entries (800 MB) was built
@@ -140,11 +140,11 @@ def test_check_steps(value, pattern):
 def test_graph_generators_refused_before_allocation(memory):
     memory("256M")
     with pytest.raises(GraphError, match=r"^ring_lattice: 100000000 agents and ~200000000 edges needs ~"):
-        rmfac.graph.ring_lattice(10 ** 8, k=2)
+        rmfac.model.graph.ring_lattice(10 ** 8, k=2)
     with pytest.raises(GraphError, match=r"^graph\.agents = 10000000000: more than the limit of 2147483647 agents"):
-        rmfac.graph.graph_from_dict({"generator": "line", "agents": 10 ** 10})
+        rmfac.model.graph.graph_from_dict({"generator": "line", "agents": 10 ** 10})
     with pytest.raises(GraphError, match=r"^graph\.rows x graph\.cols = 10000000000 agents: more than the limit"):
-        rmfac.graph.graph_from_dict({"generator": "grid", "rows": 10 ** 5, "cols": 10 ** 5})
+        rmfac.model.graph.graph_from_dict({"generator": "grid", "rows": 10 ** 5, "cols": 10 ** 5})
     with pytest.raises(GraphError, match=r"^graph: 1000000000 agents and ~0 edges needs ~"):
         rmfac.Graph.from_edges(10 ** 9, [])
 
@@ -258,7 +258,7 @@ def test_run_bytes_grows_with_everything():
 
 def test_commands_refuse_runs_beyond_memory_with_one_line(tmp_path, capsys):
     """The CLI refuses oversized runs before any work: one line with the estimate or the bound, status 2."""
-    from rmfac.cli import main
+    from rmfac.cli.commands import main
 
     lf = "examples/scenarios/leader_follower.toml"
     cases = [(["simulate", lf, "--steps", "10000000", "--out", str(tmp_path / "x.npz")], "needs ~"),

@@ -8,11 +8,11 @@ import pytest
 from test_sweep_resume import LF, kill_after_chunks
 
 import rmfac
-from rmfac.batch import METRICS
 from rmfac.checkpoint import CheckpointError
-from rmfac.cli import main
+from rmfac.cli.commands import main
+from rmfac.sim.batch import METRICS
 
-mc_module = importlib.import_module("rmfac.montecarlo")
+mc_module = importlib.import_module("rmfac.sim.montecarlo")
 montecarlo = mc_module.montecarlo
 
 
@@ -72,7 +72,7 @@ def test_a_montecarlo_checkpoint_is_refused_when_the_settings_differ_or_it_is_mi
     with pytest.raises(CheckpointError, match="scenario"):
         montecarlo(rmfac.paper_scenario("leader-follower", steps=41), 70, checkpoint=cp, resume=True)
     with pytest.raises(CheckpointError, match="of a 'montecarlo' run, not 'sweep'"):
-        from analysis.sweep import sweep
+        from rmfac.analysis.sweeps import sweep
         sweep(sc, {"eta": [0.1]}, checkpoint=cp, resume=True)
     with pytest.raises(CheckpointError, match="nothing to resume"):
         montecarlo(sc, 70, checkpoint=tmp_path / "none", resume=True)

@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 
 import rmfac
 from rmfac.errors import ScenarioError
-from rmfac.plants import (
+from rmfac.model.plants import (
     CATALOGUE,
     FunctionPlant,
     HouJinPlant,
@@ -193,7 +193,8 @@ def test_system_matches_update_and_output(plant):
 
 def test_engines_agree_on_linear_and_hou_jin_plants():
     graph = rmfac.Graph([[0, 1], [1, 0]])
-    ctrl = dict(scheme="resilient", eta=0.1, rho=0.1, lam=1.0, mu=1.0, phi0=[[1.0]], l=list(rmfac.scenario.PAPER_L))
+    ctrl = dict(scheme="resilient", eta=0.1, rho=0.1, lam=1.0, mu=1.0, phi0=[[1.0]],
+    l=list(rmfac.model.scenario.PAPER_L))
 
     def dist(k):
         return np.full(1, 0.01 * math.sin(0.3 * k))

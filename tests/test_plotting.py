@@ -1,4 +1,4 @@
-"""Figures (rmfac.plotting), ``rmfac plot`` and the summary.md of ``rmfac reproduce``: DoS bands,
+"""Figures (rmfac.plot.figures), ``rmfac plot`` and the summary.md of ``rmfac reproduce``: DoS bands,
 legends, agent numbering, scheme styles, log axes, and sentences computed from the runs."""
 import os
 import re
@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import rmfac
-from rmfac import plotting
-from rmfac.cli import main
+from rmfac.cli.commands import main
+from rmfac.cli.reproduce import COINCIDE, _summary, run_all
 from rmfac.kernel import SCHEMES
-from rmfac.reproduce import COINCIDE, _summary, run_all
+from rmfac.plot import figures as plotting
 
 STEPS = 300
 # DoS on some channels only, intervals that start at 0 and run to the end of the run
@@ -19,7 +19,7 @@ DOS = [rmfac.DosBlock([[0, 12], [60, 75]], agents=[1], components=[0]),
 
 
 def _jammed_steps(dos):
-    """Independently of rmfac.plotting: [start, end) runs of steps with some channel jammed (flag 0)."""
+    """Independently of rmfac.plot.figures: [start, end) runs of steps with some channel jammed (flag 0)."""
     out, start = [], None
     for k in range(dos.shape[0]):
         jam = any(dos[k, i, c] == 0 for i in range(dos.shape[1]) for c in range(dos.shape[2]))
@@ -322,7 +322,7 @@ def test_plot_command_refuses_bad_input_with_one_line(tmp_path, capsys, lf, case
 def test_plot_help_shows_defaults():
     import argparse
 
-    from rmfac.cli import _parser
+    from rmfac.cli.commands import _parser
 
     sub = next(a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
     text = " ".join(sub.choices["plot"].format_help().split())
@@ -331,7 +331,7 @@ def test_plot_help_shows_defaults():
 
 
 def test_compare_schemes_writes_the_comparison(tmp_path):
-    from rmfac.reproduce import compare_schemes
+    from rmfac.cli.reproduce import compare_schemes
 
     compare_schemes(rmfac.paper_scenario("leaderless", steps=40), out=str(tmp_path), log=None)
     files = set(os.listdir(tmp_path))

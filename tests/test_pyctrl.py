@@ -13,12 +13,12 @@ import pytest
 from helpers import assert_results_equal
 
 import rmfac
-from rmfac import blocks
-from rmfac.blocks import dos_observer, fdi_channel, neighborhood_block, resilient_controller
 from rmfac.kernel import SCHEMES
-from rmfac.network import OBSERVER_SIGNALS, input_signals
-from rmfac.plants import names
-from rmfac.scenario import scenario_from_dict
+from rmfac.model.plants import names
+from rmfac.model.scenario import scenario_from_dict
+from rmfac.sim import blocks
+from rmfac.sim.blocks import dos_observer, fdi_channel, neighborhood_block, resilient_controller
+from rmfac.sim.network import OBSERVER_SIGNALS, input_signals
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -223,7 +223,7 @@ def test_no_private_python_control_api():
 
 def test_batched_path_does_not_import_control():
     code = ("import sys\n"
-            "import rmfac.batch, rmfac.scenario, rmfac.engines\n"
+            "import rmfac.sim.batch, rmfac.model.scenario, rmfac.sim.engines\n"
             "import rmfac\n"
             "res = rmfac.simulate(rmfac.paper_scenario('leader-follower', steps=5), engine='batch')\n"
             "rmfac.simulate_batch(rmfac.paper_scenario('leaderless', steps=5), overrides={'eta': [0.1, 0.2]})\n"

@@ -103,7 +103,7 @@ def test_batch_engine_on_a_generated_sparse_graph_matches_reference(leaderless):
     the reference), the paper's six agents' weights repeated."""
     import dataclasses
 
-    from rmfac.graph import random_digraph
+    from rmfac.model.graph import random_digraph
 
     base = rmfac.paper_scenario("leaderless" if leaderless else "leader-follower", steps=150)
     N = 40

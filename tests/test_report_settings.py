@@ -2,10 +2,11 @@
 checked, an oversized file is not read."""
 import json
 
+from rmfac.analysis.report.sweep_data import read_sweep
+from rmfac.analysis.sweeps import sweep
+
 import rmfac
-from analysis.report_data import read_sweep
-from analysis.sweep import sweep
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
 
 def _sweep_files(tmp_path):
@@ -47,7 +48,7 @@ def test_bad_settings_are_ignored_with_the_reason(tmp_path):
 
 
 def test_an_oversized_json_is_not_read(tmp_path, monkeypatch):
-    import analysis.report_data as rd
+    import rmfac.analysis.report.sweep_data as rd
 
     csv_path, json_path = _sweep_files(tmp_path)
     monkeypatch.setattr(rd, "MAX_JSON_BYTES", 100)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import rmfac
-from rmfac.results import Result, ResultFileError, ResultFileNotFoundError
+from rmfac.sim.result import Result, ResultFileError, ResultFileNotFoundError
 
 
 @pytest.fixture(scope="module")

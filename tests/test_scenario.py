@@ -9,8 +9,8 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 import rmfac
 from rmfac import GraphError, ScenarioError
-from rmfac.attacks import FDI, PaperFDI
-from rmfac.signals import Disturbance, PaperDisturbance
+from rmfac.model.attacks import FDI, PaperFDI
+from rmfac.model.signals import Disturbance, PaperDisturbance
 
 TOL = {"rtol": 1e-14, "atol": 1e-15}
 
@@ -649,8 +649,8 @@ def _y0(N, n=2):
 def _round_trip_scenarios():
     """(label, scenario): every kind of graph, leader, plant, disturbance, FDI, DoS and controller the
     library makes, and the scenarios of every override."""
-    from rmfac import graph as gr
-    from rmfac.attacks import (
+    from rmfac.model import graph as gr
+    from rmfac.model.attacks import (
         BiasFDI,
         DosBlock,
         FDISum,
@@ -663,8 +663,8 @@ def _round_trip_scenarios():
         ScalingFDI,
         SineFDI,
     )
-    from rmfac.montecarlo import montecarlo
-    from rmfac.signals import ConstantLeader, RampLeader, SampledLeader, SineLeader, SumLeader
+    from rmfac.model.signals import ConstantLeader, RampLeader, SampledLeader, SineLeader, SumLeader
+    from rmfac.sim.montecarlo import montecarlo
 
     T = 40
     lf = rmfac.paper_scenario("leader-follower", steps=T)
@@ -795,10 +795,10 @@ def test_every_scenario_the_library_makes_loads_back_and_runs_to_the_same_number
 
 
 def test_round_trips_through_toml_text(round_trip_scenarios, tmp_path):
-    """... and through the TOML text of analysis.attack.to_toml and load_scenario."""
+    """... and through the TOML text of rmfac.analysis.attack.search.to_toml and load_scenario."""
     import warnings
 
-    from analysis.attack import to_toml
+    from rmfac.analysis.attack.search import to_toml
 
     for j, (label, sc) in enumerate(round_trip_scenarios):
         path = tmp_path / f"s{j}.toml"

@@ -1,4 +1,4 @@
-"""Leader references (rmfac/signals.py): each model against hand-computed sequences,
+"""Leader references (rmfac/model/signals.py): each model against hand-computed sequences,
 TOML parsing, round trips and the error messages."""
 import math
 import tomllib
@@ -8,7 +8,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from rmfac.errors import ScenarioError
-from rmfac.signals import (
+from rmfac.model.signals import (
     ConstantLeader,
     FunctionLeader,
     Leader,

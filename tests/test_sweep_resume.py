@@ -7,13 +7,13 @@ import sys
 import time
 
 import pytest
+from rmfac.analysis.sweeps import sweep
 
 import rmfac
-from analysis.sweep import sweep
 from rmfac.checkpoint import CheckpointError
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
-sweep_module = importlib.import_module("analysis.sweep")        # analysis.sweep is the function
+sweep_module = importlib.import_module("rmfac.analysis.sweeps")        # rmfac.analysis.sweep is the function
 LF = os.path.join(os.path.dirname(__file__), "..", "examples", "scenarios", "leader_follower.toml")
 GRID = {"eta": [0.05, 0.1, 0.15, 0.2, 0.25], "mu": [0.5, 1.0]}
 
@@ -74,7 +74,7 @@ def test_a_checkpoint_is_refused_when_the_settings_differ_or_it_is_missing(tmp_p
 def _rmfac():
     import shutil
     exe = shutil.which("rmfac")
-    return [exe] if exe else [sys.executable, "-m", "rmfac.cli"]
+    return [exe] if exe else [sys.executable, "-m", "rmfac.cli.commands"]
 
 
 def _chunks(cp):

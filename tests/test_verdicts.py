@@ -1,4 +1,4 @@
-"""One vocabulary: the check names, their roles and the sweep columns are the same in analysis.verdicts,
+"""One vocabulary: the check names, their roles and the sweep columns are the same in rmfac.analysis.verdicts,
 the certify JSON, the sweep CSV, the docs page and the README (the report is checked in
 test_analysis_report)."""
 import json
@@ -6,10 +6,10 @@ import os
 import re
 
 import pytest
+from rmfac.analysis.sweeps import COLUMNS
+from rmfac.analysis.verdicts import CHECKS, REQUIRED, STATUSES, SWEEP_CHECKS, SWEEP_PASS
 
-from analysis.sweep import COLUMNS
-from analysis.verdicts import CHECKS, REQUIRED, STATUSES, SWEEP_CHECKS, SWEEP_PASS
-from rmfac.cli import main
+from rmfac.cli.commands import main
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 LF = os.path.join(ROOT, "examples", "scenarios", "leader_follower.toml")

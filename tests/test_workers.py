@@ -7,7 +7,7 @@ import time
 import pytest
 from test_cli_traps import LF, _start
 
-from rmfac.workers import process_pool, stop_pool
+from rmfac.cli.workers import process_pool, stop_pool
 
 
 def _children(pid):

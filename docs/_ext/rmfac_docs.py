@@ -2,11 +2,11 @@
 
 - ``.. rmfac-cli::`` -- every subcommand of the ``rmfac`` command line with its usage, positional
   arguments and options (help text with the defaults, exactly as ``--help`` prints them), from the
-  parser that the ``rmfac`` command builds (:func:`rmfac.cli._parser`, which also registers the
+  parser that the ``rmfac`` command builds (:func:`rmfac.cli.commands._parser`, which also registers the
   subcommands of other packages through the ``rmfac.commands`` entry points);
 - ``.. rmfac-api:: PACKAGE`` -- autodoc entries for every name of ``PACKAGE.__all__``, grouped by the
   submodule that defines it;
-- ``.. rmfac-gains::`` -- the gain registry :data:`rmfac.gains.GAINS` as a table;
+- ``.. rmfac-gains::`` -- the gain registry :data:`rmfac.model.gains.GAINS` as a table;
 - ``.. rmfac-limits::`` -- the size limits of :mod:`rmfac.limits` as a table, from its constants;
 - ``:src:`dotted.name``` -- a "[source]" link to the code of a function or class (viewcode's page);
   the object must be documented somewhere in the docs (viewcode anchors only those), else the build
@@ -39,8 +39,8 @@ HELP_WIDTH = 80
 # ============================================================================ rmfac-cli
 
 def build_parser():
-    """The parser of the ``rmfac`` command, built as ``rmfac.cli.main`` builds it."""
-    from rmfac import cli
+    """The parser of the ``rmfac`` command, built as ``rmfac.cli.commands.main`` builds it."""
+    from rmfac.cli import commands as cli
 
     return cli._parser()
 
@@ -143,7 +143,7 @@ class CliDirective(SphinxDirective):
         if sub is None:
             raise self.error("rmfac-cli: the rmfac parser has no subcommands")
         helps = {a.dest: a.help for a in sub._choices_actions}
-        from rmfac.cli import HANDLERS
+        from rmfac.cli.commands import HANDLERS
 
         if not HANDLERS:
             logger.warning("rmfac-cli: no subcommand is registered through the rmfac.commands entry points "
@@ -168,11 +168,13 @@ class CliDirective(SphinxDirective):
 
 #: the order of the submodule groups on the API page (modules not listed here come after, by name)
 MODULE_ORDER = (
-    "rmfac.scenario", "rmfac.engines", "rmfac.batch", "rmfac.results", "rmfac.graph", "rmfac.plants",
-    "rmfac.signals", "rmfac.attacks", "rmfac.blocks", "rmfac.network", "rmfac.gains", "rmfac.errors",
-    "analysis.certify", "analysis.gamma", "analysis.ppjm", "analysis.observer", "analysis.gainbox",
-    "analysis.regions", "analysis.dos", "analysis.graph", "analysis.bounds", "analysis.sweep", "analysis.report",
-    "analysis.attack",
+    "rmfac.model.scenario", "rmfac.sim.engines", "rmfac.sim.batch", "rmfac.sim.result", "rmfac.model.graph",
+    "rmfac.model.plants", "rmfac.model.signals", "rmfac.model.attacks", "rmfac.sim.blocks", "rmfac.sim.network",
+    "rmfac.model.gains", "rmfac.errors", "rmfac.analysis.certificates", "rmfac.analysis.checks.gamma",
+    "rmfac.analysis.checks.ppjm", "rmfac.analysis.checks.observer", "rmfac.analysis.checks.gainbox",
+    "rmfac.analysis.checks.regions", "rmfac.analysis.checks.dos", "rmfac.analysis.checks.graph",
+    "rmfac.analysis.checks.bounds", "rmfac.analysis.sweeps", "rmfac.analysis.report.sweep",
+    "rmfac.analysis.attack.search",
 )
 
 
@@ -210,15 +212,12 @@ class ApiDirective(SphinxDirective):
             lines += [title, char * len(title), ""]
             members = groups[modname]
             if len(members) == 1 and inspect.ismodule(members[0][1]):
-                # a public submodule (rmfac.gains): its own docstring and its own __all__
+                # a public submodule (rmfac.model.gains): its own docstring and its own __all__
                 own = [n for n in getattr(module, "__all__", []) if not n.startswith("_")]
                 lines += [f".. automodule:: {modname}"]
                 lines += [f"   :members: {', '.join(own)}", "   :undoc-members:", ""] if own else [""]
                 continue
-            if not (modname.startswith(pkg_name + ".") and modname[len(pkg_name) + 1:] in pkg.__all__):
-                # a module target, unless the package exports a function of the module's name
-                # (analysis.certify, the function, shadows analysis.certify, the module)
-                lines += [f".. py:module:: {modname}", ""]
+            lines += [f".. py:module:: {modname}", ""]
             summary = _first_line(module)
             if summary:
                 lines += [".. rst-class:: rmfac-module-summary", "", summary, ""]
@@ -242,7 +241,7 @@ class GainsDirective(SphinxDirective):
     """The gain registry as a table: name, Controller field, default, theorem's interval, accepted."""
 
     def run(self):
-        from rmfac.gains import GAINS, interval_text
+        from rmfac.model.gains import GAINS, interval_text
 
         header = ("TOML key", "Controller field", "default", "theorem's interval", "accepted", "meaning")
         rows = [(g.name, g.field, f"{g.default:g}", interval_text(g.theorem), interval_text(g.accepted), g.meaning)
@@ -390,7 +389,7 @@ def add_viewcode_anchors(app, doctree, docname):
     viewcode links back from a module's source page to ``#REFNAME.NAME``, with REFNAME the module
     name under which the first object of that module was documented (``rmfac`` for
     ``rmfac.simulate_batch``); an object of the same module documented under its own module name
-    (``rmfac.batch.variant_step``) has no such anchor. The anchor is added to its signature."""
+    (``rmfac.sim.batch.variant_step``) has no such anchor. The anchor is added to its signature."""
     from sphinx import addnodes
 
     try:
@@ -466,7 +465,7 @@ def _documented(path):
 
 
 def check_results_page(app):
-    from rmfac.results import OBSERVER_ARRAYS, PER_STEP
+    from rmfac.sim.result import OBSERVER_ARRAYS, PER_STEP
 
     path = os.path.join(app.srcdir, "results.rst")
     names, _ = _documented(path)
@@ -477,7 +476,7 @@ def check_results_page(app):
 
 def _scenario_names():
     """(what, name) of every key and model that the scenario loader accepts."""
-    from rmfac import attacks, gains, graph, plants, scenario, signals
+    from rmfac.model import attacks, gains, graph, plants, scenario, signals
 
     out = [("top-level key", k) for k in scenario._KEYS[""]]
     out += [("[disturbance] key", k) for k in scenario._KEYS["disturbance"]]

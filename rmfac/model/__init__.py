@@ -1,0 +1,19 @@
+"""The model layer: what a scenario is made of.
+
+Gains (:mod:`rmfac.model.gains`, the registry of every gain with its default, accepted and
+theorem intervals), communication graphs, plants, leader and disturbance signals, FDI and DoS
+attacks, and the scenario that joins them (:mod:`rmfac.model.scenario`). Imports only the base
+layer (:mod:`rmfac.errors`, the value checks, :mod:`rmfac.kernel`).
+"""
+from rmfac._api import lazy_api
+
+API = {
+    "attacks": "FDI BiasFDI DosBlock DosSchedule FDISum FunctionFDI MarkovDos NoiseFDI PaperFDI PeriodicDos "
+               "RampFDI RandomDos ReplayFDI ScalingFDI SineFDI random_dos",
+    "graph": "Graph",
+    "plants": "FunctionPlant HouJinPlant LinearPlant PaperPlant SystemPlant paper_agent",
+    "scenario": "Controller Scenario load_scenario paper_scenario scenario_from_dict",
+    "signals": "ConstantLeader FunctionLeader Leader PaperDisturbance RampLeader SampledLeader SineLeader SumLeader",
+}
+
+__all__, __getattr__, __dir__ = lazy_api(__name__, API)

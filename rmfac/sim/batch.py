@@ -1,0 +1,1181 @@
+"""The batched engine: many variants of a scenario through the one kernel.
+
+:func:`simulate_batch` runs B variants of a scenario (per-variant gains,
+initial values, DoS schedules, FDI phases) in one go. Each variant is a
+sequence of :func:`variant_step` calls (docs/algorithm.rst steps 1-10 for all
+agents of that variant, built from the lane functions of :mod:`rmfac.kernel`)
+followed by the plant update:
+
+- the paper plant with the paper's FDI (or none) runs in one compiled loop,
+  variants in parallel (``numba.prange``);
+- any other plant or FDI (user functions, python-control systems) runs a
+  Python loop over time that calls the same compiled :func:`variant_step`.
+
+In metrics-only mode nothing per step is kept: the metrics are accumulated as
+the run goes (memory O(variants x agents)) and variants are processed in chunks.
+
+Examples
+--------
+>>> import numpy as np, rmfac
+>>> sc = rmfac.paper_scenario("leader-follower", steps=200)
+>>> out = rmfac.simulate_batch(sc, overrides={"eta": [0.05, 0.1, 0.2]}, metrics_only=True)
+>>> out.metrics["tail_max_xi"].shape
+(3,)
+>>> single = rmfac.simulate(sc.replace_controller(eta=0.2), engine="batch")
+>>> bool(np.isclose(out.metrics["tail_max_xi"][2], single.metrics["tail_max_xi"], rtol=1e-12))
+True
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from typing import NamedTuple
+
+import numba as nb
+import numpy as np
+
+from rmfac.errors import ScenarioError
+from rmfac.interrupt import check as check_interrupt
+from rmfac.kernel import (
+    NORM_CODE,
+    SCHEME_CODE,
+    Ctl,
+    Params,
+    controller_lane,
+    hold_lane,
+    hot,
+    hot_parallel,
+    neighborhood_lane,
+    norm_lane,
+    singular_extremes,
+)
+from rmfac.limits import CHUNK_AGENT_STEPS, first_non_number, numbers
+from rmfac.model import gains as gains_mod
+from rmfac.model.attacks import (
+    FDI,
+    DosSchedule,
+    PaperFDI,
+    fdi_memory,
+    fdi_program_delta,
+    make_fdi,
+    random_dos,
+    user_array,
+)
+from rmfac.model.plants import PaperPlant, paper_plant_lane
+from rmfac.sim.result import (
+    DIVERGENCE_LIMIT,
+    OBSERVER_ARRAYS,
+    Result,
+    check_count,
+    check_flag,
+    check_mean_length,
+    check_positive,
+    check_progress,
+    check_tail,
+    mask_divergence,
+)
+
+GAIN_OVERRIDES = gains_mod.NAMES
+ARRAY_OVERRIDES = ("l", "phi0", "u_init", "initial_output")
+OTHER_OVERRIDES = ("dos", "fdi", "fdi_phase", "fdi_amplitude")
+OVERRIDES = GAIN_OVERRIDES + ARRAY_OVERRIDES + OTHER_OVERRIDES
+
+# metric accumulator slots (per variant)
+(_XI_MAX, _XI_SUM, _XI_SQ, _CT_MAX, _CT_SUM, _CT_SQ, _TR_MAX, _TR_SUM, _TR_SQ, _COUNT, _LAST_BAD, _RESETS,
+ _GAMMA_MAX, _SIGMA_MIN, _DU_MAX, _DIVERGED, _NSLOTS) = range(17)
+
+METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_chit",
+           "tail_max_tracking", "tail_mean_tracking", "tail_rms_tracking", "settling_step", "diverged_at",
+           "reset_count", "max_gamma_radius", "min_sigma_phi", "max_du")
+# also in BatchResult.metrics: the bound terms of the paper's proof (resilient scheme)
+BOUND_METRICS = ("psi1", "varpi", "bound_estimate")
+TAIL = 0.2      # default tail fraction of the metrics
+TOL = 0.2       # default settling threshold
+
+
+# ============================================================================ compiled parts
+
+class Opts(NamedTuple):
+    """Run-wide settings of the compiled loops."""
+
+    scheme: int
+    hold: bool
+    norm_kind: int
+    output: bool       # the output estimator (docs/family.rst)
+    leader: bool
+    k0: int            # first tail step of the metrics
+    tol: float         # settling threshold
+    record: bool       # keep trajectories
+    observers: bool    # record the observer arrays (resilient)
+    c0: int            # first column of the Phi_{Ly+1} block (n Ly)
+
+
+class Rec(NamedTuple):
+    """Trajectory arrays (leading axis B; zero-size when not recording)."""
+
+    y: np.ndarray
+    u: np.ndarray
+    xi: np.ndarray
+    xi_measured: np.ndarray
+    chi: np.ndarray
+    phi_hat: np.ndarray
+    reset: np.ndarray
+    chi_hat: np.ndarray
+    theta_hat: np.ndarray
+    d_hat: np.ndarray
+    delta_hat: np.ndarray
+    chi_tilde: np.ndarray
+    delta: np.ndarray
+
+
+class World(NamedTuple):
+    """What the variants of a chunk share: the leader's trajectory ``y0`` (T, n), the graph's
+    neighbour lists ``indptr``, ``nbr``, ``w`` (:meth:`rmfac.Graph.neighbors`) and pinning ``g`` (N,), the
+    disturbance ``d`` (T, N, n) and the DoS flags ``H`` (S, T, N, n) with each variant's
+    schedule index ``hidx`` (B,).
+
+    Parameters
+    ----------
+    y0 : ndarray, shape (T, n)
+        The leader's output y0(k) (zeros for a leaderless network).
+    indptr : ndarray, shape (N + 1,)
+        Agent i's neighbours are ``nbr[indptr[i]:indptr[i + 1]]``.
+    nbr : ndarray
+        The neighbours of all agents, one after the other.
+    w : ndarray
+        The edge weights a_ij, in the order of ``nbr``.
+    g : ndarray, shape (N,)
+        The pinning gains (the leader's edges).
+    d : ndarray, shape (T, N, n)
+        The disturbance d_i(k).
+    H : ndarray, shape (S, T, N, n), uint8
+        The DoS flags of S distinct schedules (1: the channel is jammed).
+    hidx : ndarray, shape (B,), int64
+        The schedule (index into ``H``) of each variant.
+
+    Examples
+    --------
+    >>> import numpy as np, rmfac
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=20)
+    >>> T, N, n = sc.steps, sc.n_agents, sc.n
+    >>> H = sc.dos_flags().astype(np.uint8)[None]        # one schedule (S = 1) ...
+    >>> world = World(sc.reference(), *sc.graph.neighbors(), np.asarray(sc.graph.pinning, dtype=float),
+    ...               sc.disturbance_array(), H, np.zeros(3, dtype=np.int64))   # ... for B = 3 variants
+    >>> world.y0.shape == (T, n), world.d.shape == (T, N, n), world.H.shape == (1, T, N, n)
+    (True, True, True)
+    """
+
+    y0: np.ndarray
+    indptr: np.ndarray
+    nbr: np.ndarray
+    w: np.ndarray
+    g: np.ndarray
+    d: np.ndarray
+    H: np.ndarray
+    hidx: np.ndarray
+
+
+class Attack(NamedTuple):
+    """How the variants of a chunk vary the FDI program (:class:`rmfac.model.attacks.FdiProgram`, passed
+    beside it: numba's parallel loops take no nested named tuples): its replay memory per variant,
+    the variants' own time-only signals ``sig`` (B, T, N, n; or zero-size), the amplitudes and
+    phases (B,), and whether the phases override the program's."""
+
+    fmem: np.ndarray
+    sig: np.ndarray
+    amp: np.ndarray
+    phase: np.ndarray
+    use_phase: bool
+
+
+class Scratch(NamedTuple):
+    """Work arrays of one step, one per variant of a chunk (leading axis B; :func:`variant_scratch`
+    picks variant b's)."""
+
+    xi: np.ndarray      # (N, n) true neighbourhood error
+    xa: np.ndarray      # (N, n) measured
+    chi: np.ndarray     # (N, n)
+    used: np.ndarray    # (4, N, n) observer hats used at step k
+    chit: np.ndarray    # (N, n)
+    reset: np.ndarray   # (N,) bool
+    hv: np.ndarray      # (L,) H(k-1)
+    work: np.ndarray    # (n L,) the norms' scratch
+    delta: np.ndarray   # (N, n) injected FDI
+    yt: np.ndarray      # (N, n) attacked measurements
+    mean: np.ndarray    # (n,) the mean output (leaderless metrics)
+    y: np.ndarray       # (N, n) y(k) (paper plant)
+    ynext: np.ndarray   # (N, n) y(k+1) (paper plant)
+
+
+def new_scratch(B, N, n, L):
+    """A :class:`Scratch` for B variants (the compiled loops allocate nothing)."""
+    e = lambda *shape: np.zeros((B,) + shape)  # noqa: E731
+    return Scratch(e(N, n), e(N, n), e(N, n), e(4, N, n), e(N, n), np.zeros((B, N), dtype=np.bool_), e(L),
+                   e(n * L), e(N, n), e(N, n), e(n), e(N, n), e(N, n))
+
+
+@hot
+def variant_scratch(s, b):
+    """Variant b's work arrays (views of the chunk's)."""
+    return Scratch(s.xi[b], s.xa[b], s.chi[b], s.used[b], s.chit[b], s.reset[b], s.hv[b], s.work[b], s.delta[b],
+                   s.yt[b], s.mean[b], s.y[b], s.ynext[b])
+
+
+@hot
+def variant_step(k, b, y, world, o, c, p, s):
+    """docs/algorithm.rst steps 2-10 at step k for every agent of variant ``b``.
+
+    ``y``: true outputs (N, n); ``s.yt``: the attacked ones; ``world``: the leader, graph and DoS
+    flags (:class:`World`); the controller state ``c`` (variant b) is updated in place. Written
+    into the scratch ``s``: ``xi``, ``xa`` (true and measured neighborhood errors), ``chi``, ``used``
+    (4, N, n: the observer hats used at step k), ``chit``, ``reset`` (N,).
+
+    Parameters
+    ----------
+    k : int
+        The step.
+    b : int
+        The variant (row of ``c``, ``p`` and ``world.hidx``).
+    y : ndarray, shape (N, n)
+        The true outputs y(k) of variant b.
+    world : World
+        The leader, graph, disturbance and DoS flags shared by the chunk.
+    o : Opts
+        The run-wide settings (scheme, hold, norm, estimator, leader).
+    c : rmfac.kernel.Ctl
+        The controller states of the chunk, shape (B, N, ...); lane (b, i) is updated in place.
+    p : rmfac.kernel.Params
+        The gains of the chunk, one row per variant.
+    s : Scratch
+        Variant b's work arrays (``variant_scratch(scratch, b)``); ``s.yt`` (N, n) holds the attacked
+        outputs on entry, the fields above are written.
+
+    Examples
+    --------
+    :func:`rmfac.simulate_batch` runs every variant as a sequence of ``variant_step`` calls (the
+    compiled loop for the paper plant, a Python loop over time for a user plant); a variant equals
+    the same scenario run alone:
+
+    >>> import numpy as np, rmfac
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=50)
+    >>> out = simulate_batch(sc, overrides={"eta": [0.1, 0.2]}, metrics_only=True)
+    >>> one = simulate_batch(sc.replace_controller(eta=0.2), metrics_only=True)
+    >>> bool(np.isclose(out.metrics["tail_max_xi"][1], one.metrics["tail_max_xi"][0], rtol=1e-12))
+    True
+    """
+    y0k, h = world.y0[k], world.H[world.hidx[b], k]
+    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, y0k, o.leader, s.xi)
+    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, s.yt, y0k, o.leader, s.xa)
+    for i in range(y.shape[0]):
+        hold_lane(c.chi_prev, b, i, s.xa, h, o.hold, s.chi)
+        for q in range(y.shape[1]):
+            s.used[0, i, q] = c.chih[b, i, q]
+            s.used[1, i, q] = c.thh[b, i, q]
+            s.used[2, i, q] = c.dh[b, i, q]
+            s.used[3, i, q] = c.deh[b, i, q]
+        s.reset[i] = controller_lane(c, p, b, i, s.chi, s.yt, s.chit, s.hv, s.work, o.norm_kind, o.scheme,
+                                     o.output)
+
+
+@hot
+def _put(dst, b, k, src):
+    """dst[b, k] = src for (N, n) arrays (element by element: nothing allocated)."""
+    for i in range(src.shape[0]):
+        for q in range(src.shape[1]):
+            dst[b, k, i, q] = src[i, q]
+
+
+@hot
+def record_output(r, b, k, y):
+    """Store y(k) of variant b."""
+    _put(r.y, b, k, y)
+
+
+@hot
+def record_step(r, b, k, c, s, observers):
+    """Store step k of variant b (the one recording routine of every path)."""
+    m, n, L = c.u.shape[2], c.phi.shape[2], c.phi.shape[3]
+    for i in range(c.u.shape[1]):
+        for q in range(m):
+            r.u[b, k, i, q] = c.u[b, i, q]
+        for q in range(n):
+            for col in range(L):
+                r.phi_hat[b, k, i, q, col] = c.phi[b, i, q, col]
+        r.reset[b, k, i] = s.reset[i]
+    _put(r.xi, b, k, s.xi)
+    _put(r.xi_measured, b, k, s.xa)
+    _put(r.chi, b, k, s.chi)
+    _put(r.delta, b, k, s.delta)
+    if observers:
+        _put(r.chi_hat, b, k, s.used[0])
+        _put(r.theta_hat, b, k, s.used[1])
+        _put(r.d_hat, b, k, s.used[2])
+        _put(r.delta_hat, b, k, s.used[3])
+        _put(r.chi_tilde, b, k, s.chit)
+
+
+@hot
+def diverged(y):
+    """Whether y (N, n) has a non-finite entry or one with |y| > 1e6."""
+    for i in range(y.shape[0]):
+        for c in range(y.shape[1]):
+            v = y[i, c]
+            if not (abs(v) <= 1e6):
+                return True
+    return False
+
+
+@hot
+def accumulate(k, b, y, world, o, c, p, s, acc, agent):
+    """Fold step k of variant b into its metric accumulators ``acc[b]`` and, per agent,
+    ``agent[b]`` (N, 3 + 2n): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
+    varpi = ||chih(k) - gamma(k-1) chih(k-1)|| (eq18), eps2 = max s(gamma(k)), then chit(k)
+    and gamma(k) chih(k) for the next step. gamma is taken from the Phi_{Ly+1} block and
+    the step eta_{Ly+1}."""
+    N, n = y.shape
+    m = c.u.shape[2]
+    Ly = c.dy.shape[2]
+    eta, mu, l3 = p.eta[b, Ly], p.mu[b], p.l[b, 2]
+    y0k = world.y0[k]
+    xi, chit, chih, phi, ac, ag = s.xi, s.chit, s.used[0], c.phi, acc[b], agent[b]
+    tail = k >= o.k0
+    if not o.leader:  # leaderless: the disagreement from the mean output
+        for q in range(n):
+            ref = 0.0
+            for j in range(N):
+                ref += y[j, q]
+            s.mean[q] = ref / N
+    worst = 0.0
+    for i in range(N):
+        sx = 0.0
+        st = 0.0
+        sc = 0.0
+        for q in range(n):
+            sx += xi[i, q] * xi[i, q]
+            sc += chit[i, q] * chit[i, q]
+            e = y[i, q] - (y0k[q] if o.leader else s.mean[q])
+            st += e * e
+        nx, nc, nt = math.sqrt(sx), math.sqrt(sc), math.sqrt(st)
+        worst = max(worst, nt)
+        if tail:
+            ac[_XI_MAX] = max(ac[_XI_MAX], nx)
+            ac[_XI_SUM] += nx
+            ac[_XI_SQ] += nx * nx
+            ac[_CT_MAX] = max(ac[_CT_MAX], nc)
+            ac[_CT_SUM] += nc
+            ac[_CT_SQ] += nc * nc
+            ac[_TR_MAX] = max(ac[_TR_MAX], nt)
+            ac[_TR_SUM] += nt
+            ac[_TR_SQ] += nt * nt
+            ac[_COUNT] += 1.0
+        if s.reset[i]:
+            ac[_RESETS] += 1.0
+        smax, smin = singular_extremes(phi, b, i, o.c0, m, s.work)
+        nrm = smax if o.norm_kind == 0 else norm_lane(phi, b, i, o.c0, m, 1, s.work)
+        slow = smin if n <= m else 0.0
+        dd = mu + nrm * nrm
+        gam = max(abs(1.0 - eta * smax * smax / dd), abs(1.0 - eta * slow * slow / dd))
+        ac[_GAMMA_MAX] = max(ac[_GAMMA_MAX], gam)
+        ac[_SIGMA_MIN] = min(ac[_SIGMA_MIN], smin)
+        ag[i, 2] = max(ag[i, 2], gam)
+        if k > 0:
+            sp = 0.0
+            sv = 0.0
+            for q in range(n):
+                e1 = chit[i, q] - (1.0 - l3) * ag[i, 3 + q]
+                e2 = chih[i, q] - ag[i, 3 + n + q]
+                sp += e1 * e1
+                sv += e2 * e2
+            ag[i, 0] = max(ag[i, 0], math.sqrt(sp))
+            ag[i, 1] = max(ag[i, 1], math.sqrt(sv))
+        for q in range(n):
+            ag[i, 3 + q] = chit[i, q]
+            pg = 0.0
+            for j in range(m):
+                t = 0.0
+                for r in range(n):
+                    t += phi[b, i, r, o.c0 + j] * chih[i, r]
+                pg += phi[b, i, q, o.c0 + j] * t
+            ag[i, 3 + n + q] = chih[i, q] - eta * pg / dd
+        sd = 0.0
+        for j in range(m):
+            sd += c.du[b, i, j] * c.du[b, i, j]
+        ac[_DU_MAX] = max(ac[_DU_MAX], math.sqrt(sd))
+    if not (worst <= o.tol):
+        ac[_LAST_BAD] = k
+
+
+@hot
+def _init_acc(acc, agent):
+    agent[:] = 0.0
+    acc[:] = 0.0
+    acc[_XI_MAX] = acc[_CT_MAX] = acc[_TR_MAX] = -np.inf
+    acc[_LAST_BAD] = -1.0
+    acc[_GAMMA_MAX] = acc[_DU_MAX] = -np.inf
+    acc[_SIGMA_MIN] = np.inf
+    acc[_DIVERGED] = -1.0
+
+
+@hot_parallel
+def _run_paper(T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
+    """Steps k_lo..k_hi - 1 (and, when k_hi = T, the last output y(T)) of all variants of a
+    paper-plant scenario (plant weights ``w``) with a compiled FDI program, variants in parallel.
+    Every state lives in the arrays passed, so the run can be split into segments of steps (between
+    which Python can act on Ctrl-C)."""
+    for b in nb.prange(y_init.shape[0]):
+        _run_paper_variant(b, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
+
+
+@hot
+def _run_paper_variant(b, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
+    """Variant b of :func:`_run_paper` (its own function: numba's parallel loops mishandle the scratch tuple)."""
+    N, n = y_init.shape[1], y_init.shape[2]
+    s = variant_scratch(scratch, b)
+    y, ynext = s.y, s.ynext
+    if k_lo == 0:
+        for i in range(N):
+            for q in range(n):
+                y[i, q] = y_init[b, i, q]
+        _init_acc(acc[b], agent[b])
+    elif acc[b, _DIVERGED] >= 0:          # stopped in an earlier segment
+        return
+    for k in range(k_lo, k_hi + 1 if k_hi >= T else k_hi):
+        if o.record:
+            record_output(r, b, k, y)
+        if diverged(y):
+            acc[b, _DIVERGED] = k
+            break
+        if k == T:
+            break
+        variant_fdi(prog, att, k, b, y, s.delta)
+        for i in range(N):
+            for q in range(n):
+                s.yt[i, q] = y[i, q] + s.delta[i, q]
+        variant_step(k, b, y, world, o, c, p, s)
+        accumulate(k, b, y, world, o, c, p, s, acc, agent)
+        if o.record:
+            record_step(r, b, k, c, s, o.observers)
+        dk = world.d[k]
+        for i in range(N):
+            paper_plant_lane(y, c.u, b, i, w, dk, ynext)
+        for i in range(N):
+            for q in range(n):
+                y[i, q] = ynext[i, q]
+
+
+@hot
+def _step_variants(k, alive, y, yt, delta, world, o, c, p, acc, agent, r, scratch):
+    """Step k of every live variant (the Python-loop path for user plants and FDI); ``yt``/``delta`` (B, N, n)."""
+    N, n = y.shape[1], y.shape[2]
+    for b in range(y.shape[0]):
+        if alive[b]:
+            s = variant_scratch(scratch, b)
+            for i in range(N):
+                for q in range(n):
+                    s.yt[i, q] = yt[b, i, q]
+                    s.delta[i, q] = delta[b, i, q]
+            variant_step(k, b, y[b], world, o, c, p, s)
+            accumulate(k, b, y[b], world, o, c, p, s, acc, agent)
+            if o.record:
+                record_step(r, b, k, c, s, o.observers)
+
+
+# ============================================================================ results
+
+class BatchResult:
+    """The outcome of :func:`simulate_batch` (which builds it).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario.
+    metrics : dict of ndarray (B,)
+        The metrics of every variant.
+    arrays : dict of ndarray or None
+        The trajectories (leading axis B), or None in metrics-only mode.
+    overrides : dict
+        The validated overrides.
+    seeds : ndarray of int, or None
+        The random-DoS seeds of the variants.
+    settings : dict
+        ``dos_mean_on``, ``dos_mean_off``, ``tail`` and ``tol`` of the run.
+
+    Attributes
+    ----------
+    metrics : dict of ndarray (B,)
+        See :data:`rmfac.sim.batch.METRICS`; NaN where undefined (settling never reached, a
+        diverged variant's tail figures, ``diverged_at`` of a bounded run,
+        the chi-tilde figures of the baselines).
+    arrays : dict of ndarray or None
+        Per-variant arrays of docs/results.rst with a leading axis B (None in
+        metrics-only mode).
+    overrides : dict
+        What was varied (after validation), including the DoS ``seeds``.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> out = rmfac.simulate_batch(rmfac.paper_scenario("leaderless", steps=30), overrides={"eta": [0.1, 0.2]},
+    ...                            metrics_only=True)
+    >>> out, sorted(out.settings)
+    (<rmfac.BatchResult B=2 trajectories=False>, ['dos_mean_off', 'dos_mean_on', 'tail', 'tol'])
+    """
+
+    def __init__(self, scenario, metrics, arrays, overrides, seeds, settings):
+        self.scenario = scenario
+        self.metrics = metrics
+        self.arrays = arrays
+        self.overrides = overrides
+        self.seeds = seeds
+        self.settings = settings
+
+    def __len__(self):
+        return len(self.metrics["diverged_at"])
+
+    def __repr__(self):
+        return f"<rmfac.BatchResult B={len(self)} trajectories={self.arrays is not None}>"
+
+    def variant(self, b):
+        """The scenario of variant ``b`` (the base scenario with its overrides; :func:`simulate_batch`
+        already warned about gains outside the theorem's intervals, so rebuilding it does not again).
+
+        Parameters
+        ----------
+        b : int
+            The variant, 0..B-1.
+
+        Returns
+        -------
+        Scenario
+            A new, validated scenario; simulated alone it gives the variant's run.
+
+        Raises
+        ------
+        TypeError, ValueError
+            ``b`` is not a variant index (negative ones count from the end).
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> sc = rmfac.paper_scenario("leaderless", steps=30)
+        >>> out = rmfac.simulate_batch(sc, overrides={"eta": [0.1, 0.2], "l3": [1.9, 1.5]}, metrics_only=True)
+        >>> v = out.variant(1)
+        >>> v.controller.eta, float(v.controller.l[2]), v.steps
+        (0.2, 1.5, 30)
+        """
+        b = self._index(b)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", gains_mod.GainRangeWarning)
+            return variant_scenario(self.scenario, self.overrides, self.seeds, b, self.settings)
+
+    def _index(self, b):
+        B = len(self)
+        if not isinstance(b, (int, np.integer)) or isinstance(b, (bool, np.bool_)):
+            from rmfac.model.scenario import brief
+
+            raise TypeError(f"b: got {brief(b)}, expected a variant index 0..{B - 1}")
+        if not -B <= b < B:
+            raise ValueError(f"b: got {b}, expected a variant index 0..{B - 1}")
+        return int(b) % B
+
+    def result(self, b) -> Result:
+        """Variant ``b`` as a :class:`~rmfac.sim.result.Result` (needs trajectories).
+
+        Parameters
+        ----------
+        b : int
+            The variant, 0..B-1.
+
+        Returns
+        -------
+        Result
+            Copies of the variant's arrays, with the meta of :meth:`variant`'s scenario.
+
+        Raises
+        ------
+        ValueError
+            The batch was run with ``metrics_only=True``, or ``b`` is out of range.
+        TypeError
+            ``b`` is not an integer.
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leaderless", steps=30)
+        >>> out = rmfac.simulate_batch(sc, overrides={"eta": [0.1, 0.2]})
+        >>> res = out.result(1)
+        >>> res.y.shape, bool(np.array_equal(res.y, rmfac.simulate(sc.replace_controller(eta=0.2)).y))
+        ((31, 3, 2), True)
+        """
+        from rmfac import __version__
+
+        b = self._index(b)
+        if self.arrays is None:
+            raise ValueError("result: this batch was run with metrics_only=True; no trajectories were kept")
+        arrays = {k: v[b].copy() for k, v in self.arrays.items() if k != "y0"}
+        if "y0" in self.arrays:
+            arrays["y0"] = self.arrays["y0"].copy()
+        div = self.metrics["diverged_at"][b]
+        if "y0" in arrays and not np.isnan(div):
+            arrays["y0"][int(div):] = np.nan
+        sc = self.variant(b)
+        meta = {"scenario": sc.to_dict(), "source": sc.source, "version": __version__, "engine": "batch",
+                "diverged_at": None if np.isnan(div) else int(div)}
+        return Result(arrays, meta)
+
+
+# ============================================================================ preparing variants
+
+def _check_dos(values, B):
+    if len(values) != B or not all(isinstance(v, DosSchedule) for v in values):
+        raise ValueError(f"overrides['dos']: expected a list of {B} DosSchedule objects")
+    return list(values)
+
+
+def _check_fdi(values, B, scenario):
+    """A list of B FDI models (anything :func:`rmfac.model.attacks.make_fdi` takes), validated for the scenario."""
+    if isinstance(values, (str, bytes)) or not hasattr(values, "__len__") or len(values) != B:
+        raise ValueError(f"overrides['fdi']: expected a list of {B} FDI models (one per variant)")
+    out = []
+    for j, v in enumerate(values):
+        try:
+            f = make_fdi(v)
+            f.validate(scenario.steps, scenario.n_agents, scenario.n)
+        except (ScenarioError, TypeError, ValueError) as e:
+            raise ValueError(f"overrides['fdi'][{j}]: {e}") from None
+        out.append(f)
+    return out
+
+
+def _time_only(prog):
+    """Whether a compiled FDI program is a pure function of time (its whole signal is ``prog.add``)."""
+    return (prog is not None and not np.any(prog.scale) and prog.paper_period.shape[0] == 0
+            and prog.rep_k0.shape[0] == 0)
+
+
+def _batch_size(overrides, seeds):
+    from rmfac.model.scenario import brief
+
+    sizes = {}
+    for k, v in overrides.items():
+        try:
+            sizes[k] = None if isinstance(v, (str, bytes, dict)) else len(v)
+        except TypeError:                       # no len(): a number, a 0-d array, an iterator, ...
+            sizes[k] = None
+        if sizes[k] is None:
+            raise ValueError(f"overrides[{k!r}]: expected a list or array with one value per variant, got {brief(v)}")
+    if seeds is not None:
+        sizes["seeds"] = len(seeds)
+    if not sizes:
+        return 1
+    vals = set(sizes.values())
+    if len(vals) != 1:
+        raise ValueError(f"overrides: every override (and seeds) needs the same number of variants, got "
+                         f"{brief(sizes)}")
+    B = vals.pop()
+    if B == 0:
+        raise ValueError(f"overrides: got no variants ({', '.join(sizes)} empty), expected at least one value "
+                         "per override")
+    return B
+
+
+def validate_overrides(scenario, overrides, seeds):
+    """Check names, lengths, shapes and ranges of ``overrides`` before any work.
+
+    Returns ``(overrides as arrays, seeds as int array or None, B)``.
+    """
+    from rmfac.model.scenario import brief, check_interval
+
+    if overrides is not None and not isinstance(overrides, dict):
+        raise TypeError(f"overrides: expected a dict of parameter name -> values, got {brief(overrides)}")
+    overrides = dict(overrides or {})
+    unknown = sorted(set(overrides) - set(OVERRIDES), key=str)
+    if unknown:
+        raise ValueError(f"overrides: unknown parameter {unknown[0]!r} (expected one of {list(OVERRIDES)})")
+    if seeds is not None:
+        raw = seeds
+        try:
+            seeds = None if isinstance(raw, (str, bytes)) else np.asarray(raw)
+        except (TypeError, ValueError):
+            seeds = None
+        if seeds is not None and seeds.ndim == 1 and seeds.size == 0:
+            raise ValueError(f"seeds: got {brief(raw)}, expected at least one seed")
+        if seeds is None or seeds.ndim != 1 or not np.issubdtype(seeds.dtype, np.integer):
+            raise ValueError(f"seeds: got {brief(raw)}, expected a 1-D array of integers (one DoS seed per variant)")
+        if np.any(seeds < 0):
+            raise ValueError(f"seeds: got {brief(raw)}, expected integers >= 0 (seeds of numpy.random.default_rng)")
+        if "dos" in overrides:
+            raise ValueError("seeds and overrides['dos'] both set DoS schedules; give one of them")
+    for k, v in list(overrides.items()):
+        if k in ("dos", "fdi"):
+            continue
+        try:
+            nd = np.ndim(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"overrides[{k!r}]: expected an array of numbers with one value per variant, "
+                             f"got {brief(v)}") from None
+        if nd == 0:
+            raise ValueError(f"overrides[{k!r}]: expected an array with one value per variant, got {brief(v)}")
+    B = _batch_size(overrides, seeds)
+    c = scenario.controller
+    N, n, m = scenario.n_agents, scenario.n, scenario.m
+    L = n * c.Ly + m * c.Lu
+    out = {}
+    for k, v in overrides.items():
+        if k == "dos":
+            out[k] = _check_dos(v, B)
+            continue
+        if k == "fdi":
+            out[k] = _check_fdi(v, B, scenario)
+            continue
+        if k == "eta" and c.n_eta > 1 and np.ndim(v) == 2:
+            shape = (c.n_eta,)
+        elif k in GAIN_OVERRIDES or k in ("fdi_phase", "fdi_amplitude"):
+            iv = gains_mod.GAINS[k].accepted if k in gains_mod.GAINS else (-math.inf, math.inf, True, True)
+            if k == "fdi_amplitude":
+                iv = (0.0, math.inf, False, True)
+            arr = np.asarray(v, dtype=float) if _all_numbers(v) else None
+            if arr is None or arr.ndim != 1:
+                raise ValueError(f"overrides[{k!r}]: expected {B} numbers, got {brief(v)}")
+            for j, x in enumerate(arr):
+                try:
+                    check_interval(float(x), f"overrides[{k!r}][{j}]", iv)
+                except ScenarioError as e:
+                    raise ValueError(str(e)) from None
+            out[k] = arr
+            continue
+        else:
+            shape = {"l": (8,), "phi0": (n, L), "u_init": (N, m), "initial_output": (N, n)}[k]
+        try:
+            out[k] = numbers(v, f"overrides[{k!r}]", (B,) + shape)
+        except ScenarioError as e:
+            raise ValueError(str(e)) from None
+        if k == "eta":
+            for x in out[k].ravel():
+                check_interval(float(x), "overrides['eta']", gains_mod.GAINS["eta"].accepted)
+    fdis = out.get("fdi", [scenario.fdi])
+    if "fdi_phase" in out and not any(isinstance(e, PaperFDI) for f in fdis for e in f.leaves()):
+        raise ValueError("overrides['fdi_phase']: the scenario has no paper FDI entry whose phase could vary")
+    if ("fdi_phase" in out or "fdi_amplitude" in out) and any(f.compile(scenario.steps, N, n) is None for f in fdis):
+        raise ValueError("overrides['fdi_phase'] / ['fdi_amplitude']: need an FDI model of the library "
+                         "(a Python callable cannot be varied per variant)")
+    if "initial_output" in out and scenario.plant.initial_output() is not None:
+        raise ValueError("overrides['initial_output']: this plant's own initial state fixes y(0)")
+    theorem = {k: v for k, v in out.items() if k in gains_mod.GAINS}
+    if c.scheme == "resilient" and "l" in out:
+        theorem.update({f"l{j + 1}": out["l"][:, j] for j in range(8)})
+    elif c.scheme != "resilient":
+        theorem = {k: v for k, v in theorem.items() if k not in gains_mod.OBSERVER}
+    gains_mod.warn_outside_theorem(theorem, "overrides", stacklevel=4)
+    return out, seeds, B
+
+
+def _all_numbers(v):
+    """Every entry a real number (booleans and strings are not, even where numpy would convert them)."""
+    try:
+        arr = np.asarray(v)
+    except Exception:
+        return False
+    return arr.dtype.kind in "fiu" and first_non_number(v) is None
+
+
+def variant_scenario(scenario, overrides, seeds, b, settings):
+    """The scenario of variant ``b``."""
+    ctrl = {}
+    for k in gains_mod.SCALAR:
+        if k in overrides:
+            v = overrides[k][b]
+            ctrl[gains_mod.GAINS[k].field] = float(v) if np.ndim(v) == 0 else np.array(v, dtype=float)
+    l = None if scenario.controller.l is None else np.array(scenario.controller.l, dtype=float)  # noqa: E741
+    if "l" in overrides:
+        l = overrides["l"][b].copy()  # noqa: E741
+    for j in range(1, 9):
+        if f"l{j}" in overrides:
+            l = np.array(gains_mod.PAPER_L) if l is None else l  # noqa: E741
+            l[j - 1] = overrides[f"l{j}"][b]
+    if l is not None:
+        ctrl["l"] = l
+    for k in ("phi0", "u_init"):
+        if k in overrides:
+            ctrl[k] = overrides[k][b]
+    changes = {}
+    if ctrl:
+        changes["controller"] = dataclasses.replace(scenario.controller, **ctrl)
+    if "initial_output" in overrides:
+        changes["initial_output"] = overrides["initial_output"][b]
+    if "dos" in overrides:
+        changes["dos"] = overrides["dos"][b]
+    if seeds is not None:
+        changes["dos"] = random_dos(scenario.steps, settings["dos_mean_on"], settings["dos_mean_off"],
+                                    seed=int(seeds[b]))
+    fdi = overrides["fdi"][b] if "fdi" in overrides else scenario.fdi
+    if "fdi_phase" in overrides:
+        fdi = fdi.with_paper_phase(float(overrides["fdi_phase"][b]))
+    if "fdi_amplitude" in overrides:
+        fdi = fdi.scaled(float(overrides["fdi_amplitude"][b]))
+    if fdi is not scenario.fdi:
+        changes["fdi"] = fdi
+    return scenario.replace(**changes) if changes else scenario
+
+
+def _c(x):
+    """A fresh, writable, C-contiguous float64 copy."""
+    return np.array(x, dtype=np.float64, order="C")
+
+
+def _per_variant(scenario, overrides, B):
+    """Per-variant gains (:class:`Params`), u_init (B, N, m) and y(0) (B, N, n)."""
+    c = scenario.controller
+    N, n, m = scenario.n_agents, scenario.n, scenario.m
+
+    def scalar(name):
+        return _c(overrides[name] if name in overrides else np.full(B, float(getattr(c, gains_mod.GAINS[name].field))))
+
+    eta = overrides.get("eta", np.broadcast_to(c.eta_vector(), (B, c.n_eta)))
+    eta = _c(np.broadcast_to(np.asarray(eta, dtype=float).reshape(B, -1), (B, c.n_eta)))
+    l = np.array(np.broadcast_to(np.zeros(8) if c.l is None else c.l, (B, 8)))  # noqa: E741
+    if "l" in overrides:
+        l = overrides["l"].copy()  # noqa: E741
+    for j in range(1, 9):
+        if f"l{j}" in overrides:
+            l[:, j - 1] = overrides[f"l{j}"]
+    phi0 = _c(np.broadcast_to(overrides.get("phi0", c.phi0), (B,) + c.phi0.shape))
+    p = Params(eta=eta, rho=scalar("rho"), lam=scalar("lambda"), mu=scalar("mu"), l=_c(l), phi0=phi0,
+               eps1=scalar("eps1"), eps2=scalar("eps2"))
+    u_init = np.array(np.broadcast_to(overrides.get("u_init", c.u_init), (B, N, m)), dtype=float)
+    y_init = np.array(np.broadcast_to(overrides.get("initial_output", scenario.initial_output), (B, N, n)),
+                      dtype=float)
+    return p, u_init, y_init
+
+
+def _dos_flags(scenario, overrides, seeds, lo, hi, settings):
+    """(H (S, T, N, n) uint8, hidx (B,)) for variants lo..hi-1."""
+    T, N, n = scenario.steps, scenario.n_agents, scenario.n
+    if seeds is None and "dos" not in overrides:
+        return scenario.dos_flags().astype(np.uint8)[None], np.zeros(hi - lo, dtype=np.int64)
+    if seeds is None:
+        H = np.empty((hi - lo, T, N, n), dtype=np.uint8)
+        for j, b in enumerate(range(lo, hi)):
+            overrides["dos"][b].validate(N, n)
+            H[j] = overrides["dos"][b].flags(T, N, n)
+        return H, np.arange(hi - lo, dtype=np.int64)
+    # one schedule per distinct seed (sweeps repeat the same seeds at every grid point)
+    uniq, hidx = np.unique(np.asarray(seeds[lo:hi]), return_inverse=True)
+    H = np.empty((len(uniq), T, N, n), dtype=np.uint8)
+    for j, seed in enumerate(uniq):
+        H[j] = random_dos(T, settings["dos_mean_on"], settings["dos_mean_off"], seed=int(seed)).flags(T, N, n)
+    return H, hidx.astype(np.int64).reshape(-1)
+
+
+def _finish_metrics(acc, resilient):
+    cnt = acc[:, _COUNT]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = lambda s: acc[:, s] / cnt  # noqa: E731
+        rms = lambda s: np.sqrt(acc[:, s] / cnt)  # noqa: E731
+        T_last = acc[:, _LAST_BAD]
+        div = acc[:, _DIVERGED]
+        dead = div >= 0
+        m = {
+            "tail_max_xi": acc[:, _XI_MAX].copy(), "tail_mean_xi": mean(_XI_SUM), "tail_rms_xi": rms(_XI_SQ),
+            "tail_max_chit": acc[:, _CT_MAX].copy(), "tail_mean_chit": mean(_CT_SUM), "tail_rms_chit": rms(_CT_SQ),
+            "tail_max_tracking": acc[:, _TR_MAX].copy(), "tail_mean_tracking": mean(_TR_SUM),
+            "tail_rms_tracking": rms(_TR_SQ),
+        }
+    for k in m:
+        m[k][dead] = np.nan
+        if "chit" in k and not resilient:
+            m[k][:] = np.nan
+    return m, T_last, div, dead
+
+
+def _bound_metrics(agent, l3, resilient, diverged_at):
+    """psi1, varpi (max over agents) and the ultimate-bound estimate of the paper's proof,
+    Upsilon = max_i [psi1_i / (1 - |1 - l3|) + varpi_i / (1 - eps2_i)] (inf when a factor is >= 1)."""
+    psi1, varpi, eps2 = agent[:, :, 0], agent[:, :, 1], agent[:, :, 2]
+    a = np.abs(1.0 - l3)[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ups = np.where(a < 1, psi1 / (1 - a), np.inf) + np.where(eps2 < 1, varpi / (1 - eps2), np.inf)
+    out = {"psi1": psi1.max(axis=1), "varpi": varpi.max(axis=1), "bound_estimate": ups.max(axis=1)}
+    bad = ~np.isnan(diverged_at) | (not resilient)
+    for v in out.values():
+        v[bad] = np.nan
+    return out
+
+
+def _metrics_from_acc(acc, steps, resilient):
+    m, last_bad, div, dead = _finish_metrics(acc, resilient)
+    settle = np.where(last_bad < 0, 0.0, last_bad + 1.0)
+    settle[(last_bad + 1 >= steps) | dead] = np.nan
+    m["settling_step"] = settle
+    m["diverged_at"] = np.where(dead, div, np.nan)
+    m["reset_count"] = acc[:, _RESETS].copy()
+    for key, slot in (("max_gamma_radius", _GAMMA_MAX), ("min_sigma_phi", _SIGMA_MIN), ("max_du", _DU_MAX)):
+        v = acc[:, slot].copy()
+        v[~np.isfinite(v)] = np.nan
+        m[key] = v
+    return {k: m[k] for k in METRICS}
+
+
+# ============================================================================ the driver
+
+def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chunk_size=None, tail=TAIL, tol=TOL,
+                   dos_mean_on=20.0, dos_mean_off=150.0, progress=None):
+    """Run many variants of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The base scenario.
+    overrides : dict, optional
+        Parameter name -> B values: ``eta``, ``rho``, ``lambda``, ``mu``,
+        ``eps1``, ``eps2``, ``l1`` .. ``l8`` (B,), ``l`` (B, 8), ``phi0``
+        (B, n, n Ly + m Lu), ``u_init`` (B, N, m), ``initial_output`` (B, N, n),
+        ``dos`` (a list of B :class:`~rmfac.model.attacks.DosSchedule`), ``fdi`` (a list
+        of B FDI models, each replacing the scenario's for its variant; fastest when
+        they are functions of time alone: bias, ramp, sine, noise), ``fdi_phase``
+        (B,) (phase of every paper FDI entry, in steps), ``fdi_amplitude`` (B,)
+        (a factor >= 0 on the whole injected FDI signal). For PFDL/FFDL ``eta``
+        may also be (B, Ly + Lu).
+    seeds : array of B ints, optional
+        One seeded random aperiodic DoS schedule per variant
+        (:func:`~rmfac.random_dos` with ``dos_mean_on`` /
+        ``dos_mean_off``, on every agent and component), replacing the
+        scenario's DoS.
+    metrics_only : bool
+        Keep no trajectories, only :data:`rmfac.sim.batch.METRICS` (memory O(B x N)).
+    chunk_size : int, optional
+        Variants per compiled call (default: about ``rmfac.limits.CHUNK_AGENT_STEPS`` agent-steps, a
+        fraction of a second, so that Ctrl-C and progress are never held up for long; at most 2048,
+        256 with per-variant FDI). Results do not depend on it.
+    tail, tol : float
+        Tail fraction and settling threshold of the metrics (as in
+        :meth:`rmfac.Result.metric_values`).
+    dos_mean_on, dos_mean_off : float
+        Mean lengths (steps) of the jammed and the free intervals of the
+        ``seeds`` schedules (defaults 20 and 150; unused without ``seeds``).
+    progress : callable(done, total), optional
+        Called after each chunk with the number of variants done.
+
+    Returns
+    -------
+    BatchResult
+        B variants, in the order of the overrides (or seeds).
+
+    Raises
+    ------
+    TypeError
+        ``scenario`` is not an :class:`rmfac.Scenario`, ``overrides`` is not a dict, or an
+        argument of the wrong kind (``tail``, ``tol``, ``dos_mean_on``, ``dos_mean_off``
+        not numbers, ``chunk_size`` not an integer, ``metrics_only`` not True/False,
+        ``progress`` not callable); the message names the argument.
+    ValueError
+        An unknown override, values of the wrong length or shape, no variants, ``seeds``
+        that are not integers >= 0, ``tail`` outside (0, 1], ``tol`` not a finite positive
+        number, a ``chunk_size`` < 1 or a DoS mean < 1. Everything is checked before any work.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> sc = rmfac.paper_scenario("leaderless", steps=40)
+    >>> out = simulate_batch(sc, overrides={"rho": [0.05, 0.1]}, seeds=[1, 2])
+    >>> len(out), out.arrays["y"].shape, out.metrics["reset_count"].shape
+    (2, (2, 41, 3, 2), (2,))
+    >>> out.variant(1).controller.rho
+    0.1
+    """
+    from rmfac.model.scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
+    # every argument is checked before any work
+    tail = check_tail(tail)
+    tol = check_positive(tol, "tol", "a positive number (the settling threshold)")
+    metrics_only = check_flag(metrics_only, "metrics_only")
+    if chunk_size is not None:
+        chunk_size = check_count(chunk_size, "chunk_size")
+    dos_mean_on = check_mean_length(dos_mean_on, "dos_mean_on")
+    dos_mean_off = check_mean_length(dos_mean_off, "dos_mean_off")
+    check_progress(progress)
+    overrides, seeds, B = validate_overrides(scenario, overrides, seeds)
+    from rmfac.limits import check_batch, default_chunk_size
+
+    if chunk_size is None:
+        chunk_size = default_chunk_size(scenario, "fdi" in overrides)
+
+    schedules = len(np.unique(seeds)) if seeds is not None else B if "dos" in overrides else 1
+    check_batch(scenario, B, metrics_only=metrics_only, chunk_size=chunk_size,      # before any allocation
+                dos_schedules=schedules, fdi_variants="fdi" in overrides)
+    settings = {"dos_mean_on": dos_mean_on, "dos_mean_off": dos_mean_off, "tail": tail, "tol": tol}
+    T = scenario.steps
+    gains, u_init, y_init = _per_variant(scenario, overrides, B)
+    resilient = scenario.controller.scheme == "resilient"
+    acc = np.empty((B, _NSLOTS))
+    agent = np.empty((B, scenario.n_agents, 3 + 2 * scenario.n))
+    phases = _c(overrides.get("fdi_phase", np.zeros(B)))
+    fdi_vary = {"phase": "fdi_phase" in overrides, "amplitude": _c(overrides.get("fdi_amplitude", np.ones(B)))}
+    arrays = None if metrics_only else _allocate(scenario, B)
+    for lo in range(0, B, chunk_size):
+        hi = min(B, lo + chunk_size)
+        H, hidx = _dos_flags(scenario, overrides, seeds, lo, hi, settings)
+        part = slice(lo, hi)
+        rec = None if arrays is None else {k: v[part] for k, v in arrays.items() if k != "y0"}
+        phase = phases[part]
+        with np.errstate(all="ignore"):
+            _run_chunk(scenario, Params(*(v[part] for v in gains)), u_init[part], y_init[part], H, hidx,
+                       phase, fdi_vary["phase"], fdi_vary["amplitude"][part], acc[part], agent[part], rec, tail, tol,
+                       fdis=overrides["fdi"][lo:hi] if "fdi" in overrides else None)
+        if rec is not None:
+            rec["dos"][:] = H[hidx]
+        if progress is not None:
+            progress(hi, B)
+    metrics = _metrics_from_acc(acc, T, resilient)
+    metrics.update(_bound_metrics(agent, gains.l[:, 2], resilient, metrics["diverged_at"]))
+    if arrays is not None:
+        for b in range(B):
+            div = metrics["diverged_at"][b]
+            if not np.isnan(div):
+                mask_divergence({k: v[b] for k, v in arrays.items() if k != "y0"}, int(div))
+    return BatchResult(scenario, metrics, arrays, overrides, seeds, settings)
+
+
+def _allocate(sc, B):
+    T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
+    L = sc.controller.phi0.shape[1]
+    a = {"y": np.full((B, T + 1, N, n), np.nan), "u": np.full((B, T, N, m), np.nan)}
+    if not sc.leaderless:
+        a["y0"] = sc.reference().astype(float)
+    for k in ("xi", "xi_measured", "chi", "delta"):
+        a[k] = np.full((B, T, N, n), np.nan)
+    a["dos"] = np.empty((B, T, N, n))
+    a["phi_hat"] = np.full((B, T, N, n, L), np.nan)
+    a["reset"] = np.zeros((B, T, N), dtype=bool)
+    if sc.controller.scheme == "resilient":
+        for k in OBSERVER_ARRAYS:
+            a[k] = np.full((B, T, N, n), np.nan)
+    return a
+
+
+def _recorder(rec, N, n, m, L):
+    """The :class:`Rec` of the recording arrays (zero-size ones where nothing is kept)."""
+    e = np.empty((0, 0, N, n))
+    shapes = {"u": (0, 0, N, m), "phi_hat": (0, 0, N, n, L), "reset": (0, 0, N), "y": (0, 0, N, n)}
+    fields = {}
+    for name in Rec._fields:
+        if rec is not None and name in rec:
+            fields[name] = rec[name]
+        elif name == "reset":
+            fields[name] = np.empty(shapes[name], dtype=bool)
+        else:
+            fields[name] = np.empty(shapes.get(name, e.shape))
+    return Rec(**fields)
+
+
+def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent, rec, tail, tol, fdis=None):
+    """Run variants of one chunk, writing metric accumulators (and trajectories). ``fdis``: one FDI
+    per variant (replacing the scenario's); when all are functions of time alone their signals are
+    stacked (``sig``, (B, T, N, n)) and the compiled paths add them, else the Python loop runs
+    one runner per variant."""
+    T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
+    Bc = y_init.shape[0]
+    c = sc.controller
+    L = c.phi0.shape[1]
+    k0 = min(T - 1, int(np.floor(T * (1 - tail))))
+    nbrs, g = sc.graph.neighbors(), _c(sc.graph.pinning)
+    leader = not sc.leaderless
+    o = Opts(scheme=SCHEME_CODE[c.scheme], hold=c.scheme != "mfac", norm_kind=NORM_CODE[c.matrix_norm],
+             output=c.estimator == "output", leader=leader, k0=k0, tol=float(tol), record=rec is not None,
+             observers=rec is not None and "chi_hat" in rec, c0=n * c.Ly)
+    y0 = _c(sc.reference() if leader else np.zeros((T, n)))
+    d = _c(sc.disturbance_array())
+    z = np.zeros((Bc, N, n))
+    ctl = Ctl(u=_c(u_init), du=np.zeros((Bc, N, m)), du_past=np.zeros((Bc, N, c.Lu - 1, m)),
+              dy=np.zeros((Bc, N, c.Ly, n)), y_prev=np.full((Bc, N, n), np.nan),
+              phi=_c(np.broadcast_to(p.phi0[:, None], (Bc, N, n, L))), chi_prev=z.copy(), chih=z.copy(),
+              thh=z.copy(), dh=z.copy(), deh=z.copy())
+    r = _recorder(rec, N, n, m, L)
+    scratch = new_scratch(Bc, N, n, L)
+    sig = np.zeros((0, T, N, n))
+    if fdis is None:
+        prog = sc.fdi.compile(T, N, n)
+    else:
+        progs = [f.compile(T, N, n) for f in fdis]
+        prog = FDI().compile(T, N, n) if all(_time_only(q) for q in progs) else None
+        if prog is not None:
+            sig = np.stack([q.add for q in progs])
+    world = World(y0, *nbrs, g, d, H, hidx)
+    att = None if prog is None else Attack(fdi_memory(prog, Bc, N, n), sig, amp, _c(phase), bool(use_phase))
+    if isinstance(sc.plant, PaperPlant) and att is not None:
+        # segments of about CHUNK_AGENT_STEPS agent-steps: a long run or a large network never holds up
+        # an interruption (the signal is acted on between segments)
+        seg = max(1, CHUNK_AGENT_STEPS // max(1, Bc * N))
+        yi, w = _c(y_init), _c(sc.plant.weights)
+        for k_lo in range(0, T, seg):
+            _run_paper(T, k_lo, min(T, k_lo + seg), o, yi, w, world, prog, att, ctl, p, acc, agent, r, scratch)
+            check_interrupt()
+        return
+    # Python loop over time for user plants / FDI, calling the same compiled variant_step
+    _init_rows(acc, agent)
+    x = [sc.plant.initial_state(y_init[b]) for b in range(Bc)]
+    alive = np.ones(Bc, dtype=bool)
+    if att is not None:
+        runners = None
+    elif fdis is None:
+        runners = [sc.fdi.runner(T, N, n) for _ in range(Bc)]
+    else:
+        runners = [(f.with_paper_phase(float(phase[b])) if use_phase else f).runner(T, N, n)
+                   for b, f in enumerate(fdis)]
+    delta = np.zeros((Bc, N, n))
+    for k in range(T + 1):
+        y = np.zeros((Bc, N, n))
+        for b in range(Bc):
+            if alive[b]:
+                y[b] = user_array(sc.plant.output(k, x[b]), (N, n),
+                                  f"plant: {type(sc.plant).__name__}.output(k, x) at step k = {k}")
+                if rec is not None:
+                    rec["y"][b, k] = y[b]
+                if diverged(y[b]):
+                    alive[b] = False
+                    acc[b, _DIVERGED] = k
+        if k == T or not alive.any():
+            break
+        if att is not None:
+            _fdi_variants(prog, att, k, alive, y, delta)
+        else:
+            for b in range(Bc):
+                if alive[b]:
+                    delta[b] = amp[b] * np.asarray(runners[b](k, y[b]), dtype=float)
+        yt = y + delta
+        _step_variants(k, alive, y, yt, delta, world, o, ctl, p, acc, agent, r, scratch)
+        for b in range(Bc):
+            if alive[b]:
+                x[b] = sc.plant.update(k, x[b], ctl.u[b], d[k])
+
+
+@hot
+def _fdi_variants(prog, att, k, alive, y, delta):
+    for b in range(y.shape[0]):
+        if alive[b]:
+            variant_fdi(prog, att, k, b, y[b], delta[b])
+
+
+@hot
+def variant_fdi(prog, att, k, b, y, out):
+    """delta (N, n) of variant b at step k: the program, plus the variant's own signal ``att.sig[b]``
+    when the variants carry their own time-only FDI, times the variant's amplitude."""
+    fdi_program_delta(prog, k, y, att.fmem[b], att.phase[b], att.use_phase, out)
+    own = att.sig.shape[0] > 0
+    amp = att.amp[b]
+    for i in range(y.shape[0]):
+        for q in range(y.shape[1]):
+            v = out[i, q] + att.sig[b, k, i, q] if own else out[i, q]
+            out[i, q] = amp * v
+
+
+@hot
+def _init_rows(acc, agent):
+    for b in range(acc.shape[0]):
+        _init_acc(acc[b], agent[b])
+
+
+__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step", "DIVERGENCE_LIMIT"]
