@@ -1,6 +1,6 @@
 """One vocabulary: the check names, their roles and the sweep columns are the same in rmfac.analysis.verdicts,
-the certify JSON, the sweep CSV, the docs page and the README (the report is checked in
-test_analysis_report)."""
+the certify JSON, the sweep CSV and the docs page, and the README copies none of them (the report is
+checked in test_analysis_report)."""
 import json
 import os
 import re
@@ -36,11 +36,14 @@ def test_docs_sweep_columns_and_statuses():
     assert re.findall(r"^``([\w ]+)``$", status_text, re.M) == list(STATUSES)
 
 
-def test_readme_table_is_the_vocabulary():
+def test_readme_leaves_the_vocabulary_to_the_docs():
+    """The table has one home, docs/certificates.rst (checked above): the README links it and copies
+    no check name, so it cannot drift from the vocabulary."""
     with open(os.path.join(ROOT, "README.md")) as fh:
-        rows = re.findall(r"^\| `(\w+)` \| (.+?) \| (required|diagnostic) \|$", fh.read(), re.M)
-    assert [(k, n) for k, n, _ in rows] == list(CHECKS.items())
-    assert [k for k, _, r in rows if r == "required"] == [k for k in CHECKS if k in REQUIRED]
+        text = fh.read()
+    assert "](docs/certificates.rst)" in text
+    copied = [k for k in [*CHECKS, SWEEP_PASS] if re.search(rf"\b{k}\b", text)]
+    assert not copied, f"README.md copies the check names {copied}: link docs/certificates.rst instead"
 
 
 @pytest.mark.slow
