@@ -2,6 +2,7 @@
 the certificate's ``figures`` (docs/certificates.rst), SWEEP.json (docs/certificates.rst), the Monte
 Carlo CSV and the attack study's result.json (docs/outputs.rst), and the limits of rmfac.limits
 (docs/scenario.rst). Each test writes a real file with the ``rmfac`` command (a few dozen steps)."""
+import glob
 import json
 import os
 import re
@@ -86,9 +87,15 @@ def test_limits_are_documented():
     text = _page("scenario.rst")
     assert ".. rmfac-limits::" in text              # the table generated from rmfac.limits
     assert "integer in :math:`[1, 2^{31} - 1]`" in text and limits.MAX_STEPS == 2 ** 31 - 1
-    # the stricter nesting limit inside an FDI entry or a DoS block is a literal of rmfac.model.attacks
-    with open(os.path.join(ROOT, "rmfac", "attacks.py"), encoding="utf-8") as fh:
-        depths = set(re.findall(r"check_tree\(\w+, \w+, max_depth=(\d+)\)", fh.read()))
+    # the stricter nesting limit inside an FDI entry or a DoS block is a literal of the attack models
+    # (rmfac/model/attacks.py, or the modules of a package rmfac/model/attacks/)
+    sources = sorted(glob.glob(os.path.join(ROOT, "rmfac", "model", "attacks*.py"))
+                     + glob.glob(os.path.join(ROOT, "rmfac", "model", "attacks", "*.py")))
+    assert sources
+    depths = set()
+    for path in sources:
+        with open(path, encoding="utf-8") as fh:
+            depths |= set(re.findall(r"check_tree\(\w+, \w+, max_depth=(\d+)\)", fh.read()))
     assert len(depths) == 1
     assert f"at most {depths.pop()} levels, counting the entry's own table" in " ".join(text.split())
 
