@@ -48,13 +48,12 @@ import numpy as np
 from rmfac.analysis.checks.observer import spectral_radius_over
 from rmfac.analysis.verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS, SWEEP_PASS_NAME  # noqa: F401 (re-exported)
 
+from rmfac._checks import check_flag, check_interval
 from rmfac.checkpoint import run_chunks
 from rmfac.errors import ScenarioError
 from rmfac.files import write_atomic
 from rmfac.model import gains as gains_registry
-from rmfac.model.scenario import check_interval
 from rmfac.sim.batch import simulate_batch
-from rmfac.sim.result import check_flag
 
 #: the most values one gain of a grid may take (the grid is the product: check_sweep bounds its memory)
 MAX_GRID_VALUES = 1_000_000
@@ -263,7 +262,7 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
             max(1, math.ceil(P / 20)) if checkpoint is not None else P
     if isinstance(points_per_task, bool) or not isinstance(points_per_task, (int, np.integer)) or points_per_task < 1:
         raise ValueError(f"points_per_task: got {points_per_task!r}, expected a whole number >= 1")
-    from rmfac.limits import check_sweep
+    from rmfac.memory import check_sweep
 
     check_sweep(scenario, P, S, points_per_task)          # the largest chunk must fit in memory
     chunks = [(lo, min(P, lo + points_per_task)) for lo in range(0, P, points_per_task)]

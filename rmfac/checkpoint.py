@@ -125,7 +125,7 @@ class Checkpoint:
         try:
             self.path = os.fspath(path)
         except TypeError:
-            from rmfac.limits import brief
+            from rmfac._checks import brief
 
             raise TypeError(f"checkpoint: got {brief(path)}, expected a folder path (str or path-like)") from None
         self.kind = kind

@@ -1,6 +1,6 @@
 """The reference pages name every key of the files the commands write, so that they cannot go stale:
 the certificate's ``figures`` (docs/certificates.rst), SWEEP.json (docs/certificates.rst), the Monte
-Carlo CSV and the attack study's result.json (docs/outputs.rst), and the limits of rmfac.limits
+Carlo CSV and the attack study's result.json (docs/outputs.rst), and the limits of rmfac._checks / rmfac.memory
 (docs/scenario.rst). Each test writes a real file with the ``rmfac`` command (a few dozen steps)."""
 import json
 import os
@@ -8,7 +8,7 @@ import re
 
 import pytest
 
-from rmfac import limits
+from rmfac import _checks
 from rmfac.cli.commands import main
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
@@ -84,8 +84,8 @@ def test_attack_result_json_is_documented(tmp_path):
 
 def test_limits_are_documented():
     text = _page("scenario.rst")
-    assert ".. rmfac-limits::" in text              # the table generated from rmfac.limits
-    assert "integer in :math:`[1, 2^{31} - 1]`" in text and limits.MAX_STEPS == 2 ** 31 - 1
+    assert ".. rmfac-limits::" in text              # the table generated from rmfac._checks / rmfac.memory
+    assert "integer in :math:`[1, 2^{31} - 1]`" in text and _checks.MAX_STEPS == 2 ** 31 - 1
     # the stricter nesting limit inside an FDI entry or a DoS block is a literal of rmfac.model.attacks
     with open(os.path.join(ROOT, "rmfac", "attacks.py"), encoding="utf-8") as fh:
         depths = set(re.findall(r"check_tree\(\w+, \w+, max_depth=(\d+)\)", fh.read()))

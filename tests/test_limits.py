@@ -1,4 +1,4 @@
-"""rmfac.limits: sizes bounded before allocation, memory estimates, the one check of numbers, brief messages."""
+"""rmfac._checks and rmfac.memory: sizes bounded before allocation, memory estimates, the one check of numbers."""
 from __future__ import annotations
 
 import math
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import rmfac
-from rmfac import limits
-from rmfac.errors import GraphError, ScenarioError
-from rmfac.limits import LimitError
+from rmfac import _checks
+from rmfac import memory as guards
+from rmfac.errors import GraphError, LimitError, ScenarioError
 
 
 @pytest.fixture
@@ -31,26 +31,26 @@ def memory(monkeypatch):
     ([[0] * 10_000] * 10_000, "(10000 entries)"), (("a\nb" * 1000,), "(1 entries)"),
 ])
 def test_brief_is_short_one_line_and_cheap(value, size):
-    text = limits.brief(value)
-    assert len(text) <= limits.SHOW + 45 and "\n" not in text and text.endswith(size), text
+    text = _checks.brief(value)
+    assert len(text) <= _checks.SHOW + 45 and "\n" not in text and text.endswith(size), text
 
 
 def test_brief_of_deep_and_huge_values():
     deep = [1]
     for _ in range(100_000):
         deep = [deep]
-    assert limits.brief(deep).startswith("[[[[") and len(limits.brief(deep)) < 260
-    assert limits.brief(10 ** 5000) == "<an integer of ~5001 digits>"
-    assert limits.brief(-(10 ** 5000)) == "<-an integer of ~5001 digits>"
-    assert limits.brief([np.float64(1.5), np.int64(2), np.bool_(True)]) == "[1.5, 2, True]"
-    assert limits.brief({"a": [1, 2], 3: "b"}) == "{'a': [1, 2], 3: 'b'}"
-    assert limits.brief((1,)) == "(1)"          # tuples shown by their entries
+    assert _checks.brief(deep).startswith("[[[[") and len(_checks.brief(deep)) < 260
+    assert _checks.brief(10 ** 5000) == "<an integer of ~5001 digits>"
+    assert _checks.brief(-(10 ** 5000)) == "<-an integer of ~5001 digits>"
+    assert _checks.brief([np.float64(1.5), np.int64(2), np.bool_(True)]) == "[1.5, 2, True]"
+    assert _checks.brief({"a": [1, 2], 3: "b"}) == "{'a': [1, 2], 3: 'b'}"
+    assert _checks.brief((1,)) == "(1)"          # tuples shown by their entries
 
 
 def test_key_text():
-    assert limits.key_text("attack.fdi[0]") == "attack.fdi[0]"
-    assert limits.key_text("a\nb") == "'a\\nb'"
-    assert len(limits.key_text("k" * 10_000)) < 120
+    assert _checks.key_text("attack.fdi[0]") == "attack.fdi[0]"
+    assert _checks.key_text("a\nb") == "'a\\nb'"
+    assert len(_checks.key_text("k" * 10_000)) < 120
 
 
 # ----------------------------------------------------------------------------- numbers
@@ -62,7 +62,7 @@ def test_key_text():
     ([{"a": 1}], ([0], {"a": 1})),
 ])
 def test_first_non_number(value, found):
-    got = limits.first_non_number(value)
+    got = _checks.first_non_number(value)
     if found is None:
         assert got is None
     else:
@@ -70,7 +70,7 @@ def test_first_non_number(value, found):
 
 
 def test_numbers_the_one_check():
-    assert limits.numbers([1, 2], "k", shape=(2,)).dtype == np.float64
+    assert _checks.numbers([1, 2], "k", shape=(2,)).dtype == np.float64
     for value, pattern in (([True, 1], r"^k: expected numbers, got True \(bool\) at \[0\]$"),
                            ([1, "2"], r"^k: expected numbers, got '2' \(str\) at \[1\]$"),
                            ([[1], [1, 2]], r"^k: expected a rectangular array"),
@@ -78,8 +78,8 @@ def test_numbers_the_one_check():
                            ([1, 10 ** 400], r"^k: expected finite numbers, got an integer too large"),
                            ([1, 2, 3], r"^k: expected shape \(2,\), got \(3,\)$")):
         with pytest.raises(ScenarioError, match=pattern):
-            limits.numbers(value, "k", shape=(2,) if len(value) == 3 else None)
-    assert limits.numbers([math.inf], "k", finite=False)[0] == math.inf
+            _checks.numbers(value, "k", shape=(2,) if len(value) == 3 else None)
+    assert _checks.numbers([math.inf], "k", finite=False)[0] == math.inf
 
 
 def test_elements_counted_before_arrays_are_built():
@@ -96,7 +96,7 @@ def test_elements_counted_before_arrays_are_built():
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 64 * 2 ** 20                                # nothing of 10^8 entries (800 MB) was built
-    assert limits.count_elements([[1, 2], [3]]) == 3        # ragged: counted entry by entry
+    assert _checks.count_elements([[1, 2], [3]]) == 3        # ragged: counted entry by entry
 
 
 def _nested(depth):
@@ -107,18 +107,18 @@ def _nested(depth):
 
 
 def test_check_tree():
-    limits.check_tree({"a": [[1, 2]], "b": {"c": 2 ** 63 - 1, "d": -(2 ** 63)}})
+    _checks.check_tree({"a": [[1, 2]], "b": {"c": 2 ** 63 - 1, "d": -(2 ** 63)}})
     with pytest.raises(LimitError, match=r"^graph\.x: nested deeper than 32 levels$"):
-        limits.check_tree({"graph": {"x": _nested(31)}})
+        _checks.check_tree({"graph": {"x": _nested(31)}})
     with pytest.raises(LimitError, match=r"^attack\.dos\[1\]\.seed = 9223372036854775808: an integer outside"):
-        limits.check_tree({"attack": {"dos": [{}, {"seed": 2 ** 63}]}})
+        _checks.check_tree({"attack": {"dos": [{}, {"seed": 2 ** 63}]}})
     deep = {}
     cur = deep
     for _ in range(10_000):                              # deeper than Python's recursion limit: iterative
         cur["t"] = {}
         cur = cur["t"]
     with pytest.raises(LimitError, match="nested deeper than 32 levels"):
-        limits.check_tree(deep)
+        _checks.check_tree(deep)
 
 
 # ----------------------------------------------------------------------------- steps, agents
@@ -127,12 +127,12 @@ def test_check_tree():
     (0, r"^steps = 0: expected an integer in \[1, 2147483647\]$"),
     (True, r"^steps = True: expected an integer"), ("5", r"^steps = '5': expected an integer"),
     (5.0, r"^steps = 5\.0: expected an integer"),
-    (2 ** 31, r"^steps = 2147483648: more than the limit of 2147483647 steps \(rmfac\.limits\.MAX_STEPS\)$"),
+    (2 ** 31, r"^steps = 2147483648: more than the limit of 2147483647 steps \(rmfac\._checks\.MAX_STEPS\)$"),
     (9223372036854775807, r"^steps = 9223372036854775807: more than the limit"),
 ])
 def test_check_steps(value, pattern):
     with pytest.raises(ScenarioError, match=pattern):
-        limits.check_steps(value)
+        _checks.check_steps(value)
     with pytest.raises(ScenarioError, match=pattern.replace("^steps", "^steps")):
         rmfac.paper_scenario("leaderless", steps=value)
 
@@ -153,20 +153,20 @@ def test_graph_generators_refused_before_allocation(memory):
 
 def test_memory_limit_from_the_environment(memory):
     memory("1.5GiB")
-    assert limits.memory_limit() == (int(1.5 * 2 ** 30), "limit RMFAC_MEMORY_LIMIT = 1.5 GiB")
+    assert guards.memory_limit() == (int(1.5 * 2 ** 30), "limit RMFAC_MEMORY_LIMIT = 1.5 GiB")
     memory("none")
-    assert limits.memory_limit()[0] is None
+    assert guards.memory_limit()[0] is None
     memory("lots")
     with pytest.raises(ScenarioError, match=r"^RMFAC_MEMORY_LIMIT = 'lots': expected a size"):
-        limits.memory_limit()
+        guards.memory_limit()
 
 
 def test_memory_limit_of_the_machine(monkeypatch):
     monkeypatch.delenv("RMFAC_MEMORY_LIMIT", raising=False)
-    monkeypatch.setattr(limits, "machine_memory", lambda: 24 * 2 ** 30)
-    assert limits.memory_limit() == (12 * 2 ** 30, "this machine has 24.0 GiB; limit 50 %")
-    monkeypatch.setattr(limits, "machine_memory", lambda: None)
-    assert limits.memory_limit()[0] is None
+    monkeypatch.setattr(guards, "machine_memory", lambda: 24 * 2 ** 30)
+    assert guards.memory_limit() == (12 * 2 ** 30, "this machine has 24.0 GiB; limit 50 %")
+    monkeypatch.setattr(guards, "machine_memory", lambda: None)
+    assert guards.memory_limit()[0] is None
 
 
 def _peak(fn):
@@ -192,12 +192,12 @@ def test_estimates_match_what_runs_allocate(name, scheme):
         warnings.simplefilter("ignore")
         rmfac.simulate(sc.replace(steps=10))                 # compiled before measuring
         for label, run, estimate in (
-                ("simulate", lambda: rmfac.simulate(sc), limits.run_bytes(sc, result_copy=True)),
+                ("simulate", lambda: rmfac.simulate(sc), guards.run_bytes(sc, result_copy=True)),
                 ("metrics only", lambda: rmfac.simulate_batch(sc, metrics_only=True),
-                 limits.run_bytes(sc, metrics_only=True)),
-                ("4 variants", lambda: rmfac.simulate_batch(sc, overrides={"eta": [0.1] * 4}), limits.run_bytes(sc, 4)),
+                 guards.run_bytes(sc, metrics_only=True)),
+                ("4 variants", lambda: rmfac.simulate_batch(sc, overrides={"eta": [0.1] * 4}), guards.run_bytes(sc, 4)),
                 ("64 seeds", lambda: rmfac.simulate_batch(sc, seeds=np.arange(64), metrics_only=True),
-                 limits.run_bytes(sc, 64, metrics_only=True, dos_schedules=64))):
+                 guards.run_bytes(sc, 64, metrics_only=True, dos_schedules=64))):
             peak = _peak(run)
             assert 0.8 < estimate / peak < 1.6, (label, estimate, peak)
 
@@ -206,15 +206,15 @@ def test_check_simulate_message(memory):
     sc = rmfac.paper_scenario("leaderless", steps=10_000_000 // 100)
     memory("10M")
     with pytest.raises(LimitError) as e:
-        limits.check_simulate(sc)
+        guards.check_simulate(sc)
     assert str(e.value) == ("steps = 100000 with 3 agents needs ~151.1 MiB with trajectories (limit RMFAC_MEMORY_LIMIT "
                             "= 10.0 MiB): use metrics only (rmfac.simulate_batch(scenario, metrics_only=True)) or "
                             "fewer steps")
     memory("100M")
-    limits.check_batch(sc, 1, metrics_only=True)
+    guards.check_batch(sc, 1, metrics_only=True)
     memory("100G")
-    assert limits.check_simulate(sc) == limits.run_bytes(sc, result_copy=True)
-    assert limits.check_simulate(sc, engine="control") > limits.check_simulate(sc)
+    assert guards.check_simulate(sc) == guards.run_bytes(sc, result_copy=True)
+    assert guards.check_simulate(sc, engine="control") > guards.check_simulate(sc)
 
 
 def test_check_runs_of_many_variants(memory):
@@ -222,18 +222,18 @@ def test_check_runs_of_many_variants(memory):
     memory("64M")
     with pytest.raises(LimitError, match=r"^1000 variants of steps = 1500 with 6 agents need ~1\.9 GiB with "
                                          r"trajectories \(limit RMFAC_MEMORY_LIMIT = 64\.0 MiB\): use metrics_only"):
-        limits.check_batch(sc, 1000)
-    limits.check_batch(sc, 1000, metrics_only=True)
+        guards.check_batch(sc, 1000)
+    guards.check_batch(sc, 1000, metrics_only=True)
     with pytest.raises(LimitError, match=r"^10000000 variants of .* \(metrics only\) need ~.*: use fewer variants"):
-        limits.check_batch(sc, 10_000_000, metrics_only=True)
+        guards.check_batch(sc, 10_000_000, metrics_only=True)
     with pytest.raises(LimitError, match=r"^10000000 Monte Carlo runs of steps = 1500 with 6 agents needs ~"):
-        limits.check_montecarlo(sc, 10_000_000)
+        guards.check_montecarlo(sc, 10_000_000)
     with pytest.raises(LimitError, match=r"^a sweep of 1000000 grid points x 10 runs"):
-        limits.check_sweep(sc, 10 ** 6, seeds=10)
-    limits.check_sweep(sc, 100, seeds=10)
+        guards.check_sweep(sc, 10 ** 6, seeds=10)
+    guards.check_sweep(sc, 100, seeds=10)
     with pytest.raises(LimitError, match=r"^reproduce with steps = 1000000 needs ~"):
-        limits.check_reproduce(10 ** 6)
-    assert limits.check_reproduce(100) > 0
+        guards.check_reproduce(10 ** 6)
+    assert guards.check_reproduce(100) > 0
 
 
 def test_scenarios_no_run_could_hold_are_refused_when_built(memory):
@@ -248,12 +248,12 @@ def test_scenarios_no_run_could_hold_are_refused_when_built(memory):
 
 def test_run_bytes_grows_with_everything():
     sc = rmfac.paper_scenario("leader-follower", steps=1000)
-    base = limits.run_bytes(sc)
-    assert limits.run_bytes(sc.replace(steps=2000)) > 1.9 * base
-    assert limits.run_bytes(sc, 10) > 6 * base
-    assert limits.run_bytes(sc, 10, metrics_only=True) < base
-    assert limits.run_bytes(sc.replace_controller(scheme="mfac")) < base
-    assert limits.result_file_bytes(sc) < base
+    base = guards.run_bytes(sc)
+    assert guards.run_bytes(sc.replace(steps=2000)) > 1.9 * base
+    assert guards.run_bytes(sc, 10) > 6 * base
+    assert guards.run_bytes(sc, 10, metrics_only=True) < base
+    assert guards.run_bytes(sc.replace_controller(scheme="mfac")) < base
+    assert guards.result_file_bytes(sc) < base
 
 
 def test_commands_refuse_runs_beyond_memory_with_one_line(tmp_path, capsys):

@@ -880,10 +880,10 @@ def test_load_with_steps_override(tmp_path):
 
 
 def test_file_too_long_and_unreadable(tmp_path, monkeypatch):
-    from rmfac import limits
+    from rmfac.model import scenario as scenario_module
 
     path = write(tmp_path, MINIMAL)
-    monkeypatch.setattr(limits, "MAX_FILE_BYTES", 100)
+    monkeypatch.setattr(scenario_module, "MAX_FILE_BYTES", 100)
     load_error(tmp_path, MINIMAL, "longer than the limit of 100 B of a scenario file")
     monkeypatch.undo()
     path.chmod(0)

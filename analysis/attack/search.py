@@ -1540,8 +1540,8 @@ def chunk_sequence(checkpoint, resume, kind, settings, chunks, time_limit=None):
     >>> chunk_sequence(seq, False, "attack", dict, 10) is seq, seq.checkpoint.chunks
     (True, 10)
     """
+    from rmfac._checks import check_flag
     from rmfac.checkpoint import Checkpoint, ChunkSequence
-    from rmfac.sim.result import check_flag
 
     resume = check_flag(resume, "resume")
     if checkpoint is None:

@@ -7,7 +7,8 @@
 - ``.. rmfac-api:: PACKAGE`` -- autodoc entries for every name of ``PACKAGE.__all__``, grouped by the
   submodule that defines it;
 - ``.. rmfac-gains::`` -- the gain registry :data:`rmfac.model.gains.GAINS` as a table;
-- ``.. rmfac-limits::`` -- the size limits of :mod:`rmfac.limits` as a table, from its constants;
+- ``.. rmfac-limits::`` -- the size limits of :mod:`rmfac._checks` and :mod:`rmfac.memory` as a table, from
+  their constants;
 - ``:src:`dotted.name``` -- a "[source]" link to the code of a function or class (viewcode's page);
   the object must be documented somewhere in the docs (viewcode anchors only those), else the build
   warns.
@@ -275,8 +276,14 @@ class GainsDirective(SphinxDirective):
 # ============================================================================ rmfac-limits
 
 def limit_rows():
-    """(what, limit, constant) of every limit of :mod:`rmfac.limits`, from its constants."""
-    from rmfac import limits as L
+    """(what, limit, constant) of every limit of :mod:`rmfac._checks` (sizes) and :mod:`rmfac.memory`
+    (memory), from their constants."""
+    from types import SimpleNamespace
+
+    from rmfac import _checks, memory
+
+    L = SimpleNamespace(**{k: getattr(_checks, k) for k in _checks.__all__},
+                        **{k: getattr(memory, k) for k in memory.__all__})
 
     return [
         ("steps (the file's, or --steps), and every leader starts entry", f"1 to {L.MAX_STEPS:,}",
@@ -295,7 +302,7 @@ def limit_rows():
 
 
 class LimitsDirective(SphinxDirective):
-    """The limits of :mod:`rmfac.limits` as a table (what, limit, constant)."""
+    """The limits of :mod:`rmfac._checks` and :mod:`rmfac.memory` as a table (what, limit, constant)."""
 
     def run(self):
         header = ("What", "Limit", "Constant")
@@ -311,7 +318,8 @@ class LimitsDirective(SphinxDirective):
         tgroup += tbody
         for what, limit, const in limit_rows():
             row = nodes.row()
-            shown = const if const.startswith("(") else f"rmfac.limits.{const}"
+            home = "rmfac.memory" if const == "MEMORY_FRACTION" else "rmfac._checks"
+            shown = const if const.startswith("(") else f"{home}.{const}"
             for j, text in enumerate((what, limit, shown)):
                 entry = nodes.entry()
                 p = nodes.paragraph()

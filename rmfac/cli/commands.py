@@ -317,7 +317,7 @@ def _simulate(args):
     if bad:
         return fail(bad)
     from rmfac.errors import ScenarioError
-    from rmfac.limits import check_simulate, result_file_bytes
+    from rmfac.memory import check_simulate, result_file_bytes
 
     try:
         check_simulate(sc, args.engine)            # the trajectories must fit in memory
@@ -351,7 +351,8 @@ def _reproduce(args):
 
     if args.steps < 1:
         return fail(f"--steps {args.steps}: expected a positive number of steps")
-    from rmfac.limits import LimitError, check_reproduce
+    from rmfac.errors import LimitError
+    from rmfac.memory import check_reproduce
 
     try:
         need = check_reproduce(args.steps)

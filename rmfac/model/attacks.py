@@ -1878,7 +1878,7 @@ def make_fdi(spec) -> FDI:
 
 
 def _fdi_entry(table, key):
-    from rmfac.limits import check_tree, key_text
+    from rmfac._checks import check_tree, key_text
 
     if not isinstance(table, dict):
         raise ScenarioError(f"{key}: expected a table, got {_brief(table)}")
@@ -2486,7 +2486,7 @@ def dos_from_toml(value, key="attack.dos") -> DosSchedule:
     >>> s.describe()[0]
     {'model': 'periodic', 'period': 100, 'on': 20, 'offset': 10, 'agents': 'all', 'components': 'all'}
     """
-    from rmfac.limits import check_tree, key_text
+    from rmfac._checks import check_tree, key_text
 
     if not isinstance(value, list):
         raise ScenarioError(f"{key}: expected an array of tables ([[{key}]] blocks), got {_brief(value)}")

@@ -42,8 +42,20 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse import csgraph
 
-from rmfac import limits
-from rmfac.errors import GraphError
+from rmfac._checks import (
+    MAX_AGENTS,
+    brief,
+    check_agents,
+    check_bool,
+    check_elements,
+    check_number,
+    first_non_number,
+    is_finite,
+    is_integer,
+    key_text,
+)
+from rmfac.errors import GraphError, LimitError
+from rmfac.memory import check_graph
 
 __all__ = ["Graph", "validate_arrays", "reachable", "graph_from_dict", "ring_lattice", "random_digraph", "grid",
            "line", "star", "GENERATORS", "DENSE_MAX_AGENTS"]
@@ -63,46 +75,14 @@ def _few(items) -> str:
     return str(items[:_SHOW])[:-1] + f", ...] ({len(items)} in all)"
 
 
-def _brief(value, limit=200) -> str:
-    return limits.brief(value, limit)
-
-
-def _is_real(v) -> bool:
-    """A real number that is not a boolean (strings, booleans, None, complex are not):
-    :func:`rmfac.limits.is_number`."""
-    return limits.is_number(v)
-
-
-def _finite(v) -> bool:
-    """A real number that is finite as a float (an integer beyond the float range is not)."""
-    try:
-        return _is_real(v) and math.isfinite(v)
-    except OverflowError:
-        return False
-
-
-_not_real = np.frompyfunc(lambda v: not _is_real(v), 1, 1)
-
-
-def _first_non_number(value):
-    """``(index, entry, count)`` of the first entry of a regular nested sequence that is not a real
-    number (in row-major order), or None. Numeric ndarrays are accepted without a look at each entry."""
-    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
-        return None
-    obj = np.array(value, dtype=object)
-    bad = np.argwhere(np.asarray(_not_real(obj), dtype=bool)) if obj.size else np.zeros((0, obj.ndim), int)
-    if not bad.size:
-        return None
-    idx = bad[0].tolist()
-    return idx, obj[tuple(idx)], len(bad)
-
-
 def _refuse_non_number(value, where, expected):
-    got = _first_non_number(value)
+    if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        return
+    got = first_non_number(value, count=True)
     if got is not None:
         idx, v, count = got
         more = f" (and {count - 1} more such entries)" if count > 1 else ""
-        raise GraphError(f"{where}: expected {expected}, got {_brief(v)} ({type(v).__name__}) at {idx}{more}")
+        raise GraphError(f"{where}: expected {expected}, got {brief(v)} ({type(v).__name__}) at {idx}{more}")
 
 
 # ----------------------------------------------------------------------------- validation
@@ -110,16 +90,16 @@ def _refuse_non_number(value, where, expected):
 def _check_pinning(pinning, n, key):
     if pinning is None:
         return np.zeros(n)
-    _check_size(pinning, f"{key}.pinning")
-    bad = limits.first_non_number(pinning)
+    check_elements(pinning, f"{key}.pinning", error=GraphError)
+    bad = first_non_number(pinning)
     if bad is not None:                      # strings and booleans are never gains, whatever follows
         idx, v = bad
-        raise GraphError(f"{key}.pinning: expected {n} numbers, got {_brief(v)} ({type(v).__name__})"
+        raise GraphError(f"{key}.pinning: expected {n} numbers, got {brief(v)} ({type(v).__name__})"
                          + (f" at {idx}" if idx else ""))
     try:
         g = np.array(pinning, dtype=float)
     except (TypeError, ValueError, OverflowError):
-        raise GraphError(f"{key}.pinning: expected {n} numbers, got {_brief(pinning)}") from None
+        raise GraphError(f"{key}.pinning: expected {n} numbers, got {brief(pinning)}") from None
     if g.shape != (n,):
         raise GraphError(f"{key}.pinning: expected {n} numbers (one per agent), got shape {g.shape}")
     bad = np.flatnonzero(~np.isfinite(g) | (g < 0))
@@ -127,14 +107,6 @@ def _check_pinning(pinning, n, key):
         raise GraphError(f"{key}.pinning: agents {_few(bad.tolist())} have invalid gains "
                          f"{_few(g[bad].tolist())} (expected finite g_i >= 0)")
     return g
-
-
-def _check_size(value, key):
-    """Refuse a list value of more than :data:`rmfac.limits.MAX_ELEMENTS` entries before it is converted."""
-    try:
-        limits.check_elements(value, key)
-    except limits.LimitError as e:
-        raise GraphError(str(e)) from None
 
 
 def _check_entries(rows, cols, data, key):
@@ -168,15 +140,15 @@ def _validate(adjacency, pinning, key):
         csr.eliminate_zeros()
         dense = None
     else:
-        _check_size(adjacency, f"{key}.adjacency")
+        check_elements(adjacency, f"{key}.adjacency", error=GraphError)
         try:
             a = np.array(adjacency, dtype=float)
         except (TypeError, ValueError, OverflowError):
-            bad = limits.first_non_number(adjacency)          # walks the lists: a ragged value is fine here
+            bad = first_non_number(adjacency)          # walks the lists: a ragged value is fine here
             if bad is not None:
-                raise GraphError(f"{key}.adjacency: expected a square matrix of numbers, got {_brief(bad[1])} "
+                raise GraphError(f"{key}.adjacency: expected a square matrix of numbers, got {brief(bad[1])} "
                                  f"({type(bad[1]).__name__})" + (f" at {bad[0]}" if bad[0] else "")) from None
-            raise GraphError(f"{key}.adjacency: expected a square matrix of numbers, got {_brief(adjacency)}") \
+            raise GraphError(f"{key}.adjacency: expected a square matrix of numbers, got {brief(adjacency)}") \
                 from None
         _refuse_non_number(adjacency, f"{key}.adjacency", "a square matrix of numbers")
         if a.ndim != 2 or a.shape[0] != a.shape[1] or a.shape[0] == 0:
@@ -646,14 +618,14 @@ class Graph:
         >>> g.adjacency.tolist()
         [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.5, 0.0]]
         """
-        n = _int_param(n_agents, f"{key}.agents", 1, cap=limits.MAX_AGENTS)
+        n = _agents_param(n_agents, f"{key}.agents")
         if not isinstance(edges, (list, tuple, np.ndarray)):
-            raise GraphError(f"{key}.edges = {_brief(edges)}: expected a list of [i, j] or [i, j, w] entries")
-        _check_size(edges, f"{key}.edges")
+            raise GraphError(f"{key}.edges = {brief(edges)}: expected a list of [i, j] or [i, j, w] entries")
+        check_elements(edges, f"{key}.edges", error=GraphError)
         m = len(edges)
         try:
-            limits.check_graph(n, m, key)
-        except limits.LimitError as e:
+            check_graph(n, m, key)
+        except LimitError as e:
             raise GraphError(str(e)) from None
         rows, cols, w = np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m)
         for t, e in enumerate(edges):
@@ -661,14 +633,13 @@ class Graph:
             if ok:
                 i, j = e[0], e[1]
                 x = e[2] if len(e) == 3 else 1.0
-                ok = (isinstance(i, (int, np.integer)) and isinstance(j, (int, np.integer))
-                      and not isinstance(i, (bool, np.bool_)) and not isinstance(j, (bool, np.bool_))
-                      and 0 <= i < n and 0 <= j < n and _finite(x) and x > 0)
+                ok = (is_integer(i) and is_integer(j)
+                      and 0 <= i < n and 0 <= j < n and is_finite(x) and x > 0)
             if not ok:
-                raise GraphError(f"{key}.edges[{t}] = {_brief(e)}: expected [i, j] or [i, j, w] with agents i, j "
+                raise GraphError(f"{key}.edges[{t}] = {brief(e)}: expected [i, j] or [i, j, w] with agents i, j "
                                  f"in 0..{n - 1} (agent i hears agent j) and a finite weight w > 0")
             if i == j:
-                raise GraphError(f"{key}.edges[{t}] = {_brief(e)}: a self-loop (expected i != j)")
+                raise GraphError(f"{key}.edges[{t}] = {brief(e)}: a self-loop (expected i != j)")
             rows[t], cols[t], w[t] = i, j, x
         keys = rows * n + cols
         order = np.argsort(keys, kind="stable")
@@ -700,40 +671,21 @@ class Graph:
 
 # ----------------------------------------------------------------------------- generators
 
-def _int_param(v, where, lo, hi=None, cap=None):
-    ok = isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
-    ok = ok and v >= lo and (hi is None or v <= hi)
-    if not ok:
-        raise GraphError(f"{where} = {_brief(v)}: expected an integer in [{lo}, {'inf)' if hi is None else f'{hi}]'}")
-    if cap is not None and v > cap:
-        raise GraphError(f"{where} = {_brief(v)}: more than the limit of {cap} agents (rmfac.limits.MAX_AGENTS)")
-    return int(v)
-
-
-def _real_param(v, where, lo, lo_open=False, hi=None):
-    ok = _finite(v) and (v > lo if lo_open else v >= lo) and (hi is None or v <= hi)
-    if not ok:
-        iv = ("(" if lo_open else "[") + f"{lo:g}, " + ("inf)" if hi is None else f"{hi:g}]")
-        raise GraphError(f"{where} = {_brief(v)}: expected a finite number in {iv}")
-    return float(v)
-
-
-def _bool_param(v, where):
-    if not isinstance(v, (bool, np.bool_)):
-        raise GraphError(f"{where} = {_brief(v)}: expected true or false")
-    return bool(v)
+def _agents_param(v, where):
+    """A number of agents (or rows, cols) of a generator: an integer in [1, inf), at most :data:`MAX_AGENTS`."""
+    return check_agents(check_number(v, where, 1, integer=True, error=GraphError), where, error=GraphError)
 
 
 def _pinned_param(v, where, n):
-    if isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) and 0 <= v <= n:
+    if is_integer(v) and 0 <= v <= n:
         return int(v)
     if isinstance(v, (list, tuple)) or (isinstance(v, np.ndarray) and v.ndim == 1):
-        _check_size(v, where)
+        check_elements(v, where, error=GraphError)
         items = list(v)
-        if all(isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)) and 0 <= x < n
+        if all(is_integer(x) and 0 <= x < n
                for x in items) and len(set(items)) == len(items):
             return [int(x) for x in items]
-    raise GraphError(f"{where} = {_brief(v)}: expected a number of pinned agents in [0, {n}] or a list of "
+    raise GraphError(f"{where} = {brief(v)}: expected a number of pinned agents in [0, {n}] or a list of "
                      f"distinct agents in 0..{n - 1}")
 
 
@@ -767,26 +719,26 @@ def _checked(name, values, where):
         v = values[fkey]
         w = where(fkey)
         if fkey in ("agents", "rows", "cols"):
-            p[fkey] = _int_param(v, w, 1, cap=limits.MAX_AGENTS)
+            p[fkey] = _agents_param(v, w)
         elif fkey == "k":
-            p[fkey] = _int_param(v, w, 1, None if n == 1 else n - 1)
+            p[fkey] = check_number(v, w, 1, None if n == 1 else n - 1, integer=True, error=GraphError)
         elif fkey == "mean_degree":
-            p[fkey] = _real_param(v, w, 0.0, hi=float(n - 1))
+            p[fkey] = check_number(v, w, 0.0, float(n - 1), error=GraphError)
         elif fkey == "seed":
-            p[fkey] = _int_param(v, w, 0)
+            p[fkey] = check_number(v, w, 0, integer=True, error=GraphError)
         elif fkey == "directed":
-            p[fkey] = _bool_param(v, w)
+            p[fkey] = check_bool(v, w, error=GraphError)
         elif fkey == "pinned":
             p[fkey] = _pinned_param(v, w, n)
         else:                                            # weight, gain
-            p[fkey] = _real_param(v, w, 0.0, lo_open=True)
+            p[fkey] = check_number(v, w, 0.0, lo_open=True, error=GraphError)
         if fkey == "agents":
             n = p[fkey]
         elif fkey == "cols":
             n = p["rows"] * p["cols"]
-            if n > limits.MAX_AGENTS:
+            if n > MAX_AGENTS:
                 raise GraphError(f"{where('rows')} x {where('cols')} = {n} agents: more than the limit of "
-                                 f"{limits.MAX_AGENTS} (rmfac.limits.MAX_AGENTS)")
+                                 f"{MAX_AGENTS} (rmfac._checks.MAX_AGENTS)")
     return p
 
 
@@ -871,8 +823,8 @@ def _generate(name, values, where, key):
     p = _checked(name, values, where)
     n = p["agents"] if "agents" in p else p["rows"] * p["cols"]
     try:
-        limits.check_graph(n, _edge_estimate(name, p, n), key)     # before any array is made
-    except limits.LimitError as e:
+        check_graph(n, _edge_estimate(name, p, n), key)     # before any array is made
+    except LimitError as e:
         raise GraphError(str(e)) from None
     rows, cols = _BUILD[name](p, n)
     a = sp.csr_array((np.full(rows.size, p["weight"]), (rows, cols)), shape=(n, n))
@@ -1036,7 +988,7 @@ def graph_from_dict(table: dict, key: str = "graph") -> Graph:
 ['agents', 'gain', 'generator', 'k', 'pinned', 'weight'])
     """
     if not isinstance(table, dict):
-        raise GraphError(f"{key}: expected a table, got {_brief(table)}")
+        raise GraphError(f"{key}: expected a table, got {brief(table)}")
     forms = [f for f in ("adjacency", "edges", "generator") if f in table]
     if len(forms) > 1:
         raise GraphError(f"{key}: give one of {key}.adjacency, {key}.edges (with {key}.agents) or "
@@ -1051,7 +1003,7 @@ def graph_from_dict(table: dict, key: str = "graph") -> Graph:
     if form == "generator":
         name = table["generator"]
         if not isinstance(name, str) or name not in _PARAMS:
-            raise GraphError(f"{key}.generator = {_brief(name)}: expected one of {list(GENERATORS)}")
+            raise GraphError(f"{key}.generator = {brief(name)}: expected one of {list(GENERATORS)}")
         allowed = {"generator"} | {fk for fk, _, _ in _PARAMS[name]}
         what = f" for generator {name!r}"
     else:
@@ -1059,7 +1011,7 @@ def graph_from_dict(table: dict, key: str = "graph") -> Graph:
         what = ""
     unknown = sorted(set(table) - allowed, key=str)
     if unknown:
-        raise GraphError(f"{key}.{limits.key_text(unknown[0])}: unknown key in [{key}]{what} (expected one of "
+        raise GraphError(f"{key}.{key_text(unknown[0])}: unknown key in [{key}]{what} (expected one of "
                          f"{sorted(allowed)})")
     if form == "adjacency":
         return Graph(table["adjacency"], table.get("pinning"), key=key)

@@ -34,10 +34,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rmfac import limits
+from rmfac._checks import brief, check_agents, check_number, is_integer, key_text, numbers, shape_text
 from rmfac.errors import ScenarioError
 from rmfac.kernel import jit, lane
-from rmfac.limits import brief
 from rmfac.model.attacks import user_array
 
 
@@ -360,7 +359,7 @@ class PaperPlant(Plant):
 
     def __init__(self, weights):
         numeric = isinstance(weights, np.ndarray) and weights.dtype.kind in "iuf"
-        w = np.array(weights, dtype=float) if numeric else limits.numbers(weights, "plant.weights")
+        w = np.array(weights, dtype=float) if numeric else numbers(weights, "plant.weights")
         if w.ndim != 2 or w.shape[1] != 5:
             raise ScenarioError(f"plant.weights: expected one row of 5 weights (w1..w5) per agent, got shape {w.shape}")
         bad = np.argwhere(~np.isfinite(w) | (w <= 0))
@@ -439,8 +438,7 @@ class FunctionPlant(Plant):
         if len(fs) != n_agents or not all(callable(g) for g in fs):
             raise TypeError(f"plant: expected a callable f(y, u) or a list of {n_agents} callables, got {brief(f)}")
         for nm, v in (("n", n), ("m", m), ("n_agents", n_agents)):
-            if not isinstance(v, (int, np.integer)) or v < 1:
-                raise ValueError(f"plant: {nm} must be a positive integer, got {brief(v)}")
+            check_number(v, f"plant.{nm}", 1, integer=True, error=ValueError)
         self.f, self.fs, self.vectorized = f, fs, vectorized
         self.n, self.m, self.n_agents = int(n), int(m), int(n_agents)
 
@@ -534,7 +532,7 @@ class SystemPlant(Plant):
             raise ScenarioError(f"plant.x0: expected one initial state per agent ({len(systems)}), got {brief(x0)}")
         out = []
         for i, (v, s) in enumerate(zip(rows, systems)):
-            a = limits.numbers(v, f"plant.x0[{i}]").reshape(-1)
+            a = numbers(v, f"plant.x0[{i}]").reshape(-1)
             if a.size != s.nstates:
                 raise ScenarioError(f"plant.x0[{i}]: expected {s.nstates} entries (the states of system {i}), "
                                     f"got {a.size}")
@@ -613,18 +611,11 @@ class SystemPlant(Plant):
 
 # ----------------------------------------------------------------------------- validation helpers
 
-def _is_num(v):
-    return limits.is_number(v)
-
-
-def _shape(*dims):
-    return "(" + ", ".join(str(d) for d in dims) + ("," if len(dims) == 1 else "") + ")"
-
-
 def _count(value, key):
-    if not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_)) or value < 1:
+    """A number of agents: a positive integer (this message), at most :data:`rmfac._checks.MAX_AGENTS`."""
+    if not is_integer(value) or value < 1:
         raise ScenarioError(f"{key}: expected a positive integer, got {brief(value)}")
-    return limits.check_agents(value, key)
+    return check_agents(value, key)
 
 
 def _agents(sources, n_agents, key):
@@ -702,31 +693,31 @@ class LinearPlant(Plant):
     """
 
     def __init__(self, A, B, C, x0=None, E=None, n_agents=None, *, key="plant"):
-        A = limits.numbers(A, f"{key}.A")
+        A = numbers(A, f"{key}.A")
         if A.ndim not in (2, 3) or A.shape[-1] != A.shape[-2] or A.shape[-1] == 0:
             raise ScenarioError(f"{key}.A: expected shape (nx, nx) or (N, nx, nx), got {A.shape}")
         nx = A.shape[-1]
-        B = limits.numbers(B, f"{key}.B")
+        B = numbers(B, f"{key}.B")
         if B.ndim not in (2, 3) or B.shape[-2] != nx or B.shape[-1] == 0:
-            raise ScenarioError(f"{key}.B: expected shape {_shape(nx, 'm')} or {_shape('N', nx, 'm')} "
+            raise ScenarioError(f"{key}.B: expected shape {shape_text((nx, 'm'))} or {shape_text(('N', nx, 'm'))} "
                                 f"(nx = {nx} from {key}.A), got {B.shape}")
-        C = limits.numbers(C, f"{key}.C")
+        C = numbers(C, f"{key}.C")
         if C.ndim not in (2, 3) or C.shape[-1] != nx or C.shape[-2] == 0:
-            raise ScenarioError(f"{key}.C: expected shape {_shape('n', nx)} or {_shape('N', 'n', nx)} "
+            raise ScenarioError(f"{key}.C: expected shape {shape_text(('n', nx))} or {shape_text(('N', 'n', nx))} "
                                 f"(nx = {nx} from {key}.A), got {C.shape}")
         n, m = C.shape[-2], B.shape[-1]
         if E is not None:
-            E = limits.numbers(E, f"{key}.E")
+            E = numbers(E, f"{key}.E")
             if E.ndim not in (2, 3) or E.shape[-2:] != (nx, n):
-                raise ScenarioError(f"{key}.E: expected shape {_shape(nx, n)} or {_shape('N', nx, n)} "
+                raise ScenarioError(f"{key}.E: expected shape {shape_text((nx, n))} or {shape_text(('N', nx, n))} "
                                     f"(nx = {nx} from {key}.A, n = {n} from {key}.C), got {E.shape}")
         mats = [(f"{key}.{nm}", M) for nm, M in (("A", A), ("B", B), ("C", C), ("E", E)) if M is not None]
         sources = [(nm, M.shape[0]) for nm, M in mats if M.ndim == 3]
         if x0 is not None:
-            x0 = limits.numbers(x0, f"{key}.x0")
+            x0 = numbers(x0, f"{key}.x0")
             if x0.ndim != 2 or x0.shape[1] != nx:
-                raise ScenarioError(f"{key}.x0: expected shape {_shape('N', nx)} (one row of nx = {nx} states per "
-                                    f"agent), got {x0.shape}")
+                raise ScenarioError(f"{key}.x0: expected shape {shape_text(('N', nx))} (one row of nx = {nx} "
+                                    f"states per agent), got {x0.shape}")
             sources.append((f"{key}.x0", x0.shape[0]))
         N = _agents(sources, n_agents, key)
         if N is None:
@@ -892,7 +883,7 @@ class HouJinPlant(Plant):
     def __init__(self, x0=None, n_agents=None, *, key="plant"):
         sources = []
         if x0 is not None:
-            x0 = limits.numbers(x0, f"{key}.x0")
+            x0 = numbers(x0, f"{key}.x0")
             if x0.ndim != 2 or x0.shape[1] != 2:
                 raise ScenarioError(f"{key}.x0: expected shape (N, 2) (one row x1, x2 per agent), got {x0.shape}")
             sources.append((f"{key}.x0", x0.shape[0]))
@@ -1078,7 +1069,7 @@ def plant_from_toml(table, n_agents, key="plant"):
     allowed = _plant_keys(model)
     unknown = sorted(set(table) - set(allowed), key=str)
     if unknown:
-        raise ScenarioError(f"{key}.{limits.key_text(unknown[0])}: unknown key in [{key}] for model {model!r} "
+        raise ScenarioError(f"{key}.{key_text(unknown[0])}: unknown key in [{key}] for model {model!r} "
                             f"(expected one of {sorted(allowed)})")
 
     def require(k):
@@ -1091,11 +1082,11 @@ def plant_from_toml(table, n_agents, key="plant"):
                             n_agents=N, key=key)
         return plant, None
     if model == "paper":
-        w = limits.numbers(table.get("weights", PaperPlant.default_weights(N)), f"{key}.weights")
+        w = numbers(table.get("weights", PaperPlant.default_weights(N)), f"{key}.weights")
         if w.shape == (5,):         # one row for every agent (large generated graphs)
             w = np.tile(w, (N, 1))
         if w.shape != (N, 5):
-            raise ScenarioError(f"{key}.weights: expected shape {_shape(N, 5)}, got {w.shape} (or one row of 5 "
+            raise ScenarioError(f"{key}.weights: expected shape {shape_text((N, 5))}, got {w.shape} (or one row of 5 "
                                 "weights that every agent takes)")
         bad = np.argwhere(w <= 0)
         if bad.size:
@@ -1109,10 +1100,10 @@ def plant_from_toml(table, n_agents, key="plant"):
             raise ScenarioError(f"{key}.initial_output: not allowed for model {model!r} with {key}.x0: "
                                 "y(0) is given by x0")
         return plant, None
-    y = limits.numbers(require("initial_output"), f"{key}.initial_output")
+    y = numbers(require("initial_output"), f"{key}.initial_output")
     if y.shape == (plant.n,):       # one y(0) for every agent (large generated graphs)
         y = np.tile(y, (N, 1))
     if y.shape != (N, plant.n):
-        raise ScenarioError(f"{key}.initial_output: expected shape {_shape(N, plant.n)}, got {y.shape} (or one "
+        raise ScenarioError(f"{key}.initial_output: expected shape {shape_text((N, plant.n))}, got {y.shape} (or one "
                             f"row of {plant.n} that every agent takes)")
     return plant, y

@@ -13,16 +13,26 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import tomllib
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmfac import kernel, limits
-from rmfac.errors import ScenarioError
-from rmfac.limits import brief  # noqa: F401 (re-exported: rmfac.model.scenario.brief)
+from rmfac import kernel
+from rmfac._checks import (
+    MAX_DEPTH,
+    MAX_FILE_BYTES,
+    brief,
+    check_interval,
+    check_number,
+    check_steps,
+    check_tree,
+    key_text,
+    numbers,
+)
+from rmfac.errors import LimitError, ScenarioError
+from rmfac.memory import check_scenario, format_bytes
 from rmfac.model import gains as gains_mod
 from rmfac.model.attacks import FDI, DosBlock, DosSchedule, PaperFDI, dos_from_toml, fdi_from_toml, make_fdi
 from rmfac.model.gains import GAINS, PAPER_L
@@ -33,51 +43,11 @@ from rmfac.model.signals import Disturbance, Leader, PaperDisturbance, leader_fr
 PAPER_DOS = ((150, 190), (420, 440), (640, 700), (880, 900), (1150, 1220), (1400, 1420))
 
 
-def _is_num(v):
-    return limits.is_number(v)
-
-
-def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, integer=False):
-    """Return ``value`` as float (or int) or raise ScenarioError naming ``key``.
-
-    Strings and booleans are never numbers (:func:`rmfac.limits.is_number`); the message shows at
-    most ~200 characters of the value.
-    """
-    if integer:
-        ok = isinstance(value, (int, np.integer)) and not isinstance(value, (bool, np.bool_))
-    else:
-        try:
-            ok = _is_num(value) and math.isfinite(float(value))
-        except OverflowError:               # an integer beyond the float range
-            ok = False
-    interval = (("(" if lo_open else "[") + ("-inf" if lo is None else f"{lo:g}") + ", "
-                + ("inf" if hi is None else f"{hi:g}") + (")" if hi_open or hi is None else "]"))
-    what = "an integer" if integer else "a finite number"
-    if ok:
-        x = int(value) if integer else float(value)
-        ok = ((lo is None or (x > lo if lo_open else x >= lo)) and
-              (hi is None or (x < hi if hi_open else x <= hi)))
-    if not ok:
-        raise ScenarioError(f"{key} = {brief(value)}: expected {what} in {interval}")
-    return x
-
-
-def check_interval(value, key, iv, integer=False):
-    """:func:`check_number` with an interval tuple of :mod:`rmfac.model.gains` ``(lo, hi, lo_open, hi_open)``."""
-    lo, hi, lo_open, hi_open = iv
-    return check_number(value, key, None if lo == -math.inf else lo, None if hi == math.inf else hi,
-                        lo_open=lo_open, hi_open=hi_open, integer=integer)
-
-
 def _same(a, b):
     try:
         return np.array_equal(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
     except (TypeError, ValueError, OverflowError):
         return False
-
-
-def _shape_str(shape):
-    return "(" + ", ".join("N" if s is None else str(s) for s in shape) + (",)" if len(shape) == 1 else ")")
 
 
 _CONTROLLER_DEFAULTS = {"scheme": "resilient", "estimator": "neighborhood", "form": "cfdl", "Ly": 0, "Lu": 1,
@@ -238,7 +208,7 @@ class Controller:
         if self.l is None and self.scheme == "resilient":
             self.l = np.array(gains_mod.PAPER_L)
         if self.l is not None:
-            self.l = limits.numbers(self.l, f"{key}.l", (8,))
+            self.l = numbers(self.l, f"{key}.l", (8,))
             if self.scheme == "resilient":
                 values.update({f"l{j + 1}": float(v) for j, v in enumerate(self.l)})
         L = n * self.Ly + m * self.Lu
@@ -248,10 +218,10 @@ class Controller:
             else:
                 self.phi0 = np.zeros((n, L))
                 self.phi0[:, n * self.Ly:n * self.Ly + m] = np.eye(n, m)
-        self.phi0 = limits.numbers(self.phi0, f"{key}.phi0", (n, L))
+        self.phi0 = numbers(self.phi0, f"{key}.phi0", (n, L))
         if self.u_init is None:
             self.u_init = np.zeros((n_agents, m))
-        self.u_init = limits.numbers(self.u_init, f"{key}.u_init", (n_agents, m))
+        self.u_init = numbers(self.u_init, f"{key}.u_init", (n_agents, m))
         if warn:
             gains_mod.warn_outside_theorem(values, key, stacklevel=5)
 
@@ -263,7 +233,7 @@ class Controller:
             v = check_interval(self.eta.item() if isinstance(self.eta, np.ndarray) else self.eta, f"{key}.eta",
                                g.accepted)
             return v if L == 1 else np.full(L, v)
-        arr = limits.numbers(self.eta, f"{key}.eta", (None,))
+        arr = numbers(self.eta, f"{key}.eta", (None,))
         if arr.shape != (L,):
             raise ScenarioError(f"{key}.eta: expected one number or Ly + Lu = {L} numbers (eta_1 .. eta_{L}), "
                                 f"got {arr.size}")
@@ -387,7 +357,7 @@ class Scenario:
     source: str | None = None
 
     def __post_init__(self):
-        self.steps = limits.check_steps(self.steps)
+        self.steps = check_steps(self.steps)
         if not isinstance(self.graph, Graph):
             raise TypeError(f"graph: expected an rmfac.Graph, got {type(self.graph).__name__}")
         if not isinstance(self.plant, Plant):
@@ -404,7 +374,7 @@ class Scenario:
             self.initial_output = np.array(own, dtype=float)
         if self.initial_output is None:
             raise ScenarioError("plant.initial_output: required (y_i(0), one row per agent)")
-        self.initial_output = limits.numbers(self.initial_output, "plant.initial_output", (N, self.n))
+        self.initial_output = numbers(self.initial_output, "plant.initial_output", (N, self.n))
         self.leader = make_leader(self.leader)
         if self.graph.leaderless and self.leader is not None:
             raise ScenarioError("leader: a leader block is refused in a leaderless scenario (all pinning gains are 0)")
@@ -423,7 +393,7 @@ class Scenario:
         self.dos.validate(N, self.n)
         if not isinstance(self.controller, Controller):
             raise TypeError(f"controller: expected an rmfac.Controller, got {type(self.controller).__name__}")
-        limits.check_scenario(self)     # before any per-step array (the leader's y0 first)
+        check_scenario(self)     # before any per-step array (the leader's y0 first)
         if self.leader is not None:
             self.leader.validate(self.steps, self.n)
         self._y0 = None if self.leader is None else self.leader.trajectory(self.steps, self.n)
@@ -568,6 +538,55 @@ class Scenario:
         """
         return self.replace(controller=dataclasses.replace(self.controller, **changes))
 
+    def with_gains(self, gains) -> "Scenario":
+        """A copy with gains of the registry (:mod:`rmfac.model.gains`) applied: the one "apply these
+        gains to a scenario" (used by :meth:`rmfac.sim.batch.BatchResult.variant` and the sweep report).
+
+        Parameters
+        ----------
+        gains : dict
+            Registry name -> value: the scalar gains (``eta``, ``rho``, ``lambda``, ``mu``, ``eps1``,
+            ``eps2``; ``eta`` may be a vector of one entry per lag), ``l`` (the 8 observer gains) and
+            ``l1`` ... ``l8`` (one observer gain each, applied after ``l``; the observer gains not given
+            keep the scenario's values, or :data:`rmfac.model.gains.PAPER_L` when it has none).
+
+        Returns
+        -------
+        Scenario
+            A new, validated scenario (``self`` when ``gains`` is empty).
+
+        Raises
+        ------
+        ScenarioError
+            An unknown gain name, or a value the controller refuses.
+
+        Examples
+        --------
+        >>> sc = paper_scenario("leaderless", steps=50).with_gains({"eta": 0.2, "l3": 1.5})
+        >>> sc.controller.eta, float(sc.controller.l[2])
+        (0.2, 1.5)
+        """
+        unknown = sorted(set(gains) - set(gains_mod.SCALAR) - set(gains_mod.OBSERVER) - {"l"}, key=str)
+        if unknown:
+            raise ScenarioError(f"{key_text(unknown[0])}: not a gain (expected one of "
+                                f"{list(gains_mod.SCALAR) + ['l'] + list(gains_mod.OBSERVER)})")
+        ctrl = {}
+        for k in gains_mod.SCALAR:
+            if k in gains:
+                v = gains[k]
+                ctrl[GAINS[k].field] = float(v) if np.ndim(v) == 0 else np.array(v, dtype=float)
+        c = self.controller
+        l = None if c.l is None else np.array(c.l, dtype=float)  # noqa: E741
+        if "l" in gains:
+            l = np.array(gains["l"], dtype=float)  # noqa: E741
+        for j, name in enumerate(gains_mod.OBSERVER):
+            if name in gains:
+                l = np.array(PAPER_L, dtype=float) if l is None else l  # noqa: E741
+                l[j] = gains[name]
+        if "l" in gains or any(name in gains for name in gains_mod.OBSERVER):
+            ctrl["l"] = l
+        return self.replace_controller(**ctrl) if ctrl else self
+
     def to_dict(self) -> dict:
         """The scenario as a TOML-shaped dict with every default filled in.
 
@@ -627,7 +646,7 @@ def _check_keys(table, path):
     unknown = sorted(set(table) - _KEYS[path], key=str)
     if unknown:
         where = f"[{path}]" if path else "top level"
-        raise ScenarioError(f"{path + '.' if path else ''}{limits.key_text(unknown[0])}: unknown key in {where} "
+        raise ScenarioError(f"{path + '.' if path else ''}{key_text(unknown[0])}: unknown key in {where} "
                             f"(expected one of {sorted(_KEYS[path])})")
 
 
@@ -666,9 +685,9 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
     ------
     ScenarioError
         An invalid or unknown key, naming it; a value nested deeper than
-        :data:`rmfac.limits.MAX_DEPTH`, with more than :data:`rmfac.limits.MAX_ELEMENTS` entries or an
-        integer outside 64 bits (:func:`rmfac.limits.check_tree`), or steps and agents that no run
-        could hold in memory (:class:`rmfac.limits.LimitError`).
+        :data:`rmfac._checks.MAX_DEPTH`, with more than :data:`rmfac._checks.MAX_ELEMENTS` entries or an
+        integer outside 64 bits (:func:`rmfac._checks.check_tree`), or steps and agents that no run
+        could hold in memory (:class:`rmfac.errors.LimitError`).
 
     Examples
     --------
@@ -681,12 +700,12 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
     (4, True, 2.0, {'model': 'none'})
     """
     if isinstance(d, dict):
-        limits.check_tree(d)        # depth, sizes and 64-bit integers before any parser looks
+        check_tree(d)        # depth, sizes and 64-bit integers before any parser looks
     _check_keys(d, "")
     steps = _require(d, "steps", "") if "steps" in d else None
     if steps is None:
         raise ScenarioError("steps: required key is missing")
-    steps = limits.check_steps(steps)
+    steps = check_steps(steps)
     graph = graph_from_dict(_table(d, "graph", True), key="graph")   # adjacency, edges or generator form
     N = graph.n_agents
 
@@ -726,8 +745,8 @@ def scenario_from_dict(d: dict, source: str | None = None) -> Scenario:
 def load_scenario(path, steps=None) -> Scenario:
     """Load and validate a scenario TOML file.
 
-    The file is read up to :data:`rmfac.limits.MAX_FILE_BYTES`; its values are checked as a whole
-    first (:func:`rmfac.limits.check_tree`: nesting, sizes, 64-bit integers), then table by table.
+    The file is read up to :data:`rmfac._checks.MAX_FILE_BYTES`; its values are checked as a whole
+    first (:func:`rmfac._checks.check_tree`: nesting, sizes, 64-bit integers), then table by table.
 
     Parameters
     ----------
@@ -776,16 +795,16 @@ def load_scenario(path, steps=None) -> Scenario:
     path = os.fspath(path)
     try:
         with open(path, "rb") as fh:
-            raw = fh.read(limits.MAX_FILE_BYTES + 1)
+            raw = fh.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such file") from None
     except IsADirectoryError:
         raise ScenarioError(f"{path}: is a directory, expected a scenario .toml file") from None
     except OSError as e:
         raise ScenarioError(f"{path}: cannot read: {e.strerror or type(e).__name__}") from None
-    if len(raw) > limits.MAX_FILE_BYTES:
-        raise limits.LimitError(f"{path}: longer than the limit of {limits.format_bytes(limits.MAX_FILE_BYTES)} of a "
-                                "scenario file (rmfac.limits.MAX_FILE_BYTES): give large graphs as a generator")
+    if len(raw) > MAX_FILE_BYTES:
+        raise LimitError(f"{path}: longer than the limit of {format_bytes(MAX_FILE_BYTES)} of a "
+                                "scenario file (rmfac._checks.MAX_FILE_BYTES): give large graphs as a generator")
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError:
@@ -793,14 +812,14 @@ def load_scenario(path, steps=None) -> Scenario:
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{path}: invalid TOML: {' '.join(str(e).split())}") from None
     except RecursionError:
-        raise limits.LimitError(f"{path}: nested deeper than {limits.MAX_DEPTH} levels") from None
+        raise LimitError(f"{path}: nested deeper than {MAX_DEPTH} levels") from None
     except ValueError as e:         # an integer of more than 4300 digits (Python's int conversion limit)
         why = " ".join(str(e).split())
         raise ScenarioError(f"{path}: invalid TOML: {why if len(why) <= 160 else why[:157] + '...'}") from None
     if steps is not None and isinstance(data, dict) and "steps" in data:
         try:
-            limits.check_steps(data["steps"])
-            data["steps"] = limits.check_steps(steps, "--steps")
+            check_steps(data["steps"])
+            data["steps"] = check_steps(steps, "--steps")
         except ScenarioError as e:
             raise type(e)(f"{path}: {e}") from None
     try:
@@ -808,7 +827,7 @@ def load_scenario(path, steps=None) -> Scenario:
     except ScenarioError as e:
         raise type(e)(f"{path}: {e}") from None
     except RecursionError:
-        raise limits.LimitError(f"{path}: nested deeper than {limits.MAX_DEPTH} levels") from None
+        raise LimitError(f"{path}: nested deeper than {MAX_DEPTH} levels") from None
 
 
 # ----------------------------------------------------------------------------- the paper's scenarios

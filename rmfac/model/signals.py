@@ -28,79 +28,24 @@ True
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmfac import limits
+from rmfac._checks import (
+    brief,
+    check_elements,
+    check_number,
+    check_param,
+    first_non_number,
+    has_bool_or_str,
+    is_finite,
+    is_number,
+    key_text,
+)
 from rmfac.errors import ScenarioError
 
-_SHOW_LIMIT = 160
-
-
-def _show(value) -> str:
-    """``repr(value)`` cut to at most ~200 characters (arrays shown as lists): :func:`rmfac.limits.brief`."""
-    return limits.brief(value, _SHOW_LIMIT)
-
-
-def _is_num(v) -> bool:
-    return limits.is_number(v)
-
-
-def _size(value, key):
-    """Refuse a list of more than :data:`rmfac.limits.MAX_ELEMENTS` entries before it is converted."""
-    limits.check_elements(value, key)
-
-
-def _has_bool_or_str(v) -> bool:
-    if isinstance(v, (bool, np.bool_, str, bytes)):
-        return True
-    if isinstance(v, np.ndarray):
-        return v.dtype.kind not in "iuf"
-    if isinstance(v, (list, tuple)):
-        return any(_has_bool_or_str(x) for x in v)
-    return False
-
-
-def _param(value, key, positive=False):
-    """A model parameter: one finite number (-> float) or a non-empty list of them (-> list of floats)."""
-    if isinstance(value, np.ndarray) and value.ndim <= 1 and value.dtype.kind in "iuf":
-        value = value.tolist()
-    _size(value, key)
-    try:
-        if _is_num(value):
-            vals, out = [float(value)], float(value)
-        elif isinstance(value, (list, tuple)) and value and all(_is_num(x) for x in value):
-            vals = [float(x) for x in value]
-            out = vals
-        else:
-            vals = None
-    except OverflowError:                    # an integer beyond the float range
-        raise ScenarioError(f"{key}: expected finite numbers, got {_show(value)}") from None
-    if vals is None and (isinstance(value, (bool, np.bool_, str, bytes)) or (
-            isinstance(value, (list, tuple)) and any(isinstance(x, (bool, np.bool_, str, bytes)) for x in value))):
-        raise ScenarioError(f"{key}: expected numbers, got {_show(value)}")
-    if vals is None:
-        raise ScenarioError(f"{key}: expected one number or a non-empty list of numbers (one per output "
-                            f"component), got {_show(value)}")
-    if not all(math.isfinite(x) for x in vals):
-        raise ScenarioError(f"{key}: expected finite numbers, got {_show(out)}")
-    if positive and not all(x > 0 for x in vals):
-        raise ScenarioError(f"{key}: expected numbers > 0, got {_show(out)}")
-    return out
-
-
-def _check_steps(steps):
-    if not isinstance(steps, (int, np.integer)) or isinstance(steps, (bool, np.bool_)) or steps < 0:
-        raise ScenarioError(f"steps = {_show(steps)}: expected an integer >= 0")
-    return int(steps)
-
-
-def _check_n(n, key):
-    if n is not None and (not isinstance(n, (int, np.integer)) or isinstance(n, (bool, np.bool_)) or n < 1):
-        raise ScenarioError(f"{key}: the number of output components n must be an integer >= 1, got {_show(n)}")
-    return None if n is None else int(n)
+_SHOW = 160      # characters of a value shown by this module's messages
 
 
 # ----------------------------------------------------------------------------- references
@@ -162,8 +107,8 @@ class Reference:
 
     def _resolve(self, steps, n):
         """``(steps, n)`` checked, with n taken from the reference when None."""
-        steps = _check_steps(steps)
-        n = _check_n(n, self.key)
+        steps = check_number(steps, "steps", 0, integer=True)
+        n = None if n is None else check_number(n, f"{self.key}.n", 1, integer=True)
         own = self.n
         if n is None:
             n = own
@@ -270,33 +215,33 @@ class Leader(Reference):
 
     def __post_init__(self):
         k = self.key
-        _size(self.values, f"{k}.values")
-        if _has_bool_or_str(self.values):
-            raise ScenarioError(f"{k}.values: expected numbers, got {_show(self.values)}")
+        check_elements(self.values, f"{k}.values")
+        if has_bool_or_str(self.values):
+            raise ScenarioError(f"{k}.values: expected numbers, got {brief(self.values, _SHOW)}")
         try:
             vals = np.array(self.values, dtype=float)
         except OverflowError:
-            raise ScenarioError(f"{k}.values: expected finite numbers, got {_show(self.values)}") from None
+            raise ScenarioError(f"{k}.values: expected finite numbers, got {brief(self.values, _SHOW)}") from None
         except (TypeError, ValueError):
             raise ScenarioError(f"{k}.values: expected a list of equal-length rows of numbers, "
-                                f"got {_show(self.values)}") from None
+                                f"got {brief(self.values, _SHOW)}") from None
         if vals.ndim != 2 or vals.shape[0] == 0 or vals.shape[1] == 0:
             raise ScenarioError(f"{k}.values: expected a non-empty list of rows, got shape {vals.shape}")
         if not np.all(np.isfinite(vals)):
             raise ScenarioError(f"{k}.values: expected finite numbers")
         st = self.starts
-        _size(st, f"{k}.starts")
+        check_elements(st, f"{k}.starts")
         if (not isinstance(st, (list, tuple)) or
                 not all(isinstance(s, (int, np.integer)) and not isinstance(s, (bool, np.bool_)) and s < 2 ** 63
                         for s in st)):
-            raise ScenarioError(f"{k}.starts: expected a list of integer steps, got {_show(st)}")
+            raise ScenarioError(f"{k}.starts: expected a list of integer steps, got {brief(st, _SHOW)}")
         if len(st) != vals.shape[0]:
             raise ScenarioError(f"{k}.starts: expected {vals.shape[0]} entries (one per row of "
                                 f"{k}.values), got {len(st)}")
         if st[0] != 0:
             raise ScenarioError(f"{k}.starts: starts[0] must be 0, got {st[0]}")
         if any(b <= a for a, b in zip(st, st[1:])):
-            raise ScenarioError(f"{k}.starts: must increase strictly, got {_show(list(st))}")
+            raise ScenarioError(f"{k}.starts: must increase strictly, got {brief(list(st), _SHOW)}")
         self.starts = [int(s) for s in st]
         self.values = vals
 
@@ -364,20 +309,20 @@ class SampledLeader(Reference):
     def __init__(self, samples, key: str = "leader"):
         self.key = key
         what = "a 2-D array of numbers of shape (rows, n), one row per step"
-        _size(samples, key)
-        if _has_bool_or_str(samples):
-            raise ScenarioError(f"{key}: expected numbers ({what}), got {_show(samples)}")
+        check_elements(samples, key)
+        if has_bool_or_str(samples):
+            raise ScenarioError(f"{key}: expected numbers ({what}), got {brief(samples, _SHOW)}")
         try:
             a = np.array(samples, dtype=float)
         except OverflowError:
-            raise ScenarioError(f"{key}: expected finite numbers, got {_show(samples)}") from None
+            raise ScenarioError(f"{key}: expected finite numbers, got {brief(samples, _SHOW)}") from None
         except (TypeError, ValueError):
-            raise ScenarioError(f"{key}: expected {what}, got {_show(samples)}") from None
+            raise ScenarioError(f"{key}: expected {what}, got {brief(samples, _SHOW)}") from None
         if a.ndim != 2 or a.shape[0] == 0 or a.shape[1] == 0:
             raise ScenarioError(f"{key}: expected {what}, got shape {a.shape}")
         if not np.all(np.isfinite(a)):
             bad = int(np.argwhere(~np.isfinite(a))[0, 0])
-            raise ScenarioError(f"{key}: expected finite numbers, got {_show(a[bad].tolist())} in row {bad}")
+            raise ScenarioError(f"{key}: expected finite numbers, got {brief(a[bad].tolist(), _SHOW)} in row {bad}")
         self.samples = a
 
     @property
@@ -433,7 +378,7 @@ class FunctionLeader(Reference):
 
     def __init__(self, fn, key: str = "leader"):
         if not callable(fn):
-            raise ScenarioError(f"{key}: expected a callable y0(k), got {_show(fn)}")
+            raise ScenarioError(f"{key}: expected a callable y0(k), got {brief(fn, _SHOW)}")
         self.fn = fn
         self.key = key
 
@@ -444,12 +389,12 @@ class FunctionLeader(Reference):
                 r = self.fn(k)
             except Exception as e:  # any error of the user's function, reported with the step
                 msg = " ".join(str(e).split())
-                msg = msg if len(msg) <= _SHOW_LIMIT else msg[:_SHOW_LIMIT] + "..."
+                msg = msg if len(msg) <= _SHOW else msg[:_SHOW] + "..."
                 raise ScenarioError(f"{self.key}: the callable y0(k) raised at k = {k}: "
                                     f"{type(e).__name__}: {msg}") from e
-            a = np.asarray(r) if not _has_bool_or_str(r) else None
+            a = np.asarray(r) if not has_bool_or_str(r) else None
             if a is None or a.dtype.kind not in "iuf":
-                raise ScenarioError(f"{self.key}: the callable y0(k) returned {_show(r)} at k = {k}, "
+                raise ScenarioError(f"{self.key}: the callable y0(k) returned {brief(r, _SHOW)} at k = {k}, "
                                     f"expected {'n' if n is None else n} numbers")
             if n is None:
                 if a.ndim != 1 or a.shape[0] == 0:
@@ -462,7 +407,7 @@ class FunctionLeader(Reference):
             a = a.astype(float)
             if not np.all(np.isfinite(a)):
                 raise ScenarioError(f"{self.key}: the callable y0(k) returned non-finite values at k = {k}: "
-                                    f"{_show(a.tolist())}")
+                                    f"{brief(a.tolist(), _SHOW)}")
             if out is None:
                 out = np.empty((steps, n))
             out[k] = a
@@ -499,7 +444,7 @@ class _ModelLeader(Reference):
     def _init(self, key, **values):
         self.key = key
         for name, _, positive in self.params:
-            setattr(self, name, _param(values[name], f"{key}.{name}", positive))
+            setattr(self, name, check_param(values[name], f"{key}.{name}", positive))
 
     @property
     def n(self) -> int | None:
@@ -516,7 +461,7 @@ class _ModelLeader(Reference):
             v = getattr(self, name)
             if isinstance(v, list) and len(v) != n:
                 raise ScenarioError(f"{self.key}.{name}: expected {n} numbers (one per output component) or "
-                                    f"one number, got {_show(v)}")
+                                    f"one number, got {brief(v, _SHOW)}")
 
     def _columns(self, n):
         return {name: np.broadcast_to(np.asarray(getattr(self, name), dtype=float), (n,))
@@ -674,7 +619,7 @@ class SumLeader(Reference):
     def __init__(self, terms, key: str = "leader"):
         self.key = key
         if not isinstance(terms, (list, tuple)) or not terms:
-            raise ScenarioError(f"{key}.terms: expected a non-empty list of terms, got {_show(terms)}")
+            raise ScenarioError(f"{key}.terms: expected a non-empty list of terms, got {brief(terms, _SHOW)}")
         for i, t in enumerate(terms):
             if not isinstance(t, _TERM_TYPES):
                 raise ScenarioError(f"{key}.terms[{i}]: expected a constant, steps, sine or ramp reference "
@@ -741,9 +686,9 @@ def make_leader(spec, key: str = "leader") -> Reference | None:
         return leader_from_toml(spec, key)
     if callable(spec):
         return FunctionLeader(spec, key)
-    if isinstance(spec, (str, bytes, bool, np.bool_)) or _is_num(spec):
+    if isinstance(spec, (str, bytes, bool, np.bool_)) or is_number(spec):
         raise ScenarioError(f"{key}: expected a reference (e.g. rmfac.Leader), a 2-D array of shape (rows, n) "
-                            f"or a callable y0(k), got {_show(spec)}")
+                            f"or a callable y0(k), got {brief(spec, _SHOW)}")
     return SampledLeader(spec, key)
 
 
@@ -758,7 +703,7 @@ _TOML_MODELS = ("constant", "ramp", "samples", "sine", "steps")
 def _check_keys(table, key, allowed):
     unknown = sorted(set(table) - set(allowed), key=str)
     if unknown:
-        raise ScenarioError(f"{key}.{limits.key_text(unknown[0])}: unknown key in [{key}] (expected one of "
+        raise ScenarioError(f"{key}.{key_text(unknown[0])}: unknown key in [{key}] (expected one of "
                             f"{sorted(allowed)})")
 
 
@@ -770,7 +715,7 @@ def _required(table, key, name, model):
 
 def _one_from_toml(table, key, in_terms):
     if not isinstance(table, dict):
-        raise ScenarioError(f"{key}: expected a table, got {_show(table)}")
+        raise ScenarioError(f"{key}: expected a table, got {brief(table, _SHOW)}")
     if in_terms and "terms" in table:
         raise ScenarioError(f"{key}.terms: nested terms are refused (a term is one constant, steps, sine or "
                             f"ramp table)")
@@ -781,7 +726,7 @@ def _one_from_toml(table, key, in_terms):
             raise ScenarioError(f"{key}.model = \"callable\": a callable reference has no TOML form "
                                 f"(pass the function in Python, e.g. Scenario(leader=fn))")
         if not isinstance(model, str) or model not in choices:
-            raise ScenarioError(f"{key}.model = {_show(model)}: expected one of {list(choices)}")
+            raise ScenarioError(f"{key}.model = {brief(model, _SHOW)}: expected one of {list(choices)}")
     elif "samples" in table and not in_terms:
         model = "samples"
     elif "starts" in table or "values" in table:
@@ -789,7 +734,7 @@ def _one_from_toml(table, key, in_terms):
     else:
         extra = "" if in_terms else ", samples = [[...], ...] or terms = [...]"
         raise ScenarioError(f"{key}: no model given: expected model = one of {list(choices)}, "
-                            f"starts/values{extra}; got keys {_show(sorted(table, key=str))}")
+                            f"starts/values{extra}; got keys {brief(sorted(table, key=str), _SHOW)}")
     if model == "steps":
         _check_keys(table, key, ("model", "starts", "values"))
         return Leader(_required(table, key, "starts", model), _required(table, key, "values", model), key=key)
@@ -836,7 +781,7 @@ def leader_from_toml(table: dict, key: str = "leader") -> Reference:
     rmfac.errors.ScenarioError: leader.amplitud: unknown key in [leader] (expected one of ['amplitude', ...])
     """
     if not isinstance(table, dict):
-        raise ScenarioError(f"{key}: expected a table, got {_show(table)}")
+        raise ScenarioError(f"{key}: expected a table, got {brief(table, _SHOW)}")
     if "terms" not in table:
         return _one_from_toml(table, key, in_terms=False)
     if "model" in table:
@@ -845,7 +790,7 @@ def leader_from_toml(table: dict, key: str = "leader") -> Reference:
     _check_keys(table, key, ("terms",))
     terms = table["terms"]
     if not isinstance(terms, list) or not terms:
-        raise ScenarioError(f"{key}.terms: expected a non-empty array of tables, got {_show(terms)}")
+        raise ScenarioError(f"{key}.terms: expected a non-empty array of tables, got {brief(terms, _SHOW)}")
     return SumLeader([_one_from_toml(t, f"{key}.terms[{i}]", in_terms=True) for i, t in enumerate(terms)], key=key)
 
 
@@ -920,11 +865,11 @@ class PaperDisturbance(Disturbance):
     def __post_init__(self):
         p = self.period
         try:
-            ok = _is_num(p) and math.isfinite(p) and p > 0
+            ok = is_finite(p) and p > 0
         except OverflowError:
             ok = False
         if not ok:
-            raise ScenarioError(f"disturbance.period = {_show(p)}: expected a finite number in (0, inf)")
+            raise ScenarioError(f"disturbance.period = {brief(p, _SHOW)}: expected a finite number in (0, inf)")
 
     def array(self, steps, n_agents, n):
         if n != 2:
@@ -945,21 +890,21 @@ class FunctionDisturbance(Disturbance):
 
     def __init__(self, fn):
         if not callable(fn):
-            raise TypeError(f"disturbance: expected a callable d(k), got {_show(fn)}")
+            raise TypeError(f"disturbance: expected a callable d(k), got {brief(fn, _SHOW)}")
         self.fn = fn
 
     def array(self, steps, n_agents, n):
         out = np.empty((steps, n_agents, n))
         for k in range(steps):
             r = self.fn(k)
-            bad = limits.first_non_number(r)
+            bad = first_non_number(r)
             try:
                 if bad is not None:
                     raise ValueError
                 out[k] = np.broadcast_to(np.asarray(r, dtype=float), (n_agents, n))
             except (TypeError, ValueError, OverflowError):
-                raise ScenarioError(f"disturbance: the callable d(k) returned {_show(r)} at k = {k}, expected numbers "
-                                    f"of shape ({n_agents}, {n}) or ({n},)") from None
+                raise ScenarioError(f"disturbance: the callable d(k) returned {brief(r, _SHOW)} at k = {k}, "
+                                    f"expected numbers of shape ({n_agents}, {n}) or ({n},)") from None
         return out
 
 
@@ -970,8 +915,8 @@ def make_disturbance(spec) -> Disturbance:
     if isinstance(spec, str) and spec == "paper":
         return PaperDisturbance()
     if isinstance(spec, str):
-        raise ScenarioError(f"disturbance = {_show(spec)}: expected \"none\", \"paper\", an rmfac.PaperDisturbance or "
-                            "a callable d(k)")
+        raise ScenarioError(f"disturbance = {brief(spec, _SHOW)}: expected \"none\", \"paper\", "
+                            "an rmfac.PaperDisturbance or a callable d(k)")
     if isinstance(spec, Disturbance):
         return spec
     return FunctionDisturbance(spec)

@@ -35,6 +35,18 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
+from rmfac._checks import (
+    brief,
+    check_count,
+    check_flag,
+    check_interval,
+    check_mean_length,
+    check_positive,
+    check_progress,
+    check_tail,
+    first_non_number,
+    numbers,
+)
 from rmfac.errors import ScenarioError
 from rmfac.interrupt import check as check_interrupt
 from rmfac.kernel import (
@@ -50,7 +62,7 @@ from rmfac.kernel import (
     norm_lane,
     singular_extremes,
 )
-from rmfac.limits import CHUNK_AGENT_STEPS, first_non_number, numbers
+from rmfac.memory import CHUNK_AGENT_STEPS, check_batch, default_chunk_size
 from rmfac.model import gains as gains_mod
 from rmfac.model.attacks import (
     FDI,
@@ -67,12 +79,6 @@ from rmfac.sim.result import (
     DIVERGENCE_LIMIT,
     OBSERVER_ARRAYS,
     Result,
-    check_count,
-    check_flag,
-    check_mean_length,
-    check_positive,
-    check_progress,
-    check_tail,
     mask_divergence,
 )
 
@@ -572,7 +578,6 @@ class BatchResult:
     def _index(self, b):
         B = len(self)
         if not isinstance(b, (int, np.integer)) or isinstance(b, (bool, np.bool_)):
-            from rmfac.model.scenario import brief
 
             raise TypeError(f"b: got {brief(b)}, expected a variant index 0..{B - 1}")
         if not -B <= b < B:
@@ -655,7 +660,6 @@ def _time_only(prog):
 
 
 def _batch_size(overrides, seeds):
-    from rmfac.model.scenario import brief
 
     sizes = {}
     for k, v in overrides.items():
@@ -685,7 +689,6 @@ def validate_overrides(scenario, overrides, seeds):
 
     Returns ``(overrides as arrays, seeds as int array or None, B)``.
     """
-    from rmfac.model.scenario import brief, check_interval
 
     if overrides is not None and not isinstance(overrides, dict):
         raise TypeError(f"overrides: expected a dict of parameter name -> values, got {brief(overrides)}")
@@ -782,23 +785,9 @@ def _all_numbers(v):
 
 def variant_scenario(scenario, overrides, seeds, b, settings):
     """The scenario of variant ``b``."""
-    ctrl = {}
-    for k in gains_mod.SCALAR:
-        if k in overrides:
-            v = overrides[k][b]
-            ctrl[gains_mod.GAINS[k].field] = float(v) if np.ndim(v) == 0 else np.array(v, dtype=float)
-    l = None if scenario.controller.l is None else np.array(scenario.controller.l, dtype=float)  # noqa: E741
-    if "l" in overrides:
-        l = overrides["l"][b].copy()  # noqa: E741
-    for j in range(1, 9):
-        if f"l{j}" in overrides:
-            l = np.array(gains_mod.PAPER_L) if l is None else l  # noqa: E741
-            l[j - 1] = overrides[f"l{j}"][b]
-    if l is not None:
-        ctrl["l"] = l
-    for k in ("phi0", "u_init"):
-        if k in overrides:
-            ctrl[k] = overrides[k][b]
+    gains = {k: overrides[k][b] for k in (*gains_mod.SCALAR, "l", *gains_mod.OBSERVER) if k in overrides}
+    scenario = scenario.with_gains(gains)
+    ctrl = {k: overrides[k][b] for k in ("phi0", "u_init") if k in overrides}
     changes = {}
     if ctrl:
         changes["controller"] = dataclasses.replace(scenario.controller, **ctrl)
@@ -945,7 +934,7 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     metrics_only : bool
         Keep no trajectories, only :data:`rmfac.sim.batch.METRICS` (memory O(B x N)).
     chunk_size : int, optional
-        Variants per compiled call (default: about ``rmfac.limits.CHUNK_AGENT_STEPS`` agent-steps, a
+        Variants per compiled call (default: about ``rmfac.memory.CHUNK_AGENT_STEPS`` agent-steps, a
         fraction of a second, so that Ctrl-C and progress are never held up for long; at most 2048,
         256 with per-variant FDI). Results do not depend on it.
     tail, tol : float
@@ -998,7 +987,6 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     dos_mean_off = check_mean_length(dos_mean_off, "dos_mean_off")
     check_progress(progress)
     overrides, seeds, B = validate_overrides(scenario, overrides, seeds)
-    from rmfac.limits import check_batch, default_chunk_size
 
     if chunk_size is None:
         chunk_size = default_chunk_size(scenario, "fdi" in overrides)

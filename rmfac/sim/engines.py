@@ -20,8 +20,9 @@ import warnings
 
 import numpy as np
 
+from rmfac._checks import brief, check_progress
 from rmfac.sim.network import OBSERVER_SIGNALS, build_closed_loop, input_signals
-from rmfac.sim.result import OBSERVER_ARRAYS, Result, check_progress, mask_divergence
+from rmfac.sim.result import OBSERVER_ARRAYS, Result, mask_divergence
 
 ENGINES = ("control", "batch")
 
@@ -103,11 +104,10 @@ def simulate(scenario, engine="batch", progress=None):
     if not isinstance(scenario, Scenario):
         raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
     if not isinstance(engine, str) or engine not in ENGINES:
-        from rmfac.model.scenario import brief
 
         raise ValueError(f"engine: got {brief(engine)}, expected one of {ENGINES}")
     check_progress(progress)
-    from rmfac.limits import check_simulate
+    from rmfac.memory import check_simulate
 
     check_simulate(scenario, engine)              # the trajectories must fit in memory: refused before the run
     if engine == "batch":

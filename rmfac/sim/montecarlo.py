@@ -19,11 +19,11 @@ import math
 
 import numpy as np
 
+from rmfac._checks import check_count, check_flag, check_mean_length, check_progress
 from rmfac.checkpoint import Checkpoint, run_chunks
 from rmfac.files import write_atomic
 from rmfac.model.attacks import PaperFDI
 from rmfac.sim.batch import METRICS, TAIL, TOL, BatchResult, simulate_batch, validate_overrides
-from rmfac.sim.result import check_count, check_flag, check_mean_length, check_progress
 
 
 class MonteCarlo:
@@ -223,7 +223,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     fdi_phase = check_flag(fdi_phase, "fdi_phase")
     check_progress(progress)
     resume = check_flag(resume, "resume")
-    from rmfac.limits import check_montecarlo
+    from rmfac.memory import check_montecarlo
 
     check_montecarlo(scenario, runs)              # before the seeds are even listed
     seeds = np.arange(seed, seed + runs, dtype=np.int64)

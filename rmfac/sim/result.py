@@ -21,6 +21,7 @@ import zlib
 
 import numpy as np
 
+from rmfac._checks import brief, check_positive, check_tail, is_integer, is_number, shape_text
 from rmfac.files import write_atomic
 
 PER_STEP = ("u", "y0", "xi", "xi_measured", "delta", "dos", "chi", "phi_hat", "reset",
@@ -28,77 +29,6 @@ PER_STEP = ("u", "y0", "xi", "xi_measured", "delta", "dos", "chi", "phi_hat", "r
 OBSERVER_ARRAYS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
 DIVERGENCE_LIMIT = 1e6
 MAX_META_BYTES = 1 << 28          # the largest ``meta`` entry Result.load decodes (256 MiB)
-
-
-# ============================================================================ argument checks
-# (shared by Result.metric_values, rmfac.simulate, simulate_batch and montecarlo: every API
-# argument is checked before any work, and the message names it)
-
-def _brief(value):
-    from rmfac.model.scenario import brief
-
-    return brief(value)
-
-
-def _is_real(v):
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
-
-
-def _is_int(v):
-    return isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
-
-
-def check_tail(value, name="tail"):
-    """``value`` as a float in (0, 1] (the tail fraction of the metrics), else TypeError/ValueError naming it."""
-    what = "a fraction in (0, 1]"
-    if not _is_real(value):
-        raise TypeError(f"{name}: got {_brief(value)}, expected {what}")
-    if not 0 < float(value) <= 1:
-        raise ValueError(f"{name}: got {_brief(value)}, expected {what}")
-    return float(value)
-
-
-def check_positive(value, name, what="a positive number"):
-    """``value`` as a finite float > 0, else TypeError/ValueError naming it."""
-    if not _is_real(value):
-        raise TypeError(f"{name}: got {_brief(value)}, expected {what}")
-    if not (math.isfinite(float(value)) and float(value) > 0):
-        raise ValueError(f"{name}: got {_brief(value)}, expected {what}")
-    return float(value)
-
-
-def check_mean_length(value, name):
-    """A mean run length of a random DoS schedule: a finite number >= 1 (steps)."""
-    what = "a mean run length >= 1 step (a finite number)"
-    if not _is_real(value):
-        raise TypeError(f"{name}: got {_brief(value)}, expected {what}")
-    if not (math.isfinite(float(value)) and float(value) >= 1):
-        raise ValueError(f"{name}: got {_brief(value)}, expected {what}")
-    return float(value)
-
-
-def check_count(value, name, lo=1, what=None):
-    """``value`` as an int >= ``lo`` (booleans refused), else TypeError/ValueError naming it."""
-    what = what or ("a positive integer" if lo == 1 else f"an integer >= {lo}")
-    if not _is_int(value):
-        raise TypeError(f"{name}: got {_brief(value)}, expected {what}")
-    if int(value) < lo:
-        raise ValueError(f"{name}: got {_brief(value)}, expected {what}")
-    return int(value)
-
-
-def check_flag(value, name):
-    """``value`` as a bool (True/False only), else TypeError naming it."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise TypeError(f"{name}: got {_brief(value)}, expected True or False")
-    return bool(value)
-
-
-def check_progress(value, name="progress"):
-    """None or a callable ``progress(done, total)``, else TypeError naming it."""
-    if value is not None and not callable(value):
-        raise TypeError(f"{name}: got {_brief(value)}, expected a callable progress(done, total) or None")
-    return value
 
 
 def divergence_step(y):
@@ -514,10 +444,6 @@ _METHOD_NAMES = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflated",
                  zipfile.ZIP_LZMA: "lzma"}
 
 
-def _shape_text(shape):
-    return "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
-
-
 def _sniff(path):
     """Why a file that is not a zip archive is not a result file."""
     try:
@@ -574,7 +500,7 @@ def _check_member(zf, info, name, shape, kind, path):
     if dtype.kind != kind or (kind == "f" and dtype.itemsize != 8):
         raise ResultFileError(f"{where} has dtype {dtype}, expected {want}", path)
     if tuple(got) != tuple(shape):
-        raise ResultFileError(f"{where} has shape {_shape_text(got)}, expected {_shape_text(shape)}"
+        raise ResultFileError(f"{where} has shape {shape_text(got)}, expected {shape_text(shape)}"
                               + (" (one JSON text)" if name == "meta" else " (from T, N, n, m and the "
                                                                           "estimator of the meta's scenario)"), path)
     nbytes = math.prod(int(s) for s in got) * dtype.itemsize
@@ -604,10 +530,10 @@ def _matrix_shape(value, key, path):
     """The (rows, columns) of a non-empty rectangular list of lists of numbers in the meta."""
     ok = (isinstance(value, list) and value and all(isinstance(r, list) for r in value)
           and len({len(r) for r in value}) == 1 and value[0]
-          and all(_is_real(x) for r in value for x in r))
+          and all(is_number(x) for r in value for x in r))
     if not ok:
         raise ResultFileError(f"{path}: meta {key}: expected a non-empty matrix of numbers (a list of equal "
-                              f"rows), got {_brief(value)}", path)
+                              f"rows), got {brief(value)}", path)
     return len(value), len(value[0])
 
 
@@ -628,34 +554,34 @@ def _meta_sizes(meta, path):
                              ("version", (str,), "a version string"), ("engine", (str,), "an engine name"),
                              ("scenario", (dict,), "a scenario table")):
         if not isinstance(meta[key], types):
-            raise bad(f"{key}: expected {what}, got {_brief(meta[key])}")
+            raise bad(f"{key}: expected {what}, got {brief(meta[key])}")
     sc = meta["scenario"]
     T = sc.get("steps")
-    if not _is_int(T) or T < 1:
-        raise bad(f"scenario.steps: expected a positive integer, got {_brief(T)}")
+    if not is_integer(T) or T < 1:
+        raise bad(f"scenario.steps: expected a positive integer, got {brief(T)}")
     c = sc.get("controller")
     if not isinstance(c, dict):
-        raise bad(f"scenario.controller: expected a table, got {_brief(c)}")
+        raise bad(f"scenario.controller: expected a table, got {brief(c)}")
     for key in ("scheme", "matrix_norm"):
         if not isinstance(c.get(key), str):
-            raise bad(f"scenario.controller.{key}: expected a string, got {_brief(c.get(key))}")
-    if not _is_real(c.get("mu")):
-        raise bad(f"scenario.controller.mu: expected a number, got {_brief(c.get('mu'))}")
+            raise bad(f"scenario.controller.{key}: expected a string, got {brief(c.get(key))}")
+    if not is_number(c.get("mu")):
+        raise bad(f"scenario.controller.mu: expected a number, got {brief(c.get('mu'))}")
     n, L = _matrix_shape(c.get("phi0"), "scenario.controller.phi0", path)
     N, m = _matrix_shape(c.get("u_init"), "scenario.controller.u_init", path)
     Ly, Lu = c.get("Ly", 0), c.get("Lu", 1)
-    if not (_is_int(Ly) and _is_int(Lu) and Ly >= 0 and Lu >= 1):
-        raise bad(f"scenario.controller.Ly, Lu: expected integers >= 0 and >= 1, got {_brief(Ly)}, {_brief(Lu)}")
+    if not (is_integer(Ly) and is_integer(Lu) and Ly >= 0 and Lu >= 1):
+        raise bad(f"scenario.controller.Ly, Lu: expected integers >= 0 and >= 1, got {brief(Ly)}, {brief(Lu)}")
     if n * Ly + m * Lu != L:
         raise bad(f"scenario.controller.phi0: {n} x {L}, expected n x (n Ly + m Lu) = {n} x {n * Ly + m * Lu}")
     eta = c.get("eta")
     etas = eta if isinstance(eta, list) else [eta]
-    if not (etas and all(_is_real(x) for x in etas) and len(etas) in (1, Ly + Lu)):
+    if not (etas and all(is_number(x) for x in etas) and len(etas) in (1, Ly + Lu)):
         what = "a number" if Ly + Lu == 1 else f"a number or {Ly + Lu} numbers"
-        raise bad(f"scenario.controller.eta: expected {what}, got {_brief(eta)}")
+        raise bad(f"scenario.controller.eta: expected {what}, got {brief(eta)}")
     d = meta["diverged_at"]
-    if d is not None and not (_is_int(d) and 0 <= d <= T):
-        raise bad(f"diverged_at: expected null or a step 0..{T}, got {_brief(d)}")
+    if d is not None and not (is_integer(d) and 0 <= d <= T):
+        raise bad(f"diverged_at: expected null or a step 0..{T}, got {brief(d)}")
     step = (T, N, n)
     want = {"y": ((T + 1, N, n), "f"), "u": ((T, N, m), "f"), "phi_hat": ((T, N, n, L), "f"),
             "reset": ((T, N), "b")}
@@ -674,7 +600,7 @@ def _read_result_file(path):
     try:
         path = os.fsdecode(os.fspath(path))
     except TypeError:
-        raise TypeError(f"path: got {_brief(path)}, expected a file path (str or os.PathLike)") from None
+        raise TypeError(f"path: got {brief(path)}, expected a file path (str or os.PathLike)") from None
     if not os.path.exists(path):
         raise ResultFileNotFoundError(f"{path}: no such file", path)
     if os.path.isdir(path):
