@@ -264,7 +264,7 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
         raise ValueError(f"points_per_task: got {points_per_task!r}, expected a whole number >= 1")
     from rmfac.memory import check_sweep
 
-    check_sweep(scenario, P, S, points_per_task)          # the largest chunk must fit in memory
+    check_sweep(scenario, P, S, points_per_task, columns=40)   # the largest chunk must fit in memory
     chunks = [(lo, min(P, lo + points_per_task)) for lo in range(0, P, points_per_task)]
     cp = None
     if checkpoint is not None:

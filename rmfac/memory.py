@@ -22,10 +22,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rmfac._checks import brief, check_agents, check_steps
+from rmfac._checks import brief, check_agents, check_steps, is_integer
 from rmfac.errors import LimitError, ScenarioError
 
-__all__ = ["MEMORY_FRACTION", "CHUNK_AGENT_STEPS", "machine_memory", "memory_limit", "format_bytes",
+__all__ = ["MEMORY_FRACTION", "CHUNK_AGENT_STEPS", "AttackMemory", "NO_MEMORY", "attack_memory",
+           "machine_memory", "memory_limit", "format_bytes",
            "trajectory_bytes", "world_bytes", "graph_bytes", "default_chunk_size", "run_bytes", "result_file_bytes",
            "check_memory", "check_graph", "check_scenario", "check_simulate", "check_batch", "check_montecarlo",
            "check_sweep", "check_reproduce"]
@@ -132,6 +133,65 @@ def format_bytes(n) -> str:
     return f"{n:.1f} PiB"  # pragma: no cover
 
 
+class AttackMemory(NamedTuple):
+    """What an attack object says it allocates for a run (the protocol of :func:`attack_memory`).
+
+    Parameters
+    ----------
+    tables : int
+        Bytes of the per-step tables its compiled form keeps once per run, whatever the variants.
+    recording : int
+        Steps of output it records per variant (a replay attack), 0 if none.
+
+    Examples
+    --------
+    >>> AttackMemory(8 * 1500 * 6, 0).tables
+    72000
+    """
+    tables: int
+    recording: int
+
+
+#: The answer of an attack object without ``memory_bytes``: no per-step tables, no recording.
+NO_MEMORY = AttackMemory(0, 0)
+
+
+def attack_memory(obj, steps, n_agents, n) -> AttackMemory:
+    """Ask an FDI entry or a DoS block what it allocates for a run.
+
+    The protocol: an attack object may define ``memory_bytes(steps, n_agents, n)`` returning a pair
+    ``(tables, recording)`` (see :class:`AttackMemory`): the bytes of the per-step tables its compiled
+    form keeps for a run of ``steps`` steps of ``n_agents`` agents with ``n`` outputs each, and the
+    steps of output it records per variant. An object without the method allocates nothing per step
+    (:data:`NO_MEMORY`). The per-variant recordings are padded to the longest one, so a run keeps
+    ``count x longest x N x n`` floats of them per variant. The built-in attacks answer: the paper
+    FDI ``(8 T N, 0)`` (a (T, N) mask), a replay FDI ``(8 T, length)`` (a (T,) source table and its
+    recording), a noise FDI and a Markov DoS block ``(8 T N n, 0)`` (a (T, N, n) draw), every other
+    model ``(0, 0)``.
+
+    Parameters
+    ----------
+    obj : object
+        An FDI leaf (``fdi.leaves()``) or a DoS block.
+    steps, n_agents, n : int
+        T, N and n of the run.
+
+    Returns
+    -------
+    AttackMemory
+
+    Examples
+    --------
+    >>> attack_memory(object(), 1500, 6, 2)
+    AttackMemory(tables=0, recording=0)
+    """
+    ask = getattr(obj, "memory_bytes", None)
+    if ask is None:
+        return NO_MEMORY
+    tables, recording = ask(steps, n_agents, n)
+    return AttackMemory(int(tables), int(recording))
+
+
 class _Sizes(NamedTuple):
     T: int
     N: int
@@ -142,15 +202,14 @@ class _Sizes(NamedTuple):
     Lu: int
     resilient: bool
     leader: bool
-    paper: int        # paper FDI entries (a (T, N) mask each)
-    replay: int       # replay entries (a (T,) source table each)
-    replay_len: int   # the longest recording (per-variant memory)
-    tables: int       # noise FDI entries and markov DoS blocks (a (T, N, n) draw each)
+    attack_tables: int  # bytes of the attacks' per-step tables (AttackMemory.tables, summed)
+    replay: int         # attacks that record per variant
+    replay_len: int     # the longest recording (per-variant memory)
 
 
 def _order(v, lo, default):
     """A pseudo-order of a controller that may not be validated yet (else ``default``)."""
-    ok = isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) and lo <= v <= 64
+    ok = is_integer(v) and lo <= v <= 64
     return int(v) if ok else default
 
 
@@ -161,12 +220,10 @@ def _sizes(sc):
     phi0 = getattr(c, "phi0", None)
     L = phi0.shape[1] if isinstance(phi0, np.ndarray) and phi0.ndim == 2 else n * Ly + m * Lu
     leaves = sc.fdi.leaves() if hasattr(sc.fdi, "leaves") else []
-    names = [getattr(e, "name", "") for e in leaves]
-    replay = [e for e in leaves if getattr(e, "name", "") == "replay"]
-    rlen = max((int(getattr(e, "length", 0)) for e in replay), default=0)
-    markov = sum(type(b).__name__ == "MarkovDos" for b in getattr(sc.dos, "blocks", []))
+    uses = [attack_memory(e, T, N, n) for e in (*leaves, *getattr(sc.dos, "blocks", []))]
+    recordings = [u.recording for u in uses if u.recording > 0]
     return _Sizes(T, N, n, m, L, Ly, Lu, getattr(c, "scheme", "") == "resilient", not sc.leaderless,
-                  names.count("paper"), len(replay), rlen, names.count("noise") + markov)
+                  sum(u.tables for u in uses), len(recordings), max(recordings, default=0))
 
 
 def trajectory_bytes(steps, n_agents, n=2, m=2, L=None, resilient=True, leader=True, variants=1) -> int:
@@ -209,12 +266,11 @@ def trajectory_bytes(steps, n_agents, n=2, m=2, L=None, resilient=True, leader=T
     return int(variants) * per + (8 * T * n if leader else 0)
 
 
-def world_bytes(steps, n_agents, n=2, paper=1, replay=0, tables=0, leader=True) -> int:
+def world_bytes(steps, n_agents, n=2, attack_tables=None, leader=True) -> int:
     """The bytes a run keeps per step whether or not it records trajectories (a metrics-only run's
     O(T N n) part): the disturbance d (T, N, n) and its copy, the DoS flags (float, bool and uint8),
-    the compiled FDI program (``add``, ``scale`` and their temporaries; a (T, N) mask per ``paper``
-    entry, a (T,) table per ``replay`` entry, a (T, N, n) draw per noise entry or markov DoS block) and
-    the leader's y0 (T, n) (three copies).
+    the compiled FDI program (``add``, ``scale`` and their temporaries), the attacks' own per-step
+    tables (:func:`attack_memory`) and the leader's y0 (T, n) (three copies).
 
     Parameters
     ----------
@@ -224,8 +280,8 @@ def world_bytes(steps, n_agents, n=2, paper=1, replay=0, tables=0, leader=True) 
         N.
     n : int
         Outputs of an agent.
-    paper, replay, tables : int
-        Numbers of paper FDI entries, replay entries, and noise entries + markov blocks.
+    attack_tables : int, optional
+        Bytes of the attacks' per-step tables (default: those of the paper's FDI, a (T, N) mask).
     leader : bool
         Whether there is a leader.
 
@@ -240,7 +296,9 @@ def world_bytes(steps, n_agents, n=2, paper=1, replay=0, tables=0, leader=True) 
     """
     T, N = int(steps), int(n_agents)
     tnn = T * N * n
-    return 34 * tnn + 8 * T * N * paper + 8 * T * replay + 8 * tnn * tables + (24 * T * n if leader else 0)
+    if attack_tables is None:
+        attack_tables = 8 * T * N
+    return 34 * tnn + int(attack_tables) + (24 * T * n if leader else 0)
 
 
 def graph_bytes(n_agents, n_edges) -> int:
@@ -340,7 +398,7 @@ def run_bytes(scenario, variants=1, metrics_only=False, chunk_size=None, dos_sch
         chunk_size = default_chunk_size(scenario, fdi_variants)
     C = max(1, min(B, int(chunk_size)))
     tnn = s.T * s.N * s.n
-    world = world_bytes(s.T, s.N, s.n, s.paper, s.replay, s.tables, s.leader)
+    world = world_bytes(s.T, s.N, s.n, s.attack_tables, s.leader)
     flags = tnn * max(1, min(int(dos_schedules), C)) + (10 * tnn if dos_schedules > 1 else 0)
     per_chunk_variant = (8 * s.N * (s.n * (24 + 2 * s.L) + s.m * (s.Lu + 2) + s.n * s.Ly)
                          + 8 * s.replay * s.replay_len * s.N * s.n + (24 * tnn if fdi_variants else 0))
@@ -613,7 +671,7 @@ def check_montecarlo(scenario, runs) -> int:
                         "use fewer runs (--seeds) or fewer steps (--steps)")
 
 
-def check_sweep(scenario, points, seeds=0, points_per_task=None) -> int:
+def check_sweep(scenario, points, seeds=0, points_per_task=None, columns=0) -> int:
     """Refuse an ``rmfac.analysis.sweeps.sweep`` (metrics only; ``points_per_task`` grid points x max(1, seeds)
     variants per :func:`rmfac.simulate_batch` call) that would not fit in memory.
 
@@ -626,6 +684,8 @@ def check_sweep(scenario, points, seeds=0, points_per_task=None) -> int:
         S, seeded DoS schedules per point (0: the scenario's own).
     points_per_task : int, optional
         Grid points per task (default all at once).
+    columns : int
+        Numbers collected per run (the sweep's columns: the caller knows them; default 0).
 
     Returns
     -------
@@ -639,26 +699,29 @@ def check_sweep(scenario, points, seeds=0, points_per_task=None) -> int:
     Examples
     --------
     >>> import rmfac
-    >>> check_sweep(rmfac.paper_scenario("leader-follower", steps=1500), 100, seeds=10) < 2 ** 30
+    >>> check_sweep(rmfac.paper_scenario("leader-follower", steps=1500), 100, seeds=10, columns=40) < 2 ** 30
     True
     """
     P, reps = int(points), max(1, int(seeds))
     ppt = P if points_per_task is None else max(1, min(P, int(points_per_task)))
     B = ppt * reps
     need = run_bytes(scenario, B, True, None, dos_schedules=max(1, min(int(seeds), B)))
-    need += 8 * P * reps * 40
+    need += 8 * P * reps * int(columns)
     return check_memory(need, f"a sweep of {P} grid points x {reps} runs of {_scenario_text(scenario)}",
                         "use fewer grid points or seeds, points_per_task, or fewer steps")
 
 
-def check_reproduce(steps) -> int:
-    """Refuse ``rmfac reproduce`` (12 runs of the paper's scenarios with trajectories, all kept for the
+def check_reproduce(steps, runs) -> int:
+    """Refuse ``rmfac reproduce`` (runs of the paper's scenarios with trajectories, all kept for the
     figures) when it would not fit in memory.
 
     Parameters
     ----------
     steps : int
-        Steps per run (checked by :func:`check_steps` first).
+        Steps per run (checked by :func:`~rmfac._checks.check_steps` first).
+    runs : iterable of tuple
+        ``(n_agents, leader, resilient)`` of every run kept (``rmfac.cli.reproduce.kept_runs()``), plus
+        one run of the largest network in progress (its trajectories and per-step world).
 
     Returns
     -------
@@ -671,13 +734,13 @@ def check_reproduce(steps) -> int:
 
     Examples
     --------
-    >>> check_reproduce(1500) < 2 ** 30
+    >>> check_reproduce(1500, [(3, False, True), (6, True, False)]) < 2 ** 30
     True
     """
     T = check_steps(steps, "--steps")
-    need = 0
-    for N, leader in ((3, False), (6, True)):
-        for resilient in (True, False, False):
-            need += 2 * trajectory_bytes(T, N, leader=leader, resilient=resilient)
-    need += trajectory_bytes(T, 6) + world_bytes(T, 6)
+    need, largest = 0, 1
+    for N, leader, resilient in runs:
+        need += trajectory_bytes(T, N, leader=leader, resilient=resilient)
+        largest = max(largest, N)
+    need += trajectory_bytes(T, largest) + world_bytes(T, largest)
     return check_memory(need, f"reproduce with steps = {T}", "use fewer steps (--steps)")

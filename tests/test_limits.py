@@ -12,6 +12,7 @@ import pytest
 import rmfac
 from rmfac import _checks
 from rmfac import memory as guards
+from rmfac.cli.reproduce import kept_runs
 from rmfac.errors import GraphError, LimitError, ScenarioError
 
 
@@ -229,11 +230,11 @@ def test_check_runs_of_many_variants(memory):
     with pytest.raises(LimitError, match=r"^10000000 Monte Carlo runs of steps = 1500 with 6 agents needs ~"):
         guards.check_montecarlo(sc, 10_000_000)
     with pytest.raises(LimitError, match=r"^a sweep of 1000000 grid points x 10 runs"):
-        guards.check_sweep(sc, 10 ** 6, seeds=10)
-    guards.check_sweep(sc, 100, seeds=10)
+        guards.check_sweep(sc, 10 ** 6, seeds=10, columns=40)
+    guards.check_sweep(sc, 100, seeds=10, columns=40)
     with pytest.raises(LimitError, match=r"^reproduce with steps = 1000000 needs ~"):
-        guards.check_reproduce(10 ** 6)
-    assert guards.check_reproduce(100) > 0
+        guards.check_reproduce(10 ** 6, kept_runs())
+    assert guards.check_reproduce(100, kept_runs()) > 0
 
 
 def test_scenarios_no_run_could_hold_are_refused_when_built(memory):

@@ -351,11 +351,12 @@ def _reproduce(args):
 
     if args.steps < 1:
         return fail(f"--steps {args.steps}: expected a positive number of steps")
+    from rmfac.cli.reproduce import kept_runs
     from rmfac.errors import LimitError
     from rmfac.memory import check_reproduce
 
     try:
-        need = check_reproduce(args.steps)
+        need = check_reproduce(args.steps, kept_runs())
     except LimitError as e:
         return fail(str(e))
     bad = check_out_folder(args.out, size=need)        # the 12 result files are about the runs' size

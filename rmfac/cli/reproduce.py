@@ -90,6 +90,24 @@ def _tail_start(T, tail):
     return min(T - 1, int(np.floor(T * (1 - tail))))
 
 
+def kept_runs():
+    """``(n_agents, leader, resilient)`` of every run of :func:`run_all` (the 12 cases, all kept for the
+    figures): what :func:`rmfac.memory.check_reproduce` estimates.
+
+    Returns
+    -------
+    list of tuple
+
+    Examples
+    --------
+    >>> len(kept_runs()), kept_runs()[0]
+    (12, (3, False, True))
+    """
+    sizes = {s: paper_scenario(s) for s in SCENARIOS}
+    return [(sizes[s].n_agents, not sizes[s].leaderless, sch == "resilient")
+            for s in SCENARIOS for sch in SCHEMES for _ in ATTACKS]
+
+
 def run_all(steps=1500, engine="batch", log=None):
     """Run the 12 cases; returns {(scenario, scheme, attacks): Result}."""
     log = log or (lambda msg: None)
