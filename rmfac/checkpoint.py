@@ -18,7 +18,7 @@ naming what differs.
 >>> Checkpoint(path, "demo", {"n": 4}, chunks=2, resume=True)
 Traceback (most recent call last):
 ...
-rmfac.checkpoint.CheckpointError: checkpoint ...: made with other settings (n: 3 there, 4 now); remove it ...
+rmfac.errors.CheckpointError: checkpoint ...: made with other settings (n: 3 there, 4 now); remove it ...
 >>> again.remove(); os.path.exists(path)
 False
 """
@@ -30,33 +30,11 @@ import os
 import re
 import shutil
 
+from rmfac.errors import CheckpointError
 from rmfac.files import write_atomic
 
 FORMAT = "rmfac.checkpoint/1"
 _CHUNK = re.compile(r"chunk-(\d{6})\.npz$")
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be used: absent when resuming, present when not, unreadable, or made
-    with other settings. The message names the folder and what to do.
-
-    A ``ValueError``, so code that catches bad arguments catches it too.
-
-    Parameters
-    ----------
-    *args
-        The message (as for any exception).
-
-    Examples
-    --------
-    >>> import os, tempfile
-    >>> path = os.path.join(tempfile.mkdtemp(), "missing")
-    >>> try:
-    ...     Checkpoint(path, "demo", {}, chunks=1, resume=True)
-    ... except CheckpointError as e:
-    ...     print(type(e).__name__, isinstance(e, ValueError))
-    CheckpointError True
-    """
 
 
 def _canonical(settings):

@@ -2,7 +2,10 @@
 UserWarning), in one place.
 """
 
-__all__ = ["ScenarioError", "GraphError", "LimitError"]
+import errno
+
+__all__ = ["ScenarioError", "GraphError", "LimitError", "GainRangeWarning", "ResultFileError",
+           "ResultFileNotFoundError", "CheckpointError"]
 
 
 class ScenarioError(ValueError):
@@ -62,4 +65,107 @@ class LimitError(ScenarioError):
     ... except ScenarioError as e:
     ...     print(type(e).__name__, str(e)[:32])
     LimitError steps = 1099511627776: more than
+    """
+
+
+class GainRangeWarning(UserWarning):
+    """A gain lies outside the interval the paper's theorem assumes (it still runs).
+
+    Parameters
+    ----------
+    *args
+        As for UserWarning: the message.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> from rmfac.model.gains import warn_outside_theorem
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = warn_outside_theorem({"rho": 1.5})
+    >>> caught[0].category is GainRangeWarning, issubclass(GainRangeWarning, UserWarning)
+    (True, True)
+    """
+
+
+class ResultFileError(ValueError):
+    """A file that :meth:`rmfac.Result.load` cannot read as an rmfac result file (docs/results.rst).
+
+    The message names the file and what is wrong; :attr:`path` is the file.
+
+    Parameters
+    ----------
+    message : str
+        The message (``"PATH: what is wrong"``).
+    path : str, optional
+        The file.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from rmfac.sim.result import Result
+    >>> f = os.path.join(tempfile.mkdtemp(), "notes.npz")
+    >>> with open(f, "w") as fh:
+    ...     _ = fh.write("not a result")
+    >>> try:
+    ...     Result.load(f)
+    ... except ResultFileError as e:
+    ...     print(isinstance(e, ValueError), e.path == f, str(e).startswith(f))
+    True True True
+    """
+
+    def __init__(self, message, path=None):
+        super().__init__(message)
+        self.path = path
+
+
+class ResultFileNotFoundError(FileNotFoundError, ResultFileError):
+    """:meth:`rmfac.Result.load` of a path that does not exist: a :class:`ResultFileError` that is
+    also a ``FileNotFoundError`` (``errno`` ENOENT), so either ``except`` catches it.
+
+    Parameters
+    ----------
+    message : str
+        The message (``"PATH: no such file"``).
+    path : str, optional
+        The file.
+
+    Examples
+    --------
+    >>> import errno, os, tempfile
+    >>> from rmfac.sim.result import Result
+    >>> try:
+    ...     Result.load(os.path.join(tempfile.mkdtemp(), "missing.npz"))
+    ... except FileNotFoundError as e:
+    ...     print(isinstance(e, ResultFileError), e.errno == errno.ENOENT, str(e).endswith("no such file"))
+    True True True
+    """
+
+    def __init__(self, message, path=None):
+        OSError.__init__(self, message)
+        self.path = path
+        self.errno = errno.ENOENT
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used: absent when resuming, present when not, unreadable, or made
+    with other settings. The message names the folder and what to do.
+
+    A ``ValueError``, so code that catches bad arguments catches it too.
+
+    Parameters
+    ----------
+    *args
+        The message (as for any exception).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from rmfac.checkpoint import Checkpoint
+    >>> path = os.path.join(tempfile.mkdtemp(), "missing")
+    >>> try:
+    ...     Checkpoint(path, "demo", {}, chunks=1, resume=True)
+    ... except CheckpointError as e:
+    ...     print(type(e).__name__, isinstance(e, ValueError))
+    CheckpointError True
     """

@@ -331,7 +331,7 @@ def _record(fn):
 
 def _diverging():
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", rmfac.model.gains.GainRangeWarning)
+        warnings.simplefilter("ignore", rmfac.errors.GainRangeWarning)
         return {"l": rmfac.paper_scenario("leader-follower", steps=150, l=DIVERGING_L),
                 "eta": rmfac.paper_scenario("leader-follower", steps=60).replace_controller(eta=1e5),
                 "phi0": rmfac.paper_scenario("leader-follower", steps=60).replace_controller(
@@ -411,7 +411,7 @@ def test_cli_simulate_with_a_huge_phi0_writes_a_result_not_a_traceback(tmp_path,
     f.write_text(text.replace("phi0 = [[-1, 0], [0, -1]]", "phi0 = [[1e160, 0], [0, -1]]"))
     out = tmp_path / "r.npz"
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", rmfac.model.gains.GainRangeWarning)
+        warnings.simplefilter("ignore", rmfac.errors.GainRangeWarning)
         assert main(["simulate", str(f), "--steps", "40", "--out", str(out)]) == 0
     cap = capsys.readouterr()
     assert "Traceback" not in cap.err and "LinAlgError" not in cap.err

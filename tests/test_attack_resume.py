@@ -12,8 +12,8 @@ from rmfac.analysis.report.attack import run_study
 from test_sweep_resume import LF, kill_after_chunks
 
 import rmfac
-from rmfac.checkpoint import CheckpointError
 from rmfac.cli.commands import main
+from rmfac.errors import CheckpointError
 
 attack_module = importlib.import_module("rmfac.analysis.attack.search")
 SAME = ("worst.toml", "history.csv", "robustness.csv", "attack_schedule.png", "convergence.png", "robustness.png")

@@ -8,8 +8,8 @@ import pytest
 from test_sweep_resume import LF, kill_after_chunks
 
 import rmfac
-from rmfac.checkpoint import CheckpointError
 from rmfac.cli.commands import main
+from rmfac.errors import CheckpointError
 from rmfac.sim.batch import METRICS
 
 mc_module = importlib.import_module("rmfac.sim.montecarlo")

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import rmfac
-from rmfac.sim.result import Result, ResultFileError, ResultFileNotFoundError
+from rmfac.errors import ResultFileError, ResultFileNotFoundError
+from rmfac.sim.result import Result
 
 
 @pytest.fixture(scope="module")

@@ -10,8 +10,8 @@ import pytest
 from rmfac.analysis.sweeps import sweep
 
 import rmfac
-from rmfac.checkpoint import CheckpointError
 from rmfac.cli.commands import main
+from rmfac.errors import CheckpointError
 
 sweep_module = importlib.import_module("rmfac.analysis.sweeps")        # rmfac.analysis.sweep is the function
 LF = os.path.join(os.path.dirname(__file__), "..", "examples", "scenarios", "leader_follower.toml")

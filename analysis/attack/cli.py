@@ -337,9 +337,9 @@ def attack_command(args):
     print(f"budget {p['budget_mode']}:", file=sys.stderr)
     for line in describe_budget(budget):
         print(f"  {line}", file=sys.stderr)
-    from rmfac.checkpoint import CheckpointError
     from rmfac.cli.commands import checkpoint_path, keeping_checkpoint, progress_bar
     from rmfac.cli.workers import process_pool, stop_pool
+    from rmfac.errors import CheckpointError
 
     checkpoint = checkpoint_path(p["out"])          # every evaluated population saved, beside the folder
     t = time.perf_counter()

@@ -1632,7 +1632,7 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
         ``scenario`` or ``budget`` of the wrong type.
     ValueError
         An unknown objective or optimiser, a count out of range, or ``time_limit`` with ``checkpoint``.
-    rmfac.checkpoint.CheckpointError
+    rmfac.errors.CheckpointError
         ``checkpoint`` exists without ``resume``, is missing with it, or was made with other
         arguments.
 

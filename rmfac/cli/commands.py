@@ -423,7 +423,7 @@ def _montecarlo(args):
     sc, bad = load(args)
     if bad:
         return fail(bad)
-    from rmfac.checkpoint import CheckpointError
+    from rmfac.errors import CheckpointError
 
     checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output
     t = time.perf_counter()

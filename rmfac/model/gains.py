@@ -45,6 +45,8 @@ import math
 import warnings
 from typing import NamedTuple
 
+from rmfac.errors import GainRangeWarning
+
 INF = math.inf
 
 #: l1..l8 chosen with the analysis tools (examples/choose_gains.py, docs: "Default observer gains")
@@ -185,25 +187,6 @@ def inside(value, iv) -> bool:
     return (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi)
 
 
-class GainRangeWarning(UserWarning):
-    """A gain lies outside the interval the paper's theorem assumes (it still runs).
-
-    Parameters
-    ----------
-    *args
-        As for UserWarning: the message.
-
-    Examples
-    --------
-    >>> import warnings
-    >>> with warnings.catch_warnings(record=True) as caught:
-    ...     warnings.simplefilter("always")
-    ...     _ = warn_outside_theorem({"rho": 1.5})
-    >>> caught[0].category is GainRangeWarning, issubclass(GainRangeWarning, UserWarning)
-    (True, True)
-    """
-
-
 def warn_outside_theorem(values: dict, key: str = "controller", stacklevel: int = 3) -> list:
     """Warn once (one warning for all of them) about the gains of ``values`` that lie outside
     the theorem's interval.
@@ -278,4 +261,4 @@ def table_markdown() -> str:
 
 
 __all__ = ["GAINS", "Gain", "PAPER_L", "SCALAR", "OBSERVER", "NAMES", "BY_FIELD", "defaults", "interval_text",
-           "inside", "GainRangeWarning", "warn_outside_theorem", "table_markdown"]
+           "inside", "warn_outside_theorem", "table_markdown"]

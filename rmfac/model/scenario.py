@@ -162,7 +162,7 @@ class Controller:
         key : str
             The TOML table named by error messages (default ``controller``).
         warn : bool
-            Whether to warn (:class:`rmfac.model.gains.GainRangeWarning`) about gains outside the
+            Whether to warn (:class:`rmfac.errors.GainRangeWarning`) about gains outside the
             theorem's intervals (default True).
 
         Raises

@@ -47,7 +47,7 @@ from rmfac._checks import (
     first_non_number,
     numbers,
 )
-from rmfac.errors import ScenarioError
+from rmfac.errors import GainRangeWarning, ScenarioError
 from rmfac.interrupt import check as check_interrupt
 from rmfac.kernel import (
     NORM_CODE,
@@ -572,7 +572,7 @@ class BatchResult:
         """
         b = self._index(b)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", gains_mod.GainRangeWarning)
+            warnings.simplefilter("ignore", GainRangeWarning)
             return variant_scenario(self.scenario, self.overrides, self.seeds, b, self.settings)
 
     def _index(self, b):

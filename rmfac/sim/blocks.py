@@ -372,7 +372,7 @@ def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_ini
         ``estimator="output"`` the system has the extra inputs ``y[c]``: the
         agent's measured output y(k).
     warn : bool
-        Warn (:class:`rmfac.model.gains.GainRangeWarning`) about gains outside the
+        Warn (:class:`rmfac.errors.GainRangeWarning`) about gains outside the
         theorem's intervals (the closed loop of a scenario passes False: the
         scenario has warned already).
 

@@ -195,7 +195,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     ValueError
         ``runs`` < 1, ``seed`` < 0, a mean < 1, or ``fdi_phase`` without a paper FDI entry.
         Everything is checked before any run.
-    rmfac.checkpoint.CheckpointError
+    rmfac.errors.CheckpointError
         ``checkpoint`` exists without ``resume``, is missing with it, or was made with other
         arguments.
 

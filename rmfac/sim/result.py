@@ -12,7 +12,6 @@ True
 """
 from __future__ import annotations
 
-import errno
 import json
 import math
 import os
@@ -22,6 +21,7 @@ import zlib
 import numpy as np
 
 from rmfac._checks import brief, check_positive, check_tail, is_integer, is_number, shape_text
+from rmfac.errors import ResultFileError, ResultFileNotFoundError
 from rmfac.files import write_atomic
 
 PER_STEP = ("u", "y0", "xi", "xi_measured", "delta", "dos", "chi", "phi_hat", "reset",
@@ -327,7 +327,7 @@ class Result:
             The file cannot be read as a result file (not a zip archive, a truncated
             or damaged one, no or a foreign ``meta``, a missing, unexpected or
             mis-shaped array, an object array, ...): the message names the file and
-            what is wrong. A missing file raises ``rmfac.sim.result.ResultFileNotFoundError``,
+            what is wrong. A missing file raises ``rmfac.errors.ResultFileNotFoundError``,
             a ResultFileError that is also a ``FileNotFoundError``.
         TypeError
             ``path`` is not a path.
@@ -342,7 +342,7 @@ class Result:
         >>> Result.load(os.path.join(tempfile.mkdtemp(), "none.npz"))      # doctest: +ELLIPSIS
         Traceback (most recent call last):
         ...
-        rmfac.sim.result.ResultFileNotFoundError: .../none.npz: no such file
+        rmfac.errors.ResultFileNotFoundError: .../none.npz: no such file
         """
         arrays, meta = _read_result_file(path)
         return cls(arrays, meta)
@@ -380,63 +380,6 @@ class Result:
 
 
 # ============================================================================ reading result files
-
-class ResultFileError(ValueError):
-    """A file that :meth:`Result.load` cannot read as an rmfac result file (docs/results.rst).
-
-    The message names the file and what is wrong; :attr:`path` is the file.
-
-    Parameters
-    ----------
-    message : str
-        The message (``"PATH: what is wrong"``).
-    path : str, optional
-        The file.
-
-    Examples
-    --------
-    >>> import os, tempfile
-    >>> f = os.path.join(tempfile.mkdtemp(), "notes.npz")
-    >>> with open(f, "w") as fh:
-    ...     _ = fh.write("not a result")
-    >>> try:
-    ...     Result.load(f)
-    ... except ResultFileError as e:
-    ...     print(isinstance(e, ValueError), e.path == f, str(e).startswith(f))
-    True True True
-    """
-
-    def __init__(self, message, path=None):
-        super().__init__(message)
-        self.path = path
-
-
-class ResultFileNotFoundError(FileNotFoundError, ResultFileError):
-    """:meth:`Result.load` of a path that does not exist: a :class:`ResultFileError` that is
-    also a ``FileNotFoundError`` (``errno`` ENOENT), so either ``except`` catches it.
-
-    Parameters
-    ----------
-    message : str
-        The message (``"PATH: no such file"``).
-    path : str, optional
-        The file.
-
-    Examples
-    --------
-    >>> import os, tempfile
-    >>> try:
-    ...     Result.load(os.path.join(tempfile.mkdtemp(), "missing.npz"))
-    ... except FileNotFoundError as e:
-    ...     print(isinstance(e, ResultFileError), e.errno == errno.ENOENT, str(e).endswith("no such file"))
-    True True True
-    """
-
-    def __init__(self, message, path=None):
-        OSError.__init__(self, message)
-        self.path = path
-        self.errno = errno.ENOENT
-
 
 _ZIP_ERRORS = (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, zlib.error, OSError, ValueError, KeyError,
                NotImplementedError, RuntimeError, OverflowError)
