@@ -152,9 +152,9 @@ def _point_head(sweep):
 
 def _columns_text(sweep, rows):
     """Plain words for the columns of the best-points table whose values need them (settling, diverged)."""
-    from rmfac.plot.figures import metric_defaults
+    from rmfac.defaults import SETTLING_TOL
 
-    tol = metric_defaults()[1]
+    tol = SETTLING_TOL
     settle = np.asarray(sweep.columns["settling_step"], dtype=float)[rows]
     scenario = sweep.settings.get("scenario") if isinstance(sweep.settings, dict) else None
     steps = scenario.get("steps") if isinstance(scenario, dict) else None

@@ -336,11 +336,11 @@ def _simulate(args):
     m = res.metrics
     print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, engine {args.engine}, "
           f"{time.perf_counter() - t:.2f} s -> {args.out}")
-    from rmfac.plot.figures import metric_defaults
+    from rmfac.defaults import SETTLING_TOL
 
     settle = m["settling_step"]
     if settle is None:
-        settle = f"- (never stays <= {metric_defaults()[1]} to the end)"
+        settle = f"- (never stays <= {SETTLING_TOL} to the end)"
     print(f"  tail max ||xi|| = {m['tail_max_xi']:.4g}, tail RMS tracking = {m['tail_rms_tracking']:.4g}")
     print(f"  settling step = {settle}, diverged at = {'-' if m['diverged_at'] is None else m['diverged_at']}")
     return 0

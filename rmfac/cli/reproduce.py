@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from rmfac.defaults import SETTLING_TOL, TAIL
 from rmfac.files import output_folder, write_folder
 from rmfac.interrupt import check as check_interrupt
 from rmfac.kernel import SCHEMES
@@ -21,7 +22,6 @@ from rmfac.plot.figures import (
     DECADES,
     dos_jammed,
     jammed_intervals,
-    metric_defaults,
     save_figures,
     scheme_figure,
     style_legend_text,
@@ -336,7 +336,7 @@ def _settling_lines(results, M, tail, tol):
 
 
 def _summary(results, steps, engine):
-    tail, tol = metric_defaults()
+    tail, tol = TAIL, SETTLING_TOL
     M = {key: r.metrics for key, r in results.items()}
     scenarios = [s for s in SCENARIOS if any(key[0] == s for key in results)]
     attacks = [a for a in ATTACKS if any(key[2] == a for key in results)]

@@ -23,6 +23,8 @@ import os
 
 import numpy as np
 
+from rmfac.defaults import SETTLING_TOL
+
 DECADES = 1.5            # log axis when max/min of the positive values exceeds 10**DECADES (~32)
 MAX_DECADES = 12         # a log axis shows at most this many decades below the largest value
 DOS_COLOR = "tab:red"
@@ -164,17 +166,6 @@ def set_symlog(ax, values):
 
     ax.yaxis.set_major_formatter(FuncFormatter(label))
     return True
-
-
-def metric_defaults():
-    """(tail, tol): the tail fraction and the settling tolerance of ``Result.metrics``
-    (the defaults of :meth:`Result.metric_values`)."""
-    import inspect
-
-    from rmfac.sim.result import Result
-
-    p = inspect.signature(Result.metric_values).parameters
-    return p["tail"].default, p["tol"].default
 
 
 #: the agents' colours up to 9 agents: tab10 without its red, which is the DoS colour
@@ -336,7 +327,7 @@ def scheme_figure(runs, title):
     ax[0].set_ylabel("max_i ||xi_i||\n(true)")
     ax[1].set_ylabel("max_i ||y_i - y0||\n(tracking error)" if not first.leaderless
                      else "max_i ||y_i - mean_j y_j||\n(disagreement)")
-    tol = metric_defaults()[1]
+    tol = SETTLING_TOL
     ax[1].axhline(tol, color="0.35", ls="-.", lw=1, zorder=1.5, label=f"settling tolerance {tol}")
     scale = choose_scale(*xi, *te)         # both panels the same kind of axis
     set_scale(ax[0], *xi, scale=scale)

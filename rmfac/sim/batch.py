@@ -47,6 +47,7 @@ from rmfac._checks import (
     first_non_number,
     numbers,
 )
+from rmfac.defaults import DIVERGENCE_LIMIT, SETTLING_TOL, TAIL
 from rmfac.errors import GainRangeWarning, ScenarioError
 from rmfac.interrupt import check as check_interrupt
 from rmfac.kernel import (
@@ -76,7 +77,6 @@ from rmfac.model.attacks import (
 )
 from rmfac.model.plants import PaperPlant, paper_plant_lane
 from rmfac.sim.result import (
-    DIVERGENCE_LIMIT,
     OBSERVER_ARRAYS,
     Result,
     mask_divergence,
@@ -96,8 +96,6 @@ METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_
            "reset_count", "max_gamma_radius", "min_sigma_phi", "max_du")
 # also in BatchResult.metrics: the bound terms of the paper's proof (resilient scheme)
 BOUND_METRICS = ("psi1", "varpi", "bound_estimate")
-TAIL = 0.2      # default tail fraction of the metrics
-TOL = 0.2       # default settling threshold
 
 
 # ============================================================================ compiled parts
@@ -323,11 +321,11 @@ def record_step(r, b, k, c, s, observers):
 
 @hot
 def diverged(y):
-    """Whether y (N, n) has a non-finite entry or one with |y| > 1e6."""
+    """Whether y (N, n) has a non-finite entry or one with |y| > :data:`rmfac.defaults.DIVERGENCE_LIMIT`."""
     for i in range(y.shape[0]):
         for c in range(y.shape[1]):
             v = y[i, c]
-            if not (abs(v) <= 1e6):
+            if not (abs(v) <= DIVERGENCE_LIMIT):
                 return True
     return False
 
@@ -908,8 +906,8 @@ def _metrics_from_acc(acc, steps, resilient):
 
 # ============================================================================ the driver
 
-def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chunk_size=None, tail=TAIL, tol=TOL,
-                   dos_mean_on=20.0, dos_mean_off=150.0, progress=None):
+def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chunk_size=None, tail=TAIL,
+                   tol=SETTLING_TOL, dos_mean_on=20.0, dos_mean_off=150.0, progress=None):
     """Run many variants of a scenario.
 
     Parameters
@@ -1166,4 +1164,4 @@ def _init_rows(acc, agent):
         _init_acc(acc[b], agent[b])
 
 
-__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step", "DIVERGENCE_LIMIT"]
+__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step"]

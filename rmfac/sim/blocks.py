@@ -697,7 +697,7 @@ def attacked_agent(plant, fdi, n, agent=0, x0=None, name=None, guard=False, limi
     """
     import control as ct
 
-    from rmfac.sim.result import DIVERGENCE_LIMIT
+    from rmfac.defaults import DIVERGENCE_LIMIT
 
     if list(plant.output_labels) != names("y", n):
         raise ValueError(f"plant: expected outputs {names('y', n)}, got {plant.output_labels}")

@@ -21,9 +21,10 @@ import numpy as np
 
 from rmfac._checks import check_count, check_flag, check_mean_length, check_progress
 from rmfac.checkpoint import Checkpoint, run_chunks
+from rmfac.defaults import SETTLING_TOL, TAIL
 from rmfac.files import write_atomic
 from rmfac.model.attacks import PaperFDI
-from rmfac.sim.batch import METRICS, TAIL, TOL, BatchResult, simulate_batch, validate_overrides
+from rmfac.sim.batch import METRICS, BatchResult, simulate_batch, validate_overrides
 
 
 class MonteCarlo:
@@ -253,7 +254,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
 
     parts = run_chunks([hi - lo for lo, hi in bounds], task, checkpoint=cp, progress=progress)
     metrics = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    settings = {"dos_mean_on": mean_on, "dos_mean_off": mean_off, "tail": TAIL, "tol": TOL}
+    settings = {"dos_mean_on": mean_on, "dos_mean_off": mean_off, "tail": TAIL, "tol": SETTLING_TOL}
     return MonteCarlo(BatchResult(scenario, metrics, None, overrides, seeds, settings), seeds, phases)
 
 

@@ -21,13 +21,13 @@ import zlib
 import numpy as np
 
 from rmfac._checks import brief, check_positive, check_tail, is_integer, is_number, shape_text
+from rmfac.defaults import DIVERGENCE_LIMIT, SETTLING_TOL, TAIL
 from rmfac.errors import ResultFileError, ResultFileNotFoundError
 from rmfac.files import write_atomic
 
 PER_STEP = ("u", "y0", "xi", "xi_measured", "delta", "dos", "chi", "phi_hat", "reset",
             "chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
 OBSERVER_ARRAYS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
-DIVERGENCE_LIMIT = 1e6
 MAX_META_BYTES = 1 << 28          # the largest ``meta`` entry Result.load decodes (256 MiB)
 
 
@@ -156,7 +156,7 @@ class Result:
             ref = y.mean(axis=1, keepdims=True) if self.leaderless else self.arrays["y0"][:, None, :]
             return np.linalg.norm(y - ref, axis=-1)
 
-    def metric_values(self, tail=0.2, tol=0.2) -> dict:
+    def metric_values(self, tail=TAIL, tol=SETTLING_TOL) -> dict:
         """Metrics of the run, computed from the stored arrays with NumPy.
 
         Parameters
