@@ -6,7 +6,7 @@ one-off compilation (the first batched simulation with an empty on-disk cache).
 
 The first simulation is measured with numba's cache warm (one untimed run fills it first). The
 compilation is measured with ``NUMBA_CACHE_DIR`` pointed at a fresh temporary folder (numba caches
-beside the sources, in rmfac/__pycache__, unless that variable is set; rmfac/_jitcache.py only
+beside the sources, in rmfac/__pycache__, unless that variable is set; rmfac/jitcache.py only
 clears that default folder when the compiled sources change), once: the cold run's wall time, and
 that minus the warm run's, the compilation itself. ``--source DIR`` puts DIR first on PYTHONPATH
 (e.g. an unpacked ``git archive`` of another revision, to compare).

@@ -41,9 +41,9 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from rmfac import _jitcache
+from rmfac import jitcache
 
-_jitcache.refresh()
+jitcache.refresh()
 
 SCHEMES = ("resilient", "mfac", "dos-compensation")
 MATRIX_NORMS = ("2", "fro")

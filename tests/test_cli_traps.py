@@ -229,35 +229,35 @@ def test_a_swallowed_interrupt_still_stops_the_next_progress_call_and_any_write(
 
 def test_a_cold_engine_is_announced(tmp_path, capsys, monkeypatch):
     """The first run after installation compiles for minutes: the command says so on stderr first."""
-    from rmfac import _jitcache
+    from rmfac import jitcache
 
     out = tmp_path / "r.npz"
-    monkeypatch.setattr(_jitcache, "cold", lambda: True)
+    monkeypatch.setattr(jitcache, "cold", lambda: True)
     assert main(["simulate", LF, "--steps", "5", "--out", str(out)]) == 0
     assert capsys.readouterr().err.startswith("rmfac: first use of these sources: compiling the engine")
-    monkeypatch.setattr(_jitcache, "cold", lambda: False)
+    monkeypatch.setattr(jitcache, "cold", lambda: False)
     assert main(["simulate", LF, "--steps", "5", "--out", str(out)]) == 0
     assert "compiling" not in capsys.readouterr().err
 
 
 def test_cold_follows_the_source_stamp(monkeypatch):
-    from rmfac import _jitcache
+    from rmfac import jitcache
 
     rmfac.simulate(rmfac.paper_scenario("leaderless", steps=3))          # compiled and cached now
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    assert _jitcache.cold() is False
-    monkeypatch.setattr(_jitcache, "_recorded", lambda: "another stamp")  # sources changed since the cache
-    assert _jitcache.cold() is True
+    assert jitcache.cold() is False
+    monkeypatch.setattr(jitcache, "_recorded", lambda: "another stamp")  # sources changed since the cache
+    assert jitcache.cold() is True
 
 
 def test_cold_with_a_cache_elsewhere(monkeypatch, tmp_path):
-    from rmfac import _jitcache
+    from rmfac import jitcache
 
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
-    assert _jitcache.cold() is True                                       # an empty cache: compiled afresh
+    assert jitcache.cold() is True                                       # an empty cache: compiled afresh
     (tmp_path / "x" / "rmfac").mkdir(parents=True)
     (tmp_path / "x" / "rmfac" / "batch._run-12.py311.nbi").write_bytes(b"")
-    assert _jitcache.cold() is False                                      # entries there: cannot be known
+    assert jitcache.cold() is False                                      # entries there: cannot be known
 
 
 def test_a_long_run_gets_a_status_line_and_a_short_one_none(capsys):

@@ -452,11 +452,11 @@ def main(argv=None):
         parser.print_help()
         return 2
     handlers = {"simulate": _simulate, "reproduce": _reproduce, "plot": _plot, "montecarlo": _montecarlo, **HANDLERS}
-    from rmfac import _jitcache
+    from rmfac import jitcache
     from rmfac.interrupt import install
 
     install()
-    if args.command != "plot" and _jitcache.cold():
+    if args.command != "plot" and jitcache.cold():
         print("rmfac: first use of these sources: compiling the engine (1-4 minutes, once; cached afterwards)",
               file=sys.stderr, flush=True)
     try:

@@ -1000,7 +1000,7 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     agent = np.empty((B, scenario.n_agents, 3 + 2 * scenario.n))
     phases = _c(overrides.get("fdi_phase", np.zeros(B)))
     fdi_vary = {"phase": "fdi_phase" in overrides, "amplitude": _c(overrides.get("fdi_amplitude", np.ones(B)))}
-    arrays = None if metrics_only else _allocate(scenario, B)
+    arrays = None if metrics_only else allocate(scenario, B)
     for lo in range(0, B, chunk_size):
         hi = min(B, lo + chunk_size)
         H, hidx = _dos_flags(scenario, overrides, seeds, lo, hi, settings)
@@ -1025,7 +1025,20 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     return BatchResult(scenario, metrics, arrays, overrides, seeds, settings)
 
 
-def _allocate(sc, B):
+def allocate(sc, B):
+    """The trajectory arrays of B variants of scenario ``sc``, NaN-filled (used by rmfac.sim.engines too).
+
+    Parameters
+    ----------
+    sc : Scenario
+    B : int
+        Variants.
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``y`` (B, T+1, N, n), ``u`` (B, T, N, m) and the other arrays of a result (``y0`` once, with a leader).
+    """
     T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
     L = sc.controller.phi0.shape[1]
     a = {"y": np.full((B, T + 1, N, n), np.nan), "u": np.full((B, T, N, m), np.nan)}

@@ -30,9 +30,9 @@ ENGINES = ("control", "batch")
 def _run_control(sc, progress=None):
     import control as ct
 
-    from rmfac.sim.batch import _allocate
+    from rmfac.sim.batch import allocate
 
-    a = {k: (v if k == "y0" else v[0]) for k, v in _allocate(sc, 1).items()}
+    a = {k: (v if k == "y0" else v[0]) for k, v in allocate(sc, 1).items()}
     a["dos"] = sc.dos_flags()
     T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
     sys = build_closed_loop(sc, guard=True, progress=progress)
