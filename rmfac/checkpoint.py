@@ -33,6 +33,8 @@ import shutil
 from rmfac.errors import CheckpointError
 from rmfac.files import write_atomic
 
+__all__ = ["presence_error", "Checkpoint", "as_completed", "run_chunks", "ChunkSequence"]
+
 FORMAT = "rmfac.checkpoint/1"
 _CHUNK = re.compile(r"chunk-(\d{6})\.npz$")
 

@@ -35,6 +35,9 @@ import tempfile
 
 from rmfac.interrupt import check as _check_interrupt
 
+__all__ = ["current_umask", "publish", "write_atomic", "temp_folder", "check_folder", "check_out_file",
+           "check_out_folder", "output_folder", "write_folder"]
+
 
 def current_umask() -> int:
     """The process's umask (read without changing it for longer than the call)."""

@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import signal
 
+__all__ = ["Interrupted", "install", "check"]
+
 _pending = None          # the number of the signal received, once one has been
 
 

@@ -43,6 +43,10 @@ import numpy as np
 
 from rmfac import jitcache
 
+__all__ = ["Gains", "State", "StepOutput", "Ctl", "Params", "singular_extremes", "norm_lane", "hold_lane",
+           "neighborhood_lane", "controller_lane", "neighbor_lists", "form_sizes", "initial_state", "matrix_norm",
+           "neighborhood_error", "dos_compensate", "eta_lanes", "controller_step", "step"]
+
 jitcache.refresh()
 
 SCHEMES = ("resilient", "mfac", "dos-compensation")

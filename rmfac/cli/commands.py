@@ -34,6 +34,9 @@ import warnings
 from rmfac.files import check_out_file, check_out_folder  # a light module (os, tempfile): the parser stays quick
 from rmfac.interrupt import check as check_interrupt
 
+__all__ = ["add_steps", "add_resume", "checkpoint_path", "progress_bar", "one_line_warnings", "keeping_checkpoint",
+           "load", "fail", "status_after", "main"]
+
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Every option's help ends with ``(default: ...)``, unless the help already says what the

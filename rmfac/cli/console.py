@@ -9,6 +9,8 @@ written yet), then hands over to :func:`rmfac.cli.commands.main`, which installs
 import os
 import signal
 
+__all__ = ["run"]
+
 
 def _stop_now(signum, frame):
     os.write(2, b"rmfac: interrupted\n")

@@ -28,6 +28,8 @@ from rmfac.plot.figures import (
 )
 from rmfac.sim.engines import simulate
 
+__all__ = ["findings", "kept_runs", "run_all", "rel_diff", "dos_text", "reproduce", "stderr_log", "compare_schemes"]
+
 SCENARIOS = ("leaderless", "leader-follower")
 ATTACKS = ("none", "fdi+dos")
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import signal
 
+__all__ = ["process_pool", "stop_pool"]
+
 _PR_SET_PDEATHSIG = 1
 
 

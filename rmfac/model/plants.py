@@ -39,6 +39,9 @@ from rmfac.errors import ScenarioError
 from rmfac.kernel import jit, lane
 from rmfac.model.attacks import user_array
 
+__all__ = ["names", "paper_plant_lane", "paper_f", "paper_agent", "Plant", "PaperPlant", "FunctionPlant",
+           "SystemPlant", "LinearPlant", "hou_jin_step", "HouJinPlant", "plant_from_toml"]
+
 
 def names(base: str, count: int) -> list[str]:
     """python-control signal names ``base[0] .. base[count-1]``."""

@@ -40,6 +40,8 @@ from rmfac.model.graph import Graph, graph_from_dict
 from rmfac.model.plants import PaperPlant, Plant, plant_from_toml
 from rmfac.model.signals import Disturbance, Leader, PaperDisturbance, leader_from_toml, make_disturbance, make_leader
 
+__all__ = ["Controller", "Scenario", "scenario_from_dict", "load_scenario", "paper_scenario"]
+
 PAPER_DOS = ((150, 190), (420, 440), (640, 700), (880, 900), (1150, 1220), (1400, 1420))
 
 

@@ -25,6 +25,10 @@ import numpy as np
 
 from rmfac.defaults import SETTLING_TOL
 
+__all__ = ["jammed_intervals", "dos_jammed", "jammed_share", "dos_band_label", "mark_time", "legend", "choose_scale",
+           "set_scale", "set_symlog", "agent_color", "style_legend_text", "missing_parts", "result_figures",
+           "scheme_figure", "figure_png", "save_figures"]
+
 DECADES = 1.5            # log axis when max/min of the positive values exceeds 10**DECADES (~32)
 MAX_DECADES = 12         # a log axis shows at most this many decades below the largest value
 DOS_COLOR = "tab:red"

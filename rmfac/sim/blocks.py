@@ -55,6 +55,9 @@ from rmfac.model.attacks import user_array
 from rmfac.model.gains import GAINS, SCALAR
 from rmfac.model.plants import names
 
+__all__ = ["gain_params", "resilient_controller", "agent_controller", "dos_observer", "fdi_channel",
+           "neighborhood_block", "attacked_agent"]
+
 GAIN_DEFAULTS = {name: g.default for name, g in GAINS.items()}
 OBSERVER_OUTPUTS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
 

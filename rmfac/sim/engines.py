@@ -24,6 +24,8 @@ from rmfac._checks import brief, check_progress
 from rmfac.sim.network import OBSERVER_SIGNALS, build_closed_loop, input_signals
 from rmfac.sim.result import OBSERVER_ARRAYS, Result, mask_divergence
 
+__all__ = ["simulate"]
+
 ENGINES = ("control", "batch")
 
 

@@ -26,6 +26,8 @@ from rmfac.files import write_atomic
 from rmfac.model.attacks import PaperFDI
 from rmfac.sim.batch import METRICS, BatchResult, simulate_batch, validate_overrides
 
+__all__ = ["MonteCarlo", "montecarlo"]
+
 
 class MonteCarlo:
     """Rows (one dict per run) and a summary of the tail-error distribution.

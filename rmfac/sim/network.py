@@ -48,6 +48,8 @@ import numpy as np
 from rmfac.model.plants import names
 from rmfac.sim.blocks import OBSERVER_OUTPUTS, agent_controller, attacked_agent, gain_params
 
+__all__ = ["build_closed_loop", "input_signals"]
+
 OBSERVER_SIGNALS = OBSERVER_OUTPUTS
 
 

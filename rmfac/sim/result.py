@@ -25,6 +25,8 @@ from rmfac.defaults import DIVERGENCE_LIMIT, SETTLING_TOL, TAIL
 from rmfac.errors import ResultFileError, ResultFileNotFoundError
 from rmfac.files import write_atomic
 
+__all__ = ["divergence_step", "mask_divergence", "Result"]
+
 PER_STEP = ("u", "y0", "xi", "xi_measured", "delta", "dos", "chi", "phi_hat", "reset",
             "chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
 OBSERVER_ARRAYS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
