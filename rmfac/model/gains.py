@@ -29,7 +29,7 @@ rmfac          meaning              Hou and Jin / toolbox
 
 Examples
 --------
->>> from rmfac import gains
+>>> from rmfac.model import gains
 >>> gains.GAINS["lambda"].field, gains.GAINS["lambda"].default
 ('lam', 1.0)
 >>> gains.GAINS["rho"].theorem, gains.GAINS["rho"].accepted
