@@ -25,7 +25,7 @@ import numpy as np
 from rmfac._checks import brief, check_agents, check_steps, is_integer
 from rmfac.errors import LimitError, ScenarioError
 
-__all__ = ["MEMORY_FRACTION", "CHUNK_AGENT_STEPS", "AttackMemory", "NO_MEMORY", "attack_memory",
+__all__ = ["MEMORY_FRACTION", "CHUNK_AGENT_STEPS", "AttackMemory", "attack_memory",
            "machine_memory", "memory_limit", "format_bytes",
            "trajectory_bytes", "world_bytes", "graph_bytes", "default_chunk_size", "run_bytes", "result_file_bytes",
            "check_memory", "check_graph", "check_scenario", "check_simulate", "check_batch", "check_montecarlo",
@@ -152,7 +152,7 @@ class AttackMemory(NamedTuple):
     recording: int
 
 
-#: The answer of an attack object without ``memory_bytes``: no per-step tables, no recording.
+# the answer of an attack object without ``memory_bytes``: no per-step tables, no recording
 NO_MEMORY = AttackMemory(0, 0)
 
 
@@ -163,7 +163,7 @@ def attack_memory(obj, steps, n_agents, n) -> AttackMemory:
     ``(tables, recording)`` (see :class:`AttackMemory`): the bytes of the per-step tables its compiled
     form keeps for a run of ``steps`` steps of ``n_agents`` agents with ``n`` outputs each, and the
     steps of output it records per variant. An object without the method allocates nothing per step
-    (:data:`NO_MEMORY`). The per-variant recordings are padded to the longest one, so a run keeps
+    (``AttackMemory(0, 0)``). The per-variant recordings are padded to the longest one, so a run keeps
     ``count x longest x N x n`` floats of them per variant. The built-in attacks answer: the paper
     FDI ``(8 T N, 0)`` (a (T, N) mask), a replay FDI ``(8 T, length)`` (a (T,) source table and its
     recording), a noise FDI and a Markov DoS block ``(8 T N n, 0)`` (a (T, N, n) draw), every other
