@@ -41,9 +41,13 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from rmfac import _jitcache
+from rmfac import jitcache
 
-_jitcache.refresh()
+__all__ = ["Gains", "State", "StepOutput", "Ctl", "Params", "singular_extremes", "norm_lane", "hold_lane",
+           "neighborhood_lane", "controller_lane", "neighbor_lists", "form_sizes", "initial_state", "matrix_norm",
+           "neighborhood_error", "dos_compensate", "eta_lanes", "controller_step", "step"]
+
+jitcache.refresh()
 
 SCHEMES = ("resilient", "mfac", "dos-compensation")
 MATRIX_NORMS = ("2", "fro")

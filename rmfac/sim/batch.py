@@ -35,7 +35,20 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from rmfac.errors import ScenarioError
+from rmfac._checks import (
+    brief,
+    check_count,
+    check_flag,
+    check_interval,
+    check_mean_length,
+    check_positive,
+    check_progress,
+    check_tail,
+    first_non_number,
+    numbers,
+)
+from rmfac.defaults import DIVERGENCE_LIMIT, SETTLING_TOL, TAIL
+from rmfac.errors import GainRangeWarning, ScenarioError
 from rmfac.interrupt import check as check_interrupt
 from rmfac.kernel import (
     NORM_CODE,
@@ -50,7 +63,7 @@ from rmfac.kernel import (
     norm_lane,
     singular_extremes,
 )
-from rmfac.limits import CHUNK_AGENT_STEPS, first_non_number, numbers
+from rmfac.memory import CHUNK_AGENT_STEPS, check_batch, default_chunk_size
 from rmfac.model import gains as gains_mod
 from rmfac.model.attacks import (
     FDI,
@@ -64,15 +77,8 @@ from rmfac.model.attacks import (
 )
 from rmfac.model.plants import PaperPlant, paper_plant_lane
 from rmfac.sim.result import (
-    DIVERGENCE_LIMIT,
     OBSERVER_ARRAYS,
     Result,
-    check_count,
-    check_flag,
-    check_mean_length,
-    check_positive,
-    check_progress,
-    check_tail,
     mask_divergence,
 )
 
@@ -90,8 +96,6 @@ METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_
            "reset_count", "max_gamma_radius", "min_sigma_phi", "max_du")
 # also in BatchResult.metrics: the bound terms of the paper's proof (resilient scheme)
 BOUND_METRICS = ("psi1", "varpi", "bound_estimate")
-TAIL = 0.2      # default tail fraction of the metrics
-TOL = 0.2       # default settling threshold
 
 
 # ============================================================================ compiled parts
@@ -317,11 +321,11 @@ def record_step(r, b, k, c, s, observers):
 
 @hot
 def diverged(y):
-    """Whether y (N, n) has a non-finite entry or one with |y| > 1e6."""
+    """Whether y (N, n) has a non-finite entry or one with |y| > :data:`rmfac.defaults.DIVERGENCE_LIMIT`."""
     for i in range(y.shape[0]):
         for c in range(y.shape[1]):
             v = y[i, c]
-            if not (abs(v) <= 1e6):
+            if not (abs(v) <= DIVERGENCE_LIMIT):
                 return True
     return False
 
@@ -566,13 +570,12 @@ class BatchResult:
         """
         b = self._index(b)
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", gains_mod.GainRangeWarning)
+            warnings.simplefilter("ignore", GainRangeWarning)
             return variant_scenario(self.scenario, self.overrides, self.seeds, b, self.settings)
 
     def _index(self, b):
         B = len(self)
         if not isinstance(b, (int, np.integer)) or isinstance(b, (bool, np.bool_)):
-            from rmfac.model.scenario import brief
 
             raise TypeError(f"b: got {brief(b)}, expected a variant index 0..{B - 1}")
         if not -B <= b < B:
@@ -655,7 +658,6 @@ def _time_only(prog):
 
 
 def _batch_size(overrides, seeds):
-    from rmfac.model.scenario import brief
 
     sizes = {}
     for k, v in overrides.items():
@@ -685,7 +687,6 @@ def validate_overrides(scenario, overrides, seeds):
 
     Returns ``(overrides as arrays, seeds as int array or None, B)``.
     """
-    from rmfac.model.scenario import brief, check_interval
 
     if overrides is not None and not isinstance(overrides, dict):
         raise TypeError(f"overrides: expected a dict of parameter name -> values, got {brief(overrides)}")
@@ -782,23 +783,9 @@ def _all_numbers(v):
 
 def variant_scenario(scenario, overrides, seeds, b, settings):
     """The scenario of variant ``b``."""
-    ctrl = {}
-    for k in gains_mod.SCALAR:
-        if k in overrides:
-            v = overrides[k][b]
-            ctrl[gains_mod.GAINS[k].field] = float(v) if np.ndim(v) == 0 else np.array(v, dtype=float)
-    l = None if scenario.controller.l is None else np.array(scenario.controller.l, dtype=float)  # noqa: E741
-    if "l" in overrides:
-        l = overrides["l"][b].copy()  # noqa: E741
-    for j in range(1, 9):
-        if f"l{j}" in overrides:
-            l = np.array(gains_mod.PAPER_L) if l is None else l  # noqa: E741
-            l[j - 1] = overrides[f"l{j}"][b]
-    if l is not None:
-        ctrl["l"] = l
-    for k in ("phi0", "u_init"):
-        if k in overrides:
-            ctrl[k] = overrides[k][b]
+    gains = {k: overrides[k][b] for k in (*gains_mod.SCALAR, "l", *gains_mod.OBSERVER) if k in overrides}
+    scenario = scenario.with_gains(gains)
+    ctrl = {k: overrides[k][b] for k in ("phi0", "u_init") if k in overrides}
     changes = {}
     if ctrl:
         changes["controller"] = dataclasses.replace(scenario.controller, **ctrl)
@@ -919,8 +906,8 @@ def _metrics_from_acc(acc, steps, resilient):
 
 # ============================================================================ the driver
 
-def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chunk_size=None, tail=TAIL, tol=TOL,
-                   dos_mean_on=20.0, dos_mean_off=150.0, progress=None):
+def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chunk_size=None, tail=TAIL,
+                   tol=SETTLING_TOL, dos_mean_on=20.0, dos_mean_off=150.0, progress=None):
     """Run many variants of a scenario.
 
     Parameters
@@ -945,7 +932,7 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     metrics_only : bool
         Keep no trajectories, only :data:`rmfac.sim.batch.METRICS` (memory O(B x N)).
     chunk_size : int, optional
-        Variants per compiled call (default: about ``rmfac.limits.CHUNK_AGENT_STEPS`` agent-steps, a
+        Variants per compiled call (default: about ``rmfac.memory.CHUNK_AGENT_STEPS`` agent-steps, a
         fraction of a second, so that Ctrl-C and progress are never held up for long; at most 2048,
         256 with per-variant FDI). Results do not depend on it.
     tail, tol : float
@@ -998,7 +985,6 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     dos_mean_off = check_mean_length(dos_mean_off, "dos_mean_off")
     check_progress(progress)
     overrides, seeds, B = validate_overrides(scenario, overrides, seeds)
-    from rmfac.limits import check_batch, default_chunk_size
 
     if chunk_size is None:
         chunk_size = default_chunk_size(scenario, "fdi" in overrides)
@@ -1014,7 +1000,7 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     agent = np.empty((B, scenario.n_agents, 3 + 2 * scenario.n))
     phases = _c(overrides.get("fdi_phase", np.zeros(B)))
     fdi_vary = {"phase": "fdi_phase" in overrides, "amplitude": _c(overrides.get("fdi_amplitude", np.ones(B)))}
-    arrays = None if metrics_only else _allocate(scenario, B)
+    arrays = None if metrics_only else allocate(scenario, B)
     for lo in range(0, B, chunk_size):
         hi = min(B, lo + chunk_size)
         H, hidx = _dos_flags(scenario, overrides, seeds, lo, hi, settings)
@@ -1039,7 +1025,20 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     return BatchResult(scenario, metrics, arrays, overrides, seeds, settings)
 
 
-def _allocate(sc, B):
+def allocate(sc, B):
+    """The trajectory arrays of B variants of scenario ``sc``, NaN-filled (used by rmfac.sim.engines too).
+
+    Parameters
+    ----------
+    sc : Scenario
+    B : int
+        Variants.
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``y`` (B, T+1, N, n), ``u`` (B, T, N, m) and the other arrays of a result (``y0`` once, with a leader).
+    """
     T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
     L = sc.controller.phi0.shape[1]
     a = {"y": np.full((B, T + 1, N, n), np.nan), "u": np.full((B, T, N, m), np.nan)}
@@ -1178,4 +1177,4 @@ def _init_rows(acc, agent):
         _init_acc(acc[b], agent[b])
 
 
-__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step", "DIVERGENCE_LIMIT"]
+__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step"]

@@ -55,6 +55,9 @@ from rmfac.model.attacks import user_array
 from rmfac.model.gains import GAINS, SCALAR
 from rmfac.model.plants import names
 
+__all__ = ["gain_params", "resilient_controller", "agent_controller", "dos_observer", "fdi_channel",
+           "neighborhood_block", "attacked_agent"]
+
 GAIN_DEFAULTS = {name: g.default for name, g in GAINS.items()}
 OBSERVER_OUTPUTS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
 
@@ -372,7 +375,7 @@ def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_ini
         ``estimator="output"`` the system has the extra inputs ``y[c]``: the
         agent's measured output y(k).
     warn : bool
-        Warn (:class:`rmfac.model.gains.GainRangeWarning`) about gains outside the
+        Warn (:class:`rmfac.errors.GainRangeWarning`) about gains outside the
         theorem's intervals (the closed loop of a scenario passes False: the
         scenario has warned already).
 
@@ -697,7 +700,7 @@ def attacked_agent(plant, fdi, n, agent=0, x0=None, name=None, guard=False, limi
     """
     import control as ct
 
-    from rmfac.sim.result import DIVERGENCE_LIMIT
+    from rmfac.defaults import DIVERGENCE_LIMIT
 
     if list(plant.output_labels) != names("y", n):
         raise ValueError(f"plant: expected outputs {names('y', n)}, got {plant.output_labels}")

@@ -19,11 +19,14 @@ import math
 
 import numpy as np
 
+from rmfac._checks import check_count, check_flag, check_mean_length, check_progress
 from rmfac.checkpoint import Checkpoint, run_chunks
+from rmfac.defaults import SETTLING_TOL, TAIL
 from rmfac.files import write_atomic
 from rmfac.model.attacks import PaperFDI
-from rmfac.sim.batch import METRICS, TAIL, TOL, BatchResult, simulate_batch, validate_overrides
-from rmfac.sim.result import check_count, check_flag, check_mean_length, check_progress
+from rmfac.sim.batch import METRICS, BatchResult, simulate_batch, validate_overrides
+
+__all__ = ["MonteCarlo", "montecarlo"]
 
 
 class MonteCarlo:
@@ -195,7 +198,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     ValueError
         ``runs`` < 1, ``seed`` < 0, a mean < 1, or ``fdi_phase`` without a paper FDI entry.
         Everything is checked before any run.
-    rmfac.checkpoint.CheckpointError
+    rmfac.errors.CheckpointError
         ``checkpoint`` exists without ``resume``, is missing with it, or was made with other
         arguments.
 
@@ -223,7 +226,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
     fdi_phase = check_flag(fdi_phase, "fdi_phase")
     check_progress(progress)
     resume = check_flag(resume, "resume")
-    from rmfac.limits import check_montecarlo
+    from rmfac.memory import check_montecarlo
 
     check_montecarlo(scenario, runs)              # before the seeds are even listed
     seeds = np.arange(seed, seed + runs, dtype=np.int64)
@@ -253,7 +256,7 @@ def montecarlo(scenario, runs, seed=0, mean_on=20.0, mean_off=150.0, fdi_phase=F
 
     parts = run_chunks([hi - lo for lo, hi in bounds], task, checkpoint=cp, progress=progress)
     metrics = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
-    settings = {"dos_mean_on": mean_on, "dos_mean_off": mean_off, "tail": TAIL, "tol": TOL}
+    settings = {"dos_mean_on": mean_on, "dos_mean_off": mean_off, "tail": TAIL, "tol": SETTLING_TOL}
     return MonteCarlo(BatchResult(scenario, metrics, None, overrides, seeds, settings), seeds, phases)
 
 
