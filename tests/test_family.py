@@ -115,8 +115,8 @@ def test_known_answer_through_cli(tmp_path):
 
 
 def test_known_answer_through_python_control_block():
-    ctrl = resilient_controller(1, 1, scheme="mfac", estimator="output",
-                                params={"eta": 1, "rho": 1, "lambda": 1, "mu": 1}, phi0=[[1.0]], name="ctrl")
+    ctrl = resilient_controller(1, 1, rmfac.Controller(scheme="mfac", estimator="output", phi0=[[1.0]]),
+                                params={"eta": 1, "rho": 1, "lambda": 1, "mu": 1}, name="ctrl")
     assert ctrl.input_labels == ["chi[0]", "y[0]"]
     plant = ct.ss([[0.8]], [[0.5]], [[1.0]], [[0.0]], dt=True, inputs=["u"], outputs=["y"], states=["x"],
                   name="plant")

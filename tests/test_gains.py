@@ -233,17 +233,17 @@ def test_overrides_inside_theorem_do_not_warn():
 
 def test_block_defaults_are_the_registry():
     assert blocks.GAIN_DEFAULTS == G.defaults()
-    ctrl = blocks.resilient_controller(1, 1, scheme="mfac")
+    ctrl = blocks.resilient_controller(1, 1, rmfac.Controller(scheme="mfac"))
     assert {k: ctrl.params[k] for k in G.NAMES} == G.defaults()
 
 
 def test_block_params_checked_against_the_registry():
     with pytest.raises(ValueError, match=r"rho = 2\.5"):
-        blocks.resilient_controller(1, 1, scheme="mfac", params={"rho": 2.5})
+        blocks.resilient_controller(1, 1, rmfac.Controller(scheme="mfac"), params={"rho": 2.5})
     with pytest.warns(G.GainRangeWarning, match=r"rho.*\(0, 1\]"):
-        blocks.resilient_controller(1, 1, scheme="mfac", params={"rho": 1.5})
+        blocks.resilient_controller(1, 1, rmfac.Controller(scheme="mfac"), params={"rho": 1.5})
     with pytest.raises(TypeError, match="gamma"):
-        blocks.resilient_controller(1, 1, scheme="mfac", params={"gamma": 1.0})
+        blocks.resilient_controller(1, 1, rmfac.Controller(scheme="mfac"), params={"gamma": 1.0})
 
 
 def test_sweep_gains_are_registry_names():

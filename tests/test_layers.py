@@ -144,8 +144,8 @@ def test_checker_finds_each_kind_of_violation():
                       "__all__, a = [], 1\n")[0] == []
     assert violations("rmfac/model/y.py", "from rmfac.sim import batch\n__all__ = []\n")[0][0][0] == "layer"
     assert violations("rmfac/model/z.py", "from . import gains\nfrom .attacks import FDI\n__all__ = []\n") == ([], 2)
-    assert violations("rmfac/__init__.py", "from rmfac.model import API\nfrom rmfac.sim.batch import x\n"
-                      "__all__ = []\n")[0] == [("layer", "rmfac/__init__.py:2: the package root imports rmfac.sim.batch")]
+    root = violations("rmfac/__init__.py", "from rmfac.model import API\nfrom rmfac.sim.batch import x\n__all__ = []\n")
+    assert root[0] == [("layer", "rmfac/__init__.py:2: the package root imports rmfac.sim.batch")]
     # a name of the package API counts from the module that defines it
     assert violations("rmfac/model/w.py", "from rmfac import simulate\n__all__ = []\n")[0][0][0] == "layer"
 
@@ -172,7 +172,7 @@ def _project_modules():
 def test_exception_classes_live_in_errors_modules():
     classes = []
     for module in _project_modules():
-        for name, obj in vars(module).items():
+        for obj in vars(module).values():
             if inspect.isclass(obj) and obj.__module__ == module.__name__:
                 classes.append(obj)
     exceptions = [c for c in classes if issubclass(c, BaseException)]

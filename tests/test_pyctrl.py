@@ -1,6 +1,7 @@
 """The python-control path: the default closed loop (two blocks per agent) against the batched engine and
 against the same loop wired by hand from the fine-grained blocks; the blocks' cache; no private
 python-control API in rmfac; the batched path without python-control."""
+import copy
 import os
 import pathlib
 import re
@@ -23,6 +24,13 @@ from rmfac.sim.network import OBSERVER_SIGNALS, input_signals
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
+def _one_agent(c, i):
+    """The scenario's controller settings for agent i alone (its row of u_init)."""
+    ci = copy.deepcopy(c)
+    ci.u_init = c.u_init[i:i + 1]
+    return ci
+
+
 def hand_wired_loop(sc):
     """The scenario's loop from the fine-grained public blocks, wired here with control.interconnect:
     plant -> fdi_channel -> neighborhood_block -> dos_observer -> resilient_controller (and a second
@@ -33,9 +41,8 @@ def hand_wired_loop(sc):
     plants = [sc.plant.system(i, f"agent{i}") for i in range(N)]
     fdis = [fdi_channel(sc.fdi, n, name=f"fdi{i}", agent=i) for i in range(N)]
     doss = [dos_observer(n, hold=c.scheme != "mfac", name=f"dos{i}") for i in range(N)]
-    ctrls = [resilient_controller(n, m, scheme=c.scheme, params=params, phi0=c.phi0, u_init=c.u_init[i],
-                                  matrix_norm=c.matrix_norm, name=f"ctrl{i}", estimator=c.estimator, form=c.form,
-                                  Ly=c.Ly, Lu=c.Lu, warn=False) for i in range(N)]
+    ctrls = [resilient_controller(n, m, _one_agent(c, i), params=params, name=f"ctrl{i}", warn=False)
+             for i in range(N)]
     nb_true = neighborhood_block(sc.graph, n, name="nbhd_true")
     nb = neighborhood_block(sc.graph, n, name="nbhd")
     conns = []
@@ -182,7 +189,7 @@ def test_controller_step_runs_twice_per_step_at_most(monkeypatch):
 def test_cache_follows_params():
     """The cached step is keyed by (x, u) and the gains: other gains (a new dict, or the same dict changed in
     place) give other outputs."""
-    ctrl = resilient_controller(1, 1, scheme="mfac", params={"eta": 0.1})
+    ctrl = resilient_controller(1, 1, rmfac.Controller(scheme="mfac"), params={"eta": 0.1})
     x, u = ctrl.x0, np.array([1.0])
     p = dict(ctrl.params)
     u1 = ctrl.outfcn(0, x, u, p)[0]
@@ -196,7 +203,8 @@ def test_cache_follows_params():
     y[:] = 7.0
     assert ctrl.outfcn(0, x, u, p)[0] == pytest.approx(0.2)
     # PFDL (Lu = 2) with eta an array, changed in place: u(0) = 0 + P w / (mu + P^2), w = eta_1 chi - ... = eta_1
-    pf = resilient_controller(1, 1, scheme="mfac", estimator="output", form="pfdl", Lu=2, params={"eta": [1.0, 0.5]})
+    pf = resilient_controller(1, 1, rmfac.Controller(scheme="mfac", estimator="output", form="pfdl", Lu=2),
+                              params={"eta": [1.0, 0.5]})
     q = dict(pf.params, eta=np.array([1.0, 0.5]))
     xu, uu = pf.x0, np.array([1.0, 0.0])
     assert pf.outfcn(0, xu, uu, q)[0] == pytest.approx(0.5)
@@ -207,11 +215,11 @@ def test_cache_follows_params():
 
 
 def test_guard_clips_only_non_finite():
-    ctrl = resilient_controller(1, 1, scheme="mfac", guard=True)
+    ctrl = resilient_controller(1, 1, rmfac.Controller(scheme="mfac"), guard=True)
     out = ctrl.output(0, ctrl.x0, [np.inf])
     assert np.all(np.isfinite(out)) and np.max(np.abs(out)) == 1e300
     np.testing.assert_array_equal(ctrl.output(0, ctrl.x0, [1.0]),
-                                  resilient_controller(1, 1, scheme="mfac").output(0, ctrl.x0, [1.0]))
+                                  resilient_controller(1, 1, rmfac.Controller("mfac")).output(0, ctrl.x0, [1.0]))
 
 
 def test_no_private_python_control_api():

@@ -33,9 +33,9 @@ Examples
 --------
 A controller alone, driven by a constant chi = 1 (n = m = 1, scheme mfac):
 
->>> import numpy as np, control as ct
+>>> import numpy as np, control as ct, rmfac
 >>> from rmfac.sim.blocks import resilient_controller
->>> ctrl = resilient_controller(1, 1, scheme="mfac", name="ctrl0")
+>>> ctrl = resilient_controller(1, 1, rmfac.Controller(scheme="mfac"), name="ctrl0")
 >>> ctrl.input_labels, ctrl.output_labels
 (['chi[0]'], ['u[0]', 'phi[0]', 'reset'])
 >>> resp = ct.input_output_response(ctrl, np.arange(2), np.ones((1, 2)))
@@ -50,6 +50,7 @@ import math
 import numpy as np
 
 from rmfac import kernel
+from rmfac._checks import brief
 from rmfac.kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
 from rmfac.model.attacks import user_array
 from rmfac.model.gains import GAINS, SCALAR
@@ -296,21 +297,26 @@ def _floats(v):
     return v if type(v) is np.ndarray and v.dtype.char == "d" else np.asarray(v, dtype=np.float64)
 
 
-def _controller_spec(n, m, scheme, params, phi0, u_init, matrix_norm, estimator, form, Ly, Lu, warn, key):
-    """The validated :class:`rmfac.Controller` of one block (ValueError / TypeError naming the argument)."""
-    from rmfac.model.scenario import Controller, ScenarioError
+def controller_spec(controller, params, n_agents, n, m, warn):
+    """The validated copy of ``controller`` (an :class:`rmfac.Controller`, or None for the defaults) with
+    the scalar gains of ``params`` (registry names) in it: :meth:`rmfac.Controller.validate` checks it
+    and raises with its own messages (naming ``controller.<setting>``); an unknown name in ``params``
+    is a TypeError naming it.
+    """
+    from rmfac.model.scenario import Controller
 
+    if controller is None:
+        controller = Controller()
+    elif not isinstance(controller, Controller):
+        raise TypeError(f"controller: got {brief(controller)}, expected an rmfac.Controller or None")
     unknown = set(params or {}) - set(GAIN_DEFAULTS)
     if unknown:
         raise TypeError(f"params: unknown gains {sorted(unknown)} (expected names from {sorted(GAIN_DEFAULTS)})")
-    spec = Controller(scheme=scheme, estimator=estimator, form=form, Ly=Ly, Lu=Lu, matrix_norm=matrix_norm,
-                      phi0=phi0, u_init=None if u_init is None else np.reshape(np.asarray(u_init, dtype=float),
-                                                                                (1, -1)),
-                      **{GAINS[k].field: v for k, v in (params or {}).items() if k in SCALAR})
-    try:
-        spec.validate(1, n, m, key=key, warn=False)
-    except ScenarioError as e:
-        raise ValueError(str(e).replace(f"{key}.", "")) from None
+    spec = copy.deepcopy(controller)
+    for k, v in (params or {}).items():
+        if k in SCALAR:
+            setattr(spec, GAINS[k].field, v)
+    spec.validate(n_agents, n, m, warn=False)
     if warn:
         from rmfac.model import gains as gains_mod
 
@@ -319,10 +325,12 @@ def _controller_spec(n, m, scheme, params, phi0, u_init, matrix_norm, estimator,
     return spec
 
 
-def _controller_system(spec, n, m, params, name, guard, inputs, local=None):
-    """The python-control system of a controller block (:func:`resilient_controller`, :func:`agent_controller`)."""
+def _controller_system(spec, n, m, params, name, guard, inputs, u_init, local=None):
+    """The python-control system of a controller block (:func:`resilient_controller`, :func:`agent_controller`):
+    its default ``params`` are the gains of ``spec`` with ``params`` over them."""
     import control as ct
 
+    params = {**gain_params(spec.gains()), **(params or {})}
     observers = spec.scheme == "resilient"
     lay = _Layout(n, m, observers, spec.Ly, spec.Lu, spec.estimator == "output")
     outputs = names("u", m) + names("phi", n * lay.L) + ["reset"]
@@ -342,38 +350,32 @@ def _controller_system(spec, n, m, params, name, guard, inputs, local=None):
 
     sys = ct.nlsys(upd, out, inputs=inputs, outputs=outputs, states=lay.labels, dt=True, name=name, params=defaults)
     form_kw = {"estimator": spec.estimator, "Ly": spec.Ly, "Lu": spec.Lu}
-    sys.x0 = lay.pack(kernel.initial_state(_gains(params, spec.phi0, spec.matrix_norm, **form_kw), spec.u_init[0]))
+    sys.x0 = lay.pack(kernel.initial_state(_gains(params, spec.phi0, spec.matrix_norm, **form_kw), u_init))
     return sys
 
 
-def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_init=None, matrix_norm="2",
-                         name=None, guard=False, estimator="neighborhood", form="cfdl", Ly=0, Lu=1, warn=True):
+def resilient_controller(n, m, controller=None, params=None, name=None, guard=False, warn=True):
     """The controller of one agent as a python-control system (docs/algorithm.rst steps 5-10).
 
     Parameters
     ----------
     n, m : int
         Output and input sizes (the PPJM is n x (n Ly + m Lu); n x m for CFDL).
-    scheme : {"resilient", "mfac", "dos-compensation"}
+    controller : rmfac.Controller, optional
+        The scheme, the MFAC form (``estimator``, ``form``, ``Ly``, ``Lu``), ``matrix_norm``,
+        ``phi0`` (initial PPJM and reset value) and ``u_init`` (u(-1), shape (1, m); it is also the
+        initial state the system carries in its ``x0`` attribute) and the default gains; default
+        ``rmfac.Controller()``. :meth:`rmfac.Controller.validate` checks it, with its own messages.
+        With ``estimator="output"`` the system has the extra inputs ``y[c]``: the agent's measured
+        output y(k).
     params : dict, optional
-        Default gains (``eta``, ``rho``, ``lambda``, ``mu``, ``l1``..``l8``,
-        ``eps1``, ``eps2``; :mod:`rmfac.model.gains`); missing ones take their
-        defaults. ``eta`` may be a list eta_1 .. eta_{Ly+Lu}.
-    phi0 : array_like (n, n Ly + m Lu), optional
-        Initial PPJM and reset value; default -I (neighbourhood estimator) or
-        +I in the Ly+1 block (output estimator).
-    u_init : array_like (m,), optional
-        u(-1); default 0. It is also the initial state (``X0``) the system
-        carries in its ``x0`` attribute.
-    matrix_norm : {"2", "fro"}
+        Gains over those of ``controller`` (``eta``, ``rho``, ``lambda``, ``mu``, ``l1``..``l8``,
+        ``eps1``, ``eps2``; :mod:`rmfac.model.gains`): the system's default ``params``.
+        ``eta`` may be a list eta_1 .. eta_{Ly+Lu}.
     name : str, optional
     guard : bool
         Replace non-finite outputs by +-1e300 (used by the engines so that a
         diverging run reaches the plant instead of poisoning the interconnection).
-    estimator, form, Ly, Lu
-        The MFAC form (see :class:`rmfac.Controller`). With
-        ``estimator="output"`` the system has the extra inputs ``y[c]``: the
-        agent's measured output y(k).
     warn : bool
         Warn (:class:`rmfac.errors.GainRangeWarning`) about gains outside the
         theorem's intervals (the closed loop of a scenario passes False: the
@@ -397,21 +399,21 @@ def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_ini
     The textbook CFDL law on one agent, driven by chi = 1 and y = 0:
 
     >>> import numpy as np, control as ct
-    >>> ctrl = resilient_controller(1, 1, scheme="mfac", estimator="output", params={"eta": 1.0, "rho": 1.0})
+    >>> from rmfac import Controller
+    >>> c = Controller(scheme="mfac", estimator="output")
+    >>> ctrl = resilient_controller(1, 1, c, params={"eta": 1.0, "rho": 1.0})
     >>> ctrl.input_labels
     ['chi[0]', 'y[0]']
     >>> resp = ct.input_output_response(ctrl, np.arange(2), np.array([[1.0, 1.0], [0.0, 0.0]]), X0=ctrl.x0)
     >>> float(resp.outputs[0, 0])      # u(0) = 0 + 1 * 1 * 1 / (1 + 1)
     0.5
     """
-    spec = _controller_spec(n, m, scheme, params, phi0, u_init, matrix_norm, estimator, form, Ly, Lu, warn,
-                            "resilient_controller")
+    spec = controller_spec(controller, params, 1, n, m, warn)
     inputs = names("chi", n) + (names("y", n) if spec.estimator == "output" else [])
-    return _controller_system(spec, n, m, params, name, guard, inputs)
+    return _controller_system(spec, n, m, params, name, guard, inputs, spec.u_init[0])
 
 
-def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=None, u_init=None, matrix_norm="2",
-                     name=None, guard=False, estimator="neighborhood", form="cfdl", Ly=0, Lu=1, warn=True):
+def agent_controller(graph, agent, n, m, controller=None, params=None, name=None, guard=False, warn=True):
     """The controller of agent ``agent`` of ``graph`` with its measured neighbourhood error and its
     DoS compensation inside (docs/algorithm.rst steps 2 and 4-10 in one block): the controller of
     :func:`rmfac.build_closed_loop`.
@@ -421,7 +423,10 @@ def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=N
     graph : rmfac.Graph
     agent : int
         The agent i (0-based).
-    n, m, scheme, params, phi0, u_init, matrix_norm, name, guard, estimator, form, Ly, Lu, warn
+    controller : rmfac.Controller, optional
+        As for :func:`resilient_controller`, except that ``u_init`` has one row per agent of the
+        graph (N x m, as in a scenario): the block takes row ``agent``.
+    params, name, guard, warn
         As for :func:`resilient_controller`.
 
     Returns
@@ -441,7 +446,7 @@ def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=N
 
     >>> import numpy as np, control as ct, rmfac
     >>> g = rmfac.Graph([[0, 0], [1, 0]], [1, 0])
-    >>> ctrl = agent_controller(g, 1, 1, 1, scheme="mfac", name="ctrl1")
+    >>> ctrl = agent_controller(g, 1, 1, 1, rmfac.Controller(scheme="mfac"), name="ctrl1")
     >>> ctrl.input_labels
     ['yt1[0]', 'yt0[0]', 'h[0]']
     >>> U = np.array([[0.0, 0.0], [2.0, 2.0], [1.0, 0.0]])  # yt1 = 0, yt0 = 2; h = 1, then jammed
@@ -449,9 +454,8 @@ def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=N
     >>> np.asarray(resp.outputs[ctrl.output_index["xa[0]"]]), np.asarray(resp.outputs[ctrl.output_index["chi[0]"]])
     (array([2., 2.]), array([2., 0.]))
     """
-    spec = _controller_spec(n, m, scheme, params, phi0, u_init, matrix_norm, estimator, form, Ly, Lu, warn,
-                            "agent_controller")
     i = int(agent)
+    spec = controller_spec(controller, params, graph.n_agents, n, m, warn)
     indptr, nbr, w = graph.neighbors()       # row i of the adjacency, without a dense N x N array
     lo, hi = indptr[i], indptr[i + 1]
     local = [i] + nbr[lo:hi].tolist()
@@ -462,7 +466,7 @@ def agent_controller(graph, agent, n, m, scheme="resilient", params=None, phi0=N
     g = np.zeros(K)
     g[0] = float(graph.pinning[i])
     inputs = [s for j in local for s in names(f"yt{j}", n)] + (names("yref", n) if g[0] != 0 else []) + names("h", n)
-    return _controller_system(spec, n, m, params, name, guard, inputs, local=(lists, g))
+    return _controller_system(spec, n, m, params, name, guard, inputs, spec.u_init[i], local=(lists, g))
 
 
 @jit

@@ -105,9 +105,7 @@ def build_closed_loop(scenario, guard=False, progress=None):
     for i in range(N):
         agents.append(attacked_agent(sc.plant.system(i, None), sc.fdi, n, agent=i, x0=x_plant[i], name=f"agent{i}",
                                      guard=guard, progress=progress if i == 0 else None, steps=sc.steps))
-        ctrls.append(agent_controller(sc.graph, i, n, m, scheme=scheme, params=params, phi0=c.phi0,
-                                      u_init=c.u_init[i], matrix_norm=c.matrix_norm, name=f"ctrl{i}", guard=guard,
-                                      estimator=c.estimator, form=c.form, Ly=c.Ly, Lu=c.Lu, warn=False))
+        ctrls.append(agent_controller(sc.graph, i, n, m, c, name=f"ctrl{i}", guard=guard, warn=False))
 
     conns = []
     for i in range(N):
