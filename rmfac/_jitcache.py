@@ -12,7 +12,8 @@ import os
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 # the modules that define compiled functions (add a module here when it gets one)
-JIT_MODULES = ("_jitcache.py", "kernel.py", "model/plants.py", "model/attacks.py", "sim/batch.py")
+JIT_MODULES = ("_jitcache.py", "kernel.py", "model/plants.py", "model/attacks/program.py", "model/attacks/dos.py",
+               "sim/batch.py")
 # numba caches a module's machine code in the __pycache__ folder beside it
 CACHES = sorted({os.path.join(HERE, os.path.dirname(name), "__pycache__") for name in JIT_MODULES})
 CACHE = os.path.join(HERE, "__pycache__")

@@ -271,13 +271,6 @@ def _agents(plant=None, fdi=None):
     return base.replace(plant=plant, fdi=fdi) if fdi is not None else base.replace(plant=plant)
 
 
-class LegacyFDI(rmfac.FDI):
-    """An old-style FDI (only __call__) returning the wrong shape."""
-
-    def __call__(self, k, y):
-        return np.zeros(7)
-
-
 @pytest.mark.parametrize("engine", ["batch", "control"])
 @pytest.mark.parametrize("make, exc, words", [
     (lambda: _agents(rmfac.FunctionPlant(lambda y, u: np.zeros(3), n=2, m=2, n_agents=3)), ValueError,
@@ -292,7 +285,8 @@ class LegacyFDI(rmfac.FDI):
      ("delta(k, i, y_i)", "shape (1,)", "expected shape (2,)")),
     (lambda: _agents(fdi=lambda k, y: np.zeros(4)), ValueError, ("attack.fdi", "shape (4,)", "(2,)")),
     (lambda: _agents(fdi=FunctionFDI(lambda k, y: {"a": 1})), TypeError, ("attack.fdi", "{'a': 1}")),
-    (lambda: _agents(fdi=LegacyFDI()), ValueError, ("attack.fdi: LegacyFDI(k, y)", "shape (7,)")),
+    (lambda: _agents(fdi=FunctionFDI([None, lambda k, y: np.zeros(7), None])), ValueError,
+     ("attack.fdi: the FDI callable delta(k, y_i) for agent 1", "shape (7,)", "expected shape (2,)")),
 ])
 def test_user_callable_of_the_wrong_shape_is_named(engine, make, exc, words):
     with warnings.catch_warnings():

@@ -545,16 +545,22 @@ def test_function_fdi_kiy_signature_and_selection():
     assert_array_equal([r(k, y)[2, 0] for k in range(4)], [0.0, 21.0, 22.0, 0.0])
 
 
-def test_legacy_subclass_still_works():
+def test_a_subclass_implements_delta():
+    # the subclass interface: _delta(k, i, y) without masks or gain; no compiled form, so the engines call
+    # delta_agent, which applies agents, windows and gain
     class Half(FDI):
-        def __call__(self, k, y):
-            return 0.5 * np.asarray(y, dtype=float)
+        def _delta(self, k, i, y):
+            return 0.5 * y
 
-    f = Half()
+    f = Half(agents=[1], during=[[1, 3]], gain=2.0)
     y = np.array([[2.0, 4.0], [6.0, 8.0]])
-    assert_array_equal(f.runner(2, 2, 2)(0, y), 0.5 * y)
-    assert_array_equal(f.for_agent(1)(0, y[1]), [3.0, 4.0])
-    assert f.compile(2, 2, 2) is None
+    r = f.runner(3, 2, 2)
+    assert_array_equal(r(0, y), np.zeros((2, 2)))
+    assert_array_equal(r(1, y), [[0.0, 0.0], [6.0, 8.0]])
+    assert_array_equal(f(1, y), [[0.0, 0.0], [6.0, 8.0]])
+    assert_array_equal(f.for_agent(1)(2, y[1]), [6.0, 8.0])
+    assert_array_equal(f.for_agent(1)(3, y[1]), [0.0, 0.0])
+    assert f.compile(3, 2, 2) is None
 
 
 def test_make_fdi_forms():

@@ -87,7 +87,7 @@ def test_limits_are_documented():
     assert ".. rmfac-limits::" in text              # the table generated from rmfac.limits
     assert "integer in :math:`[1, 2^{31} - 1]`" in text and limits.MAX_STEPS == 2 ** 31 - 1
     # the stricter nesting limit inside an FDI entry or a DoS block is a literal of rmfac.model.attacks
-    with open(os.path.join(ROOT, "rmfac", "attacks.py"), encoding="utf-8") as fh:
+    with open(os.path.join(ROOT, "rmfac", "model", "attacks", "files.py"), encoding="utf-8") as fh:
         depths = set(re.findall(r"check_tree\(\w+, \w+, max_depth=(\d+)\)", fh.read()))
     assert len(depths) == 1
     assert f"at most {depths.pop()} levels, counting the entry's own table" in " ".join(text.split())

@@ -169,7 +169,8 @@ class CliDirective(SphinxDirective):
 #: the order of the submodule groups on the API page (modules not listed here come after, by name)
 MODULE_ORDER = (
     "rmfac.model.scenario", "rmfac.sim.engines", "rmfac.sim.batch", "rmfac.sim.result", "rmfac.model.graph",
-    "rmfac.model.plants", "rmfac.model.signals", "rmfac.model.attacks", "rmfac.sim.blocks", "rmfac.sim.network",
+    "rmfac.model.plants", "rmfac.model.signals", "rmfac.model.attacks.fdi", "rmfac.model.attacks.dos",
+    "rmfac.sim.blocks", "rmfac.sim.network",
     "rmfac.model.gains", "rmfac.errors", "rmfac.analysis.certificates", "rmfac.analysis.checks.gamma",
     "rmfac.analysis.checks.ppjm", "rmfac.analysis.checks.observer", "rmfac.analysis.checks.gainbox",
     "rmfac.analysis.checks.regions", "rmfac.analysis.checks.dos", "rmfac.analysis.checks.graph",
@@ -494,12 +495,12 @@ def _scenario_names():
         out += [(f"[plant] {model} key", k) for k in plants._plant_keys(model)]
     for model, cls in attacks.FDI_MODELS.items():
         out.append(("FDI model", model))
-        out += [(f"FDI {model} key", k) for k in cls._params]
-    out += [("FDI key", k) for k in attacks._FDI_COMMON]
+        out += [(f"FDI {model} key", k) for k in cls.params]
+    out += [("FDI key", k) for k in attacks.FDI_COMMON]
     for model, cls in attacks.DOS_MODELS.items():
         out.append(("DoS model", model))
-        out += [(f"DoS {model} key", k) for k in cls._params]
-    out += [("DoS key", k) for k in attacks._DOS_COMMON]
+        out += [(f"DoS {model} key", k) for k in cls.params]
+    out += [("DoS key", k) for k in attacks.DOS_COMMON]
     out += [("controller scheme", s) for s in __import__("rmfac.kernel").kernel.SCHEMES]
     out += [("controller gain", g) for g in gains.GAINS]
     return out

@@ -9,7 +9,7 @@ from rmfac._api import lazy_api
 
 API = {
     "attacks": "FDI BiasFDI DosBlock DosSchedule FDISum FunctionFDI MarkovDos NoiseFDI PaperFDI PeriodicDos "
-               "RampFDI RandomDos ReplayFDI ScalingFDI SineFDI random_dos",
+               "RampFDI RandomDos ReplayFDI ScalingFDI SineFDI TimeTableFDI random_dos",
     "graph": "Graph",
     "plants": "FunctionPlant HouJinPlant LinearPlant PaperPlant SystemPlant paper_agent",
     "scenario": "Controller Scenario load_scenario paper_scenario scenario_from_dict",
