@@ -85,11 +85,12 @@ class _Dos:
         raise NotImplementedError
 
     def memory_bytes(self, steps, n_agents, n):
-        """The bytes the block adds to a run, beyond the DoS flags every run has.
+        """What the block allocates for a run, beyond the DoS flags every run has.
 
-        A ``markov`` block draws a (T, N, n) table of uniforms (8 bytes a number); the other
-        blocks need nothing more (0). The memory guard (:mod:`rmfac.limits`) asks the block
-        rather than recognising its class.
+        The pair ``(tables, recording)`` of the FDI entries' ``memory_bytes``: the bytes of the
+        per-step tables kept once per run and the steps recorded per variant. A ``markov`` block
+        draws a (T, N, n) table of uniforms, ``(8 T N n, 0)``; the other blocks need nothing more,
+        ``(0, 0)``. The memory guard asks the block rather than recognising its class.
 
         Parameters
         ----------
@@ -102,16 +103,16 @@ class _Dos:
 
         Returns
         -------
-        int
-            Bytes.
+        tuple of int
+            ``(tables, recording)``: bytes and steps.
 
         Examples
         --------
         >>> DosBlock([[0, 5]]).memory_bytes(1000, 3, 2), MarkovDos(0.1, 0.5).memory_bytes(1000, 3, 2)
-        (0, 48000)
+        ((0, 0), (48000, 0))
         """
         _run_sizes(steps, n_agents, n)
-        return 0
+        return 0, 0
 
     def jammed(self, steps, n_agents, n):
         """Where the block jams, for a whole run.
@@ -437,7 +438,7 @@ class MarkovDos(_Dos):
 
     def memory_bytes(self, steps, n_agents, n):
         steps, n_agents, n = _run_sizes(steps, n_agents, n)
-        return 8 * steps * n_agents * n      # the (T, N, n) uniforms, as the engine's estimate counts them
+        return 8 * steps * n_agents * n, 0   # the (T, N, n) uniforms, as the engine's estimate counts them
 
 
 #: the DoS block models by their TOML ``model`` name
@@ -588,8 +589,8 @@ class DosSchedule:
             raise TypeError(f"other: got {brief(other)}, expected a DosSchedule")
         return DosSchedule(list(self.blocks) + list(other.blocks))
 
-    def memory_bytes(self, steps: int, n_agents: int, n: int) -> int:
-        """The bytes the schedule's blocks add to a run (the sum of their ``memory_bytes``).
+    def memory_bytes(self, steps: int, n_agents: int, n: int) -> tuple:
+        """What the schedule's blocks allocate for a run: the sums of their ``memory_bytes`` pairs.
 
         Parameters
         ----------
@@ -602,16 +603,17 @@ class DosSchedule:
 
         Returns
         -------
-        int
-            Bytes (0 without a ``markov`` block).
+        tuple of int
+            ``(tables, recording)``: bytes ((0, 0) without a ``markov`` block) and steps.
 
         Examples
         --------
         >>> DosSchedule([DosBlock([[0, 5]]), MarkovDos(0.1, 0.5)]).memory_bytes(1000, 3, 2)
-        48000
+        (48000, 0)
         """
         _run_sizes(steps, n_agents, n)
-        return sum(b.memory_bytes(steps, n_agents, n) for b in self.blocks)
+        got = [b.memory_bytes(steps, n_agents, n) for b in self.blocks]
+        return sum(t for t, _ in got), sum(r for _, r in got)
 
     def describe(self):
         """The schedule as ``[[attack.dos]]`` tables (``rmfac.model.attacks.dos_from_toml`` rebuilds it).

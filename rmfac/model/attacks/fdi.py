@@ -43,7 +43,8 @@ depends on (k, i) only. The common interface of every FDI object:
   ``rmfac.model.attacks.fdi_from_toml`` rebuilds into an equal FDI;
 - ``compile(steps, n_agents, n)``: an :class:`~rmfac.model.attacks.FdiProgram` of plain arrays for
   the compiled function :func:`rmfac.model.attacks.fdi_program_delta` (None for callables);
-- ``memory_bytes(steps, n_agents, n)``: the bytes the entry adds to a run (for the memory guard).
+- ``memory_bytes(steps, n_agents, n)``: ``(tables, recording)``, what the entry allocates for a run
+  (bytes of per-step tables, steps recorded per variant; for the memory guard).
 
 Examples
 --------
@@ -308,14 +309,16 @@ class FDI:
         return self.memory_size(1) > 0
 
     def memory_bytes(self, steps, n_agents, n):
-        """The bytes the entry adds to a run of the batched engine, beyond the arrays every run has.
+        """What the entry allocates for a run of the batched engine, beyond the arrays every run has.
 
         Every compiled program holds the ``add`` and ``scale`` tables (T, N, n) whatever its
-        entries; an entry that needs more says so here, so that the memory guard
-        (:mod:`rmfac.limits`) asks the object rather than recognising its class: a ``paper`` entry
-        its (T, N) mask, a ``noise`` entry its (T, N, n) draw, a ``replay`` entry its (T,) table of
-        replayed steps and its recording (``8 n_agents memory_size(n)`` bytes, once per variant),
-        a sum the total of its entries; 0 for every other model.
+        entries; an entry that needs more says so here, so that the memory guard asks the object
+        rather than recognising its class. The answer is a pair ``(tables, recording)``: the bytes of
+        the per-step tables the entry's compiled form keeps once per run, and the steps of output it
+        records per variant. A ``paper`` entry answers ``(8 T N, 0)`` (its (T, N) mask), a ``noise``
+        entry ``(8 T N n, 0)`` (its draw), a ``replay`` entry ``(8 T, length)`` (its (T,) table of
+        replayed steps and its recording), a sum the totals of its entries, every other model
+        ``(0, 0)``.
 
         Parameters
         ----------
@@ -328,18 +331,18 @@ class FDI:
 
         Returns
         -------
-        int
-            Bytes (8 a number).
+        tuple of int
+            ``(tables, recording)``: bytes (8 a number) and steps.
 
         Examples
         --------
         >>> BiasFDI(1.0).memory_bytes(1000, 3, 2), PaperFDI().memory_bytes(1000, 3, 2)   # 8 T N
-        (0, 24000)
-        >>> ReplayFDI(record=[0, 10]).memory_bytes(1000, 3, 2)     # 8 T + 8 N (10 n)
-        8480
+        ((0, 0), (24000, 0))
+        >>> ReplayFDI(record=[0, 10]).memory_bytes(1000, 3, 2)     # 8 T, 10 recorded steps
+        (8000, 10)
         """
         check_dims(steps, n_agents, n)
-        return 0
+        return 0, 0
 
     def initial_memory(self, n):
         """The per-agent memory before step 0.
@@ -728,7 +731,7 @@ class PaperFDI(FDI):
 
     def memory_bytes(self, steps, n_agents, n):
         steps, n_agents, n = check_dims(steps, n_agents, n)
-        return 8 * steps * n_agents          # the program's (T, N) mask of the entry
+        return 8 * steps * n_agents, 0       # the program's (T, N) mask of the entry
 
     def _compile_into(self, b):
         b.paper(self.period, self.phase, self.gain * self.mask(b.T, b.N))
@@ -1042,7 +1045,7 @@ class NoiseFDI(TimeTableFDI):
 
     def memory_bytes(self, steps, n_agents, n):
         steps, n_agents, n = check_dims(steps, n_agents, n)
-        return 8 * steps * n_agents * n      # the (T, N, n) draw
+        return 8 * steps * n_agents * n, 0   # the (T, N, n) draw
 
 
 @dataclass
@@ -1179,7 +1182,7 @@ class ReplayFDI(FDI):
 
     def memory_bytes(self, steps, n_agents, n):
         steps, n_agents, n = check_dims(steps, n_agents, n)
-        return 8 * steps + 8 * n_agents * self.memory_size(n)    # the (T,) replayed steps; the recording
+        return 8 * steps, self.length        # the (T,) replayed steps; the recorded steps per variant
 
     def record(self, k, i, y, mem):
         mem = np.array(mem, dtype=float)
@@ -1375,7 +1378,8 @@ class FDISum(FDI):
 
     def memory_bytes(self, steps, n_agents, n):
         check_dims(steps, n_agents, n)
-        return sum(e.memory_bytes(steps, n_agents, n) for e in self.entries)
+        got = [e.memory_bytes(steps, n_agents, n) for e in self.entries]
+        return sum(t for t, _ in got), sum(r for _, r in got)
 
     def initial_memory(self, n):
         return np.concatenate([np.zeros(0)] + [np.asarray(e.initial_memory(n), dtype=float) for e in self.entries])
