@@ -1540,8 +1540,8 @@ def chunk_sequence(checkpoint, resume, kind, settings, chunks, time_limit=None):
     >>> chunk_sequence(seq, False, "attack", dict, 10) is seq, seq.checkpoint.chunks
     (True, 10)
     """
+    from rmfac._checks import check_flag
     from rmfac.checkpoint import Checkpoint, ChunkSequence
-    from rmfac.sim.result import check_flag
 
     resume = check_flag(resume, "resume")
     if checkpoint is None:
@@ -1632,7 +1632,7 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
         ``scenario`` or ``budget`` of the wrong type.
     ValueError
         An unknown objective or optimiser, a count out of range, or ``time_limit`` with ``checkpoint``.
-    rmfac.checkpoint.CheckpointError
+    rmfac.errors.CheckpointError
         ``checkpoint`` exists without ``resume``, is missing with it, or was made with other
         arguments.
 

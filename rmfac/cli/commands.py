@@ -317,7 +317,7 @@ def _simulate(args):
     if bad:
         return fail(bad)
     from rmfac.errors import ScenarioError
-    from rmfac.limits import check_simulate, result_file_bytes
+    from rmfac.memory import check_simulate, result_file_bytes
 
     try:
         check_simulate(sc, args.engine)            # the trajectories must fit in memory
@@ -336,11 +336,11 @@ def _simulate(args):
     m = res.metrics
     print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, engine {args.engine}, "
           f"{time.perf_counter() - t:.2f} s -> {args.out}")
-    from rmfac.plot.figures import metric_defaults
+    from rmfac.defaults import SETTLING_TOL
 
     settle = m["settling_step"]
     if settle is None:
-        settle = f"- (never stays <= {metric_defaults()[1]} to the end)"
+        settle = f"- (never stays <= {SETTLING_TOL} to the end)"
     print(f"  tail max ||xi|| = {m['tail_max_xi']:.4g}, tail RMS tracking = {m['tail_rms_tracking']:.4g}")
     print(f"  settling step = {settle}, diverged at = {'-' if m['diverged_at'] is None else m['diverged_at']}")
     return 0
@@ -351,10 +351,12 @@ def _reproduce(args):
 
     if args.steps < 1:
         return fail(f"--steps {args.steps}: expected a positive number of steps")
-    from rmfac.limits import LimitError, check_reproduce
+    from rmfac.cli.reproduce import kept_runs
+    from rmfac.errors import LimitError
+    from rmfac.memory import check_reproduce
 
     try:
-        need = check_reproduce(args.steps)
+        need = check_reproduce(args.steps, kept_runs())
     except LimitError as e:
         return fail(str(e))
     bad = check_out_folder(args.out, size=need)        # the 12 result files are about the runs' size
@@ -421,7 +423,7 @@ def _montecarlo(args):
     sc, bad = load(args)
     if bad:
         return fail(bad)
-    from rmfac.checkpoint import CheckpointError
+    from rmfac.errors import CheckpointError
 
     checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output
     t = time.perf_counter()
@@ -450,11 +452,11 @@ def main(argv=None):
         parser.print_help()
         return 2
     handlers = {"simulate": _simulate, "reproduce": _reproduce, "plot": _plot, "montecarlo": _montecarlo, **HANDLERS}
-    from rmfac import _jitcache
+    from rmfac import jitcache
     from rmfac.interrupt import install
 
     install()
-    if args.command != "plot" and _jitcache.cold():
+    if args.command != "plot" and jitcache.cold():
         print("rmfac: first use of these sources: compiling the engine (1-4 minutes, once; cached afterwards)",
               file=sys.stderr, flush=True)
     try:

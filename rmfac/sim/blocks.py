@@ -50,8 +50,8 @@ import math
 import numpy as np
 
 from rmfac import kernel
+from rmfac._checks import user_array
 from rmfac.kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
-from rmfac.model.attacks import user_array
 from rmfac.model.gains import GAINS, SCALAR
 from rmfac.model.plants import names
 
@@ -372,7 +372,7 @@ def resilient_controller(n, m, scheme="resilient", params=None, phi0=None, u_ini
         ``estimator="output"`` the system has the extra inputs ``y[c]``: the
         agent's measured output y(k).
     warn : bool
-        Warn (:class:`rmfac.model.gains.GainRangeWarning`) about gains outside the
+        Warn (:class:`rmfac.errors.GainRangeWarning`) about gains outside the
         theorem's intervals (the closed loop of a scenario passes False: the
         scenario has warned already).
 
@@ -697,7 +697,7 @@ def attacked_agent(plant, fdi, n, agent=0, x0=None, name=None, guard=False, limi
     """
     import control as ct
 
-    from rmfac.sim.result import DIVERGENCE_LIMIT
+    from rmfac.defaults import DIVERGENCE_LIMIT
 
     if list(plant.output_labels) != names("y", n):
         raise ValueError(f"plant: expected outputs {names('y', n)}, got {plant.output_labels}")

@@ -30,7 +30,6 @@ array([[0. ],
 from rmfac._api import lazy_api
 
 API = {
-    "checks": "user_array",
     "dos": "DosBlock PeriodicDos RandomDos MarkovDos DosSchedule random_dos DOS_MODELS",
     "fdi": "FDI NoFDI PaperFDI TimeTableFDI BiasFDI RampFDI SineFDI NoiseFDI ScalingFDI ReplayFDI FunctionFDI FDISum "
            "FDI_MODELS",

@@ -1,7 +1,7 @@
 """The value checks of the attack models (their parameters, indices, windows and sizes).
 
 Each raises :class:`~rmfac.errors.ScenarioError` naming the TOML key (or ValueError / TypeError for
-the sizes of a method call). ``user_array`` checks what a user's callable (plant, FDI) returned.
+the sizes of a method call). Helpers of the modules of :mod:`rmfac.model.attacks`, none exported.
 """
 import math
 
@@ -9,7 +9,7 @@ import numpy as np
 
 from rmfac.errors import ScenarioError
 
-__all__ = ["user_array"]
+__all__ = []
 
 
 def brief(value, limit=200):
@@ -133,33 +133,6 @@ def check_dims(steps, n_agents, n):
         if not is_int(v) or v < 1:
             raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
     return int(steps), int(n_agents), int(n)
-
-
-def user_array(value, shape, who):
-    """``value``, what a user's callable (plant, FDI) returned, as a float array of ``shape``.
-
-    An array with as many numbers in another layout is reshaped (as the engines always did);
-    anything else raises an error naming ``who``, the expected and the got shape.
-
-    >>> user_array([[1, 2]], (2,), "plant: f(y, u)")
-    array([1., 2.])
-    >>> user_array([1, 2, 3], (2,), "plant: f(y, u) of agent 0")
-    Traceback (most recent call last):
-    ...
-    ValueError: plant: f(y, u) of agent 0: returned an array of shape (3,), expected shape (2,)
-    """
-    shape = tuple(int(s) for s in shape)
-    try:
-        a = None if value is None or isinstance(value, (str, bytes)) else np.asarray(value)
-    except (TypeError, ValueError):
-        a = None
-    if a is None or a.dtype.kind not in "biuf":
-        raise TypeError(f"{who}: returned {brief(value)}, expected an array of numbers of shape {shape}")
-    if a.shape != shape:
-        if a.size != math.prod(shape):
-            raise ValueError(f"{who}: returned an array of shape {a.shape}, expected shape {shape}")
-        a = a.reshape(shape)
-    return a.astype(float, copy=False)
 
 
 def check_size(value, name, lo=0):

@@ -66,6 +66,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmfac._checks import user_array
 from rmfac.errors import ScenarioError
 from rmfac.model.attacks.checks import (
     brief,
@@ -79,7 +80,6 @@ from rmfac.model.attacks.checks import (
     numbers,
     plain,
     step_index,
-    user_array,
     vec,
 )
 from rmfac.model.attacks.program import FdiRunner, ProgramBuilder, paper_fdi_lanes

@@ -54,7 +54,7 @@ def make_fdi(spec) -> FDI:
 
 
 def _fdi_entry(table, key):
-    from rmfac.limits import check_tree, key_text
+    from rmfac._checks import check_tree, key_text
 
     if not isinstance(table, dict):
         raise ScenarioError(f"{key}: expected a table, got {brief(table)}")
@@ -119,7 +119,7 @@ def dos_from_toml(value, key="attack.dos") -> DosSchedule:
     >>> s.describe()[0]
     {'model': 'periodic', 'period': 100, 'on': 20, 'offset': 10, 'agents': 'all', 'components': 'all'}
     """
-    from rmfac.limits import check_tree, key_text
+    from rmfac._checks import check_tree, key_text
 
     if not isinstance(value, list):
         raise ScenarioError(f"{key}: expected an array of tables ([[{key}]] blocks), got {brief(value)}")
