@@ -47,7 +47,8 @@ __all__ = ["MAX_STEPS", "MAX_AGENTS", "MAX_DEPTH", "MAX_ELEMENTS", "MAX_FILE_BYT
            "brief", "key_text", "shape_text", "is_number", "is_integer", "is_finite", "is_bool", "has_bool_or_str",
            "first_non_number", "count_elements", "check_elements", "check_tree", "numbers", "check_param",
            "check_steps", "check_agents", "check_number", "check_interval", "check_bool",
-           "check_tail", "check_positive", "check_mean_length", "check_count", "check_flag", "check_progress"]
+           "check_tail", "check_positive", "check_mean_length", "check_count", "check_flag", "check_progress",
+           "user_array"]
 
 #: The largest number of steps of a run (also the largest leader ``starts`` entry).
 MAX_STEPS = 2 ** 31 - 1
@@ -1126,3 +1127,55 @@ def check_progress(value, name="progress"):
     if value is not None and not callable(value):
         raise TypeError(f"{name}: got {brief(value)}, expected a callable progress(done, total) or None")
     return value
+
+
+# ---- checks first written for the attack models
+
+def user_array(value, shape, who):
+    """``value``, what a user's callable (plant, FDI) returned, as a float array of ``shape``.
+
+    An array with as many numbers in another layout is reshaped (as the engines always did);
+    anything else raises an error naming ``who``, the expected and the got shape.
+
+    Parameters
+    ----------
+    value : object
+        What the callable returned.
+    shape : tuple of int
+        The expected shape.
+    who : str
+        The callable, as messages name it.
+
+    Returns
+    -------
+    ndarray of float
+        ``value`` with ``shape``.
+
+    Raises
+    ------
+    TypeError
+        Not an array of numbers.
+    ValueError
+        Another number of entries.
+
+    Examples
+    --------
+    >>> user_array([[1, 2]], (2,), "plant: f(y, u)")
+    array([1., 2.])
+    >>> user_array([1, 2, 3], (2,), "plant: f(y, u) of agent 0")
+    Traceback (most recent call last):
+    ...
+    ValueError: plant: f(y, u) of agent 0: returned an array of shape (3,), expected shape (2,)
+    """
+    shape = tuple(int(s) for s in shape)
+    try:
+        a = None if value is None or isinstance(value, (str, bytes)) else np.asarray(value)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.dtype.kind not in "biuf":
+        raise TypeError(f"{who}: returned {brief(value)}, expected an array of numbers of shape {shape}")
+    if a.shape != shape:
+        if a.size != math.prod(shape):
+            raise ValueError(f"{who}: returned an array of shape {a.shape}, expected shape {shape}")
+        a = a.reshape(shape)
+    return a.astype(float, copy=False)

@@ -34,10 +34,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from rmfac._checks import brief, check_agents, check_number, is_integer, key_text, numbers, shape_text
+from rmfac._checks import brief, check_agents, check_number, is_integer, key_text, numbers, shape_text, user_array
 from rmfac.errors import ScenarioError
 from rmfac.kernel import jit, lane
-from rmfac.model.attacks import user_array
 
 __all__ = ["names", "paper_plant_lane", "paper_f", "paper_agent", "Plant", "PaperPlant", "FunctionPlant",
            "SystemPlant", "LinearPlant", "hou_jin_step", "HouJinPlant", "plant_from_toml"]

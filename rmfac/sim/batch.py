@@ -46,6 +46,7 @@ from rmfac._checks import (
     check_tail,
     first_non_number,
     numbers,
+    user_array,
 )
 from rmfac.defaults import DIVERGENCE_LIMIT, SETTLING_TOL, TAIL
 from rmfac.errors import GainRangeWarning, ScenarioError
@@ -73,7 +74,6 @@ from rmfac.model.attacks import (
     fdi_program_delta,
     make_fdi,
     random_dos,
-    user_array,
 )
 from rmfac.model.plants import PaperPlant, paper_plant_lane
 from rmfac.sim.result import (

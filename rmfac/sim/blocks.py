@@ -50,9 +50,8 @@ import math
 import numpy as np
 
 from rmfac import kernel
-from rmfac._checks import brief
+from rmfac._checks import brief, user_array
 from rmfac.kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
-from rmfac.model.attacks import user_array
 from rmfac.model.gains import GAINS, SCALAR
 from rmfac.model.plants import names
 
