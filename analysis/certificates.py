@@ -32,9 +32,14 @@ from rmfac.analysis.checks.observer import observer_error_map
 from rmfac.analysis.checks.ppjm import ppjm_contraction
 from rmfac.analysis.checks.regions import eta_mu_region, largest_margin
 from rmfac.analysis.errors import SolverFailure
+from rmfac.analysis.serialize import to_json
 from rmfac.analysis.verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED
 
 from rmfac.model.graph import graph_from_dict
+
+# index_runs and agent_list are helpers of the reports and the command line
+__all__ = ["Certificate", "certify"]
+
 
 SCHEMA = "rmfac.certificate/1"
 
@@ -48,8 +53,7 @@ def _f(x):
     """JSON-friendly float (None for NaN / inf)."""
     if x is None:
         return None
-    x = float(x)
-    return x if math.isfinite(x) else None
+    return to_json(float(x))
 
 
 #: what each check's margin must reach for the check to hold: "c" (>= the --margin c), "> 0" or ">= 0";
@@ -531,7 +535,7 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
                      f"computed: {e}")
     else:
         figures["eta_mu"] = {"largest_margin": _f(lm.margin), "status": lm.status,
-                             "chebyshev_center": _jsonable(lm.chebyshev_center)}
+                             "chebyshev_center": to_json(lm.chebyshev_center)}
 
     progress("observer map and gain box (SDP)", 0, None)
     l = ctrl["l"]  # noqa: E741
@@ -591,22 +595,4 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
         figures["bounds"] = be.summary()
         notes += be.notes
     settings = {"margin": c, "window": int(window), "tau_d": float(tau_d), "t_a": float(t_a)}
-    return Certificate(conds, _jsonable(figures), list(dict.fromkeys(notes)), settings, meta)
-
-
-def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return _f(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, (np.bool_,)):
-        return bool(x)
-    if isinstance(x, complex):
-        return str(x)
-    return x
+    return Certificate(conds, to_json(figures), list(dict.fromkeys(notes)), settings, meta)

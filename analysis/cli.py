@@ -9,6 +9,9 @@ import time
 
 from rmfac.interrupt import check as check_interrupt
 
+__all__ = ["register"]
+
+
 
 def register(sub):
     from rmfac.cli.commands import add_resume, add_steps

@@ -10,6 +10,8 @@ infeasible gain box is not an error but a result (status ``"infeasible"``, see
 True
 """
 
+__all__ = ["AnalysisError", "SolverFailure"]
+
 
 class AnalysisError(RuntimeError):
     """Base class of the analysis package's own errors."""

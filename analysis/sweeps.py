@@ -46,6 +46,7 @@ import time
 
 import numpy as np
 from rmfac.analysis.checks.observer import spectral_radius_over
+from rmfac.analysis.serialize import to_json
 from rmfac.analysis.verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS, SWEEP_PASS_NAME  # noqa: F401 (re-exported)
 
 from rmfac.checkpoint import run_chunks
@@ -55,6 +56,10 @@ from rmfac.model import gains as gains_registry
 from rmfac.model.scenario import check_interval
 from rmfac.sim.batch import simulate_batch
 from rmfac.sim.result import check_flag
+
+# the analysis package's map lists sweep; the constants and grid helpers are for the command line and the report
+__all__ = ["sweep"]
+
 
 #: the most values one gain of a grid may take (the grid is the product: check_sweep bounds its memory)
 MAX_GRID_VALUES = 1_000_000
@@ -154,7 +159,7 @@ class SweepResult:
             raise ValueError(f"csv_path: {csv_path!r}: expected a file name ending in .csv (the .json goes beside it)")
         json_path = os.path.splitext(csv_path)[0] + ".json"
         write_atomic(csv_path, self.csv_text())
-        write_atomic(json_path, json.dumps({"settings": self.settings, "rows": [_jsonrow(r) for r in self.rows]},
+        write_atomic(json_path, json.dumps({"settings": self.settings, "rows": [to_json(r) for r in self.rows]},
                                            indent=1) + "\n")
         return csv_path, json_path
 
@@ -169,10 +174,6 @@ def _cell(v):
     if isinstance(v, float):
         return "" if math.isnan(v) else ("inf" if math.isinf(v) else repr(v))
     return str(v)
-
-
-def _jsonrow(r):
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()}
 
 
 def _run_points(scenario, overrides, seeds, mean_on, mean_off):

@@ -21,6 +21,10 @@ True
 """
 from __future__ import annotations
 
+__all__ = ["CHECKS", "REQUIRED", "DIAGNOSTIC", "SWEEP_CHECKS", "SWEEP_PASS", "SWEEP_PASS_NAME", "CERTIFIED",
+           "NOT_CERTIFIED", "STATUSES", "key_of"]
+
+
 #: key -> display name, in the order of the certificate
 CHECKS = {
     "run_finite": "run stays finite",

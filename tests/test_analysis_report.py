@@ -399,7 +399,7 @@ def _drawn(fig):
 
 
 def _heatmap_fig(tmp_path, grid, values=None, passes=None, name="tail_mean_xi"):
-    from rmfac.analysis.report.sweep_figures import _heatmap
+    from rmfac.analysis.report.sweep_figures import heatmap
 
     csv_path, rows = write_sweep(tmp_path, grid, json_too=False)
     sweep = read_sweep(csv_path)
@@ -407,7 +407,7 @@ def _heatmap_fig(tmp_path, grid, values=None, passes=None, name="tail_mean_xi"):
         sweep.columns[name][:] = values
     if passes is not None:
         sweep.columns[SWEEP_PASS][:] = passes
-    fig, info = _heatmap(None, sweep, *grid, name)
+    fig, info = heatmap(None, sweep, *grid, name)
     return _drawn(fig), info, sweep
 
 
@@ -494,9 +494,9 @@ def test_heatmap_diverged_legend_is_a_hatched_patch(tmp_path):
     from rmfac.analysis.report.sweep_figures import BEST_POINT, DIVERGED_CELLS
 
     csv_path, _ = write_sweep(tmp_path, {"eta": [0.1, 0.3, 0.5], "l3": [1.5, 1.9]}, json_too=False, diverged=(0, 3))
-    from rmfac.analysis.report.sweep_figures import _heatmap
+    from rmfac.analysis.report.sweep_figures import heatmap
 
-    fig = _drawn(_heatmap(None, read_sweep(csv_path), "eta", "l3", "tail_mean_xi")[0])
+    fig = _drawn(heatmap(None, read_sweep(csv_path), "eta", "l3", "tail_mean_xi")[0])
     leg = fig.axes[0].get_legend()
     handles = dict(zip([t.get_text() for t in leg.get_texts()], leg.legend_handles))
     h = handles[DIVERGED_CELLS]
@@ -510,7 +510,7 @@ def _spy_report(monkeypatch, tmp_path, grid, **kw):
     import rmfac.analysis.report.sweep as report
 
     drawn = []
-    for fn in ("_curve_plot", "_heatmap", "_scatter"):
+    for fn in ("curve_plot", "heatmap", "scatter_plot"):
         real = getattr(report, fn)
 
         def spy(*a, _real=real, _fn=fn, **k):
@@ -532,7 +532,7 @@ def test_slices_name_the_fixed_gains_and_mark_the_best_point(monkeypatch, tmp_pa
     drawn, rows, _ = _spy_report(monkeypatch, tmp_path, {"eta": [0.1, 0.3, 0.5, 0.7], "l3": [1.5, 1.9, 1.95]},
                                  diverged=(0, 5))
     best = min((r for r in rows if not r["diverged"]), key=lambda r: r["tail_mean_xi"])
-    slices = {a[5]: (fig, a) for fn, fig, a, k in drawn if fn == "_curve_plot"}
+    slices = {a[5]: (fig, a) for fn, fig, a, k in drawn if fn == "curve_plot"}
     assert sorted(slices) == ["eta", "l3"]
     for g, other in (("eta", "l3"), ("l3", "eta")):
         fig, a = slices[g]
@@ -548,7 +548,7 @@ def test_1d_bounds_mark_the_best_point(monkeypatch, tmp_path):
     from rmfac.analysis.report.sweep_figures import BEST_POINT
 
     drawn, rows, _ = _spy_report(monkeypatch, tmp_path, {"eta": [0.9, 0.05, 0.5, 0.2, 0.7]}, diverged=(0,))
-    ((fig, a),) = [(f, a) for fn, f, a, k in drawn if fn == "_curve_plot"]
+    ((fig, a),) = [(f, a) for fn, f, a, k in drawn if fn == "curve_plot"]
     best = min((r for r in rows if not r["diverged"]), key=lambda r: r["tail_mean_xi"])
     (star,) = _star(fig.axes[0])
     assert star.get_label() == BEST_POINT
@@ -557,7 +557,7 @@ def test_1d_bounds_mark_the_best_point(monkeypatch, tmp_path):
 
 
 def test_broken_bound_curve_draws_isolated_points_and_says_why(tmp_path):
-    from rmfac.analysis.report.sweep_figures import _curve_plot, curve_caption
+    from rmfac.analysis.report.sweep_figures import curve_caption, curve_plot
 
     x = np.array([0.2, 0.75, 1.3, 1.85, 2.4])
     cols = {k: np.array([np.nan, np.nan, np.nan, v, np.nan]) for k, v in
@@ -565,7 +565,7 @@ def test_broken_bound_curve_draws_isolated_points_and_says_why(tmp_path):
              ("bound_estimate", 800.0))}
     cols["bound_estimate"][4] = np.inf
     div = np.array([1, 1, 1, 0, 0], bool)
-    fig, info = _curve_plot(None, x, cols, ~div, div, "l3", "t", best=3)
+    fig, info = curve_plot(None, x, cols, ~div, div, "l3", "t", best=3)
     ax = _drawn(fig).axes[0]
     big = [ln for ln in ax.get_lines() if ln.get_marker() == "^" and ln.get_markersize() >= 8
            and np.isfinite(np.asarray(ln.get_ydata(), float)).all() and ln.get_transform() == ax.transData]
@@ -576,7 +576,7 @@ def test_broken_bound_curve_draws_isolated_points_and_says_why(tmp_path):
     assert "not finite" in curve_caption(info) and curve_caption({**info, "bound_inf": 0, "bound_unknown": 0}) == ""
     # a finite bound everywhere: no note
     cols = {k: np.array([1.0, 2.0, 3.0]) for k in cols}
-    fig, info = _curve_plot(None, x[:3], cols, np.ones(3, bool), np.zeros(3, bool), "l3", "t")
+    fig, info = curve_plot(None, x[:3], cols, np.ones(3, bool), np.zeros(3, bool), "l3", "t")
     assert "bound curve broken" not in " ".join(t.get_text() for t in fig.axes[0].get_legend().get_texts())
 
 
@@ -593,7 +593,7 @@ def test_every_report_figure_is_at_least_as_wide_as_shown(monkeypatch, tmp_path,
     width = _css_content_width()
     assert DISPLAY_WIDTH_PX >= width
     drawn, _, out = _spy_report(monkeypatch, tmp_path, grid)
-    assert {fn for fn, *_ in drawn} >= {"_curve_plot", "_scatter"}
+    assert {fn for fn, *_ in drawn} >= {"curve_plot", "scatter_plot"}
     for fn, fig, *_ in drawn:
         assert fig.get_size_inches()[0] * fig.dpi >= width, fn
     pngs = [f for f in os.listdir(out) if f.endswith(".png")]

@@ -39,7 +39,7 @@ import warnings
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from rmfac.analysis.attack.search import to_toml
+from rmfac.analysis.serialize import to_toml
 
 import rmfac
 from rmfac.cli.commands import main

@@ -795,10 +795,10 @@ def test_every_scenario_the_library_makes_loads_back_and_runs_to_the_same_number
 
 
 def test_round_trips_through_toml_text(round_trip_scenarios, tmp_path):
-    """... and through the TOML text of rmfac.analysis.attack.search.to_toml and load_scenario."""
+    """... and through the TOML text of rmfac.analysis.serialize.to_toml and load_scenario."""
     import warnings
 
-    from rmfac.analysis.attack.search import to_toml
+    from rmfac.analysis.serialize import to_toml
 
     for j, (label, sc) in enumerate(round_trip_scenarios):
         path = tmp_path / f"s{j}.toml"

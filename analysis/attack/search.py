@@ -42,16 +42,15 @@ Examples
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import pickle
-import re
 import time
 import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from rmfac.analysis.checks.dos import dos_assumptions
+from rmfac.analysis.serialize import to_json, to_toml
 
 from rmfac.model.attacks import FDI, BiasFDI, DosBlock, DosSchedule, FDISum
 from rmfac.model.scenario import Scenario
@@ -1406,7 +1405,7 @@ class AttackResult:
     scenario : rmfac.Scenario
         The worst attack, replayable: FDI an FDISum of BiasFDI pieces, DoS DosBlock intervals.
     toml : str
-        The scenario as TOML text (:func:`rmfac.analysis.attack.search.to_toml`; :meth:`save` writes it).
+        The scenario as TOML text (:func:`rmfac.analysis.serialize.to_toml`; :meth:`save` writes it).
     budget_check : dict
         :meth:`AttackBudget.check` of the replayed run's ``dos`` and ``delta`` arrays, with
         ``replay_value`` (the objective of that run).
@@ -1486,22 +1485,8 @@ class AttackResult:
         >>> sorted(s), s["best_value"] == res.best_value, json.loads(json.dumps(s)) == s
         (['best_value', 'budget_check', 'comparisons', 'settings'], True, True)
         """
-        return _jsonable({"best_value": self.best_value, "comparisons": self.comparisons,
+        return to_json({"best_value": self.best_value, "comparisons": self.comparisons,
                           "budget_check": self.budget_check, "settings": self.settings})
-
-
-def _jsonable(v):
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, (np.floating, float)):
-        return None if not math.isfinite(float(v)) else float(v)
-    if isinstance(v, np.integer):
-        return int(v)
-    if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
-    return v
 
 
 def _check_objective(objective):
@@ -1665,9 +1650,9 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
     runs = [optimizer] + (["random"] if compare and optimizer == "cmaes" and space.dim else [])
     total = evaluations * len(runs) if space.dim else 1
     chunks = chunk_sequence(checkpoint, resume, "attack", lambda: {
-        "scenario": scenario.to_dict(), "budget": _jsonable(budget.describe()), "objective": objective,
+        "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
         "evaluations": evaluations, "optimizer": optimizer, "seed": seed, "population": population, "sigma0": sigma0,
-        "cma_options": _jsonable(dict(cma_options or {})), "compare": bool(compare), "space": space.describe()},
+        "cma_options": to_json(dict(cma_options or {})), "compare": bool(compare), "space": space.describe()},
         total, time_limit)
     ev = _Evaluator(scenario, objective, executor, tasks, chunk_size, progress, total, chunks)
     t_all = time.perf_counter()
@@ -1719,7 +1704,7 @@ def worst_attack(scenario, budget, objective="tail_max_xi", evaluations=20000, o
     from rmfac import __version__
 
     settings = {"objective": objective, "evaluations": evaluations, "optimizer": optimizer, "seed": seed,
-                "sigma0": sigma0, "cma_options": _jsonable(dict(cma_options or {})), "budget": budget.describe(),
+                "sigma0": sigma0, "cma_options": to_json(dict(cma_options or {})), "budget": budget.describe(),
                 "space": space.describe(),
                 "runs": {k: {**info[k], "elapsed_s": elapsed[k], "evaluations": results[k].history[-1][0],
                              "best_value": results[k].value} for k in results},
@@ -1817,7 +1802,7 @@ def constant_bias_baseline(scenario, budget, objective="tail_max_xi", executor=N
     t0 = time.perf_counter()
     parts = np.array_split(np.arange(count), max(1, math.ceil(count / 512)))
     chunks = chunk_sequence(checkpoint, resume, "attack baseline", lambda: {
-        "scenario": scenario.to_dict(), "budget": _jsonable(budget.describe()), "objective": objective}, len(parts))
+        "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective}, len(parts))
     ev = _Evaluator(scenario, objective, executor, tasks, chunk_size, progress, count, chunks)
     dos = scenario.dos
     handles = []
@@ -1986,104 +1971,3 @@ def robustness_curve(scenario, budget, sizes, schemes=SCHEMES, vary="fdi_amplitu
             if progress is not None:
                 progress(done, total)
     return RobustnessCurve(sizes=sizes, values=values, results=results, vary=name)
-
-
-# ============================================================================ TOML
-
-_BARE = re.compile(r"^[A-Za-z0-9_-]+$")
-
-
-def _key(k):
-    return k if _BARE.match(k) else json.dumps(k)
-
-
-def _value(v):
-    if isinstance(v, (bool, np.bool_)):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        f = float(v)
-        if math.isnan(f):
-            return "nan"
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        return repr(f)  # shortest repr: parses back to the same float
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, np.ndarray):
-        return _value(v.tolist())
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{_key(str(k))} = {_value(x)}" for k, x in v.items()) + "}"
-    if v is None:
-        raise TypeError("to_toml: TOML has no null value")
-    raise TypeError(f"to_toml: cannot write a {type(v).__name__}")
-
-
-def _is_table_list(v):
-    return isinstance(v, (list, tuple)) and len(v) > 0 and all(isinstance(x, dict) for x in v)
-
-
-def _emit(d, path, lines):
-    for k, v in d.items():
-        if not isinstance(v, dict) and not _is_table_list(v):
-            lines.append(f"{_key(str(k))} = {_value(v)}")
-    for k, v in d.items():
-        p = path + [_key(str(k))]
-        if isinstance(v, dict):
-            lines.append("")
-            lines.append(f"[{'.'.join(p)}]")
-            _emit(v, p, lines)
-        elif _is_table_list(v):
-            for item in v:
-                lines.append("")
-                lines.append(f"[[{'.'.join(p)}]]")
-                _emit(item, p, lines)
-
-
-def to_toml(d: dict) -> str:
-    """A dict (e.g. :meth:`rmfac.Scenario.to_dict`) as TOML text; floats are written with ``repr``,
-    so ``tomllib.loads`` gives them back exactly. Tables and arrays of tables for nested dicts and
-    lists of dicts, inline values otherwise.
-
-    Parameters
-    ----------
-    d : dict
-        Keys are strings; values are numbers, strings, booleans, lists, dicts or lists of dicts.
-
-    Returns
-    -------
-    str
-        The TOML text (ends with a newline).
-
-    Raises
-    ------
-    TypeError
-        ``d`` is not a dict.
-
-    Examples
-    --------
-    >>> import tomllib
-    >>> d = {"steps": 3, "x": 0.1 + 0.2, "attack": {"dos": [{"intervals": [[0, 2]]}], "fdi": {"model": "none"}}}
-    >>> print(to_toml(d))
-    steps = 3
-    x = 0.30000000000000004
-    <BLANKLINE>
-    [attack]
-    <BLANKLINE>
-    [[attack.dos]]
-    intervals = [[0, 2]]
-    <BLANKLINE>
-    [attack.fdi]
-    model = "none"
-    <BLANKLINE>
-    >>> tomllib.loads(to_toml(d)) == d
-    True
-    """
-    if not isinstance(d, dict):
-        raise TypeError(f"to_toml: expected a dict, got {type(d).__name__}")
-    lines = []
-    _emit(d, [], lines)
-    return "\n".join(lines).lstrip("\n") + "\n"

@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
-from rmfac.analysis.checks.observer import GAIN_NAMES, PAPER_RANGES, _stack_R, as_gains
+from rmfac.analysis.checks.observer import GAIN_NAMES, PAPER_RANGES, as_gains, stack_R
 from rmfac.analysis.errors import SolverFailure
 
 __all__ = ["GainBox", "SolverFailure", "observer_gain_box", "box_vertices"]
@@ -267,7 +267,7 @@ class GainBox:
             det["P_cond"] = float(np.linalg.cond(Ps)) if eP > 0 else float("inf")
             if eP < 1.0 - tol * scale:
                 fail.append(f"P >= I fails: smallest eigenvalue of P is {eP:.6g}")
-            Rv = _stack_R(self.vertex_gains())
+            Rv = stack_R(self.vertex_gains())
             mv = _min_lmi_eig(Ps, Rv, c)
             kv = int(np.argmin(mv))
             det["vertex_min_eig"] = float(mv[kv])
@@ -279,7 +279,7 @@ class GainBox:
             rng = np.random.default_rng(seed)
             pts = rng.uniform(self.lower, self.upper, size=(int(samples), 8))
             if pts.shape[0]:
-                Rs = _stack_R(pts)
+                Rs = stack_R(pts)
                 ms = _min_lmi_eig(Ps, Rs, c)
                 rs = _radius(Rs)
                 det["sample_min_eig"] = float(np.min(ms))
@@ -463,7 +463,7 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
             raise ValueError(f"max_halfwidth: expected a number >= 0, got {max_halfwidth!r}")
         hmax = float(max_halfwidth)
 
-    rho0 = float(_radius(_stack_R(nom)))
+    rho0 = float(_radius(stack_R(nom)))
     if rho0 >= 1.0 - c:
         box.reason = (f"reduced spectral radius {rho0:.6g} at the nominal gains >= 1 - margin = {1.0 - c:.6g}: "
                       f"no quadratic Lyapunov function can give contraction factor 1 - c even at h = 0")
@@ -481,7 +481,7 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
 
     def attempt(h):
         lo, hi = bounds(h)
-        Rv = _stack_R(box_vertices(lo, hi))
+        Rv = stack_R(box_vertices(lo, hi))
         rv = _radius(Rv)
         if np.max(rv) >= 1.0 - c:
             k = int(np.argmax(rv))

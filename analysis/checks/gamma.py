@@ -22,10 +22,19 @@ Examples
 """
 from __future__ import annotations
 
-import numbers
-
 import numpy as np
 import scipy.linalg
+from rmfac.analysis.checks.arrays import (
+    check_float_array,
+    check_gain,
+    check_matrix_norm,
+    check_real,
+    controller_record,
+    finite_rows,
+    is_result,
+    live_steps,
+    phi_norm,
+)
 from rmfac.analysis.errors import SolverFailure
 
 __all__ = ["gamma_matrices", "gamma_checks", "GammaChecks", "induced_norm", "InducedNorm", "common_norm",
@@ -33,85 +42,6 @@ __all__ = ["gamma_matrices", "gamma_checks", "GammaChecks", "induced_norm", "Ind
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def _matrix_norm_name(matrix_norm):
-    if isinstance(matrix_norm, str) and matrix_norm in ("2", "fro"):
-        return matrix_norm
-    if isinstance(matrix_norm, numbers.Integral) and not isinstance(matrix_norm, bool) and matrix_norm == 2:
-        return "2"
-    raise ValueError(f"matrix_norm: got {matrix_norm!r}, expected '2' (largest singular value) or 'fro'")
-
-
-def _scalar(name, value, *, positive=False, nonnegative=False, upper=None, upper_open=False):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name}: got {value!r} of type {type(value).__name__}, expected a real number")
-    v = float(value)
-    if not np.isfinite(v):
-        raise ValueError(f"{name}: got {value!r}, expected a finite number")
-    if positive and not v > 0:
-        raise ValueError(f"{name}: got {value!r}, expected a number > 0")
-    if nonnegative and not v >= 0:
-        raise ValueError(f"{name}: got {value!r}, expected a number >= 0")
-    if upper is not None and (v >= upper if upper_open else v > upper):
-        raise ValueError(f"{name}: got {value!r}, expected a number {'<' if upper_open else '<='} {upper}")
-    return v
-
-
-def _gain(name, value, registry_name=None):
-    """A gain checked against the interval the simulator accepts for it (:mod:`rmfac.model.gains`), so the
-    analysis takes exactly the gains a scenario may hold."""
-    from rmfac.model import gains
-
-    iv = gains.GAINS[registry_name or name].accepted
-    v = _scalar(name, value)
-    if not gains.inside(v, iv):
-        raise ValueError(f"{name}: got {value!r}, expected a number in {gains.interval_text(iv)} (the interval the "
-                         f"simulator accepts)")
-    return v
-
-
-def _float_array(name, value, *, min_ndim=0):
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name}: got {type(value).__name__}, expected an array of real numbers ({exc})") from None
-    if a.ndim < min_ndim:
-        raise ValueError(f"{name}: got an array of shape {a.shape}, expected at least {min_ndim} dimensions")
-    return a
-
-
-def _finite_rows(a, core_ndim):
-    """Boolean mask over the leading axes: every entry of the trailing ``core_ndim`` axes finite."""
-    axes = tuple(range(a.ndim - core_ndim, a.ndim))
-    return np.all(np.isfinite(a), axis=axes) if axes else np.isfinite(a)
-
-
-def _phi_norm(phi, matrix_norm):
-    """||Phi|| over the two trailing axes (finite stacks only)."""
-    if phi.shape[-1] == 0 or phi.shape[-2] == 0:
-        return np.zeros(phi.shape[:-2])
-    if matrix_norm == "fro":
-        return np.sqrt(np.sum(phi ** 2, axis=(-2, -1)))
-    return np.linalg.svd(phi, compute_uv=False)[..., 0]
-
-
-def _is_result(obj):
-    return hasattr(obj, "arrays") and hasattr(obj, "meta")
-
-
-def _controller(result):
-    try:
-        return result.meta["scenario"]["controller"]
-    except (KeyError, TypeError):
-        raise ValueError("result: its meta has no ['scenario']['controller'] record; pass the gains explicitly") \
-            from None
-
-
-def _live_steps(result, T):
-    """Number of leading steps before divergence."""
-    d = result.meta.get("diverged_at") if isinstance(result.meta, dict) else None
-    return T if d is None else max(0, min(T, int(d)))
-
-
 def _spectral_radius(mats):
     if mats.shape[0] == 0:
         return np.zeros(0)
@@ -150,10 +80,10 @@ def gamma_matrices(phi, eta, mu, matrix_norm="2"):
     >>> gamma_matrices(phi, eta=0.5, mu=1.0).ravel().round(4).tolist()   # 1 - 0.5 phi^2/(1 + phi^2)
     [0.6, 0.75]
     """
-    matrix_norm = _matrix_norm_name(matrix_norm)
-    phi = _float_array("phi", phi, min_ndim=2)
-    eta_a = _float_array("eta", eta)
-    mu_a = _float_array("mu", mu)
+    matrix_norm = check_matrix_norm(matrix_norm)
+    phi = check_float_array("phi", phi, min_ndim=2)
+    eta_a = check_float_array("eta", eta)
+    mu_a = check_float_array("mu", mu)
     lead = phi.shape[:-2]
     n = phi.shape[-2]
     try:
@@ -163,10 +93,10 @@ def gamma_matrices(phi, eta, mu, matrix_norm="2"):
         raise ValueError(f"eta, mu: shapes {eta_a.shape} and {mu_a.shape} do not broadcast against the leading "
                          f"axes {lead} of phi") from None
     out = np.full(lead + (n, n), np.nan)
-    ok = _finite_rows(phi, 2) & np.isfinite(eta_b) & np.isfinite(mu_b)
+    ok = finite_rows(phi, 2) & np.isfinite(eta_b) & np.isfinite(mu_b)
     if np.any(ok):
         p = phi[ok]
-        den = mu_b[ok] + _phi_norm(p, matrix_norm) ** 2
+        den = mu_b[ok] + phi_norm(p, matrix_norm) ** 2
         if np.any(den <= 0):
             raise ValueError(f"mu: mu + ||Phi||^2 must be > 0, got min {float(den.min())!r} "
                              f"(mu = {float(np.min(mu_b[ok]))!r})")
@@ -339,17 +269,17 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
     >>> float(chk.spectral_radius[0, 0]), bool(chk.gershgorin_holds[0, 0])
     (0.875, True)
     """
-    if _is_result(source):
-        c = _controller(source)
-        phi = _float_array("source.arrays['phi_hat']", source.arrays["phi_hat"])
+    if is_result(source):
+        c = controller_record(source)
+        phi = check_float_array("source.arrays['phi_hat']", source.arrays["phi_hat"])
         if phi.ndim != 4:
             raise ValueError(f"source: phi_hat has shape {phi.shape}, expected (T, N, n, m)")
         eta = c["eta"] if eta is None else eta
         mu = c["mu"] if mu is None else mu
         matrix_norm = c.get("matrix_norm", "2") if matrix_norm is None else matrix_norm
-        live = _live_steps(source, phi.shape[0])
+        live = live_steps(source, phi.shape[0])
     else:
-        phi = _float_array("source", source)
+        phi = check_float_array("source", source)
         if phi.ndim != 4:
             raise ValueError(f"source: got an array of shape {phi.shape}, expected phi_hat of shape (T, N, n, m) "
                              f"or an rmfac.Result")
@@ -358,10 +288,10 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
                             f"eta={eta!r}, mu={mu!r})")
         matrix_norm = "2" if matrix_norm is None else matrix_norm
         live = phi.shape[0]
-    eta = _gain("eta", eta)
-    mu = _scalar("mu", mu, nonnegative=True)      # 0 is allowed here: gamma is defined when ||Phi|| > 0
-    matrix_norm = _matrix_norm_name(matrix_norm)
-    valid = _finite_rows(phi, 2)
+    eta = check_gain("eta", eta)
+    mu = check_real("mu", mu, nonnegative=True)      # 0 is allowed here: gamma is defined when ||Phi|| > 0
+    matrix_norm = check_matrix_norm(matrix_norm)
+    valid = finite_rows(phi, 2)
     valid[live:] = False
     phi = np.where(valid[..., None, None], phi, np.nan)
     gam = gamma_matrices(phi, eta, mu, matrix_norm)
@@ -438,12 +368,12 @@ def induced_norm(A, kappa, *, check=True, max_halvings=60):
     >>> nv.ok, nv.value <= 0.51
     (True, True)
     """
-    A = _float_array("A", A) if not np.iscomplexobj(A) else np.asarray(A)
+    A = check_float_array("A", A) if not np.iscomplexobj(A) else np.asarray(A)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
         raise ValueError(f"A: got shape {A.shape}, expected a non-empty square matrix")
     if not np.all(np.isfinite(A)):
         raise ValueError("A: got non-finite entries, expected a finite matrix")
-    kappa = _scalar("kappa", kappa, positive=True)
+    kappa = check_real("kappa", kappa, positive=True)
     n = A.shape[0]
     T, Q = scipy.linalg.schur(A, output="real") if not np.iscomplexobj(A) else (None, None)
     if T is None or (n > 1 and np.any(np.abs(np.diag(T, -1)) > 0)):
@@ -565,19 +495,19 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
     if isinstance(gammas, GammaChecks):
         gams = gammas.gammas[gammas.valid]
     else:
-        gams = _float_array("gammas", gammas, min_ndim=2)
+        gams = check_float_array("gammas", gammas, min_ndim=2)
     if gams.shape[-1] != gams.shape[-2] or gams.shape[-1] == 0:
         raise ValueError(f"gammas: got shape {gams.shape}, expected (..., n, n) square matrices")
     n = gams.shape[-1]
     gams = gams.reshape(-1, n, n)
-    gams = gams[_finite_rows(gams, 2)]
+    gams = gams[finite_rows(gams, 2)]
     if gams.shape[0] == 0:
         raise ValueError("gammas: no finite matrix to work with")
-    tol = _scalar("tol", tol, positive=True)
-    cond_max = _scalar("cond_max", cond_max, positive=True)
+    tol = check_real("tol", tol, positive=True)
+    cond_max = check_real("cond_max", cond_max, positive=True)
     if cond_max < 1:
         raise ValueError(f"cond_max: got {cond_max!r}, expected a number >= 1")
-    verify_tol = _scalar("verify_tol", verify_tol, nonnegative=True)
+    verify_tol = check_real("verify_tol", verify_tol, nonnegative=True)
 
     lower = float(np.max(_spectral_radius(gams)))
     norms = _norm2(gams)

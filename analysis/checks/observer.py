@@ -192,7 +192,7 @@ def _stack_M(L):
     return M
 
 
-def _stack_R(L):
+def stack_R(L):
     """The 3 x 3 reduced maps for gains ``L`` of shape (..., 8)."""
     l1, l2, l3, l4, l5, l6, l7, l8 = np.moveaxis(L, -1, 0)
     R = np.zeros(L.shape[:-1] + (3, 3))
@@ -254,7 +254,7 @@ def reduced_map(l):
     >>> reduced_map([0.1, 0.2, 1.5, 0.3, 0.4, 1.2, 0.5, 0.6]).round(2).tolist()
     [[-0.5, -1.0, -0.16], [1.2, 1.0, 0.39], [0.0, 1.0, 1.0]]
     """
-    return _stack_R(as_gains(l))
+    return stack_R(as_gains(l))
 
 
 def _radius(mats):
@@ -307,7 +307,7 @@ def spectral_radius_over(gains, reduced=True):
     [1.245, 1.0, 1.0]
     """
     L = _gain_array(gains)
-    return _radius(_stack_R(L) if reduced else _stack_M(L))
+    return _radius(stack_R(L) if reduced else _stack_M(L))
 
 
 # ============================================================================ invariant modes
@@ -634,7 +634,7 @@ def observer_error_map(l, n=1, tol=1e-6, samples=32, seed=0):
         raise ValueError(f"tol: expected a number in [0, 1), got {tol!r}")
     M = _stack_M(L)
     b = np.array([0.0, 0.0, L[6], L[7]])
-    R = _stack_R(L)
+    R = stack_R(L)
     br = np.array([0.0, 0.0, 1.0])
     eye = np.eye(n)
     ev = np.linalg.eigvals(M)
@@ -741,7 +741,7 @@ def best_gains(ranges=None, margin=1e-6, starts=6, seed=0, restarts=6, polish=Tr
     box = list(zip(lo, hi))
 
     def f(x):
-        return float(_radius(_stack_R(np.clip(x, lo, hi))))
+        return float(_radius(stack_R(np.clip(x, lo, hi))))
 
     rng = np.random.default_rng(seed)
     x0s = rng.uniform(lo, hi, size=(int(starts), 8))

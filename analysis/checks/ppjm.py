@@ -20,7 +20,13 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-from rmfac.analysis.checks.gamma import _controller, _float_array, _is_result, _live_steps, _scalar
+from rmfac.analysis.checks.arrays import (
+    check_float_array,
+    check_real,
+    controller_record,
+    is_result,
+    live_steps,
+)
 
 __all__ = ["increments", "regressors", "ppjm_matrices", "window_factor", "ppjm_contraction", "PPJMContraction"]
 
@@ -44,10 +50,10 @@ def increments(result):
     >>> increments(res).shape
     (5, 6, 2)
     """
-    if not _is_result(result):
+    if not is_result(result):
         raise TypeError(f"result: got {type(result).__name__}, expected an rmfac.Result")
-    c = _controller(result)
-    u = _float_array("result.arrays['u']", result.arrays["u"])
+    c = controller_record(result)
+    u = check_float_array("result.arrays['u']", result.arrays["u"])
     if u.ndim != 3:
         raise ValueError(f"result: u has shape {u.shape}, expected (T, N, m)")
     u0 = np.broadcast_to(np.asarray(c.get("u_init", 0.0), dtype=float), u.shape[1:])
@@ -99,9 +105,9 @@ def ppjm_matrices(v, rho, lam):
     >>> ppjm_matrices(np.array([[2.0]]), rho=0.5, lam=1.0).ravel().tolist()   # 1 - 0.5*4/5
     [0.6]
     """
-    v = _float_array("v", v, min_ndim=1)
-    rho = _float_array("rho", rho)
-    lam = _float_array("lam", lam)
+    v = check_float_array("v", v, min_ndim=1)
+    rho = check_float_array("rho", rho)
+    lam = check_float_array("lam", lam)
     lead, m = v.shape[:-1], v.shape[-1]
     try:
         rho_b = np.broadcast_to(rho, lead)
@@ -149,10 +155,10 @@ def window_factor(vs, rho, lam):
     >>> round(float(window_factor(vs, rho=0.5, lam=1.0)), 6)   # max(1 - 0.5/2, 1 - 0.5*4/5)
     0.75
     """
-    vs = _float_array("vs", vs, min_ndim=2)
+    vs = check_float_array("vs", vs, min_ndim=2)
     lead = vs.shape[:-2]
-    rho = np.broadcast_to(_float_array("rho", rho), lead)
-    lam = np.broadcast_to(_float_array("lam", lam), lead)
+    rho = np.broadcast_to(check_float_array("rho", rho), lead)
+    lam = np.broadcast_to(check_float_array("lam", lam), lead)
     W, m = vs.shape[-2], vs.shape[-1]
     prod = np.broadcast_to(np.eye(m), lead + (m, m)).copy()
     for j in range(W):
@@ -283,28 +289,28 @@ def ppjm_contraction(source, window=1, *, rho=None, lam=None, eps2=None):
         raise ValueError(f"window: got {window!r}, expected an integer >= 1")
     window = int(window)
     reset = None
-    if _is_result(source):
-        c = _controller(source)
+    if is_result(source):
+        c = controller_record(source)
         du = increments(source)
         rho = c["rho"] if rho is None else rho
         lam = c["lambda"] if lam is None else lam
         eps2 = c.get("eps2") if eps2 is None else eps2
-        live = _live_steps(source, du.shape[0])
+        live = live_steps(source, du.shape[0])
         du[live:] = np.nan
         if "reset" in source.arrays:
             reset = np.asarray(source.arrays["reset"], dtype=bool).copy()
             reset[live:] = False
     else:
-        du = _float_array("source", source)
+        du = check_float_array("source", source)
         if du.ndim != 3:
             raise ValueError(f"source: got an array of shape {du.shape}, expected increments du of shape (T, N, m) "
                              f"or an rmfac.Result")
         if rho is None or lam is None:
             raise TypeError(f"rho, lam: required when source is an array (got rho={rho!r}, lam={lam!r})")
-    rho = _scalar("rho", rho)
-    lam = _scalar("lam", lam, positive=True)
+    rho = check_real("rho", rho)
+    lam = check_real("lam", lam, positive=True)
     if eps2 is not None:
-        eps2 = _scalar("eps2", eps2, nonnegative=True)
+        eps2 = check_real("eps2", eps2, nonnegative=True)
     T, N, m = du.shape
     v = np.concatenate([np.zeros((1, N, m)), du[:-1]], axis=0)
     A = np.full((T, N, m, m), np.nan)

@@ -37,14 +37,8 @@ True
 from __future__ import annotations
 
 import numpy as np
-from rmfac.analysis.checks.gamma import (
-    _finite_rows,
-    _float_array,
-    _matrix_norm_name,
-    _phi_norm,
-    _scalar,
-    gamma_matrices,
-)
+from rmfac.analysis.checks.arrays import check_float_array, check_matrix_norm, check_real, finite_rows, phi_norm
+from rmfac.analysis.checks.gamma import gamma_matrices
 from rmfac.analysis.checks.ppjm import window_factor
 from rmfac.analysis.errors import SolverFailure
 
@@ -66,7 +60,7 @@ def _bounds(name, value, *, positive_lo=False):
 
 
 def _margin(margin):
-    return _scalar("margin", margin, nonnegative=True, upper=1.0, upper_open=True)
+    return check_real("margin", margin, nonnegative=True, upper=1.0, upper_open=True)
 
 
 def _box_rows(b0, b1):
@@ -266,7 +260,7 @@ class Region:
         >>> reg.contains([[1.0, 1.0], [0.9, 1.0]]).tolist()   # eta/(mu + 1) >= 0.5
         [True, False]
         """
-        p = _float_array("point", point)
+        p = check_float_array("point", point)
         single = p.ndim == 1
         p = np.atleast_2d(p)
         if p.shape[-1] != 2:
@@ -454,12 +448,12 @@ class Region:
 
 # ---------------------------------------------------------------------------------------------- eta-mu
 def _phis(phi_hats):
-    phi = _float_array("phi_hats", phi_hats, min_ndim=2)
+    phi = check_float_array("phi_hats", phi_hats, min_ndim=2)
     n, m = phi.shape[-2], phi.shape[-1]
     if n == 0 or m == 0:
         raise ValueError(f"phi_hats: got shape {phi.shape}, expected (K, n, m) with n, m >= 1")
     phi = phi.reshape(-1, n, m)
-    phi = phi[_finite_rows(phi, 2)]
+    phi = phi[finite_rows(phi, 2)]
     if phi.shape[0] == 0:
         raise ValueError("phi_hats: no finite PPJM in the input")
     return phi
@@ -474,7 +468,7 @@ def _method(method):
 def _eta_mu_coefficients(phi, method, matrix_norm):
     """(a, bb, P, labels) of the rows  eta a >= c (mu + P),  eta bb <= (2 - c)(mu + P)."""
     K, n, m = phi.shape
-    P = _phi_norm(phi, matrix_norm) ** 2
+    P = phi_norm(phi, matrix_norm) ** 2
     if method == "spectral":
         sv = np.linalg.svd(phi, compute_uv=False)
         smax2 = sv[:, 0] ** 2
@@ -583,7 +577,7 @@ def eta_mu_region(phi_hats, margin=0.0, *, eta_bounds=(0.0, 1.0), mu_bounds=(1e-
     b0 = _bounds("eta_bounds", eta_bounds)
     b1 = _bounds("mu_bounds", mu_bounds, positive_lo=True)
     method = _method(method)
-    matrix_norm = _matrix_norm_name(matrix_norm)
+    matrix_norm = check_matrix_norm(matrix_norm)
     K, n, m = phi.shape
     a, bb, P, labels, aname = _eta_mu_coefficients(phi, method, matrix_norm)
     A, b = _two_sided_rows(a, bb, P, c)
@@ -645,8 +639,8 @@ def largest_margin(phi_hats, *, eta_bounds=(0.0, 1.0), mu_bounds=(1e-6, 1e3), me
     b0 = _bounds("eta_bounds", eta_bounds)
     b1 = _bounds("mu_bounds", mu_bounds, positive_lo=True)
     method = _method(method)
-    matrix_norm = _matrix_norm_name(matrix_norm)
-    tol = _scalar("tol", tol, positive=True)
+    matrix_norm = check_matrix_norm(matrix_norm)
+    tol = check_real("tol", tol, positive=True)
     a, bb, P, _, _ = _eta_mu_coefficients(phi, method, matrix_norm)
     # A(c) = A0 + c A1, b(c) = b0 + c b1 (see _two_sided_rows)
     A0, bz = _two_sided_rows(a, bb, P, 0.0)
@@ -695,7 +689,7 @@ def largest_margin(phi_hats, *, eta_bounds=(0.0, 1.0), mu_bounds=(1e-6, 1e3), me
 
 # ---------------------------------------------------------------------------------------------- rho-lambda
 def _windows(du, window, min_norm):
-    du = _float_array("du", du)
+    du = check_float_array("du", du)
     if du.ndim == 2:
         du = du[:, None, :]
     if du.ndim != 3 or du.shape[-1] == 0:
@@ -798,7 +792,7 @@ def rho_lambda_region(du, margin=0.0, *, window=1, rho_bounds=(0.0, 1.0), lambda
     c = _margin(margin)
     b0 = _bounds("rho_bounds", rho_bounds)
     b1 = _bounds("lambda_bounds", lambda_bounds, positive_lo=True)
-    min_norm = _scalar("min_norm", min_norm, nonnegative=True)
+    min_norm = check_real("min_norm", min_norm, nonnegative=True)
     try:
         g0n, g1n = (int(x) for x in grid)
     except (TypeError, ValueError):

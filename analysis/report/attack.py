@@ -33,7 +33,6 @@ Examples
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
@@ -47,15 +46,15 @@ from rmfac.analysis.attack.search import (
     AttackBudget,
     AttackResult,
     AttackSpace,
-    _jsonable,
     chunk_sequence,
     compare_schemes,
     constant_bias_baseline,
     robustness_curve,
     worst_attack,
 )
-from rmfac.analysis.report.document import _fmt, _render_html, _render_md
-from rmfac.analysis.report.sweep_figures import _figure
+from rmfac.analysis.report.document import fmt, render_html, render_md
+from rmfac.analysis.report.sweep_figures import new_figure
+from rmfac.analysis.serialize import to_json
 
 from rmfac.files import write_folder
 from rmfac.plot.figures import DOS_COLOR, SCHEME_STYLE, agent_color, legend, mark_time, set_scale
@@ -144,11 +143,11 @@ no rate bound']
     for g in budget.dos:
         parts = []
         if g.kappa is not None:
-            parts.append(f"onsets n(k0, k) <= {_fmt(g.kappa)}"
-                         + ("" if math.isinf(g.tau_d) else f" + (k - k0)/{_fmt(g.tau_d)}"))
+            parts.append(f"onsets n(k0, k) <= {fmt(g.kappa)}"
+                         + ("" if math.isinf(g.tau_d) else f" + (k - k0)/{fmt(g.tau_d)}"))
         if g.xi0 is not None:
-            parts.append(f"jammed steps Xi(k0, k) <= {_fmt(g.xi0)}"
-                         + ("" if math.isinf(g.t_a) else f" + (k - k0)/{_fmt(g.t_a)}"))
+            parts.append(f"jammed steps Xi(k0, k) <= {fmt(g.xi0)}"
+                         + ("" if math.isinf(g.t_a) else f" + (k - k0)/{fmt(g.t_a)}"))
         if g.max_intervals is not None:
             parts.append(f"at most {g.max_intervals} jammed intervals")
         out.append(f"DoS on {idx(g.agents, 'agents')}, {idx(g.components, 'components')}: "
@@ -156,7 +155,7 @@ no rate bound']
     if not budget.dos:
         out.append("DoS: none (no channel may be jammed)")
     amp = budget.fdi_amplitude
-    vec = lambda v: "[" + ", ".join(_fmt(x) for x in v) + "]" if isinstance(v, tuple) else _fmt(v)  # noqa: E731
+    vec = lambda v: "[" + ", ".join(fmt(x) for x in v) + "]" if isinstance(v, tuple) else fmt(v)  # noqa: E731
     if (max(amp) if isinstance(amp, tuple) else amp) > 0:
         rate = "no rate bound" if budget.fdi_rate is None else \
             f"|delta_c(k) - delta_c(k-1)| <= r = {vec(budget.fdi_rate)}"
@@ -171,18 +170,18 @@ def _check_words(check, budget, n_agents, n):
     res = budget.resolved(n_agents, n)
     out = []
     for j, (g, (_, _, b)) in enumerate(zip(check.get("groups", []), res["groups"])):
-        parts = [f"kappa used {_fmt(g['kappa'])}" + ("" if b.kappa is None else f" (bound {_fmt(b.kappa)})"),
-                 f"Xi0 used {_fmt(g['xi0'])}" + ("" if b.xi0 is None else f" (bound {_fmt(b.xi0)})"),
+        parts = [f"kappa used {fmt(g['kappa'])}" + ("" if b.kappa is None else f" (bound {fmt(b.kappa)})"),
+                 f"Xi0 used {fmt(g['xi0'])}" + ("" if b.xi0 is None else f" (bound {fmt(b.xi0)})"),
                  f"{g['intervals']} intervals" + ("" if b.max_intervals is None else f" (at most {b.max_intervals})")]
         out.append(f"DoS group {j + 1}: " + ", ".join(parts) + ("" if g["ok"] else " - OUTSIDE the budget"))
     if check.get("jammed_outside"):
         out.append(f"jammed steps on channels outside every DoS group: {check['jammed_outside']}")
-    amp = ", ".join(_fmt(x) for x in check.get("max_abs_delta", []))
-    bound = ", ".join(_fmt(x) for x in res["amplitude"])
+    amp = ", ".join(fmt(x) for x in check.get("max_abs_delta", []))
+    bound = ", ".join(fmt(x) for x in res["amplitude"])
     line = f"FDI: max |delta_c| = [{amp}] (bound [{bound}])"
     if res["rate"] is not None:
-        line += (f", max |delta_c(k) - delta_c(k-1)| = [{', '.join(_fmt(x) for x in check['max_rate'])}] "
-                 f"(bound [{', '.join(_fmt(x) for x in res['rate'])}])")
+        line += (f", max |delta_c(k) - delta_c(k-1)| = [{', '.join(fmt(x) for x in check['max_rate'])}] "
+                 f"(bound [{', '.join(fmt(x) for x in res['rate'])}])")
     line += f", agents touched: {_indices_text(check.get('agents_touched', []), 'agents', bare=True)}"
     out.append(line)
     out.append(f"within the budget (recomputed from the replayed arrays): {'yes' if check.get('ok') else 'NO'}")
@@ -344,15 +343,15 @@ class AttackStudy:
         if self.robustness is not None:
             rob = {"vary": self.robustness.vary, "sizes": list(self.robustness.sizes),
                    "values": {k: list(v) for k, v in self.robustness.values.items()}}
-        return _json({"scenario_file": self.settings.get("scenario_file"), "scheme": self.scheme,
-                      "steps": self.scenario.steps, "objective": self.objective, "best_value": self.main.best_value,
-                      "replay_value": self.main.budget_check.get("replay_value"),
-                      "diverged": self.main.metrics.get("diverged_at") is not None
-                      and not _isnan(self.main.metrics.get("diverged_at")),
-                      "budget": self.budget.describe(), "budget_mode": self.settings.get("budget_mode"),
-                      "budget_check": self.main.budget_check, "comparisons": c, "ratios": self.ratios(),
-                      "answer": answer(self), "robustness": rob,
-                      "settings": {**self.main.settings, "study": self.settings}})
+        return to_json({"scenario_file": self.settings.get("scenario_file"), "scheme": self.scheme,
+                        "steps": self.scenario.steps, "objective": self.objective, "best_value": self.main.best_value,
+                        "replay_value": self.main.budget_check.get("replay_value"),
+                        "diverged": self.main.metrics.get("diverged_at") is not None
+                        and not _isnan(self.main.metrics.get("diverged_at")),
+                        "budget": self.budget.describe(), "budget_mode": self.settings.get("budget_mode"),
+                        "budget_check": self.main.budget_check, "comparisons": c, "ratios": self.ratios(),
+                        "answer": answer(self), "robustness": rob,
+                        "settings": {**self.main.settings, "study": self.settings}}, inf_text=True)
 
     def history_csv(self) -> str:
         """``optimizer,evaluations,best_so_far`` rows of the main search."""
@@ -395,8 +394,8 @@ class AttackStudy:
         data["files"] = sorted(FILES + tuple(figs) + (("robustness.csv",) if self.robustness is not None else ()))
         put("result.json", json.dumps(data, indent=2, allow_nan=False) + "\n")
         title = f"rmfac worst-case attack report: {self.settings.get('scenario_name') or self.scheme}"
-        put("report.md", _render_md(title, blocks))
-        put("index.html", _render_html(title, blocks))
+        put("report.md", render_md(title, blocks))
+        put("index.html", render_html(title, blocks))
         extra = ["robustness.csv"] if self.robustness is not None else []
         return ["worst.toml", "history.csv", "result.json"] + extra + figs + ["report.md", "index.html"]
 
@@ -472,10 +471,10 @@ def run_study(scenario, budget, objective="tail_max_xi", evaluations=5000, optim
     order = [own] + [s for s in dict.fromkeys(schemes) if s != own]
     planned = planned_evaluations(scenario, budget, evaluations, optimizer, order, robustness, baseline)
     chunks = chunk_sequence(checkpoint, resume, "attack study", lambda: {
-        "scenario": scenario.to_dict(), "budget": _jsonable(budget.describe()), "objective": objective,
+        "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
         "evaluations": evaluations, "optimizer": optimizer, "seed": seed, "schemes": order,
         "robustness": None if robustness is None else [float(v) for v in robustness],
-        "robustness_vary": robustness_vary, "baseline": bool(baseline), "search": _jsonable(search)},
+        "robustness_vary": robustness_vary, "baseline": bool(baseline), "search": to_json(search)},
         planned, search.get("time_limit"))
     stages = _Stages(progress, planned)
     if progress is not None:
@@ -545,9 +544,9 @@ def _isnan(v):
     return isinstance(v, float) and math.isnan(v)
 
 
-def _val(v):
+def value_text(v):
     """A value for the text ("-" for None; see :func:`_inf_note` for inf)."""
-    return "-" if v is None else _fmt(float(v))
+    return "-" if v is None else fmt(float(v))
 
 
 def _inf_note(objective):
@@ -573,9 +572,10 @@ def random_beat_main(study: AttackStudy):
     rv, mv = c.get("random_value"), study.main.best_value
     if opt == "random" or rv is None or not rv > mv:
         return None
-    return (f"random search found a worse attack ({_val(rv)}) than {_OPTIMIZER_NAME.get(opt, opt)} ({_val(mv)}) "
-            f"on the {study.scheme} scheme with the same evaluations: the worst case is at least {_val(rv)}, and "
-            f"worst.toml holds the {_OPTIMIZER_NAME.get(opt, opt)} attack")
+    return (f"random search found a worse attack ({value_text(rv)}) than {OPTIMIZER_NAME.get(opt, opt)} "
+            f"({value_text(mv)}) "
+            f"on the {study.scheme} scheme with the same evaluations: the worst case is at least {value_text(rv)}, and "
+            f"worst.toml holds the {OPTIMIZER_NAME.get(opt, opt)} attack")
 
 
 def answer(study: AttackStudy) -> str:
@@ -605,13 +605,13 @@ def answer(study: AttackStudy) -> str:
             lower.append(s)
         else:
             higher.append(s)
-    listing = ", ".join(f"{s} {_val(v)}" for s, v in others.items())
-    head = f"the worst attack found drives the resilient scheme's {obj} to {_val(vr)}, against {listing}"
+    listing = ", ".join(f"{s} {value_text(v)}" for s, v in others.items())
+    head = f"the worst attack found drives the resilient scheme's {obj} to {value_text(vr)}, against {listing}"
     if len(lower) == len(others):
         best_other = min(others, key=others.get)
         r = _ratio(others[best_other], vr)
         times = "" if r is None or math.isinf(r) else \
-            f" (the best of the other schemes, {best_other}, is {_fmt(r)} times higher)"
+            f" (the best of the other schemes, {best_other}, is {fmt(r)} times higher)"
         text = f"Yes, within this budget: {head}{times}."
     elif len(higher) == len(others):
         text = f"No, not within this budget: {head}; the resilient scheme does worse in the worst case found."
@@ -623,8 +623,8 @@ def answer(study: AttackStudy) -> str:
                                                                              same), ("higher than", higher)) if g]
         text = f"Partly: {head}; the resilient scheme's worst case is " + ", ".join(parts) + "."
     own = {s: r.comparisons.get("own_value") for s, r in study.schemes.items()}
-    text += (" Under the scenario's own attack the values are " + ", ".join(f"{s} {_val(v)}" for s, v in own.items())
-             + ".")
+    text += (" Under the scenario's own attack the values are "
+             + ", ".join(f"{s} {value_text(v)}" for s, v in own.items()) + ".")
     if any(v is not None and math.isinf(v) for v in list(vals.values()) + list(own.values())):
         text += f" ({_inf_note(study.objective)}.)"
     beat = random_beat_main(study)
@@ -642,7 +642,7 @@ def answer(study: AttackStudy) -> str:
 # The figures follow the conventions of rmfac.plot.figures: agents 1..N and components 1..n, the DoS
 # intervals shaded on every time plot (mark_time), the legend to the right of the axes (legend), a log
 # axis where the values span decades (set_scale), one colour and line style per scheme (SCHEME_STYLE).
-# Each ``*_figure(study)`` returns the matplotlib Figure; ``_*_figure(path, study)`` writes it.
+# Each ``*new_figure(study)`` returns the matplotlib Figure; ``_*new_figure(path, study)`` writes it.
 
 #: attack_schedule.png labels every channel "i,c" up to this many channels, else every agent (at most 16)
 MAX_CHANNEL_TICKS = 24
@@ -653,7 +653,7 @@ OPTIMIZER_WIDTH = {"cmaes": 1.0, "random": 0.45}
 #: the marker of each scheme in robustness.png (besides its colour and line style; largest drawn first)
 SCHEME_MARKER = {"resilient": dict(marker="o", ms=9), "dos-compensation": dict(marker="s", ms=6.5),
                  "mfac": dict(marker="D", ms=4.5)}
-_OPTIMIZER_NAME = {"cmaes": "CMA-ES", "random": "random search"}
+OPTIMIZER_NAME = {"cmaes": "CMA-ES", "random": "random search"}
 
 
 def _tail_start(T):
@@ -692,7 +692,7 @@ def schedule_figure(study):
     d = np.asarray(run.arrays["delta"], float)
     T, N, n = h.shape
     amp = study.budget.resolved(N, n)["amplitude"]
-    fig = _figure(9.0, 0.9 + 2.3 * (1 + n))
+    fig = new_figure(9.0, 0.9 + 2.3 * (1 + n))
     ax = fig.subplots(1 + n, 1, sharex=True, squeeze=False)[:, 0]
     jam = (h == 0).reshape(T, N * n).astype(float)
     ax[0].imshow(jam.T, aspect="auto", interpolation="nearest", cmap=ListedColormap(["white", DOS_COLOR]),
@@ -737,7 +737,7 @@ def xi_figure(study):
     """trajectories_xi.png: true ||xi_i(k)|| per agent under the scenario's own attack (top) and the
     worst attack found (bottom), on one y axis (log when the values span decades)."""
     runs = _runs_of(study)
-    fig = _figure(9.0, 6.4)
+    fig = new_figure(9.0, 6.4)
     ax = fig.subplots(2, 1, sharex=True, sharey=True, squeeze=False)[:, 0]
     values = []
     for a, (name, run, value) in zip(ax, runs):
@@ -748,7 +748,7 @@ def xi_figure(study):
             a.axvspan(_tail_start(T), T, color="0.5", alpha=0.12, lw=0, zorder=0, label="tail (objective window)")
         for i in range(N):
             a.plot(np.arange(T), xi[:, i], lw=1, color=agent_color(i, N), label=f"agent {i + 1}")
-        a.set_title(f"{name}: {_label(study.objective)} = {_val(value)}", fontsize=9)
+        a.set_title(f"{name}: {_label(study.objective)} = {value_text(value)}", fontsize=9)
         a.set_ylabel("||xi_i(k)|| (true)")
         _time_axes_finish(a, run, T)
     set_scale(ax[0], *values)
@@ -762,7 +762,7 @@ def y_figure(study):
     rows) and the worst attack (bottom rows), each panel on its own y axis."""
     runs = (("the scenario's own attack", study.own_run), ("the worst attack found", study.worst_run))
     n = study.own_run.arrays["y"].shape[-1]
-    fig = _figure(9.0, 0.9 + 2.1 * 2 * n)
+    fig = new_figure(9.0, 0.9 + 2.1 * 2 * n)
     ax = fig.subplots(2 * n, 1, sharex=True, squeeze=False)[:, 0]
     for j, (name, run) in enumerate(runs):
         y = np.asarray(run.arrays["y"], float)
@@ -791,7 +791,7 @@ def _finite(v):
 def convergence_figure(study):
     """convergence.png: best value so far vs evaluations, one curve per (scheme, optimiser): the scheme
     by its colour and line style (SCHEME_STYLE), the optimiser by its marker (OPTIMIZER_MARKER)."""
-    fig = _figure(9.0, 4.8)
+    fig = new_figure(9.0, 4.8)
     a = fig.add_subplot()
     values = []
     for j, s in enumerate(_scheme_order(study.schemes)):
@@ -806,7 +806,7 @@ def convergence_figure(study):
             st["lw"] *= OPTIMIZER_WIDTH.get(opt, 0.7)
             st["zorder"] += 0.05 * (opt != "cmaes")
             a.plot(e, v, drawstyle="steps-post", ms=5, markevery=max(1, len(e) // 15), **mk, **st,
-                   label=f"{s}{' (scenario)' if s == study.scheme else ''}, {_OPTIMIZER_NAME.get(opt, opt)}")
+                   label=f"{s}{' (scenario)' if s == study.scheme else ''}, {OPTIMIZER_NAME.get(opt, opt)}")
     own = study.main.comparisons.get("own_value")
     if own is not None and math.isfinite(own):
         a.axhline(own, color="0.3", ls=(0, (8, 3)), lw=1.3, zorder=1.5,
@@ -836,7 +836,7 @@ def robustness_figure(study):
     """robustness.png: the worst value found vs the budget size, one curve per scheme (SCHEME_STYLE and
     SCHEME_MARKER); a log axis when the values span decades (rmfac.plot.figures.set_scale)."""
     rc = study.robustness
-    fig = _figure(9.0, 4.8)
+    fig = new_figure(9.0, 4.8)
     a = fig.add_subplot()
     x = np.asarray(rc.sizes, float)
     values = []
@@ -889,8 +889,9 @@ def _blocks(study, folder, figs):
     rows = []
     for s, r in study.schemes.items():
         rc = r.comparisons
-        rows.append([s + (" (scenario)" if s == study.scheme else ""), _val(rc.get("clean_value")),
-                     _val(rc.get("own_value")), _val(r.best_value), _fmt(_ratio(r.best_value, rc.get("own_value"))),
+        rows.append([s + (" (scenario)" if s == study.scheme else ""), value_text(rc.get("clean_value")),
+                     value_text(rc.get("own_value")), value_text(r.best_value),
+                     fmt(_ratio(r.best_value, rc.get("own_value"))),
                      "yes" if r.budget_check.get("ok") else "NO"])
     blocks.append(("table", ["scheme", "no attack", "scenario's own attack", "worst attack found",
                              "worst / own", "within budget"], rows))
@@ -900,19 +901,20 @@ def _blocks(study, folder, figs):
     blocks.append(("h", "The worst attack found"))
     ratios = study.ratios()
     items = [f"scheme: {study.scheme}; objective: {study.objective}",
-             f"worst value found: {_val(m.best_value)} (replayed from worst.toml on the batched engine: "
-             f"{_val(m.budget_check.get('replay_value'))})",
-             f"the scenario's own attack: {_val(c.get('own_value'))} (worst / own = {_fmt(ratios['best_over_own'])})",
-             f"no attack: {_val(c.get('clean_value'))}"]
+             f"worst value found: {value_text(m.best_value)} (replayed from worst.toml on the batched engine: "
+             f"{value_text(m.budget_check.get('replay_value'))})",
+             f"the scenario's own attack: {value_text(c.get('own_value'))} "
+             f"(worst / own = {fmt(ratios['best_over_own'])})",
+             f"no attack: {value_text(c.get('clean_value'))}"]
     if "random_value" in c and study.settings.get("optimizer") != "random":
-        items.append(f"random search at the same number of evaluations: {_val(c['random_value'])} "
-                     f"(worst / random = {_fmt(ratios['best_over_random'])})")
+        items.append(f"random search at the same number of evaluations: {value_text(c['random_value'])} "
+                     f"(worst / random = {fmt(ratios['best_over_random'])})")
         if random_beat_main(study):
             items.append(random_beat_main(study))
     if study.baseline is not None:
         items.append(f"constant-bias baseline ({study.baseline.patterns.shape[0]} sign patterns at full amplitude, "
-                     f"{study.baseline_note}): {_val(study.baseline.best_value)} (worst / constant bias = "
-                     f"{_fmt(ratios['best_over_constant_bias'])})")
+                     f"{study.baseline_note}): {value_text(study.baseline.best_value)} (worst / constant bias = "
+                     f"{fmt(ratios['best_over_constant_bias'])})")
     else:
         items.append(f"constant-bias baseline: {study.baseline_note}")
     blocks.append(("list", items))
@@ -947,8 +949,8 @@ def _blocks(study, folder, figs):
             el = info.get("elapsed_s")
             ev = info.get("evaluations")
             rate = None if not el or not ev else ev / el
-            runs.append([s, opt, _fmt(ev), _val(info.get("best_value")), _fmt(el), _fmt(rate),
-                         _fmt(info.get("restarts")) if "restarts" in info else "-", _fmt(info.get("population"))])
+            runs.append([s, opt, fmt(ev), value_text(info.get("best_value")), fmt(el), fmt(rate),
+                         fmt(info.get("restarts")) if "restarts" in info else "-", fmt(info.get("population"))])
     blocks.append(("table", ["scheme", "optimiser", "evaluations", "best value", "seconds", "evaluations / s",
                              "restarts", "population"], runs))
 
@@ -960,12 +962,12 @@ def _blocks(study, folder, figs):
             f"(its colour, line style and marker); ^ at the top: the run diverged.")
         names = list(rc.values)
         blocks.append(("table", ["size"] + names,
-                       [[_fmt(sz)] + [_val(rc.values[s][j]) for s in names] for j, sz in enumerate(rc.sizes)]))
+                       [[fmt(sz)] + [value_text(rc.values[s][j]) for s in names] for j, sz in enumerate(rc.sizes)]))
         lows = []
         for j, sz in enumerate(rc.sizes):
             v = {s: rc.values[s][j] for s in names}
             lo = min(v.values())
-            lows.append(f"{_fmt(sz)}: {', '.join(s for s in names if v[s] == lo)}")
+            lows.append(f"{fmt(sz)}: {', '.join(s for s in names if v[s] == lo)}")
         blocks.append(("p", "Lowest worst value at each size: " + "; ".join(lows) + "."))
 
     blocks.append(("h", "Budget"))
@@ -984,41 +986,23 @@ def _blocks(study, folder, figs):
              f"schemes: {', '.join(s.get('schemes', []))}",
              f"search space: dimension {space.get('dim')}, DoS intervals per group {space.get('intervals')}, "
              f"FDI pieces {space.get('pieces')} (breaks {space.get('breaks')})",
-             f"workers: {s.get('workers', 0)}", f"elapsed: {_fmt(s.get('elapsed_s'))} s",
+             f"workers: {s.get('workers', 0)}", f"elapsed: {fmt(s.get('elapsed_s'))} s",
              f"rmfac version: {m.settings.get('version', '-')}"]
     if s.get("robustness") is not None:
-        items.append(f"robustness sizes: {', '.join(_fmt(x) for x in s['robustness'])} ({s.get('robustness_vary')})")
+        items.append(f"robustness sizes: {', '.join(fmt(x) for x in s['robustness'])} ({s.get('robustness_vary')})")
     blocks.append(("list", items))
     return blocks
 
 
-# ============================================================================ JSON / CSV
-
-def _json(v):
-    if isinstance(v, dict):
-        return {str(k): _json(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_json(x) for x in v]
-    if isinstance(v, np.ndarray):
-        return _json(v.tolist())
-    if isinstance(v, (bool, np.bool_)):
-        return bool(v)
-    if isinstance(v, (int, np.integer)):
-        return int(v)
-    if isinstance(v, (float, np.floating)):
-        f = float(v)
-        if math.isnan(f):
-            return None
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        return f
-    if dataclasses.is_dataclass(v) and not isinstance(v, type):
-        return _json(dataclasses.asdict(v))
-    return v
-
+# ============================================================================ CSV
 
 def _csv_float(v):
     f = float(v)
     if math.isinf(f):
         return "inf" if f > 0 else "-inf"
     return "" if math.isnan(f) else repr(f)
+
+
+# ---- until the merge with h3a-attack: analysis/attack/cli.py (h3a's file) still imports these three old
+# names from here; the merge switches it to fmt, value_text and OPTIMIZER_NAME and deletes these lines
+_fmt, _val, _OPTIMIZER_NAME = fmt, value_text, OPTIMIZER_NAME

@@ -9,15 +9,15 @@ A document is a list of blocks, tuples whose first item is the kind:
 - ``("img", file, caption)``: a figure beside the page, shown at the page's full width;
 - ``("table", head, rows)``.
 
-:func:`_render_html` and :func:`_render_md` render the same document with the templates
+:func:`render_html` and :func:`render_md` render the same document with the templates
 ``analysis/report/templates/page.html.j2`` (autoescaped, inline CSS from ``page.css``, no network fetches)
 and ``page.md.j2``. Both the sweep report (:mod:`rmfac.analysis.report.sweep`) and the attack report
 (:mod:`rmfac.analysis.report.attack`) use them.
 
->>> page = _render_html("a < b", [("h", "Summary"), ("warn", "on the edge"), ("pre", "x & y")])
+>>> page = render_html("a < b", [("h", "Summary"), ("warn", "on the edge"), ("pre", "x & y")])
 >>> "<title>a &lt; b</title>" in page, '<p class="warning">' in page, "<pre>x &amp; y</pre>" in page
 (True, True, True)
->>> print(_render_md("T", [("p", "one"), ("table", ["a", "b|c"], [[1, 2]])]))
+>>> print(render_md("T", [("p", "one"), ("table", ["a", "b|c"], [[1, 2]])]))
 # T
 <BLANKLINE>
 one
@@ -30,15 +30,32 @@ one
 from __future__ import annotations
 
 import functools
-import json
 import math
+
+__all__ = ["render_html", "render_md", "fmt", "yes"]
 
 # the fields of each kind of block, after the kind
 _FIELDS = {"h": ("text",), "p": ("text",), "warn": ("text",), "list": ("entries",), "pre": ("text",),
            "img": ("src", "caption"), "table": ("head", "rows")}
 
 
-def _fmt(v):
+def fmt(v):
+    """A number as the pages show it: integers without a decimal point, else 4 significant digits.
+
+    Parameters
+    ----------
+    v : str, number or None
+        A string is returned as it is; None and NaN are ``"-"``.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> fmt(3.0), fmt(0.123456), fmt(float("-inf")), fmt(None), fmt("x")
+    ('3', '0.1235', '-inf', '-', 'x')
+    """
     if isinstance(v, str):
         return v
     if v is None:
@@ -53,31 +70,23 @@ def _fmt(v):
     return f"{v:.4g}"
 
 
-def _yes(v):
+def yes(v):
+    """A flag column's value in words: 1 is ``"yes"``, 0 is ``"no"``, anything else ``"-"``.
+
+    Parameters
+    ----------
+    v : number or None
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> yes(1), yes(0.0), yes(float("nan"))
+    ('yes', 'no', '-')
+    """
     return "yes" if v == 1 else ("no" if v == 0 else "-")
-
-
-def _toml(d, prefix=""):
-    """A TOML rendering of a TOML-shaped dict (for display)."""
-    lines, tables = [], []
-    for k, v in d.items():
-        if v is None:
-            continue
-        if isinstance(v, dict):
-            tables.append((k, v))
-        elif isinstance(v, list) and v and all(isinstance(e, dict) for e in v):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {json.dumps(v)}")
-    for k, v in tables:
-        name = f"{prefix}{k}"
-        if isinstance(v, dict):
-            sub = _toml(v, name + ".")
-            lines += ["", f"[{name}]"] + sub
-        else:
-            for e in v:
-                lines += ["", f"[[{name}]]"] + _toml(e, name + ".")
-    return lines
 
 
 def _md_cell(s):
@@ -105,12 +114,63 @@ def _render(template, title, blocks):
     return _env().get_template(template).render(title=title, blocks=docs).rstrip("\n") + "\n"
 
 
-def _render_md(title, blocks):
-    """The document as Markdown (``page.md.j2``)."""
+def render_md(title, blocks):
+    """The document as Markdown (``page.md.j2``).
+
+    Parameters
+    ----------
+    title : str
+        The page's title (its first heading).
+    blocks : list of tuple
+        The document (the kinds of block are listed in the module's docstring).
+
+    Returns
+    -------
+    str
+        The Markdown text (ends with one newline).
+
+    Raises
+    ------
+    ValueError
+        A block of an unknown kind.
+
+    Examples
+    --------
+    >>> print(render_md("T", [("h", "Part"), ("list", ["a", "b"])]), end="")
+    # T
+    <BLANKLINE>
+    ## Part
+    <BLANKLINE>
+    - a
+    - b
+    """
     return _render("page.md.j2", title, blocks)
 
 
-def _render_html(title, blocks):
-    """The document as one HTML page (``page.html.j2``; inline CSS, links to the figures beside it)."""
+def render_html(title, blocks):
+    """The document as one HTML page (``page.html.j2``; inline CSS, links to the figures beside it).
+
+    Parameters
+    ----------
+    title : str
+        The page's title.
+    blocks : list of tuple
+        The document (the kinds of block are listed in the module's docstring).
+
+    Returns
+    -------
+    str
+        The HTML text (autoescaped; ends with one newline).
+
+    Raises
+    ------
+    ValueError
+        A block of an unknown kind.
+
+    Examples
+    --------
+    >>> "<h2>Part</h2>" in render_html("T", [("h", "Part")])
+    True
+    """
     return _render("page.html.j2", title, blocks)
 

@@ -34,21 +34,12 @@ import json
 import os
 
 import numpy as np
-from rmfac.analysis.report.document import _fmt, _render_html, _render_md, _toml, _yes
+from rmfac.analysis.report.document import fmt, render_html, render_md, yes
 
-# re-exported, not used here: REQUIRED_COLUMNS (the sweep file's contract), _figure and _runs
-# (rmfac.analysis.report.attack
-# imports them from here)
+# re-exported, not used here: REQUIRED_COLUMNS and read_sweep (the sweep file's contract)
 from rmfac.analysis.report.sweep_data import N_BEST, REQUIRED_COLUMNS, read_sweep  # noqa: F401
-from rmfac.analysis.report.sweep_figures import (  # noqa: F401
-    _curve_plot,
-    _figure,
-    _heatmap,
-    _runs,
-    _scatter,
-    column_name,
-    curve_caption,
-)
+from rmfac.analysis.report.sweep_figures import column_name, curve_caption, curve_plot, heatmap, scatter_plot
+from rmfac.analysis.serialize import to_toml
 from rmfac.analysis.sweeps import (
     GAMMA_CONTRACTS,
     OBSERVER_CONTRACTS,
@@ -61,6 +52,8 @@ from rmfac.analysis.verdicts import CERTIFIED, CHECKS
 
 from rmfac.files import write_folder
 from rmfac.model import gains as gains_registry
+
+__all__ = ["make_report"]
 
 
 def _best_scenario(sweep, row):
@@ -111,12 +104,12 @@ def _certificate_blocks(sweep, row, progress):
     res = rmfac.simulate(sc, engine="batch")
     progress("certifying the best point (gamma, PPJM, eta-mu region, observer gain box SDP, DoS)")
     cert = certify(res, margin=margin)
-    gains = ", ".join(f"{g} = {_fmt(sweep.columns[g][row])}" for g in sweep.gains)
+    gains = ", ".join(f"{g} = {fmt(sweep.columns[g][row])}" for g in sweep.gains)
     from rmfac.cli.reproduce import dos_text
 
     resets = int(np.asarray(res.reset, dtype=bool).sum())
     T, N = res.reset.shape
-    blocks = [("p", f"Best point {_fmt(sweep.columns['point'][row])} ({gains}), {note}; one run of "
+    blocks = [("p", f"Best point {fmt(sweep.columns['point'][row])} ({gains}), {note}; one run of "
                     f"{sc.steps} steps with the scenario's own DoS on the batched engine, checked with "
                     f"margin {margin:g}."),
               ("p", f"DoS in this run: {dos_text(res)}. PPJM resets (eq11: Phi_i set back to Phi0 when "
@@ -135,12 +128,12 @@ def _certificate_blocks(sweep, row, progress):
 
 def _point_row(sweep, i):
     c = sweep.columns
-    return ([_fmt(c["point"][i])] + [_fmt(c[g][i]) for g in sweep.gains]
-            + [_fmt(c["tail_mean_xi"][i]), _fmt(c["tail_max_xi"][i]), _fmt(c["tail_mean_chit"][i]),
-               _fmt(c["tail_max_chit"][i]), _fmt(c["bound_estimate"][i]), _yes(c[SWEEP_PASS][i]),
-               _yes(c[RUN_FINITE][i]), _yes(c[OBSERVER_CONTRACTS][i]), _yes(c[GAMMA_CONTRACTS][i]),
-               _fmt(c["gamma_margin"][i]), _fmt(c["tail_rms_tracking"][i]), _fmt(c["settling_step"][i]),
-               _fmt(c["diverged"][i])])
+    return ([fmt(c["point"][i])] + [fmt(c[g][i]) for g in sweep.gains]
+            + [fmt(c["tail_mean_xi"][i]), fmt(c["tail_max_xi"][i]), fmt(c["tail_mean_chit"][i]),
+               fmt(c["tail_max_chit"][i]), fmt(c["bound_estimate"][i]), yes(c[SWEEP_PASS][i]),
+               yes(c[RUN_FINITE][i]), yes(c[OBSERVER_CONTRACTS][i]), yes(c[GAMMA_CONTRACTS][i]),
+               fmt(c["gamma_margin"][i]), fmt(c["tail_rms_tracking"][i]), fmt(c["settling_step"][i]),
+               fmt(c["diverged"][i])])
 
 
 def _point_head(sweep):
@@ -178,18 +171,18 @@ def _settings_blocks(sweep):
     if s is None:
         return [("p", f"Settings: unknown ({sweep.settings_note})."),
                 ("p", "Grid (from the CSV): " + "; ".join(
-                    f"{g}: {sweep.gain_values(g).size} values in [{_fmt(sweep.gain_values(g)[0])}, "
-                    f"{_fmt(sweep.gain_values(g)[-1])}]" for g in sweep.gains))]
+                    f"{g}: {sweep.gain_values(g).size} values in [{fmt(sweep.gain_values(g)[0])}, "
+                    f"{fmt(sweep.gain_values(g)[-1])}]" for g in sweep.gains))]
     items = []
     for k in ("scenario_file", "seeds", "margin", "dos_mean_on", "dos_mean_off", "version", "elapsed_s"):
         v = s.get(k, "unknown")
-        items.append(f"{k}: {v if isinstance(v, str) else ('-' if v is None else _fmt(v))}")
+        items.append(f"{k}: {v if isinstance(v, str) else ('-' if v is None else fmt(v))}")
     grid = s.get("grid")
     if isinstance(grid, dict):
         for g, vals in grid.items():
             try:
                 a = np.asarray(vals, float)
-                items.append(f"grid {g}: {a.size} values in [{_fmt(a.min())}, {_fmt(a.max())}]")
+                items.append(f"grid {g}: {a.size} values in [{fmt(a.min())}, {fmt(a.max())}]")
             except (TypeError, ValueError):
                 items.append(f"grid {g}: {vals}")
     for k, v in s.items():
@@ -198,7 +191,7 @@ def _settings_blocks(sweep):
             items.append(f"{k}: {json.dumps(v) if not isinstance(v, str) else v}")
     blocks = [("list", items)]
     if isinstance(s.get("scenario"), dict):
-        blocks += [("p", "Scenario (TOML):"), ("pre", "\n".join(_toml(s["scenario"])).strip())]
+        blocks += [("p", "Scenario (TOML):"), ("pre", to_toml(s["scenario"], skip_none=True).strip())]
     else:
         blocks.append(("p", "Scenario: unknown (no scenario dict in the settings)."))
     return blocks
@@ -223,7 +216,7 @@ def _n_figures(gains):
 
 def _edge_warnings(sweep, row):
     """One warning per swept gain (with more than 2 values) where the best point lies on the edge of the grid."""
-    return [("warn", f"the best point lies on the edge of the grid in {g} (= {side} {_fmt(v)}): the optimum may lie "
+    return [("warn", f"the best point lies on the edge of the grid in {g} (= {side} {fmt(v)}): the optimum may lie "
                      f"outside; extend the grid") for g, side, v in sweep.edges_of(row)]
 
 
@@ -252,8 +245,8 @@ def _build(sweep, tmp, certify_best, progress):
                          f"grid points: {n}", f"points that pass the sweep checks: {n_pass} of {n}",
                          f"points where some seed diverged: {n_div}",
                          "best point (smallest tail mean ||xi|| among non-diverged): "
-                         + (f"point {_fmt(c['point'][best[0]])}, " + ", ".join(
-                             f"{g} = {_fmt(c[g][best[0]])}" for g in gains) if best.size else "none"),
+                         + (f"point {fmt(c['point'][best[0]])}, " + ", ".join(
+                             f"{g} = {fmt(c[g][best[0]])}" for g in gains) if best.size else "none"),
                          "full certificate of the best point: " + (verdict or "not computed")])]
     if best.size:
         blocks += _edge_warnings(sweep, int(best[0]))
@@ -277,7 +270,7 @@ def _build(sweep, tmp, certify_best, progress):
         blocks.append(("h", f"Bound versus {g}"))
         name = f"bounds_{g}.png"
         pos = np.flatnonzero(order == best[0]) if best.size else []
-        _, info = _curve_plot(start_fig(name), c[g][order], {k: v[order] for k, v in c.items()},
+        _, info = curve_plot(start_fig(name), c[g][order], {k: v[order] for k, v in c.items()},
                               sweep.passes[order], sweep.diverged[order], g,
                               f"bounds versus {g} ({n} points; log scale)", best=int(pos[0]) if len(pos) else None)
         add_fig(name, f"Measured tail max / mean of ||xi_i|| and ||chi-tilde_i|| and the theoretical bound estimate "
@@ -289,7 +282,7 @@ def _build(sweep, tmp, certify_best, progress):
         blocks.append(("h", f"Heatmaps over ({gx}, {gy})"))
         for col in ("tail_mean_xi", "tail_max_xi"):
             name = f"heatmap_{col}.png"
-            _, info = _heatmap(start_fig(name), sweep, gx, gy, col)
+            _, info = heatmap(start_fig(name), sweep, gx, gy, col)
             cells, zshape = info["cells"], info["shape"]
             scale = {"log": "log colour scale", "linear": "linear colour scale"}.get(info["scale"], "no finite value")
             add_fig(name, f"{column_name(col)} ({col}) over {gx} (x) and {gy} (y), {scale}: heatmap cells: "
@@ -300,14 +293,14 @@ def _build(sweep, tmp, certify_best, progress):
     if len(gains) >= 2:
         blocks.append(("h", "1-D slices through the best point"))
         blocks.append(("p", "Each slice varies one gain with the others held at the best point's values ("
-                            + ", ".join(f"{g} = {_fmt(c[g][anchor])}" for g in gains) + ")."))
+                            + ", ".join(f"{g} = {fmt(c[g][anchor])}" for g in gains) + ")."))
         for g in gains:
             rows = _slice_rows(sweep, g, anchor)
             name = f"slice_{g}.png"
-            fixed = ", ".join(f"{h} = {_fmt(c[h][anchor])}" for h in gains if h != g)
-            through = "best point" if best.size else f"no best point: point {_fmt(c['point'][anchor])}"
+            fixed = ", ".join(f"{h} = {fmt(c[h][anchor])}" for h in gains if h != g)
+            through = "best point" if best.size else f"no best point: point {fmt(c['point'][anchor])}"
             pos = np.flatnonzero(rows == anchor) if best.size else []
-            _, info = _curve_plot(start_fig(name), c[g][rows], {k: v[rows] for k, v in c.items()},
+            _, info = curve_plot(start_fig(name), c[g][rows], {k: v[rows] for k, v in c.items()},
                                   sweep.passes[rows], sweep.diverged[rows], g,
                                   f"slice over {g} through {fixed} ({through}; {rows.size} points)",
                                   best=int(pos[0]) if len(pos) else None)
@@ -315,7 +308,7 @@ def _build(sweep, tmp, certify_best, progress):
                           f"{'star = best point.' if best.size else 'no best point.'}{curve_caption(info)}")
 
     blocks.append(("h", "Measured versus theoretical bound"))
-    _, n_sc = _scatter(start_fig("measured_vs_theory.png"), sweep)
+    _, n_sc = scatter_plot(start_fig("measured_vs_theory.png"), sweep)
     add_fig("measured_vs_theory.png", f"Measured tail max ||xi|| against the bound estimate, log-log, with y = x: "
                                       f"{n_sc} of {n} points have both finite and positive (points below the line "
                                       f"are covered by the estimate).")
@@ -400,9 +393,9 @@ def make_report(sweep_csv, out_dir, certify_best=True, progress=None):
         progress("writing the pages")
         title = f"rmfac sweep report: {os.path.basename(sweep.path)}"
         with open(os.path.join(tmp, "report.md"), "w", encoding="utf-8") as fh:
-            fh.write(_render_md(title, blocks))
+            fh.write(render_md(title, blocks))
         with open(os.path.join(tmp, "index.html"), "w", encoding="utf-8") as fh:
-            fh.write(_render_html(title, blocks))
+            fh.write(render_html(title, blocks))
         return [os.path.basename(f) for f in figs] + ["report.md", "index.html"]
 
     return write_folder(out_dir, fill)

@@ -26,6 +26,9 @@ import os
 import numpy as np
 from rmfac.analysis.sweeps import BOOL_COLUMNS, COLUMNS, GAINS, SWEEP_PASS
 
+__all__ = ["Sweep", "read_sweep", "REQUIRED_COLUMNS", "N_BEST"]
+
+
 GAIN_NAMES = GAINS
 REQUIRED_COLUMNS = ("point",) + COLUMNS
 

@@ -23,6 +23,10 @@ from rmfac.analysis.sweeps import SWEEP_PASS, SWEEP_PASS_NAME
 
 from rmfac.plot.figures import choose_scale, legend
 
+# the figure functions (new_figure, curve_plot, heatmap, scatter_plot) are helpers of the two
+# reports, not API
+__all__ = ["COLUMN_NAMES", "DISPLAY_WIDTH_PX", "column_name", "curve_caption"]
+
 #: the display names of the sweep CSV's value columns (docs/certificates.rst, "The sweep files": max and mean
 #: over the tail and all agents, mean over seeds)
 COLUMN_NAMES = {"tail_max_xi": "tail max ||xi_i||", "tail_mean_xi": "tail mean ||xi_i||",
@@ -49,7 +53,7 @@ _DPI = 160
 _MAX_TICKS = 10
 
 
-def _figure(w=7.0, h=4.5):
+def new_figure(w=7.0, h=4.5):
     """A figure of w x h inches at 160 dpi: 1120 pixels wide for 7 inches, the width of the page's column."""
     from matplotlib.figure import Figure
     return Figure(figsize=(w, h), dpi=_DPI, layout="constrained")
@@ -57,7 +61,7 @@ def _figure(w=7.0, h=4.5):
 
 def _report_figure(h):
     """A figure of the sweep report: at least DISPLAY_WIDTH_PX pixels wide (7 inches at 160 dpi), ``h`` inches high."""
-    return _figure(max(7.0, DISPLAY_WIDTH_PX / _DPI), h)
+    return new_figure(max(7.0, DISPLAY_WIDTH_PX / _DPI), h)
 
 
 def _save(fig, path):
@@ -129,7 +133,7 @@ def _edges(values):
     return np.concatenate([[v[0] - (mid[0] - v[0])], mid, [v[-1] + (v[-1] - mid[-1])]])
 
 
-def _curve_plot(path, x, cols, passes, diverged, gain, title, best=None):
+def curve_plot(path, x, cols, passes, diverged, gain, title, best=None):
     """Bound-versus-gain curves over one gain (x sorted); ``passes``: the points that pass the sweep checks;
     ``best``: the index (into x) of the best point, marked with a star, or None.
 
@@ -278,7 +282,7 @@ def _colour_ticks(cbar, scale):
     cbar.update_ticks()
 
 
-def _heatmap(path, sweep, gx, gy, name):
+def heatmap(path, sweep, gx, gy, name):
     """Heatmap of one column over two gains; the region passing the sweep checks outlined, diverged cells hatched,
     the best point starred.
 
@@ -340,7 +344,7 @@ def _heatmap(path, sweep, gx, gy, name):
     return _save(fig, path), {"cells": n_cells, "shape": z.shape, "scale": scale, "passing": n_on}
 
 
-def _scatter(path, sweep):
+def scatter_plot(path, sweep):
     """Measured tail max ||xi_i|| against the theoretical bound estimate, with y = x.
 
     Writes ``path`` (unless None); returns the Figure and the number of points drawn."""
