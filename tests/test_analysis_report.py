@@ -581,7 +581,7 @@ def test_broken_bound_curve_draws_isolated_points_and_says_why(tmp_path):
 
 
 def _css_content_width():
-    css = open(os.path.join(os.path.dirname(__file__), "..", "analysis", "templates", "page.css")).read()
+    css = open(os.path.join(os.path.dirname(__file__), "..", "analysis", "report", "templates", "page.css")).read()
     body = re.search(r"^body\s*\{([^}]*)\}", css, re.M).group(1)
     return int(re.search(r"max-width:\s*(\d+)px", body).group(1))
 
