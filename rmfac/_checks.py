@@ -47,7 +47,8 @@ __all__ = ["MAX_STEPS", "MAX_AGENTS", "MAX_DEPTH", "MAX_ELEMENTS", "MAX_FILE_BYT
            "brief", "key_text", "shape_text", "is_number", "is_integer", "is_finite", "is_bool", "has_bool_or_str",
            "first_non_number", "count_elements", "check_elements", "check_tree", "numbers", "check_param",
            "check_steps", "check_agents", "check_number", "check_interval", "check_bool",
-           "check_tail", "check_positive", "check_mean_length", "check_count", "check_flag", "check_progress"]
+           "check_tail", "check_positive", "check_mean_length", "check_count", "check_flag", "check_progress",
+           "check_matrix_norm", "check_real", "check_accepted", "check_float_array"]
 
 #: The largest number of steps of a run (also the largest leader ``starts`` entry).
 MAX_STEPS = 2 ** 31 - 1
@@ -1126,3 +1127,158 @@ def check_progress(value, name="progress"):
     if value is not None and not callable(value):
         raise TypeError(f"{name}: got {brief(value)}, expected a callable progress(done, total) or None")
     return value
+
+
+# ---- checks first written for the analysis (rmfac.analysis.checks: gamma, ppjm, regions)
+
+def check_matrix_norm(matrix_norm):
+    """The name of a matrix norm: ``"2"`` (the integer 2 too) or ``"fro"``.
+
+    Parameters
+    ----------
+    matrix_norm : str or int
+
+    Returns
+    -------
+    str
+
+    Raises
+    ------
+    ValueError
+        Another value.
+
+    Examples
+    --------
+    >>> check_matrix_norm(2), check_matrix_norm("fro")
+    ('2', 'fro')
+    """
+    if isinstance(matrix_norm, str) and matrix_norm in ("2", "fro"):
+        return matrix_norm
+    if isinstance(matrix_norm, _numbers_abc.Integral) and not isinstance(matrix_norm, bool) and matrix_norm == 2:
+        return "2"
+    raise ValueError(f"matrix_norm: got {matrix_norm!r}, expected '2' (largest singular value) or 'fro'")
+
+
+def check_real(name, value, *, positive=False, nonnegative=False, upper=None, upper_open=False):
+    """A finite real number (not a bool), optionally > 0, >= 0 and below ``upper``, as a float.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the messages.
+    value : object
+    positive, nonnegative : bool
+        Require ``value > 0`` / ``value >= 0``.
+    upper : float, optional
+        Require ``value <= upper`` (``value < upper`` with ``upper_open``).
+    upper_open : bool
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    TypeError
+        Not a real number.
+    ValueError
+        Not finite, or outside the bounds.
+
+    Examples
+    --------
+    >>> check_real("margin", 0.5, nonnegative=True, upper=1.0, upper_open=True)
+    0.5
+    >>> check_real("margin", 1.0, upper=1.0, upper_open=True)
+    Traceback (most recent call last):
+    ...
+    ValueError: margin: got 1.0, expected a number < 1.0
+    """
+    if isinstance(value, bool) or not isinstance(value, _numbers_abc.Real):
+        raise TypeError(f"{name}: got {value!r} of type {type(value).__name__}, expected a real number")
+    v = float(value)
+    if not np.isfinite(v):
+        raise ValueError(f"{name}: got {value!r}, expected a finite number")
+    if positive and not v > 0:
+        raise ValueError(f"{name}: got {value!r}, expected a number > 0")
+    if nonnegative and not v >= 0:
+        raise ValueError(f"{name}: got {value!r}, expected a number >= 0")
+    if upper is not None and (v >= upper if upper_open else v > upper):
+        raise ValueError(f"{name}: got {value!r}, expected a number {'<' if upper_open else '<='} {upper}")
+    return v
+
+
+def check_accepted(name, value, iv, iv_text):
+    """:func:`check_real`, then the interval ``iv`` that the simulator accepts for a gain (the analysis takes
+    exactly the gains a scenario may hold).
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the messages.
+    value : object
+    iv : tuple
+        ``(lo, hi, lo_open, hi_open)``, e.g. ``rmfac.model.gains.GAINS["eta"].accepted``.
+    iv_text : str
+        The interval as the message shows it (``rmfac.model.gains.interval_text(iv)``).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    TypeError
+        Not a real number.
+    ValueError
+        Not finite, or outside the interval.
+
+    Examples
+    --------
+    >>> check_accepted("eta", 0.5, (0.0, 1.0, True, False), "(0, 1]")
+    0.5
+    >>> check_accepted("eta", 0.0, (0.0, 1.0, True, False), "(0, 1]")
+    Traceback (most recent call last):
+    ...
+    ValueError: eta: got 0.0, expected a number in (0, 1] (the interval the simulator accepts)
+    """
+    v = check_real(name, value)
+    lo, hi, lo_open, hi_open = iv
+    if not ((v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)):
+        raise ValueError(f"{name}: got {value!r}, expected a number in {iv_text} (the interval the "
+                         f"simulator accepts)")
+    return v
+
+
+def check_float_array(name, value, *, min_ndim=0):
+    """``value`` as a float array with at least ``min_ndim`` dimensions.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name, for the messages.
+    value : array_like
+    min_ndim : int
+
+    Returns
+    -------
+    ndarray of float
+
+    Raises
+    ------
+    TypeError
+        Not convertible to an array of floats.
+    ValueError
+        Fewer than ``min_ndim`` dimensions.
+
+    Examples
+    --------
+    >>> check_float_array("phi", [[1, 2]], min_ndim=2).dtype.name
+    'float64'
+    """
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name}: got {type(value).__name__}, expected an array of real numbers ({exc})") from None
+    if a.ndim < min_ndim:
+        raise ValueError(f"{name}: got an array of shape {a.shape}, expected at least {min_ndim} dimensions")
+    return a

@@ -24,18 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-from rmfac.analysis.checks.arrays import (
-    check_float_array,
-    check_gain,
-    check_matrix_norm,
-    check_real,
-    controller_record,
-    finite_rows,
-    is_result,
-    live_steps,
-    phi_norm,
-)
+from rmfac.analysis.checks.arrays import controller_record, finite_rows, is_result, live_steps, phi_norm
 from rmfac.analysis.errors import SolverFailure
+
+from rmfac._checks import check_accepted, check_float_array, check_matrix_norm, check_real
 
 __all__ = ["gamma_matrices", "gamma_checks", "GammaChecks", "induced_norm", "InducedNorm", "common_norm",
            "CommonNorm"]
@@ -288,7 +280,10 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
                             f"eta={eta!r}, mu={mu!r})")
         matrix_norm = "2" if matrix_norm is None else matrix_norm
         live = phi.shape[0]
-    eta = check_gain("eta", eta)
+    from rmfac.model import gains
+
+    accepted = gains.GAINS["eta"].accepted
+    eta = check_accepted("eta", eta, accepted, gains.interval_text(accepted))
     mu = check_real("mu", mu, nonnegative=True)      # 0 is allowed here: gamma is defined when ||Phi|| > 0
     matrix_norm = check_matrix_norm(matrix_norm)
     valid = finite_rows(phi, 2)

@@ -20,13 +20,9 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-from rmfac.analysis.checks.arrays import (
-    check_float_array,
-    check_real,
-    controller_record,
-    is_result,
-    live_steps,
-)
+from rmfac.analysis.checks.arrays import controller_record, is_result, live_steps
+
+from rmfac._checks import check_float_array, check_real
 
 __all__ = ["increments", "regressors", "ppjm_matrices", "window_factor", "ppjm_contraction", "PPJMContraction"]
 

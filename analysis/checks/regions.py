@@ -37,10 +37,12 @@ True
 from __future__ import annotations
 
 import numpy as np
-from rmfac.analysis.checks.arrays import check_float_array, check_matrix_norm, check_real, finite_rows, phi_norm
+from rmfac.analysis.checks.arrays import finite_rows, phi_norm
 from rmfac.analysis.checks.gamma import gamma_matrices
 from rmfac.analysis.checks.ppjm import window_factor
 from rmfac.analysis.errors import SolverFailure
+
+from rmfac._checks import check_float_array, check_matrix_norm, check_real
 
 __all__ = ["Region", "SolverFailure", "eta_mu_region", "largest_margin", "rho_lambda_region"]
 

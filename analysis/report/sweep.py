@@ -51,7 +51,6 @@ from rmfac.analysis.sweeps import (
 from rmfac.analysis.verdicts import CERTIFIED, CHECKS
 
 from rmfac.files import write_folder
-from rmfac.model import gains as gains_registry
 
 __all__ = ["make_report"]
 
@@ -70,20 +69,7 @@ def _best_scenario(sweep, row):
     except (ScenarioError, ValueError, TypeError) as e:
         return None, f"the scenario in the sweep's JSON does not load ({str(e)[:200]})"
     note = "scenario rebuilt from the scenario embedded in the sweep's JSON"
-    c = sweep.columns
-    changes = {}
-    l = None if sc.controller.l is None else np.array(sc.controller.l, float)  # noqa: E741
-    for g in sweep.gains:
-        v = float(c[g][row])
-        if g in gains_registry.OBSERVER:
-            if l is None:
-                l = np.array(gains_registry.PAPER_L)  # noqa: E741
-            l[gains_registry.OBSERVER.index(g)] = v
-        else:
-            changes[gains_registry.GAINS[g].field] = v
-    if l is not None and any(g in gains_registry.OBSERVER for g in sweep.gains):
-        changes["l"] = l
-    return sc.replace_controller(**changes), note
+    return sc.with_gains({g: float(sweep.columns[g][row]) for g in sweep.gains}), note
 
 
 def _certificate_blocks(sweep, row, progress):
