@@ -25,8 +25,9 @@ from rmfac._api import lazy_api
 # public name lists per submodule (each the submodule's __all__), imported on first use: importing
 # rmfac.analysis loads neither cvxpy, scipy nor numba
 API = {
-    "attack.search": "AttackBudget AttackResult DosBudget compare_schemes constant_bias_baseline repair "
-                     "robustness_curve worst_attack",
+    "attack.baselines": "compare_schemes constant_bias_baseline robustness_curve",
+    "attack.budget": "AttackBudget DosBudget repair",
+    "attack.search": "AttackResult AttackSearch worst_attack",
     "checks.bounds": "bound_estimate",
     "certificates": "Certificate certify",
     "checks.dos": "dos_assumptions",

@@ -32,3 +32,19 @@ class SolverFailure(AnalysisError):
     ...     print(type(e).__name__, "-", e)
     SolverFailure - gain box: Clarabel returned status 'numerical_error'
     """
+
+
+class BadOption(ValueError):
+    """A refused option of ``rmfac attack`` (:mod:`rmfac.analysis.attack.cli`): the message is the one
+    line printed, naming the option, its value and what was expected.
+
+    Parameters
+    ----------
+    *args
+        The message (as for any exception).
+
+    Examples
+    --------
+    >>> str(BadOption("--seed -1: expected an integer >= 0"))
+    '--seed -1: expected an integer >= 0'
+    """

@@ -10,22 +10,17 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from rmfac.analysis.attack.search import (
-    Attack,
+from rmfac.analysis.attack.baselines import compare_schemes, constant_bias_baseline, robustness_curve
+from rmfac.analysis.attack.budget import (
     AttackBudget,
-    AttackSpace,
     DosBudget,
-    _repair_dos_group,
-    _repair_dos_group_reference,
-    _scores,
-    compare_schemes,
-    constant_bias_baseline,
-    evaluate_attacks,
     repair,
-    robustness_curve,
-    to_toml,
-    worst_attack,
+    repair_dos_group,
+    repair_dos_group_reference,
 )
+from rmfac.analysis.attack.evaluate import evaluate_attacks, scores
+from rmfac.analysis.attack.search import AttackSearch, IpopCMA, RandomSearch, to_toml, worst_attack
+from rmfac.analysis.attack.space import Attack, AttackSpace
 from rmfac.analysis.checks.dos import dos_assumptions
 
 import rmfac
@@ -242,9 +237,9 @@ def test_fast_repair_equals_the_dos_assumptions_reference(ivs, kappa, tau_d, xi0
                   max_intervals=max_int)
     T = 120
     ivs = [(s, s + n) for s, n in ivs]
-    fast = _repair_dos_group(ivs, T, g)
-    assert fast == _repair_dos_group_reference(ivs, T, g)
-    assert _repair_dos_group(list(fast), T, g) == fast
+    fast = repair_dos_group(ivs, T, g)
+    assert fast == repair_dos_group_reference(ivs, T, g)
+    assert repair_dos_group(list(fast), T, g) == fast
     b = AttackBudget(dos=g)
     a = Attack(T, 1, 1, (([0], [0]),), (fast,))
     assert not brute_force_violations(a.flags(), a.delta(), b)
@@ -406,8 +401,8 @@ def test_other_objective_and_divergence_scores(sc, budget):
         assert r.metrics[objective] == r.best_value
     m = {"tail_max_xi": np.array([1.0, np.nan, np.nan]), "diverged_at": np.array([np.nan, 40.0, np.nan]),
          "settling_step": np.array([3.0, np.nan, np.nan])}
-    assert _scores(m, "tail_max_xi").tolist() == [1.0, math.inf, -math.inf]
-    assert _scores(m, "settling_step").tolist() == [3.0, math.inf, math.inf]
+    assert scores(m, "tail_max_xi").tolist() == [1.0, math.inf, -math.inf]
+    assert scores(m, "settling_step").tolist() == [3.0, math.inf, math.inf]
 
 
 # ----------------------------------------------------------------------------- baselines and comparisons
@@ -487,3 +482,113 @@ def test_goal_on_the_paper_scenario():
     assert r.budget_check["ok"] and r.budget_check["replay_value"] == pytest.approx(r.best_value, rel=1e-12)
     res = rmfac.simulate(r.scenario, engine="batch")
     assert not brute_force_violations(res.dos, res.delta, b)
+
+
+# ----------------------------------------------------------------------------- the search object and its one loop
+
+def test_attack_search_checks_its_settings_once():
+    b = AttackBudget(fdi_amplitude=0.1)
+    for kw, message in [({"objective": "tail_max_y"}, "objective: expected one of"),
+                        ({"optimizer": "de"}, "optimizer: expected 'cmaes' or 'random', got 'de'"),
+                        ({"evaluations": 0}, "evaluations: expected an integer >= 1, got 0"),
+                        ({"seed": -1}, "seed: expected an integer >= 0, got -1"),
+                        ({"population": 1}, "population: expected an integer >= 2, got 1"),
+                        ({"sigma0": 0}, "sigma0: expected a number > 0"),
+                        ({"time_limit": -1.0}, "time_limit: expected a number > 0"),
+                        ({"lead": -1}, r"lead: expected an integer >= 0 \(steps\), got -1"),
+                        ({"pieces": 0}, "pieces: expected an integer >= 1, got 0"),
+                        ({"breaks": "weekly"}, "breaks: expected 'dos', 'free', 'equal' or a list of steps")]:
+        with pytest.raises(ValueError, match=message):
+            AttackSearch(b, **kw)
+    with pytest.raises(TypeError, match="budget: expected an AttackBudget"):
+        AttackSearch({"fdi_amplitude": 0.1})
+    s = AttackSearch(b, evaluations=10, seed=3)
+    assert s.replace(seed=4).settings() == {**s.settings(), "seed": 4}
+    with pytest.raises(ValueError, match="seed: expected an integer >= 0"):
+        s.replace(seed=-4)
+    with pytest.raises(TypeError, match="scenario: expected an rmfac.Scenario"):
+        s.run("leader-follower")
+
+
+def test_random_search_asks_the_uniform_draws_of_its_seed():
+    rs = RandomSearch(3, popsize=4, seed=5, maxfevals=10)
+    sizes, points = [], []
+    while not rs.stop():
+        X = rs.ask()
+        sizes.append(len(X))
+        points += X
+        rs.tell(X, [float(x[0]) for x in X])
+    assert sizes == [4, 4, 2]
+    ref = np.random.default_rng(np.random.SeedSequence([5, 2]))
+    expected = np.concatenate([ref.random((4, 3)), ref.random((4, 3)), ref.random((2, 3))])
+    assert np.array_equal(np.array(points), expected)
+    assert rs.result[1] == min(float(x[0]) for x in points) and rs.result[2] == 10
+
+
+def _reference_histories(sc, budget, space, evaluations, seed, lam, cma_options):
+    """The two optimiser loops as they were written before the one ask/tell loop (random search and
+    CMA-ES with IPOP restarts), on evaluate_attacks directly: (random history, CMA-ES history, restarts)."""
+    import cma
+
+    d = space.dim
+
+    def evaluate(X):
+        atts = [repair(space.decode(x[:d]), budget) for x in X]
+        return scores(evaluate_attacks(sc, atts), "tail_max_xi")
+
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 2]))
+    done, best, random_hist = 0, -math.inf, []
+    while done < evaluations:
+        s = evaluate(space.sample(rng, min(lam, evaluations - done)))
+        done += len(s)
+        best = max(best, float(s.max()))
+        random_hist.append((done, best))
+    dd = max(d, 2)
+    rng = np.random.default_rng(np.random.SeedSequence([seed, 1]))
+    done, restarts, best, cma_hist, pop = 0, 0, -math.inf, [], lam
+    while done < evaluations:
+        mean = np.concatenate([space.center(), np.full(dd - d, 0.5)]) if restarts == 0 else rng.random(dd)
+        opts = {"bounds": [0.0, 1.0], "popsize": pop, "verbose": -9, "verb_log": 0, "verb_disp": 0,
+                "randn": lambda *shape: rng.standard_normal(shape), "seed": np.nan, "CMA_diagonal": True,
+                "tolfun": 1e-6, "tolx": 1e-5, **cma_options}
+        es = cma.CMAEvolutionStrategy(mean, 0.3, opts)
+        while done < evaluations and not es.stop():
+            X = es.ask()
+            take = min(len(X), evaluations - done)
+            s = evaluate(X[:take])
+            done += take
+            best = max(best, float(s.max()))
+            cma_hist.append((done, best))
+            if take < len(X):
+                break
+            es.tell(X, list(-np.clip(s, -1e12, 1e12)))
+        if done >= evaluations:
+            break
+        restarts += 1
+        pop = min(2 * pop, 4096)
+    return random_hist, cma_hist, restarts
+
+
+def test_one_ask_tell_loop_gives_the_histories_of_the_two_former_loops():
+    sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    budget = AttackBudget(dos=DosBudget(kappa=1, xi0=8), fdi_amplitude=0.3, fdi_agents=[0, 3])
+    opts = {"maxiter": 2}  # a restart every two generations: populations 8, 8, 16, 16, then 12 of 32
+    res = worst_attack(sc, budget, evaluations=60, population=8, seed=4, cma_options=opts)
+    rand = worst_attack(sc, budget, evaluations=60, population=8, seed=4, optimizer="random")
+    ref_random, ref_cma, restarts = _reference_histories(sc, budget, AttackSpace(sc, budget), 60, 4, 8, opts)
+    assert restarts == 2 and res.settings["runs"]["cmaes"]["restarts"] == 2
+    assert res.history["cmaes"] == ref_cma
+    assert [e for e, _ in ref_cma] == [8, 16, 32, 48, 60]
+    assert rand.history["random"] == ref_random
+    assert res.history["random"][-1][0] == 60                       # random search beside CMA-ES (256 a batch)
+
+
+def test_ipop_cma_restarts_with_twice_the_population():
+    es = IpopCMA([0.5, 0.5, 0.5], 0.3, popsize=6, seed=0, options={"maxiter": 1})
+    sizes = []
+    for _ in range(3):
+        X = es.ask()
+        sizes.append(len(X))
+        es.tell(X, [float(np.sum((x - 0.3) ** 2)) for x in X])
+    assert sizes == [6, 12, 24] and es.restarts == 2 and es.stop() == {}
+    assert es.result[0].shape == (3,) and math.isfinite(es.result[1]) and es.result[2] == 2

@@ -98,7 +98,7 @@ def test_replay_gives_the_reported_value(run, tmp_path):
     assert data["replay_value"] == data["best_value"]
     # the replayed attack is inside the budget
     res = rmfac.Result.load(r)
-    from rmfac.analysis.attack.search import AttackBudget
+    from rmfac.analysis.attack.budget import AttackBudget
 
     b = AttackBudget.of(rmfac.load_scenario(run[1]), tau_d=100, t_a=10)
     assert b.check(res.arrays["dos"], res.arrays["delta"])["ok"]
@@ -119,7 +119,7 @@ def test_report_answers_the_question_with_the_numbers(run):
     ans = data["answer"]
     assert ans.split(":")[0] in ("Yes, within this budget", "No, not within this budget", "Partly",
                                  "No clear difference within this budget")
-    fmt = attack_report._fmt
+    fmt = attack_report.value_text
     for s, v in data["comparisons"]["per_scheme"].items():
         assert f"{s} {fmt(_num(v['best_value']))}" in ans or f"to {fmt(_num(v['best_value']))}" in ans
     assert ans in md

@@ -8,7 +8,9 @@ import re
 import numpy as np
 import pytest
 from matplotlib.colors import to_rgba
-from rmfac.analysis.attack.search import AttackBudget
+from rmfac.analysis.attack.budget import AttackBudget
+from rmfac.analysis.attack.search import OPTIMIZERS
+from rmfac.analysis.attack.study import StudySettings, run_study
 from rmfac.analysis.report import attack as attack_report
 
 import rmfac
@@ -22,8 +24,8 @@ SCHEMES = ("resilient", "dos-compensation", "mfac")
 def study():
     sc = rmfac.paper_scenario("leader-follower", steps=STEPS)
     budget = AttackBudget.of(sc, tau_d=100, t_a=10)
-    return attack_report.run_study(sc, budget, evaluations=32, optimizer="cmaes", seed=1, schemes=SCHEMES,
-                                   robustness=[0.0, 1.0], baseline=False)
+    return run_study(sc, budget, StudySettings(evaluations=32, optimizer="cmaes", seed=1, schemes=SCHEMES,
+                                               robustness=[0.0, 1.0], baseline=False))
 
 
 @pytest.fixture(scope="module")
@@ -157,7 +159,7 @@ def test_convergence_curves_are_distinguishable(study, figures):
         st = plotting.SCHEME_STYLE[s]
         assert line.get_color() == st["color"] and line.get_linestyle() == st["ls"], line.get_label()
         assert line.get_marker() == attack_report.OPTIMIZER_MARKER[opt]["marker"], line.get_label()
-        assert s in line.get_label() and attack_report._OPTIMIZER_NAME[opt] in line.get_label()
+        assert s in line.get_label() and OPTIMIZERS[opt] in line.get_label()
         styles.add((line.get_color(), line.get_linestyle(), line.get_marker()))
     assert len(styles) == len(pairs)
     assert len({m["marker"] for m in attack_report.OPTIMIZER_MARKER.values()}) == len(attack_report.OPTIMIZER_MARKER)

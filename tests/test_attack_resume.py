@@ -7,15 +7,16 @@ import os
 
 import numpy as np
 import pytest
-from rmfac.analysis.attack.search import AttackBudget, DosBudget, worst_attack
-from rmfac.analysis.report.attack import run_study
+from rmfac.analysis.attack.budget import AttackBudget, DosBudget
+from rmfac.analysis.attack.search import worst_attack
+from rmfac.analysis.attack.study import StudySettings, run_study
 from test_sweep_resume import LF, kill_after_chunks
 
 import rmfac
 from rmfac.checkpoint import CheckpointError
 from rmfac.cli.commands import main
 
-attack_module = importlib.import_module("rmfac.analysis.attack.search")
+attack_module = importlib.import_module("rmfac.analysis.attack.evaluate")  # where populations are run
 SAME = ("worst.toml", "history.csv", "robustness.csv", "attack_schedule.png", "convergence.png", "robustness.png")
 
 
@@ -50,7 +51,7 @@ def _timeless(v):
 
 def test_interrupted_study_resumes_to_the_same_files(tmp_path, monkeypatch):
     sc = rmfac.paper_scenario("leader-follower", steps=120)
-    kw = dict(evaluations=64, seed=3, schemes=("resilient", "mfac"), robustness=[0.5, 1.0])
+    kw = dict(settings=StudySettings(evaluations=64, seed=3, schemes=("resilient", "mfac"), robustness=[0.5, 1.0]))
     calls = _counting(monkeypatch)
     whole = run_study(sc, _budget(), **kw)
     n_whole = len(calls)

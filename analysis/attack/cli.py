@@ -24,13 +24,11 @@ import sys
 import time
 import warnings
 
-__all__ = ["register", "attack_command", "prepare", "BadOption"]
+from rmfac.analysis.errors import BadOption
+
+__all__ = ["register", "attack_command", "prepare", "parse_sizes", "DEFAULT_EVALUATIONS"]
 
 DEFAULT_EVALUATIONS = 5000
-
-
-class BadOption(ValueError):
-    """A refused option (the message is the one line printed)."""
 
 
 def register(sub):
@@ -178,7 +176,7 @@ def _budget(args, sc):
     """The AttackBudget of the options (BadOption naming the option) and a description of its origin."""
     import dataclasses
 
-    from rmfac.analysis.attack.search import AttackBudget, DosBudget
+    from rmfac.analysis.attack.budget import AttackBudget, DosBudget
 
     n, file = sc.n, args.file
     explicit_opts = [o for o, v in (("--kappa", args.kappa), ("--xi0", args.xi0)) if v is not None]
@@ -228,7 +226,7 @@ def _budget(args, sc):
 
 
 def _schemes(text):
-    from rmfac.analysis.attack.search import SCHEMES
+    from rmfac.analysis.attack.baselines import SCHEMES
 
     if text.strip() == "all":
         return tuple(SCHEMES)
@@ -249,23 +247,25 @@ def prepare(args):
     Returns
     -------
     dict
-        ``out``, ``scenario``, ``budget``, ``budget_mode``, ``objective``, ``evaluations``,
-        ``optimizer``, ``seed``, ``schemes``, ``robustness``, ``robustness_vary``, ``baseline``, ``workers``.
+        ``out``, ``scenario``, ``budget``, ``budget_mode``, ``workers`` and ``settings`` (the
+        :class:`~rmfac.analysis.attack.study.StudySettings` of the study).
 
     Raises
     ------
     BadOption
         The one-line message naming the option, its value and what was expected.
     """
-    from rmfac.analysis.attack.search import OBJECTIVES
-    from rmfac.analysis.report.attack import VARY, search_dimension
+    from rmfac.analysis.attack.evaluate import OBJECTIVES
+    from rmfac.analysis.attack.search import OPTIMIZERS
+    from rmfac.analysis.attack.study import StudySettings, search_dimension
+    from rmfac.analysis.report.attack import VARY
 
     out = _check_out_dir(args.out)
     if args.objective not in OBJECTIVES:
         raise BadOption(f"--objective {args.objective}: expected one of {', '.join(OBJECTIVES)}")
     evaluations = _integer("--evaluations", args.evaluations, 1)
-    if args.optimizer not in ("cmaes", "random"):
-        raise BadOption(f"--optimizer {args.optimizer}: expected cmaes or random")
+    if args.optimizer not in OPTIMIZERS:
+        raise BadOption(f"--optimizer {args.optimizer}: expected {' or '.join(OPTIMIZERS)}")
     seed = _integer("--seed", args.seed, 0)
     schemes = _schemes(args.schemes)
     sizes = None if args.robustness is None else parse_sizes(args.robustness)
@@ -305,9 +305,13 @@ def prepare(args):
     if dim == 0:
         raise BadOption(f"budget ({mode}): allows no attack on {args.file} (no jammed interval fits its DoS bounds "
                         f"and its FDI bound is 0); expected DoS bounds that allow a jammed interval or --fdi-bound > 0")
-    return dict(out=out, scenario=sc, budget=budget, budget_mode=mode, objective=args.objective,
-                evaluations=evaluations, optimizer=args.optimizer, seed=seed, schemes=schemes, robustness=sizes,
-                robustness_vary=args.robustness_vary, baseline=not args.no_baseline, workers=workers)
+    settings = StudySettings(objective=args.objective, evaluations=evaluations, optimizer=args.optimizer, seed=seed,
+                             schemes=schemes, robustness=sizes, robustness_vary=args.robustness_vary,
+                             baseline=not args.no_baseline,
+                             notes={"scenario_file": os.path.abspath(args.file),
+                                    "scenario_name": os.path.basename(args.file), "budget_mode": mode,
+                                    "workers": workers})
+    return dict(out=out, scenario=sc, budget=budget, budget_mode=mode, workers=workers, settings=settings)
 
 
 # ============================================================================ the command
@@ -323,7 +327,8 @@ def attack_command(args):
     -------
     int
     """
-    from rmfac.analysis.report.attack import _fmt, _val, describe_budget, planned_evaluations, run_study
+    from rmfac.analysis.attack.study import planned_evaluations, run_study
+    from rmfac.analysis.report.attack import describe_budget, value_text
 
     from rmfac.cli.commands import fail
 
@@ -331,9 +336,8 @@ def attack_command(args):
         p = prepare(args)
     except BadOption as e:
         return fail(str(e))
-    sc, budget = p["scenario"], p["budget"]
-    total = planned_evaluations(sc, budget, p["evaluations"], p["optimizer"], p["schemes"], p["robustness"],
-                                p["baseline"])
+    sc, budget, settings = p["scenario"], p["budget"], p["settings"]
+    total = planned_evaluations(sc, budget, settings)
     print(f"budget {p['budget_mode']}:", file=sys.stderr)
     for line in describe_budget(budget):
         print(f"  {line}", file=sys.stderr)
@@ -349,14 +353,8 @@ def attack_command(args):
         try:
             with progress_bar(total, "attack", "attack") as progress:
                 try:
-                    study = run_study(sc, budget, objective=p["objective"], evaluations=p["evaluations"],
-                                      optimizer=p["optimizer"], seed=p["seed"], schemes=p["schemes"],
-                                      robustness=p["robustness"], robustness_vary=p["robustness_vary"],
-                                      baseline=p["baseline"], executor=ex, progress=progress,
-                                      settings={"scenario_file": os.path.abspath(args.file),
-                                                "scenario_name": os.path.basename(args.file),
-                                                "budget_mode": p["budget_mode"], "workers": p["workers"]},
-                                      checkpoint=checkpoint, resume=args.resume)
+                    study = run_study(sc, budget, settings, executor=ex, progress=progress, checkpoint=checkpoint,
+                                      resume=args.resume)
                 except CheckpointError as e:
                     return fail(str(e))
             finished = True
@@ -366,26 +364,27 @@ def attack_command(args):
         keep.done()
     m, c = study.main, study.main.comparisons
     extra = []
-    if "random_value" in c and p["optimizer"] != "random":
-        extra.append(f"random search {_val(c['random_value'])}")
+    if "random_value" in c and settings.optimizer != "random":
+        extra.append(f"random search {value_text(c['random_value'])}")
     if study.baseline is not None:
-        extra.append(f"constant bias {_val(study.baseline.best_value)}")
+        extra.append(f"constant bias {value_text(study.baseline.best_value)}")
     import textwrap
 
-    from rmfac.analysis.report.attack import _OPTIMIZER_NAME, answer, random_beat_main
+    from rmfac.analysis.attack.search import OPTIMIZERS
+    from rmfac.analysis.report.attack import answer, random_beat_main
 
     def say(text, first=""):
         print(textwrap.fill(text, width=100, initial_indent=first, subsequent_indent="  ",
                             break_on_hyphens=False, break_long_words=False))
 
-    by = _OPTIMIZER_NAME.get(p["optimizer"], p["optimizer"])
-    say(f"{args.file}: {study.scheme}, {sc.steps} steps, {p['objective']}: worst attack found by {by} "
-        f"{_val(m.best_value)} (own attack {_val(c.get('own_value'))}"
+    by = OPTIMIZERS.get(settings.optimizer, settings.optimizer)
+    say(f"{args.file}: {study.scheme}, {sc.steps} steps, {settings.objective}: worst attack found by {by} "
+        f"{value_text(m.best_value)} (own attack {value_text(c.get('own_value'))}"
         + "".join(f", {x}" for x in extra) + f") in {time.perf_counter() - t:.1f} s -> {args.out}")
     if random_beat_main(study):
         say(f"note: {random_beat_main(study)}", "  ")
     say(f"within the budget: {'yes' if m.budget_check.get('ok') else 'NO'}; replayed value "
-        f"{_fmt(m.budget_check.get('replay_value'))}; {len(files)} files (report: "
+        f"{value_text(m.budget_check.get('replay_value'))}; {len(files)} files (report: "
         f"{os.path.join(args.out, 'index.html')})", "  ")
     say(answer(study), "  ")
     return 0

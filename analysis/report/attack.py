@@ -1,13 +1,9 @@
-"""Worst-case attack studies: the searches of :mod:`rmfac.analysis.attack.search` for one scenario and budget, and the
-folder ``rmfac attack`` writes.
+"""The folder of a worst-case attack study (:mod:`rmfac.analysis.attack.study`): its files, figures and
+words.
 
-:func:`run_study` runs, for one scenario and one :class:`~rmfac.analysis.attack.search.AttackBudget`: the worst-attack
-search of the scenario's own scheme (CMA-ES or random search, with random search at the same number of
-evaluations beside CMA-ES), the same search for every other scheme asked for, the constant-bias
-baseline (every sign pattern at full amplitude, when there are few enough patterns), optionally a
-robustness curve (the worst value versus the size of the budget, per scheme), and one replay of the
-scenario's own attack and of the worst attack on the batched engine. :meth:`AttackStudy.write` writes
-the folder atomically (everything into a temporary folder beside it, then moved into place):
+:class:`StudyFiles` gives an :class:`~rmfac.analysis.attack.study.AttackStudy` its files;
+:meth:`StudyFiles.write` writes the folder atomically (everything into a temporary folder beside it,
+then moved into place):
 
 - ``worst.toml``: the worst attack as a scenario file (``rmfac simulate worst.toml --out R.npz``);
 - ``history.csv``: ``optimizer,evaluations,best_so_far`` of the main search;
@@ -17,16 +13,16 @@ the folder atomically (everything into a temporary folder beside it, then moved 
   PNG figures beside them: ``attack_schedule.png``, ``trajectories_xi.png``, ``trajectories_y.png``,
   ``convergence.png`` and, with a robustness curve, ``robustness.png`` (+ ``robustness.csv``).
 
+The budget in words (:func:`describe_budget`) and the answer of a study (:func:`answer`) are here too.
+
 Examples
 --------
 >>> import os, tempfile, rmfac
->>> from rmfac.analysis.attack.search import AttackBudget
->>> from rmfac.analysis.report.attack import run_study
+>>> from rmfac.analysis.attack.budget import AttackBudget
+>>> from rmfac.analysis.attack.study import StudySettings, run_study
 >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
->>> st = run_study(sc, AttackBudget(fdi_amplitude=0.2, fdi_agents=[0]), evaluations=8, optimizer="random",
-...                schemes=("resilient", "mfac"))
->>> sorted(st.schemes), st.baseline.patterns.shape[0]
-(['mfac', 'resilient'], 4)
+>>> st = run_study(sc, AttackBudget(fdi_amplitude=0.2, fdi_agents=[0]),
+...                StudySettings(evaluations=8, optimizer="random", schemes=("resilient", "mfac")))
 >>> files = st.write(os.path.join(tempfile.mkdtemp(), "att"))
 >>> sorted(os.path.basename(f) for f in files)[:4]
 ['attack_schedule.png', 'convergence.png', 'history.csv', 'index.html']
@@ -37,35 +33,19 @@ import dataclasses
 import json
 import math
 import os
-import time
-import warnings
-from dataclasses import dataclass, field
 
 import numpy as np
-from rmfac.analysis.attack.search import (
-    SCHEMES,
-    AttackBudget,
-    AttackResult,
-    AttackSpace,
-    _jsonable,
-    chunk_sequence,
-    compare_schemes,
-    constant_bias_baseline,
-    robustness_curve,
-    worst_attack,
-)
+from rmfac.analysis.attack.budget import AttackBudget
+from rmfac.analysis.attack.search import OPTIMIZERS
 from rmfac.analysis.report.document import _fmt, _render_html, _render_md
 from rmfac.analysis.report.sweep_figures import _figure
 
 from rmfac.files import write_folder
 from rmfac.plot.figures import DOS_COLOR, SCHEME_STYLE, agent_color, legend, mark_time, set_scale
 
-__all__ = ["AttackStudy", "run_study", "planned_evaluations", "baseline_patterns", "describe_budget", "answer",
-           "MAX_BASELINE_PATTERNS", "VARY", "search_dimension"]
+__all__ = ["StudyFiles", "describe_budget", "answer", "random_beat_main", "value_text", "VARY"]
 
-#: the constant-bias baseline is computed when there are at most this many sign patterns (2^12)
-MAX_BASELINE_PATTERNS = 4096
-#: how a robustness curve's sizes change the budget (:func:`rmfac.analysis.attack.search.robustness_curve`)
+#: how a robustness curve's sizes change the budget (:func:`rmfac.analysis.attack.baselines.robustness_curve`)
 VARY = {"fdi_scale": "FDI bound scale (x the budget's a)", "fdi_amplitude": "FDI bound a (every component)",
         "dos_scale": "DoS scale (x the budget's kappa and Xi0)"}
 #: the files of a study folder (the figures come on top)
@@ -80,12 +60,6 @@ _LABELS = {"tail_max_xi": "tail max ||xi||", "tail_mean_xi": "tail mean ||xi||",
 
 def _label(objective):
     return _LABELS.get(objective, objective)
-
-
-def _quiet(fn, *args, **kwargs):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return fn(*args, **kwargs)
 
 
 # ============================================================================ budget in words
@@ -127,13 +101,13 @@ def describe_budget(budget: AttackBudget) -> list:
 
     Examples
     --------
-    >>> from rmfac.analysis.attack.search import AttackBudget
+    >>> from rmfac.analysis.attack.budget import AttackBudget
     >>> describe_budget(AttackBudget(dos={"kappa": 1, "tau_d": 100, "xi0": 20, "t_a": 10}, fdi_amplitude=0.5))
     ['DoS on all agents, all components: onsets n(k0, k) <= 1 + (k - k0)/100, jammed steps Xi(k0, k) <= 20 + \
 (k - k0)/10', 'FDI on all agents: |delta_c(k)| <= a = 0.5; no rate bound']
 
     Agents and components are numbered from 1 in the text; the 0-based indices of the scenario file
-    (and of :class:`~rmfac.analysis.attack.search.AttackBudget`) follow in parentheses:
+    (and of :class:`~rmfac.analysis.attack.budget.AttackBudget`) follow in parentheses:
 
     >>> describe_budget(AttackBudget(fdi_amplitude=0.5, fdi_agents=[0, 1, 2, 4]))
     ['DoS: none (no channel may be jammed)', 'FDI on agents 1-3, 5 (file indices 0-2, 4): |delta_c(k)| <= a = 0.5; \
@@ -189,131 +163,13 @@ def _check_words(check, budget, n_agents, n):
     return out
 
 
-# ============================================================================ running a study
+# ============================================================================ the files of a study
 
-def baseline_patterns(scenario, budget) -> int:
-    """The number of sign patterns of the constant-bias baseline (0 without FDI).
-
-    Examples
-    --------
-    >>> import rmfac
-    >>> from rmfac.analysis.attack.search import AttackBudget
-    >>> baseline_patterns(rmfac.paper_scenario("leader-follower", steps=10), AttackBudget(fdi_amplitude=[0.5, 0]))
-    64
-    """
-    r = budget.resolved(scenario.n_agents, scenario.n)
-    chans = sum(1 for _ in r["agents"] for c in range(scenario.n) if r["amplitude"][c] > 0)
-    return 0 if chans == 0 else 1 << chans
-
-
-def _searches(optimizer, compare=True):
-    return 2 if optimizer == "cmaes" and compare else 1
-
-
-def planned_evaluations(scenario, budget, evaluations, optimizer="cmaes", schemes=(), robustness=None,
-                        baseline=True) -> int:
-    """The number of candidate attacks :func:`run_study` evaluates (the total of its progress).
-
-    Parameters
-    ----------
-    scenario, budget, evaluations, optimizer, schemes, robustness, baseline
-        As for :func:`run_study`.
-
-    Returns
-    -------
-    int
-
-    Examples
-    --------
-    Random search alone, CMA-ES with random search beside it, then one more scheme (the baseline
-    adds its 4 sign patterns each time):
-
-    >>> import rmfac
-    >>> from rmfac.analysis.attack.search import AttackBudget
-    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
-    >>> b = AttackBudget(fdi_amplitude=0.2, fdi_agents=[0])
-    >>> planned_evaluations(sc, b, 8, optimizer="random"), planned_evaluations(sc, b, 8)
-    (12, 20)
-    >>> planned_evaluations(sc, b, 8, schemes=("mfac",)), planned_evaluations(sc, b, 8, baseline=False)
-    (28, 16)
-    """
-    own = scenario.controller.scheme
-    others = [s for s in schemes if s != own]
-    total = evaluations * _searches(optimizer) + evaluations * len(others)
-    n_pat = baseline_patterns(scenario, budget)
-    if baseline and 0 < n_pat <= MAX_BASELINE_PATTERNS:
-        total += n_pat
-    if robustness:
-        total += evaluations * len(robustness) * (1 + len(others))
-    return total
-
-
-class _Stages:
-    """One progress callback over the stages of a study."""
-
-    def __init__(self, progress, total):
-        self.progress, self.total, self.base = progress, total, 0
-
-    def stage(self, size, scale=1):
-        base = self.base
-        self.base += size
-
-        def report(done, _total=None):
-            if self.progress is not None:
-                self.progress(min(base + done * scale, base + size), self.total)
-        return report
-
-    def finish(self):
-        if self.progress is not None:
-            self.progress(self.total, self.total)
-
-
-@dataclass
-class AttackStudy:
-    """The outcome of :func:`run_study`.
-
-    Attributes
-    ----------
-    scenario : rmfac.Scenario
-        The scenario searched (its own attack is the comparison).
-    budget : AttackBudget
-    objective : str
-    main : AttackResult
-        The search for the scenario's own scheme (with random search beside CMA-ES).
-    schemes : dict
-        scheme -> :class:`~rmfac.analysis.attack.search.AttackResult` (the scenario's own scheme is ``main``).
-    baseline : BaselineResult or None
-        The constant-bias baseline (None: not computed, see ``baseline_note``).
-    baseline_note : str
-        Which DoS the baseline used, or why it was not computed.
-    baseline_check : dict or None
-        The budget check of the baseline's worst pattern.
-    robustness : RobustnessCurve or None
-    own_run, worst_run : rmfac.Result
-        The scenario's own attack and the worst attack, replayed on the batched engine.
-    settings : dict
-        The study's settings (scenario file, budget mode, evaluations, optimiser, seed, elapsed time).
-    """
-
-    scenario: object
-    budget: AttackBudget
-    objective: str
-    main: AttackResult
-    schemes: dict
-    baseline: object
-    baseline_note: str
-    baseline_check: object
-    robustness: object
-    own_run: object
-    worst_run: object
-    settings: dict = field(default_factory=dict)
+class StudyFiles:
+    """The files of a study folder, from the attributes of an
+    :class:`~rmfac.analysis.attack.study.AttackStudy` (which inherits these methods)."""
 
     # ------------------------------------------------------------------ numbers
-    @property
-    def scheme(self):
-        """The scenario's own scheme."""
-        return self.scenario.controller.scheme
-
     def ratios(self) -> dict:
         """The worst value found over the scenario's own attack, random search, the constant-bias
         baseline and the clean run (None where undefined)."""
@@ -401,135 +257,6 @@ class AttackStudy:
         return ["worst.toml", "history.csv", "result.json"] + extra + figs + ["report.md", "index.html"]
 
 
-def run_study(scenario, budget, objective="tail_max_xi", evaluations=5000, optimizer="cmaes", seed=0,
-              schemes=SCHEMES, robustness=None, robustness_vary="fdi_scale", baseline=True, executor=None,
-              progress=None, settings=None, checkpoint=None, resume=False, **search) -> AttackStudy:
-    """Run a worst-case attack study (the searches behind ``rmfac attack``).
-
-    Parameters
-    ----------
-    scenario : rmfac.Scenario
-        Its own attack is the comparison; its own scheme is searched first.
-    budget : AttackBudget
-    objective : str
-        A name of :data:`rmfac.analysis.attack.search.OBJECTIVES` (maximised).
-    evaluations : int
-        Candidate attacks per search.
-    optimizer : {"cmaes", "random"}
-        With CMA-ES, random search with the same evaluations runs beside it (main search only).
-    seed : int
-        The seed of every search.
-    schemes : sequence of str
-        The schemes searched with the same budget (the scenario's own is always searched).
-    robustness : sequence of float, optional
-        Budget sizes of a robustness curve (for the scenario's scheme and ``schemes``).
-    robustness_vary : str
-        How a size changes the budget (:data:`VARY`).
-    baseline : bool
-        Compute the constant-bias baseline when there are at most :data:`MAX_BASELINE_PATTERNS`
-        sign patterns.
-    executor : optional
-        Passed to the searches (``submit(fn, *args)`` -> future).
-    progress : callable(done, total), optional
-        Candidate attacks evaluated so far, over every search (:func:`planned_evaluations`).
-    settings : dict, optional
-        Extra settings stored with the study (scenario file, budget mode, ...).
-    checkpoint : str or path-like, optional
-        A folder where every evaluated population of every search is saved (one
-        :class:`rmfac.checkpoint.ChunkSequence` over the whole study); it must not exist unless
-        ``resume``.
-    resume : bool
-        Continue from ``checkpoint`` (made with the same arguments): the study is replayed, the
-        populations saved there are not simulated again; the result equals that of an
-        uninterrupted study, the timings aside.
-    **search
-        Passed to :func:`rmfac.analysis.attack.search.worst_attack` (``intervals``, ``pieces``, ...).
-
-    Returns
-    -------
-    AttackStudy
-
-    Examples
-    --------
-    A tiny study (60 steps, 8 random candidates, the scenario's scheme only):
-
-    >>> import rmfac
-    >>> from rmfac.analysis.attack.search import AttackBudget
-    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
-    >>> b = AttackBudget(fdi_amplitude=0.2, fdi_agents=[0])
-    >>> calls = []
-    >>> st = run_study(sc, b, evaluations=8, optimizer="random", schemes=(),
-    ...                progress=lambda done, total: calls.append((done, total)))
-    >>> type(st).__name__, sorted(st.schemes), st.objective
-    ('AttackStudy', ['resilient'], 'tail_max_xi')
-    >>> calls[-1] == (planned_evaluations(sc, b, 8, "random", ["resilient"]),) * 2
-    True
-    """
-    from rmfac.sim.engines import simulate
-
-    t0 = time.perf_counter()
-    own = scenario.controller.scheme
-    order = [own] + [s for s in dict.fromkeys(schemes) if s != own]
-    planned = planned_evaluations(scenario, budget, evaluations, optimizer, order, robustness, baseline)
-    chunks = chunk_sequence(checkpoint, resume, "attack study", lambda: {
-        "scenario": scenario.to_dict(), "budget": _jsonable(budget.describe()), "objective": objective,
-        "evaluations": evaluations, "optimizer": optimizer, "seed": seed, "schemes": order,
-        "robustness": None if robustness is None else [float(v) for v in robustness],
-        "robustness_vary": robustness_vary, "baseline": bool(baseline), "search": _jsonable(search)},
-        planned, search.get("time_limit"))
-    stages = _Stages(progress, planned)
-    if progress is not None:
-        progress(0, planned)            # the study is set up: the bar can be drawn
-    kw = dict(objective=objective, evaluations=evaluations, optimizer=optimizer, seed=seed, executor=executor,
-              checkpoint=chunks, **search)
-    main = worst_attack(scenario, budget, compare=True, progress=stages.stage(evaluations * _searches(optimizer)),
-                        **kw)
-    results = {own: main}
-    for s in order[1:]:
-        results[s] = compare_schemes(scenario, budget, schemes=(s,), compare=False,
-                                     progress=stages.stage(evaluations), **kw)[s]
-    own_run = _quiet(simulate, scenario, engine="batch")
-    worst_run = _quiet(simulate, main.scenario, engine="batch")
-    base, note, bcheck = None, "", None
-    n_pat = baseline_patterns(scenario, budget)
-    if not baseline:
-        note = "not computed (switched off)"
-    elif n_pat == 0:
-        note = "not computed: the budget allows no FDI"
-    elif n_pat > MAX_BASELINE_PATTERNS:
-        note = f"not computed: {n_pat} sign patterns, more than {MAX_BASELINE_PATTERNS}"
-    else:
-        h = np.asarray(own_run.arrays["dos"], dtype=float)
-        if budget.check(h, np.zeros_like(h))["ok"]:
-            sc_b, note = scenario, "with the scenario's own DoS"
-        else:
-            sc_b = scenario.replace(dos=main.scenario.dos)
-            note = ("with the worst attack's DoS" if main.scenario.dos.blocks else "without DoS") + \
-                " (the scenario's own DoS is outside the budget)"
-        base = constant_bias_baseline(sc_b, budget, objective=objective, executor=executor,
-                                      progress=stages.stage(n_pat), checkpoint=chunks)
-        bcheck = _quiet(budget.check_scenario, base.scenario)
-    curve = None
-    if robustness:
-        curve = robustness_curve(scenario, budget, list(robustness), schemes=order, vary=robustness_vary,
-                                 progress=stages.stage(evaluations * len(robustness) * len(order), scale=evaluations),
-                                 **kw)
-    stages.finish()
-    st = dict(settings or {})
-    st.update(objective=objective, evaluations=evaluations, optimizer=optimizer, seed=seed, schemes=order,
-              robustness=None if robustness is None else list(robustness), robustness_vary=robustness_vary,
-              elapsed_s=time.perf_counter() - t0)
-    return AttackStudy(scenario=scenario, budget=budget, objective=objective, main=main, schemes=results,
-                       baseline=base, baseline_note=note, baseline_check=bcheck, robustness=curve, own_run=own_run,
-                       worst_run=worst_run, settings=st)
-
-
-def search_dimension(scenario, budget, **search) -> int:
-    """The dimension of the search space (0: the budget allows no attack)."""
-    return AttackSpace(scenario, budget, **{k: v for k, v in search.items()
-                                            if k in ("intervals", "pieces", "breaks", "lead")}).dim
-
-
 # ============================================================================ the answer in words
 
 def _ratio(a, b):
@@ -545,8 +272,23 @@ def _isnan(v):
     return isinstance(v, float) and math.isnan(v)
 
 
-def _val(v):
-    """A value for the text ("-" for None; see :func:`_inf_note` for inf)."""
+def value_text(v):
+    """A value for the text ("-" for None; see :func:`_inf_note` for inf).
+
+    Parameters
+    ----------
+    v : float or None
+        The value.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> value_text(None), value_text(float("inf")), value_text(0.5)
+    ('-', 'inf', '0.5')
+    """
     return "-" if v is None else _fmt(float(v))
 
 
@@ -557,7 +299,7 @@ def _inf_note(objective):
     return "inf: the run diverged"
 
 
-def random_beat_main(study: AttackStudy):
+def random_beat_main(study):
     """The sentence saying that random search (same evaluations, beside CMA-ES) found a worse attack
     on the scenario's scheme than the main search, or None when it did not.
 
@@ -573,12 +315,13 @@ def random_beat_main(study: AttackStudy):
     rv, mv = c.get("random_value"), study.main.best_value
     if opt == "random" or rv is None or not rv > mv:
         return None
-    return (f"random search found a worse attack ({_val(rv)}) than {_OPTIMIZER_NAME.get(opt, opt)} ({_val(mv)}) "
-            f"on the {study.scheme} scheme with the same evaluations: the worst case is at least {_val(rv)}, and "
-            f"worst.toml holds the {_OPTIMIZER_NAME.get(opt, opt)} attack")
+    return (f"random search found a worse attack ({value_text(rv)}) than {OPTIMIZERS.get(opt, opt)} "
+            f"({value_text(mv)}) "
+            f"on the {study.scheme} scheme with the same evaluations: the worst case is at least {value_text(rv)}, and "
+            f"worst.toml holds the {OPTIMIZERS.get(opt, opt)} attack")
 
 
-def answer(study: AttackStudy) -> str:
+def answer(study) -> str:
     """Plain words: does the resilient scheme help in the worst case (with the numbers)?
 
     Parameters
@@ -605,8 +348,8 @@ def answer(study: AttackStudy) -> str:
             lower.append(s)
         else:
             higher.append(s)
-    listing = ", ".join(f"{s} {_val(v)}" for s, v in others.items())
-    head = f"the worst attack found drives the resilient scheme's {obj} to {_val(vr)}, against {listing}"
+    listing = ", ".join(f"{s} {value_text(v)}" for s, v in others.items())
+    head = f"the worst attack found drives the resilient scheme's {obj} to {value_text(vr)}, against {listing}"
     if len(lower) == len(others):
         best_other = min(others, key=others.get)
         r = _ratio(others[best_other], vr)
@@ -623,8 +366,8 @@ def answer(study: AttackStudy) -> str:
                                                                              same), ("higher than", higher)) if g]
         text = f"Partly: {head}; the resilient scheme's worst case is " + ", ".join(parts) + "."
     own = {s: r.comparisons.get("own_value") for s, r in study.schemes.items()}
-    text += (" Under the scenario's own attack the values are " + ", ".join(f"{s} {_val(v)}" for s, v in own.items())
-             + ".")
+    text += (" Under the scenario's own attack the values are "
+             + ", ".join(f"{s} {value_text(v)}" for s, v in own.items()) + ".")
     if any(v is not None and math.isinf(v) for v in list(vals.values()) + list(own.values())):
         text += f" ({_inf_note(study.objective)}.)"
     beat = random_beat_main(study)
@@ -653,7 +396,6 @@ OPTIMIZER_WIDTH = {"cmaes": 1.0, "random": 0.45}
 #: the marker of each scheme in robustness.png (besides its colour and line style; largest drawn first)
 SCHEME_MARKER = {"resilient": dict(marker="o", ms=9), "dos-compensation": dict(marker="s", ms=6.5),
                  "mfac": dict(marker="D", ms=4.5)}
-_OPTIMIZER_NAME = {"cmaes": "CMA-ES", "random": "random search"}
 
 
 def _tail_start(T):
@@ -748,7 +490,7 @@ def xi_figure(study):
             a.axvspan(_tail_start(T), T, color="0.5", alpha=0.12, lw=0, zorder=0, label="tail (objective window)")
         for i in range(N):
             a.plot(np.arange(T), xi[:, i], lw=1, color=agent_color(i, N), label=f"agent {i + 1}")
-        a.set_title(f"{name}: {_label(study.objective)} = {_val(value)}", fontsize=9)
+        a.set_title(f"{name}: {_label(study.objective)} = {value_text(value)}", fontsize=9)
         a.set_ylabel("||xi_i(k)|| (true)")
         _time_axes_finish(a, run, T)
     set_scale(ax[0], *values)
@@ -806,7 +548,7 @@ def convergence_figure(study):
             st["lw"] *= OPTIMIZER_WIDTH.get(opt, 0.7)
             st["zorder"] += 0.05 * (opt != "cmaes")
             a.plot(e, v, drawstyle="steps-post", ms=5, markevery=max(1, len(e) // 15), **mk, **st,
-                   label=f"{s}{' (scenario)' if s == study.scheme else ''}, {_OPTIMIZER_NAME.get(opt, opt)}")
+                   label=f"{s}{' (scenario)' if s == study.scheme else ''}, {OPTIMIZERS.get(opt, opt)}")
     own = study.main.comparisons.get("own_value")
     if own is not None and math.isfinite(own):
         a.axhline(own, color="0.3", ls=(0, (8, 3)), lw=1.3, zorder=1.5,
@@ -889,8 +631,9 @@ def _blocks(study, folder, figs):
     rows = []
     for s, r in study.schemes.items():
         rc = r.comparisons
-        rows.append([s + (" (scenario)" if s == study.scheme else ""), _val(rc.get("clean_value")),
-                     _val(rc.get("own_value")), _val(r.best_value), _fmt(_ratio(r.best_value, rc.get("own_value"))),
+        rows.append([s + (" (scenario)" if s == study.scheme else ""), value_text(rc.get("clean_value")),
+                     value_text(rc.get("own_value")), value_text(r.best_value),
+                     _fmt(_ratio(r.best_value, rc.get("own_value"))),
                      "yes" if r.budget_check.get("ok") else "NO"])
     blocks.append(("table", ["scheme", "no attack", "scenario's own attack", "worst attack found",
                              "worst / own", "within budget"], rows))
@@ -900,18 +643,19 @@ def _blocks(study, folder, figs):
     blocks.append(("h", "The worst attack found"))
     ratios = study.ratios()
     items = [f"scheme: {study.scheme}; objective: {study.objective}",
-             f"worst value found: {_val(m.best_value)} (replayed from worst.toml on the batched engine: "
-             f"{_val(m.budget_check.get('replay_value'))})",
-             f"the scenario's own attack: {_val(c.get('own_value'))} (worst / own = {_fmt(ratios['best_over_own'])})",
-             f"no attack: {_val(c.get('clean_value'))}"]
+             f"worst value found: {value_text(m.best_value)} (replayed from worst.toml on the batched engine: "
+             f"{value_text(m.budget_check.get('replay_value'))})",
+             f"the scenario's own attack: {value_text(c.get('own_value'))} "
+             f"(worst / own = {_fmt(ratios['best_over_own'])})",
+             f"no attack: {value_text(c.get('clean_value'))}"]
     if "random_value" in c and study.settings.get("optimizer") != "random":
-        items.append(f"random search at the same number of evaluations: {_val(c['random_value'])} "
+        items.append(f"random search at the same number of evaluations: {value_text(c['random_value'])} "
                      f"(worst / random = {_fmt(ratios['best_over_random'])})")
         if random_beat_main(study):
             items.append(random_beat_main(study))
     if study.baseline is not None:
         items.append(f"constant-bias baseline ({study.baseline.patterns.shape[0]} sign patterns at full amplitude, "
-                     f"{study.baseline_note}): {_val(study.baseline.best_value)} (worst / constant bias = "
+                     f"{study.baseline_note}): {value_text(study.baseline.best_value)} (worst / constant bias = "
                      f"{_fmt(ratios['best_over_constant_bias'])})")
     else:
         items.append(f"constant-bias baseline: {study.baseline_note}")
@@ -947,7 +691,7 @@ def _blocks(study, folder, figs):
             el = info.get("elapsed_s")
             ev = info.get("evaluations")
             rate = None if not el or not ev else ev / el
-            runs.append([s, opt, _fmt(ev), _val(info.get("best_value")), _fmt(el), _fmt(rate),
+            runs.append([s, opt, _fmt(ev), value_text(info.get("best_value")), _fmt(el), _fmt(rate),
                          _fmt(info.get("restarts")) if "restarts" in info else "-", _fmt(info.get("population"))])
     blocks.append(("table", ["scheme", "optimiser", "evaluations", "best value", "seconds", "evaluations / s",
                              "restarts", "population"], runs))
@@ -960,7 +704,7 @@ def _blocks(study, folder, figs):
             f"(its colour, line style and marker); ^ at the top: the run diverged.")
         names = list(rc.values)
         blocks.append(("table", ["size"] + names,
-                       [[_fmt(sz)] + [_val(rc.values[s][j]) for s in names] for j, sz in enumerate(rc.sizes)]))
+                       [[_fmt(sz)] + [value_text(rc.values[s][j]) for s in names] for j, sz in enumerate(rc.sizes)]))
         lows = []
         for j, sz in enumerate(rc.sizes):
             v = {s: rc.values[s][j] for s in names}

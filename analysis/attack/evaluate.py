@@ -1,0 +1,188 @@
+"""Evaluating candidate attacks: a population in one batched call, in-process or on an executor,
+with every evaluated population saved to a checkpoint.
+
+:func:`evaluate_attacks` runs a scenario under each candidate in one :func:`rmfac.simulate_batch`
+call (metrics only, per-variant ``dos`` and ``fdi`` overrides); :func:`scores` turns the metrics
+into the objective maximised (:data:`OBJECTIVES`, a diverged run counting +inf); an
+:class:`Evaluator` splits populations over an executor, reports progress and hands populations saved
+in a :class:`rmfac.checkpoint.ChunkSequence` (:func:`chunk_sequence`) back when a search is resumed.
+
+Examples
+--------
+>>> import rmfac
+>>> from rmfac.analysis.attack.evaluate import OBJECTIVES
+>>> "tail_max_xi" in OBJECTIVES
+True
+"""
+from __future__ import annotations
+
+import math
+import pickle
+import warnings
+
+import numpy as np
+
+from rmfac.sim.batch import BOUND_METRICS, METRICS, simulate_batch
+
+__all__ = ["evaluate_attacks", "OBJECTIVES"]
+
+#: the metrics an attack search may maximise
+OBJECTIVES = tuple(METRICS) + tuple(BOUND_METRICS)
+
+
+def check_objective(objective):
+    """``objective`` if it is one of :data:`OBJECTIVES`, or ValueError."""
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective: expected one of {list(OBJECTIVES)}, got {objective!r}")
+    return objective
+
+
+def evaluate_attacks(scenario, attacks, chunk_size=None):
+    """Metrics of ``scenario`` under each attack: one :func:`rmfac.simulate_batch` call (metrics only)
+    with per-variant ``dos`` and ``fdi`` overrides (module-level, so executors can pickle it).
+
+    Returns
+    -------
+    dict of ndarray (len(attacks),)
+        Every metric of :data:`rmfac.sim.batch.METRICS` and the bound terms.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    >>> sp = AttackSpace(sc, AttackBudget(fdi_amplitude=0.3), pieces=1)
+    >>> m = evaluate_attacks(sc, [sp.empty(), sp.decode([1.0] * sp.dim)])
+    >>> bool(m["tail_max_xi"][1] > m["tail_max_xi"][0])
+    True
+    """
+    attacks = list(attacks)
+    if not attacks:
+        return {k: np.zeros(0) for k in OBJECTIVES}
+    ov = {"dos": [a.dos_schedule() for a in attacks], "fdi": [a.eval_fdi() for a in attacks]}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        out = simulate_batch(scenario, overrides=ov, metrics_only=True, chunk_size=chunk_size)
+    return {k: np.asarray(v, dtype=float) for k, v in out.metrics.items()}
+
+
+def scores(metrics, objective):
+    """The objective to maximise: NaN counts +inf for a diverged run (and an unsettled one for
+    ``settling_step``), -inf otherwise (a copy of ``metrics[objective]``, as floats)."""
+    v = np.array(metrics[objective], dtype=float)
+    nan = np.isnan(v)
+    worst = ~np.isnan(metrics["diverged_at"]) | (objective == "settling_step")
+    v[nan & worst] = math.inf
+    v[nan & ~worst] = -math.inf
+    return v
+
+
+def _workers(executor):
+    n = getattr(executor, "_max_workers", None)
+    if n:
+        return int(n)
+    info = getattr(executor, "scheduler_info", None)
+    if callable(info):
+        try:
+            return max(1, len(info().get("workers", {})))
+        except Exception:  # pragma: no cover - a client that is not connected
+            return 2
+    return 2
+
+
+class Evaluator:
+    """Runs populations in-process or on an executor, counts evaluations and reports progress; with
+    ``chunks`` (a :class:`rmfac.checkpoint.ChunkSequence`) every population is a chunk, saved once
+    evaluated and handed back from the checkpoint when a resumed search asks for it again."""
+
+    def __init__(self, scenario, objective, executor, tasks, chunk_size, progress, total, chunks=None):
+        self.scenario, self.objective, self.executor = scenario, objective, executor
+        self.tasks = tasks if tasks is not None else (1 if executor is None else 2 * _workers(executor))
+        self.chunk_size, self.progress, self.total = chunk_size, progress, total
+        self.chunks = chunks
+        self.done = 0
+
+    def submit(self, attacks):
+        """Start a population; returns a handle for :meth:`collect`."""
+        attacks = list(attacks)
+        j = data = None
+        if self.chunks is not None:
+            data = pickle.dumps(attacks, protocol=4)             # what the population's numbers depend on
+            j, saved = self.chunks.take(data, len(attacks))
+            if saved is not None:
+                return ("saved", saved, j, data)
+        if self.executor is None or len(attacks) <= 1:
+            return ("now", attacks, j, data)
+        parts = np.array_split(np.arange(len(attacks)), min(self.tasks, len(attacks)))
+        futs = [self.executor.submit(evaluate_attacks, self.scenario, [attacks[j] for j in p], self.chunk_size)
+                for p in parts if len(p)]
+        return ("futures", futs, j, data)
+
+    def collect(self, handle):
+        kind, obj, j, data = handle
+        if kind == "saved":
+            m = obj
+        elif kind == "now":
+            m = evaluate_attacks(self.scenario, obj, self.chunk_size)
+        else:
+            parts = [f.result() for f in obj]
+            m = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        if kind != "saved" and self.chunks is not None:
+            self.chunks.save(j, data, m)
+        n = len(m[self.objective])
+        self.done += n
+        if self.progress is not None:
+            self.progress(self.done, self.total)
+        return m, scores(m, self.objective)
+
+    def __call__(self, attacks):
+        return self.collect(self.submit(attacks))
+
+
+def chunk_sequence(checkpoint, resume, kind, settings, chunks, time_limit=None):
+    """The :class:`rmfac.checkpoint.ChunkSequence` of a search's ``checkpoint`` argument (None without).
+
+    Parameters
+    ----------
+    checkpoint : str, path-like, ChunkSequence or None
+        A folder, or the sequence of an enclosing study (used as it is).
+    resume : bool
+        Continue from the folder (made with the same ``settings``).
+    kind : str
+        The kind of run recorded in the folder.
+    settings : callable() -> dict
+        What the numbers depend on (called only for a folder).
+    chunks : int
+        An upper bound of the number of populations.
+    time_limit : float or None
+        A search stopped by the clock does not replay, so it cannot be checkpointed.
+
+    Returns
+    -------
+    ChunkSequence or None
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> chunk_sequence(None, False, "attack", dict, 10) is None
+    True
+    >>> seq = chunk_sequence(os.path.join(tempfile.mkdtemp(), "c"), False, "attack", dict, 10)
+    >>> chunk_sequence(seq, False, "attack", dict, 10) is seq, seq.checkpoint.chunks
+    (True, 10)
+    """
+    from rmfac.checkpoint import Checkpoint, ChunkSequence
+    from rmfac.sim.result import check_flag
+
+    resume = check_flag(resume, "resume")
+    if checkpoint is None:
+        if resume:
+            raise ValueError("resume: True needs a checkpoint folder (checkpoint=PATH)")
+        return None
+    if time_limit is not None:
+        raise ValueError(f"time_limit: got {time_limit}, but a search stopped by the clock cannot be replayed from a "
+                         f"checkpoint; give time_limit or checkpoint, not both")
+    if isinstance(checkpoint, ChunkSequence):
+        return checkpoint
+    from rmfac import __version__
+
+    return ChunkSequence(Checkpoint(checkpoint, kind, {**settings(), "version": __version__}, chunks=chunks,
+                                    resume=resume))
