@@ -36,13 +36,11 @@ def main():
     if E < 1:
         ap.error(f"--evaluations {E}: expected an integer >= 1")
     t_all = time.perf_counter()
-    from rmfac.analysis.attack.search import (
-        AttackBudget,
-        AttackSpace,
-        constant_bias_baseline,
-        evaluate_attacks,
-        worst_attack,
-    )
+    from rmfac.analysis.attack.baselines import constant_bias_baseline
+    from rmfac.analysis.attack.budget import AttackBudget
+    from rmfac.analysis.attack.evaluate import evaluate_attacks
+    from rmfac.analysis.attack.search import AttackSearch
+    from rmfac.analysis.attack.space import AttackSpace
 
     import rmfac
 
@@ -52,7 +50,7 @@ def main():
     evaluate_attacks(sc.replace(steps=20), [AttackSpace(sc.replace(steps=20), budget).empty()])  # load the code
     startup = time.perf_counter() - t_all
     t = time.perf_counter()
-    res = worst_attack(sc, budget, evaluations=E, optimizer="cmaes", seed=a.seed, compare=True)
+    res = AttackSearch(budget, evaluations=E, optimizer="cmaes", seed=a.seed, compare=True).run(sc)
     search_s = time.perf_counter() - t
     t = time.perf_counter()
     base = constant_bias_baseline(sc, budget)

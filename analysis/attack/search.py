@@ -156,7 +156,14 @@ class RandomSearch:
 
     @property
     def result(self):
-        """(best point, its value, points asked), as pycma's ``result`` begins."""
+        """(best point, its value, points asked), as pycma's ``result`` begins.
+
+        Examples
+        --------
+        >>> rs = RandomSearch(2, popsize=3)
+        >>> rs.result
+        (None, inf, 0)
+        """
         return self._best + (self.asked,)
 
 
@@ -274,7 +281,13 @@ class IpopCMA:
 
     @property
     def result(self):
-        """(best candidate told, its value, restarts)."""
+        """(best candidate told, its value, restarts).
+
+        Examples
+        --------
+        >>> IpopCMA([0.5, 0.5], 0.3, popsize=4).result
+        (None, inf, 0)
+        """
         return self._best + (self.restarts,)
 
 
@@ -315,7 +328,7 @@ def optimize(optimizer, space, budget, evaluator, evaluations, deadline=None):
     evaluations : int
         Candidates in all.
     deadline : float, optional
-        A :func:`time.perf_counter` time after which no population is asked.
+        A ``time.perf_counter()`` time after which no population is asked.
 
     Returns
     -------
@@ -496,10 +509,11 @@ class AttackSearch:
     evaluations : int
         Number of candidate attacks evaluated (per optimiser).
     optimizer : {"cmaes", "random"}
-        CMA-ES (:class:`IpopCMA`: the ``cma`` package, box [0, 1]^d, IPOP restarts; separable, i.e. a
+        CMA-ES (:class:`~rmfac.analysis.attack.search.IpopCMA`: the ``cma`` package, box [0, 1]^d, IPOP restarts; separable, i.e. a
         diagonal covariance, unless ``cma_options`` say otherwise: in the ~160 dimensions of the paper
         scenario the full covariance's eigendecompositions cost more than the simulations and
-        found no worse attacks) or uniform random search (:class:`RandomSearch`).
+        found no worse attacks) or uniform random search
+        (:class:`~rmfac.analysis.attack.search.RandomSearch`).
     seed : int
         Seeds everything (sampling, CMA-ES, restarts).
     intervals, pieces, breaks, lead
@@ -573,7 +587,7 @@ class AttackSearch:
         Returns
         -------
         dict
-            Every setting (:data:`SETTINGS` names), the checked values.
+            Every setting (the names of :data:`rmfac.analysis.attack.search.SETTINGS`), the checked values.
 
         Examples
         --------

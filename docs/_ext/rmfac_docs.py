@@ -174,7 +174,7 @@ MODULE_ORDER = (
     "rmfac.analysis.checks.ppjm", "rmfac.analysis.checks.observer", "rmfac.analysis.checks.gainbox",
     "rmfac.analysis.checks.regions", "rmfac.analysis.checks.dos", "rmfac.analysis.checks.graph",
     "rmfac.analysis.checks.bounds", "rmfac.analysis.sweeps", "rmfac.analysis.report.sweep",
-    "rmfac.analysis.attack.search",
+    "rmfac.analysis.attack.budget", "rmfac.analysis.attack.search", "rmfac.analysis.attack.baselines",
 )
 
 
