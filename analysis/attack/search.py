@@ -511,8 +511,8 @@ class AttackSearch:
     optimizer : {"cmaes", "random"}
         CMA-ES (:class:`~rmfac.analysis.attack.search.IpopCMA`: the ``cma`` package, box [0, 1]^d, IPOP
         restarts; separable, i.e. a diagonal covariance, unless ``cma_options`` say otherwise: in the
-        ~160 dimensions of the paper scenario the full covariance's eigendecompositions cost more than the simulations and
-        found no worse attacks) or uniform random search
+        ~160 dimensions of the paper scenario the full covariance's eigendecompositions cost more than
+        the simulations and found no worse attacks) or uniform random search
         (:class:`~rmfac.analysis.attack.search.RandomSearch`).
     seed : int
         Seeds everything (sampling, CMA-ES, restarts).
