@@ -18,7 +18,7 @@ naming what differs.
 >>> Checkpoint(path, "demo", {"n": 4}, chunks=2, resume=True)
 Traceback (most recent call last):
 ...
-rmfac.checkpoint.CheckpointError: checkpoint ...: made with other settings (n: 3 there, 4 now); remove it ...
+rmfac.errors.CheckpointError: checkpoint ...: made with other settings (n: 3 there, 4 now); remove it ...
 >>> again.remove(); os.path.exists(path)
 False
 """
@@ -30,33 +30,13 @@ import os
 import re
 import shutil
 
+from rmfac.errors import CheckpointError
 from rmfac.files import write_atomic
+
+__all__ = ["presence_error", "Checkpoint", "as_completed", "run_chunks", "ChunkSequence"]
 
 FORMAT = "rmfac.checkpoint/1"
 _CHUNK = re.compile(r"chunk-(\d{6})\.npz$")
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be used: absent when resuming, present when not, unreadable, or made
-    with other settings. The message names the folder and what to do.
-
-    A ``ValueError``, so code that catches bad arguments catches it too.
-
-    Parameters
-    ----------
-    *args
-        The message (as for any exception).
-
-    Examples
-    --------
-    >>> import os, tempfile
-    >>> path = os.path.join(tempfile.mkdtemp(), "missing")
-    >>> try:
-    ...     Checkpoint(path, "demo", {}, chunks=1, resume=True)
-    ... except CheckpointError as e:
-    ...     print(type(e).__name__, isinstance(e, ValueError))
-    CheckpointError True
-    """
 
 
 def _canonical(settings):
@@ -125,7 +105,7 @@ class Checkpoint:
         try:
             self.path = os.fspath(path)
         except TypeError:
-            from rmfac.limits import brief
+            from rmfac._checks import brief
 
             raise TypeError(f"checkpoint: got {brief(path)}, expected a folder path (str or path-like)") from None
         self.kind = kind

@@ -675,7 +675,7 @@ class AttackSearch:
             ``scenario`` of the wrong type.
         ValueError
             ``time_limit`` with ``checkpoint``, or a parameterisation that does not fit the scenario.
-        rmfac.checkpoint.CheckpointError
+        rmfac.errors.CheckpointError
             ``checkpoint`` exists without ``resume``, is missing with it, or was made with other
             settings.
 

@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from rmfac.defaults import SETTLING_TOL, TAIL
 from rmfac.files import output_folder, write_folder
 from rmfac.interrupt import check as check_interrupt
 from rmfac.kernel import SCHEMES
@@ -21,12 +22,13 @@ from rmfac.plot.figures import (
     DECADES,
     dos_jammed,
     jammed_intervals,
-    metric_defaults,
     save_figures,
     scheme_figure,
     style_legend_text,
 )
 from rmfac.sim.engines import simulate
+
+__all__ = ["findings", "kept_runs", "run_all", "rel_diff", "dos_text", "reproduce", "stderr_log", "compare_schemes"]
 
 SCENARIOS = ("leaderless", "leader-follower")
 ATTACKS = ("none", "fdi+dos")
@@ -88,6 +90,24 @@ def _range(values, fmt):
 
 def _tail_start(T, tail):
     return min(T - 1, int(np.floor(T * (1 - tail))))
+
+
+def kept_runs():
+    """``(n_agents, leader, resilient)`` of every run of :func:`run_all` (the 12 cases, all kept for the
+    figures): what :func:`rmfac.memory.check_reproduce` estimates.
+
+    Returns
+    -------
+    list of tuple
+
+    Examples
+    --------
+    >>> len(kept_runs()), kept_runs()[0]
+    (12, (3, False, True))
+    """
+    sizes = {s: paper_scenario(s) for s in SCENARIOS}
+    return [(sizes[s].n_agents, not sizes[s].leaderless, sch == "resilient")
+            for s in SCENARIOS for sch in SCHEMES for _ in ATTACKS]
 
 
 def run_all(steps=1500, engine="batch", log=None):
@@ -318,7 +338,7 @@ def _settling_lines(results, M, tail, tol):
 
 
 def _summary(results, steps, engine):
-    tail, tol = metric_defaults()
+    tail, tol = TAIL, SETTLING_TOL
     M = {key: r.metrics for key, r in results.items()}
     scenarios = [s for s in SCENARIOS if any(key[0] == s for key in results)]
     attacks = [a for a in ATTACKS if any(key[2] == a for key in results)]
