@@ -20,25 +20,20 @@ Examples
 >>> round(analysis.observer_error_map([0.53, 0.53, 1.9, 0.26, 0.07, 1.35, 0.5, 0.25]).reduced_spectral_radius, 3)
 0.455
 """
+from rmfac.analysis.attack import API as ATTACK_API
+from rmfac.analysis.checks import API as CHECKS_API
+from rmfac.analysis.report import API as REPORT_API
+
 from rmfac._api import lazy_api
 
-# public name lists per submodule (each the submodule's __all__), imported on first use: importing
-# rmfac.analysis loads neither cvxpy, scipy nor numba
+# the package API: its own modules' lists and the union of the sub-packages' lists (each the union of its
+# modules' __all__), imported on first use: importing rmfac.analysis loads neither cvxpy, scipy nor numba
 API = {
-    "attack.baselines": "compare_schemes constant_bias_baseline robustness_curve",
-    "attack.budget": "AttackBudget DosBudget repair",
-    "attack.search": "AttackResult AttackSearch worst_attack",
-    "checks.bounds": "bound_estimate",
     "certificates": "Certificate certify",
-    "checks.dos": "dos_assumptions",
-    "checks.gainbox": "observer_gain_box",
-    "checks.gamma": "common_norm gamma_checks gamma_matrices induced_norm",
-    "checks.graph": "graph_checks",
-    "checks.observer": "best_gains observer_error_map reduced_map reduced_spectral_radius",
-    "checks.ppjm": "ppjm_contraction",
-    "checks.regions": "eta_mu_region largest_margin rho_lambda_region",
-    "report.sweep": "make_report",
     "sweeps": "sweep",
+    **{f"attack.{m}": names for m, names in ATTACK_API.items()},
+    **{f"checks.{m}": names for m, names in CHECKS_API.items()},
+    **{f"report.{m}": names for m, names in REPORT_API.items()},
 }
 
 __all__, __getattr__, __dir__ = lazy_api(__name__, API)

@@ -33,12 +33,14 @@ Examples
 """
 __version__ = "0.1.0"
 
+from rmfac import errors
 from rmfac._api import lazy_api
 from rmfac.model import API as MODEL_API
 from rmfac.sim import API as SIM_API
 
-# the package API: the union of the sub-packages' lists (each the union of its modules' __all__)
-API = {"errors": "GraphError ScenarioError",
+# the package API: the union of the sub-packages' lists (each the union of its modules' __all__) and the
+# exceptions and warnings of rmfac.errors (a small module without imports: loaded with the package)
+API = {"errors": " ".join(errors.__all__),
         **{f"model.{m}": names for m, names in MODEL_API.items()},
         **{f"sim.{m}": names for m, names in SIM_API.items()}}
 

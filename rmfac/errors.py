@@ -1,11 +1,11 @@
-"""Every exception and warning class of rmfac (thin subclasses of ValueError, FileNotFoundError and
-UserWarning), in one place.
+"""Every exception and warning class of rmfac (thin subclasses of ValueError, FileNotFoundError,
+UserWarning and KeyboardInterrupt), in one place.
 """
 
 import errno
 
 __all__ = ["ScenarioError", "GraphError", "LimitError", "GainRangeWarning", "ResultFileError",
-           "ResultFileNotFoundError", "CheckpointError"]
+           "ResultFileNotFoundError", "CheckpointError", "Interrupted"]
 
 
 class ScenarioError(ValueError):
@@ -169,3 +169,28 @@ class CheckpointError(ValueError):
     ...     print(type(e).__name__, isinstance(e, ValueError))
     CheckpointError True
     """
+
+
+class Interrupted(KeyboardInterrupt):
+    """Raised on SIGINT or SIGTERM once :func:`rmfac.interrupt.install` has run; ``status`` is the exit
+    status a shell reports for that signal (130 for SIGINT, 143 for SIGTERM).
+
+    Parameters
+    ----------
+    signum : int
+        The signal received (default SIGINT, 2).
+
+    Examples
+    --------
+    >>> Interrupted(15).status, isinstance(Interrupted(), KeyboardInterrupt)
+    (143, True)
+    """
+
+    def __init__(self, signum=2):
+        super().__init__(signum)
+        self.signum = int(signum)
+
+    @property
+    def status(self):
+        """The exit status a shell reports for the signal: 128 + its number."""
+        return 128 + self.signum

@@ -19,14 +19,9 @@ from rmfac.model.attacks import (
     ReplayFDI,
     ScalingFDI,
     SineFDI,
-    dos_from_toml,
-    fdi_from_toml,
-    fdi_memory,
-    fdi_program_delta,
-    make_fdi,
-    paper_fdi_apply,
-    paper_fdi_time,
 )
+from rmfac.model.attacks.files import dos_from_toml, fdi_from_toml, make_fdi
+from rmfac.model.attacks.program import fdi_memory, fdi_program_delta, paper_fdi_apply, paper_fdi_time
 
 TOL = {"rtol": 1e-13, "atol": 1e-15}
 

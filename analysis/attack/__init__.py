@@ -30,7 +30,7 @@ API = {
     "budget": "AttackBudget DosBudget repair BUDGET_SLACK",
     "space": "Attack AttackSpace",
     "evaluate": "evaluate_attacks OBJECTIVES",
-    "search": "AttackSearch AttackResult worst_attack RandomSearch IpopCMA optimize to_toml OPTIMIZERS SETTINGS",
+    "search": "AttackSearch AttackResult worst_attack RandomSearch IpopCMA optimize OPTIMIZERS SETTINGS",
     "baselines": "BaselineResult RobustnessCurve constant_bias_baseline compare_schemes robustness_curve SCHEMES",
     "study": "AttackStudy StudySettings run_study planned_evaluations baseline_patterns search_dimension "
              "MAX_BASELINE_PATTERNS",

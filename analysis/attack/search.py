@@ -51,8 +51,8 @@ from rmfac.analysis.serialize import to_json, to_toml
 from rmfac.model.scenario import Scenario
 from rmfac.sim.batch import simulate_batch
 
-__all__ = ["AttackSearch", "AttackResult", "worst_attack", "RandomSearch", "IpopCMA", "optimize",
-           "OPTIMIZERS", "SETTINGS"]
+__all__ = ["AttackSearch", "AttackResult", "worst_attack", "RandomSearch", "IpopCMA", "optimize", "OPTIMIZERS",
+           "SETTINGS"]
 
 #: the optimisers of a search: name -> the name in the text of a report
 OPTIMIZERS = {"cmaes": "CMA-ES", "random": "random search"}

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from rmfac.analysis.checks.gamma import gamma_matrices
 
-__all__ = ["BoundEstimate", "BoundTerms", "bound_estimate"]
+__all__ = ["bound_estimate"]
 
 
 @dataclass(frozen=True)

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["DosAssumptions", "dos_assumptions", "onset_flags"]
+__all__ = ["dos_assumptions"]
 
 
 def _positive_or_inf(value, name):

@@ -41,7 +41,7 @@ import numpy as np
 from rmfac.analysis.checks.observer import GAIN_NAMES, PAPER_RANGES, as_gains, stack_R
 from rmfac.analysis.errors import SolverFailure
 
-__all__ = ["GainBox", "SolverFailure", "observer_gain_box", "box_vertices"]
+__all__ = ["observer_gain_box"]
 
 _MASKS = ((np.arange(256)[:, None] >> np.arange(8)[None, :]) & 1).astype(bool)   # vertex v, gain j: upper?
 _TIGHT = 1e-6        # the SDP asks for LMI >= _TIGHT I (strict), so roundoff cannot break the numpy check

@@ -29,8 +29,7 @@ from rmfac.analysis.errors import SolverFailure
 
 from rmfac._checks import check_accepted, check_float_array, check_matrix_norm, check_real
 
-__all__ = ["gamma_matrices", "gamma_checks", "GammaChecks", "induced_norm", "InducedNorm", "common_norm",
-           "CommonNorm"]
+__all__ = ["common_norm", "gamma_checks", "gamma_matrices", "induced_norm"]
 
 
 # ---------------------------------------------------------------------------------------------- helpers

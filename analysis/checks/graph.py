@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from rmfac.model.graph import Graph, _edge_csr, _out_csr, _validate, reachable, spanning_roots
+from rmfac.model.graph import Graph, canonical_arrays, edge_csr, out_csr, reachable, spanning_roots
 
-__all__ = ["EIG_LIMIT", "GraphChecks", "graph_checks"]
+__all__ = ["graph_checks"]
 
 
 @dataclass(frozen=True)
@@ -109,7 +109,7 @@ def _arrays(adjacency, pinning):
             raise TypeError("pinning: give it only with a raw adjacency matrix, not with a Graph or Scenario")
         pinning = adjacency.pinning
         adjacency = adjacency.sparse_adjacency() if isinstance(adjacency, Graph) else adjacency.adjacency
-    return _validate(adjacency, pinning, key="graph")
+    return canonical_arrays(adjacency, pinning, key="graph")
 
 
 def graph_checks(adjacency, pinning=None) -> GraphChecks:
@@ -152,7 +152,7 @@ def graph_checks(adjacency, pinning=None) -> GraphChecks:
     n = csr.shape[0]
     leaderless = not np.any(g > 0)
     if leaderless:
-        roots, unreachable = spanning_roots(csr, _out_csr(_edge_csr(csr)))
+        roots, unreachable = spanning_roots(csr, out_csr(edge_csr(csr)))
         holds = bool(roots)
     else:
         roots = np.flatnonzero(g > 0).tolist()

@@ -88,12 +88,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
-__all__ = [
-    "GAIN_NAMES", "STATE_NAMES", "REDUCED_STATE_NAMES", "PAPER_RANGES",
-    "InvariantMode", "ObserverErrorMap", "BestGains",
-    "as_gains", "error_matrix", "reduced_map", "reduced_spectral_radius", "spectral_radius_over",
-    "observer_error_map", "best_gains",
-]
+__all__ = ["best_gains", "observer_error_map", "reduced_map", "reduced_spectral_radius"]
 
 GAIN_NAMES = ("l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8")
 STATE_NAMES = ("chi_tilde", "theta_tilde", "d_hat", "delta_hat")

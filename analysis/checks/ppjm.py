@@ -24,7 +24,7 @@ from rmfac.analysis.checks.arrays import controller_record, is_result, live_step
 
 from rmfac._checks import check_float_array, check_real
 
-__all__ = ["increments", "regressors", "ppjm_matrices", "window_factor", "ppjm_contraction", "PPJMContraction"]
+__all__ = ["ppjm_contraction"]
 
 
 def increments(result):

@@ -44,7 +44,7 @@ from rmfac.analysis.errors import SolverFailure
 
 from rmfac._checks import check_float_array, check_matrix_norm, check_real
 
-__all__ = ["Region", "SolverFailure", "eta_mu_region", "largest_margin", "rho_lambda_region"]
+__all__ = ["eta_mu_region", "largest_margin", "rho_lambda_region"]
 
 
 # ---------------------------------------------------------------------------------------------- helpers

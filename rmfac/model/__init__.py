@@ -6,10 +6,10 @@ attacks, and the scenario that joins them (:mod:`rmfac.model.scenario`). Imports
 layer (:mod:`rmfac.errors`, the value checks, :mod:`rmfac.kernel`).
 """
 from rmfac._api import lazy_api
+from rmfac.model.attacks import API as ATTACKS_API
 
 API = {
-    "attacks": "FDI BiasFDI DosBlock DosSchedule FDISum FunctionFDI MarkovDos NoiseFDI PaperFDI PeriodicDos "
-               "RampFDI RandomDos ReplayFDI ScalingFDI SineFDI TimeTableFDI random_dos",
+    "attacks": " ".join(ATTACKS_API.values()),     # the attack package's own list
     "graph": "Graph",
     "plants": "FunctionPlant HouJinPlant LinearPlant PaperPlant SystemPlant paper_agent",
     "scenario": "Controller Scenario load_scenario paper_scenario scenario_from_dict",

@@ -57,8 +57,7 @@ from rmfac._checks import (
 from rmfac.errors import GraphError, LimitError
 from rmfac.memory import check_graph
 
-__all__ = ["Graph", "validate_arrays", "reachable", "graph_from_dict", "ring_lattice", "random_digraph", "grid",
-           "line", "star", "GENERATORS", "DENSE_MAX_AGENTS"]
+__all__ = ["Graph"]
 
 #: :meth:`Graph.describe` writes a graph of at most this many agents (not made by a generator) as its
 #: dense ``adjacency``/``pinning`` (today's file form); a larger one as ``agents``/``edges``/``pinning``.
@@ -120,7 +119,7 @@ def _check_entries(rows, cols, data, key):
         raise GraphError(f"{key}.adjacency: self-loops at agents {_few(rows[loops].tolist())} (expected a_ii = 0)")
 
 
-def _validate(adjacency, pinning, key):
+def canonical_arrays(adjacency, pinning, key):
     """Check adjacency and pinning; return ``(csr, dense or None, g)``: the adjacency as a canonical
     ``scipy.sparse.csr_array`` (float64, sorted indices, no duplicates, no explicit zeros), the dense
     float array when the input was dense, and the pinning gains."""
@@ -180,11 +179,11 @@ def validate_arrays(adjacency, pinning=None, key="graph"):
     rmfac.errors.GraphError: graph.adjacency: expected a square matrix of numbers, got '1' (str) at [0, 1] \
 (and 1 more such entries)
     """
-    csr, dense, g = _validate(adjacency, pinning, key)
+    csr, dense, g = canonical_arrays(adjacency, pinning, key)
     return (csr.toarray() if dense is None else dense), g
 
 
-def _edge_csr(adjacency):
+def edge_csr(adjacency):
     """CSR of the edges (a_ij > 0) of a dense or sparse adjacency, data 1."""
     if sp.issparse(adjacency):
         a = sp.csr_array(adjacency, dtype=np.float64)
@@ -194,7 +193,7 @@ def _edge_csr(adjacency):
     return a
 
 
-def _out_csr(csr):
+def out_csr(csr):
     """CSR of the transpose: row j lists the agents i that hear j (a_ij > 0), as csgraph wants it."""
     out = sp.csr_array(csr.T, dtype=np.float64)
     out.sum_duplicates()
@@ -218,7 +217,7 @@ def spanning_roots(csr, out):
     csr : scipy.sparse.csr_array, shape (N, N)
         The adjacency (a_ij: agent i hears agent j).
     out : scipy.sparse.csr_array, shape (N, N)
-        Its successor lists (``_out_csr(csr)``).
+        Its successor lists (``out_csr(csr)``).
 
     Returns
     -------
@@ -227,10 +226,10 @@ def spanning_roots(csr, out):
     Examples
     --------
     >>> a = sp.csr_array(np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0]], dtype=float))
-    >>> spanning_roots(a, _out_csr(a))
+    >>> spanning_roots(a, out_csr(a))
     ([0], [])
     >>> b = sp.csr_array(np.array([[0, 0, 0], [0, 0, 0], [1, 1, 0]], dtype=float))
-    >>> spanning_roots(b, _out_csr(b))
+    >>> spanning_roots(b, out_csr(b))
     ([], [1])
     """
     n = csr.shape[0]
@@ -281,7 +280,7 @@ def reachable(adjacency, sources) -> np.ndarray:
     >>> reachable([[0, 0, 0], [1, 0, 0], [0, 0, 0]], [0]).tolist()   # 0 -> 1; 2 is alone
     [True, True, False]
     """
-    return _reach(_out_csr(_edge_csr(adjacency)), sources)
+    return _reach(out_csr(edge_csr(adjacency)), sources)
 
 
 # ----------------------------------------------------------------------------- the graph
@@ -323,7 +322,7 @@ class Graph:
     """
 
     def __init__(self, adjacency, pinning=None, key: str = "graph"):
-        csr, dense, g = _validate(adjacency, pinning, key)
+        csr, dense, g = canonical_arrays(adjacency, pinning, key)
         self._store(csr, dense)
         self.pinning = g
         self.key = key
@@ -461,7 +460,7 @@ class Graph:
 
     def _out_edges(self):
         if getattr(self, "_out", None) is None:
-            self._out = _out_csr(self._csr)
+            self._out = out_csr(self._csr)
         return self._out
 
     def laplacian(self, sparse: bool = False):

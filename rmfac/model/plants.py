@@ -38,8 +38,7 @@ from rmfac._checks import brief, check_agents, check_number, is_integer, key_tex
 from rmfac.errors import ScenarioError
 from rmfac.kernel import jit, lane
 
-__all__ = ["names", "paper_plant_lane", "paper_f", "paper_agent", "Plant", "PaperPlant", "FunctionPlant",
-           "SystemPlant", "LinearPlant", "hou_jin_step", "HouJinPlant", "plant_from_toml"]
+__all__ = ["FunctionPlant", "HouJinPlant", "LinearPlant", "PaperPlant", "SystemPlant", "paper_agent"]
 
 
 def names(base: str, count: int) -> list[str]:

@@ -34,7 +34,8 @@ from rmfac._checks import (
 from rmfac.errors import LimitError, ScenarioError
 from rmfac.memory import check_scenario, format_bytes
 from rmfac.model import gains as gains_mod
-from rmfac.model.attacks import FDI, DosBlock, DosSchedule, PaperFDI, dos_from_toml, fdi_from_toml, make_fdi
+from rmfac.model.attacks import FDI, DosBlock, DosSchedule, PaperFDI
+from rmfac.model.attacks.files import dos_from_toml, fdi_from_toml, make_fdi
 from rmfac.model.gains import GAINS, PAPER_L
 from rmfac.model.graph import Graph, graph_from_dict
 from rmfac.model.plants import PaperPlant, Plant, plant_from_toml

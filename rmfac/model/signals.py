@@ -45,9 +45,8 @@ from rmfac._checks import (
 )
 from rmfac.errors import ScenarioError
 
-__all__ = ["Reference", "Leader", "SampledLeader", "FunctionLeader", "ConstantLeader", "SineLeader", "RampLeader",
-           "SumLeader", "make_leader", "leader_from_toml", "Disturbance", "PaperDisturbance", "FunctionDisturbance",
-           "make_disturbance"]
+__all__ = ["ConstantLeader", "FunctionLeader", "Leader", "PaperDisturbance", "RampLeader", "SampledLeader",
+           "SineLeader", "SumLeader"]
 
 _SHOW = 160      # characters of a value shown by this module's messages
 

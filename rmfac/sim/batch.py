@@ -66,15 +66,9 @@ from rmfac.kernel import (
 )
 from rmfac.memory import CHUNK_AGENT_STEPS, check_batch, default_chunk_size
 from rmfac.model import gains as gains_mod
-from rmfac.model.attacks import (
-    FDI,
-    DosSchedule,
-    PaperFDI,
-    fdi_memory,
-    fdi_program_delta,
-    make_fdi,
-    random_dos,
-)
+from rmfac.model.attacks import FDI, DosSchedule, PaperFDI, random_dos
+from rmfac.model.attacks.files import make_fdi
+from rmfac.model.attacks.program import fdi_memory, fdi_program_delta
 from rmfac.model.plants import PaperPlant, paper_plant_lane
 from rmfac.sim.result import (
     OBSERVER_ARRAYS,
@@ -181,7 +175,7 @@ class World(NamedTuple):
 
 
 class Attack(NamedTuple):
-    """How the variants of a chunk vary the FDI program (:class:`rmfac.model.attacks.FdiProgram`, passed
+    """How the variants of a chunk vary the FDI program (:class:`rmfac.model.attacks.program.FdiProgram`, passed
     beside it: numba's parallel loops take no nested named tuples): its replay memory per variant,
     the variants' own time-only signals ``sig`` (B, T, N, n; or zero-size), the amplitudes and
     phases (B,), and whether the phases override the program's."""
@@ -637,7 +631,8 @@ def _check_dos(values, B):
 
 
 def _check_fdi(values, B, scenario):
-    """A list of B FDI models (anything :func:`rmfac.model.attacks.make_fdi` takes), validated for the scenario."""
+    """A list of B FDI models (anything :func:`rmfac.model.attacks.files.make_fdi` takes), validated for the
+    scenario."""
     if isinstance(values, (str, bytes)) or not hasattr(values, "__len__") or len(values) != B:
         raise ValueError(f"overrides['fdi']: expected a list of {B} FDI models (one per variant)")
     out = []
@@ -1177,4 +1172,4 @@ def _init_rows(acc, agent):
         _init_acc(acc[b], agent[b])
 
 
-__all__ = ["simulate_batch", "BatchResult", "METRICS", "OVERRIDES", "variant_step"]
+__all__ = ["BatchResult", "simulate_batch"]

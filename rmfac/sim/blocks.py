@@ -55,8 +55,8 @@ from rmfac.kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, h
 from rmfac.model.gains import GAINS, SCALAR
 from rmfac.model.plants import names
 
-__all__ = ["gain_params", "resilient_controller", "agent_controller", "dos_observer", "fdi_channel",
-           "neighborhood_block", "attacked_agent"]
+__all__ = ["agent_controller", "attacked_agent", "dos_observer", "fdi_channel", "neighborhood_block",
+           "resilient_controller"]
 
 GAIN_DEFAULTS = {name: g.default for name, g in GAINS.items()}
 OBSERVER_OUTPUTS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")

@@ -48,7 +48,7 @@ import numpy as np
 from rmfac.model.plants import names
 from rmfac.sim.blocks import OBSERVER_OUTPUTS, agent_controller, attacked_agent, gain_params
 
-__all__ = ["build_closed_loop", "input_signals"]
+__all__ = ["build_closed_loop"]
 
 OBSERVER_SIGNALS = OBSERVER_OUTPUTS
 

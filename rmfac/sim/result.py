@@ -25,7 +25,7 @@ from rmfac.defaults import DIVERGENCE_LIMIT, SETTLING_TOL, TAIL
 from rmfac.errors import ResultFileError, ResultFileNotFoundError
 from rmfac.files import write_atomic
 
-__all__ = ["divergence_step", "mask_divergence", "Result"]
+__all__ = ["Result"]
 
 PER_STEP = ("u", "y0", "xi", "xi_measured", "delta", "dos", "chi", "phi_hat", "reset",
             "chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")

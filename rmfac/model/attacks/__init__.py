@@ -15,12 +15,15 @@ component). The package's modules, each owning one part:
 - :mod:`rmfac.model.attacks.files`: the models from their TOML tables (``fdi_from_toml``,
   ``dos_from_toml``) and from anything the Python API accepts (``make_fdi``).
 
-The names below are imported on first use (numba is loaded only by the names that need it).
+The names below are imported on first use (numba is loaded only by the names that need it); the
+TOML builders of :mod:`~rmfac.model.attacks.files` and the compiled program of
+:mod:`~rmfac.model.attacks.program` are imported from their modules.
 
 Examples
 --------
 >>> import numpy as np
->>> from rmfac.model.attacks import BiasFDI, DosBlock, DosSchedule, fdi_from_toml
+>>> from rmfac.model.attacks import BiasFDI, DosBlock, DosSchedule
+>>> from rmfac.model.attacks.files import fdi_from_toml
 >>> DosSchedule([DosBlock([[1, 3]], agents=[0])]).flags(steps=4, n_agents=1, n=1)[:, 0, 0]
 array([1., 0., 0., 1.])
 >>> fdi_from_toml({"model": "bias", "value": 0.5, "agents": [1]})(0, np.zeros((2, 1)))
@@ -30,12 +33,8 @@ array([[0. ],
 from rmfac._api import lazy_api
 
 API = {
-    "dos": "DosBlock PeriodicDos RandomDos MarkovDos DosSchedule random_dos DOS_MODELS",
-    "fdi": "FDI NoFDI PaperFDI TimeTableFDI BiasFDI RampFDI SineFDI NoiseFDI ScalingFDI ReplayFDI FunctionFDI FDISum "
-           "FDI_MODELS",
-    "files": "make_fdi fdi_from_toml dos_from_toml FDI_COMMON DOS_COMMON",
-    "program": "FdiRunner FdiProgram fdi_program_delta fdi_memory fdi_program_memory paper_fdi_time paper_fdi_apply "
-               "paper_fdi_lane",
+    "dos": "DosBlock PeriodicDos RandomDos MarkovDos DosSchedule random_dos",
+    "fdi": "FDI PaperFDI TimeTableFDI BiasFDI RampFDI SineFDI NoiseFDI ScalingFDI ReplayFDI FunctionFDI FDISum",
 }
 
 __all__, __getattr__, __dir__ = lazy_api(__name__, API)

@@ -4,7 +4,7 @@ A :class:`DosSchedule` is the union of blocks (a step is jammed if any block jam
 :meth:`DosSchedule.flags` gives h_i(k) (1 received, 0 jammed). Blocks: :class:`DosBlock`
 (``intervals``), :class:`PeriodicDos`, :class:`RandomDos` and :class:`MarkovDos`, each for some
 ``agents`` and ``components``; :func:`random_dos` draws a seeded schedule as intervals.
-``rmfac.model.attacks.dos_from_toml`` reads ``[[attack.dos]]`` blocks.
+``rmfac.model.attacks.files.dos_from_toml`` reads ``[[attack.dos]]`` blocks.
 
 Examples
 --------
@@ -23,7 +23,7 @@ from rmfac.errors import ScenarioError
 from rmfac.kernel import jit
 from rmfac.model.attacks.checks import brief, check_indices, check_size, index_list, is_int, number, plain
 
-__all__ = ["DosBlock", "PeriodicDos", "RandomDos", "MarkovDos", "DosSchedule", "random_dos", "DOS_MODELS"]
+__all__ = ["DosBlock", "PeriodicDos", "RandomDos", "MarkovDos", "DosSchedule", "random_dos"]
 
 
 def _run_sizes(steps, n_agents, n):
@@ -146,7 +146,7 @@ class _Dos:
         return m
 
     def describe(self):
-        """The block as a ``[[attack.dos]]`` table (``rmfac.model.attacks.dos_from_toml`` rebuilds it).
+        """The block as a ``[[attack.dos]]`` table (``rmfac.model.attacks.files.dos_from_toml`` rebuilds it).
 
         Returns
         -------
@@ -616,7 +616,7 @@ class DosSchedule:
         return sum(t for t, _ in got), sum(r for _, r in got)
 
     def describe(self):
-        """The schedule as ``[[attack.dos]]`` tables (``rmfac.model.attacks.dos_from_toml`` rebuilds it).
+        """The schedule as ``[[attack.dos]]`` tables (``rmfac.model.attacks.files.dos_from_toml`` rebuilds it).
 
         Returns
         -------
@@ -627,7 +627,7 @@ class DosSchedule:
         --------
         >>> DosSchedule([DosBlock([[5, 9]])]).describe()
         [{'intervals': [[5, 9]], 'agents': 'all', 'components': 'all'}]
-        >>> from rmfac.model.attacks import dos_from_toml
+        >>> from rmfac.model.attacks.files import dos_from_toml
         >>> dos_from_toml(DosSchedule([MarkovDos(0.1, 0.5)]).describe()) == DosSchedule([MarkovDos(0.1, 0.5)])
         True
         """

@@ -40,9 +40,9 @@ depends on (k, i) only. The common interface of every FDI object:
 - ``runner(steps, n_agents, n)``: a fresh stateful ``r(k, y) -> delta (N, n)``
   called once per step in order (:class:`~rmfac.model.attacks.program.FdiRunner`);
 - ``describe()``: a TOML-shaped dict (a list of dicts for a sum) that
-  ``rmfac.model.attacks.fdi_from_toml`` rebuilds into an equal FDI;
-- ``compile(steps, n_agents, n)``: an :class:`~rmfac.model.attacks.FdiProgram` of plain arrays for
-  the compiled function :func:`rmfac.model.attacks.fdi_program_delta` (None for callables);
+  ``rmfac.model.attacks.files.fdi_from_toml`` rebuilds into an equal FDI;
+- ``compile(steps, n_agents, n)``: an :class:`~rmfac.model.attacks.program.FdiProgram` of plain arrays for
+  the compiled function :func:`rmfac.model.attacks.program.fdi_program_delta` (None for callables);
 - ``memory_bytes(steps, n_agents, n)``: ``(tables, recording)``, what the entry allocates for a run
   (bytes of per-step tables, steps recorded per variant; for the memory guard).
 
@@ -84,8 +84,8 @@ from rmfac.model.attacks.checks import (
 )
 from rmfac.model.attacks.program import FdiRunner, ProgramBuilder, paper_fdi_lanes
 
-__all__ = ["FDI", "NoFDI", "PaperFDI", "TimeTableFDI", "BiasFDI", "RampFDI", "SineFDI", "NoiseFDI", "ScalingFDI",
-           "ReplayFDI", "FunctionFDI", "FDISum", "FDI_MODELS"]
+__all__ = ["FDI", "PaperFDI", "TimeTableFDI", "BiasFDI", "RampFDI", "SineFDI", "NoiseFDI", "ScalingFDI",
+           "ReplayFDI", "FunctionFDI", "FDISum"]
 
 # ============================================================================ FDI: the base class
 
@@ -583,7 +583,7 @@ class FDI:
         return {p: plain(getattr(self, p)) for p in self.params if getattr(self, p) is not None}
 
     def describe(self):
-        """The entry as a TOML-shaped dict (``rmfac.model.attacks.fdi_from_toml`` rebuilds it).
+        """The entry as a TOML-shaped dict (``rmfac.model.attacks.files.fdi_from_toml`` rebuilds it).
 
         Returns
         -------
@@ -596,7 +596,7 @@ class FDI:
         --------
         >>> BiasFDI([1.0, 2.0], agents=[0], gain=0.5).describe()
         {'model': 'bias', 'value': [1.0, 2.0], 'agents': [0], 'gain': 0.5}
-        >>> from rmfac.model.attacks import fdi_from_toml
+        >>> from rmfac.model.attacks.files import fdi_from_toml
         >>> fdi_from_toml(RampFDI(0.1, during=[[5, 9]]).describe()) == RampFDI(0.1, during=[[5, 9]])
         True
         """
@@ -611,8 +611,8 @@ class FDI:
         return d
 
     def compile(self, steps, n_agents, n):
-        """The FDI compiled to plain arrays for :func:`rmfac.model.attacks.fdi_program_delta` (validates the sizes
-        first).
+        """The FDI compiled to plain arrays for :func:`rmfac.model.attacks.program.fdi_program_delta`
+        (validates the sizes first).
 
         Parameters
         ----------
@@ -1330,7 +1330,7 @@ class FDISum(FDI):
     Parameters
     ----------
     entries : list
-        The entries: anything ``rmfac.model.attacks.make_fdi`` accepts (FDI models, "paper", callables, ...).
+        The entries: anything ``rmfac.model.attacks.files.make_fdi`` accepts (FDI models, "paper", callables, ...).
     agents, during, gain
         Not taken by a sum (they must keep their defaults "all", None and 1): give them to its entries.
     key : str, keyword-only

@@ -11,7 +11,7 @@ from rmfac.model.attacks.checks import brief, number
 from rmfac.model.attacks.dos import DOS_MODELS, DosSchedule
 from rmfac.model.attacks.fdi import FDI, FDI_MODELS, FDISum, FunctionFDI, PaperFDI
 
-__all__ = ["make_fdi", "fdi_from_toml", "dos_from_toml", "FDI_COMMON", "DOS_COMMON"]
+__all__ = []
 
 #: the keys every ``[attack.fdi]`` entry takes besides its model's parameters
 FDI_COMMON = ("model", "agents", "during", "gain")
@@ -26,7 +26,7 @@ def make_fdi(spec) -> FDI:
 
     A list of callables and None only is today's per-agent
     :class:`FunctionFDI` (one callable per agent); any other list is an
-    :class:`FDISum` of its items (each through ``rmfac.model.attacks.make_fdi``).
+    :class:`FDISum` of its items (each through ``rmfac.model.attacks.files.make_fdi``).
 
     >>> from rmfac.model.attacks import BiasFDI
     >>> make_fdi([BiasFDI(1.0), "paper"]).describe()

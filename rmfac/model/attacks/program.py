@@ -16,8 +16,7 @@ import numpy as np
 from rmfac.kernel import jit, lane
 from rmfac.model.attacks.checks import step_index
 
-__all__ = ["FdiRunner", "FdiProgram", "fdi_program_delta", "fdi_memory", "fdi_program_memory", "paper_fdi_time",
-           "paper_fdi_apply", "paper_fdi_lane"]
+__all__ = []
 
 
 # ============================================================================ the paper's signal (compiled)
@@ -138,7 +137,7 @@ class FdiProgram(NamedTuple):
         The gain of each replay entry.
 
     The replay memory of one variant is an array (R, max(rep_len), N, n)
-    (``rmfac.model.attacks.fdi_memory``).
+    (``rmfac.model.attacks.program.fdi_memory``).
 
     Parameters
     ----------
@@ -243,7 +242,7 @@ def fdi_program_delta(prog, k, y, mem, phase_override, use_phase_override, out):
     y : ndarray (N, n)
         The true outputs.
     mem : ndarray (R, maxlen, N, n)
-        This variant's replay memory (``rmfac.model.attacks.fdi_memory``), updated in place.
+        This variant's replay memory (``rmfac.model.attacks.program.fdi_memory``), updated in place.
     phase_override : float
         With ``use_phase_override``, the phase of every paper entry.
     use_phase_override : bool
