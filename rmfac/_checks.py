@@ -48,7 +48,9 @@ __all__ = ["MAX_STEPS", "MAX_AGENTS", "MAX_DEPTH", "MAX_ELEMENTS", "MAX_FILE_BYT
            "first_non_number", "count_elements", "check_elements", "check_tree", "numbers", "check_param",
            "check_steps", "check_agents", "check_number", "check_interval", "check_bool",
            "check_tail", "check_positive", "check_mean_length", "check_count", "check_flag", "check_progress",
-           "user_array", "check_matrix_norm", "check_real", "check_accepted", "check_float_array"]
+           "user_array", "plain_value", "component_numbers", "component_vector", "check_indices", "index_list",
+           "check_windows", "check_dims", "step_index", "check_matrix_norm", "check_real", "check_accepted",
+           "check_float_array"]
 
 #: The largest number of steps of a run (also the largest leader ``starts`` entry).
 MAX_STEPS = 2 ** 31 - 1
@@ -727,7 +729,8 @@ def _bound(x) -> str:
     return str(int(x)) if is_integer(x) else f"{x:g}"
 
 
-def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, integer=False, error=ScenarioError):
+def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, integer=False, error=ScenarioError,
+                 what=None):
     """``value`` as a float (or an int with ``integer=True``) in the interval, or an error naming ``key``.
 
     Strings and booleans are never numbers (:func:`is_number`); an integer beyond the float range is
@@ -748,6 +751,9 @@ def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, int
     error : type
         The exception raised (default :class:`~rmfac.errors.ScenarioError`; the graph parser gives
         :class:`~rmfac.errors.GraphError`).
+    what : str, optional
+        What the message says was expected before the interval (default "a finite number", or "an
+        integer" with ``integer=True``; the attack models say "a number" or "a mean run length").
 
     Returns
     -------
@@ -756,7 +762,8 @@ def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, int
     Raises
     ------
     ScenarioError
-        ``KEY = VALUE: expected a finite number in [lo, hi]`` (or ``an integer in ...``).
+        ``KEY = VALUE: expected a finite number in [lo, hi]`` (or ``an integer in ...``); an
+        unbounded end is an open ``(-inf`` / ``inf)``.
 
     Examples
     --------
@@ -772,9 +779,9 @@ def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, int
     rmfac.errors.ScenarioError: graph.k = 3: expected an integer in [1, 2]
     """
     ok = is_integer(value) if integer else is_finite(value)
-    interval = (("(" if lo_open else "[") + ("-inf" if lo is None else _bound(lo)) + ", "
+    interval = (("(" if lo_open or lo is None else "[") + ("-inf" if lo is None else _bound(lo)) + ", "
                 + ("inf" if hi is None else _bound(hi)) + (")" if hi_open or hi is None else "]"))
-    what = "an integer" if integer else "a finite number"
+    what = what or ("an integer" if integer else "a finite number")
     if ok:
         x = int(value) if integer else float(value)
         ok = ((lo is None or (x > lo if lo_open else x >= lo)) and
@@ -1130,6 +1137,107 @@ def check_progress(value, name="progress"):
 
 
 # ---- checks first written for the attack models
+
+def plain_value(v):
+    """numpy scalars and arrays as Python numbers and lists; tuples as lists."""
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, (list, tuple)):
+        return [plain_value(x) for x in v]
+    return v
+
+
+def component_numbers(value, key, lo=None, lo_open=False):
+    """One number or a non-empty list of numbers (one per component), kept as given (Python numbers)."""
+    v = plain_value(value)
+    items = v if isinstance(v, list) else [v]
+    if (isinstance(v, list) and not v) or not all(is_number(x) for x in items):
+        raise ScenarioError(f"{key}: expected one number or a list of numbers (one per component), "
+                            f"got {brief(value)}")
+    if not all(math.isfinite(x) and (lo is None or (x > lo if lo_open else x >= lo)) for x in items):
+        what = "numbers" if isinstance(v, list) else "a number"
+        interval = ("(" if lo_open or lo is None else "[") + ("-inf" if lo is None else _bound(lo)) + ", inf)"
+        raise ScenarioError(f"{key} = {brief(v)}: expected {what} in {interval}")
+    return v
+
+
+def component_vector(value, n, key):
+    """A parameter of :func:`component_numbers` as a float array (n,)."""
+    if isinstance(value, list):
+        if len(value) != n:
+            what = "1 number" if n == 1 else f"{n} numbers"
+            raise ScenarioError(f"{key}: expected one number or {what} (one per component), got {brief(value)}")
+        return np.array(value, dtype=float)
+    return np.full(n, float(value))
+
+
+def check_indices(value, key):
+    """"all" or a list of distinct integer indices (the range is checked by :func:`index_list`)."""
+    v = plain_value(value)
+    if isinstance(v, str) and v == "all":
+        return "all"
+    if not isinstance(v, list) or not all(is_integer(x) for x in v):
+        raise ScenarioError(f"{key}: expected \"all\" or a list of integer indices, got {brief(value)}")
+    seen, dups = set(), set()
+    for x in v:                               # O(len): a long list of agents is no quadratic check
+        (dups if x in seen else seen).add(x)
+    dups = sorted(dups)
+    if dups:
+        raise ScenarioError(f"{key}: indices {brief(dups)} repeated (expected distinct indices)")
+    return [int(x) for x in v]
+
+
+def index_list(value, size, key):
+    """:func:`check_indices`, then every index in 0..size-1; "all" is every index."""
+    value = check_indices(value, key)
+    if value == "all":
+        return list(range(size))
+    bad = [v for v in value if not 0 <= v < size]
+    if bad:
+        raise ScenarioError(f"{key}: indices {brief(bad)} out of range (expected 0..{size - 1})")
+    return list(value)
+
+
+def check_windows(value, key):
+    """None or a list of disjoint ``[k0, k1]`` integer windows with 0 <= k0 < k1."""
+    if value is None:
+        return None
+    v = plain_value(value)
+    ok = isinstance(v, list) and all(isinstance(w, list) and len(w) == 2 and all(is_integer(x) for x in w) for w in v)
+    if not ok:
+        raise ScenarioError(f"{key}: expected a list of [k0, k1] integer step windows (steps k0 <= k < k1, "
+                            f"e.g. [[200, 600]]), got {brief(value)}")
+    ws = [[int(a), int(b)] for a, b in v]
+    bad = [w for w in ws if not 0 <= w[0] < w[1]]
+    if bad:
+        verb = "is not a valid [k0, k1) window" if len(bad) == 1 else "are not valid [k0, k1) windows"
+        raise ScenarioError(f"{key}: {brief(bad)} {verb} (expected integers 0 <= k0 < k1)")
+    s = sorted(ws)
+    for a, b in zip(s, s[1:]):
+        if b[0] < a[1]:
+            raise ScenarioError(f"{key}: windows {a} and {b} overlap (expected disjoint [k0, k1) windows)")
+    return ws
+
+
+def check_dims(steps, n_agents, n):
+    """The sizes of a compiled FDI: each an integer >= 1 (ValueError naming it)."""
+    for name, v in (("steps", steps), ("n_agents", n_agents), ("n", n)):
+        if not is_integer(v) or v < 1:
+            raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
+    return int(steps), int(n_agents), int(n)
+
+
+def step_index(k):
+    """A step index from an int or an integral float (python-control passes t)."""
+    if is_integer(k):
+        return int(k)
+    if is_number(k) and float(k).is_integer():
+        return int(k)
+    raise ValueError(f"fdi: expected an integer step k, got {k!r}")
+
+
 
 def user_array(value, shape, who):
     """``value``, what a user's callable (plant, FDI) returned, as a float array of ``shape``.

@@ -645,7 +645,8 @@ def test_paper_needs_n2_on_validate():
 def test_long_values_are_abbreviated():
     with pytest.raises(ScenarioError) as e:
         fdi_from_toml({"model": "bias", "value": ["x"] * 500})
-    assert len(str(e.value)) < 400 and "characters" in str(e.value)
+    # the one brief() of rmfac._checks: a long list is cut and ends with its number of entries
+    assert len(str(e.value)) < 400 and str(e.value).endswith("... (500 entries)")
 
 
 def test_fdi_table_of_wrong_type():

@@ -19,16 +19,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmfac._checks import brief, check_count, check_indices, check_number, index_list, is_integer, plain_value
 from rmfac.errors import ScenarioError
 from rmfac.kernel import jit
-from rmfac.model.attacks.checks import brief, check_indices, check_size, index_list, is_int, number, plain
 
 __all__ = ["DosBlock", "PeriodicDos", "RandomDos", "MarkovDos", "DosSchedule", "random_dos"]
 
 
 def _run_sizes(steps, n_agents, n):
     """(steps, n_agents, n) of a run, each an integer >= 1."""
-    return check_size(steps, "steps", 1), check_size(n_agents, "n_agents", 1), check_size(n, "n", 1)
+    size = "an integer >= 1"
+    return check_count(steps, "steps", 1, what=size), check_count(n_agents, "n_agents", 1, what=size), \
+        check_count(n, "n", 1, what=size)
 
 
 class _Dos:
@@ -45,8 +47,8 @@ class _Dos:
         self.components = check_indices(self.components, f"{self.key}.components")
 
     def _channels(self, n_agents, n, key=None):
-        check_size(n_agents, "n_agents")
-        check_size(n, "n")
+        check_count(n_agents, "n_agents", 0)
+        check_count(n, "n", 0)
         if key is not None and not isinstance(key, str):
             raise TypeError(f"key: got {brief(key)}, expected a string or None")
         key = key or self.key
@@ -138,7 +140,7 @@ class _Dos:
         ((4, 2, 2), [True, False, False, True], False)
         """
         ag, co = self._channels(n_agents, n)
-        steps = check_size(steps, "steps")
+        steps = check_count(steps, "steps", 0)
         m = np.zeros((steps, n_agents, n), dtype=bool)
         t = np.flatnonzero(self._jammed_steps(steps))
         if t.size and ag and co:
@@ -162,7 +164,7 @@ class _Dos:
         {'intervals': [[1, 4]], 'agents': [0], 'components': 'all'}
         """
         d = {"model": self.model}
-        d.update({p: plain(getattr(self, p)) for p in self.params})
+        d.update({p: plain_value(getattr(self, p)) for p in self.params})
         d.update(agents=self.agents, components=self.components)
         return d
 
@@ -267,9 +269,9 @@ class PeriodicDos(_Dos):
     required = ("period", "on")
 
     def __post_init__(self):
-        self.period = number(self.period, f"{self.key}.period", 1, integer=True)
-        self.on = number(self.on, f"{self.key}.on", 0, self.period, integer=True)
-        self.offset = number(self.offset, f"{self.key}.offset", 0, integer=True)
+        self.period = check_number(self.period, f"{self.key}.period", 1, integer=True)
+        self.on = check_number(self.on, f"{self.key}.on", 0, self.period, integer=True)
+        self.offset = check_number(self.offset, f"{self.key}.offset", 0, integer=True)
         self._check_common()
 
     def _jammed_steps(self, steps):
@@ -332,8 +334,8 @@ class RandomDos(_Dos):
 
     def __post_init__(self):
         for p in ("mean_on", "mean_off"):
-            setattr(self, p, number(getattr(self, p), f"{self.key}.{p}", 1, what="a mean run length (steps)"))
-        self.seed = number(self.seed, f"{self.key}.seed", 0, integer=True)
+            setattr(self, p, check_number(getattr(self, p), f"{self.key}.{p}", 1, what="a mean run length (steps)"))
+        self.seed = check_number(self.seed, f"{self.key}.seed", 0, integer=True)
         self._check_common()
 
     def intervals(self, steps):
@@ -420,14 +422,14 @@ class MarkovDos(_Dos):
     required = ("p_jam", "p_recover")
 
     def __post_init__(self):
-        self.p_jam = number(self.p_jam, f"{self.key}.p_jam", 0, 1)
-        self.p_recover = number(self.p_recover, f"{self.key}.p_recover", 0, 1)
-        self.seed = number(self.seed, f"{self.key}.seed", 0, integer=True)
+        self.p_jam = check_number(self.p_jam, f"{self.key}.p_jam", 0, 1, what="a number")
+        self.p_recover = check_number(self.p_recover, f"{self.key}.p_recover", 0, 1, what="a number")
+        self.seed = check_number(self.seed, f"{self.key}.seed", 0, integer=True)
         self._check_common()
 
     def jammed(self, steps, n_agents, n):
         ag, co = self._channels(n_agents, n)
-        steps = check_size(steps, "steps")
+        steps = check_count(steps, "steps", 0)
         U = np.random.default_rng(self.seed).random((steps, len(ag), len(co)))
         jam = np.zeros(U.shape, dtype=np.bool_)
         _markov_chain(U, self.p_jam, self.p_recover, jam)
@@ -505,8 +507,8 @@ class DosSchedule:
         ...
         rmfac.errors.ScenarioError: attack.dos.components: indices [1] out of range (expected 0..0)
         """
-        check_size(n_agents, "n_agents")
-        check_size(n, "n")
+        check_count(n_agents, "n_agents", 0)
+        check_count(n, "n", 0)
         if key is not None and not isinstance(key, str):
             raise TypeError(f"key: got {brief(key)}, expected a string or None")
         for b in self.blocks:
@@ -536,7 +538,8 @@ class DosSchedule:
         >>> bool(DosSchedule().jammed(3, 2, 1).any())
         False
         """
-        steps, n_agents, n = check_size(steps, "steps"), check_size(n_agents, "n_agents"), check_size(n, "n")
+        steps, n_agents = check_count(steps, "steps", 0), check_count(n_agents, "n_agents", 0)
+        n = check_count(n, "n", 0)
         m = np.zeros((steps, n_agents, n), dtype=bool)
         for b in self.blocks:
             m |= b.jammed(steps, n_agents, n)
@@ -682,7 +685,7 @@ def random_dos(steps: int, mean_on: float, mean_off: float, seed=None,
         if (isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating))
                 or not np.isfinite(val) or val < 1):
             raise ValueError(f"{name}: expected a mean run length >= 1 step, got {val!r}")
-    if seed is not None and not is_int(seed):
+    if seed is not None and not is_integer(seed):
         raise TypeError(f"seed: got {brief(seed)}, expected an integer >= 0 or None")
     if seed is not None and seed < 0:
         raise ValueError(f"seed: got {brief(seed)}, expected an integer >= 0 or None")

@@ -66,22 +66,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmfac._checks import user_array
-from rmfac.errors import ScenarioError
-from rmfac.model.attacks.checks import (
+from rmfac._checks import (
     brief,
+    check_count,
     check_dims,
     check_indices,
-    check_size,
+    check_number,
     check_windows,
+    component_numbers,
+    component_vector,
     index_list,
-    is_int,
-    number,
-    numbers,
-    plain,
+    is_integer,
+    plain_value,
     step_index,
-    vec,
+    user_array,
 )
+from rmfac.errors import ScenarioError
 from rmfac.model.attacks.program import FdiRunner, ProgramBuilder, paper_fdi_lanes
 
 __all__ = ["FDI", "PaperFDI", "TimeTableFDI", "BiasFDI", "RampFDI", "SineFDI", "NoiseFDI", "ScalingFDI",
@@ -144,7 +144,7 @@ class FDI:
             raise TypeError(f"fdi: key must be a string, got {self.key!r}")
         self.agents = check_indices(self.agents, f"{self.key}.agents")
         self.during = check_windows(self.during, f"{self.key}.during")
-        self.gain = number(self.gain, f"{self.key}.gain")
+        self.gain = check_number(self.gain, f"{self.key}.gain", what="a number")
 
     # ------------------------------------------------------------------ selection
 
@@ -222,7 +222,7 @@ class FDI:
                [1, 0],
                [0, 0]])
         """
-        steps, n_agents = check_size(steps, "steps"), check_size(n_agents, "n_agents")
+        steps, n_agents = check_count(steps, "steps", 0), check_count(n_agents, "n_agents", 0)
         return (self._window_starts(steps) >= 0)[:, None] & self._agent_mask(n_agents)[None, :]
 
     # ------------------------------------------------------------------ the model core
@@ -269,7 +269,7 @@ class FDI:
         index_list(self.agents, n_agents, f"{self.key}.agents")
         for p in self._vector_params:
             if getattr(self, p) is not None:
-                vec(getattr(self, p), n, f"{self.key}.{p}")
+                component_vector(getattr(self, p), n, f"{self.key}.{p}")
         self._validate_model(steps, n_agents, n)
         self._dims = (steps, n_agents, n)
 
@@ -567,7 +567,7 @@ class FDI:
         >>> [e.gain for e in FDISum([BiasFDI(1.0), RampFDI(0.1, gain=3.0)]).scaled(2).entries]
         [2.0, 6.0]
         """
-        factor = number(factor, "fdi: factor")
+        factor = check_number(factor, "fdi: factor", what="a number")
         if factor == 1.0 or type(self) is FDI:
             return self
         if not dataclasses.is_dataclass(self):
@@ -580,7 +580,7 @@ class FDI:
     # ------------------------------------------------------------------ describe / compile
 
     def _describe_params(self):
-        return {p: plain(getattr(self, p)) for p in self.params if getattr(self, p) is not None}
+        return {p: plain_value(getattr(self, p)) for p in self.params if getattr(self, p) is not None}
 
     def describe(self):
         """The entry as a TOML-shaped dict (``rmfac.model.attacks.files.fdi_from_toml`` rebuilds it).
@@ -694,8 +694,8 @@ class PaperFDI(FDI):
 
     def __post_init__(self):
         super().__post_init__()
-        self.period = number(self.period, f"{self.key}.period", 0, lo_open=True)
-        self.phase = number(self.phase, f"{self.key}.phase")
+        self.period = check_number(self.period, f"{self.key}.period", 0, lo_open=True, what="a number")
+        self.phase = check_number(self.phase, f"{self.key}.phase", what="a number")
 
     def _validate_model(self, steps, n_agents, n):
         if n != 2:
@@ -727,7 +727,7 @@ class PaperFDI(FDI):
         return d
 
     def with_paper_phase(self, phase):
-        return self._replace(phase=number(phase, f"{self.key}.phase"))
+        return self._replace(phase=check_number(phase, f"{self.key}.phase", what="a number"))
 
     def memory_bytes(self, steps, n_agents, n):
         steps, n_agents, n = check_dims(steps, n_agents, n)
@@ -817,13 +817,13 @@ class BiasFDI(TimeTableFDI):
 
     def __post_init__(self):
         super().__post_init__()
-        self.value = numbers(self.value, f"{self.key}.value")
+        self.value = component_numbers(self.value, f"{self.key}.value")
 
     def _delta(self, k, i, y):
-        return np.broadcast_to(vec(self.value, y.shape[-1], f"{self.key}.value"), y.shape).copy()
+        return np.broadcast_to(component_vector(self.value, y.shape[-1], f"{self.key}.value"), y.shape).copy()
 
     def _table(self, steps, n_agents, n):
-        return np.broadcast_to(vec(self.value, n, f"{self.key}.value"), (steps, n_agents, n))
+        return np.broadcast_to(component_vector(self.value, n, f"{self.key}.value"), (steps, n_agents, n))
 
 
 @dataclass
@@ -861,14 +861,14 @@ class RampFDI(TimeTableFDI):
 
     def __post_init__(self):
         super().__post_init__()
-        self.slope = numbers(self.slope, f"{self.key}.slope")
+        self.slope = component_numbers(self.slope, f"{self.key}.slope")
 
     def _delta(self, k, i, y):
-        s = vec(self.slope, y.shape[-1], f"{self.key}.slope")
+        s = component_vector(self.slope, y.shape[-1], f"{self.key}.slope")
         return np.broadcast_to(s * float(k - self._window(k)), y.shape).copy()
 
     def _table(self, steps, n_agents, n):
-        s = vec(self.slope, n, f"{self.key}.slope")
+        s = component_vector(self.slope, n, f"{self.key}.slope")
         dk = (np.arange(steps) - self._window_starts(steps)).astype(float)
         return np.broadcast_to(s[None, None, :] * dk[:, None, None], (steps, n_agents, n))
 
@@ -915,13 +915,14 @@ class SineFDI(TimeTableFDI):
 
     def __post_init__(self):
         super().__post_init__()
-        self.amplitude = numbers(self.amplitude, f"{self.key}.amplitude")
-        self.period = numbers(self.period, f"{self.key}.period", 0, lo_open=True)
-        self.phase = numbers(self.phase, f"{self.key}.phase")
+        self.amplitude = component_numbers(self.amplitude, f"{self.key}.amplitude")
+        self.period = component_numbers(self.period, f"{self.key}.period", 0, lo_open=True)
+        self.phase = component_numbers(self.phase, f"{self.key}.phase")
 
     def _vecs(self, n):
-        return (vec(self.amplitude, n, f"{self.key}.amplitude"), vec(self.period, n, f"{self.key}.period"),
-                vec(self.phase, n, f"{self.key}.phase"))
+        return (component_vector(self.amplitude, n, f"{self.key}.amplitude"),
+                component_vector(self.period, n, f"{self.key}.period"),
+                component_vector(self.phase, n, f"{self.key}.phase"))
 
     def _delta(self, k, i, y):
         a, T, ph = self._vecs(y.shape[-1])
@@ -1000,10 +1001,10 @@ class NoiseFDI(TimeTableFDI):
         elif self.std is None:
             raise ScenarioError(f"{k}.std: required for distribution = 'gaussian'")
         if self.bound is not None:
-            self.bound = numbers(self.bound, f"{k}.bound", 0)
+            self.bound = component_numbers(self.bound, f"{k}.bound", 0)
         if self.std is not None:
-            self.std = numbers(self.std, f"{k}.std", 0)
-        self.seed = number(self.seed, f"{k}.seed", 0, integer=True)
+            self.std = component_numbers(self.std, f"{k}.std", 0)
+        self.seed = check_number(self.seed, f"{k}.seed", 0, integer=True)
         self._cache = {}
 
     def _draws(self, n_agents, n, rows):
@@ -1014,12 +1015,12 @@ class NoiseFDI(TimeTableFDI):
             size = max(rows, T, 2 * (0 if got is None else got.shape[0]))
             rng = np.random.default_rng(self.seed)
             if self.distribution == "uniform":
-                a = vec(self.bound, n, f"{self.key}.bound")
+                a = component_vector(self.bound, n, f"{self.key}.bound")
                 x = rng.uniform(-a, a, size=(size, n_agents, n))
             else:
-                x = rng.normal(0.0, vec(self.std, n, f"{self.key}.std"), size=(size, n_agents, n))
+                x = rng.normal(0.0, component_vector(self.std, n, f"{self.key}.std"), size=(size, n_agents, n))
                 if self.bound is not None:
-                    b = vec(self.bound, n, f"{self.key}.bound")
+                    b = component_vector(self.bound, n, f"{self.key}.bound")
                     x = np.clip(x, -b, b)
             self._cache[(n_agents, n)] = got = x
         return got
@@ -1081,13 +1082,13 @@ class ScalingFDI(FDI):
 
     def __post_init__(self):
         super().__post_init__()
-        self.factor = numbers(self.factor, f"{self.key}.factor")
+        self.factor = component_numbers(self.factor, f"{self.key}.factor")
 
     def _delta(self, k, i, y):
-        return vec(self.factor, y.shape[-1], f"{self.key}.factor") * y
+        return component_vector(self.factor, y.shape[-1], f"{self.key}.factor") * y
 
     def _compile_into(self, b):
-        a = self.gain * vec(self.factor, b.n, f"{self.key}.factor")
+        a = self.gain * component_vector(self.factor, b.n, f"{self.key}.factor")
         b.scale_term(np.broadcast_to(a, (b.T, b.N, b.n)), self.mask(b.T, b.N))
         return True
 
@@ -1142,8 +1143,8 @@ class ReplayFDI(FDI):
 
     def __post_init__(self):
         super().__post_init__()
-        r = plain(self.recording)
-        if not (isinstance(r, list) and len(r) == 2 and all(is_int(x) for x in r) and 0 <= r[0] < r[1]):
+        r = plain_value(self.recording)
+        if not (isinstance(r, list) and len(r) == 2 and all(is_integer(x) for x in r) and 0 <= r[0] < r[1]):
             raise ScenarioError(f"{self.key}.record: expected [k0, k1] with integers 0 <= k0 < k1 (the recorded "
                                 f"steps k0 <= k < k1), got {brief(self.recording)}")
         self.recording = [int(r[0]), int(r[1])]
@@ -1308,7 +1309,7 @@ class FunctionFDI(FDI):
         return super().for_agent(i)
 
     def scaled(self, factor):
-        factor = number(factor, "fdi: factor")
+        factor = check_number(factor, "fdi: factor", what="a number")
         if factor == 1.0:
             return self
         return FunctionFDI(self.delta, self.signature, agents=self.agents, during=self.during,
@@ -1425,7 +1426,7 @@ class FDISum(FDI):
         return FDISum(new, key=self.key)
 
     def scaled(self, factor):
-        factor = number(factor, "fdi: factor")
+        factor = check_number(factor, "fdi: factor", what="a number")
         if factor == 1.0:
             return self
         return FDISum([e.scaled(factor) for e in self.entries], key=self.key)

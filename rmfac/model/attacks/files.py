@@ -6,8 +6,8 @@ the models' ``describe()``); :func:`make_fdi` makes an FDI from anything the Pyt
 """
 from __future__ import annotations
 
+from rmfac._checks import brief, check_number
 from rmfac.errors import ScenarioError
-from rmfac.model.attacks.checks import brief, number
 from rmfac.model.attacks.dos import DOS_MODELS, DosSchedule
 from rmfac.model.attacks.fdi import FDI, FDI_MODELS, FDISum, FunctionFDI, PaperFDI
 
@@ -75,7 +75,7 @@ def _fdi_entry(table, key):
         if p not in table:
             raise ScenarioError(f"{key}.{p}: required key is missing (model {model!r})")
     if model == "none" and "period" in table:     # today's files: [attack.fdi] model = "none", period = ...
-        number(table["period"], f"{key}.period", 0, lo_open=True)
+        check_number(table["period"], f"{key}.period", 0, lo_open=True, what="a number")
     kw = {p: table[p] for p in cls.params if p in table}
     common = {p: table[p] for p in ("agents", "during", "gain") if p in table}
     return cls(**kw, **common, key=key)

@@ -13,8 +13,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from rmfac._checks import step_index
 from rmfac.kernel import jit, lane
-from rmfac.model.attacks.checks import step_index
 
 __all__ = []
 
