@@ -7,6 +7,7 @@ scenario files on both engines, a seeded batch with overrides and random DoS, an
 study (worst.toml, history.csv) through the command line. Only the public API is used, so the same
 script runs on commits whose internal layout differs.
 """
+import json
 import os
 import shutil
 import subprocess
@@ -46,6 +47,13 @@ def snapshot(out):
     print(f"{len(runs)} runs written to {out}")
 
 
+def _meta(value):
+    meta = json.loads(str(value))
+    if isinstance(meta.get("source"), str):
+        meta["source"] = os.path.basename(meta["source"])
+    return meta
+
+
 def compare(a, b):
     arrays = files = 0
     bad = []
@@ -59,7 +67,11 @@ def compare(a, b):
                         bad.append(f"{pa}: keys differ")
                     for k in x.files:
                         arrays += 1
-                        if not np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind in "fc"):
+                        if k == "meta":     # JSON; its source path names the checkout: compare the file name
+                            same = _meta(x[k]) == _meta(y[k])
+                        else:
+                            same = np.array_equal(x[k], y[k], equal_nan=x[k].dtype.kind in "fc")
+                        if not same:
                             bad.append(f"{pa}:{k}")
             elif n in ("worst.toml", "history.csv"):
                 files += 1
