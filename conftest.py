@@ -31,16 +31,16 @@ class InstalledDoctests(DoctestModule):
 
 
 class AnalysisFolder(pytest.Directory):
-    """``analysis/``: every Python file's doctests (when ``--doctest-modules`` is given)."""
+    """A folder of ``analysis/``: its Python files' doctests and its sub-folders (with ``--doctest-modules``)."""
 
     def collect(self):
         if not self.config.option.doctestmodules:
             return
-        for folder, dirs, files in sorted(os.walk(self.path)):
-            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-            for name in sorted(files):
-                if name.endswith(".py"):
-                    yield InstalledDoctests.from_parent(self, path=Path(folder) / name)
+        for entry in sorted(os.scandir(self.path), key=lambda e: e.name):
+            if entry.is_dir() and entry.name != "__pycache__":
+                yield AnalysisFolder.from_parent(self, path=Path(entry.path))
+            elif entry.is_file() and entry.name.endswith(".py"):
+                yield InstalledDoctests.from_parent(self, path=Path(entry.path))
 
 
 def pytest_collect_directory(path, parent):

@@ -48,8 +48,7 @@ __all__ = ["MAX_STEPS", "MAX_AGENTS", "MAX_DEPTH", "MAX_ELEMENTS", "MAX_FILE_BYT
            "first_non_number", "count_elements", "check_elements", "check_tree", "numbers", "check_param",
            "check_steps", "check_agents", "check_number", "check_interval", "check_bool",
            "check_tail", "check_positive", "check_mean_length", "check_count", "check_flag", "check_progress",
-           "user_array", "plain_value", "component_numbers", "component_vector", "check_indices", "index_list",
-           "check_windows", "check_dims", "step_index", "check_matrix_norm", "check_real", "check_accepted",
+           "user_array", "check_matrix_norm", "check_real", "check_accepted",
            "check_float_array"]
 
 #: The largest number of steps of a run (also the largest leader ``starts`` entry).

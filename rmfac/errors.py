@@ -192,5 +192,11 @@ class Interrupted(KeyboardInterrupt):
 
     @property
     def status(self):
-        """The exit status a shell reports for the signal: 128 + its number."""
+        """The exit status a shell reports for the signal: 128 + its number.
+
+        Examples
+        --------
+        >>> Interrupted(2).status
+        130
+        """
         return 128 + self.signum

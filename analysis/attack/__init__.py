@@ -4,7 +4,7 @@ The package's modules, each owning one part:
 
 - :mod:`rmfac.analysis.attack.budget`: the budget (:class:`AttackBudget`, :class:`DosBudget`), the
   check of a run against it and the repair of a candidate onto it;
-- :mod:`rmfac.analysis.attack.space`: the candidates (:class:`Attack`) and the unit box of the
+- :mod:`rmfac.analysis.attack.space`: the candidates (``Attack``) and the unit box of the
   optimisers (:class:`AttackSpace`);
 - :mod:`rmfac.analysis.attack.evaluate`: a population in one batched call, on an executor, with
   checkpoints;
@@ -27,13 +27,9 @@ from rmfac._api import lazy_api
 
 # public name lists per submodule (each the submodule's __all__)
 API = {
-    "budget": "AttackBudget DosBudget repair BUDGET_SLACK",
-    "space": "Attack AttackSpace",
-    "evaluate": "evaluate_attacks OBJECTIVES",
-    "search": "AttackSearch AttackResult worst_attack RandomSearch IpopCMA optimize OPTIMIZERS SETTINGS",
-    "baselines": "BaselineResult RobustnessCurve constant_bias_baseline compare_schemes robustness_curve SCHEMES",
-    "study": "AttackStudy StudySettings run_study planned_evaluations baseline_patterns search_dimension "
-             "MAX_BASELINE_PATTERNS",
+    "budget": "AttackBudget DosBudget repair",
+    "search": "AttackSearch AttackResult worst_attack",
+    "baselines": "constant_bias_baseline compare_schemes robustness_curve",
 }
 
 __all__, __getattr__, __dir__ = lazy_api(__name__, API)

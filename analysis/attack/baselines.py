@@ -28,8 +28,7 @@ from rmfac.analysis.serialize import to_json
 from rmfac.model.attacks import FDI, BiasFDI, DosSchedule, FDISum
 from rmfac.model.scenario import Scenario
 
-__all__ = ["BaselineResult", "RobustnessCurve", "constant_bias_baseline", "compare_schemes", "robustness_curve",
-           "SCHEMES"]
+__all__ = ["constant_bias_baseline", "compare_schemes", "robustness_curve"]
 
 #: the schemes :func:`rmfac.analysis.compare_schemes` and :func:`rmfac.analysis.robustness_curve` compare by default
 SCHEMES = ("resilient", "dos-compensation", "mfac")
@@ -98,6 +97,7 @@ def constant_bias_baseline(scenario, budget, objective="tail_max_xi", executor=N
     Examples
     --------
     >>> import rmfac
+    >>> from rmfac.analysis import AttackBudget
     >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
     >>> b = constant_bias_baseline(sc, AttackBudget(fdi_amplitude=0.2, fdi_agents=[0, 1]))
     >>> len(b.values), b.signs[:2].tolist() in ([[1, 1], [1, 1]], [[-1, -1], [-1, -1]]) or b.signs.shape
@@ -177,6 +177,7 @@ def compare_schemes(scenario, budget, schemes=SCHEMES, **kwargs) -> dict:
     Examples
     --------
     >>> import rmfac
+    >>> from rmfac.analysis import AttackBudget
     >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
     >>> out = compare_schemes(sc, AttackBudget(fdi_amplitude=0.1), schemes=("resilient", "mfac"),
     ...                       evaluations=4, optimizer="random", compare=False)
@@ -248,6 +249,7 @@ def robustness_curve(scenario, budget, sizes, schemes=SCHEMES, vary="fdi_amplitu
     Examples
     --------
     >>> import rmfac
+    >>> from rmfac.analysis import AttackBudget
     >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
     >>> rc = robustness_curve(sc, AttackBudget(), [0.0, 0.2], schemes=("resilient",), evaluations=4,
     ...                       optimizer="random")

@@ -11,7 +11,7 @@ An :class:`AttackBudget` bounds what the attacker may do:
   k = 1..T-1, and only the agents ``fdi_agents``.
 
 :meth:`AttackBudget.check` recomputes the constants of a run's arrays; :func:`repair` puts a
-candidate :class:`rmfac.analysis.attack.space.Attack` onto the budget (the window checks of the
+candidate ``rmfac.analysis.attack.space.Attack`` onto the budget (the window checks of the
 greedy DoS repair are here too). Every comparison allows :data:`BUDGET_SLACK`.
 
 Examples
@@ -36,7 +36,7 @@ from rmfac.model.scenario import Scenario
 if TYPE_CHECKING:  # the candidate attack repair() takes (space.py imports this module)
     from rmfac.analysis.attack.space import Attack
 
-__all__ = ["AttackBudget", "DosBudget", "repair", "BUDGET_SLACK"]
+__all__ = ["AttackBudget", "DosBudget", "repair"]
 
 #: absolute slack of every budget comparison (the constants are floats computed two ways); not the
 #: settling threshold of the engine

@@ -24,7 +24,7 @@ import numpy as np
 
 from rmfac.sim.batch import BOUND_METRICS, METRICS, simulate_batch
 
-__all__ = ["evaluate_attacks", "OBJECTIVES"]
+__all__ = []
 
 #: the metrics an attack search may maximise
 OBJECTIVES = tuple(METRICS) + tuple(BOUND_METRICS)
@@ -41,6 +41,15 @@ def evaluate_attacks(scenario, attacks, chunk_size=None):
     """Metrics of ``scenario`` under each attack: one :func:`rmfac.simulate_batch` call (metrics only)
     with per-variant ``dos`` and ``fdi`` overrides (module-level, so executors can pickle it).
 
+    Parameters
+    ----------
+    scenario : rmfac.Scenario
+        The scenario attacked.
+    attacks : sequence of Attack
+        The candidates (:meth:`rmfac.analysis.attack.space.AttackSpace.decode`, repaired onto the budget).
+    chunk_size : int, optional
+        Variants per compiled chunk (:func:`rmfac.simulate_batch`).
+
     Returns
     -------
     dict of ndarray (len(attacks),)
@@ -49,6 +58,8 @@ def evaluate_attacks(scenario, attacks, chunk_size=None):
     Examples
     --------
     >>> import rmfac
+    >>> from rmfac.analysis.attack.budget import AttackBudget
+    >>> from rmfac.analysis.attack.space import AttackSpace
     >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
     >>> sp = AttackSpace(sc, AttackBudget(fdi_amplitude=0.3), pieces=1)
     >>> m = evaluate_attacks(sc, [sp.empty(), sp.decode([1.0] * sp.dim)])

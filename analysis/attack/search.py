@@ -3,7 +3,7 @@
 
 :class:`AttackSearch` holds the settings of a search (checked once, when it is made) and
 :meth:`AttackSearch.run` searches a scenario: a candidate is a vector x in the unit box, decoded
-into an :class:`~rmfac.analysis.attack.space.Attack`, put onto the budget by
+into an ``Attack`` (:mod:`rmfac.analysis.attack.space`), put onto the budget by
 :func:`~rmfac.analysis.attack.budget.repair` and evaluated a population at a time by
 :func:`~rmfac.analysis.attack.evaluate.evaluate_attacks` (one :func:`rmfac.simulate_batch` call,
 metrics only, per-variant ``dos`` and ``fdi`` overrides). The optimisers have the ask/tell shape of
@@ -51,8 +51,7 @@ from rmfac.analysis.serialize import to_json, to_toml
 from rmfac.model.scenario import Scenario
 from rmfac.sim.batch import simulate_batch
 
-__all__ = ["AttackSearch", "AttackResult", "worst_attack", "RandomSearch", "IpopCMA", "optimize", "OPTIMIZERS",
-           "SETTINGS"]
+__all__ = ["AttackSearch", "AttackResult", "worst_attack"]
 
 #: the optimisers of a search: name -> the name in the text of a report
 OPTIMIZERS = {"cmaes": "CMA-ES", "random": "random search"}
@@ -340,10 +339,12 @@ def optimize(optimizer, space, budget, evaluator, evaluations, deadline=None):
     >>> import rmfac
     >>> from rmfac.analysis.attack.budget import AttackBudget
     >>> from rmfac.analysis.attack.evaluate import Evaluator
+    >>> from rmfac.analysis.attack.space import AttackSpace
     >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
     >>> b = AttackBudget(fdi_amplitude=0.1)
     >>> sp = AttackSpace(sc, b, pieces=1)
-    >>> best = optimize(RandomSearch(sp.dim, popsize=4, maxfevals=6), sp, b, Evaluator(sc, "tail_max_xi"), 6)
+    >>> ev = Evaluator(sc, "tail_max_xi", executor=None, tasks=None, chunk_size=None, progress=None, total=6)
+    >>> best = optimize(RandomSearch(sp.dim, popsize=4, maxfevals=6), sp, b, ev, 6)
     >>> best.history[-1][0], best.value > 0
     (6, True)
     """

@@ -1,6 +1,6 @@
 """The search space of the attack search: candidate attacks and the unit box that encodes them.
 
-An :class:`Attack` is a candidate: jammed intervals per DoS channel group and a piecewise-constant
+An ``Attack`` is a candidate: jammed intervals per DoS channel group and a piecewise-constant
 FDI; it turns into the rmfac models of a replayable scenario (:meth:`Attack.to_scenario`) and into
 the time table the batched engine compiles in one step (:meth:`Attack.eval_fdi`, a
 ``TableFDI``). An :class:`AttackSpace` maps the unit box [0, 1]^d of the optimisers onto the
@@ -26,7 +26,7 @@ from rmfac.analysis.attack.budget import BUDGET_SLACK, AttackBudget
 from rmfac.model.attacks import FDI, BiasFDI, DosBlock, DosSchedule, FDISum, TimeTableFDI
 from rmfac.model.scenario import Scenario
 
-__all__ = ["Attack", "AttackSpace"]
+__all__ = []
 
 # ============================================================================ candidate attacks
 

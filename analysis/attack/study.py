@@ -38,8 +38,7 @@ from rmfac.analysis.attack.search import SETTINGS, AttackResult, AttackSearch
 from rmfac.analysis.report.attack import StudyFiles
 from rmfac.analysis.serialize import to_json
 
-__all__ = ["AttackStudy", "StudySettings", "run_study", "planned_evaluations", "baseline_patterns",
-           "search_dimension", "MAX_BASELINE_PATTERNS"]
+__all__ = []
 
 #: the constant-bias baseline is computed when there are at most this many sign patterns (2^12)
 MAX_BASELINE_PATTERNS = 4096

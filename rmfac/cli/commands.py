@@ -459,10 +459,10 @@ def main(argv=None):
     from rmfac.interrupt import install
 
     install()
-    if args.command != "plot" and jitcache.cold():
-        print("rmfac: first use of these sources: compiling the engine (1-4 minutes, once; cached afterwards)",
-              file=sys.stderr, flush=True)
-    try:
+    try:      # from here on, an interrupt is the one line below (also during the cache check)
+        if args.command != "plot" and jitcache.cold():
+            print("rmfac: first use of these sources: compiling the engine (1-4 minutes, once; cached afterwards)",
+                  file=sys.stderr, flush=True)
         status = handlers[args.command](args)
         check_interrupt()
         return status

@@ -297,10 +297,11 @@ def _floats(v):
 
 
 def controller_spec(controller, params, n_agents, n, m, warn):
-    """The validated copy of ``controller`` (an :class:`rmfac.Controller`, or None for the defaults) with
-    the scalar gains of ``params`` (registry names) in it: :meth:`rmfac.Controller.validate` checks it
-    and raises with its own messages (naming ``controller.<setting>``); an unknown name in ``params``
-    is a TypeError naming it.
+    """``(spec, defaults)``: the validated copy of ``controller`` (an :class:`rmfac.Controller`, or None for
+    the defaults) with the scalar gains of ``params`` (registry names) in it, and the block's default
+    python-control ``params`` (its gains; l1..l8 the registry's when the controller gives no ``l``).
+    :meth:`rmfac.Controller.validate` checks the copy and raises with its own messages (naming
+    ``controller.<setting>``); an unknown name in ``params`` is a TypeError naming it.
     """
     from rmfac.model.scenario import Controller
 
@@ -315,21 +316,24 @@ def controller_spec(controller, params, n_agents, n, m, warn):
     for k, v in (params or {}).items():
         if k in SCALAR:
             setattr(spec, GAINS[k].field, v)
+    own_l = spec.l is not None            # else the block's l1..l8 default to the registry's
     spec.validate(n_agents, n, m, warn=False)
+    defaults = {**gain_params(spec.gains()), **({} if own_l else {k: v for k, v in GAIN_DEFAULTS.items()
+                                                                  if k not in SCALAR})}
     if warn:
         from rmfac.model import gains as gains_mod
 
         gains_mod.warn_outside_theorem({k: v for k, v in (params or {}).items() if k != "eta" or np.ndim(v) == 0},
                                        "params", stacklevel=4)
-    return spec
+    return spec, defaults
 
 
-def _controller_system(spec, n, m, params, name, guard, inputs, u_init, local=None):
+def _controller_system(spec, defaults, n, m, params, name, guard, inputs, u_init, local=None):
     """The python-control system of a controller block (:func:`resilient_controller`, :func:`agent_controller`):
-    its default ``params`` are the gains of ``spec`` with ``params`` over them."""
+    its default ``params`` are ``defaults`` with ``params`` over them."""
     import control as ct
 
-    params = {**gain_params(spec.gains()), **(params or {})}
+    params = {**defaults, **(params or {})}
     observers = spec.scheme == "resilient"
     lay = _Layout(n, m, observers, spec.Ly, spec.Lu, spec.estimator == "output")
     outputs = names("u", m) + names("phi", n * lay.L) + ["reset"]
@@ -407,9 +411,9 @@ def resilient_controller(n, m, controller=None, params=None, name=None, guard=Fa
     >>> float(resp.outputs[0, 0])      # u(0) = 0 + 1 * 1 * 1 / (1 + 1)
     0.5
     """
-    spec = controller_spec(controller, params, 1, n, m, warn)
+    spec, defaults = controller_spec(controller, params, 1, n, m, warn)
     inputs = names("chi", n) + (names("y", n) if spec.estimator == "output" else [])
-    return _controller_system(spec, n, m, params, name, guard, inputs, spec.u_init[0])
+    return _controller_system(spec, defaults, n, m, params, name, guard, inputs, spec.u_init[0])
 
 
 def agent_controller(graph, agent, n, m, controller=None, params=None, name=None, guard=False, warn=True):
@@ -422,6 +426,8 @@ def agent_controller(graph, agent, n, m, controller=None, params=None, name=None
     graph : rmfac.Graph
     agent : int
         The agent i (0-based).
+    n, m : int
+        Output and input sizes.
     controller : rmfac.Controller, optional
         As for :func:`resilient_controller`, except that ``u_init`` has one row per agent of the
         graph (N x m, as in a scenario): the block takes row ``agent``.
@@ -454,7 +460,7 @@ def agent_controller(graph, agent, n, m, controller=None, params=None, name=None
     (array([2., 2.]), array([2., 0.]))
     """
     i = int(agent)
-    spec = controller_spec(controller, params, graph.n_agents, n, m, warn)
+    spec, defaults = controller_spec(controller, params, graph.n_agents, n, m, warn)
     indptr, nbr, w = graph.neighbors()       # row i of the adjacency, without a dense N x N array
     lo, hi = indptr[i], indptr[i + 1]
     local = [i] + nbr[lo:hi].tolist()
@@ -465,7 +471,7 @@ def agent_controller(graph, agent, n, m, controller=None, params=None, name=None
     g = np.zeros(K)
     g[0] = float(graph.pinning[i])
     inputs = [s for j in local for s in names(f"yt{j}", n)] + (names("yref", n) if g[0] != 0 else []) + names("h", n)
-    return _controller_system(spec, n, m, params, name, guard, inputs, spec.u_init[i], local=(lists, g))
+    return _controller_system(spec, defaults, n, m, params, name, guard, inputs, spec.u_init[i], local=(lists, g))
 
 
 @jit
