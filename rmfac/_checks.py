@@ -61,7 +61,7 @@ MAX_DEPTH = 32
 MAX_ELEMENTS = 10_000_000
 #: The largest scenario file read (a 10,000-agent edge list is ~1 MB; generators are a few lines).
 MAX_FILE_BYTES = 128 * 2 ** 20
-#: The fraction of the machine's memory a run may take (see :func:`memory_limit`).
+#: The fraction of the machine's memory a run may take (see :func:`rmfac.memory.memory_limit`).
 #: Characters of a value shown in an error message (:func:`brief`).
 SHOW = 200
 

@@ -91,7 +91,7 @@ class GainRangeWarning(UserWarning):
 class ResultFileError(ValueError):
     """A file that :meth:`rmfac.Result.load` cannot read as an rmfac result file (docs/results.rst).
 
-    The message names the file and what is wrong; :attr:`path` is the file.
+    The message names the file and what is wrong; ``path`` is the file.
 
     Parameters
     ----------
@@ -172,7 +172,7 @@ class CheckpointError(ValueError):
 
 
 class Interrupted(KeyboardInterrupt):
-    """Raised on SIGINT or SIGTERM once :func:`rmfac.interrupt.install` has run; ``status`` is the exit
+    """Raised on SIGINT or SIGTERM once ``rmfac.interrupt.install`` has run; ``status`` is the exit
     status a shell reports for that signal (130 for SIGINT, 143 for SIGTERM).
 
     Parameters

@@ -482,7 +482,7 @@ def check_graph(n_agents, n_edges, key="graph") -> int:
     Parameters
     ----------
     n_agents : int
-        N (checked against :data:`MAX_AGENTS`).
+        N (checked against :data:`rmfac._checks.MAX_AGENTS`).
     n_edges : int
         E (an upper estimate for a generator).
     key : str

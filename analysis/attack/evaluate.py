@@ -46,7 +46,7 @@ def evaluate_attacks(scenario, attacks, chunk_size=None):
     scenario : rmfac.Scenario
         The scenario attacked.
     attacks : sequence of Attack
-        The candidates (:meth:`rmfac.analysis.attack.space.AttackSpace.decode`, repaired onto the budget).
+        The candidates (``AttackSpace.decode``, repaired onto the budget).
     chunk_size : int, optional
         Variants per compiled chunk (:func:`rmfac.simulate_batch`).
 

@@ -483,7 +483,7 @@ SETTINGS = {"objective": "tail_max_xi", "evaluations": 20000, "optimizer": "cmae
 
 class AttackSearch:
     """The search of a budget for the attack that maximises ``objective``: its settings, checked once
-    here, and :meth:`run`, which searches a scenario.
+    here, and ``run``, which searches a scenario.
 
     Parameters
     ----------

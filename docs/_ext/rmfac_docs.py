@@ -485,7 +485,8 @@ def check_results_page(app):
 
 def _scenario_names():
     """(what, name) of every key and model that the scenario loader accepts."""
-    from rmfac.model import attacks, gains, graph, plants, scenario, signals
+    from rmfac.model import gains, graph, plants, scenario, signals
+    from rmfac.model.attacks import dos, fdi, files
 
     out = [("top-level key", k) for k in scenario._KEYS[""]]
     out += [("[disturbance] key", k) for k in scenario._KEYS["disturbance"]]
@@ -501,14 +502,14 @@ def _scenario_names():
     for model in list(plants._PLANT_KEYS) + list(plants.CATALOGUE):
         out.append(("[plant] model", model))
         out += [(f"[plant] {model} key", k) for k in plants._plant_keys(model)]
-    for model, cls in attacks.FDI_MODELS.items():
+    for model, cls in fdi.FDI_MODELS.items():
         out.append(("FDI model", model))
         out += [(f"FDI {model} key", k) for k in cls.params]
-    out += [("FDI key", k) for k in attacks.FDI_COMMON]
-    for model, cls in attacks.DOS_MODELS.items():
+    out += [("FDI key", k) for k in files.FDI_COMMON]
+    for model, cls in dos.DOS_MODELS.items():
         out.append(("DoS model", model))
         out += [(f"DoS {model} key", k) for k in cls.params]
-    out += [("DoS key", k) for k in attacks.DOS_COMMON]
+    out += [("DoS key", k) for k in files.DOS_COMMON]
     out += [("controller scheme", s) for s in __import__("rmfac.kernel").kernel.SCHEMES]
     out += [("controller gain", g) for g in gains.GAINS]
     return out

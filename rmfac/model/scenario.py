@@ -543,7 +543,7 @@ class Scenario:
 
     def with_gains(self, gains) -> "Scenario":
         """A copy with gains of the registry (:mod:`rmfac.model.gains`) applied: the one "apply these
-        gains to a scenario" (used by :meth:`rmfac.sim.batch.BatchResult.variant` and the sweep report).
+        gains to a scenario" (used by ``BatchResult.variant`` and the sweep report).
 
         Parameters
         ----------

@@ -913,7 +913,7 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
         Parameter name -> B values: ``eta``, ``rho``, ``lambda``, ``mu``,
         ``eps1``, ``eps2``, ``l1`` .. ``l8`` (B,), ``l`` (B, 8), ``phi0``
         (B, n, n Ly + m Lu), ``u_init`` (B, N, m), ``initial_output`` (B, N, n),
-        ``dos`` (a list of B :class:`~rmfac.model.attacks.DosSchedule`), ``fdi`` (a list
+        ``dos`` (a list of B :class:`~rmfac.DosSchedule`), ``fdi`` (a list
         of B FDI models, each replacing the scenario's for its variant; fastest when
         they are functions of time alone: bias, ramp, sine, noise), ``fdi_phase``
         (B,) (phase of every paper FDI entry, in steps), ``fdi_amplitude`` (B,)
