@@ -1,4 +1,6 @@
 """Shared test helpers."""
+import importlib
+
 import numpy as np
 
 
@@ -34,3 +36,17 @@ def random_graph(draw, N):
     if draw(st.booleans()):
         g[order[0]] = draw(st.floats(0.5, 2.0))
     return A, g
+
+
+def resolve_dotted(dotted):
+    """The object named ``pkg.module.name``: the longest importable module prefix, then attributes."""
+    parts = dotted.split(".")
+    for cut in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:cut]))
+        except ImportError:
+            continue
+        for part in parts[cut:]:
+            obj = getattr(obj, part)
+        return obj
+    raise ImportError(dotted)

@@ -51,6 +51,7 @@ from typing import NamedTuple
 
 import numpydoc.docscrape as numpydoc_docscrape  # the test extra installs numpydoc
 import pytest
+from helpers import resolve_dotted
 
 PACKAGES = ("rmfac", "rmfac.analysis")
 TESTPATHS = ("rmfac", "analysis")   # rmfac.analysis lives in the folder analysis/
@@ -104,19 +105,6 @@ def _api_rst_directives():
     return out
 
 
-def _resolve(dotted):
-    """The object named ``pkg.module.name`` (the longest importable module prefix, then attributes)."""
-    parts = dotted.split(".")
-    for cut in range(len(parts), 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:cut]))
-        except ImportError:
-            continue
-        for part in parts[cut:]:
-            obj = getattr(obj, part)
-        return obj
-    raise ImportError(dotted)
-
 
 def _api_rst_objects():
     """[(label, object)] that docs/api.rst documents besides the packages' ``__all__``; an autodoc or
@@ -126,12 +114,12 @@ def _api_rst_objects():
         if directive == "rmfac-api":     # docs/_ext/rmfac_docs.py: the package's __all__, found below
             assert target in PACKAGES, f"docs/api.rst: rmfac-api of {target}, not one of {PACKAGES}"
         elif directive in ("autofunction", "autoclass", "autoexception"):
-            out.append((target, _resolve(target)))
+            out.append((target, resolve_dotted(target)))
         elif directive == "autodata":    # a constant: its ``#:`` comment is its documentation, no signature
-            _resolve(target)
+            resolve_dotted(target)
         elif directive == "automodule":
             if "members" in options:
-                module = _resolve(target)
+                module = resolve_dotted(target)
                 names = [n.strip() for n in options["members"].split(",") if n.strip()] or getattr(
                     module, "__all__", [n for n in vars(module) if not n.startswith("_")])
                 out += [(f"{target}.{n}", getattr(module, n)) for n in names

@@ -9,6 +9,7 @@ import os
 import re
 
 import pytest
+from helpers import resolve_dotted
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 DOCS = os.path.join(ROOT, "docs")
@@ -91,19 +92,6 @@ def _dotted(node):
     return None
 
 
-def _resolve(dotted):
-    """Import the longest module prefix of ``dotted`` and walk the attributes after it."""
-    parts = dotted.split(".")
-    for cut in range(len(parts), 0, -1):
-        try:
-            obj = importlib.import_module(".".join(parts[:cut]))
-        except ImportError:
-            continue
-        for attr in parts[cut:]:
-            obj = getattr(obj, attr)
-        return obj
-    raise ImportError(dotted)
-
 
 @pytest.mark.parametrize("index", range(3))
 def test_readme_python_examples_name_existing_objects(index):
@@ -124,5 +112,5 @@ def test_readme_python_examples_name_existing_objects(index):
         elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Load):
             dotted = _dotted(node)
             if dotted and dotted.split(".")[0] == "rmfac":
-                _resolve(dotted)
+                resolve_dotted(dotted)
     assert names or "rmfac." in blocks[index]
