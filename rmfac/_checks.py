@@ -917,6 +917,16 @@ def check_param(value, key, positive=False, show=160):
 # (shared by Result.metric_values, rmfac.simulate, simulate_batch and montecarlo: every API
 # argument is checked before any work, and the message names it)
 
+def _real_argument(value, name, what, ok):
+    """``value`` as a float: a TypeError naming ``name`` unless it is a number, a ValueError unless it is
+    finite and ``ok(float(value))`` (the one body of the Python-argument checks below)."""
+    if not is_number(value):
+        raise TypeError(f"{name}: got {brief(value)}, expected {what}")
+    if not (is_finite(value) and ok(float(value))):
+        raise ValueError(f"{name}: got {brief(value)}, expected {what}")
+    return float(value)
+
+
 def check_tail(value, name="tail"):
     """``value`` as a float in (0, 1] (the tail fraction of the metrics).
 
@@ -946,12 +956,7 @@ def check_tail(value, name="tail"):
     ...
     ValueError: tail: got 0, expected a fraction in (0, 1]
     """
-    what = "a fraction in (0, 1]"
-    if not is_number(value):
-        raise TypeError(f"{name}: got {brief(value)}, expected {what}")
-    if not is_finite(value) or not 0 < float(value) <= 1:
-        raise ValueError(f"{name}: got {brief(value)}, expected {what}")
-    return float(value)
+    return _real_argument(value, name, "a fraction in (0, 1]", lambda v: 0 < v <= 1)
 
 
 def check_positive(value, name, what="a positive number"):
@@ -985,11 +990,7 @@ def check_positive(value, name, what="a positive number"):
     ...
     ValueError: tol: got <an integer of ~401 digits>, expected a positive number
     """
-    if not is_number(value):
-        raise TypeError(f"{name}: got {brief(value)}, expected {what}")
-    if not (is_finite(value) and float(value) > 0):
-        raise ValueError(f"{name}: got {brief(value)}, expected {what}")
-    return float(value)
+    return _real_argument(value, name, what, lambda v: v > 0)
 
 
 def check_mean_length(value, name):
@@ -1021,12 +1022,7 @@ def check_mean_length(value, name):
     ...
     TypeError: mean_on: got '5', expected a mean run length >= 1 step (a finite number)
     """
-    what = "a mean run length >= 1 step (a finite number)"
-    if not is_number(value):
-        raise TypeError(f"{name}: got {brief(value)}, expected {what}")
-    if not (is_finite(value) and float(value) >= 1):
-        raise ValueError(f"{name}: got {brief(value)}, expected {what}")
-    return float(value)
+    return _real_argument(value, name, "a mean run length >= 1 step (a finite number)", lambda v: v >= 1)
 
 
 def check_count(value, name, lo=1, what=None):
