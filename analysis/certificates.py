@@ -35,6 +35,7 @@ from rmfac.analysis.errors import SolverFailure
 from rmfac.analysis.serialize import to_json
 from rmfac.analysis.verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED
 
+from rmfac._checks import check_count, check_real
 from rmfac.model.graph import graph_from_dict
 
 # index_runs and agent_list are helpers of the reports and the command line
@@ -429,19 +430,12 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     if not isinstance(result, Result):
         raise TypeError(f"result: got {type(result).__name__}, expected an rmfac.Result (from rmfac.simulate "
                         f"or rmfac.Result.load)")
-    for name, v in (("margin", margin), ("tau_d", tau_d), ("t_a", t_a)) + (
-            () if box_margin is None else (("box_margin", box_margin),)):
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or math.isnan(v):
-            raise TypeError(f"{name}: got {v!r}, expected a number")
-    if not 0 <= margin < 1:
-        raise ValueError(f"margin: got {margin!r}, expected a number in [0, 1)")
-    if box_margin is not None and not 0 <= box_margin < 1:
-        raise ValueError(f"box_margin: got {box_margin!r}, expected a number in [0, 1)")
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ValueError(f"window: got {window!r}, expected a whole number of steps >= 1")
+    check_real(margin, "margin", 0, 1, hi_open=True)
+    if box_margin is not None:
+        check_real(box_margin, "box_margin", 0, 1, hi_open=True)
+    check_count(window, "window", 1, "a whole number of steps >= 1")
     for name, v in (("tau_d", tau_d), ("t_a", t_a)):
-        if not v > 0:
-            raise ValueError(f"{name}: got {v!r}, expected a number of steps > 0 (inf allowed)")
+        check_real(v, name, 0, lo_open=True, inf=True, what="a number of steps > 0 (inf allowed)")
     c = float(margin)
     meta = result.meta
     ctrl = meta["scenario"]["controller"]

@@ -49,7 +49,7 @@ from rmfac.analysis.checks.observer import spectral_radius_over
 from rmfac.analysis.serialize import to_json
 from rmfac.analysis.verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS, SWEEP_PASS_NAME  # noqa: F401 (re-exported)
 
-from rmfac._checks import check_flag, check_interval
+from rmfac._checks import check_count, check_flag, check_interval
 from rmfac.checkpoint import run_chunks
 from rmfac.errors import ScenarioError
 from rmfac.files import write_atomic
@@ -261,8 +261,7 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
         workers = getattr(executor, "_max_workers", None) or 2
         points_per_task = max(1, math.ceil(P / (4 * workers))) if executor is not None else \
             max(1, math.ceil(P / 20)) if checkpoint is not None else P
-    if isinstance(points_per_task, bool) or not isinstance(points_per_task, (int, np.integer)) or points_per_task < 1:
-        raise ValueError(f"points_per_task: got {points_per_task!r}, expected a whole number >= 1")
+    check_count(points_per_task, "points_per_task", 1, "a whole number >= 1")
     from rmfac.memory import check_sweep
 
     check_sweep(scenario, P, S, points_per_task, columns=40)   # the largest chunk must fit in memory

@@ -11,13 +11,21 @@ Values
     :func:`is_number`, :func:`is_integer`, :func:`is_finite`, :func:`first_non_number` and
     :func:`numbers` decide what a number is for every parser (graph, signals, plants, controller,
     attacks); :func:`brief` shows at most ~200 characters of any value in a message.
-Two message forms
-    A scenario key is checked by :func:`check_number` / :func:`check_interval` / :func:`check_bool`
-    (``key = value: expected ...``; a :class:`~rmfac.errors.ScenarioError`, or the ``error`` class
-    given, e.g. :class:`~rmfac.errors.GraphError`). A Python argument is checked by
-    :func:`check_tail`, :func:`check_positive`, :func:`check_mean_length`, :func:`check_count`,
-    :func:`check_flag` and :func:`check_progress` (``name: got value, expected ...``; TypeError for a
-    value of the wrong type, ValueError for one out of range). Both use the same predicates.
+Message forms (one per surface; each check written once)
+    A scenario key (a file's key, or the same value given to a model class such as an attack model)
+    is checked by :func:`check_number` / :func:`check_interval` / :func:`check_bool`
+    (``key = value: expected ... in [lo, hi]``) and, for lists, by :func:`component_numbers`,
+    :func:`check_indices` and :func:`index_list` (``key: expected ..., got value``); the exception is a
+    :class:`~rmfac.errors.ScenarioError`, or the ``error`` class given (e.g.
+    :class:`~rmfac.errors.GraphError`). A Python argument of a function or settings object is
+    checked by :func:`check_real` (with its shorthands :func:`check_tail`, :func:`check_positive`,
+    :func:`check_mean_length`), :func:`check_count`, :func:`check_flag` and :func:`check_progress`,
+    and by the list checks with ``error=ValueError`` (:func:`refusal` picks the form):
+    ``name: got value, expected ...``, a TypeError for a value of the wrong type and a ValueError
+    for one out of range. Both forms use the same predicates (:func:`is_number`,
+    :func:`in_interval`) and the same interval text (:func:`interval_text`, :func:`number_text`);
+    the command line (``rmfac attack``) parses an option's text and runs the same checks, naming
+    the option and the text as typed (``--tau-d 0: expected a number > 0 (or inf)``).
 
 Examples
 --------
@@ -46,10 +54,11 @@ from rmfac.errors import LimitError, ScenarioError
 __all__ = ["MAX_STEPS", "MAX_AGENTS", "MAX_DEPTH", "MAX_ELEMENTS", "MAX_FILE_BYTES", "SHOW",
            "brief", "key_text", "shape_text", "is_number", "is_integer", "is_finite", "is_bool", "has_bool_or_str",
            "first_non_number", "count_elements", "check_elements", "check_tree", "numbers", "check_param",
-           "check_steps", "check_agents", "check_number", "check_interval", "check_bool",
+           "check_steps", "check_agents", "interval_text", "in_interval", "check_number", "check_interval",
+           "check_bool",
            "check_tail", "check_positive", "check_mean_length", "check_count", "check_flag", "check_progress",
-           "user_array", "check_matrix_norm", "check_real", "check_accepted",
-           "check_float_array"]
+           "number_text", "check_real", "user_array", "check_matrix_norm", "check_float_array",
+           "refusal"]
 
 #: The largest number of steps of a run (also the largest leader ``starts`` entry).
 MAX_STEPS = 2 ** 31 - 1
@@ -728,8 +737,56 @@ def _bound(x) -> str:
     return str(int(x)) if is_integer(x) else f"{x:g}"
 
 
+def interval_text(lo=None, hi=None, lo_open=False, hi_open=False, inf=False) -> str:
+    """An interval as messages show it: ``[0, 2)``; an unbounded end is ``-inf`` / ``inf`` (open, or
+    ``inf]`` when ``inf`` itself is allowed).
+
+    Parameters
+    ----------
+    lo, hi : float, optional
+        The bounds (None: unbounded).
+    lo_open, hi_open : bool
+        Whether a bound is excluded.
+    inf : bool
+        Whether +inf is allowed (only without ``hi``).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> interval_text(0, 2, lo_open=True), interval_text(1), interval_text(0, lo_open=True, inf=True)
+    ('(0, 2]', '[1, inf)', '(0, inf]')
+    """
+    return (("(" if lo_open or lo is None else "[") + ("-inf" if lo is None else _bound(lo)) + ", "
+            + ("inf" if hi is None else _bound(hi)) + (("]" if inf else ")") if hi is None else
+                                                        (")" if hi_open else "]")))
+
+
+def in_interval(x, lo=None, hi=None, lo_open=False, hi_open=False) -> bool:
+    """Whether the number ``x`` lies in the interval (None: an unbounded end).
+
+    Parameters
+    ----------
+    x : float
+    lo, hi : float, optional
+    lo_open, hi_open : bool
+
+    Returns
+    -------
+    bool
+
+    Examples
+    --------
+    >>> in_interval(1.0, 0, 1, lo_open=True), in_interval(0.0, 0, 1, lo_open=True), in_interval(5, 1)
+    (True, False, True)
+    """
+    return (lo is None or (x > lo if lo_open else x >= lo)) and (hi is None or (x < hi if hi_open else x <= hi))
+
+
 def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, integer=False, error=ScenarioError,
-                 what=None):
+                 what=None, inf=False):
     """``value`` as a float (or an int with ``integer=True``) in the interval, or an error naming ``key``.
 
     Strings and booleans are never numbers (:func:`is_number`); an integer beyond the float range is
@@ -753,6 +810,8 @@ def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, int
     what : str, optional
         What the message says was expected before the interval (default "a finite number", or "an
         integer" with ``integer=True``; the attack models say "a number" or "a mean run length").
+    inf : bool
+        Allow +inf (only without ``hi``; the interval reads ``inf]``), e.g. a rate bound.
 
     Returns
     -------
@@ -777,16 +836,14 @@ def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, int
     ...
     rmfac.errors.ScenarioError: graph.k = 3: expected an integer in [1, 2]
     """
-    ok = is_integer(value) if integer else is_finite(value)
-    interval = (("(" if lo_open or lo is None else "[") + ("-inf" if lo is None else _bound(lo)) + ", "
-                + ("inf" if hi is None else _bound(hi)) + (")" if hi_open or hi is None else "]"))
-    what = what or ("an integer" if integer else "a finite number")
+    inf = inf and hi is None and not integer
+    ok = is_integer(value) if integer else (is_finite(value) or (inf and is_number(value) and value == math.inf))
+    what = what or ("an integer" if integer else "a number" if inf else "a finite number")
     if ok:
         x = int(value) if integer else float(value)
-        ok = ((lo is None or (x > lo if lo_open else x >= lo)) and
-              (hi is None or (x < hi if hi_open else x <= hi)))
+        ok = in_interval(x, lo, hi, lo_open, hi_open)
     if not ok:
-        raise error(f"{key} = {brief(value)}: expected {what} in {interval}")
+        raise error(f"{key} = {brief(value)}: expected {what} in {interval_text(lo, hi, lo_open, hi_open, inf)}")
     return x
 
 
@@ -917,12 +974,84 @@ def check_param(value, key, positive=False, show=160):
 # (shared by Result.metric_values, rmfac.simulate, simulate_batch and montecarlo: every API
 # argument is checked before any work, and the message names it)
 
-def _real_argument(value, name, what, ok):
-    """``value`` as a float: a TypeError naming ``name`` unless it is a number, a ValueError unless it is
-    finite and ``ok(float(value))`` (the one body of the Python-argument checks below)."""
+def number_text(lo=None, hi=None, lo_open=False, hi_open=False, inf=False) -> str:
+    """What a Python-argument message says was expected of a number with these bounds.
+
+    Parameters
+    ----------
+    lo, hi : float, optional
+        The bounds (None: unbounded).
+    lo_open, hi_open : bool
+        Whether a bound is excluded.
+    inf : bool
+        Whether +inf is allowed (only without ``hi``).
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> number_text(0, lo_open=True), number_text(0, 1, hi_open=True), number_text(1, inf=True)
+    ('a number > 0', 'a number in [0, 1)', 'a number >= 1 (or inf)')
+    """
+    if lo is not None and hi is not None:
+        text = f"a number in {interval_text(lo, hi, lo_open, hi_open)}"
+    elif lo is not None:
+        text = f"a number {'>' if lo_open else '>='} {_bound(lo)}"
+    elif hi is not None:
+        text = f"a number {'<' if hi_open else '<='} {_bound(hi)}"
+    else:
+        text = "a finite number"
+    return text + (" (or inf)" if inf and hi is None else "")
+
+
+def check_real(value, name, lo=None, hi=None, lo_open=False, hi_open=False, *, inf=False, what=None):
+    """``value`` as a float in the bounds (the one check of a real-valued Python argument).
+
+    Parameters
+    ----------
+    value : object
+    name : str
+        The argument named by messages.
+    lo, hi : float, optional
+        The bounds (None: unbounded).
+    lo_open, hi_open : bool
+        Whether a bound is excluded.
+    inf : bool
+        Allow +inf (only without ``hi``).
+    what : str, optional
+        What the message says was expected (default :func:`number_text` of the bounds).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    TypeError
+        ``NAME: got VALUE, expected WHAT``: not a real number (strings, booleans, None are not).
+    ValueError
+        The same message: not finite (an integer beyond the float range is not), or outside the bounds.
+
+    Examples
+    --------
+    >>> check_real(0.5, "margin", 0, 1, hi_open=True)
+    0.5
+    >>> check_real(1.0, "margin", 0, 1, hi_open=True)
+    Traceback (most recent call last):
+    ...
+    ValueError: margin: got 1.0, expected a number in [0, 1)
+    >>> check_real("1", "tol", 0, lo_open=True)
+    Traceback (most recent call last):
+    ...
+    TypeError: tol: got '1', expected a number > 0
+    """
+    inf = inf and hi is None
+    what = what or number_text(lo, hi, lo_open, hi_open, inf)
     if not is_number(value):
         raise TypeError(f"{name}: got {brief(value)}, expected {what}")
-    if not (is_finite(value) and ok(float(value))):
+    if not ((is_finite(value) or (inf and value == math.inf)) and in_interval(float(value), lo, hi, lo_open, hi_open)):
         raise ValueError(f"{name}: got {brief(value)}, expected {what}")
     return float(value)
 
@@ -956,7 +1085,7 @@ def check_tail(value, name="tail"):
     ...
     ValueError: tail: got 0, expected a fraction in (0, 1]
     """
-    return _real_argument(value, name, "a fraction in (0, 1]", lambda v: 0 < v <= 1)
+    return check_real(value, name, 0, 1, lo_open=True, what="a fraction in (0, 1]")
 
 
 def check_positive(value, name, what="a positive number"):
@@ -990,7 +1119,7 @@ def check_positive(value, name, what="a positive number"):
     ...
     ValueError: tol: got <an integer of ~401 digits>, expected a positive number
     """
-    return _real_argument(value, name, what, lambda v: v > 0)
+    return check_real(value, name, 0, lo_open=True, what=what)
 
 
 def check_mean_length(value, name):
@@ -1022,7 +1151,7 @@ def check_mean_length(value, name):
     ...
     TypeError: mean_on: got '5', expected a mean run length >= 1 step (a finite number)
     """
-    return _real_argument(value, name, "a mean run length >= 1 step (a finite number)", lambda v: v >= 1)
+    return check_real(value, name, 1, what="a mean run length >= 1 step (a finite number)")
 
 
 def check_count(value, name, lo=1, what=None):
@@ -1144,54 +1273,90 @@ def plain_value(v):
     return v
 
 
-def component_numbers(value, key, lo=None, lo_open=False):
-    """One number or a non-empty list of numbers (one per component), kept as given (Python numbers)."""
+def refusal(error, key, value, what):
+    """The exception for a refused collection value, in the message form of its surface: a scenario key
+    (``error`` a :class:`~rmfac.errors.ScenarioError`) reads ``KEY: expected WHAT, got VALUE``, a Python
+    argument (``error`` TypeError / ValueError) ``NAME: got VALUE, expected WHAT``.
+
+    Parameters
+    ----------
+    error : type
+        The exception class.
+    key : str
+        The key or argument named.
+    value : object
+        The refused value (shown by :func:`brief`).
+    what : str
+        What was expected.
+
+    Returns
+    -------
+    Exception
+
+    Examples
+    --------
+    >>> str(refusal(ScenarioError, "fdi.agents", "x", "a list")), str(refusal(ValueError, "agents", "x", "a list"))
+    ("fdi.agents: expected a list, got 'x'", "agents: got 'x', expected a list")
+    """
+    if issubclass(error, ScenarioError):
+        return error(f"{key}: expected {what}, got {brief(value)}")
+    return error(f"{key}: got {brief(value)}, expected {what}")
+
+
+def component_numbers(value, key, lo=None, lo_open=False, error=ScenarioError):
+    """One number or a non-empty list of numbers (one per component), kept as given (Python numbers;
+    a tuple or array becomes a list); ``error`` as for :func:`check_number` (the message form follows
+    it, :func:`refusal`)."""
     v = plain_value(value)
     items = v if isinstance(v, list) else [v]
     if (isinstance(v, list) and not v) or not all(is_number(x) for x in items):
-        raise ScenarioError(f"{key}: expected one number or a list of numbers (one per component), "
-                            f"got {brief(value)}")
-    if not all(math.isfinite(x) and (lo is None or (x > lo if lo_open else x >= lo)) for x in items):
-        what = "numbers" if isinstance(v, list) else "a number"
-        interval = ("(" if lo_open or lo is None else "[") + ("-inf" if lo is None else _bound(lo)) + ", inf)"
-        raise ScenarioError(f"{key} = {brief(v)}: expected {what} in {interval}")
+        raise refusal(error, key, value, "one number or a list of numbers (one per component)")
+    bad = [x for x in items if not (math.isfinite(x) and in_interval(x, lo, None, lo_open, False))]
+    if bad:
+        if issubclass(error, ScenarioError):
+            what = "numbers" if isinstance(v, list) else "a number"
+            raise error(f"{key} = {brief(v)}: expected {what} in {interval_text(lo, None, lo_open)}")
+        bound = "finite" if lo is None else f"{'>' if lo_open else '>='} {_bound(lo)}"
+        raise refusal(error, key, v, f"finite numbers {bound}" if isinstance(v, list) and lo is not None else
+                      f"{bound} numbers" if isinstance(v, list) else
+                      f"a finite number {bound}" if lo is not None else "a finite number")
     return v
 
 
-def component_vector(value, n, key):
+def component_vector(value, n, key, error=ScenarioError):
     """A parameter of :func:`component_numbers` as a float array (n,)."""
-    if isinstance(value, list):
+    if isinstance(value, (list, tuple)):
         if len(value) != n:
-            what = "1 number" if n == 1 else f"{n} numbers"
-            raise ScenarioError(f"{key}: expected one number or {what} (one per component), got {brief(value)}")
+            raise refusal(error, key, list(value), "one number (one component)" if n == 1 else
+                          f"one number or {n} numbers (one per component)")
         return np.array(value, dtype=float)
     return np.full(n, float(value))
 
 
-def check_indices(value, key):
+def check_indices(value, key, error=ScenarioError):
     """"all" or a list of distinct integer indices (the range is checked by :func:`index_list`)."""
     v = plain_value(value)
     if isinstance(v, str) and v == "all":
         return "all"
     if not isinstance(v, list) or not all(is_integer(x) for x in v):
-        raise ScenarioError(f"{key}: expected \"all\" or a list of integer indices, got {brief(value)}")
+        raise refusal(error, key, value, "\"all\" or a list of integer indices")
     seen, dups = set(), set()
     for x in v:                               # O(len): a long list of agents is no quadratic check
         (dups if x in seen else seen).add(x)
     dups = sorted(dups)
     if dups:
-        raise ScenarioError(f"{key}: indices {brief(dups)} repeated (expected distinct indices)")
+        raise error(f"{key}: indices {brief(dups)} repeated (expected distinct indices)")
     return [int(x) for x in v]
 
 
-def index_list(value, size, key):
+def index_list(value, size, key, error=ScenarioError):
     """:func:`check_indices`, then every index in 0..size-1; "all" is every index."""
-    value = check_indices(value, key)
+    value = check_indices(value, key, error)
     if value == "all":
         return list(range(size))
     bad = [v for v in value if not 0 <= v < size]
     if bad:
-        raise ScenarioError(f"{key}: indices {brief(bad)} out of range (expected 0..{size - 1})")
+        raise error(f"{key}: indices {brief(bad)} out of range (expected 0..{size - 1})")
     return list(value)
 
 
@@ -1217,11 +1382,9 @@ def check_windows(value, key):
 
 
 def check_dims(steps, n_agents, n):
-    """The sizes of a compiled FDI: each an integer >= 1 (ValueError naming it)."""
-    for name, v in (("steps", steps), ("n_agents", n_agents), ("n", n)):
-        if not is_integer(v) or v < 1:
-            raise ValueError(f"{name}: expected an integer >= 1, got {v!r}")
-    return int(steps), int(n_agents), int(n)
+    """The sizes of a compiled FDI: each an integer >= 1 (:func:`check_count`)."""
+    return tuple(check_count(v, name, 1, "an integer >= 1") for name, v in (("steps", steps), ("n_agents", n_agents),
+                                                                             ("n", n)))
 
 
 def step_index(k):
@@ -1314,104 +1477,14 @@ def check_matrix_norm(matrix_norm):
     raise ValueError(f"matrix_norm: got {matrix_norm!r}, expected '2' (largest singular value) or 'fro'")
 
 
-def check_real(name, value, *, positive=False, nonnegative=False, upper=None, upper_open=False):
-    """A finite real number (not a bool), optionally > 0, >= 0 and below ``upper``, as a float.
-
-    Parameters
-    ----------
-    name : str
-        The argument's name, for the messages.
-    value : object
-    positive, nonnegative : bool
-        Require ``value > 0`` / ``value >= 0``.
-    upper : float, optional
-        Require ``value <= upper`` (``value < upper`` with ``upper_open``).
-    upper_open : bool
-
-    Returns
-    -------
-    float
-
-    Raises
-    ------
-    TypeError
-        Not a real number.
-    ValueError
-        Not finite, or outside the bounds.
-
-    Examples
-    --------
-    >>> check_real("margin", 0.5, nonnegative=True, upper=1.0, upper_open=True)
-    0.5
-    >>> check_real("margin", 1.0, upper=1.0, upper_open=True)
-    Traceback (most recent call last):
-    ...
-    ValueError: margin: got 1.0, expected a number < 1.0
-    """
-    if isinstance(value, bool) or not isinstance(value, _numbers_abc.Real):
-        raise TypeError(f"{name}: got {value!r} of type {type(value).__name__}, expected a real number")
-    v = float(value)
-    if not np.isfinite(v):
-        raise ValueError(f"{name}: got {value!r}, expected a finite number")
-    if positive and not v > 0:
-        raise ValueError(f"{name}: got {value!r}, expected a number > 0")
-    if nonnegative and not v >= 0:
-        raise ValueError(f"{name}: got {value!r}, expected a number >= 0")
-    if upper is not None and (v >= upper if upper_open else v > upper):
-        raise ValueError(f"{name}: got {value!r}, expected a number {'<' if upper_open else '<='} {upper}")
-    return v
-
-
-def check_accepted(name, value, iv, iv_text):
-    """:func:`check_real`, then the interval ``iv`` that the simulator accepts for a gain (the analysis takes
-    exactly the gains a scenario may hold).
-
-    Parameters
-    ----------
-    name : str
-        The argument's name, for the messages.
-    value : object
-    iv : tuple
-        ``(lo, hi, lo_open, hi_open)``, e.g. ``rmfac.model.gains.GAINS["eta"].accepted``.
-    iv_text : str
-        The interval as the message shows it (``rmfac.model.gains.interval_text(iv)``).
-
-    Returns
-    -------
-    float
-
-    Raises
-    ------
-    TypeError
-        Not a real number.
-    ValueError
-        Not finite, or outside the interval.
-
-    Examples
-    --------
-    >>> check_accepted("eta", 0.5, (0.0, 1.0, True, False), "(0, 1]")
-    0.5
-    >>> check_accepted("eta", 0.0, (0.0, 1.0, True, False), "(0, 1]")
-    Traceback (most recent call last):
-    ...
-    ValueError: eta: got 0.0, expected a number in (0, 1] (the interval the simulator accepts)
-    """
-    v = check_real(name, value)
-    lo, hi, lo_open, hi_open = iv
-    if not ((v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)):
-        raise ValueError(f"{name}: got {value!r}, expected a number in {iv_text} (the interval the "
-                         f"simulator accepts)")
-    return v
-
-
-def check_float_array(name, value, *, min_ndim=0):
+def check_float_array(value, name, *, min_ndim=0):
     """``value`` as a float array with at least ``min_ndim`` dimensions.
 
     Parameters
     ----------
+    value : array_like
     name : str
         The argument's name, for the messages.
-    value : array_like
     min_ndim : int
 
     Returns
@@ -1427,7 +1500,7 @@ def check_float_array(name, value, *, min_ndim=0):
 
     Examples
     --------
-    >>> check_float_array("phi", [[1, 2]], min_ndim=2).dtype.name
+    >>> check_float_array([[1, 2]], "phi", min_ndim=2).dtype.name
     'float64'
     """
     try:

@@ -101,22 +101,35 @@ BUDGETS = [
 
 # ----------------------------------------------------------------------------- budgets
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"fdi_amplitude": -0.1}, r"fdi_amplitude: expected a number >= 0, got -0.1"),
-    ({"fdi_amplitude": [0.1, "x"]}, r"fdi_amplitude\[1\]: expected a number >= 0, got 'x'"),
-    ({"fdi_rate": math.nan}, r"fdi_rate: expected a number >= 0, got nan"),
-    ({"fdi_agents": [0, 0]}, r"fdi_agents: expected distinct indices, got \[0, 0\]"),
-    ({"fdi_agents": "some"}, r"fdi_agents: expected \"all\" or a list of indices, got 'some'"),
-    ({"dos": {"kappa": -1}}, r"dos\[0\]\.kappa: expected a number >= 0, got -1"),
-    ({"dos": {"kappa": 1, "tau_d": 0}}, r"dos\[0\]\.tau_d: expected a number > 0 \(or inf\), got 0"),
-    ({"dos": {"t_a": 10}}, r"dos\[0\]\.t_a: got 10 without xi0"),
-    ({"dos": {"max_intervals": 1.5}}, r"dos\[0\]\.max_intervals: expected an integer >= 0, got 1.5"),
-    ({"dos": {"speed": 1}}, r"dos\[0\]: .*speed"),
-    ({"dos": 3}, r"dos: expected a DosBudget, a dict, a list of those or None, got 3"),
+@pytest.mark.parametrize("kwargs, error, message", [
+    ({"fdi_amplitude": -0.1}, ValueError, r"fdi_amplitude: got -0.1, expected a finite number >= 0$"),
+    ({"fdi_amplitude": [0.1, "x"]}, ValueError,
+     r"fdi_amplitude: got \[0.1, 'x'\], expected one number or a list of numbers \(one per component\)$"),
+    ({"fdi_amplitude": [0.1, -2]}, ValueError, r"fdi_amplitude: got \[0.1, -2\], expected finite numbers >= 0$"),
+    ({"fdi_rate": math.nan}, ValueError, r"fdi_rate: got nan, expected a finite number >= 0$"),
+    ({"fdi_agents": [0, 0]}, ValueError, r"fdi_agents: indices \[0\] repeated \(expected distinct indices\)$"),
+    ({"fdi_agents": "some"}, ValueError, r"fdi_agents: got 'some', expected \"all\" or a list of integer indices$"),
+    ({"fdi_agents": [-1]}, ValueError, r"fdi_agents: got \[-1\], expected \"all\" or a list of integer indices >= 0$"),
+    ({"dos": {"kappa": -1}}, ValueError, r"dos\[0\]\.kappa: got -1, expected a number >= 0$"),
+    ({"dos": {"kappa": "1"}}, TypeError, r"dos\[0\]\.kappa: got '1', expected a number >= 0$"),
+    ({"dos": {"kappa": 1, "tau_d": 0}}, ValueError, r"dos\[0\]\.tau_d: got 0, expected a number > 0 \(or inf\)$"),
+    ({"dos": {"t_a": 10}}, ValueError, r"dos\[0\]\.t_a: got 10 without xi0"),
+    ({"dos": {"max_intervals": 1.5}}, TypeError, r"dos\[0\]\.max_intervals: got 1.5, expected an integer >= 0$"),
+    ({"dos": {"max_intervals": -1}}, ValueError, r"dos\[0\]\.max_intervals: got -1, expected an integer >= 0$"),
+    ({"dos": {"speed": 1}}, TypeError, r"dos\[0\]: unknown key 'speed', expected some of agents, components, kappa"),
+    ({"dos": 3}, TypeError, r"dos: got 3, expected a DosBudget, a dict, a list of those or None$"),
 ])
-def test_budget_validation_names_argument_value_and_expectation(kwargs, message):
-    with pytest.raises(ValueError, match=message):
+def test_budget_validation_names_argument_value_and_expectation(kwargs, error, message):
+    with pytest.raises(error, match=message) as e:
         AttackBudget(**kwargs)
+    assert type(e.value) is error
+
+
+def test_budget_accepts_inf_rates_and_per_component_bounds():
+    b = AttackBudget(dos={"kappa": 1, "tau_d": math.inf}, fdi_amplitude=(0.5, 0.25), fdi_agents=(2, 0))
+    assert b.dos[0].tau_d == math.inf and b.fdi_amplitude == (0.5, 0.25) and b.fdi_agents == (0, 2)
+    with pytest.raises(ValueError, match=r"tau_d: got -inf"):
+        DosBudget(kappa=1, tau_d=-math.inf)
 
 
 def test_budget_resolution_errors():
@@ -124,7 +137,8 @@ def test_budget_resolution_errors():
         AttackBudget(dos=[{"agents": [0, 1]}, {"agents": [1]}]).resolved(6, 2)
     with pytest.raises(ValueError, match=r"fdi_agents: indices \[7\] out of range \(expected 0..5\)"):
         AttackBudget(fdi_agents=[7]).resolved(6, 2)
-    with pytest.raises(ValueError, match=r"fdi_amplitude: expected one number or 2"):
+    with pytest.raises(ValueError, match=r"fdi_amplitude: got \[1, 2, 3\], expected one number or 2 numbers "
+                                         r"\(one per component\)$"):
         AttackBudget(fdi_amplitude=[1, 2, 3]).resolved(6, 2)
 
 
@@ -274,11 +288,11 @@ def test_space_layout_and_round_trip(sc, budget):
             np.testing.assert_allclose(b.delta(), a.delta(), rtol=0, atol=1e-12)
             assert sorted(b.intervals[0]) == sorted(a.intervals[0])
     assert sp.decode(np.full(sp.dim, 7.0)).intervals == sp.decode(np.ones(sp.dim)).intervals  # clipped to the box
-    with pytest.raises(ValueError, match=f"x: expected {sp.dim} numbers"):
+    with pytest.raises(ValueError, match=f"x: got 3 numbers, expected {sp.dim}$"):
         sp.decode(np.zeros(3))
-    with pytest.raises(ValueError, match="breaks: expected increasing steps"):
+    with pytest.raises(ValueError, match="breaks: got .*, expected increasing steps"):
         AttackSpace(sc, budget, breaks=[10, 5])
-    with pytest.raises(ValueError, match="pieces: expected an integer >= 1"):
+    with pytest.raises(ValueError, match="pieces: got 0, expected an integer >= 1$"):
         AttackSpace(sc, budget, pieces=0)
     assert AttackSpace(sc, AttackBudget()).dim == 0
 
@@ -385,13 +399,13 @@ def test_progress_and_argument_errors(sc, budget):
     calls = []
     worst_attack(sc, budget, evaluations=20, population=10, progress=lambda d, t: calls.append((d, t)))
     assert calls[-1] == (40, 40) and all(b[0] > a[0] for a, b in zip(calls, calls[1:]))
-    with pytest.raises(ValueError, match="objective: expected one of"):
+    with pytest.raises(ValueError, match="objective: got .*, expected one of"):
         worst_attack(sc, budget, objective="tail_max_y", evaluations=2)
-    with pytest.raises(ValueError, match="optimizer: expected 'cmaes' or 'random', got 'de'"):
+    with pytest.raises(ValueError, match="optimizer: got 'de', expected 'cmaes' or 'random'$"):
         worst_attack(sc, budget, optimizer="de", evaluations=2)
-    with pytest.raises(ValueError, match="evaluations: expected an integer >= 1, got 0"):
+    with pytest.raises(ValueError, match="evaluations: got 0, expected a positive integer$"):
         worst_attack(sc, budget, evaluations=0)
-    with pytest.raises(TypeError, match="budget: expected an AttackBudget"):
+    with pytest.raises(TypeError, match="budget: got .*, expected an AttackBudget"):
         worst_attack(sc, {"fdi_amplitude": 1})
 
 
@@ -445,9 +459,9 @@ def test_compare_schemes_and_robustness_curve(sc):
     rc2 = robustness_curve(sc, b, [0.5], schemes=("resilient",), vary="dos_scale", evaluations=4, population=4,
                            optimizer="random")
     assert rc2.results["resilient"][0].settings["budget"]["dos"][0]["xi0"] == 10.0
-    with pytest.raises(ValueError, match="vary: expected"):
+    with pytest.raises(ValueError, match="vary: got .*, expected"):
         robustness_curve(sc, b, [1.0], vary="bogus")
-    with pytest.raises(ValueError, match="schemes: expected names among"):
+    with pytest.raises(ValueError, match="schemes: got .*, expected names among"):
         compare_schemes(sc, b, schemes=("pid",))
 
 
@@ -489,25 +503,29 @@ def test_goal_on_the_paper_scenario():
 
 def test_attack_search_checks_its_settings_once():
     b = AttackBudget(fdi_amplitude=0.1)
-    for kw, message in [({"objective": "tail_max_y"}, "objective: expected one of"),
-                        ({"optimizer": "de"}, "optimizer: expected 'cmaes' or 'random', got 'de'"),
-                        ({"evaluations": 0}, "evaluations: expected an integer >= 1, got 0"),
-                        ({"seed": -1}, "seed: expected an integer >= 0, got -1"),
-                        ({"population": 1}, "population: expected an integer >= 2, got 1"),
-                        ({"sigma0": 0}, "sigma0: expected a number > 0"),
-                        ({"time_limit": -1.0}, "time_limit: expected a number > 0"),
-                        ({"lead": -1}, r"lead: expected an integer >= 0 \(steps\), got -1"),
-                        ({"pieces": 0}, "pieces: expected an integer >= 1, got 0"),
-                        ({"breaks": "weekly"}, "breaks: expected 'dos', 'free', 'equal' or a list of steps")]:
-        with pytest.raises(ValueError, match=message):
+    for kw, error, message in [
+            ({"objective": "tail_max_y"}, ValueError, "objective: got 'tail_max_y', expected one of"),
+            ({"optimizer": "de"}, ValueError, "optimizer: got 'de', expected 'cmaes' or 'random'$"),
+            ({"evaluations": 0}, ValueError, "evaluations: got 0, expected a positive integer$"),
+            ({"evaluations": 2.5}, TypeError, "evaluations: got 2.5, expected a positive integer$"),
+            ({"seed": -1}, ValueError, "seed: got -1, expected an integer >= 0$"),
+            ({"population": 1}, ValueError, "population: got 1, expected an integer >= 2$"),
+            ({"sigma0": 0}, ValueError, "sigma0: got 0, expected a number > 0$"),
+            ({"sigma0": "1"}, TypeError, "sigma0: got '1', expected a number > 0$"),
+            ({"time_limit": -1.0}, ValueError, r"time_limit: got -1.0, expected a number > 0$"),
+            ({"lead": -1}, ValueError, r"lead: got -1, expected an integer >= 0 \(steps\)$"),
+            ({"pieces": 0}, ValueError, "pieces: got 0, expected an integer >= 1$"),
+            ({"breaks": "weekly"}, ValueError, "breaks: got 'weekly', expected 'dos', 'free', 'equal' or a list")]:
+        with pytest.raises(error, match=message) as e:
             AttackSearch(b, **kw)
-    with pytest.raises(TypeError, match="budget: expected an AttackBudget"):
+        assert type(e.value) is error
+    with pytest.raises(TypeError, match="budget: got .*, expected an AttackBudget"):
         AttackSearch({"fdi_amplitude": 0.1})
     s = AttackSearch(b, evaluations=10, seed=3)
     assert s.replace(seed=4).settings() == {**s.settings(), "seed": 4}
-    with pytest.raises(ValueError, match="seed: expected an integer >= 0"):
+    with pytest.raises(ValueError, match="seed: got -4, expected an integer >= 0$"):
         s.replace(seed=-4)
-    with pytest.raises(TypeError, match="scenario: expected an rmfac.Scenario"):
+    with pytest.raises(TypeError, match="scenario: got .*, expected an rmfac.Scenario"):
         s.run("leader-follower")
 
 

@@ -196,7 +196,7 @@ def test_divergence_mask_is_truncated_or_refused():
 
 
 @pytest.mark.parametrize("bad, exc, msg", [
-    (0, ValueError, "tau_d: expected a number > 0"),
+    (0, ValueError, r"^tau_d: got 0, expected a number > 0 \(or inf\)$"),
     (-1.0, ValueError, "tau_d"),
     (float("nan"), ValueError, "tau_d"),
     (True, TypeError, "tau_d"),
@@ -221,7 +221,7 @@ def test_flag_validation():
     with pytest.raises(TypeError):
         dos_assumptions(np.ones(3), tau_d=10, t_a=2, window=3)
     a = dos_assumptions(np.ones(3), 10, 2)
-    with pytest.raises(ValueError, match="kappa: expected a number >= 0"):
+    with pytest.raises(ValueError, match=r"^kappa: got -1, expected a number >= 0 \(or inf\)$"):
         a.largest_tau_d(-1)
     with pytest.raises(TypeError, match="xi0"):
         a.largest_t_a("1")

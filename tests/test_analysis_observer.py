@@ -327,9 +327,10 @@ def test_gain_validation(bad, msg):
         ob.reduced_map(bad)
 
 
-@pytest.mark.parametrize("n", [0, -1, 1.5, "2", True])
-def test_n_validation(n):
-    with pytest.raises(ValueError, match="n: expected a positive integer"):
+@pytest.mark.parametrize("n, error", [(0, ValueError), (-1, ValueError), (1.5, TypeError), ("2", TypeError),
+                                      (True, TypeError)])
+def test_n_validation(n, error):
+    with pytest.raises(error, match=r"^n: got .*, expected a positive integer \(number of output components\)$"):
         ob.observer_error_map(INTERIM, n=n)
 
 

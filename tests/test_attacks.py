@@ -167,25 +167,28 @@ def test_random_dos_mean_one_jams_single_steps():
     assert all(b - a == 1 for a, b in s.blocks[0].intervals)
 
 
-@pytest.mark.parametrize("kw, name", [
-    ({"mean_on": 0.5}, "mean_on"),
-    ({"mean_on": 0}, "mean_on"),
-    ({"mean_off": -3}, "mean_off"),
-    ({"mean_off": math.nan}, "mean_off"),
-    ({"mean_on": math.inf}, "mean_on"),
-    ({"mean_on": "10"}, "mean_on"),
+@pytest.mark.parametrize("kw, name, error", [
+    ({"mean_on": 0.5}, "mean_on", ValueError),
+    ({"mean_on": 0}, "mean_on", ValueError),
+    ({"mean_off": -3}, "mean_off", ValueError),
+    ({"mean_off": math.nan}, "mean_off", ValueError),
+    ({"mean_on": math.inf}, "mean_on", ValueError),
+    ({"mean_on": "10"}, "mean_on", TypeError),
 ])
-def test_random_dos_bad_means(kw, name):
+def test_random_dos_bad_means(kw, name, error):
+    # the same check (and exception type) as rmfac.montecarlo's mean_on / mean_off
     args = dict(mean_on=10, mean_off=40, seed=0)
     args.update(kw)
-    with pytest.raises(ValueError, match=rf"^{name}: expected a mean run length >= 1 step"):
+    with pytest.raises(error, match=rf"^{name}: got .*, expected a mean run length >= 1 step") as e:
         random_dos(100, **args)
+    assert type(e.value) is error
 
 
-@pytest.mark.parametrize("steps", [0, -5, 10.0, True])
-def test_random_dos_bad_steps(steps):
-    with pytest.raises(ValueError, match=r"^steps: expected an integer >= 1"):
+@pytest.mark.parametrize("steps, error", [(0, ValueError), (-5, ValueError), (10.0, TypeError), (True, TypeError)])
+def test_random_dos_bad_steps(steps, error):
+    with pytest.raises(error, match=r"^steps: got .*, expected an integer >= 1$") as e:
         random_dos(steps, mean_on=2, mean_off=2, seed=0)
+    assert type(e.value) is error
 
 
 # ----------------------------------------------------------------------------- FDI

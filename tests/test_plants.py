@@ -262,8 +262,8 @@ C2 = [[1.0, 0.0]]
     (dict(x0=[[1.0, 2.0]], n_agents=2), ("plant.x0", "1 agents", "n_agents gives 2")),
     (dict(A=np.zeros((3, 2, 2)), x0=np.zeros((2, 2))), ("plant.x0", "2 agents", "plant.A gives 3")),
     (dict(A=np.zeros((3, 2, 2)), B=np.zeros((2, 2, 1))), ("plant.B", "2 agents", "plant.A gives 3")),
-    (dict(n_agents=0, x0=None), ("plant.n_agents", "positive integer")),
-    (dict(n_agents=True, x0=None), ("plant.n_agents", "positive integer")),
+    (dict(n_agents=0, x0=None), ("plant.n_agents = 0", "expected an integer in [1, ")),
+    (dict(n_agents=True, x0=None), ("plant.n_agents = True", "expected an integer in [1, ")),
     (dict(x0=None), ("plant", "n_agents")),
 ])
 def test_linear_validation(kwargs, fragments):

@@ -19,12 +19,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from rmfac.analysis.attack.budget import check_number
 from rmfac.analysis.attack.evaluate import Evaluator, check_objective, chunk_sequence
 from rmfac.analysis.attack.search import worst_attack
 from rmfac.analysis.attack.space import TableFDI
 from rmfac.analysis.serialize import to_json
 
+from rmfac._checks import check_real
 from rmfac.model.attacks import FDI, BiasFDI, DosSchedule, FDISum
 from rmfac.model.scenario import Scenario
 
@@ -187,7 +187,7 @@ def compare_schemes(scenario, budget, schemes=SCHEMES, **kwargs) -> dict:
     out = {}
     for s in schemes:
         if s not in SCHEMES:
-            raise ValueError(f"schemes: expected names among {list(SCHEMES)}, got {s!r}")
+            raise ValueError(f"schemes: got {s!r}, expected names among {list(SCHEMES)}")
         sc = scenario if scenario.controller.scheme == s else scenario.replace_controller(scheme=s)
         out[s] = worst_attack(sc, budget, **kwargs)
     return out
@@ -256,7 +256,7 @@ def robustness_curve(scenario, budget, sizes, schemes=SCHEMES, vary="fdi_amplitu
     >>> rc.values["resilient"][0] <= rc.values["resilient"][1]
     True
     """
-    sizes = [float(check_number(s, f"sizes[{j}]")) for j, s in enumerate(sizes)]
+    sizes = [float(check_real(s, f"sizes[{j}]", 0)) for j, s in enumerate(sizes)]
     if callable(vary):
         make = vary
         name = getattr(vary, "__name__", "callable")
@@ -274,7 +274,7 @@ def robustness_curve(scenario, budget, sizes, schemes=SCHEMES, vary="fdi_amplitu
                 for g in b.dos))
         name = vary
     else:
-        raise ValueError(f"vary: expected 'fdi_amplitude', 'fdi_scale', 'dos_scale' or a callable, got {vary!r}")
+        raise ValueError(f"vary: got {vary!r}, expected 'fdi_amplitude', 'fdi_scale', 'dos_scale' or a callable")
     kwargs.setdefault("compare", False)
     values, results = {}, {}
     done, total = 0, len(schemes) * len(sizes)

@@ -31,6 +31,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from rmfac.analysis.checks.dos import dos_assumptions
 
+from rmfac._checks import (
+    check_count,
+    check_indices,
+    check_real,
+    component_numbers,
+    component_vector,
+    index_list,
+    refusal,
+)
 from rmfac.model.scenario import Scenario
 
 if TYPE_CHECKING:  # the candidate attack repair() takes (space.py imports this module)
@@ -43,74 +52,28 @@ __all__ = ["AttackBudget", "DosBudget", "repair"]
 BUDGET_SLACK = 1e-9
 
 # ============================================================================ value checks
+# (the checks of rmfac._checks, with the Python-argument message form)
 
-def check_number(value, name, lo=0.0, lo_open=False, inf=False):
-    """``value`` as a float >= lo (> lo with lo_open; inf allowed with ``inf``), or ValueError naming it."""
-    what = f"a number {'>' if lo_open else '>='} {lo:g}" + (" (or inf)" if inf else "")
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}: expected {what}, got {value!r}")
-    v = float(value)
-    if math.isnan(v) or (math.isinf(v) and not (inf and v > 0)) or (v <= lo if lo_open else v < lo):
-        raise ValueError(f"{name}: expected {what}, got {value!r}")
-    return v
+def _rate(value, name):
+    """A rate of a DoS bound: a number > 0 or inf."""
+    return check_real(value, name, 0, lo_open=True, inf=True)
 
 
-def check_indices(value, name):
-    """"all" or a sorted tuple of distinct integers >= 0."""
-    if isinstance(value, str):
-        if value == "all":
-            return "all"
-        raise ValueError(f"{name}: expected \"all\" or a list of indices, got {value!r}")
-    try:
-        items = list(value)
-    except TypeError:
-        raise ValueError(f"{name}: expected \"all\" or a list of indices, got {value!r}") from None
-    if not all(isinstance(i, (int, np.integer)) and not isinstance(i, (bool, np.bool_)) and i >= 0 for i in items):
-        raise ValueError(f"{name}: expected \"all\" or a list of integer indices >= 0, got {value!r}")
-    if len(set(int(i) for i in items)) != len(items):
-        raise ValueError(f"{name}: expected distinct indices, got {value!r}")
-    return tuple(sorted(int(i) for i in items))
-
-
-def resolve_indices(idx, size, name):
-    if idx == "all":
-        return list(range(size))
-    bad = [i for i in idx if i >= size]
-    if bad:
-        raise ValueError(f"{name}: indices {bad} out of range (expected 0..{size - 1})")
-    return list(idx)
-
-
-def check_per_component(value, name, allow_none):
-    """None, one number >= 0 or a tuple of numbers >= 0 (one per component)."""
-    if value is None:
-        if allow_none:
-            return None
-        raise ValueError(f"{name}: expected a number >= 0 or one per component, got None")
-    if isinstance(value, (list, tuple, np.ndarray)):
-        vals = tuple(check_number(v, f"{name}[{j}]") for j, v in enumerate(np.asarray(value, dtype=object).ravel()))
-        if not vals:
-            raise ValueError(f"{name}: expected a number >= 0 or one per component, got {value!r}")
-        return vals
-    return check_number(value, name)
-
-
-def component_vector(value, n, name):
-    if value is None:
+def _per_component(value, name, allow_none):
+    """None (with ``allow_none``), one number >= 0 or a tuple of numbers >= 0 (one per component)."""
+    if value is None and allow_none:
         return None
-    if isinstance(value, tuple):
-        if len(value) != n:
-            raise ValueError(f"{name}: expected one number or {n} (one per component), got {len(value)}")
-        return np.array(value, dtype=float)
-    return np.full(n, float(value))
+    v = component_numbers(value, name, 0, error=ValueError)
+    return tuple(v) if isinstance(v, list) else float(v)
 
 
+def _indices(value, name):
+    """"all" or a sorted tuple of distinct integers >= 0 (the range is checked by ``resolved``)."""
+    v = check_indices(list(value) if isinstance(value, (tuple, range)) else value, name, error=ValueError)
+    if v != "all" and any(i < 0 for i in v):
+        raise refusal(ValueError, name, value, "\"all\" or a list of integer indices >= 0")
+    return v if v == "all" else tuple(sorted(v))
 
-def check_count(value, name, lo):
-    """``value`` as an int >= lo (bools refused), or ValueError naming it."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < lo:
-        raise ValueError(f"{name}: expected an integer >= {lo}, got {value!r}")
-    return int(value)
 
 # ============================================================================ the budget
 
@@ -153,8 +116,8 @@ class DosBudget:
 
     def __post_init__(self):
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
-        s("agents", check_indices(self.agents, "agents"))
-        s("components", check_indices(self.components, "components"))
+        s("agents", _indices(self.agents, "agents"))
+        s("components", _indices(self.components, "components"))
         for const, rate, rname in (("kappa", "tau_d", "tau_d"), ("xi0", "t_a", "t_a")):
             c, r = getattr(self, const), getattr(self, rate)
             if c is None and r is not None:
@@ -162,13 +125,10 @@ class DosBudget:
                 kind = "frequency" if const == "kappa" else "duration"
                 raise ValueError(f"{rname}: got {r!r} without {const}; give {const} (the {kind} bound is {what})")
             if c is not None:
-                s(const, check_number(c, const))
-                s(rate, math.inf if r is None else check_number(r, rate, lo_open=True, inf=True))
+                s(const, check_real(c, const, 0))
+                s(rate, math.inf if r is None else _rate(r, rate))
         if self.max_intervals is not None:
-            m = self.max_intervals
-            if isinstance(m, (bool, np.bool_)) or not isinstance(m, (int, np.integer)) or m < 0:
-                raise ValueError(f"max_intervals: expected an integer >= 0, got {m!r}")
-            s("max_intervals", int(m))
+            s("max_intervals", check_count(self.max_intervals, "max_intervals", 0))
 
     def describe(self) -> dict:
         """A JSON-able dict of the fields (None where omitted).
@@ -240,7 +200,7 @@ class AttackBudget:
     >>> AttackBudget(fdi_amplitude=-1)
     Traceback (most recent call last):
     ...
-    ValueError: fdi_amplitude: expected a number >= 0, got -1
+    ValueError: fdi_amplitude: got -1, expected a finite number >= 0
     """
 
     dos: tuple = ()
@@ -255,23 +215,25 @@ class AttackBudget:
         elif isinstance(groups, (DosBudget, dict)):
             groups = (groups,)
         if not isinstance(groups, (list, tuple)):
-            raise ValueError(f"dos: expected a DosBudget, a dict, a list of those or None, got {groups!r}")
+            raise TypeError(f"dos: got {groups!r}, expected a DosBudget, a dict, a list of those or None")
         out = []
         for j, g in enumerate(groups):
             if isinstance(g, dict):
+                names = [f.name for f in dataclasses.fields(DosBudget)]
+                unknown = [k for k in g if k not in names]
+                if unknown:
+                    raise TypeError(f"dos[{j}]: unknown key {unknown[0]!r}, expected some of {', '.join(names)}")
                 try:
                     g = DosBudget(**g)
-                except TypeError as e:
-                    raise ValueError(f"dos[{j}]: {e}") from None
-                except ValueError as e:
-                    raise ValueError(f"dos[{j}].{e}") from None
+                except (TypeError, ValueError) as e:
+                    raise type(e)(f"dos[{j}].{e}") from None
             if not isinstance(g, DosBudget):
-                raise ValueError(f"dos[{j}]: expected a DosBudget or a dict, got {g!r}")
+                raise TypeError(f"dos[{j}]: got {g!r}, expected a DosBudget or a dict")
             out.append(g)
         object.__setattr__(self, "dos", tuple(out))
-        object.__setattr__(self, "fdi_amplitude", check_per_component(self.fdi_amplitude, "fdi_amplitude", False))
-        object.__setattr__(self, "fdi_rate", check_per_component(self.fdi_rate, "fdi_rate", True))
-        object.__setattr__(self, "fdi_agents", check_indices(self.fdi_agents, "fdi_agents"))
+        object.__setattr__(self, "fdi_amplitude", _per_component(self.fdi_amplitude, "fdi_amplitude", False))
+        object.__setattr__(self, "fdi_rate", _per_component(self.fdi_rate, "fdi_rate", True))
+        object.__setattr__(self, "fdi_agents", _indices(self.fdi_agents, "fdi_agents"))
 
     # ------------------------------------------------------------------ construction
 
@@ -311,9 +273,9 @@ class AttackBudget:
         (0.99, 36.0, 'all', 0.945)
         """
         if not isinstance(scenario, Scenario):
-            raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
-        tau_d = check_number(tau_d, "tau_d", lo_open=True, inf=True)
-        t_a = check_number(t_a, "t_a", lo_open=True, inf=True)
+            raise TypeError(f"scenario: got {type(scenario).__name__}, expected an rmfac.Scenario")
+        tau_d = _rate(tau_d, "tau_d")
+        t_a = _rate(t_a, "t_a")
         h, delta = _run_arrays(scenario)
         a = dos_assumptions(h, tau_d, t_a)
         dos = ()
@@ -404,16 +366,16 @@ class AttackBudget:
         """
         groups, seen = [], np.zeros((n_agents, n), dtype=bool)
         for j, g in enumerate(self.dos):
-            ag = resolve_indices(g.agents, n_agents, f"dos[{j}].agents")
-            co = resolve_indices(g.components, n, f"dos[{j}].components")
+            ag = index_list(g.agents, n_agents, f"dos[{j}].agents", ValueError)
+            co = index_list(g.components, n, f"dos[{j}].components", ValueError)
             if seen[np.ix_(ag, co)].any():
                 raise ValueError(f"dos[{j}]: its channels overlap an earlier group's (expected disjoint groups)")
             seen[np.ix_(ag, co)] = True
             if ag and co:
                 groups.append((ag, co, g))
-        return {"groups": groups, "amplitude": component_vector(self.fdi_amplitude, n, "fdi_amplitude"),
-                "rate": component_vector(self.fdi_rate, n, "fdi_rate"),
-                "agents": resolve_indices(self.fdi_agents, n_agents, "fdi_agents")}
+        return {"groups": groups, "amplitude": component_vector(self.fdi_amplitude, n, "fdi_amplitude", ValueError),
+                "rate": None if self.fdi_rate is None else component_vector(self.fdi_rate, n, "fdi_rate", ValueError),
+                "agents": index_list(self.fdi_agents, n_agents, "fdi_agents", ValueError)}
 
     # ------------------------------------------------------------------ checking
 

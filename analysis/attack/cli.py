@@ -26,6 +26,8 @@ import warnings
 
 from rmfac.analysis.errors import BadOption
 
+from rmfac._checks import check_count, check_real, component_numbers, number_text
+
 __all__ = ["register", "attack_command", "prepare", "parse_sizes", "DEFAULT_EVALUATIONS"]
 
 DEFAULT_EVALUATIONS = 5000
@@ -92,41 +94,40 @@ def register(sub):
 
 # ============================================================================ parsing
 
-def _number(opt, text, lo=0.0, lo_open=False, inf=False):
-    what = f"a number {'>' if lo_open else '>='} {lo:g}" + (" (or inf)" if inf else "")
+def _parsed(text, kind=float):
+    """``text`` as a number of ``kind``, or the text itself (which the checks of rmfac._checks refuse)."""
     try:
-        v = float(text)
+        return kind(str(text).strip())
+    except ValueError:
+        return text
+
+
+def _number(opt, text, lo=0.0, lo_open=False, inf=False):
+    try:
+        return check_real(_parsed(text), opt, lo, lo_open=lo_open, inf=inf)
     except (TypeError, ValueError):
-        raise BadOption(f"{opt} {text}: expected {what}") from None
-    if math.isnan(v) or (math.isinf(v) and not (inf and v > 0)) or (v <= lo if lo_open else v < lo):
-        raise BadOption(f"{opt} {text}: expected {what}")
-    return v
+        raise BadOption(f"{opt} {text}: expected {number_text(lo, None, lo_open, inf=inf)}") from None
 
 
 def _integer(opt, text, lo):
-    t = str(text).strip()
-    if not t.lstrip("-").isdigit() or int(t) < lo:
-        raise BadOption(f"{opt} {text}: expected an integer >= {lo}")
-    return int(t)
+    try:
+        return check_count(_parsed(text, int), opt, lo)
+    except (TypeError, ValueError):
+        raise BadOption(f"{opt} {text}: expected an integer >= {lo}") from None
 
 
 def _per_component(opt, text, n, file):
-    parts = [p.strip() for p in str(text).split(",")]
-    if not parts or any(p == "" for p in parts):
-        raise BadOption(f"{opt} {text}: expected a number >= 0 or one per component, comma-separated")
-    vals = []
-    for p in parts:
-        try:
-            v = float(p)
-        except ValueError:
-            raise BadOption(f"{opt} {text}: expected a number >= 0 or one per component, comma-separated") from None
-        if not (math.isfinite(v) and v >= 0):
-            raise BadOption(f"{opt} {text}: expected finite numbers >= 0")
-        vals.append(v)
+    vals = [_parsed(p) for p in str(text).split(",")]
+    try:
+        component_numbers(vals, opt, 0, error=ValueError)
+    except (TypeError, ValueError):
+        raise BadOption(f"{opt} {text}: expected finite numbers >= 0: one, or one per component, "
+                        "comma-separated") from None
     if len(vals) == 1:
         return vals[0]
     if len(vals) != n:
-        raise BadOption(f"{opt} {text}: expected one number or {n} (one per component of {file}), got {len(vals)}")
+        raise BadOption(f"{opt} {text}: expected one number" + (f" ({file} has one component)" if n == 1 else
+                        f" or {n} numbers (one per component of {file})") + f", got {len(vals)}")
     return tuple(vals)
 
 

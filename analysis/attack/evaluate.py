@@ -33,7 +33,7 @@ OBJECTIVES = tuple(METRICS) + tuple(BOUND_METRICS)
 def check_objective(objective):
     """``objective`` if it is one of :data:`OBJECTIVES`, or ValueError."""
     if objective not in OBJECTIVES:
-        raise ValueError(f"objective: expected one of {list(OBJECTIVES)}, got {objective!r}")
+        raise ValueError(f"objective: got {objective!r}, expected one of {list(OBJECTIVES)}")
     return objective
 
 

@@ -43,11 +43,12 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from rmfac.analysis.attack.budget import AttackBudget, check_count, check_number, repair
+from rmfac.analysis.attack.budget import AttackBudget, repair
 from rmfac.analysis.attack.evaluate import Evaluator, check_objective, chunk_sequence, evaluate_attacks, scores
 from rmfac.analysis.attack.space import Attack, AttackSpace, check_layout
 from rmfac.analysis.serialize import to_json, to_toml
 
+from rmfac._checks import check_count, check_real
 from rmfac.model.scenario import Scenario
 from rmfac.sim.batch import simulate_batch
 
@@ -542,24 +543,24 @@ class AttackSearch:
     >>> AttackSearch(AttackBudget(), optimizer="de")
     Traceback (most recent call last):
     ...
-    ValueError: optimizer: expected 'cmaes' or 'random', got 'de'
+    ValueError: optimizer: got 'de', expected 'cmaes' or 'random'
     """
 
     def __init__(self, budget, objective="tail_max_xi", evaluations=20000, optimizer="cmaes", seed=0, *,
                  intervals=None, pieces=4, breaks="dos", lead=20, population=None, sigma0=0.3, cma_options=None,
                  compare=True, tasks=None, chunk_size=None, time_limit=None):
         if not isinstance(budget, AttackBudget):
-            raise TypeError(f"budget: expected an AttackBudget, got {type(budget).__name__}")
+            raise TypeError(f"budget: got {type(budget).__name__}, expected an AttackBudget")
         self.budget = budget
         self.objective = check_objective(objective)
         self.evaluations = check_count(evaluations, "evaluations", 1)
         if optimizer not in OPTIMIZERS:
-            raise ValueError(f"optimizer: expected {' or '.join(repr(k) for k in OPTIMIZERS)}, got {optimizer!r}")
+            raise ValueError(f"optimizer: got {optimizer!r}, expected {' or '.join(repr(k) for k in OPTIMIZERS)}")
         self.optimizer = optimizer
         self.seed = check_count(seed, "seed", 0)
         self.population = None if population is None else check_count(population, "population", 2)
-        self.sigma0 = check_number(sigma0, "sigma0", lo_open=True)
-        self.time_limit = None if time_limit is None else check_number(time_limit, "time_limit", lo_open=True)
+        self.sigma0 = check_real(sigma0, "sigma0", 0, lo_open=True)
+        self.time_limit = None if time_limit is None else check_real(time_limit, "time_limit", 0, lo_open=True)
         check_layout(intervals, pieces, breaks, lead)
         self.intervals, self.pieces, self.breaks, self.lead = intervals, pieces, breaks, lead
         self.cma_options, self.compare, self.tasks, self.chunk_size = cma_options, compare, tasks, chunk_size
@@ -674,7 +675,7 @@ class AttackSearch:
         (['random'], 4)
         """
         if not isinstance(scenario, Scenario):
-            raise TypeError(f"scenario: expected an rmfac.Scenario, got {type(scenario).__name__}")
+            raise TypeError(f"scenario: got {type(scenario).__name__}, expected an rmfac.Scenario")
         budget, objective, evaluations, optimizer = self.budget, self.objective, self.evaluations, self.optimizer
         seed, population, sigma0, cma_options = self.seed, self.population, self.sigma0, self.cma_options
         compare, time_limit, chunk_size = self.compare, self.time_limit, self.chunk_size

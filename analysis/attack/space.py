@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from rmfac.analysis.attack.budget import BUDGET_SLACK, AttackBudget
 
+from rmfac._checks import check_count
 from rmfac.model.attacks import FDI, BiasFDI, DosBlock, DosSchedule, FDISum, TimeTableFDI
 from rmfac.model.scenario import Scenario
 
@@ -93,16 +94,16 @@ class Attack:
         self.groups = tuple((list(a), list(c)) for a, c in self.groups)
         self.intervals = tuple(tuple((int(s), int(e)) for s, e in g) for g in self.intervals)
         if len(self.intervals) != len(self.groups):
-            raise ValueError(f"intervals: expected one list per DoS group ({len(self.groups)}), "
-                             f"got {len(self.intervals)}")
+            raise ValueError(f"intervals: got {len(self.intervals)} lists, expected one per DoS group "
+                             f"({len(self.groups)})")
         self.breaks = (0, T) if self.breaks is None else tuple(int(b) for b in self.breaks)
         b = np.asarray(self.breaks)
         if b[0] != 0 or b[-1] != T or np.any(np.diff(b) <= 0):
-            raise ValueError(f"breaks: expected increasing integers from 0 to {T}, got {list(self.breaks)}")
+            raise ValueError(f"breaks: got {list(self.breaks)}, expected increasing integers from 0 to {T}")
         P = len(b) - 1
         self.values = np.zeros((P, N, n)) if self.values is None else np.array(self.values, dtype=float)
         if self.values.shape != (P, N, n):
-            raise ValueError(f"values: expected shape {(P, N, n)}, got {self.values.shape}")
+            raise ValueError(f"values: got shape {self.values.shape}, expected shape {(P, N, n)}")
 
     def __eq__(self, other):
         if not isinstance(other, Attack):
@@ -196,30 +197,26 @@ def check_layout(intervals=None, pieces=4, breaks="dos", lead=20, steps=None):
     >>> check_layout(lead=-1)
     Traceback (most recent call last):
     ...
-    ValueError: lead: expected an integer >= 0 (steps), got -1
+    ValueError: lead: got -1, expected an integer >= 0 (steps)
     """
     inner = None
     if isinstance(breaks, str):
         if breaks not in ("dos", "free", "equal"):
-            raise ValueError(f"breaks: expected 'dos', 'free', 'equal' or a list of steps, got {breaks!r}")
-        if isinstance(pieces, bool) or not isinstance(pieces, (int, np.integer)) or pieces < 1:
-            raise ValueError(f"pieces: expected an integer >= 1, got {pieces!r}")
+            raise ValueError(f"breaks: got {breaks!r}, expected 'dos', 'free', 'equal' or a list of steps")
+        check_count(pieces, "pieces", 1, "an integer >= 1")
         mode = breaks
     else:
         try:
             inner = [int(x) for x in breaks]
         except (TypeError, ValueError):
-            raise ValueError(f"breaks: expected 'dos', 'free', 'equal' or a list of steps, "
-                             f"got {breaks!r}") from None
+            raise ValueError(f"breaks: got {breaks!r}, expected 'dos', 'free', 'equal' or a list of steps") from None
         if steps is not None and (any(not 0 < x < steps for x in inner)
                                   or any(y <= x for x, y in zip(inner, inner[1:]))):
-            raise ValueError(f"breaks: expected increasing steps strictly between 0 and {steps}, got {breaks!r}")
+            raise ValueError(f"breaks: got {breaks!r}, expected increasing steps strictly between 0 and {steps}")
         mode = "fixed"
-    if isinstance(lead, bool) or not isinstance(lead, (int, np.integer)) or lead < 0:
-        raise ValueError(f"lead: expected an integer >= 0 (steps), got {lead!r}")
-    if intervals is not None and (isinstance(intervals, bool) or not isinstance(intervals, (int, np.integer))
-                                  or intervals < 0):
-        raise ValueError(f"intervals: expected an integer >= 0, got {intervals!r}")
+    check_count(lead, "lead", 0, "an integer >= 0 (steps)")
+    if intervals is not None:
+        check_count(intervals, "intervals", 0)
     return {"mode": mode, "breaks": inner, "lead": int(lead),
             "intervals": None if intervals is None else int(intervals)}
 
@@ -275,7 +272,7 @@ class AttackSpace:
 
     def __init__(self, scenario, budget, intervals=None, pieces=4, breaks="dos", lead=20):
         if not isinstance(budget, AttackBudget):
-            raise TypeError(f"budget: expected an AttackBudget, got {type(budget).__name__}")
+            raise TypeError(f"budget: got {type(budget).__name__}, expected an AttackBudget")
         T, N, n = scenario.steps, scenario.n_agents, scenario.n
         self.steps, self.n_agents, self.n = T, N, n
         self.budget = budget
@@ -372,7 +369,7 @@ class AttackSpace:
     def _split(self, x):
         x = np.clip(np.asarray(x, dtype=float).reshape(-1), 0.0, 1.0)
         if x.shape[0] != self.dim:
-            raise ValueError(f"x: expected {self.dim} numbers, got {x.shape[0]}")
+            raise ValueError(f"x: got {x.shape[0]} numbers, expected {self.dim}")
         T, o = self.steps, 0
         starts, lengths = [], []
         for K, L in zip(self._K, self._L):

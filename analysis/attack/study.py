@@ -32,11 +32,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from rmfac.analysis.attack.baselines import SCHEMES, compare_schemes, constant_bias_baseline, robustness_curve
-from rmfac.analysis.attack.budget import AttackBudget, check_number
+from rmfac.analysis.attack.budget import AttackBudget
 from rmfac.analysis.attack.evaluate import chunk_sequence
 from rmfac.analysis.attack.search import SETTINGS, AttackResult, AttackSearch
 from rmfac.analysis.report.attack import StudyFiles
 from rmfac.analysis.serialize import to_json
+
+from rmfac._checks import check_real
 
 __all__ = []
 
@@ -95,7 +97,7 @@ class StudySettings:
     >>> StudySettings(schemes=("pid",))
     Traceback (most recent call last):
     ...
-    ValueError: schemes: expected names among ['resilient', 'dos-compensation', 'mfac'], got 'pid'
+    ValueError: schemes: got 'pid', expected names among ['resilient', 'dos-compensation', 'mfac']
     """
 
     objective: str = "tail_max_xi"
@@ -113,11 +115,11 @@ class StudySettings:
         s = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         for name in self.schemes:
             if name not in SCHEMES:
-                raise ValueError(f"schemes: expected names among {list(SCHEMES)}, got {name!r}")
+                raise ValueError(f"schemes: got {name!r}, expected names among {list(SCHEMES)}")
         s("schemes", tuple(self.schemes))
         if self.robustness is not None:
             for j, v in enumerate(self.robustness):
-                check_number(v, f"sizes[{j}]")
+                check_real(v, f"sizes[{j}]", 0)
             s("robustness", tuple(self.robustness))
         search = dict(self.search or {})
         allowed = [k for k in SETTINGS if k not in ("objective", "evaluations", "optimizer", "seed", "compare")]
@@ -324,7 +326,7 @@ def run_study(scenario, budget, settings=None, executor=None, progress=None, che
 
     settings = StudySettings() if settings is None else settings
     if not isinstance(settings, StudySettings):
-        raise TypeError(f"settings: expected a StudySettings, got {type(settings).__name__}")
+        raise TypeError(f"settings: got {type(settings).__name__}, expected a StudySettings")
     search = settings.attack_search(budget)
     objective, evaluations, optimizer = settings.objective, settings.evaluations, settings.optimizer
     seed = settings.seed

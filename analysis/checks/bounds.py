@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 from rmfac.analysis.checks.gamma import gamma_matrices
 
+from rmfac._checks import check_real
+
 __all__ = ["bound_estimate"]
 
 
@@ -296,8 +298,7 @@ def bound_estimate(result, tail=0.2) -> BoundEstimate:
     """
     if not (hasattr(result, "arrays") and hasattr(result, "meta")):
         raise TypeError(f"result: expected an rmfac.Result, got {type(result).__name__}")
-    if isinstance(tail, bool) or not isinstance(tail, (int, float, np.integer, np.floating)) or not 0 < tail < 1:
-        raise ValueError(f"tail: expected a fraction in (0, 1), got {tail!r}")
+    check_real(tail, "tail", 0, 1, lo_open=True, hi_open=True, what="a fraction in (0, 1)")
     arr = result.arrays
     try:
         ctrl = result.meta["scenario"]["controller"]

@@ -30,16 +30,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rmfac._checks import check_real
+
 __all__ = ["dos_assumptions"]
-
-
-def _positive_or_inf(value, name):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name}: expected a positive number (or inf), got {value!r}")
-    v = float(value)
-    if math.isnan(v) or v <= 0:
-        raise ValueError(f"{name}: expected a number > 0 (or inf), got {value!r}")
-    return v
 
 
 def _flags(h, nan):
@@ -206,7 +199,7 @@ class DosAssumptions:
         >>> float(a.largest_tau_d(1.0)), float(a.largest_tau_d(0.5))  # windows [10,41): 31/(2-1); [10,11): 1/0.5
         (31.0, 2.0)
         """
-        kappa = _nonneg(kappa, "kappa")
+        kappa = check_real(kappa, "kappa", 0, inf=True)
         a, shape = self._channels()
         out = np.empty(a.shape[1])
         for ch in range(a.shape[1]):
@@ -233,7 +226,7 @@ class DosAssumptions:
         >>> float(dos_assumptions(h, tau_d=50, t_a=5).largest_t_a(8.0))  # 10 <= 8 + 10/T_a
         5.0
         """
-        xi0 = _nonneg(xi0, "xi0")
+        xi0 = check_real(xi0, "xi0", 0, inf=True)
         a, shape = self._channels()
         out = np.empty(a.shape[1])
         for ch in range(a.shape[1]):
@@ -256,15 +249,6 @@ class DosAssumptions:
                 "max_kappa": float(np.max(self.kappa)), "max_xi0": float(np.max(self.xi0)),
                 "max_onsets": int(np.max(self.onsets)), "max_jammed": int(np.max(self.jammed)),
                 "max_jammed_fraction": float(np.max(self.jammed_fraction))}
-
-
-def _nonneg(value, name):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name}: expected a number >= 0, got {value!r}")
-    v = float(value)
-    if not v >= 0:
-        raise ValueError(f"{name}: expected a number >= 0, got {value!r}")
-    return v
 
 
 def dos_assumptions(h, tau_d, t_a, *, nan="truncate") -> DosAssumptions:
@@ -321,8 +305,8 @@ def dos_assumptions(h, tau_d, t_a, *, nan="truncate") -> DosAssumptions:
     >>> a.kappa.tolist(), a.xi0.tolist(), a.onsets.tolist()
     ([[0.99, 0.0]], [[9.0, 0.0]], [[1, 0]])
     """
-    tau_d = _positive_or_inf(tau_d, "tau_d")
-    t_a = _positive_or_inf(t_a, "t_a")
+    tau_d = check_real(tau_d, "tau_d", 0, lo_open=True, inf=True)
+    t_a = check_real(t_a, "t_a", 0, lo_open=True, inf=True)
     a = _flags(h, nan)
     T = a.shape[0]
     ons = onset_flags(a).astype(float)

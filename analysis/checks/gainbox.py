@@ -41,6 +41,8 @@ import numpy as np
 from rmfac.analysis.checks.observer import GAIN_NAMES, PAPER_RANGES, as_gains, stack_R
 from rmfac.analysis.errors import SolverFailure
 
+from rmfac._checks import check_count, check_flag, check_positive, check_real
+
 __all__ = ["observer_gain_box"]
 
 _MASKS = ((np.arange(256)[:, None] >> np.arange(8)[None, :]) & 1).astype(bool)   # vertex v, gain j: upper?
@@ -431,15 +433,10 @@ def observer_gain_box(nominal, margin=0.05, max_halfwidth=None, rel=False, tol=1
     ('infeasible', True)
     """
     nom = as_gains(nominal, "nominal")
-    if isinstance(margin, bool) or not isinstance(margin, (int, float, np.floating)) or not 0 <= margin < 1:
-        raise ValueError(f"margin: expected a number c in [0, 1), got {margin!r}")
-    c = float(margin)
-    if not isinstance(tol, (int, float, np.floating)) or not tol > 0:
-        raise ValueError(f"tol: expected a positive number, got {tol!r}")
-    if not isinstance(rel, (bool, np.bool_)):
-        raise ValueError(f"rel: expected True or False, got {rel!r}")
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 0:
-        raise ValueError(f"samples: expected a non-negative integer, got {samples!r}")
+    c = check_real(margin, "margin", 0, 1, hi_open=True, what="a number c in [0, 1)")
+    check_positive(tol, "tol")
+    check_flag(rel, "rel")
+    check_count(samples, "samples", 0, "a non-negative integer")
     dom = _domain(domain)
     box = GainBox(nominal=nom, margin=c, rel=bool(rel), domain=dom, status="infeasible")
 

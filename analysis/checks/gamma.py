@@ -27,7 +27,7 @@ import scipy.linalg
 from rmfac.analysis.checks.arrays import controller_record, finite_rows, is_result, live_steps, phi_norm
 from rmfac.analysis.errors import SolverFailure
 
-from rmfac._checks import check_accepted, check_float_array, check_matrix_norm, check_real
+from rmfac._checks import check_float_array, check_matrix_norm, check_real
 
 __all__ = ["common_norm", "gamma_checks", "gamma_matrices", "induced_norm"]
 
@@ -72,9 +72,9 @@ def gamma_matrices(phi, eta, mu, matrix_norm="2"):
     [0.6, 0.75]
     """
     matrix_norm = check_matrix_norm(matrix_norm)
-    phi = check_float_array("phi", phi, min_ndim=2)
-    eta_a = check_float_array("eta", eta)
-    mu_a = check_float_array("mu", mu)
+    phi = check_float_array(phi, "phi", min_ndim=2)
+    eta_a = check_float_array(eta, "eta")
+    mu_a = check_float_array(mu, "mu")
     lead = phi.shape[:-2]
     n = phi.shape[-2]
     try:
@@ -262,7 +262,7 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
     """
     if is_result(source):
         c = controller_record(source)
-        phi = check_float_array("source.arrays['phi_hat']", source.arrays["phi_hat"])
+        phi = check_float_array(source.arrays["phi_hat"], "source.arrays['phi_hat']")
         if phi.ndim != 4:
             raise ValueError(f"source: phi_hat has shape {phi.shape}, expected (T, N, n, m)")
         eta = c["eta"] if eta is None else eta
@@ -270,7 +270,7 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
         matrix_norm = c.get("matrix_norm", "2") if matrix_norm is None else matrix_norm
         live = live_steps(source, phi.shape[0])
     else:
-        phi = check_float_array("source", source)
+        phi = check_float_array(source, "source")
         if phi.ndim != 4:
             raise ValueError(f"source: got an array of shape {phi.shape}, expected phi_hat of shape (T, N, n, m) "
                              f"or an rmfac.Result")
@@ -282,8 +282,9 @@ def gamma_checks(source, *, eta=None, mu=None, matrix_norm=None):
     from rmfac.model import gains
 
     accepted = gains.GAINS["eta"].accepted
-    eta = check_accepted("eta", eta, accepted, gains.interval_text(accepted))
-    mu = check_real("mu", mu, nonnegative=True)      # 0 is allowed here: gamma is defined when ||Phi|| > 0
+    eta = check_real(eta, "eta", *accepted, what=f"a number in {gains.interval_text(accepted)} (the interval the "
+                                                 "simulator accepts)")
+    mu = check_real(mu, "mu", 0)      # 0 is allowed here: gamma is defined when ||Phi|| > 0
     matrix_norm = check_matrix_norm(matrix_norm)
     valid = finite_rows(phi, 2)
     valid[live:] = False
@@ -362,12 +363,12 @@ def induced_norm(A, kappa, *, check=True, max_halvings=60):
     >>> nv.ok, nv.value <= 0.51
     (True, True)
     """
-    A = check_float_array("A", A) if not np.iscomplexobj(A) else np.asarray(A)
+    A = check_float_array(A, "A") if not np.iscomplexobj(A) else np.asarray(A)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
         raise ValueError(f"A: got shape {A.shape}, expected a non-empty square matrix")
     if not np.all(np.isfinite(A)):
         raise ValueError("A: got non-finite entries, expected a finite matrix")
-    kappa = check_real("kappa", kappa, positive=True)
+    kappa = check_real(kappa, "kappa", 0, lo_open=True)
     n = A.shape[0]
     T, Q = scipy.linalg.schur(A, output="real") if not np.iscomplexobj(A) else (None, None)
     if T is None or (n > 1 and np.any(np.abs(np.diag(T, -1)) > 0)):
@@ -489,7 +490,7 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
     if isinstance(gammas, GammaChecks):
         gams = gammas.gammas[gammas.valid]
     else:
-        gams = check_float_array("gammas", gammas, min_ndim=2)
+        gams = check_float_array(gammas, "gammas", min_ndim=2)
     if gams.shape[-1] != gams.shape[-2] or gams.shape[-1] == 0:
         raise ValueError(f"gammas: got shape {gams.shape}, expected (..., n, n) square matrices")
     n = gams.shape[-1]
@@ -497,11 +498,11 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
     gams = gams[finite_rows(gams, 2)]
     if gams.shape[0] == 0:
         raise ValueError("gammas: no finite matrix to work with")
-    tol = check_real("tol", tol, positive=True)
-    cond_max = check_real("cond_max", cond_max, positive=True)
+    tol = check_real(tol, "tol", 0, lo_open=True)
+    cond_max = check_real(cond_max, "cond_max", 0, lo_open=True)
     if cond_max < 1:
         raise ValueError(f"cond_max: got {cond_max!r}, expected a number >= 1")
-    verify_tol = check_real("verify_tol", verify_tol, nonnegative=True)
+    verify_tol = check_real(verify_tol, "verify_tol", 0)
 
     lower = float(np.max(_spectral_radius(gams)))
     norms = _norm2(gams)

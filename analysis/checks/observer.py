@@ -88,6 +88,8 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 
+from rmfac._checks import check_count, check_real
+
 __all__ = ["best_gains", "observer_error_map", "reduced_map", "reduced_spectral_radius"]
 
 GAIN_NAMES = ("l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8")
@@ -622,11 +624,8 @@ def observer_error_map(l, n=1, tol=1e-6, samples=32, seed=0):
     eigenvalue 1: +0.7809 d_hat -0.6247 delta_hat (conserved, untouched by w; depends on l7, l8)
     """
     L = as_gains(l)
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n: expected a positive integer (number of output components), got {n!r}")
-    n = int(n)
-    if not (isinstance(tol, (int, float)) and 0 <= tol < 1):
-        raise ValueError(f"tol: expected a number in [0, 1), got {tol!r}")
+    n = check_count(n, "n", 1, "a positive integer (number of output components)")
+    check_real(tol, "tol", 0, 1, hi_open=True)
     M = _stack_M(L)
     b = np.array([0.0, 0.0, L[6], L[7]])
     R = stack_R(L)
@@ -730,8 +729,7 @@ def best_gains(ranges=None, margin=1e-6, starts=6, seed=0, restarts=6, polish=Tr
     if bad:
         raise ValueError(f"margin: {margin} leaves no room in the range of {', '.join(bad)}")
     for nm, v in (("starts", starts), ("restarts", restarts)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"{nm}: expected a positive integer, got {v!r}")
+        check_count(v, nm)
     lo, hi = bounds[:, 0], bounds[:, 1]
     box = list(zip(lo, hi))
 

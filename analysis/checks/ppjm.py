@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from rmfac.analysis.checks.arrays import controller_record, is_result, live_steps
 
-from rmfac._checks import check_float_array, check_real
+from rmfac._checks import check_count, check_float_array, check_real
 
 __all__ = ["ppjm_contraction"]
 
@@ -49,7 +49,7 @@ def increments(result):
     if not is_result(result):
         raise TypeError(f"result: got {type(result).__name__}, expected an rmfac.Result")
     c = controller_record(result)
-    u = check_float_array("result.arrays['u']", result.arrays["u"])
+    u = check_float_array(result.arrays["u"], "result.arrays['u']")
     if u.ndim != 3:
         raise ValueError(f"result: u has shape {u.shape}, expected (T, N, m)")
     u0 = np.broadcast_to(np.asarray(c.get("u_init", 0.0), dtype=float), u.shape[1:])
@@ -101,9 +101,9 @@ def ppjm_matrices(v, rho, lam):
     >>> ppjm_matrices(np.array([[2.0]]), rho=0.5, lam=1.0).ravel().tolist()   # 1 - 0.5*4/5
     [0.6]
     """
-    v = check_float_array("v", v, min_ndim=1)
-    rho = check_float_array("rho", rho)
-    lam = check_float_array("lam", lam)
+    v = check_float_array(v, "v", min_ndim=1)
+    rho = check_float_array(rho, "rho")
+    lam = check_float_array(lam, "lam")
     lead, m = v.shape[:-1], v.shape[-1]
     try:
         rho_b = np.broadcast_to(rho, lead)
@@ -151,10 +151,10 @@ def window_factor(vs, rho, lam):
     >>> round(float(window_factor(vs, rho=0.5, lam=1.0)), 6)   # max(1 - 0.5/2, 1 - 0.5*4/5)
     0.75
     """
-    vs = check_float_array("vs", vs, min_ndim=2)
+    vs = check_float_array(vs, "vs", min_ndim=2)
     lead = vs.shape[:-2]
-    rho = np.broadcast_to(check_float_array("rho", rho), lead)
-    lam = np.broadcast_to(check_float_array("lam", lam), lead)
+    rho = np.broadcast_to(check_float_array(rho, "rho"), lead)
+    lam = np.broadcast_to(check_float_array(lam, "lam"), lead)
     W, m = vs.shape[-2], vs.shape[-1]
     prod = np.broadcast_to(np.eye(m), lead + (m, m)).copy()
     for j in range(W):
@@ -281,9 +281,7 @@ def ppjm_contraction(source, window=1, *, rho=None, lam=None, eps2=None):
     >>> float(np.nanmax(pc.one_step))           # m = 2: one step never contracts
     1.0
     """
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ValueError(f"window: got {window!r}, expected an integer >= 1")
-    window = int(window)
+    window = check_count(window, "window", 1, "an integer >= 1")
     reset = None
     if is_result(source):
         c = controller_record(source)
@@ -297,16 +295,16 @@ def ppjm_contraction(source, window=1, *, rho=None, lam=None, eps2=None):
             reset = np.asarray(source.arrays["reset"], dtype=bool).copy()
             reset[live:] = False
     else:
-        du = check_float_array("source", source)
+        du = check_float_array(source, "source")
         if du.ndim != 3:
             raise ValueError(f"source: got an array of shape {du.shape}, expected increments du of shape (T, N, m) "
                              f"or an rmfac.Result")
         if rho is None or lam is None:
             raise TypeError(f"rho, lam: required when source is an array (got rho={rho!r}, lam={lam!r})")
-    rho = check_real("rho", rho)
-    lam = check_real("lam", lam, positive=True)
+    rho = check_real(rho, "rho")
+    lam = check_real(lam, "lam", 0, lo_open=True)
     if eps2 is not None:
-        eps2 = check_real("eps2", eps2, nonnegative=True)
+        eps2 = check_real(eps2, "eps2", 0)
     T, N, m = du.shape
     v = np.concatenate([np.zeros((1, N, m)), du[:-1]], axis=0)
     A = np.full((T, N, m, m), np.nan)

@@ -42,7 +42,7 @@ from rmfac.analysis.checks.gamma import gamma_matrices
 from rmfac.analysis.checks.ppjm import window_factor
 from rmfac.analysis.errors import SolverFailure
 
-from rmfac._checks import check_float_array, check_matrix_norm, check_real
+from rmfac._checks import check_count, check_float_array, check_matrix_norm, check_real
 
 __all__ = ["eta_mu_region", "largest_margin", "rho_lambda_region"]
 
@@ -62,7 +62,7 @@ def _bounds(name, value, *, positive_lo=False):
 
 
 def _margin(margin):
-    return check_real("margin", margin, nonnegative=True, upper=1.0, upper_open=True)
+    return check_real(margin, "margin", 0, 1.0, hi_open=True)
 
 
 def _box_rows(b0, b1):
@@ -262,7 +262,7 @@ class Region:
         >>> reg.contains([[1.0, 1.0], [0.9, 1.0]]).tolist()   # eta/(mu + 1) >= 0.5
         [True, False]
         """
-        p = check_float_array("point", point)
+        p = check_float_array(point, "point")
         single = p.ndim == 1
         p = np.atleast_2d(p)
         if p.shape[-1] != 2:
@@ -450,7 +450,7 @@ class Region:
 
 # ---------------------------------------------------------------------------------------------- eta-mu
 def _phis(phi_hats):
-    phi = check_float_array("phi_hats", phi_hats, min_ndim=2)
+    phi = check_float_array(phi_hats, "phi_hats", min_ndim=2)
     n, m = phi.shape[-2], phi.shape[-1]
     if n == 0 or m == 0:
         raise ValueError(f"phi_hats: got shape {phi.shape}, expected (K, n, m) with n, m >= 1")
@@ -642,7 +642,7 @@ def largest_margin(phi_hats, *, eta_bounds=(0.0, 1.0), mu_bounds=(1e-6, 1e3), me
     b1 = _bounds("mu_bounds", mu_bounds, positive_lo=True)
     method = _method(method)
     matrix_norm = check_matrix_norm(matrix_norm)
-    tol = check_real("tol", tol, positive=True)
+    tol = check_real(tol, "tol", 0, lo_open=True)
     a, bb, P, _, _ = _eta_mu_coefficients(phi, method, matrix_norm)
     # A(c) = A0 + c A1, b(c) = b0 + c b1 (see _two_sided_rows)
     A0, bz = _two_sided_rows(a, bb, P, 0.0)
@@ -691,7 +691,7 @@ def largest_margin(phi_hats, *, eta_bounds=(0.0, 1.0), mu_bounds=(1e-6, 1e3), me
 
 # ---------------------------------------------------------------------------------------------- rho-lambda
 def _windows(du, window, min_norm):
-    du = check_float_array("du", du)
+    du = check_float_array(du, "du")
     if du.ndim == 2:
         du = du[:, None, :]
     if du.ndim != 3 or du.shape[-1] == 0:
@@ -788,13 +788,11 @@ def rho_lambda_region(du, margin=0.0, *, window=1, rho_bounds=(0.0, 1.0), lambda
     >>> rho_lambda_region(np.array([[1.0, 0.0]]), margin=0.1).status   # m = 2, one step
     'infeasible'
     """
-    if isinstance(window, bool) or not isinstance(window, (int, np.integer)) or window < 1:
-        raise ValueError(f"window: got {window!r}, expected an integer >= 1")
-    window = int(window)
+    window = check_count(window, "window", 1, "an integer >= 1")
     c = _margin(margin)
     b0 = _bounds("rho_bounds", rho_bounds)
     b1 = _bounds("lambda_bounds", lambda_bounds, positive_lo=True)
-    min_norm = check_real("min_norm", min_norm, nonnegative=True)
+    min_norm = check_real(min_norm, "min_norm", 0)
     try:
         g0n, g1n = (int(x) for x in grid)
     except (TypeError, ValueError):

@@ -45,6 +45,8 @@ import math
 import warnings
 from typing import NamedTuple
 
+from rmfac._checks import in_interval
+from rmfac._checks import interval_text as _interval_text
 from rmfac.errors import GainRangeWarning
 
 INF = math.inf
@@ -155,13 +157,7 @@ def interval_text(iv) -> str:
     ('(0, 1]', '[0, inf)')
     """
     lo, hi, lo_open, hi_open = iv
-    left = "(" if lo_open or lo == -INF else "["
-    right = ")" if hi_open or hi == INF else "]"
-    return f"{left}{_num(lo)}, {_num(hi)}{right}"
-
-
-def _num(x):
-    return "inf" if x == INF else "-inf" if x == -INF else f"{x:g}"
+    return _interval_text(None if lo == -INF else lo, None if hi == INF else hi, lo_open, hi_open)
 
 
 def inside(value, iv) -> bool:
@@ -183,8 +179,7 @@ def inside(value, iv) -> bool:
     >>> inside(1.0, (0.0, 1.0, True, False)), inside(0.0, (0.0, 1.0, True, False))
     (True, False)
     """
-    lo, hi, lo_open, hi_open = iv
-    return (value > lo if lo_open else value >= lo) and (value < hi if hi_open else value <= hi)
+    return in_interval(value, *iv)
 
 
 def warn_outside_theorem(values: dict, key: str = "controller", stacklevel: int = 3) -> list:

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from rmfac._checks import brief, check_agents, check_number, is_integer, key_text, numbers, shape_text, user_array
+from rmfac._checks import brief, check_agents, check_number, key_text, numbers, shape_text, user_array
 from rmfac.errors import ScenarioError
 from rmfac.kernel import jit, lane
 
@@ -614,8 +614,6 @@ class SystemPlant(Plant):
 
 def _count(value, key):
     """A number of agents: a positive integer (this message), at most :data:`rmfac._checks.MAX_AGENTS`."""
-    if not is_integer(value) or value < 1:
-        raise ScenarioError(f"{key}: expected a positive integer, got {brief(value)}")
     return check_agents(value, key)
 
 

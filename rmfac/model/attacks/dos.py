@@ -19,7 +19,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rmfac._checks import brief, check_count, check_indices, check_number, index_list, is_integer, plain_value
+from rmfac._checks import (
+    brief,
+    check_count,
+    check_indices,
+    check_mean_length,
+    check_number,
+    index_list,
+    is_integer,
+    plain_value,
+)
 from rmfac.errors import ScenarioError
 from rmfac.kernel import jit
 
@@ -679,12 +688,9 @@ def random_dos(steps: int, mean_on: float, mean_off: float, seed=None,
     >>> bool(0.02 < 1 - h.mean() < 0.25)
     True
     """
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-        raise ValueError(f"steps: expected an integer >= 1, got {steps!r}")
+    check_count(steps, "steps", 1, "an integer >= 1")
     for name, val in (("mean_on", mean_on), ("mean_off", mean_off)):
-        if (isinstance(val, bool) or not isinstance(val, (int, float, np.integer, np.floating))
-                or not np.isfinite(val) or val < 1):
-            raise ValueError(f"{name}: expected a mean run length >= 1 step, got {val!r}")
+        check_mean_length(val, name)
     if seed is not None and not is_integer(seed):
         raise TypeError(f"seed: got {brief(seed)}, expected an integer >= 0 or None")
     if seed is not None and seed < 0:
