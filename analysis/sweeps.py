@@ -80,8 +80,13 @@ COLUMNS = ("seeds", SWEEP_PASS, RUN_FINITE, OBSERVER_CONTRACTS, "observer_radius
 def parse_grid(spec: str):
     """``NAME=START:STOP:COUNT`` (COUNT values, ends included) or ``NAME=v1,v2,...`` -> (name, values).
 
+    The values of ``START:STOP:COUNT`` are exactly ``numpy.linspace(START, STOP, COUNT)``, so the command
+    line sweeps the grid that the Python API sweeps with the same linspace.
+
     >>> parse_grid("eta=0.1:0.3:3")
     ('eta', [0.1, 0.2, 0.3])
+    >>> parse_grid("l3=1.2:1.9:40")[1][1]
+    1.2179487179487178
     >>> parse_grid("l3=1.5,1.9")
     ('l3', [1.5, 1.9])
     """
@@ -110,7 +115,7 @@ def parse_grid(spec: str):
         if str(e).startswith("--grid"):
             raise
         raise ValueError(f"--grid {spec}: expected NAME=START:STOP:COUNT or NAME=v1,v2,... with numbers") from None
-    return name, [round(v, 12) for v in values]
+    return name, [float(v) for v in values]      # exactly numpy.linspace (the API's grid), never rounded
 
 
 def validate_grid(grid: dict) -> dict:

@@ -93,6 +93,26 @@ def test_parse_grid_by_hand():
     assert parse_grid("eta=0.2:0.2:1") == ("eta", [0.2])
 
 
+def test_cli_grid_is_numpy_linspace_and_the_cli_sweep_equals_the_api_sweep(tmp_path, capsys):
+    """START:STOP:COUNT is np.linspace to the last bit (no rounding: 1.2179487179487178, not 1.217948717949), the
+    CSV cells read back to the same floats, and the command line's CSV equals the API's cell by cell."""
+    for spec, (a, b, n) in {"l3=1.2:1.9:40": (1.2, 1.9, 40), "eta=0.0949:0.31:7": (0.0949, 0.31, 7)}.items():
+        name, values = parse_grid(spec)
+        assert np.array_equal(np.array(values), np.linspace(a, b, n)), spec
+    f = tmp_path / "lf.toml"
+    f.write_text(open(LF).read().replace("steps = 1500", "steps = 120"))
+    out = tmp_path / "cli.csv"
+    assert main(["sweep", str(f), "--grid", "eta=0.0949:0.31:3", "--grid", "l3=1.2:1.9:4", "--out", str(out)]) == 0
+    capsys.readouterr()
+    api = sweep(rmfac.load_scenario(str(f)), {"eta": np.linspace(0.0949, 0.31, 3), "l3": np.linspace(1.2, 1.9, 4)})
+    cli_rows = [line.split(",") for line in out.read_text().splitlines()]
+    api_rows = [line.split(",") for line in api.csv_text().splitlines()]
+    assert cli_rows == api_rows and len(cli_rows) == 13
+    col = cli_rows[0].index("l3")
+    assert [float(r[col]) for r in cli_rows[1:5:3]] == [1.2, np.linspace(1.2, 1.9, 4)[3]]   # float(repr(x)) == x
+    assert {float(r[col]) for r in cli_rows[1:]} == set(np.linspace(1.2, 1.9, 4).tolist())
+
+
 def test_cli_sweep_writes_csv_and_json(tmp_path, capsys):
     f = tmp_path / "lf.toml"
     f.write_text(open(LF).read().replace("steps = 1500", "steps = 150"))
