@@ -30,7 +30,7 @@ from rmfac._api import lazy_api
 # modules' __all__), imported on first use: importing rmfac.analysis loads neither cvxpy, scipy nor numba
 API = {
     "certificates": "Certificate certify",
-    "sweeps": "sweep",
+    "sweeps": "sweep applicable_checks",
     **{f"attack.{m}": names for m, names in ATTACK_API.items()},
     **{f"checks.{m}": names for m, names in CHECKS_API.items()},
     **{f"report.{m}": names for m, names in REPORT_API.items()},

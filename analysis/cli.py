@@ -60,7 +60,15 @@ def register(sub):
 
 
 def _sweep(args):
-    from rmfac.analysis.sweeps import SWEEP_CHECKS_TEXT, SWEEP_PASS, SWEEP_PASS_NAME, parse_grid, sweep, validate_grid
+    from rmfac.analysis.sweeps import (
+        CHECKS,
+        SWEEP_PASS,
+        SWEEP_PASS_NAME,
+        applicable_checks,
+        parse_grid,
+        sweep,
+        validate_grid,
+    )
 
     from rmfac.checkpoint import presence_error
     from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, progress_bar
@@ -127,9 +135,14 @@ def _sweep(args):
           f"{csv_path} (+ {os.path.basename(json_path)})")
     import textwrap
 
-    print(textwrap.fill(f"points passing the sweep checks ({SWEEP_CHECKS_TEXT}): "
+    applies = applicable_checks(sc.controller)
+    names = ", ".join(CHECKS[k] for k, why in applies.items() if why is None)
+    print(textwrap.fill(f"points passing the sweep checks ({names}): "
                         f"{sum(r[SWEEP_PASS] for r in sw.rows)} of {P}; certified means every condition of the "
                         f"proof holds: run `rmfac certify` on a point", width=100, subsequent_indent="  "))
+    for k, why in applies.items():
+        if why is not None:
+            print(textwrap.fill(f"{CHECKS[k]}: does not apply ({why})", width=100, subsequent_indent="  "))
     if best is not None:
         gains = ", ".join(f"{n} = {best[n]:.4g}" for n in grid)
         print(textwrap.fill(f"best point (smallest tail mean ||xi||): {gains}: tail mean ||xi|| = "

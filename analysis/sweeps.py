@@ -21,7 +21,15 @@ named by its key in :data:`rmfac.analysis.verdicts.CHECKS`:
 - ``gamma_contracts`` (gamma contraction along the run, eq21): max_k s(gamma_i(k)) <= 1 - margin
   in every run (``gamma_margin`` = 1 - that maximum, worst seed).
 
-``passes_sweep_checks`` (:data:`rmfac.analysis.verdicts.SWEEP_PASS`) says that all three hold. A point
+Each scheme is judged by the checks that apply to it (:func:`applicable_checks`): the
+``dos-compensation`` and ``mfac`` schemes have no observers, so ``observer_map_contracts`` (and
+``observer_radius``) is empty for them ("does not apply"); the PFDL and FFDL control laws add output
+and input terms to the compact form's, and eq21's contraction is the compact form's, so
+``gamma_contracts`` does not apply to them either (``gamma_margin`` is still written: it measures the
+du block of the estimate, but nothing is proved from it). For PFDL/FFDL a sweep checks that the runs
+stay finite and measures the bounds; no condition of a proof is checked, and the report says so.
+
+``passes_sweep_checks`` (:data:`rmfac.analysis.verdicts.SWEEP_PASS`) says that every check that applies holds. A point
 that passes the sweep checks is **not certified**: "certified" means that every condition of the
 proof (:data:`rmfac.analysis.verdicts.REQUIRED`: the graph, the common quadratic norm, the PPJM window,
 the eta-mu region, the observer gain box, the DoS assumptions, ...) holds, which only the full
@@ -49,7 +57,7 @@ from rmfac.analysis.checks.observer import spectral_radius_over
 from rmfac.analysis.serialize import to_json
 from rmfac.analysis.verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS, SWEEP_PASS_NAME  # noqa: F401 (re-exported)
 
-from rmfac._checks import check_count, check_flag, check_interval
+from rmfac._checks import check_count, check_flag, check_interval, check_real
 from rmfac.checkpoint import run_chunks
 from rmfac.errors import ScenarioError
 from rmfac.files import write_atomic
@@ -57,7 +65,7 @@ from rmfac.model import gains as gains_registry
 from rmfac.sim.batch import simulate_batch
 
 # the analysis package's map lists sweep; the constants and grid helpers are for the command line and the report
-__all__ = ["sweep"]
+__all__ = ["sweep", "applicable_checks"]
 
 
 #: the most values one gain of a grid may take (the grid is the product: check_sweep bounds its memory)
@@ -173,11 +181,44 @@ class SweepResult:
 
 
 def _cell(v):
+    if v is None:                      # a check that does not apply to the scheme
+        return ""
     if isinstance(v, bool):
         return str(int(v))
     if isinstance(v, float):
         return "" if math.isnan(v) else ("inf" if math.isinf(v) else repr(v))
     return str(v)
+
+
+def applicable_checks(controller) -> dict:
+    """Which sweep checks apply to a controller: check key -> None (it applies) or why it does not.
+
+    Parameters
+    ----------
+    controller : rmfac.Controller
+        The scenario's controller (its ``scheme`` and ``form``).
+
+    Returns
+    -------
+    dict
+        One entry per key of :data:`rmfac.analysis.verdicts.SWEEP_CHECKS`, in that order.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> from rmfac.analysis.sweeps import applicable_checks
+    >>> applicable_checks(rmfac.Controller())
+    {'run_finite': None, 'observer_map_contracts': None, 'gamma_contracts': None}
+    >>> applicable_checks(rmfac.Controller(scheme="mfac"))["observer_map_contracts"]
+    'the mfac scheme has no observers'
+    """
+    form = controller.form.upper()
+    return {RUN_FINITE: None,
+            OBSERVER_CONTRACTS: None if controller.scheme == "resilient" else
+            f"the {controller.scheme} scheme has no observers",
+            GAMMA_CONTRACTS: None if controller.form == "cfdl" else
+            f"eq21's contraction is the compact form's (CFDL); the {form} control law adds output and input terms "
+            "that no check here bounds"}
 
 
 def _run_points(scenario, overrides, seeds, mean_on, mean_off):
@@ -238,10 +279,9 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
     []
     """
     grid = validate_grid(grid)
-    if not isinstance(seeds, (int, np.integer)) or seeds < 0:
-        raise ValueError(f"seeds: expected a number of seeds >= 0, got {seeds!r}")
-    if not 0 <= margin < 1:
-        raise ValueError(f"margin: expected a number in [0, 1), got {margin!r}")
+    check_count(seeds, "seeds", 0, "a number of seeds >= 0")
+    check_real(margin, "margin", 0, 1, hi_open=True)
+    applies = applicable_checks(scenario.controller)
     resume = check_flag(resume, "resume")
     names = list(grid)
     P = math.prod(len(grid[n]) for n in names)
@@ -300,9 +340,11 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
             row = {"point": p, **{n: float(values[p, j]) for j, n in enumerate(names)}, "seeds": S}
             checks = {RUN_FINITE: bool(not div.any()), OBSERVER_CONTRACTS: bool(radius[p] <= 1 - margin),
                       GAMMA_CONTRACTS: bool(not div.any() and gam <= 1 - margin)}
-            row[SWEEP_PASS] = all(checks.values())
+            checks = {k: (v if applies[k] is None else None) for k, v in checks.items()}   # None: does not apply
+            row[SWEEP_PASS] = all(v for v in checks.values() if v is not None)
             row.update(checks)
-            row.update(observer_radius=float(radius[p]), gamma_margin=float(1 - gam),
+            row.update(observer_radius=float(radius[p]) if applies[OBSERVER_CONTRACTS] is None else math.nan,
+                       gamma_margin=float(1 - gam),
                        bound_estimate=float(np.max(m["bound_estimate"][p])))
             for k in ("tail_max_xi", "tail_mean_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_tracking"):
                 row[k] = float(np.nanmean(m[k][p]))
@@ -313,6 +355,7 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
     from rmfac import __version__
 
     settings = {"scenario_file": scenario_file, "scenario": scenario.to_dict(), "grid": grid, "seeds": S,
+                "checks": {k: "applies" if why is None else f"does not apply: {why}" for k, why in applies.items()},
                 "margin": float(margin), "dos_mean_on": float(dos_mean_on), "dos_mean_off": float(dos_mean_off),
                 "version": __version__, "elapsed_s": time.perf_counter() - t0, "runs": P * reps,
                 "tasks": len(chunks), "executor": None if executor is None else type(executor).__name__}

@@ -152,3 +152,48 @@ def test_csv_columns_are_the_vocabulary_of_verdicts(scenario, tmp_path):
     for r in sw.rows:
         assert all(isinstance(r[k], bool) for k in (SWEEP_PASS, *SWEEP_CHECKS))
         assert r[SWEEP_PASS] == all(r[k] for k in SWEEP_CHECKS)
+
+
+@pytest.mark.parametrize("scheme, form, applies", [
+    ("dos-compensation", "cfdl", {RUN_FINITE, GAMMA_CONTRACTS}),
+    ("mfac", "pfdl", {RUN_FINITE}),
+])
+def test_each_scheme_is_judged_by_the_checks_that_apply_to_it(tmp_path, capsys, scheme, form, applies):
+    """No observer check without observers, no eq21 contraction for PFDL/FFDL: such cells are empty, the pass column
+    is the conjunction of the checks that apply (recomputed here from the columns), and the CLI and report say
+    'does not apply'."""
+    text = open(LF).read().replace("steps = 1500", "steps = 120")
+    extra = f'scheme = "{scheme}"\n' + ('form = "pfdl"\nestimator = "output"\nLu = 2\n' if form == "pfdl" else "")
+    text = text.replace('scheme = "resilient"\n', extra, 1)
+    if form == "pfdl":
+        text = text.replace("phi0 = [[-1, 0], [0, -1]]\n", "", 1)       # the output estimator's default Phi0
+    f = tmp_path / "s.toml"
+    f.write_text(text)
+    sc = rmfac.load_scenario(str(f))
+    assert (sc.controller.scheme, sc.controller.form) == (scheme, form)
+    sw = sweep(sc, {"eta": [0.05, 0.2, 0.6]})
+    for r in sw.rows:
+        for k in (RUN_FINITE, OBSERVER_CONTRACTS, GAMMA_CONTRACTS):
+            assert (r[k] is None) == (k not in applies), (k, r[k])
+        assert r[SWEEP_PASS] == all(r[k] for k in applies)
+        assert np.isnan(r["observer_radius"])
+    assert sw.settings["checks"][OBSERVER_CONTRACTS].startswith("does not apply: the ")
+    out = tmp_path / "sw.csv"
+    assert main(["sweep", str(f), "--grid", "eta=0.05,0.2,0.6", "--out", str(out)]) == 0
+    err = capsys.readouterr().out
+    assert f"{CHECKS[OBSERVER_CONTRACTS]}: does not apply (the {scheme} scheme has no observers)" in err
+    assert (f"{CHECKS[GAMMA_CONTRACTS]}: does not apply" in err) == (form == "pfdl")
+    lines = out.read_text().splitlines()
+    col = lines[0].split(",").index(OBSERVER_CONTRACTS)
+    assert all(line.split(",")[col] == "" for line in lines[1:])
+    from rmfac.analysis.report.sweep_data import read_sweep
+
+    back = read_sweep(str(out))
+    assert np.isnan(back.columns[OBSERVER_CONTRACTS]).all()
+    assert np.array_equal(back.columns[SWEEP_PASS], [float(r[SWEEP_PASS]) for r in sw.rows])
+    from rmfac.analysis.report.sweep import make_report
+
+    files = make_report(str(out), str(tmp_path / "rep"), certify_best=True)
+    md = open([f for f in files if f.endswith("report.md")][0]).read().replace("\n", " ")
+    assert f"{CHECKS[OBSERVER_CONTRACTS]}: does not apply to this sweep (the {scheme} scheme has no observers)" in md
+    assert f"this sweep's scheme is {scheme}" in md           # no certificate is attempted for it

@@ -200,6 +200,19 @@ def _n_figures(gains):
     return {1: 1, 2: 4}.get(len(gains), len(gains)) + 1
 
 
+def _scheme(sweep):
+    """The scheme of the sweep's scenario (the paper's, resilient, when the settings do not say)."""
+    ctrl = ((sweep.settings or {}).get("scenario") or {}).get("controller") or {}
+    return ctrl.get("scheme", "resilient") if isinstance(ctrl, dict) else "resilient"
+
+
+def _not_applying(sweep):
+    """(check key, why) for the sweep checks that do not apply to the sweep's scheme (from its settings)."""
+    checks = (sweep.settings or {}).get("checks") or {}
+    return [(k, v[len("does not apply: "):]) for k, v in checks.items()
+            if isinstance(v, str) and v.startswith("does not apply: ") and k in CHECKS]
+
+
 def _edge_warnings(sweep, row):
     """One warning per swept gain (with more than 2 values) where the best point lies on the edge of the grid."""
     return [("warn", f"the best point lies on the edge of the grid in {g} (= {side} {fmt(v)}): the optimum may lie "
@@ -221,6 +234,9 @@ def _build(sweep, tmp, certify_best, progress):
         cert_blocks = [("p", "Not computed: no best point.")]
     elif sweep.settings is None:
         cert_blocks = [("p", f"Not computed: the scenario is unknown ({sweep.settings_note}).")]
+    elif _scheme(sweep) != "resilient":
+        cert_blocks = [("p", f"Not computed: the certificate checks the conditions of the paper's proof, which is "
+                             f"about the resilient scheme (its observers); this sweep's scheme is {_scheme(sweep)}.")]
     else:
         cert_blocks, verdict = _certificate_blocks(sweep, int(best[0]), progress)
     n_pass, n_div = int(sweep.passes.sum()), int(sweep.diverged.sum())
@@ -237,9 +253,12 @@ def _build(sweep, tmp, certify_best, progress):
     if best.size:
         blocks += _edge_warnings(sweep, int(best[0]))
     blocks.append(("p", f"A sweep checks three of the conditions of the proof at every grid point "
-                        f"({SWEEP_CHECKS_TEXT}); a point where they hold {SWEEP_PASS_NAME}. That is not a "
-                        f"certificate: a point is {CERTIFIED} only when every condition of the proof holds, "
-                        f"which the full certificate (rmfac certify) decides; the best point's is below."))
+                        f"({SWEEP_CHECKS_TEXT}); a point where those that apply to its scheme hold "
+                        f"{SWEEP_PASS_NAME}. That is not a certificate: a point is {CERTIFIED} only when every "
+                        f"condition of the proof holds, which the full certificate (rmfac certify) decides; the "
+                        f"best point's is below."))
+    for key, why in _not_applying(sweep):
+        blocks.append(("p", f"{CHECKS[key]}: does not apply to this sweep ({why}); its column is empty ('-')."))
     total = _n_figures(gains)
 
     def add_fig(name, caption):

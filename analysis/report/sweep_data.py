@@ -24,7 +24,7 @@ import math
 import os
 
 import numpy as np
-from rmfac.analysis.sweeps import BOOL_COLUMNS, COLUMNS, GAINS, SWEEP_PASS
+from rmfac.analysis.sweeps import COLUMNS, GAINS, SWEEP_PASS
 
 __all__ = ["Sweep", "read_sweep", "REQUIRED_COLUMNS", "N_BEST"]
 
@@ -32,7 +32,8 @@ __all__ = ["Sweep", "read_sweep", "REQUIRED_COLUMNS", "N_BEST"]
 GAIN_NAMES = GAINS
 REQUIRED_COLUMNS = ("point",) + COLUMNS
 
-_INT_COLUMNS = ("point", "seeds") + BOOL_COLUMNS
+# every row has these (a sweep check's column is empty where the check does not apply to the scheme)
+_INT_COLUMNS = ("point", "seeds", SWEEP_PASS)
 
 #: the number of best points listed
 N_BEST = 10
@@ -185,6 +186,8 @@ _SETTINGS = {
     "dos_mean_off": (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 1, "a number >= 1"),
     "version": (lambda v: isinstance(v, str), "a version string"),
     "elapsed_s": (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0, "seconds >= 0"),
+    "checks": (lambda v: isinstance(v, dict) and all(isinstance(x, str) for x in v.values()),
+               "check key -> 'applies' or 'does not apply: why'"),
 }
 #: a sweep JSON is rows and settings: far below this; anything larger is not read
 MAX_JSON_BYTES = 256 * 2 ** 20
