@@ -140,6 +140,9 @@ def test_progress_bar_and_summary(tmp_path, capsys):
     cap = capsys.readouterr()
     assert "attack:" in cap.err and "100%" in cap.err
     assert "budget explicit (--fdi-bound)" in cap.err
+    # the plan is printed before the work starts: one random search of 20, nothing else
+    assert "plan: 20 candidate attacks (--evaluations 20 per search)\n  resilient: random search: 20\n" in cap.err
+    assert cap.err.index("plan:") < cap.err.index("100%")
     assert "worst attack found by random search" in cap.out and "Not answered" in cap.out
     assert max(len(line) for line in cap.out.splitlines()) <= 100 or any(
         " " not in line.strip() for line in cap.out.splitlines() if len(line) > 100)      # only a long path
@@ -151,12 +154,17 @@ def test_progress_bar_and_summary(tmp_path, capsys):
     assert sorted(os.listdir(out)) == sorted(FILES + FIGURES)
 
 
-def test_explicit_dos_budget(tmp_path):
+def test_explicit_dos_budget(tmp_path, capsys):
     f = _scenario_file(tmp_path)
     out = tmp_path / "a"
     assert main(["attack", f, "--out", str(out), "--kappa", "1", "--tau-d", "100", "--xi0", "20", "--t-a", "10",
                  "--max-intervals", "2", "--fdi-bound", "0.2,0.1", "--fdi-rate", "0.05", "--evaluations", "24",
                  "--schemes", "resilient"]) == 0
+    err = capsys.readouterr().err
+    plan = re.search(r"plan: ([\d,]+) candidate attacks \(--evaluations 24 per search\)\n((?:  .*\n)+)", err)
+    parts = dict(line.strip().rsplit(": ", 1) for line in plan.group(2).splitlines())
+    assert parts["resilient: CMA-ES search"] == parts["resilient: random search beside it"] == "24"
+    assert int(plan.group(1).replace(",", "")) == sum(int(v.replace(",", "")) for v in parts.values())
     data = json.loads((out / "result.json").read_text())
     g = data["budget"]["dos"][0]
     assert (g["kappa"], g["tau_d"], g["xi0"], g["t_a"], g["max_intervals"]) == (1.0, 100.0, 20.0, 10.0, 2)

@@ -70,7 +70,9 @@ def register(sub):
                    help="metric to maximise (default tail_max_xi; any of rmfac.sim.batch.METRICS or psi1, varpi, "
                         "bound_estimate)")
     s.add_argument("--evaluations", metavar="E", default=str(DEFAULT_EVALUATIONS),
-                   help=f"candidate attacks per search (default {DEFAULT_EVALUATIONS})")
+                   help=f"candidate attacks per search (default {DEFAULT_EVALUATIONS}): each scheme's search, the "
+                        "random search beside CMA-ES and each robustness point is one search; the plan and its total "
+                        "are printed before the work starts")
     s.add_argument("--optimizer", metavar="cmaes|random", default="cmaes",
                    help="CMA-ES (default; random search with the same evaluations runs beside it) or random search")
     s.add_argument("--seed", metavar="S", default="0", help="seed of every search (default 0)")
@@ -328,7 +330,7 @@ def attack_command(args):
     -------
     int
     """
-    from rmfac.analysis.attack.study import planned_evaluations, run_study
+    from rmfac.analysis.attack.study import evaluation_plan, run_study
     from rmfac.analysis.report.attack import describe_budget, value_text
 
     from rmfac.cli.commands import fail
@@ -338,10 +340,14 @@ def attack_command(args):
     except BadOption as e:
         return fail(str(e))
     sc, budget, settings = p["scenario"], p["budget"], p["settings"]
-    total = planned_evaluations(sc, budget, settings)
+    plan = evaluation_plan(sc, budget, settings)
+    total = sum(n for _, n in plan)
     print(f"budget {p['budget_mode']}:", file=sys.stderr)
     for line in describe_budget(budget):
         print(f"  {line}", file=sys.stderr)
+    print(f"plan: {total:,} candidate attacks (--evaluations {settings.evaluations:,} per search)", file=sys.stderr)
+    for what, n in plan:
+        print(f"  {what}: {n:,}", file=sys.stderr)
     from rmfac.cli.commands import checkpoint_path, keeping_checkpoint, progress_bar
     from rmfac.cli.workers import process_pool, stop_pool
     from rmfac.errors import CheckpointError

@@ -171,8 +171,52 @@ def _searches(optimizer, compare=True):
     return 2 if optimizer == "cmaes" and compare else 1
 
 
+def evaluation_plan(scenario, budget, settings) -> list:
+    """The parts of a study and the candidate attacks each evaluates, in the order :func:`run_study` runs them.
+
+    Parameters
+    ----------
+    scenario, budget, settings
+        As for :func:`run_study`.
+
+    Returns
+    -------
+    list of (str, int)
+        (what, evaluations): the scenario's scheme's search, the random search beside CMA-ES, each other
+        scheme's search, the constant-bias baseline's sign patterns, each robustness point.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> from rmfac.analysis.attack.budget import AttackBudget
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    >>> b = AttackBudget(fdi_amplitude=0.2, fdi_agents=[0])
+    >>> for part in evaluation_plan(sc, b, StudySettings(evaluations=8, schemes=("mfac",))):
+    ...     print(part)
+    ('resilient: CMA-ES search', 8)
+    ('resilient: random search beside it', 8)
+    ('mfac: CMA-ES search', 8)
+    ('constant-bias baseline: every sign pattern', 4)
+    """
+    own = scenario.controller.scheme
+    others = [s for s in settings.schemes if s != own]
+    ev, name = settings.evaluations, "CMA-ES" if settings.optimizer == "cmaes" else "random"
+    plan = [(f"{own}: {name} search", ev)]
+    if _searches(settings.optimizer) == 2:
+        plan.append((f"{own}: random search beside it", ev))
+    plan += [(f"{o}: {name} search", ev) for o in others]
+    n_pat = baseline_patterns(scenario, budget)
+    if settings.baseline and 0 < n_pat <= MAX_BASELINE_PATTERNS:
+        plan.append(("constant-bias baseline: every sign pattern", n_pat))
+    if settings.robustness:
+        k = len(settings.robustness)
+        plan += [(f"{sch}: robustness curve, {k} budget sizes x {ev}", ev * k) for sch in [own] + others]
+    return plan
+
+
 def planned_evaluations(scenario, budget, settings) -> int:
-    """The number of candidate attacks :func:`run_study` evaluates (the total of its progress).
+    """The number of candidate attacks :func:`run_study` evaluates (the total of its progress): the sum of
+    :func:`evaluation_plan`.
 
     Parameters
     ----------
@@ -198,16 +242,7 @@ def planned_evaluations(scenario, budget, settings) -> int:
     >>> plan(schemes=("mfac",)), plan(schemes=(), baseline=False)
     (28, 16)
     """
-    own = scenario.controller.scheme
-    others = [s for s in settings.schemes if s != own]
-    evaluations, robustness = settings.evaluations, settings.robustness
-    total = evaluations * _searches(settings.optimizer) + evaluations * len(others)
-    n_pat = baseline_patterns(scenario, budget)
-    if settings.baseline and 0 < n_pat <= MAX_BASELINE_PATTERNS:
-        total += n_pat
-    if robustness:
-        total += evaluations * len(robustness) * (1 + len(others))
-    return total
+    return sum(n for _, n in evaluation_plan(scenario, budget, settings))
 
 
 class _Stages:
