@@ -14,7 +14,7 @@ __all__ = ["register"]
 
 
 def register(sub):
-    from rmfac.cli.commands import add_resume, add_steps
+    from rmfac.cli.commands import add_resume, add_scheduler, add_steps
 
     c = sub.add_parser("certify", help="simulate a scenario and certify its gains (contraction checks, SDP, DoS)",
                        description="Simulate a scenario, run the formal analysis (gamma_i(k) Gershgorin and "
@@ -46,6 +46,7 @@ def register(sub):
     w.add_argument("--mean-on", type=float, default=20.0, help="mean jammed run length of the random DoS")
     w.add_argument("--mean-off", type=float, default=150.0, help="mean received run length of the random DoS")
     w.add_argument("--workers", type=int, default=0, help="processes (default 0: this process only)")
+    add_scheduler(w)
     w.add_argument("--out", required=True, metavar="SWEEP.csv", help="CSV file to write (.csv; SWEEP.json beside it)")
     add_resume(w, "sweep", "SWEEP.csv")
     add_steps(w)
@@ -64,7 +65,8 @@ def _sweep(args):
 
     from rmfac.checkpoint import presence_error
     from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, progress_bar
-    from rmfac.cli.workers import process_pool, stop_pool
+    from rmfac.cli.workers import open_executor, stop_pool
+    from rmfac.errors import UnpicklableError
     from rmfac.files import check_out_file
 
     try:
@@ -102,7 +104,9 @@ def _sweep(args):
 
     checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output
     t = time.perf_counter()
-    ex = process_pool(args.workers) if args.workers else None
+    ex, bad = open_executor(args.workers, args.scheduler, "sweep")
+    if bad:
+        return fail(bad)
     finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
     with keeping_checkpoint("sweep", checkpoint) as keep:
         try:
@@ -113,7 +117,7 @@ def _sweep(args):
                                dos_mean_on=args.mean_on, dos_mean_off=args.mean_off,
                                scenario_file=os.path.abspath(args.file), points_per_task=max(1, -(-P // 20)),
                                checkpoint=checkpoint, resume=args.resume)
-                except CheckpointError as e:
+                except (CheckpointError, UnpicklableError) as e:
                     return fail(str(e))
                 except ValueError as e:
                     return fail(f"{args.file}: {e}")

@@ -272,10 +272,11 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
         from rmfac import __version__
         from rmfac.checkpoint import Checkpoint
 
-        cp = Checkpoint(checkpoint, "sweep", {
-            "scenario": scenario.to_dict(), "grid": grid, "seeds": S, "margin": float(margin),
-            "dos_mean_on": float(dos_mean_on), "dos_mean_off": float(dos_mean_off),
-            "points_per_task": int(points_per_task), "version": __version__}, chunks=len(chunks), resume=resume)
+        def cp():             # made by run_chunks once the work is known to be sendable to the executor
+            return Checkpoint(checkpoint, "sweep", {
+                "scenario": scenario.to_dict(), "grid": grid, "seeds": S, "margin": float(margin),
+                "dos_mean_on": float(dos_mean_on), "dos_mean_off": float(dos_mean_off),
+                "points_per_task": int(points_per_task), "version": __version__}, chunks=len(chunks), resume=resume)
     elif resume:
         raise ValueError("resume: True needs a checkpoint folder (checkpoint=PATH)")
 

@@ -29,11 +29,13 @@ import json
 import os
 import re
 import shutil
+import sys
 
-from rmfac.errors import CheckpointError
+from rmfac.errors import CheckpointError, UnpicklableError
 from rmfac.files import write_atomic
 
-__all__ = ["presence_error", "Checkpoint", "as_completed", "run_chunks", "ChunkSequence"]
+__all__ = ["presence_error", "Checkpoint", "as_completed", "unpicklable_part", "check_sendable", "run_chunks",
+           "ChunkSequence"]
 
 FORMAT = "rmfac.checkpoint/1"
 _CHUNK = re.compile(r"chunk-(\d{6})\.npz$")
@@ -211,13 +213,22 @@ class Checkpoint:
         shutil.rmtree(self.path, ignore_errors=True)
 
 
-def as_completed(futures):
-    """The futures in the order they complete (concurrent.futures ones), else in the order given (any
-    object with ``result()``, e.g. a dask future).
+def as_completed(futures, poll=0.05):
+    """The futures in the order they complete.
+
+    - ``concurrent.futures`` futures: ``concurrent.futures.as_completed``;
+    - dask.distributed futures: ``distributed.as_completed`` (dask is not imported for this: a dask
+      future exists only once ``distributed`` is), so a task lost with a worker and recomputed holds
+      back only itself;
+    - other objects with ``done()`` and ``result()``: polled every ``poll`` seconds, each handed back
+      once ``done()`` is true;
+    - objects with ``result()`` only: in the order given (each ``result()`` then waits for its own).
 
     Parameters
     ----------
     futures : list
+    poll : float
+        Seconds between two looks at futures of other kinds (default 0.05).
 
     Returns
     -------
@@ -233,14 +244,239 @@ def as_completed(futures):
     from concurrent.futures import Future
     from concurrent.futures import as_completed as completed
 
+    futures = list(futures)
     if all(isinstance(f, Future) for f in futures):
         return completed(futures)
+    dd = sys.modules.get("distributed")
+    if dd is not None and all(isinstance(f, dd.Future) for f in futures):
+        return dd.as_completed(futures)
+    if all(callable(getattr(f, "done", None)) for f in futures):
+        return _polled(futures, poll)
     return futures
+
+
+def _polled(futures, poll):
+    import time
+
+    pending = list(futures)
+    while pending:
+        ready = [f for f in pending if f.done()]
+        if not ready:
+            time.sleep(poll)
+            continue
+        for f in ready:
+            pending.remove(f)
+            yield f
+
+
+# ------------------------------------------------------------------ pre-flight: can the work be sent?
+
+_MAX_DEPTH = 40
+
+
+def _dumps(executor):
+    """The pickler that ``executor`` sends work with, or None when it runs in this process (threads)."""
+    import pickle
+    from concurrent.futures import ThreadPoolExecutor
+
+    if executor is None or isinstance(executor, ThreadPoolExecutor):
+        return None
+    dd = sys.modules.get("distributed")
+    if dd is not None and isinstance(executor, dd.Client):
+        from distributed.protocol.pickle import dumps  # pickle, then cloudpickle (as dask sends tasks)
+
+        return dumps
+    return lambda obj: pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def _fails(dumps, obj):
+    try:
+        dumps(obj)
+    except RecursionError:
+        return RecursionError("nested too deeply to pickle")
+    except Exception as e:      # pickle raises PicklingError, TypeError, AttributeError, ...
+        return e
+    return None
+
+
+def _parts(obj):
+    """(path suffix, part) of what pickling ``obj`` pickles, as far as it can be told."""
+    import functools
+    import types
+
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return [(f"[{k!r}]", v) for k, v in obj.items()] + [(f" (key {k!r})", k) for k in obj]
+    if isinstance(obj, (list, tuple)):
+        return [(f"[{i}]", v) for i, v in enumerate(obj)]
+    if isinstance(obj, (set, frozenset)):
+        return [(" (an element)", v) for v in obj]
+    if isinstance(obj, types.MethodType):
+        return [(".__self__", obj.__self__), (".__func__", obj.__func__)]
+    if isinstance(obj, functools.partial):
+        return [(".func", obj.func)] + [(f".args[{i}]", a) for i, a in enumerate(obj.args)] + \
+            [(f".keywords[{k!r}]", v) for k, v in obj.keywords.items()]
+    if isinstance(obj, np.ndarray):
+        return [(f"[{i}]", v) for i, v in enumerate(obj.flat)] if obj.dtype == object else []
+    if isinstance(obj, (type, types.FunctionType, types.BuiltinFunctionType, types.ModuleType)):
+        return []                                         # pickled by reference: the part itself
+    try:
+        red = obj.__reduce_ex__(4)
+    except Exception:
+        return []
+    if not isinstance(red, tuple):
+        return []
+    red = tuple(red) + (None,) * (5 - len(red))
+    _, args, state = red[:3]
+    out = [(f" (argument {i} of its reconstruction)", a) for i, a in enumerate(args or ())
+           if not isinstance(a, type)]
+    if isinstance(state, tuple) and len(state) == 2 and (state[0] is None or isinstance(state[0], dict)) \
+            and isinstance(state[1], dict):
+        state = {**(state[0] or {}), **state[1]}          # (__dict__, __slots__ values)
+    if isinstance(state, dict):
+        out += [(f".{k}", v) for k, v in state.items()]
+    elif state is not None:
+        out.append((" (its __getstate__())", state))
+    return out
+
+
+def _describe(obj):
+    import types
+
+    if isinstance(obj, (types.FunctionType, types.BuiltinFunctionType, types.MethodType)):
+        name = getattr(obj, "__qualname__", getattr(obj, "__name__", "?"))
+        short = getattr(obj, "__name__", name)
+        where = f" ({name})" if name != short else ""
+        return f"the function {short}{where}", "define it at module level in an importable module"
+    return f"a {type(obj).__module__}.{type(obj).__qualname__} object", "make it picklable"
+
+
+def unpicklable_part(obj, name, dumps=None):
+    """Where ``obj`` cannot be pickled: None if it can, else (path, part, error), the innermost part
+    (from ``name``, e.g. ``scenario.disturbance.fn``) whose pickling fails although all of its own
+    parts pickle.
+
+    Parameters
+    ----------
+    obj : object
+    name : str
+        The name of ``obj`` (the start of the path).
+    dumps : callable, optional
+        The pickler (default ``pickle.dumps``).
+
+    Returns
+    -------
+    None or (str, object, Exception)
+
+    Examples
+    --------
+    >>> def local():
+    ...     return lambda k: k
+    >>> path, part, error = unpicklable_part({"ok": 1, "f": [1, local()]}, "payload")
+    >>> path, part.__name__
+    ("payload['f'][1]", '<lambda>')
+    >>> unpicklable_part([1, 2.0], "x") is None
+    True
+    """
+    import pickle
+
+    chain = _chain(obj, name, dumps or (lambda o: pickle.dumps(o, protocol=pickle.HIGHEST_PROTOCOL)))
+    return None if chain is None else chain[-1]
+
+
+def _chain(obj, name, dumps):
+    """[(path, part, error)] from ``obj`` down to its innermost unpicklable part (None if it pickles)."""
+    error = _fails(dumps, obj)
+    if error is None:
+        return None
+    chain, seen = [(name, obj, error)], {id(obj)}
+    for _ in range(_MAX_DEPTH):
+        path, obj, _ = chain[-1]
+        for suffix, part in _parts(obj):
+            if id(part) in seen:
+                continue
+            e = _fails(dumps, part)
+            if e is not None:
+                seen.add(id(part))
+                chain.append((path + suffix, part, e))
+                break
+        else:
+            break
+    return chain
+
+
+def check_sendable(executor, fn, args, names=None):
+    """Raise :class:`~rmfac.errors.UnpicklableError` if the task ``fn(*args)`` cannot be sent to the
+    workers of ``executor``: pickled once, before anything is submitted. Nothing is checked for an
+    executor in this process (None, a ``ThreadPoolExecutor``); a dask ``Client`` is checked with its
+    pickler (pickle, then cloudpickle, which sends lambdas and local functions by value); every other
+    executor with the standard ``pickle`` (as a ``ProcessPoolExecutor`` sends work).
+
+    Parameters
+    ----------
+    executor : object or None
+    fn : callable
+    args : tuple
+        The task's arguments.
+    names : list of str, optional
+        Their names in the message (default: ``fn``'s parameter names).
+
+    Raises
+    ------
+    UnpicklableError
+        Naming the innermost part that cannot be pickled, by its path from the argument.
+
+    Examples
+    --------
+    >>> from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+    >>> check_sendable(ThreadPoolExecutor(1), map, (lambda k: k, [1]))     # threads: nothing to send
+    >>> try:
+    ...     check_sendable(ProcessPoolExecutor(1), dict, ({"disturbance": lambda k: 0.0},), names=["scenario"])
+    ... except UnpicklableError as e:
+    ...     print(str(e)[:76])
+    scenario['disturbance']: the function <lambda> cannot be sent to another pro
+    """
+    dumps = _dumps(executor)
+    if dumps is None or _fails(dumps, (fn, tuple(args))) is None:
+        return
+    if names is None:
+        import inspect
+
+        try:
+            names = list(inspect.signature(fn).parameters)
+        except (TypeError, ValueError):
+            names = []
+    names = list(names) + [f"argument {i}" for i in range(len(names), len(args))]
+    chain = _chain(fn, "the task function", dumps)
+    for a, n in zip(args, names):
+        if chain is not None:
+            break
+        chain = _chain(a, n, dumps)
+    if chain is None:                     # only the whole fails (e.g. shared references): name the task
+        chain = [("the task", (fn, args), _fails(dumps, (fn, tuple(args))))]
+    path, part, error = chain[-1]
+    what, way = _describe(part)
+    owner = [(p, type(o).__name__) for p, o, _ in chain[1:-1] if type(o).__module__.startswith("rmfac.")]
+    if owner:                             # the rmfac object that holds it (the user knows that one)
+        path += f" (in the {owner[-1][1]} at {owner[-1][0]})"
+    reason = f"{type(error).__name__}: {error}"
+    if len(reason) > 160:
+        reason = reason[:157] + "..."
+    raise UnpicklableError(f"{path}: {what} cannot be sent to another process ({reason}): {way}, or run "
+                           f"without workers")
 
 
 def run_chunks(sizes, task, checkpoint=None, progress=None, executor=None, lengths=None):
     """Every chunk of a run: loaded from ``checkpoint`` where saved there, else computed (on ``executor``
     when given) and saved as it completes.
+
+    With an ``executor``, the first chunk's task is pickled once before anything else
+    (:func:`check_sendable`): work that cannot be sent is refused before any worker starts and,
+    with ``checkpoint`` given as a function, before the checkpoint is made. Chunks are then
+    collected in the order they complete (:func:`as_completed`), so that progress and the
+    checkpoint advance while a slow or lost chunk is (re)computed; if one fails or the run is
+    interrupted, the chunks still pending are cancelled.
 
     Parameters
     ----------
@@ -248,8 +484,9 @@ def run_chunks(sizes, task, checkpoint=None, progress=None, executor=None, lengt
         The work of each chunk, in the units of ``progress`` (grid points, runs).
     task : callable(j) -> (fn, args)
         Chunk ``j`` is ``fn(*args)``, a dict of arrays (module-level ``fn`` for a process pool).
-    checkpoint : Checkpoint, optional
-        Where completed chunks are saved (and found again when resuming).
+    checkpoint : Checkpoint or callable() -> Checkpoint, optional
+        Where completed chunks are saved (and found again when resuming); a function is called
+        once the work is known to be sendable.
     progress : callable(done, total), optional
         Called with the work done so far: first once the chunks to compute are known (0, or the part
         found in the checkpoint), then after each chunk.
@@ -264,6 +501,11 @@ def run_chunks(sizes, task, checkpoint=None, progress=None, executor=None, lengt
     list of dict
         The arrays of every chunk, in chunk order.
 
+    Raises
+    ------
+    UnpicklableError
+        The work cannot be sent to ``executor``'s workers (nothing submitted, nothing written).
+
     Examples
     --------
     >>> import numpy as np
@@ -273,6 +515,10 @@ def run_chunks(sizes, task, checkpoint=None, progress=None, executor=None, lengt
     """
     lengths = list(sizes) if lengths is None else list(lengths)
     out = [None] * len(sizes)
+    if executor is not None and len(sizes):
+        check_sendable(executor, *task(0))       # the chunks differ in their numbers only
+    if callable(checkpoint) and not isinstance(checkpoint, Checkpoint):
+        checkpoint = checkpoint()
     if checkpoint is not None:
         for j, arrays in checkpoint.done().items():
             if arrays and all(len(a) == lengths[j] for a in arrays.values()):
@@ -296,10 +542,21 @@ def run_chunks(sizes, task, checkpoint=None, progress=None, executor=None, lengt
         for j in todo:
             fn, args = task(j)
             finish(j, fn(*args))
-    else:
-        futures = {executor.submit(fn, *args): j for j, (fn, args) in ((j, task(j)) for j in todo)}
+        return out
+    futures = {}
+    try:
+        for j in todo:
+            fn, args = task(j)
+            futures[executor.submit(fn, *args)] = j
         for f in as_completed(list(futures)):
             finish(futures[f], f.result())
+    except BaseException:
+        for f in futures:                # an error or an interruption: stop what has not run yet
+            try:
+                f.cancel()
+            except Exception:  # pragma: no cover - a future of a closed client
+                pass
+        raise
     return out
 
 

@@ -1,11 +1,11 @@
-"""Every exception and warning class of rmfac (thin subclasses of ValueError, FileNotFoundError,
-UserWarning and KeyboardInterrupt), in one place.
+"""Every exception and warning class of rmfac (thin subclasses of ValueError, TypeError,
+FileNotFoundError, UserWarning and KeyboardInterrupt), in one place.
 """
 
 import errno
 
 __all__ = ["ScenarioError", "GraphError", "LimitError", "GainRangeWarning", "ResultFileError",
-           "ResultFileNotFoundError", "CheckpointError", "Interrupted"]
+           "ResultFileNotFoundError", "CheckpointError", "UnpicklableError", "Interrupted"]
 
 
 class ScenarioError(ValueError):
@@ -168,6 +168,30 @@ class CheckpointError(ValueError):
     ... except CheckpointError as e:
     ...     print(type(e).__name__, isinstance(e, ValueError))
     CheckpointError True
+    """
+
+
+class UnpicklableError(TypeError):
+    """Work for other processes (a process pool, a dask cluster) that cannot be sent there: part of it
+    cannot be pickled. Raised before anything is submitted; the message names the part (its path from
+    the task's arguments, e.g. ``scenario.disturbance.fn``), why it cannot be pickled and the way out.
+
+    A ``TypeError`` (an argument of the wrong kind for the executor it is given with).
+
+    Parameters
+    ----------
+    *args
+        The message (as for any exception).
+
+    Examples
+    --------
+    >>> from concurrent.futures import ProcessPoolExecutor
+    >>> from rmfac.checkpoint import check_sendable
+    >>> try:
+    ...     check_sendable(ProcessPoolExecutor(1), print, (lambda k: k,), names=["fn"])
+    ... except UnpicklableError as e:
+    ...     print(type(e).__name__, isinstance(e, TypeError), str(e)[:25])
+    UnpicklableError True fn: the function <lambda>
     """
 
 

@@ -5,7 +5,7 @@
                  [--fdi-bound A] [--fdi-rate R] [--max-intervals M] [--objective NAME] [--evaluations E]
                  [--optimizer cmaes|random] [--seed S] [--schemes all|resilient,mfac,...]
                  [--robustness 0:1:5] [--robustness-vary fdi_scale|dos_scale|fdi_amplitude]
-                 [--no-baseline] [--workers W] [--resume]
+                 [--no-baseline] [--workers W | --scheduler ADDRESS] [--resume]
 
 The budget is either the scenario's own attack (``--budget-of-scenario``, also the default when no
 budget option is given: kappa and Xi0 the smallest constants of its DoS for ``--tau-d`` / ``--t-a``,
@@ -84,8 +84,9 @@ def register(sub):
                    help="skip the constant-bias baseline (every sign pattern at full amplitude, computed when there "
                         "are at most 4096 patterns)")
     s.add_argument("--workers", metavar="W", default="0", help="processes (default 0: this process only)")
-    from rmfac.cli.commands import add_resume
+    from rmfac.cli.commands import add_resume, add_scheduler
 
+    add_scheduler(s)
     add_resume(s, "attack study", "DIR")
     return {"attack": attack_command}
 
@@ -342,12 +343,14 @@ def attack_command(args):
     for line in describe_budget(budget):
         print(f"  {line}", file=sys.stderr)
     from rmfac.cli.commands import checkpoint_path, keeping_checkpoint, progress_bar
-    from rmfac.cli.workers import process_pool, stop_pool
-    from rmfac.errors import CheckpointError
+    from rmfac.cli.workers import open_executor, stop_pool
+    from rmfac.errors import CheckpointError, UnpicklableError
 
     checkpoint = checkpoint_path(p["out"])          # every evaluated population saved, beside the folder
     t = time.perf_counter()
-    ex = process_pool(p["workers"]) if p["workers"] else None
+    ex, bad = open_executor(p["workers"], args.scheduler, "attack")
+    if bad:
+        return fail(bad)
     finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
     with keeping_checkpoint("attack", checkpoint) as keep:
         try:
@@ -355,7 +358,7 @@ def attack_command(args):
                 try:
                     study = run_study(sc, budget, settings, executor=ex, progress=progress, checkpoint=checkpoint,
                                       resume=args.resume)
-                except CheckpointError as e:
+                except (CheckpointError, UnpicklableError) as e:
                     return fail(str(e))
             finished = True
         finally:

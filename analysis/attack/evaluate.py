@@ -22,6 +22,7 @@ import warnings
 
 import numpy as np
 
+from rmfac.checkpoint import check_sendable
 from rmfac.sim.batch import BOUND_METRICS, METRICS, simulate_batch
 
 __all__ = []
@@ -111,6 +112,7 @@ class Evaluator:
         self.chunk_size, self.progress, self.total = chunk_size, progress, total
         self.chunks = chunks
         self.done = 0
+        self._checked = False
 
     def submit(self, attacks):
         """Start a population; returns a handle for :meth:`collect`."""
@@ -124,6 +126,9 @@ class Evaluator:
         if self.executor is None or len(attacks) <= 1:
             return ("now", attacks, j, data)
         parts = np.array_split(np.arange(len(attacks)), min(self.tasks, len(attacks)))
+        if not self._checked:            # once: work that cannot be sent is refused before any is
+            check_sendable(self.executor, evaluate_attacks, (self.scenario, attacks[:1], self.chunk_size))
+            self._checked = True
         futs = [self.executor.submit(evaluate_attacks, self.scenario, [attacks[j] for j in p], self.chunk_size)
                 for p in parts if len(p)]
         return ("futures", futs, j, data)

@@ -48,6 +48,7 @@ from rmfac.analysis.attack.evaluate import Evaluator, check_objective, chunk_seq
 from rmfac.analysis.attack.space import Attack, AttackSpace, check_layout
 from rmfac.analysis.serialize import to_json, to_toml
 
+from rmfac.checkpoint import check_sendable
 from rmfac.model.scenario import Scenario
 from rmfac.sim.batch import simulate_batch
 
@@ -681,6 +682,7 @@ class AttackSearch:
         space = self.space(scenario)
         runs = [optimizer] + (["random"] if compare and optimizer == "cmaes" and space.dim else [])
         total = evaluations * len(runs) if space.dim else 1
+        check_sendable(executor, evaluate_attacks, (scenario, [], chunk_size))     # before anything is written
         chunks = chunk_sequence(checkpoint, resume, "attack", lambda: {
             "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
             "evaluations": evaluations, "optimizer": optimizer, "seed": seed, "population": population,

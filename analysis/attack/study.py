@@ -33,10 +33,12 @@ from dataclasses import dataclass, field
 import numpy as np
 from rmfac.analysis.attack.baselines import SCHEMES, compare_schemes, constant_bias_baseline, robustness_curve
 from rmfac.analysis.attack.budget import AttackBudget, check_number
-from rmfac.analysis.attack.evaluate import chunk_sequence
+from rmfac.analysis.attack.evaluate import chunk_sequence, evaluate_attacks
 from rmfac.analysis.attack.search import SETTINGS, AttackResult, AttackSearch
 from rmfac.analysis.report.attack import StudyFiles
 from rmfac.analysis.serialize import to_json
+
+from rmfac.checkpoint import check_sendable
 
 __all__ = []
 
@@ -333,6 +335,7 @@ def run_study(scenario, budget, settings=None, executor=None, progress=None, che
     own = scenario.controller.scheme
     order = [own] + [s for s in dict.fromkeys(settings.schemes) if s != own]
     planned = planned_evaluations(scenario, budget, settings)
+    check_sendable(executor, evaluate_attacks, (scenario, [], search.chunk_size))     # before anything is written
     chunks = chunk_sequence(checkpoint, resume, "attack study", lambda: {
         "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
         "evaluations": evaluations, "optimizer": optimizer, "seed": seed, "schemes": order,

@@ -34,8 +34,8 @@ import warnings
 from rmfac.files import check_out_file, check_out_folder  # a light module (os, tempfile): the parser stays quick
 from rmfac.interrupt import check as check_interrupt
 
-__all__ = ["add_steps", "add_resume", "checkpoint_path", "progress_bar", "one_line_warnings", "keeping_checkpoint",
-           "load", "fail", "status_after", "main"]
+__all__ = ["add_steps", "add_scheduler", "add_resume", "checkpoint_path", "progress_bar", "one_line_warnings",
+           "keeping_checkpoint", "load", "fail", "status_after", "main"]
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -124,6 +124,15 @@ def add_steps(parser):
     """The ``--steps`` option of a command that reads a scenario file."""
     parser.add_argument("--steps", type=int, default=None, metavar="T",
                         help="run T steps instead of the file's `steps` (default: the file's)")
+
+
+def add_scheduler(parser):
+    """The ``--scheduler`` option of a command that takes ``--workers`` (the executor:
+    :func:`rmfac.cli.workers.open_executor`)."""
+    parser.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                        help="run on the dask.distributed cluster whose scheduler is at ADDRESS (tcp://HOST:PORT, "
+                             "as printed by `dask scheduler`; needs the 'distributed' extra) instead of --workers "
+                             "processes (default: none)")
 
 
 def add_resume(parser, what, out):

@@ -1,12 +1,16 @@
-"""Worker processes that stop when the command stops.
+"""Worker processes that stop when the command stops, and the executor of a command's options.
 
-:func:`process_pool` is the ``--workers N`` pool of ``rmfac sweep`` and ``rmfac attack``: a
+:func:`open_executor` is the one place where ``rmfac sweep`` and ``rmfac attack`` make their executor
+from ``--workers N`` (a process pool) or ``--scheduler ADDRESS`` (a dask.distributed ``Client`` of
+the cluster at that address), checking the pair and the connection before any work.
+:func:`process_pool` is the ``--workers N`` pool: a
 ``concurrent.futures.ProcessPoolExecutor`` with the "spawn" start method (numba's OpenMP threads make
 ``fork`` unsafe) whose workers ignore SIGINT (a Ctrl-C in the terminal reaches the whole process
 group; only the parent acts on it, so that a worker never reports it as one failed task and goes on)
 and, on Linux, are killed by the kernel when the parent dies however it dies (SIGKILL included:
 ``prctl(PR_SET_PDEATHSIG)``). :func:`stop_pool` ends a pool at once: pending tasks cancelled,
-running workers terminated, nothing waited for beyond that.
+running workers terminated, nothing waited for beyond that (for a dask ``Client``: its tasks
+cancelled and the connection closed; the cluster's workers are not this command's to stop).
 
 >>> with process_pool(1) as ex:
 ...     ex.submit(pow, 2, 10).result()
@@ -15,10 +19,14 @@ running workers terminated, nothing waited for beyond that.
 from __future__ import annotations
 
 import signal
+import sys
 
-__all__ = ["process_pool", "stop_pool"]
+__all__ = ["open_executor", "process_pool", "stop_pool", "CONNECT_TIMEOUT"]
 
 _PR_SET_PDEATHSIG = 1
+
+#: seconds to wait for a dask scheduler to answer (``--scheduler``)
+CONNECT_TIMEOUT = 20.0
 
 
 def _worker_init():
@@ -52,10 +60,85 @@ def process_pool(workers):
     return ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
 
 
+def open_executor(workers=0, scheduler=None, command="rmfac"):
+    """The executor of a command's ``--workers N`` and ``--scheduler ADDRESS`` options, or why there is
+    none: ``(None, None)`` for this process only (N = 0, no scheduler), ``(pool, None)`` for N > 0
+    (:func:`process_pool`), ``(client, None)`` for a scheduler (a dask.distributed ``Client``
+    connected within :data:`CONNECT_TIMEOUT` seconds; a line on stderr says how many workers it
+    has), else ``(None, message)``: the one-line error (both options, dask not installed, no
+    scheduler at the address). Nothing is started when there is an error.
+
+    Parameters
+    ----------
+    workers : int
+        ``--workers`` (>= 0).
+    scheduler : str or None
+        ``--scheduler``: the scheduler's address, ``tcp://HOST:PORT`` (or ``HOST:PORT``).
+    command : str
+        The command's name, at the start of the line on stderr.
+
+    Returns
+    -------
+    (executor or None, str or None)
+
+    Examples
+    --------
+    >>> open_executor(0)
+    (None, None)
+    >>> open_executor(2, "tcp://127.0.0.1:8786")[1]
+    '--scheduler tcp://127.0.0.1:8786 and --workers 2: give one of the two (a dask cluster or processes here)'
+    >>> open_executor(0, "tcp://")[1]
+    "--scheduler tcp://: expected a dask scheduler's address, tcp://HOST:PORT"
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        return None, f"--workers {workers}: expected a number >= 0"
+    if scheduler is None:
+        return (process_pool(workers) if workers else None), None
+    address = str(scheduler).strip()
+    if workers:
+        return None, f"--scheduler {address} and --workers {workers}: give one of the two (a dask cluster or processes here)"
+    host = address.split("://", 1)[-1]
+    if not host or any(c.isspace() for c in address) or host.startswith(":"):
+        return None, f"--scheduler {address}: expected a dask scheduler's address, tcp://HOST:PORT"
+    try:
+        import distributed
+    except ImportError:
+        return None, (f"--scheduler {address}: needs dask.distributed, which is not installed (pip install "
+                      f"\"rmfac[distributed]\", or \"dask[distributed]\")")
+    try:
+        client = distributed.Client(address, timeout=CONNECT_TIMEOUT, set_as_default=False)
+    except Exception as e:         # OSError / TimeoutError (nobody there), ValueError (an unknown protocol)
+        reason = " ".join(str(e).split()) or type(e).__name__
+        if len(reason) > 140:
+            reason = reason[:137] + "..."
+        return None, (f"--scheduler {address}: no dask scheduler answered within {CONNECT_TIMEOUT:g} s ({reason}); "
+                      f"start one with `dask scheduler` and give the address it prints")
+    try:
+        info = client.scheduler_info()
+        n = len(info.get("workers", {}))
+        threads = sum(w.get("nthreads", 0) for w in info.get("workers", {}).values())
+    except Exception:  # pragma: no cover - the scheduler went away just now
+        n = threads = 0
+    print(f"{command}: on the dask cluster at {address}: {n} worker{'s' * (n != 1)}, {threads} "
+          f"thread{'s' * (threads != 1)}" + ("" if n else " (the work waits for `dask worker ADDRESS`)"),
+          file=sys.stderr, flush=True)
+    return client, None
+
+
+def _is_client(executor):
+    dd = sys.modules.get("distributed")
+    return dd is not None and isinstance(executor, dd.Client)
+
+
 def stop_pool(executor, wait=True):
     """Shut ``executor`` down. With ``wait`` (the normal end) every submitted task has finished; without
-    (an interruption or an error), pending tasks are cancelled and the worker processes terminated."""
+    (an interruption or an error), pending tasks are cancelled and the worker processes terminated.
+    A dask ``Client`` is closed (its tasks, already cancelled by :func:`rmfac.checkpoint.run_chunks`
+    on an error, are released); the cluster's workers go on serving others."""
     if executor is None:
+        return
+    if _is_client(executor):
+        executor.close()
         return
     if wait:
         executor.shutdown(wait=True)
