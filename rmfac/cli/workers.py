@@ -96,7 +96,8 @@ def open_executor(workers=0, scheduler=None, command="rmfac"):
         return (process_pool(workers) if workers else None), None
     address = str(scheduler).strip()
     if workers:
-        return None, f"--scheduler {address} and --workers {workers}: give one of the two (a dask cluster or processes here)"
+        return None, (f"--scheduler {address} and --workers {workers}: give one of the two (a dask cluster or "
+                      f"processes here)")
     host = address.split("://", 1)[-1]
     if not host or any(c.isspace() for c in address) or host.startswith(":"):
         return None, f"--scheduler {address}: expected a dask scheduler's address, tcp://HOST:PORT"
