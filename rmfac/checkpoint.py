@@ -249,7 +249,7 @@ def as_completed(futures, poll=0.05):
         return completed(futures)
     dd = sys.modules.get("distributed")
     if dd is not None and all(isinstance(f, dd.Future) for f in futures):
-        return dd.as_completed(futures)
+        return dd.as_completed(futures, loop=futures[0].client.loop) if futures else iter(())
     if all(callable(getattr(f, "done", None)) for f in futures):
         return _polled(futures, poll)
     return futures
