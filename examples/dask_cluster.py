@@ -24,9 +24,9 @@ import signal
 import tempfile
 
 import numpy as np
+from rmfac.analysis import sweep
 
 import rmfac
-from rmfac.analysis import sweep
 
 SCENARIO = os.path.join(os.path.dirname(os.path.abspath(__file__)), "scenarios", "leader_follower.toml")
 

@@ -275,7 +275,6 @@ def test_a_lost_task_holds_back_only_itself(tmp_path):
     assert sorted(Checkpoint(folder, "demo", {}, n, resume=True).done()) == list(range(n))
 
 
-@pytest.mark.slow
 def test_sweep_with_a_killed_worker_equals_the_local_sweep(tmp_path):
     """The real thing: rmfac.analysis.sweep on a 2-worker LocalCluster, one worker process killed
     (SIGKILL) after the first chunk completes; the CSV equals the one-process sweep byte for byte."""
@@ -385,3 +384,17 @@ def test_cli_scheduler_without_dask_is_one_line(tmp_path, capsys, monkeypatch):
                                             'which is not installed (pip install "rmfac[distributed]", or '
                                             '"dask[distributed]")')
     assert os.listdir(tmp_path) == ["lf.toml"]
+
+
+def test_the_dask_example_runs():
+    """examples/dask_cluster.py (run by the docs build), shortened."""
+    import importlib.util
+
+    pytest.importorskip("distributed")
+    path = os.path.join(os.path.dirname(LF), "..", "dask_cluster.py")
+    spec = importlib.util.spec_from_file_location("dask_cluster", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    on_cluster, here, seen, killed = mod.main(steps=100, points=6, seeds=2)
+    assert on_cluster.csv_text() == here.csv_text() and len(killed) == 1 and not _alive(killed[0])
+    assert seen == list(range(7))

@@ -7,7 +7,7 @@ import time
 import pytest
 from test_cli_traps import LF, _start
 
-from rmfac.cli.workers import process_pool, stop_pool
+from rmfac.cli.workers import open_executor, process_pool, stop_pool
 
 
 def _children(pid):
@@ -115,3 +115,21 @@ def test_workers_die_with_a_killed_parent(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait(30)
     assert _wait_gone(workers, 30) == []
+
+
+def test_open_executor_without_a_scheduler():
+    from concurrent.futures import ProcessPoolExecutor
+
+    assert open_executor(0) == (None, None)
+    ex, bad = open_executor(2)
+    try:
+        assert bad is None and isinstance(ex, ProcessPoolExecutor) and ex._max_workers == 2
+        assert ex._mp_context.get_start_method() == "spawn"
+    finally:
+        stop_pool(ex)
+    assert open_executor(-1) == (None, "--workers -1: expected a number >= 0")
+    assert open_executor(1, "tcp://h:1") == (None, "--scheduler tcp://h:1 and --workers 1: give one of the two (a dask "
+                                                  "cluster or processes here)")
+    for address in ("tcp://", "tcp://:8786", "tcp://a b:1"):
+        assert open_executor(0, address) == (None, f"--scheduler {address}: expected a dask scheduler's address, "
+                                                   f"tcp://HOST:PORT")
