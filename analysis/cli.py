@@ -65,7 +65,7 @@ def _sweep(args):
 
     from rmfac.checkpoint import presence_error
     from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, progress_bar
-    from rmfac.cli.workers import open_executor, stop_pool
+    from rmfac.cli.workers import cluster_failure, open_executor, stop_pool
     from rmfac.errors import UnpicklableError
     from rmfac.files import check_out_file
 
@@ -121,6 +121,13 @@ def _sweep(args):
                     return fail(str(e))
                 except ValueError as e:
                     return fail(f"{args.file}: {e}")
+                except Exception as e:        # the dask cluster lost: one line (an error of the work is raised)
+                    bad = cluster_failure(ex, e, checkpoint)
+                    if bad is None:
+                        raise
+                    progress.close()
+                    print(f"rmfac: error: {bad}", file=sys.stderr)
+                    return 1
             finished = True
         finally:
             stop_pool(ex, wait=finished)

@@ -38,7 +38,7 @@ def main(steps=600, points=12, seeds=4, kill=True):
     grid = {"eta": np.linspace(0.05, 0.3, points).tolist()}
     progress_seen, killed = [], []
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR) as cluster, \
+                      dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL) as cluster, \
             Client(cluster) as client, tempfile.TemporaryDirectory() as tmp:
         client.wait_for_workers(2)
         pids = client.run(os.getpid)                 # worker address -> process id

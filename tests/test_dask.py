@@ -398,3 +398,85 @@ def test_the_dask_example_runs():
     on_cluster, here, seen, killed = mod.main(steps=100, points=6, seeds=2)
     assert on_cluster.csv_text() == here.csv_text() and len(killed) == 1 and not _alive(killed[0])
     assert seen == list(range(7))
+
+
+# ------------------------------------------------------------------ the docs' walk-through, with the dask commands
+
+
+def _dask(args, log):
+    """A ``dask`` command (scheduler or worker) in its own process group, its output to ``log``."""
+    import shutil
+    import subprocess
+    import sys
+
+    exe = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask")
+    if exe is None:
+        pytest.skip("no dask command")
+    return subprocess.Popen([exe, *args], stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def _stop(proc):
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)            # the command and the processes it started
+    proc.wait(30)
+
+
+def _scheduler(tmp_path, name):
+    log = open(tmp_path / f"{name}.log", "w+")
+    proc = _dask(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard"], log)
+    end = time.monotonic() + WAIT
+    while time.monotonic() < end:
+        text = open(tmp_path / f"{name}.log").read()
+        if "Scheduler at:" in text:
+            address = text.split("Scheduler at:")[1].split()[0]
+            workers = _dask(["worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+                            open(tmp_path / f"{name}-workers.log", "w"))
+            return address, proc, workers
+        assert proc.poll() is None, text
+        time.sleep(0.1)
+    raise AssertionError("the scheduler did not start")
+
+
+@pytest.mark.slow
+def test_scheduler_lost_then_resumed_on_another_cluster(tmp_path):
+    """docs/dask.rst end to end: `dask scheduler` + `dask worker`, `rmfac sweep --scheduler`, the scheduler
+    killed once a chunk is saved (one line, status 1, the checkpoint kept), `--resume` on a new cluster;
+    the CSV equals that of `--workers 0` byte for byte."""
+    import subprocess
+    import sys
+
+    f = _small_file(tmp_path, steps=600)
+    base = [sys.executable, "-m", "rmfac.cli.commands", "sweep", f, "--grid", "eta=0.02:0.3:40", "--seeds", "4"]
+    cp = tmp_path / "d.csv.checkpoint"
+    procs = []
+    try:
+        address, *ps = _scheduler(tmp_path, "first")
+        procs += ps
+        run = subprocess.Popen(base + ["--scheduler", address, "--out", str(tmp_path / "d.csv")],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        end = time.monotonic() + WAIT
+        while time.monotonic() < end and run.poll() is None and \
+                not (cp.is_dir() and any(n.startswith("chunk-") for n in os.listdir(cp))):
+            time.sleep(0.05)
+        _stop(ps[0])                                   # the scheduler, killed
+        out, err = run.communicate(timeout=WAIT)
+        assert run.returncode == 1, err
+        last = [line for line in err.replace("\r", "\n").splitlines() if line.strip()][-1]
+        assert last.startswith(f"rmfac: error: the dask cluster at {address} failed (") and "Traceback" not in err
+        assert last.endswith(f"the completed chunks are saved in {cp}; the same command with --resume continues (on "
+                             f"this cluster, another, or without one)")
+        assert not (tmp_path / "d.csv").exists() and any(n.startswith("chunk-") for n in os.listdir(cp))
+        for p in ps:
+            _stop(p)
+        address, *ps = _scheduler(tmp_path, "second")
+        procs += ps
+        done = subprocess.run(base + ["--scheduler", address, "--out", str(tmp_path / "d.csv"), "--resume"],
+                              capture_output=True, text=True, timeout=WAIT * 2)
+        assert done.returncode == 0, done.stderr
+    finally:
+        for p in procs:
+            _stop(p)
+    local = subprocess.run(base + ["--out", str(tmp_path / "l.csv")], capture_output=True, text=True, timeout=WAIT * 2)
+    assert local.returncode == 0, local.stderr
+    assert (tmp_path / "d.csv").read_bytes() == (tmp_path / "l.csv").read_bytes()
+    assert not cp.exists()

@@ -343,7 +343,7 @@ def attack_command(args):
     for line in describe_budget(budget):
         print(f"  {line}", file=sys.stderr)
     from rmfac.cli.commands import checkpoint_path, keeping_checkpoint, progress_bar
-    from rmfac.cli.workers import open_executor, stop_pool
+    from rmfac.cli.workers import cluster_failure, open_executor, stop_pool
     from rmfac.errors import CheckpointError, UnpicklableError
 
     checkpoint = checkpoint_path(p["out"])          # every evaluated population saved, beside the folder
@@ -360,6 +360,13 @@ def attack_command(args):
                                       resume=args.resume)
                 except (CheckpointError, UnpicklableError) as e:
                     return fail(str(e))
+                except Exception as e:        # the dask cluster lost: one line (an error of the work is raised)
+                    bad = cluster_failure(ex, e, checkpoint)
+                    if bad is None:
+                        raise
+                    progress.close()
+                    print(f"rmfac: error: {bad}", file=sys.stderr)
+                    return 1
             finished = True
         finally:
             stop_pool(ex, wait=finished)

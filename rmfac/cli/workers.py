@@ -21,7 +21,7 @@ from __future__ import annotations
 import signal
 import sys
 
-__all__ = ["open_executor", "process_pool", "stop_pool", "CONNECT_TIMEOUT"]
+__all__ = ["open_executor", "cluster_failure", "process_pool", "stop_pool", "CONNECT_TIMEOUT"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -126,6 +126,46 @@ def open_executor(workers=0, scheduler=None, command="rmfac"):
     return client, None
 
 
+def cluster_failure(executor, error, checkpoint=None):
+    """The one-line message (without ``rmfac: error:``) of ``error`` if it is the failure of the dask
+    cluster that ``executor`` is a client of (the scheduler or every worker gone, a task that took
+    its workers down with it), else None: an error of the work itself is not the cluster's.
+
+    Parameters
+    ----------
+    executor : object
+        The command's executor (:func:`open_executor`).
+    error : BaseException
+        What the run raised.
+    checkpoint : str, optional
+        The run's checkpoint folder, named in the message (the completed chunks are there).
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> cluster_failure(None, OSError("no route")) is None          # not on a cluster
+    True
+    """
+    if not _is_client(executor):
+        return None
+    import asyncio
+    import concurrent.futures
+
+    if not (type(error).__module__.split(".")[0] == "distributed"
+            or isinstance(error, (OSError, TimeoutError, concurrent.futures.CancelledError, asyncio.CancelledError))):
+        return None
+    text = " ".join(str(error).split()) or type(error).__name__
+    if len(text) > 160:
+        text = text[:157] + "..."
+    address = getattr(getattr(executor, "scheduler", None), "address", None) or "?"
+    where = (f"; the completed chunks are saved in {checkpoint}; the same command with --resume continues (on "
+             f"this cluster, another, or without one)") if checkpoint else ""
+    return f"the dask cluster at {address} failed ({type(error).__name__}: {text}){where}"
+
+
 def _is_client(executor):
     dd = sys.modules.get("distributed")
     return dd is not None and isinstance(executor, dd.Client)
@@ -139,7 +179,13 @@ def stop_pool(executor, wait=True):
     if executor is None:
         return
     if _is_client(executor):
-        executor.close()
+        if not wait:                 # an error or an interruption: the client's reconnection tracebacks say no more
+            import logging
+
+            for name in ["distributed", *logging.root.manager.loggerDict]:
+                if name.split(".")[0] == "distributed":
+                    logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+        executor.close(timeout=CONNECT_TIMEOUT)
         return
     if wait:
         executor.shutdown(wait=True)
