@@ -400,6 +400,20 @@ def test_the_dask_example_runs():
     assert seen == list(range(7))
 
 
+def test_cluster_failures_are_told_from_errors_of_the_work(client):
+    from rmfac.cli.workers import cluster_failure
+
+    address = client.scheduler.address
+    assert cluster_failure(client, ValueError("eta: got -1")) is None                 # the work's own: raised
+    assert cluster_failure(None, OSError("gone")) is None                              # not on a cluster
+    assert cluster_failure(client, OSError("Timed out"), "/x/s.csv.checkpoint") == (
+        f"the dask cluster at {address} failed (OSError: Timed out); the completed chunks are saved in "
+        f"/x/s.csv.checkpoint; the same command with --resume continues (on this cluster, another, or without one)")
+    assert cluster_failure(client, ModuleNotFoundError("No module named 'rmfac'")) == (
+        f"the workers of the dask cluster at {address} cannot run the tasks (ModuleNotFoundError: No module named "
+        f"'rmfac'): install the same rmfac and Python packages there")
+
+
 # ------------------------------------------------------------------ the docs' walk-through, with the dask commands
 
 

@@ -155,7 +155,8 @@ def cluster_failure(executor, error, checkpoint=None):
     import concurrent.futures
 
     if not (type(error).__module__.split(".")[0] == "distributed"
-            or isinstance(error, (OSError, TimeoutError, concurrent.futures.CancelledError, asyncio.CancelledError))):
+            or isinstance(error, (OSError, TimeoutError, ImportError, concurrent.futures.CancelledError,
+                                  asyncio.CancelledError))):
         return None
     text = " ".join(str(error).split()) or type(error).__name__
     if len(text) > 160:
@@ -163,6 +164,9 @@ def cluster_failure(executor, error, checkpoint=None):
     address = getattr(getattr(executor, "scheduler", None), "address", None) or "?"
     where = (f"; the completed chunks are saved in {checkpoint}; the same command with --resume continues (on "
              f"this cluster, another, or without one)") if checkpoint else ""
+    if isinstance(error, ImportError):       # a worker without rmfac (or with another version)
+        return (f"the workers of the dask cluster at {address} cannot run the tasks ({type(error).__name__}: "
+                f"{text}): install the same rmfac and Python packages there{where}")
     return f"the dask cluster at {address} failed ({type(error).__name__}: {text}){where}"
 
 
