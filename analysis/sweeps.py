@@ -58,7 +58,7 @@ from rmfac.analysis.serialize import to_json
 from rmfac.analysis.verdicts import CHECKS, SWEEP_CHECKS, SWEEP_PASS, SWEEP_PASS_NAME  # noqa: F401 (re-exported)
 
 from rmfac._checks import check_count, check_flag, check_interval, check_real
-from rmfac.checkpoint import run_chunks
+from rmfac.checkpoint import executor_workers, run_chunks
 from rmfac.errors import ScenarioError
 from rmfac.files import write_atomic
 from rmfac.model import gains as gains_registry
@@ -303,7 +303,7 @@ def sweep(scenario, grid, seeds=0, margin=0.01, executor=None, points_per_task=N
     radius = np.asarray(spectral_radius_over(L), dtype=float).reshape(P)
     t0 = time.perf_counter()
     if points_per_task is None:
-        workers = getattr(executor, "_max_workers", None) or 2
+        workers = executor_workers(executor)
         points_per_task = max(1, math.ceil(P / (4 * workers))) if executor is not None else \
             max(1, math.ceil(P / 20)) if checkpoint is not None else P
     check_count(points_per_task, "points_per_task", 1, "a whole number >= 1")

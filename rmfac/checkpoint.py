@@ -34,8 +34,8 @@ import sys
 from rmfac.errors import CheckpointError, UnpicklableError
 from rmfac.files import write_atomic
 
-__all__ = ["presence_error", "Checkpoint", "as_completed", "unpicklable_part", "check_sendable", "run_chunks",
-           "ChunkSequence"]
+__all__ = ["presence_error", "Checkpoint", "executor_workers", "as_completed", "unpicklable_part", "check_sendable",
+           "run_chunks", "ChunkSequence"]
 
 FORMAT = "rmfac.checkpoint/1"
 _CHUNK = re.compile(r"chunk-(\d{6})\.npz$")
@@ -211,6 +211,39 @@ class Checkpoint:
         False
         """
         shutil.rmtree(self.path, ignore_errors=True)
+
+
+def executor_workers(executor, default=2) -> int:
+    """How many workers an executor has (to size its chunks): a process or thread pool's
+    ``_max_workers``, a dask ``Client``'s connected workers, else ``default``.
+
+    Parameters
+    ----------
+    executor : object or None
+    default : int
+        The answer when the executor does not say (or is None).
+
+    Returns
+    -------
+    int
+
+    Examples
+    --------
+    >>> from concurrent.futures import ThreadPoolExecutor
+    >>> with ThreadPoolExecutor(3) as ex:
+    ...     executor_workers(ex), executor_workers(None)
+    (3, 2)
+    """
+    n = getattr(executor, "_max_workers", None)
+    if n:
+        return int(n)
+    info = getattr(executor, "scheduler_info", None)
+    if callable(info):
+        try:
+            return max(1, len(info().get("workers", {})))
+        except Exception:  # a client that is not connected
+            return default
+    return default
 
 
 def as_completed(futures, poll=0.05):

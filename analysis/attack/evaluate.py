@@ -22,7 +22,7 @@ import warnings
 
 import numpy as np
 
-from rmfac.checkpoint import check_sendable
+from rmfac.checkpoint import check_sendable, executor_workers
 from rmfac.sim.batch import BOUND_METRICS, METRICS, simulate_batch
 
 __all__ = []
@@ -88,19 +88,6 @@ def scores(metrics, objective):
     return v
 
 
-def _workers(executor):
-    n = getattr(executor, "_max_workers", None)
-    if n:
-        return int(n)
-    info = getattr(executor, "scheduler_info", None)
-    if callable(info):
-        try:
-            return max(1, len(info().get("workers", {})))
-        except Exception:  # pragma: no cover - a client that is not connected
-            return 2
-    return 2
-
-
 class Evaluator:
     """Runs populations in-process or on an executor, counts evaluations and reports progress; with
     ``chunks`` (a :class:`rmfac.checkpoint.ChunkSequence`) every population is a chunk, saved once
@@ -108,7 +95,7 @@ class Evaluator:
 
     def __init__(self, scenario, objective, executor, tasks, chunk_size, progress, total, chunks=None):
         self.scenario, self.objective, self.executor = scenario, objective, executor
-        self.tasks = tasks if tasks is not None else (1 if executor is None else 2 * _workers(executor))
+        self.tasks = tasks if tasks is not None else (1 if executor is None else 2 * executor_workers(executor))
         self.chunk_size, self.progress, self.total = chunk_size, progress, total
         self.chunks = chunks
         self.done = 0
