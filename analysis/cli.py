@@ -72,7 +72,7 @@ def _sweep(args):
     )
 
     from rmfac.checkpoint import presence_error
-    from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, progress_bar
+    from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, option_error, progress_bar
     from rmfac.cli.workers import cluster_failure, open_executor, stop_pool
     from rmfac.errors import UnpicklableError
     from rmfac.files import check_out_file
@@ -87,12 +87,11 @@ def _sweep(args):
         grid = validate_grid(grid)
     except ValueError as e:
         return fail(str(e))
-    if args.seeds < 0:
-        return fail(f"--seeds {args.seeds}: expected a number >= 0")
-    if not 0 <= args.margin < 1:
-        return fail(f"--margin {args.margin}: expected a margin in [0, 1)")
-    if args.workers < 0:
-        return fail(f"--workers {args.workers}: expected a number >= 0")
+    bad = (option_error("--seeds", args.seeds, 0) or option_error("--margin", args.margin, 0, 1, hi_open=True,
+                                                                  what="a margin in [0, 1)")
+           or option_error("--workers", args.workers, 0))
+    if bad:
+        return fail(bad)
     P = 1
     for v in grid.values():
         P *= len(v)
@@ -225,7 +224,7 @@ def _certify(args):
     from rmfac.analysis.certificates import certify
     from rmfac.analysis.verdicts import CERTIFIED
 
-    from rmfac.cli.commands import fail, load, one_line_warnings, progress_bar
+    from rmfac.cli.commands import fail, load, one_line_warnings, option_error, progress_bar
     from rmfac.files import check_out_file, write_atomic
     from rmfac.sim.engines import simulate
 
@@ -233,12 +232,12 @@ def _certify(args):
         bad = check_out_file(args.out, (".json",))
         if bad:
             return fail(bad)
-    if not 0 <= args.margin < 1:
-        return fail(f"--margin {args.margin}: expected a margin in [0, 1)")
-    if args.window < 1:
-        return fail(f"--window {args.window}: expected a positive window length")
-    if not (args.tau_d > 0 and args.t_a > 0):
-        return fail("--tau-d and --t-a: expected positive numbers of steps")
+    bad = (option_error("--margin", args.margin, 0, 1, hi_open=True, what="a margin in [0, 1)")
+           or option_error("--window", args.window, 1, what="a positive window length")
+           or option_error("--tau-d", args.tau_d, 0, lo_open=True, what="a positive number of steps", finite=False)
+           or option_error("--t-a", args.t_a, 0, lo_open=True, what="a positive number of steps", finite=False))
+    if bad:
+        return fail(bad)
     with one_line_warnings():
         sc, bad = load(args)
     if bad:

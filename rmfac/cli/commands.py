@@ -287,6 +287,43 @@ def fail(msg):
     return 2
 
 
+def option_error(option, value, lo=None, hi=None, lo_open=False, hi_open=False, what=None, finite=True):
+    """The one line refusing a parsed option value outside its bounds (None when it lies inside): the
+    predicates and interval text of :mod:`rmfac._checks`, in the command line's form.
+
+    Parameters
+    ----------
+    option : str
+        The option as typed (``--steps``).
+    value : int or float
+        Its value as argparse parsed it.
+    lo, hi : float, optional
+        The bounds (None: unbounded).
+    lo_open, hi_open : bool
+        Whether a bound is excluded.
+    what : str, optional
+        What the message says was expected (default the bounds in words).
+    finite : bool
+        Refuse inf and nan (default).
+
+    Returns
+    -------
+    str or None
+
+    Examples
+    --------
+    >>> option_error("--margin", 1.0, 0, 1, hi_open=True)
+    '--margin 1.0: expected a number in [0, 1)'
+    >>> option_error("--steps", 10, 1) is None
+    True
+    """
+    from rmfac._checks import in_interval, is_finite, number_text
+
+    if (finite and not is_finite(value)) or value != value or not in_interval(value, lo, hi, lo_open, hi_open):
+        return f"{option} {value}: expected {what or number_text(lo, hi, lo_open, hi_open)}"
+    return None
+
+
 
 
 class status_after:
@@ -361,8 +398,9 @@ def _simulate(args):
 def _reproduce(args):
     from rmfac.cli.reproduce import reproduce, stderr_log
 
-    if args.steps < 1:
-        return fail(f"--steps {args.steps}: expected a positive number of steps")
+    bad = option_error("--steps", args.steps, 1, what="a positive number of steps")
+    if bad:
+        return fail(bad)
     from rmfac.cli.reproduce import kept_runs
     from rmfac.errors import LimitError
     from rmfac.memory import check_reproduce
@@ -396,8 +434,9 @@ def _plot(args):
     bad = check_out_folder(args.out)
     if bad:
         return fail(bad)
-    if not 10 <= args.dpi <= 1200:
-        return fail(f"--dpi {args.dpi}: expected a resolution between 10 and 1200 dots per inch")
+    bad = option_error("--dpi", args.dpi, 10, 1200, what="a resolution between 10 and 1200 dots per inch")
+    if bad:
+        return fail(bad)
     from rmfac.plot.figures import missing_parts, save_figures
     from rmfac.sim.result import Result
 
@@ -423,15 +462,17 @@ def _montecarlo(args):
     from rmfac.checkpoint import presence_error
     from rmfac.sim.montecarlo import montecarlo
 
-    if args.seeds < 1:
-        return fail(f"--seeds {args.seeds}: expected a positive number of runs")
+    bad = option_error("--seeds", args.seeds, 1, what="a positive number of runs")
+    if bad:
+        return fail(bad)
     bad = (check_out_file(args.out, (".csv",), size=args.seeds * 800)     # the CSV and the checkpoint
            or presence_error(checkpoint_path(args.out), args.resume))
     if bad:
         return fail(bad)
     for name, v in (("--mean-on", args.mean_on), ("--mean-off", args.mean_off)):
-        if not v >= 1:
-            return fail(f"{name} {v}: expected a mean run length >= 1 step")
+        bad = option_error(name, v, 1, what="a mean run length >= 1 step")
+        if bad:
+            return fail(bad)
     sc, bad = load(args)
     if bad:
         return fail(bad)
