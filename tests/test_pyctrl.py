@@ -94,7 +94,7 @@ def hand_wired_loop(sc):
 def _responses(sc):
     """Outputs by name of the default loop and of the hand-wired one."""
     t, U = input_signals(sc)
-    default = rmfac.build_closed_loop(sc)
+    default = rmfac.build_closed_loop(sc, outputs="all")
     hand, x0 = hand_wired_loop(sc)
     assert default.input_labels == hand.input_labels
     a = np.asarray(ct.input_output_response(default, t, U, X0=default.x0).outputs)

@@ -111,18 +111,44 @@ def paper_f(y, u, w, d=0.0):
     return out.reshape(lead + (2,))
 
 
+class _FunctionUpdate:
+    """y+ = f(y, u) + d: the update of :func:`_function_system` (an object, so that pickle can send it)."""
+
+    def __init__(self, f, m, n, who):
+        self.f, self.m, self.n, self.who = f, m, n, who
+
+    def __call__(self, t, x, u, params):
+        return user_array(self.f(x, u[:self.m]), (self.n,), f"plant: f(y, u) of {self.who} at step k = {t:g}") \
+            + u[self.m:]
+
+
+def _state_output(t, x, u, params):
+    return x
+
+
 def _function_system(f, n, m, name, upd=None, agent=None):
     """y+ = f(y, u) + d as a python-control system (``upd(t, x, u, params)`` replaces the default update;
     ``agent`` is named by the error of an ``f`` returning the wrong shape)."""
     import control as ct
 
     if upd is None:
-        def upd(t, x, u, params):
-            who = f"agent {agent}" if agent is not None else (name or "an agent")
-            return user_array(f(x, u[:m]), (n,), f"plant: f(y, u) of {who} at step k = {t:g}") + u[m:]
-
-    return ct.nlsys(upd, lambda t, x, u, params: x, inputs=names("u", m) + names("d", n),
+        upd = _FunctionUpdate(f, m, n, f"agent {agent}" if agent is not None else (name or "an agent"))
+    return ct.nlsys(upd, _state_output, inputs=names("u", m) + names("d", n),
                     outputs=names("y", n), states=names("y", n), dt=True, name=name)
+
+
+class _PaperUpdate:
+    """The update of :func:`paper_agent` (the compiled lane, with the agent's weights)."""
+
+    def __init__(self, weights):
+        self.w = np.ascontiguousarray(weights, dtype=np.float64)
+
+    def __call__(self, t, x, u, params):
+        u = np.ascontiguousarray(u, dtype=np.float64)
+        out = np.empty(2)
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        _paper_plant_lanes(x[None], u[None, :2], self.w[None], u[None, 2:], out[None])
+        return out
 
 
 def paper_agent(weights, name=None):
@@ -151,16 +177,7 @@ def paper_agent(weights, name=None):
     >>> sys.dynamics(0, np.array([1.0, 0.5]), np.array([1.0, 1.0, 0.0, 0.0]))   # as paper_f
     array([1.5       , 1.22222222])
     """
-    w = np.ascontiguousarray(weights, dtype=np.float64)
-
-    def upd(t, x, u, params):
-        u = np.ascontiguousarray(u, dtype=np.float64)
-        out = np.empty(2)
-        x = np.ascontiguousarray(x, dtype=np.float64)
-        _paper_plant_lanes(x[None], u[None, :2], w[None], u[None, 2:], out[None])
-        return out
-
-    return _function_system(None, 2, 2, name, upd=upd)
+    return _function_system(None, 2, 2, name, upd=_PaperUpdate(weights))
 
 
 class Plant:
@@ -443,6 +460,23 @@ class FunctionPlant(Plant):
         self.f, self.fs, self.vectorized = f, fs, vectorized
         self.n, self.m, self.n_agents = int(n), int(m), int(n_agents)
 
+    def __getstate__(self):
+        """The state for pickle, after checking that the functions can be sent (a clear error naming the
+        function otherwise)."""
+        import pickle
+
+        for j, g in enumerate([self.f] if self.vectorized or not isinstance(self.f, (list, tuple)) else self.fs):
+            try:
+                pickle.dumps(g)
+            except Exception as e:       # pickle raises PicklingError, AttributeError or TypeError
+                why = _why(g)
+                which = "f" if not isinstance(self.f, (list, tuple)) else f"f[{j}]"
+                raise pickle.PicklingError(
+                    f"FunctionPlant: its {which} {getattr(g, '__qualname__', brief(g))} is {why}"
+                    f"{'' if why != 'not picklable' else f' ({e})'}; define it at module level to send this "
+                    "scenario to other processes") from None
+        return self.__dict__
+
     def update(self, k, x, u, d):
         if self.vectorized:
             return user_array(self.f(x, u), x.shape, f"plant: f(y, u) (vectorized, all agents) at step k = {k}") + d
@@ -526,6 +560,18 @@ class SystemPlant(Plant):
         self._uidx = [[s.find_input(x) for x in names("u", self.m)] for s in sl]
         self._didx = [[s.find_input(x) for x in names("d", self.n)] for s in sl]
 
+    def __getstate__(self):
+        """The state for pickle: the systems as :func:`portable_dumps` bytes (python-control's own
+        lambdas left out and rebuilt on loading; a clear error naming a user function pickle cannot send)."""
+        state = dict(self.__dict__)
+        state["systems"] = portable_dumps(self.systems, "SystemPlant", list({id(s): s for s in self.systems}.values()))
+        return state
+
+    def __setstate__(self, state):
+        import pickle
+
+        self.__dict__.update(state, systems=pickle.loads(state["systems"]))
+
     @staticmethod
     def _check_x0(x0, systems):
         rows = list(x0) if isinstance(x0, (list, tuple, np.ndarray)) else None
@@ -587,7 +633,7 @@ class SystemPlant(Plant):
                 for i, s in enumerate(self.systems)]
 
     def system(self, i, name):
-        return self.systems[i].copy(name=name)
+        return picklable(self.systems[i].copy(name=name))
 
     def describe(self):
         """What ran: python-control systems have no TOML form, so the meta names them and records x0.
@@ -808,8 +854,8 @@ class LinearPlant(Plant):
         if self.E is not None:
             B = np.hstack([B, _agent(self.E, i)])
             inputs += names("d", self.n)
-        return ct.ss(A, B, C, np.zeros((self.n, B.shape[1])), dt=True, inputs=inputs, outputs=names("y", self.n),
-                     states=names("x", self.nx), name=name)
+        return picklable(ct.ss(A, B, C, np.zeros((self.n, B.shape[1])), dt=True, inputs=inputs,
+                               outputs=names("y", self.n), states=names("x", self.nx), name=name))
 
     def describe(self):
         d = {"model": "linear", "A": self.A.tolist(), "B": self.B.tolist(), "C": self.C.tolist()}
@@ -971,13 +1017,7 @@ class HouJinPlant(Plant):
         """
         import control as ct
 
-        def upd(t, x, u, params):
-            return np.array(hou_jin_step(t, x[0], x[1], u[0], u[1]), dtype=float)
-
-        def out(t, x, u, params):
-            return x[:1]
-
-        return ct.nlsys(upd, out, inputs=names("u", 1) + names("d", 1), outputs=names("y", 1),
+        return ct.nlsys(_hou_jin_update, _first_state, inputs=names("u", 1) + names("d", 1), outputs=names("y", 1),
                         states=names("x", 2), dt=True, name=name)
 
     def describe(self):
@@ -985,6 +1025,14 @@ class HouJinPlant(Plant):
         if self.x0 is not None:
             d["x0"] = self.x0.tolist()
         return d
+
+
+def _hou_jin_update(t, x, u, params):
+    return np.array(hou_jin_step(t, x[0], x[1], u[0], u[1]), dtype=float)
+
+
+def _first_state(t, x, u, params):
+    return x[:1]
 
 
 #: Benchmark plants by TOML ``model`` name. A class here takes the keyword
@@ -1108,3 +1156,218 @@ def plant_from_toml(table, n_agents, key="plant"):
         raise ScenarioError(f"{key}.initial_output: expected shape {shape_text((N, plant.n))}, got {y.shape} (or one "
                             f"row of {plant.n} that every agent takes)")
     return plant, y
+
+
+# ----------------------------------------------------------------------------- sending systems to other processes
+
+def no_state(t, x, u, params):
+    """The update function of a system without states (python-control's own default is a lambda, which
+    pickle cannot send to another process).
+
+    Examples
+    --------
+    >>> no_state(0, [], [1.0], {}).shape
+    (0,)
+    """
+    return np.zeros(0)
+
+
+class StateSpaceMap:
+    """``A x + B u`` (``which="update"``) or ``C x + D u`` (``"output"``) of a python-control
+    ``StateSpace`` ``sys``: the expressions of python-control's own update and output lambdas, as an
+    object pickle can send (it reads the matrices of ``sys`` at every call, as they do).
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+    which : {"update", "output"}
+
+    Examples
+    --------
+    >>> import pickle, control as ct
+    >>> lag = picklable(ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=True))
+    >>> copy = pickle.loads(pickle.dumps(lag))
+    >>> copy.dynamics(0, [2.0], [1.0]), copy.output(0, [2.0], [1.0])
+    (array([2.]), array([2.]))
+    """
+
+    def __init__(self, sys, which):
+        self.sys, self.which = sys, which
+
+    def __call__(self, t, x, u, params):
+        s = self.sys
+        if self.which == "update":
+            return s.A @ np.atleast_1d(x) + s.B @ np.atleast_1d(u)
+        return s.C @ np.atleast_1d(x) + s.D @ np.atleast_1d(u)
+
+
+def _own_function(fn):
+    """Whether ``fn`` is one of python-control's own local functions (a StateSpace's lambdas, a static
+    system's update, an interconnection's closures)."""
+    return getattr(fn, "__module__", "").startswith("control.") and "<locals>" in getattr(fn, "__qualname__", "")
+
+
+def picklable(sys):
+    """Make a python-control system that rmfac built picklable, in place: python-control's own local
+    update and output functions (a ``StateSpace``'s lambdas, a static system's empty update, an
+    interconnection's closures) are replaced by module-level equivalents (the same arithmetic).
+
+    Parameters
+    ----------
+    sys : control.InputOutputSystem
+
+    Returns
+    -------
+    control.InputOutputSystem
+        ``sys`` itself.
+
+    Examples
+    --------
+    >>> import pickle, control as ct
+    >>> sys = picklable(ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=True, name="lag"))
+    >>> pickle.loads(pickle.dumps(sys)).name
+    'lag'
+    """
+    return _replace_own(sys, _own_function)
+
+
+#: what :func:`portable_dumps` stores for python-control's own local functions
+OWN = "python-control's own function"
+
+
+def _replace_own(sys, is_own):
+    import control as ct
+
+    if isinstance(sys, ct.InterconnectedSystem):
+        # python-control's closures call _update_params and _rhs / _out: dynamics() and output() do the same
+        sys.updfcn, sys.outfcn = sys.dynamics, sys.output
+    elif isinstance(sys, ct.StateSpace):
+        if is_own(sys.updfcn):
+            sys.updfcn = StateSpaceMap(sys, "update")
+        if is_own(sys.outfcn):
+            sys.outfcn = StateSpaceMap(sys, "output")
+    elif isinstance(sys, ct.NonlinearIOSystem):   # python-control's own: zeros(0) for no states / no outputs
+        if is_own(sys.updfcn):
+            sys.updfcn = no_state
+        if is_own(sys.outfcn):
+            sys.outfcn = no_state
+    return sys
+
+
+def _restore(cls, state):
+    """The python-control system of class ``cls`` with the attributes ``state`` (see :func:`portable_dumps`)."""
+    obj = cls.__new__(cls)
+    obj.__dict__.update(state)
+    return _replace_own(obj, lambda fn: isinstance(fn, str) and fn == OWN)
+
+
+def _why(fn):
+    q = getattr(fn, "__qualname__", "")
+    if "<lambda>" in q:
+        return "a lambda"
+    if "<locals>" in q:
+        return "a local function"
+    if getattr(fn, "__module__", None) == "__main__":
+        return "defined in __main__ (a worker started with spawn cannot import it)"
+    return "not picklable"
+
+
+class _SystemPickler:
+    """The pickler of :func:`portable_dumps` (built on first use: it subclasses ``pickle.Pickler``)."""
+
+    cls = None
+
+    @classmethod
+    def get(cls):
+        if cls.cls is None:
+            import pickle
+
+            import control as ct
+
+            class Pickler(pickle.Pickler):
+                def reducer_override(self, obj):
+                    if isinstance(obj, ct.NonlinearIOSystem) and (
+                            isinstance(obj, ct.InterconnectedSystem) or _own_function(obj.updfcn)
+                            or _own_function(obj.outfcn)):
+                        state = dict(obj.__dict__)
+                        for k in ("updfcn", "outfcn"):
+                            if _own_function(state[k]) or isinstance(obj, ct.InterconnectedSystem):
+                                state[k] = OWN
+                        return _restore, (type(obj), state)
+                    return NotImplemented
+
+            cls.cls = Pickler
+        return cls.cls
+
+
+def _user_functions(sys, path):
+    """(path, attribute, function) of the user functions of a python-control system (recursively)."""
+    import control as ct
+
+    if isinstance(sys, ct.InterconnectedSystem):
+        for sub in sys.syslist:
+            yield from _user_functions(sub, f"{path} (its subsystem {sub.name!r})")
+    elif isinstance(sys, ct.NonlinearIOSystem):
+        for k in ("updfcn", "outfcn"):
+            fn = getattr(sys, k)
+            if fn is not None and not _own_function(fn) and not isinstance(fn, StateSpaceMap):
+                yield path, k, fn
+
+
+def portable_dumps(obj, who, systems=()):
+    """``pickle`` bytes of ``obj`` in which python-control's own local functions (a ``StateSpace``'s
+    lambdas, an interconnection's closures) are left out and rebuilt on loading (``pickle.loads``
+    restores the systems, with module-level equivalents of those functions).
+
+    Parameters
+    ----------
+    obj : object
+        What to pickle (python-control systems anywhere inside).
+    who : str
+        The object named by the error (``"SystemPlant"``).
+    systems : iterable of control.InputOutputSystem
+        The python-control systems of ``obj`` whose own functions are checked first, so that the
+        error names the system and the function.
+
+    Returns
+    -------
+    bytes
+
+    Raises
+    ------
+    pickle.PicklingError
+        A user function that pickle cannot send (a lambda, a local function, one defined in
+        ``__main__``), naming ``who``, the system and the function.
+
+    Examples
+    --------
+    >>> import pickle, control as ct
+    >>> lag = ct.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=True, name="lag")
+    >>> pickle.loads(portable_dumps([lag], "example"))[0].dynamics(0, [2.0], [1.0])
+    array([2.])
+    >>> bad = ct.nlsys(lambda t, x, u, p: x, None, inputs=1, states=1, dt=True, name="mine")
+    >>> try:
+    ...     portable_dumps([bad], "SystemPlant", [bad])
+    ... except pickle.PicklingError as e:
+    ...     for part in str(e).split("; "):
+    ...         print(part)
+    SystemPlant: the updfcn <lambda> of its python-control system 'mine' is a lambda
+    define it at module level to send this scenario to other processes
+    """
+    import io
+    import pickle
+
+    pickler = _SystemPickler.get()
+    for s in systems:
+        for path, attr, fn in _user_functions(s, f"python-control system {s.name!r}"):
+            try:
+                pickler(io.BytesIO(), protocol=pickle.HIGHEST_PROTOCOL).dump(fn)
+            except Exception as e:          # pickle raises PicklingError, AttributeError or TypeError
+                why = _why(fn)
+                raise pickle.PicklingError(
+                    f"{who}: the {attr} {getattr(fn, '__qualname__', brief(fn))} of its {path} is {why}"
+                    f"{'' if why != 'not picklable' else f' ({e})'}; define it at module level to send this "
+                    f"scenario to other processes") from None
+    buf = io.BytesIO()
+    pickler(buf, protocol=pickle.HIGHEST_PROTOCOL).dump(obj)
+    return buf.getvalue()

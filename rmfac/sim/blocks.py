@@ -45,15 +45,18 @@ array([0.05, 0.1 ])
 from __future__ import annotations
 
 import copy
+import difflib
 import math
+import sys
 
 import numpy as np
 
 from rmfac import kernel
 from rmfac._checks import brief, user_array
 from rmfac.kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
-from rmfac.model.gains import GAINS, SCALAR
-from rmfac.model.plants import names
+from rmfac.model import gains as gains_mod
+from rmfac.model.gains import GAINS, NAMES, OBSERVER, PAPER_L, SCALAR
+from rmfac.model.plants import names, picklable, portable_dumps
 
 __all__ = ["agent_controller", "attacked_agent", "dos_observer", "fdi_channel", "neighborhood_block",
            "resilient_controller"]
@@ -223,10 +226,14 @@ class _Step:
     call of a run), the buffers are preallocated, and the last few results are kept by the exact bytes
     of (x, u): python-control's static solver calls each output function several times per step at
     the same (x, u), then the update function at that (x, u) again, and the compiled step runs once.
+
+    A ``params`` dict other than the block's defaults is checked when it is first seen (:meth:`check`:
+    the build-time check, :func:`apply_params`), and its content remembered, so a run pays the check
+    once per block and nothing per step.
     """
 
     def __init__(self, spec, lay, noutputs, ninputs, defaults, local=None, guard=False):
-        n = lay.n
+        n = self.n = lay.n
         if local is None:               # no graph: the block reads chi itself
             nbrs, g, leader = kernel.neighbor_lists(np.zeros((1, 1))), np.zeros(1), False
         else:
@@ -244,12 +251,40 @@ class _Step:
         self.defaults = dict(defaults)
         self.noutputs, self.ninputs, self.nstates = noutputs, ninputs, lay.size
         self.work = np.zeros(lay.L + 7 * n + 2 * self.g.shape[0] * n + n * lay.L)
+        self.spec, self.n_agents = spec, spec.u_init.shape[0]
         self.params = self.snapshot = None
         self.cache = {}
+        self.checked = {_content(self.defaults)}
         self.gains(self.defaults)
+
+    def __getstate__(self):
+        state = dict(self.__dict__, params=None, snapshot=None, cache={})
+        return state
+
+    def check(self, params):
+        """Check a ``params`` dict met at simulation time, once per content: its unknown names
+        (:func:`unknown_gains`; the parameters that the other systems of an interconnection declare are
+        accepted), then the gains that differ from the block's defaults (:func:`apply_params`, the
+        build-time check: a value outside the accepted interval is a ValueError, one outside the theorem's
+        interval one :class:`rmfac.errors.GainRangeWarning`)."""
+        key = _content(params)
+        if key in self.checked:
+            return
+        if any(k not in GAIN_DEFAULTS for k in params):
+            unknown_gains(params, known=_interconnection_params())
+        changed = {k: v for k, v in params.items() if k in GAIN_DEFAULTS and _content({k: v}) !=
+                   _content({k: self.defaults[k]})}
+        if changed:
+            apply_params(self.spec, changed, self.n_agents, self.n, self.opts[_M], warn=True,
+                         stacklevel=3 + _outside_depth())
+        if len(self.checked) >= 16:
+            self.checked = {_content(self.defaults)}
+        self.checked.add(key)
 
     def gains(self, params):
         """Convert a params dict (missing gains take the block's defaults)."""
+        if params is not None and params is not self.defaults:
+            self.check(params)
         p = {**self.defaults, **(params or {})}
         eta = np.asarray(p["eta"], dtype=float).reshape(-1)
         self.eta = np.ascontiguousarray(np.broadcast_to(eta, (self.n_eta,)) if eta.size == 1 else eta)
@@ -280,6 +315,70 @@ class _Step:
         return hit
 
 
+def _frozen(v):
+    """A hashable stand-in of a params value (type and value: 1, 1.0 and True are told apart)."""
+    try:
+        hash(v)
+        return type(v).__name__, v
+    except TypeError:
+        a = np.asarray(v)
+        if a.dtype == object:
+            return "repr", repr(v)
+        return "array", a.dtype.str, a.shape, a.tobytes()
+
+
+def _content(params):
+    """The hashable content of a params dict: its gains by value, the other names by name only."""
+    return frozenset((k, _frozen(v)) if k in GAIN_DEFAULTS else (k, None) for k, v in params.items())
+
+
+def _outside_depth():
+    """How many frames above its caller's the first frame outside rmfac and python-control is (the
+    caller of ``input_output_response``, for a warning's stacklevel)."""
+    import os
+
+    import control as ct
+
+    inside = (os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.path.dirname(ct.__file__))
+    f, d = sys._getframe(2), 1
+    while f is not None and f.f_code.co_filename.startswith(inside):
+        f, d = f.f_back, d + 1
+    return d
+
+
+def _interconnection_params():
+    """The parameter names that the systems of the interconnections now being simulated declare (their
+    ``params``, recursively): python-control hands every parameter of an interconnection to every
+    subsystem, so a plant's parameter reaches the controllers. Found on the call stack (the
+    ``InterconnectedSystem`` methods that call the block); empty for a block simulated alone."""
+    import control as ct
+
+    found = set()
+    f = sys._getframe(1)
+    while f is not None:
+        obj = f.f_locals.get("self")
+        if isinstance(obj, ct.InterconnectedSystem):
+            todo = [obj]
+            while todo:
+                s = todo.pop()
+                found.update(s.params)
+                if isinstance(s, ct.InterconnectedSystem):
+                    todo.extend(s.syslist)
+        f = f.f_back
+    return found
+
+
+class _StepFunction:
+    """The update (``which=1``) or output (``which=0``) function of a controller block: a copy of the
+    shared :class:`_Step`'s cached result (an object, so that pickle can send the block)."""
+
+    def __init__(self, step, which):
+        self.step, self.which = step, which
+
+    def __call__(self, t, x, u, p):
+        return self.step(x, u, p)[self.which].copy()
+
+
 def _unchanged(params, last, snapshot):
     """Whether ``params`` is the dict seen last with the values it had then (an in-place change counts as
     a change)."""
@@ -296,12 +395,110 @@ def _floats(v):
     return v if type(v) is np.ndarray and v.dtype.char == "d" else np.asarray(v, dtype=np.float64)
 
 
+def unknown_gains(params, where="params", known=()):
+    """Refuse the names of ``params`` that are neither gains of the registry nor in ``known``.
+
+    Parameters
+    ----------
+    params : dict
+    where : str
+        What the message names (``"params"``).
+    known : iterable of str
+        Other accepted names (the parameters of the other systems of an interconnection).
+
+    Raises
+    ------
+    TypeError
+        Naming each unknown name with its close matches among the gains (:mod:`difflib`).
+
+    Examples
+    --------
+    >>> try:
+    ...     unknown_gains({"eta": 0.2, "etaa": 0.9})
+    ... except TypeError as e:
+    ...     print(str(e)[:70])
+    params: got 'etaa' (did you mean 'eta'?), expected gain names from ['e
+    """
+    known = set(known)
+    bad = [k for k in params if k not in GAIN_DEFAULTS and k not in known]
+    if not bad:
+        return
+    parts = []
+    for k in sorted(bad, key=str):
+        text = str(k)
+        close = difflib.get_close_matches(text, NAMES, n=3) or difflib.get_close_matches(text.lower(), NAMES, n=3)
+        parts.append(repr(k) + (f" (did you mean {' or '.join(map(repr, close))}?)" if close else ""))
+    also = " or parameters that another system of the interconnection declares (its params)" if known else ""
+    raise TypeError(f"{where}: got {', '.join(parts)}, expected gain names from {list(NAMES)}{also}")
+
+
+def apply_params(spec, params, n_agents, n, m, warn, key="params", stacklevel=5):
+    """The copy of the validated :class:`rmfac.Controller` ``spec`` with the gains of ``params`` (registry
+    names; other names are ignored) in it, checked by :meth:`rmfac.Controller.validate` (its messages name
+    ``key.<gain>``): the one check of gains given to a block, when it is built and when a simulation passes
+    other ``params``.
+
+    Parameters
+    ----------
+    spec : rmfac.Controller
+        Validated for (n_agents, n, m).
+    params : dict
+    n_agents, n, m : int
+    warn : bool
+        Warn (:class:`rmfac.errors.GainRangeWarning`, once) about the gains of ``params`` outside the
+        theorem's intervals.
+    key : str
+        The name in the messages (default ``params``).
+    stacklevel : int
+        As for :func:`rmfac.model.gains.warn_outside_theorem`.
+
+    Returns
+    -------
+    rmfac.Controller
+
+    Raises
+    ------
+    ScenarioError
+        A value outside the accepted interval (a ValueError).
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> spec = rmfac.Controller(scheme="mfac")
+    >>> spec.validate(1, 1, 1)
+    >>> apply_params(spec, {"eta": 0.3}, 1, 1, 1, warn=True).eta
+    0.3
+    >>> apply_params(spec, {"rho": 5}, 1, 1, 1, warn=True)
+    Traceback (most recent call last):
+    ...
+    rmfac.errors.ScenarioError: params.rho = 5: expected a finite number in (0, 2]
+    """
+    spec = copy.deepcopy(spec)
+    for k, v in params.items():
+        if k in SCALAR:
+            setattr(spec, GAINS[k].field, v)
+    spec.validate(n_agents, n, m, key=key, warn=False)
+    given_l = [j for j, k in enumerate(OBSERVER) if k in params]
+    if given_l:                            # the observer gains, as numbers (the controller's l, one entry each)
+        chk = copy.deepcopy(spec)
+        lv = list(PAPER_L if chk.l is None else chk.l)
+        for j in given_l:
+            lv[j] = params[OBSERVER[j]]
+        chk.l = lv
+        chk.validate(n_agents, n, m, key=key, warn=False)
+    if warn:
+        gains_mod.warn_outside_theorem({k: v for k, v in params.items() if k != "eta" or np.ndim(v) == 0},
+                                       key, stacklevel=stacklevel)
+    return spec
+
+
 def controller_spec(controller, params, n_agents, n, m, warn):
     """``(spec, defaults)``: the validated copy of ``controller`` (an :class:`rmfac.Controller`, or None for
     the defaults) with the scalar gains of ``params`` (registry names) in it, and the block's default
     python-control ``params`` (its gains; l1..l8 the registry's when the controller gives no ``l``).
-    :meth:`rmfac.Controller.validate` checks the copy and raises with its own messages (naming
-    ``controller.<setting>``); an unknown name in ``params`` is a TypeError naming it.
+    :meth:`rmfac.Controller.validate` checks the controller (naming ``controller.<setting>``), then
+    :func:`apply_params` the gains of ``params`` (naming ``params.<gain>``); an unknown name in ``params``
+    is a TypeError naming it (:func:`unknown_gains`).
     """
     from rmfac.model.scenario import Controller
 
@@ -309,22 +506,13 @@ def controller_spec(controller, params, n_agents, n, m, warn):
         controller = Controller()
     elif not isinstance(controller, Controller):
         raise TypeError(f"controller: got {brief(controller)}, expected an rmfac.Controller or None")
-    unknown = set(params or {}) - set(GAIN_DEFAULTS)
-    if unknown:
-        raise TypeError(f"params: unknown gains {sorted(unknown)} (expected names from {sorted(GAIN_DEFAULTS)})")
+    unknown_gains(params or {})
     spec = copy.deepcopy(controller)
-    for k, v in (params or {}).items():
-        if k in SCALAR:
-            setattr(spec, GAINS[k].field, v)
     own_l = spec.l is not None            # else the block's l1..l8 default to the registry's
     spec.validate(n_agents, n, m, warn=False)
+    spec = apply_params(spec, params or {}, n_agents, n, m, warn, stacklevel=5)
     defaults = {**gain_params(spec.gains()), **({} if own_l else {k: v for k, v in GAIN_DEFAULTS.items()
                                                                   if k not in SCALAR})}
-    if warn:
-        from rmfac.model import gains as gains_mod
-
-        gains_mod.warn_outside_theorem({k: v for k, v in (params or {}).items() if k != "eta" or np.ndim(v) == 0},
-                                       "params", stacklevel=4)
     return spec, defaults
 
 
@@ -344,13 +532,7 @@ def _controller_system(spec, defaults, n, m, params, name, guard, inputs, u_init
         outputs += names("chi", n) + names("xa", n)
     defaults = {**GAIN_DEFAULTS, **(params or {})}
     step = _Step(spec, lay, len(outputs), len(inputs), defaults, local=local, guard=guard)
-
-    def upd(t, x, u, p):
-        return step(x, u, p)[1].copy()
-
-    def out(t, x, u, p):
-        return step(x, u, p)[0].copy()
-
+    upd, out = _StepFunction(step, 1), _StepFunction(step, 0)
     sys = ct.nlsys(upd, out, inputs=inputs, outputs=outputs, states=lay.labels, dt=True, name=name, params=defaults)
     form_kw = {"estimator": spec.estimator, "Ly": spec.Ly, "Lu": spec.Lu}
     sys.x0 = lay.pack(kernel.initial_state(_gains(params, spec.phi0, spec.matrix_norm, **form_kw), u_init))
@@ -493,6 +675,19 @@ def _hold_block(chi_prev, u, hold, out):
               out.reshape((1, n)))
 
 
+class _HoldFunction:
+    """chi = H xa + (I - H) chi(k-1) of :func:`dos_observer` (update and output)."""
+
+    def __init__(self, n, hold):
+        self.n, self.hold, self.empty = n, bool(hold), np.zeros(n)
+
+    def __call__(self, t, x, u, p):
+        out = np.empty(self.n)
+        _hold_block(np.ascontiguousarray(x, dtype=np.float64) if self.hold else self.empty,
+                    np.ascontiguousarray(u, dtype=np.float64), self.hold, out)
+        return out
+
+
 def dos_observer(n, hold=True, name=None):
     """The DoS compensation observer chi(k) = H xa + (I - H) chi(k-1) (eq4 as a
     hold). Its initial state chi(-1) = 0 is the zero vector.
@@ -524,18 +719,11 @@ def dos_observer(n, hold=True, name=None):
     import control as ct
 
     inputs = names("xa", n) + names("h", n)
-    empty = np.zeros(n)
-
-    def chi(t, x, u, p):
-        out = np.empty(n)
-        _hold_block(np.ascontiguousarray(x, dtype=np.float64) if hold else empty,
-                    np.ascontiguousarray(u, dtype=np.float64), hold, out)
-        return out
-
+    chi = _HoldFunction(n, hold)
     if hold:
         return ct.nlsys(chi, chi, inputs=inputs, outputs=names("chi", n), states=names("chi_prev", n),
                         dt=True, name=name)
-    return ct.nlsys(None, chi, inputs=inputs, outputs=names("chi", n), dt=True, name=name)
+    return picklable(ct.nlsys(None, chi, inputs=inputs, outputs=names("chi", n), dt=True, name=name))
 
 
 def _fdi_functions(delta, n, agent):
@@ -545,11 +733,54 @@ def _fdi_functions(delta, n, agent):
     if delta is None:
         delta = FDI()
     if not isinstance(delta, FDI):
-        return 0, np.zeros(0), (lambda k, y, mem: delta(k, y)), None
+        return 0, np.zeros(0), _UserDelta(delta), None
     fdi, i = delta, int(agent)
     size = fdi.memory_size(n)
-    return (size, np.asarray(fdi.initial_memory(n), dtype=float), (lambda k, y, mem: fdi.delta_agent(k, i, y, mem)),
-            (lambda k, y, mem: fdi.record(k, i, y, mem)) if size else None)
+    return (size, np.asarray(fdi.initial_memory(n), dtype=float), _ModelDelta(fdi, i, "delta_agent"),
+            _ModelDelta(fdi, i, "record") if size else None)
+
+
+class _UserDelta:
+    """delta(k, y, mem) of a user's callable delta(k, y)."""
+
+    def __init__(self, delta):
+        self.delta = delta
+
+    def __call__(self, k, y, mem):
+        return self.delta(k, y)
+
+
+class _ModelDelta:
+    """delta(k, y, mem) (``method="delta_agent"``) or the memory update (``"record"``) of agent ``i``'s
+    entries of an FDI model."""
+
+    def __init__(self, fdi, i, method):
+        self.fdi, self.i, self.method = fdi, i, method
+
+    def __call__(self, k, y, mem):
+        return getattr(self.fdi, self.method)(k, self.i, y, mem)
+
+
+class _ChannelOut:
+    """[y + delta, delta]: the output of :func:`fdi_channel`."""
+
+    def __init__(self, dfun, n, name):
+        self.dfun, self.n, self.name = dfun, n, name
+
+    def __call__(self, t, x, u, p):
+        dl = user_array(self.dfun(int(round(t)), u, x), (self.n,),
+                        f"fdi{' ' + self.name if self.name else ''}: delta(k, y) at step k = {t:g}")
+        return np.concatenate([u + dl, dl])
+
+
+class _ChannelUpdate:
+    """The memory update of :func:`fdi_channel` (models with memory)."""
+
+    def __init__(self, record):
+        self.record = record
+
+    def __call__(self, t, x, u, p):
+        return np.asarray(self.record(int(round(t)), u, x), dtype=float)
 
 
 def fdi_channel(delta, n, name=None, agent=0):
@@ -588,19 +819,11 @@ def fdi_channel(delta, n, name=None, agent=0):
 
     size, mem0, dfun, record = _fdi_functions(delta, n, agent)
     outputs = names("yt", n) + names("delta", n)
-
-    def out(t, x, u, p):
-        dl = user_array(dfun(int(round(t)), u, x), (n,),
-                        f"fdi{' ' + name if name else ''}: delta(k, y) at step k = {t:g}")
-        return np.concatenate([u + dl, dl])
-
+    out = _ChannelOut(dfun, n, name)
     if size == 0:
-        return ct.nlsys(None, out, inputs=names("y", n), outputs=outputs, dt=True, name=name)
-
-    def upd(t, x, u, p):
-        return np.asarray(record(int(round(t)), u, x), dtype=float)
-
-    sys = ct.nlsys(upd, out, inputs=names("y", n), outputs=outputs, states=names("mem", size), dt=True, name=name)
+        return picklable(ct.nlsys(None, out, inputs=names("y", n), outputs=outputs, dt=True, name=name))
+    sys = ct.nlsys(_ChannelUpdate(record), out, inputs=names("y", n), outputs=outputs, states=names("mem", size),
+                   dt=True, name=name)
     sys.x0 = mem0
     return sys
 
@@ -647,14 +870,21 @@ def neighborhood_block(graph, n, name=None):
     g = np.ascontiguousarray(graph.pinning, dtype=float)
     leader = not graph.leaderless
     inputs = [s for j in range(N) for s in names(f"y{j}", n)] + (names("yref", n) if leader else [])
-
-    def out(t, x, u, p):
-        xi = np.empty((N, n))
-        _neighborhood_block(nbrs, g, np.ascontiguousarray(u, dtype=np.float64), leader, xi)
-        return xi.reshape(-1)
-
     outputs = [s for i in range(N) for s in names(f"xi{i}", n)]
-    return ct.nlsys(None, out, inputs=inputs, outputs=outputs, dt=True, name=name)
+    return picklable(ct.nlsys(None, _NeighborhoodOut(nbrs, g, leader, N, n), inputs=inputs, outputs=outputs,
+                              dt=True, name=name))
+
+
+class _NeighborhoodOut:
+    """The output of :func:`neighborhood_block`."""
+
+    def __init__(self, nbrs, g, leader, N, n):
+        self.nbrs, self.g, self.leader, self.N, self.n = nbrs, g, leader, N, n
+
+    def __call__(self, t, x, u, p):
+        xi = np.empty((self.N, self.n))
+        _neighborhood_block(self.nbrs, self.g, np.ascontiguousarray(u, dtype=np.float64), self.leader, xi)
+        return xi.reshape(-1)
 
 
 def attacked_agent(plant, fdi, n, agent=0, x0=None, name=None, guard=False, limit=None, progress=None, steps=None):
@@ -715,46 +945,82 @@ def attacked_agent(plant, fdi, n, agent=0, x0=None, name=None, guard=False, limi
         raise ValueError(f"plant: expected outputs {names('y', n)}, got {plant.output_labels}")
     limit = DIVERGENCE_LIMIT if limit is None else float(limit)
     size, mem0, dfun, record = _fdi_functions(fdi, n, agent)
-    nx = plant.nstates
-    zero_u = np.zeros(plant.ninputs)
-    own_params = not isinstance(plant, ct.StateSpace)      # a StateSpace warns about (and ignores) params
-    memo = {"params": None, "snapshot": None, "cache": {}}
-
-    def measure(t, x, p):
-        """[y, yt, delta(, alive)] at (t, x) (cached: read-only to the caller)."""
-        if not _unchanged(p, memo["params"], memo["snapshot"]):
-            memo.update(params=p, snapshot=copy.deepcopy(p))
-            memo["cache"].clear()
-        x = _floats(x)
-        key = (t, x.tobytes())
-        v = memo["cache"].get(key)
-        if v is None:
-            y = np.asarray(plant.output(t, x[:nx], zero_u, p if own_params else None), dtype=np.float64).reshape(-1)
-            v = np.zeros(3 * n + int(guard))
-            if not guard or _alive(np.ascontiguousarray(x), np.ascontiguousarray(y), limit):
-                d = user_array(dfun(int(round(t)), y, x[nx:]), (n,), f"fdi of {name or 'an agent'}: delta(k, y) at "
-                                                                        f"step k = {t:g}")
-                v[:n], v[n:2 * n], v[2 * n:3 * n] = y, y + d, d
-                v[3 * n:] = 1.0
-            if len(memo["cache"]) >= 4:
-                memo["cache"].clear()
-            memo["cache"][key] = v
-        return v
-
-    def out(t, x, u, p):
-        return measure(t, x, p).copy()
-
-    def upd(t, x, u, p):
-        if progress is not None and t < steps:
-            progress(int(t) + 1, steps)
-        x = _floats(x)
-        xp = np.asarray(plant.dynamics(t, x[:nx], u, p if own_params else None), dtype=float).reshape(-1)
-        if record is None:
-            return xp
-        return np.concatenate([xp, np.asarray(record(int(round(t)), measure(t, x, p)[:n], x[nx:]), dtype=float)])
-
+    blk = _AgentBlock(plant, n, dfun, record, name, guard, limit, progress, steps,
+                      not isinstance(plant, ct.StateSpace))      # a StateSpace warns about (and ignores) params
     outputs = names("y", n) + names("yt", n) + names("delta", n) + (["alive"] if guard else [])
-    sys = ct.nlsys(upd, out, inputs=plant.input_labels, outputs=outputs,
-                   states=list(plant.state_labels) + names("mem", size), dt=True, name=name, params=plant.params)
+    sys = ct.nlsys(_AgentFunction(blk, "update"), _AgentFunction(blk, "output"), inputs=plant.input_labels,
+                   outputs=outputs, states=list(plant.state_labels) + names("mem", size), dt=True, name=name,
+                   params=plant.params)
+    nx = plant.nstates
     sys.x0 = np.concatenate([np.zeros(nx) if x0 is None else np.asarray(x0, dtype=float).reshape(nx), mem0])
     return sys
+
+
+class _AgentBlock:
+    """The functions of :func:`attacked_agent`: [y, yt, delta(, alive)] of the state (cached by (t, x): the
+    outputs are computed once per step) and the update (the plant's, then the FDI memory's). Pickled with
+    the plant as :func:`rmfac.model.plants.portable_dumps` bytes (python-control's own lambdas rebuilt)."""
+
+    def __init__(self, plant, n, dfun, record, name, guard, limit, progress, steps, own_params):
+        self.plant, self.n, self.dfun, self.record, self.name = plant, n, dfun, record, name
+        self.guard, self.limit, self.progress, self.steps, self.own_params = guard, limit, progress, steps, own_params
+        self.nx, self.zero_u = plant.nstates, np.zeros(plant.ninputs)
+        self.params = self.snapshot = None
+        self.cache = {}
+
+    def __getstate__(self):
+        state = dict(self.__dict__, params=None, snapshot=None, cache={})
+        state["plant"] = portable_dumps(self.plant, f"the plant block {self.name or ''}".rstrip(), [self.plant])
+        return state
+
+    def __setstate__(self, state):
+        import pickle
+
+        self.__dict__.update(state, plant=pickle.loads(state["plant"]))
+
+    def measure(self, t, x, p):
+        """[y, yt, delta(, alive)] at (t, x) (cached: read-only to the caller)."""
+        if not _unchanged(p, self.params, self.snapshot):
+            self.params, self.snapshot = p, copy.deepcopy(p)
+            self.cache.clear()
+        n, nx = self.n, self.nx
+        x = _floats(x)
+        key = (t, x.tobytes())
+        v = self.cache.get(key)
+        if v is None:
+            y = np.asarray(self.plant.output(t, x[:nx], self.zero_u, p if self.own_params else None),
+                           dtype=np.float64).reshape(-1)
+            v = np.zeros(3 * n + int(self.guard))
+            if not self.guard or _alive(np.ascontiguousarray(x), np.ascontiguousarray(y), self.limit):
+                d = user_array(self.dfun(int(round(t)), y, x[nx:]), (n,),
+                               f"fdi of {self.name or 'an agent'}: delta(k, y) at step k = {t:g}")
+                v[:n], v[n:2 * n], v[2 * n:3 * n] = y, y + d, d
+                v[3 * n:] = 1.0
+            if len(self.cache) >= 4:
+                self.cache.clear()
+            self.cache[key] = v
+        return v
+
+    def output(self, t, x, u, p):
+        return self.measure(t, x, p).copy()
+
+    def update(self, t, x, u, p):
+        if self.progress is not None and t < self.steps:
+            self.progress(int(t) + 1, self.steps)
+        x = _floats(x)
+        nx = self.nx
+        xp = np.asarray(self.plant.dynamics(t, x[:nx], u, p if self.own_params else None), dtype=float).reshape(-1)
+        if self.record is None:
+            return xp
+        return np.concatenate([xp, np.asarray(self.record(int(round(t)), self.measure(t, x, p)[:self.n], x[nx:]),
+                                              dtype=float)])
+
+
+class _AgentFunction:
+    """The update (``which="update"``) or output function of an :func:`attacked_agent` block."""
+
+    def __init__(self, blk, which):
+        self.blk, self.which = blk, which
+
+    def __call__(self, t, x, u, p):
+        return getattr(self.blk, self.which)(t, x, u, p)

@@ -37,7 +37,7 @@ def _run_control(sc, progress=None):
     a = {k: (v if k == "y0" else v[0]) for k, v in allocate(sc, 1).items()}
     a["dos"] = sc.dos_flags()
     T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
-    sys = build_closed_loop(sc, guard=True, progress=progress)
+    sys = build_closed_loop(sc, guard=True, progress=progress, outputs="all")
     t, U = input_signals(sc)
     resp = ct.input_output_response(sys, t, U, X0=sys.x0)
     Y = np.asarray(resp.outputs)

@@ -17,10 +17,12 @@ linear in the outputs and are formed by the interconnection's output map:
 xi_i = sum_j a_ij y_j - (sum_j a_ij + g_i) y_i + g_i yref.
 
 External inputs: ``yref[c]`` (leader-follower only), ``d{i}[c]`` (disturbance
-of agent i, for plants that have a ``d[c]`` input), ``h{i}[c]`` (DoS flags of agent i). Outputs: ``y{i}[c]``,
-``u{i}[j]``, ``xi{i}[c]`` (true), ``xa{i}[c]`` (measured), ``delta{i}[c]`` (the injected FDI), ``chi{i}[c]``,
-``phi{i}[p*m+q]``, ``reset{i}`` and, for the resilient scheme, ``chi_hat{i}[c]``,
-``chi_tilde{i}[c]``, ``theta_hat{i}[c]``, ``d_hat{i}[c]``, ``delta_hat{i}[c]``.
+of agent i, for plants that have a ``d[c]`` input), ``h{i}[c]`` (DoS flags of agent i). Outputs, by
+default (:data:`DEFAULT_OUTPUTS`): ``y{i}[c]``, ``u{i}[j]`` and ``xi{i}[c]`` (true) per agent, so that
+``resp.plot()`` draws a few panels. ``outputs="all"`` adds ``xa{i}[c]`` (measured), ``delta{i}[c]`` (the
+injected FDI), ``chi{i}[c]``, ``phi{i}[p*m+q]``, ``reset{i}`` (``alive{i}`` with the guard) and, for the
+resilient scheme, ``chi_hat{i}[c]``, ``chi_tilde{i}[c]``, ``theta_hat{i}[c]``, ``d_hat{i}[c]``,
+``delta_hat{i}[c]`` (:data:`SIGNALS`, the engine's set); a list of those names picks some.
 
 The fine-grained blocks (:func:`~rmfac.sim.blocks.fdi_channel`,
 :func:`~rmfac.sim.blocks.neighborhood_block`, :func:`~rmfac.sim.blocks.dos_observer`,
@@ -38,19 +40,43 @@ Examples
 (12, 60)
 >>> t, U = rmfac.sim.network.input_signals(sc)
 >>> resp = ct.input_output_response(sys, t, U, X0=sys.x0)
->>> resp.outputs.shape      # 27 outputs per agent, at k = 0..T
-(81, 21)
+>>> resp.outputs.shape      # y, u and xi: 6 outputs per agent, at k = 0..T
+(18, 21)
+>>> rmfac.build_closed_loop(sc, outputs="all").noutputs      # 27 per agent
+81
 """
 from __future__ import annotations
 
 import numpy as np
 
+from rmfac._checks import brief
 from rmfac.model.plants import names
 from rmfac.sim.blocks import OBSERVER_OUTPUTS, agent_controller, attacked_agent, gain_params
 
 __all__ = ["build_closed_loop"]
 
 OBSERVER_SIGNALS = OBSERVER_OUTPUTS
+#: the output signals of the closed loop per agent, in their order (``alive`` with the guard; the observer
+#: signals for the resilient scheme)
+SIGNALS = ("y", "u", "xi", "xa", "delta", "chi", "phi", "reset", "alive") + OBSERVER_SIGNALS
+#: the signals of the default output set
+DEFAULT_OUTPUTS = ("y", "u", "xi")
+
+
+def _output_set(outputs, guard, scheme):
+    """The signals of ``outputs`` (``"default"``, ``"all"`` or a list of :data:`SIGNALS`) that the loop has."""
+    have = [s for s in SIGNALS if (s != "alive" or guard) and (s not in OBSERVER_SIGNALS or scheme == "resilient")]
+    if isinstance(outputs, str) and outputs in ("default", "all"):
+        return set(DEFAULT_OUTPUTS if outputs == "default" else have)
+    items = [outputs] if isinstance(outputs, str) else outputs
+    try:
+        items = list(items)
+    except TypeError:
+        items = None
+    if items is None or not items or any(not isinstance(x, str) or x not in have for x in items):
+        raise ValueError(f"outputs: got {brief(outputs)}, expected \"default\", \"all\" or a list of signals "
+                         f"from {have}")
+    return set(items)
 
 
 def _xi_spec(graph, i, q):
@@ -64,7 +90,7 @@ def _xi_spec(graph, i, q):
     return terms
 
 
-def build_closed_loop(scenario, guard=False, progress=None):
+def build_closed_loop(scenario, guard=False, progress=None, outputs="default"):
     """The scenario's closed loop built with ``control.interconnect``.
 
     Parameters
@@ -77,12 +103,23 @@ def build_closed_loop(scenario, guard=False, progress=None):
         run finishes and is masked from its divergence step on.
     progress : callable(done, total), optional
         Called once per simulated step (by agent 0's update).
+    outputs : "default", "all" or list of str
+        The loop's outputs: ``"default"`` is ``y{i}[c]``, ``u{i}[j]`` and ``xi{i}[c]`` of every agent;
+        ``"all"`` every signal (the ``engine="control"`` set); a list names signals (``["y", "chi"]``)
+        from ``y``, ``u``, ``xi``, ``xa``, ``delta``, ``chi``, ``phi``, ``reset``, ``alive`` (with the
+        guard) and the observer signals (resilient scheme). The simulation is the same whatever the set.
 
     Returns
     -------
     control.InterconnectedSystem
         dt=True, with the controller gains as ``params`` and the initial
-        state vector as the attribute ``x0``.
+        state vector as the attribute ``x0``. It pickles (every block's functions are module-level
+        objects) when the scenario does.
+
+    Raises
+    ------
+    ValueError
+        An ``outputs`` that is none of these.
 
     Examples
     --------
@@ -92,10 +129,15 @@ def build_closed_loop(scenario, guard=False, progress=None):
     (12, ['yref[0]', 'yref[1]'], 0.1)
     >>> sys.output_labels[:3]
     ['y0[0]', 'y0[1]', 'u0[0]']
+    >>> build_closed_loop(rmfac.paper_scenario("leaderless", steps=5), outputs=["y", "chi"]).output_labels[:4]
+    ['y0[0]', 'y0[1]', 'chi0[0]', 'chi0[1]']
     """
     import control as ct
 
+    from rmfac.model.plants import picklable
+
     sc = scenario
+    keep = _output_set(outputs, guard, sc.controller.scheme)
     N, n, m = sc.n_agents, sc.n, sc.m
     c = sc.controller
     scheme = c.scheme
@@ -131,36 +173,38 @@ def build_closed_loop(scenario, guard=False, progress=None):
 
     outlist, outputs = [], []
 
-    def add(spec, name):
-        outlist.append(spec)
-        outputs.append(name)
+    def add(spec, signal, name):
+        if signal in keep:
+            outlist.append(spec)
+            outputs.append(name)
 
     L = n * (n * c.Ly + m * c.Lu)
     for i in range(N):
         for q in range(n):
-            add(f"agent{i}.y[{q}]", f"y{i}[{q}]")
+            add(f"agent{i}.y[{q}]", "y", f"y{i}[{q}]")
         for j in range(m):
-            add(f"ctrl{i}.u[{j}]", f"u{i}[{j}]")
+            add(f"ctrl{i}.u[{j}]", "u", f"u{i}[{j}]")
         for q in range(n):
-            add(_xi_spec(sc.graph, i, q), f"xi{i}[{q}]")
+            add(_xi_spec(sc.graph, i, q), "xi", f"xi{i}[{q}]")
         for q in range(n):
-            add(f"ctrl{i}.xa[{q}]", f"xa{i}[{q}]")
+            add(f"ctrl{i}.xa[{q}]", "xa", f"xa{i}[{q}]")
         for q in range(n):
-            add(f"agent{i}.delta[{q}]", f"delta{i}[{q}]")
+            add(f"agent{i}.delta[{q}]", "delta", f"delta{i}[{q}]")
         for q in range(n):
-            add(f"ctrl{i}.chi[{q}]", f"chi{i}[{q}]")
+            add(f"ctrl{i}.chi[{q}]", "chi", f"chi{i}[{q}]")
         for j in range(L):
-            add(f"ctrl{i}.phi[{j}]", f"phi{i}[{j}]")
-        add(f"ctrl{i}.reset", f"reset{i}")
+            add(f"ctrl{i}.phi[{j}]", "phi", f"phi{i}[{j}]")
+        add(f"ctrl{i}.reset", "reset", f"reset{i}")
         if guard:
-            add(f"agent{i}.alive", f"alive{i}")
+            add(f"agent{i}.alive", "alive", f"alive{i}")
         if scheme == "resilient":
             for nm in OBSERVER_SIGNALS:
                 for q in range(n):
-                    add(f"ctrl{i}.{nm}[{q}]", f"{nm}{i}[{q}]")
+                    add(f"ctrl{i}.{nm}[{q}]", nm, f"{nm}{i}[{q}]")
 
     sys = ct.interconnect(agents + ctrls, connections=conns, inplist=inplist, outlist=outlist, inputs=inputs,
                           outputs=outputs, dt=True, name="closed_loop", params=params, check_unused=False)
+    picklable(sys)
     sys.x0 = np.concatenate([s.x0 for s in agents + ctrls])
     return sys
 
