@@ -60,6 +60,16 @@ def test_outside_the_theorem_warns_once_per_run():
     assert [x.filename for x in w] == [__file__]          # pointed at the caller of input_output_response
 
 
+def test_closed_loop_warns_once_per_run_not_once_per_block():
+    sc = rmfac.paper_scenario("leader-follower", steps=10)
+    loop = rmfac.build_closed_loop(sc)
+    t, U = input_signals(sc)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        ct.input_output_response(loop, t, U, X0=loop.x0, params={"rho": 1.25})
+    assert [str(x.message).split(": ", 1)[1] for x in w] == ["params.rho = 1.25 (theorem: (0, 1])"]
+
+
 def test_checked_values_run_as_if_built_with_them():
     a = _run(_ctrl(), {"eta": 0.3, "mu": 2.0}).outputs
     b = _run(_ctrl(params={"eta": 0.3, "mu": 2.0}), None).outputs

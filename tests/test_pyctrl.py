@@ -275,3 +275,64 @@ def test_scale_benchmark_scenario_runs_on_a_sparse_graph():
     assert sc.n_agents == 300 and sc.graph.n_edges == 900
     out = rmfac.simulate_batch(sc, metrics_only=True)
     assert np.isnan(out.metrics["diverged_at"][0]) and np.isfinite(out.metrics["tail_max_xi"][0])
+
+
+# --------------------------------------------------------------------------- output sets and the u-only view
+
+def test_default_outputs_are_y_u_xi_and_equal_the_full_sets():
+    sc = rmfac.paper_scenario("leader-follower", steps=40)
+    t, U = input_signals(sc)
+    small, full = rmfac.build_closed_loop(sc), rmfac.build_closed_loop(sc, outputs="all")
+    N, n, m = sc.n_agents, sc.n, sc.m
+    assert small.output_labels == [s for i in range(N) for s in
+                                   names(f"y{i}", n) + names(f"u{i}", m) + names(f"xi{i}", n)]
+    assert full.noutputs == 27 * N
+    a = np.asarray(ct.input_output_response(small, t, U, X0=small.x0).outputs)
+    b = np.asarray(ct.input_output_response(full, t, U, X0=full.x0).outputs)
+    np.testing.assert_array_equal(a, b[[full.output_index[k] for k in small.output_labels]])
+    some = rmfac.build_closed_loop(sc, outputs=["chi", "reset"])
+    assert some.output_labels[:3] == ["chi0[0]", "chi0[1]", "reset0"] and some.noutputs == 3 * N
+    for bad in ("everything", ["y", "alive"], [], 3):
+        with pytest.raises(ValueError, match=r"outputs: got .*, expected \"default\", \"all\" or a list of signals"):
+            rmfac.build_closed_loop(sc, outputs=bad)
+    assert "alive0" in rmfac.build_closed_loop(sc, guard=True, outputs="all").output_labels
+
+
+def _lag_update(t, x, u, params):
+    return 0.6 * x + 0.5 * u[:1]
+
+
+def _lag_f(y, u):
+    return 0.6 * y + 0.5 * u
+
+
+def test_u_only_controller_with_feedback_is_the_single_agent_loop():
+    """feedback(plant * ctrl, 1) with ctrl = resilient_controller(..., outputs="u"): chi = yref - y for one
+    agent pinned with g = 1, so it equals the batched engine on that one-agent scenario."""
+    c = rmfac.Controller(scheme="mfac", eta=0.5, rho=0.5)
+    ctrl = resilient_controller(1, 1, c, outputs="u", name="ctrl")
+    assert ctrl.input_labels == ["chi[0]"] and ctrl.output_labels == ["u[0]"]
+    plant = ct.nlsys(_lag_update, None, inputs=["u[0]"], outputs=["y[0]"], states=["y[0]"], dt=True, name="plant")
+    loop = ct.feedback(plant * ctrl, 1)
+    T = 50
+    resp = ct.input_output_response(loop, np.arange(T + 1), np.ones(T + 1), X0=np.concatenate([ctrl.x0, [0.2]]))
+    sc = rmfac.Scenario(steps=T, graph=rmfac.Graph([[0.0]], [1.0]), plant=rmfac.FunctionPlant(_lag_f, 1, 1, 1),
+                        initial_output=[[0.2]], leader=rmfac.ConstantLeader(offset=[1.0]), controller=c)
+    ref = rmfac.simulate(sc, engine="batch").y[:, 0, 0]
+    np.testing.assert_allclose(np.asarray(resp.outputs), ref, rtol=0, atol=1e-12)
+    assert abs(ref[-1] - 1.0) < 0.05                     # it tracks
+    with pytest.raises(ValueError, match='outputs: got \'y\', expected "all" or "u"'):
+        resilient_controller(1, 1, c, outputs="y")
+
+
+def test_python_control_example_runs():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("python_control_example", ROOT / "examples" / "python_control.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    import matplotlib.pyplot as plt
+
+    out = mod.main(["--steps", "30"])
+    plt.close("all")
+    assert out["y"].shape == (36, 31) and abs(out["track"][-1] - 1.0) < 0.05

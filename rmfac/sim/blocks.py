@@ -270,13 +270,19 @@ class _Step:
         key = _content(params)
         if key in self.checked:
             return
+        loops = _interconnections()
         if any(k not in GAIN_DEFAULTS for k in params):
-            unknown_gains(params, known=_interconnection_params())
+            unknown_gains(params, known=_declared_params(loops))
         changed = {k: v for k, v in params.items() if k in GAIN_DEFAULTS and _content({k: v}) !=
                    _content({k: self.defaults[k]})}
         if changed:
-            apply_params(self.spec, changed, self.n_agents, self.n, self.opts[_M], warn=True,
+            # one warning per run: the blocks of one interconnection share it
+            seen = (id(loops[-1]) if loops else id(self), _content(changed))
+            apply_params(self.spec, changed, self.n_agents, self.n, self.opts[_M], warn=seen not in _WARNED,
                          stacklevel=3 + _outside_depth())
+            if len(_WARNED) >= 64:
+                _WARNED.clear()
+            _WARNED.add(seen)
         if len(self.checked) >= 16:
             self.checked = {_content(self.defaults)}
         self.checked.add(key)
@@ -346,25 +352,39 @@ def _outside_depth():
     return d
 
 
-def _interconnection_params():
-    """The parameter names that the systems of the interconnections now being simulated declare (their
-    ``params``, recursively): python-control hands every parameter of an interconnection to every
-    subsystem, so a plant's parameter reaches the controllers. Found on the call stack (the
-    ``InterconnectedSystem`` methods that call the block); empty for a block simulated alone."""
+#: (interconnection or block id, gains) already warned about (the blocks of one loop warn once)
+_WARNED = set()
+
+
+def _interconnections():
+    """The interconnections now being simulated, innermost first: the ``InterconnectedSystem`` objects
+    whose methods are on the call stack (python-control calls a subsystem from them); empty for a block
+    simulated alone."""
     import control as ct
 
-    found = set()
+    found = []
     f = sys._getframe(1)
     while f is not None:
         obj = f.f_locals.get("self")
-        if isinstance(obj, ct.InterconnectedSystem):
-            todo = [obj]
-            while todo:
-                s = todo.pop()
-                found.update(s.params)
-                if isinstance(s, ct.InterconnectedSystem):
-                    todo.extend(s.syslist)
+        if isinstance(obj, ct.InterconnectedSystem) and (not found or found[-1] is not obj):
+            found.append(obj)
         f = f.f_back
+    return found
+
+
+def _declared_params(loops):
+    """The parameter names that the systems of ``loops`` declare (their ``params``, recursively):
+    python-control hands every parameter of an interconnection to every subsystem, so a plant's
+    parameter reaches the controllers."""
+    import control as ct
+
+    found = set()
+    todo = list(loops)
+    while todo:
+        s = todo.pop()
+        found.update(s.params)
+        if isinstance(s, ct.InterconnectedSystem):
+            todo.extend(s.syslist)
     return found
 
 
@@ -372,11 +392,12 @@ class _StepFunction:
     """The update (``which=1``) or output (``which=0``) function of a controller block: a copy of the
     shared :class:`_Step`'s cached result (an object, so that pickle can send the block)."""
 
-    def __init__(self, step, which):
-        self.step, self.which = step, which
+    def __init__(self, step, which, count=None):
+        self.step, self.which, self.count = step, which, count
 
     def __call__(self, t, x, u, p):
-        return self.step(x, u, p)[self.which].copy()
+        v = self.step(x, u, p)[self.which]
+        return v.copy() if self.count is None else v[:self.count].copy()
 
 
 def _unchanged(params, last, snapshot):
@@ -516,9 +537,9 @@ def controller_spec(controller, params, n_agents, n, m, warn):
     return spec, defaults
 
 
-def _controller_system(spec, defaults, n, m, params, name, guard, inputs, u_init, local=None):
+def _controller_system(spec, defaults, n, m, params, name, guard, inputs, u_init, local=None, u_only=False):
     """The python-control system of a controller block (:func:`resilient_controller`, :func:`agent_controller`):
-    its default ``params`` are ``defaults`` with ``params`` over them."""
+    its default ``params`` are ``defaults`` with ``params`` over them; ``u_only``: the outputs ``u[j]`` only."""
     import control as ct
 
     params = {**defaults, **(params or {})}
@@ -532,14 +553,15 @@ def _controller_system(spec, defaults, n, m, params, name, guard, inputs, u_init
         outputs += names("chi", n) + names("xa", n)
     defaults = {**GAIN_DEFAULTS, **(params or {})}
     step = _Step(spec, lay, len(outputs), len(inputs), defaults, local=local, guard=guard)
-    upd, out = _StepFunction(step, 1), _StepFunction(step, 0)
-    sys = ct.nlsys(upd, out, inputs=inputs, outputs=outputs, states=lay.labels, dt=True, name=name, params=defaults)
+    upd, out = _StepFunction(step, 1), _StepFunction(step, 0, m if u_only else None)
+    sys = ct.nlsys(upd, out, inputs=inputs, outputs=outputs[:m] if u_only else outputs, states=lay.labels, dt=True,
+                   name=name, params=defaults)
     form_kw = {"estimator": spec.estimator, "Ly": spec.Ly, "Lu": spec.Lu}
     sys.x0 = lay.pack(kernel.initial_state(_gains(params, spec.phi0, spec.matrix_norm, **form_kw), u_init))
     return sys
 
 
-def resilient_controller(n, m, controller=None, params=None, name=None, guard=False, warn=True):
+def resilient_controller(n, m, controller=None, params=None, name=None, guard=False, warn=True, outputs="all"):
     """The controller of one agent as a python-control system (docs/algorithm.rst steps 5-10).
 
     Parameters
@@ -565,11 +587,21 @@ def resilient_controller(n, m, controller=None, params=None, name=None, guard=Fa
         Warn (:class:`rmfac.errors.GainRangeWarning`) about gains outside the
         theorem's intervals (the closed loop of a scenario passes False: the
         scenario has warned already).
+    outputs : {"all", "u"}
+        ``"u"``: the outputs ``u[j]`` only, a plain chi -> u block for ``control.series``,
+        ``control.feedback`` and ``plant * ctrl`` (SISO for n = m = 1 with the neighbourhood
+        estimator; for one agent pinned to the leader with g = 1, chi is the tracking error
+        e = yref - y, so ``control.feedback(plant * ctrl, 1)`` closes the single-agent loop).
 
     Returns
     -------
     control.NonlinearIOSystem
         With an extra attribute ``x0`` (the initial state vector).
+
+    Raises
+    ------
+    ValueError
+        An ``outputs`` other than ``"all"`` and ``"u"``.
 
     Notes
     -----
@@ -593,9 +625,12 @@ def resilient_controller(n, m, controller=None, params=None, name=None, guard=Fa
     >>> float(resp.outputs[0, 0])      # u(0) = 0 + 1 * 1 * 1 / (1 + 1)
     0.5
     """
+    if not isinstance(outputs, str) or outputs not in ("all", "u"):
+        raise ValueError(f"outputs: got {brief(outputs)}, expected \"all\" or \"u\"")
     spec, defaults = controller_spec(controller, params, 1, n, m, warn)
     inputs = names("chi", n) + (names("y", n) if spec.estimator == "output" else [])
-    return _controller_system(spec, defaults, n, m, params, name, guard, inputs, spec.u_init[0])
+    return _controller_system(spec, defaults, n, m, params, name, guard, inputs, spec.u_init[0],
+                              u_only=outputs == "u")
 
 
 def agent_controller(graph, agent, n, m, controller=None, params=None, name=None, guard=False, warn=True):
