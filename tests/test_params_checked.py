@@ -70,6 +70,15 @@ def test_closed_loop_warns_once_per_run_not_once_per_block():
     assert [str(x.message).split(": ", 1)[1] for x in w] == ["params.rho = 1.25 (theorem: (0, 1])"]
 
 
+def test_observer_gains_warn_only_where_observers_read_them():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _run(_ctrl(), {"l3": 0.5})                       # scheme mfac: l1..l8 unused
+    res = resilient_controller(1, 1, rmfac.Controller(scheme="resilient"))
+    with pytest.warns(GainRangeWarning, match=r"params.l3 = 0.5 \(theorem: \(1, 2\]\)"):
+        _run(res, {"l3": 0.5})
+
+
 def test_checked_values_run_as_if_built_with_them():
     a = _run(_ctrl(), {"eta": 0.3, "mu": 2.0}).outputs
     b = _run(_ctrl(params={"eta": 0.3, "mu": 2.0}), None).outputs

@@ -467,7 +467,8 @@ def apply_params(spec, params, n_agents, n, m, warn, key="params", stacklevel=5)
     n_agents, n, m : int
     warn : bool
         Warn (:class:`rmfac.errors.GainRangeWarning`, once) about the gains of ``params`` outside the
-        theorem's intervals.
+        theorem's intervals (the observer gains l1..l8 with the ``resilient`` scheme only: the others
+        do not read them).
     key : str
         The name in the messages (default ``params``).
     stacklevel : int
@@ -507,8 +508,9 @@ def apply_params(spec, params, n_agents, n, m, warn, key="params", stacklevel=5)
             lv[j] = params[OBSERVER[j]]
         chk.l = lv
         chk.validate(n_agents, n, m, key=key, warn=False)
-    if warn:
-        gains_mod.warn_outside_theorem({k: v for k, v in params.items() if k != "eta" or np.ndim(v) == 0},
+    if warn:       # l1..l8 only where the observers read them (as for a scenario's controller)
+        gains_mod.warn_outside_theorem({k: v for k, v in params.items() if (k != "eta" or np.ndim(v) == 0) and
+                                        (k not in OBSERVER or spec.scheme == "resilient")},
                                        key, stacklevel=stacklevel)
     return spec
 
