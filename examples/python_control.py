@@ -1,5 +1,5 @@
-"""Using rmfac from python-control
-================================
+"""rmfac's blocks with plain python-control calls
+===============================================
 
 rmfac's closed loop and blocks with plain python-control calls: the closed loop of the paper's
 leader-follower scenario (Section IV) with ``control.input_output_response`` and ``resp.plot()``, gains
