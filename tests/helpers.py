@@ -50,3 +50,18 @@ def resolve_dotted(dotted):
             obj = getattr(obj, part)
         return obj
     raise ImportError(dotted)
+
+
+def system_plant_scenario(steps=40):
+    """The leaderless paper scenario (mfac scheme) whose agents are a python-control ``ss`` system built in
+    Python (a SystemPlant: what a user without a scenario file sends to workers), with a bias FDI."""
+    import control as ct
+
+    import rmfac
+    from rmfac.model.attacks import BiasFDI
+    from rmfac.model.plants import SystemPlant
+
+    sc = rmfac.paper_scenario("leaderless", scheme="mfac", steps=steps)
+    lag = ct.ss([[0.5, 0.0], [0.0, 0.6]], [[1.0, 0.0, 1.0, 0.0], [0.1, 0.4, 0.0, 1.0]], np.eye(2), np.zeros((2, 4)),
+                dt=True, inputs=["u[0]", "u[1]", "d[0]", "d[1]"], outputs=["y[0]", "y[1]"], name="lag")
+    return sc.replace(plant=SystemPlant(lag, sc.n_agents), fdi=BiasFDI(value=[0.05, 0.0], during=[[5, 20]]))

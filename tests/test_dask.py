@@ -275,6 +275,26 @@ def test_a_lost_task_holds_back_only_itself(tmp_path):
     assert sorted(Checkpoint(folder, "demo", {}, n, resume=True).done()) == list(range(n))
 
 
+def test_python_built_closed_loop_and_scenario_round_trip_through_a_cluster(client):
+    """A closed loop and a SystemPlant scenario built in Python (no scenario file) run on the cluster's worker
+    processes to the same arrays as here: python-control simulates the loop there, and a sweep's chunks run there."""
+    import control as ct
+    from helpers import system_plant_scenario
+    from rmfac.analysis.sweeps import sweep
+
+    from rmfac.sim.network import input_signals
+
+    sc = system_plant_scenario(steps=30)
+    loop = rmfac.build_closed_loop(sc)
+    t, U = input_signals(sc)
+    remote = client.submit(ct.input_output_response, loop, t, U, X0=loop.x0).result(timeout=WAIT)
+    here = ct.input_output_response(loop, t, U, X0=loop.x0)
+    np.testing.assert_array_equal(np.asarray(remote.outputs), np.asarray(here.outputs))
+    assert np.max(np.abs(here.outputs)) > 0
+    grid = {"eta": [0.1, 0.2], "rho": [0.1, 0.3]}
+    assert sweep(sc, grid, executor=client, points_per_task=1).csv_text() == sweep(sc, grid).csv_text()
+
+
 def test_sweep_with_a_killed_worker_equals_the_local_sweep(tmp_path):
     """The real thing: rmfac.analysis.sweep on a 2-worker LocalCluster, one worker process killed
     (SIGKILL) after the first chunk completes; the CSV equals the one-process sweep byte for byte."""

@@ -8,6 +8,7 @@ from concurrent.futures import ProcessPoolExecutor
 import control as ct
 import numpy as np
 import pytest
+from helpers import system_plant_scenario
 
 import rmfac
 from rmfac.model.attacks import BiasFDI, ReplayFDI
@@ -84,18 +85,11 @@ def test_round_trip_keeps_the_shared_step_and_the_params_check():
         ct.input_output_response(ctrl, np.arange(3), np.ones((1, 3)), X0=ctrl.x0, params={"etaa": 0.2})
 
 
-def _system_plant_scenario(steps=40):
-    sc = rmfac.paper_scenario("leaderless", scheme="mfac", steps=steps)
-    lag = ct.ss([[0.5, 0.0], [0.0, 0.6]], [[1.0, 0.0, 1.0, 0.0], [0.1, 0.4, 0.0, 1.0]], np.eye(2), np.zeros((2, 4)),
-                dt=True, inputs=["u[0]", "u[1]", "d[0]", "d[1]"], outputs=["y[0]", "y[1]"], name="lag")
-    return sc.replace(plant=SystemPlant(lag, sc.n_agents), fdi=BiasFDI(value=[0.05, 0.0], during=[[5, 20]]))
-
-
 LOOPS = {
     "paper-resilient-replay": lambda: rmfac.paper_scenario("leader-follower", steps=40).replace(
         fdi=ReplayFDI(record=[5, 15], during=[[20, 40]])),
     "paper-leaderless-mfac": lambda: rmfac.paper_scenario("leaderless", scheme="mfac", steps=40),
-    "system-plant": _system_plant_scenario,
+    "system-plant": system_plant_scenario,
     "linear-plant": lambda: _linear_scenario(),
 }
 
@@ -162,7 +156,7 @@ def _simulate_in_child(blob):
 
 
 def test_spawn_process_pool_round_trip():
-    sc = _system_plant_scenario(steps=30)
+    sc = system_plant_scenario(steps=30)
     loop = rmfac.build_closed_loop(sc)
     with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as ex:
         out, y = ex.submit(_simulate_in_child, pickle.dumps((loop, sc))).result(timeout=600)
