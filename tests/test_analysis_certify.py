@@ -58,6 +58,7 @@ def test_json_is_plain_and_complete(paper_cert):
     assert len(d["figures"]["observer"]["reduced"]) == 3
 
 
+@pytest.mark.filterwarnings("ignore::rmfac.errors.GainRangeWarning")   # the bad gains are the point
 def test_bad_gain_choice_is_not_certified_and_named():
     l = [0.14, 0.97, 0.2, 0.53, 0.25, 1.90, 0.64, 0.80]   # l3 = 0.2: the reduced observer map is unstable
     assert reduced_spectral_radius(l) > 1

@@ -200,11 +200,23 @@ def test_rho_lambda_nearly_parallel_window_is_empty_on_the_grid():
 
 def test_one_solver_failure_class_for_the_whole_analysis_package():
     """gainbox, regions and common_norm raise the same rmfac.analysis.errors.SolverFailure (one except clause)."""
+    import cvxpy as cp
     from rmfac.analysis import errors
-    from rmfac.analysis.checks import gainbox, gamma, regions
+    from rmfac.analysis.checks import arrays, gainbox, gamma, regions
 
-    assert gainbox.SolverFailure is regions.SolverFailure is gamma.SolverFailure is errors.SolverFailure
+    assert gainbox.SolverFailure is regions.SolverFailure is errors.SolverFailure
     assert issubclass(errors.SolverFailure, RuntimeError)
+    # every solve goes through one function, which turns cvxpy's failure into that class
+    assert gainbox.solve_clarabel is gamma.solve_clarabel is regions.solve_clarabel is arrays.solve_clarabel
+    x = cp.Variable()
+    prob = cp.Problem(cp.Minimize(x), [x >= 1])
+
+    def broken(*args, **kwargs):
+        raise cp.SolverError("no luck")
+
+    prob.solve = broken
+    with pytest.raises(errors.SolverFailure, match="^the LP: Clarabel failed: no luck$"):
+        arrays.solve_clarabel(prob, "the LP")
 
 
 def test_status_names_come_from_one_set():

@@ -15,6 +15,12 @@ from rmfac.kernel import SCHEMES
 from rmfac.sim.batch import METRICS
 from rmfac.sim.montecarlo import montecarlo
 
+# random and deliberately bad gains (outside the theorem's intervals) are part of what the engines must agree
+# on; the warning itself is tested in test_gains.py
+pytestmark = [pytest.mark.filterwarnings(w) for w in (
+    "ignore::rmfac.errors.GainRangeWarning",
+)]
+
 
 def _metric_equal(batch_value, single_value, rtol=1e-12):
     if single_value is None:

@@ -13,6 +13,12 @@ from hypothesis import strategies as st
 import rmfac
 from rmfac.kernel import SCHEMES
 
+# random and deliberately bad gains (outside the theorem's intervals) are part of what the engines must agree
+# on; the warning itself is tested in test_gains.py
+pytestmark = [pytest.mark.filterwarnings(w) for w in (
+    "ignore::rmfac.errors.GainRangeWarning",
+)]
+
 PAPER = ("leaderless", "leader-follower")
 
 

@@ -44,6 +44,13 @@ from hypothesis import HealthCheck, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from test_engines import EXAMPLES  # noqa: E402
 
+# random gains (hypothesis) fall outside the theorem's intervals and some random scenarios diverge: both are
+# part of what must match the reference; the warnings themselves are tested in test_gains.py and test_engines.py
+pytestmark = [pytest.mark.filterwarnings(w) for w in (
+    "ignore::rmfac.errors.GainRangeWarning",
+    "ignore:the run diverged:RuntimeWarning",
+)]
+
 
 @st.composite
 def paper_plant_scenarios(draw):

@@ -12,6 +12,12 @@ from rmfac import GraphError, ScenarioError
 from rmfac.model.attacks import FDI, PaperFDI
 from rmfac.model.signals import Disturbance, PaperDisturbance
 
+# scenarios with gains outside the theorem's intervals are valid files (the run goes ahead); the warning itself
+# is tested in test_gains.py
+pytestmark = [pytest.mark.filterwarnings(w) for w in (
+    "ignore::rmfac.errors.GainRangeWarning",
+)]
+
 TOL = {"rtol": 1e-14, "atol": 1e-15}
 
 FULL = """\

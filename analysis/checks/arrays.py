@@ -140,3 +140,47 @@ def phi_norm(phi, matrix_norm):
     if matrix_norm == "fro":
         return np.sqrt(np.sum(phi ** 2, axis=(-2, -1)))
     return np.linalg.svd(phi, compute_uv=False)[..., 0]
+
+
+def solve_clarabel(problem, what):
+    """Solve a cvxpy problem with Clarabel and return its status.
+
+    cvxpy's "Solution may be inaccurate" warning is not shown: the status says it (``optimal_inaccurate``,
+    ``infeasible_inaccurate``), and every caller either re-verifies the solution with numpy or reports the
+    status in its result (:data:`rmfac.analysis.verdicts.STATUSES`), so the warning would only repeat it.
+
+    Parameters
+    ----------
+    problem : cvxpy.Problem
+    what : str
+        The problem named by the error.
+
+    Returns
+    -------
+    str
+        ``problem.status``.
+
+    Raises
+    ------
+    SolverFailure
+        Clarabel failed (``cvxpy.SolverError``).
+
+    Examples
+    --------
+    >>> import cvxpy as cp
+    >>> x = cp.Variable()
+    >>> solve_clarabel(cp.Problem(cp.Minimize(x), [x >= 1]), "a one-variable LP")
+    'optimal'
+    """
+    import warnings
+
+    import cvxpy as cp
+    from rmfac.analysis.errors import SolverFailure
+
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+            problem.solve(solver=cp.CLARABEL)
+    except cp.SolverError as exc:
+        raise SolverFailure(f"{what}: Clarabel failed: {exc}") from exc
+    return problem.status

@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
+from rmfac.analysis.checks.arrays import solve_clarabel
 from rmfac.analysis.checks.observer import GAIN_NAMES, PAPER_RANGES, as_gains, stack_R
 from rmfac.analysis.errors import SolverFailure
 
@@ -336,11 +337,7 @@ class _LyapunovSDP:
         self.a.value = 1.0 - c
         for par, val in zip(self.R, Rv):
             par.value = val
-        try:
-            self.problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError as exc:
-            raise SolverFailure(f"Clarabel failed on the gain-box LMI (margin {c}): {exc}") from exc
-        st = self.problem.status
+        st = solve_clarabel(self.problem, f"the gain-box LMI (margin {c})")
         if st in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
             return st, np.array(self.P.value)
         if st in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):

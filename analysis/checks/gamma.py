@@ -24,8 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
-from rmfac.analysis.checks.arrays import controller_record, finite_rows, is_result, live_steps, phi_norm
-from rmfac.analysis.errors import SolverFailure
+from rmfac.analysis.checks.arrays import controller_record, finite_rows, is_result, live_steps, phi_norm, solve_clarabel
 
 from rmfac._checks import check_float_array, check_matrix_norm, check_real
 
@@ -543,11 +542,7 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
             while hi - lo > tol:
                 mid = 0.5 * (lo + hi)
                 e2.value = mid ** 2
-                try:
-                    prob.solve(solver=cp.CLARABEL)
-                except cp.SolverError as exc:
-                    raise SolverFailure(f"common_norm: Clarabel failed at eps2 = {mid:.6g}: {exc}") from exc
-                statuses.append(prob.status)
+                statuses.append(solve_clarabel(prob, f"common_norm at eps2 = {mid:.6g}"))
                 if prob.status in ("optimal", "optimal_inaccurate") and Pv.value is not None:
                     found = (mid, np.array(Pv.value))
                     hi = mid
@@ -579,11 +574,7 @@ def common_norm(gammas, *, tol=1e-6, cond_max=1e6, verify_tol=1e-9, working_set=
         cons = [Pv >> np.eye(n), Pv << cond_max * np.eye(n)]
         cons += [level ** 2 * Pv - gams[j].T @ Pv @ gams[j] >> 0 for j in work]
         prob = cp.Problem(cp.Minimize(cp.trace(Pv)), cons)
-        try:
-            prob.solve(solver=cp.CLARABEL)
-        except cp.SolverError as exc:
-            raise SolverFailure(f"common_norm: Clarabel failed at eps2 = {level:.6g}: {exc}") from exc
-        statuses.append(prob.status)
+        statuses.append(solve_clarabel(prob, f"common_norm at eps2 = {level:.6g}"))
         if prob.status in ("optimal", "optimal_inaccurate") and Pv.value is not None:
             sdp_eps = level
             okP, epsP, _, _ = _verify_common(np.array(Pv.value), gams, verify_tol)

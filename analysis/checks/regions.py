@@ -37,7 +37,7 @@ True
 from __future__ import annotations
 
 import numpy as np
-from rmfac.analysis.checks.arrays import finite_rows, phi_norm
+from rmfac.analysis.checks.arrays import finite_rows, phi_norm, solve_clarabel
 from rmfac.analysis.checks.gamma import gamma_matrices
 from rmfac.analysis.checks.ppjm import window_factor
 from rmfac.analysis.errors import SolverFailure
@@ -82,16 +82,7 @@ def _two_sided_rows(a, bb, P, c):
 
 
 def _solve(prob, what):
-    import warnings
-
-    import cvxpy as cp
-    try:
-        with warnings.catch_warnings():
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver=cp.CLARABEL)
-    except cp.SolverError as exc:
-        raise SolverFailure(f"{what}: Clarabel failed: {exc}") from exc
-    st = prob.status
+    st = solve_clarabel(prob, what)
     if st in ("optimal", "optimal_inaccurate", "infeasible", "infeasible_inaccurate"):
         return st
     raise SolverFailure(f"{what}: solver status {st!r} (expected optimal or infeasible)")
