@@ -73,8 +73,7 @@ def _sweep(args):
 
     from rmfac.checkpoint import presence_error
     from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, option_error, progress_bar
-    from rmfac.cli.workers import cluster_failure, open_executor, stop_pool
-    from rmfac.errors import UnpicklableError
+    from rmfac.cli.workers import open_executor, run_failure, stop_pool
     from rmfac.files import check_out_file
 
     try:
@@ -107,7 +106,6 @@ def _sweep(args):
     sc, bad = load(args)
     if bad:
         return fail(bad)
-    from rmfac.errors import CheckpointError
 
     checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output
     t = time.perf_counter()
@@ -124,17 +122,13 @@ def _sweep(args):
                                dos_mean_on=args.mean_on, dos_mean_off=args.mean_off,
                                scenario_file=os.path.abspath(args.file), points_per_task=max(1, -(-P // 20)),
                                checkpoint=checkpoint, resume=args.resume)
-                except (CheckpointError, UnpicklableError) as e:
-                    return fail(str(e))
-                except ValueError as e:
-                    return fail(f"{args.file}: {e}")
-                except Exception as e:        # the dask cluster lost: one line (an error of the work is raised)
-                    bad = cluster_failure(ex, e, checkpoint)
-                    if bad is None:
+                except Exception as e:        # bad input or the dask cluster lost: one line
+                    status = run_failure(ex, e, checkpoint, progress)
+                    if status is None and isinstance(e, ValueError):       # a value the sweep refused
+                        return fail(f"{args.file}: {e}")
+                    if status is None:        # an error of the work is raised
                         raise
-                    progress.close()
-                    print(f"rmfac: error: {bad}", file=sys.stderr)
-                    return 1
+                    return status
             finished = True
         finally:
             stop_pool(ex, wait=finished)

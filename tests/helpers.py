@@ -65,3 +65,12 @@ def system_plant_scenario(steps=40):
     lag = ct.ss([[0.5, 0.0], [0.0, 0.6]], [[1.0, 0.0, 1.0, 0.0], [0.1, 0.4, 0.0, 1.0]], np.eye(2), np.zeros((2, 4)),
                 dt=True, inputs=["u[0]", "u[1]", "d[0]", "d[1]"], outputs=["y[0]", "y[1]"], name="lag")
     return sc.replace(plant=SystemPlant(lag, sc.n_agents), fdi=BiasFDI(value=[0.05, 0.0], during=[[5, 20]]))
+
+
+def alive(pid):
+    """Whether process ``pid`` runs (a zombie does not): read from /proc."""
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False

@@ -12,6 +12,7 @@ from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
 import numpy as np
 import pytest
+from helpers import alive
 
 import rmfac
 from rmfac.checkpoint import Checkpoint, as_completed, check_sendable, run_chunks, unpicklable_part
@@ -202,14 +203,6 @@ def _chunk(j, marker):
     return {"x": np.full(1, float(j))}
 
 
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 class _Recorder:
     """The progress callback: records (done, chunk files in the checkpoint, chunk 0 saved)."""
 
@@ -265,7 +258,7 @@ def test_a_lost_task_holds_back_only_itself(tmp_path):
                          progress=rec, executor=client)
         t.join(WAIT)
     assert [o["x"].tolist() for o in out] == [[float(j)] for j in range(n)]         # nothing lost
-    assert len(killed) == 1 and not _alive(killed[0])                               # a real kill
+    assert len(killed) == 1 and not alive(killed[0])                               # a real kill
     done = [c[0] for c in rec.calls]
     assert done == sorted(done) and done[0] == 0 and done[-1] == n and len(done) == n + 1    # monotone, each once
     assert all(files == d for d, _, files, _ in rec.calls)                          # the checkpoint keeps pace
@@ -316,7 +309,7 @@ def test_sweep_with_a_killed_worker_equals_the_local_sweep(tmp_path):
         t.join(WAIT)
     local = sweep(sc, grid, seeds=3, points_per_task=2)
     assert sw.csv_text() == local.csv_text()
-    assert len(killed) == 1 and not _alive(killed[0])
+    assert len(killed) == 1 and not alive(killed[0])
     done = [c[0] for c in rec.calls]
     assert done == sorted(done) and done[-1] == 32 and len(done) == 16 + 1
     assert all(files * 2 == d for d, _, files, _ in rec.calls)
@@ -416,7 +409,7 @@ def test_the_dask_example_runs():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     on_cluster, here, seen, killed = mod.main(steps=100, points=6, seeds=2)
-    assert on_cluster.csv_text() == here.csv_text() and len(killed) == 1 and not _alive(killed[0])
+    assert on_cluster.csv_text() == here.csv_text() and len(killed) == 1 and not alive(killed[0])
     assert seen == list(range(7))
 
 

@@ -5,6 +5,7 @@ import signal
 import time
 
 import pytest
+from helpers import alive
 from test_cli_traps import LF, _start
 
 from rmfac.cli.workers import open_executor, process_pool, stop_pool
@@ -25,19 +26,11 @@ def _children(pid):
     return out
 
 
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as fh:
-            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 def _wait_gone(pids, timeout):
     end = time.monotonic() + timeout
-    while time.monotonic() < end and any(_alive(p) for p in pids):
+    while time.monotonic() < end and any(alive(p) for p in pids):
         time.sleep(0.05)
-    return [p for p in pids if _alive(p)]
+    return [p for p in pids if alive(p)]
 
 
 def _sleep(s):

@@ -350,8 +350,7 @@ def attack_command(args):
     for what, n in plan:
         print(f"  {what}: {n:,}", file=sys.stderr)
     from rmfac.cli.commands import checkpoint_path, keeping_checkpoint, progress_bar
-    from rmfac.cli.workers import cluster_failure, open_executor, stop_pool
-    from rmfac.errors import CheckpointError, UnpicklableError
+    from rmfac.cli.workers import open_executor, run_failure, stop_pool
 
     checkpoint = checkpoint_path(p["out"])          # every evaluated population saved, beside the folder
     t = time.perf_counter()
@@ -365,15 +364,11 @@ def attack_command(args):
                 try:
                     study = run_study(sc, budget, settings, executor=ex, progress=progress, checkpoint=checkpoint,
                                       resume=args.resume)
-                except (CheckpointError, UnpicklableError) as e:
-                    return fail(str(e))
-                except Exception as e:        # the dask cluster lost: one line (an error of the work is raised)
-                    bad = cluster_failure(ex, e, checkpoint)
-                    if bad is None:
+                except Exception as e:        # bad input or the dask cluster lost: one line
+                    status = run_failure(ex, e, checkpoint, progress)
+                    if status is None:        # an error of the work is raised
                         raise
-                    progress.close()
-                    print(f"rmfac: error: {bad}", file=sys.stderr)
-                    return 1
+                    return status
             finished = True
         finally:
             stop_pool(ex, wait=finished)

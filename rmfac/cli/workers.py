@@ -170,6 +170,51 @@ def cluster_failure(executor, error, checkpoint=None):
     return f"the dask cluster at {address} failed ({type(error).__name__}: {text}){where}"
 
 
+def run_failure(executor, error, checkpoint=None, progress=None):
+    """The exit status of a command whose run raised ``error``, with its one line printed; None when the
+    error is one of the work itself (the caller re-raises it or words it).
+
+    A refused checkpoint or a payload that cannot be sent to the workers is bad input (status 2); the
+    failure of the dask cluster (:func:`cluster_failure`) ends the command with status 1, its checkpoint
+    kept.
+
+    Parameters
+    ----------
+    executor : object
+        The command's executor (:func:`open_executor`).
+    error : BaseException
+        What the run raised.
+    checkpoint : str, optional
+        The run's checkpoint folder.
+    progress : optional
+        The command's progress bar, closed before the line is printed.
+
+    Returns
+    -------
+    int or None
+
+    Examples
+    --------
+    >>> from rmfac.errors import CheckpointError
+    >>> run_failure(None, CheckpointError("sw.checkpoint: made by another sweep"))
+    2
+    >>> run_failure(None, OSError("disk")) is None
+    True
+    """
+    from rmfac.errors import CheckpointError, UnpicklableError
+
+    if isinstance(error, (CheckpointError, UnpicklableError)):
+        message, status = str(error), 2
+    else:
+        message, status = cluster_failure(executor, error, checkpoint), 1
+        if message is None:
+            return None
+    if progress is not None:
+        progress.close()
+    print(f"rmfac: error: {message}", file=sys.stderr)
+    return status
+
+
 def _is_client(executor):
     dd = sys.modules.get("distributed")
     return dd is not None and isinstance(executor, dd.Client)
