@@ -71,6 +71,7 @@ def _sweep(args):
         validate_grid,
     )
 
+    from rmfac._checks import counted
     from rmfac.checkpoint import presence_error
     from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, option_error, progress_bar
     from rmfac.cli.workers import open_executor, run_failure, stop_pool
@@ -135,7 +136,8 @@ def _sweep(args):
         csv_path, json_path = sw.save(args.out)
         keep.done()
     best = sw.best()
-    print(f"{args.file}: {P} grid points x {max(args.seeds, 1)} runs in {time.perf_counter() - t:.1f} s -> "
+    print(f"{args.file}: {counted(P, 'grid point')} x {counted(max(args.seeds, 1), 'run')} in "
+          f"{time.perf_counter() - t:.1f} s -> "
           f"{csv_path} (+ {os.path.basename(json_path)})")
     import textwrap
 

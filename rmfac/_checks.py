@@ -52,7 +52,8 @@ import numpy as np
 from rmfac.errors import LimitError, ScenarioError
 
 __all__ = ["MAX_STEPS", "MAX_AGENTS", "MAX_DEPTH", "MAX_ELEMENTS", "MAX_FILE_BYTES", "SHOW",
-           "brief", "key_text", "shape_text", "is_number", "is_integer", "is_finite", "is_bool", "has_bool_or_str",
+           "brief", "counted", "key_text", "shape_text", "is_number", "is_integer", "is_finite", "is_bool",
+           "has_bool_or_str",
            "first_non_number", "count_elements", "check_elements", "check_tree", "numbers", "check_param",
            "check_steps", "check_agents", "interval_text", "in_interval", "check_number", "check_interval",
            "check_bool",
@@ -199,6 +200,28 @@ def brief(value, limit=SHOW) -> str:
 
 
 _PLAIN_KEY = re.compile(r"^[A-Za-z0-9_.\-\[\]]{1,64}$")
+
+
+def counted(n, noun, plural=None) -> str:
+    """``n`` and the noun, singular for one: ``1 run``, ``2 runs`` (for the messages and summaries).
+
+    Parameters
+    ----------
+    n : int
+    noun : str
+    plural : str, optional
+        The plural when it is not ``noun + "s"``.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> counted(1, "run"), counted(3, "run"), counted(2, "matrix", "matrices")
+    ('1 run', '3 runs', '2 matrices')
+    """
+    return f"{n} {noun if n == 1 else (plural or noun + 's')}"
 
 
 def key_text(key) -> str:

@@ -459,6 +459,7 @@ def _plot(args):
 
 
 def _montecarlo(args):
+    from rmfac._checks import counted
     from rmfac.checkpoint import presence_error
     from rmfac.sim.montecarlo import montecarlo
 
@@ -492,7 +493,7 @@ def _montecarlo(args):
                 return fail(f"{args.file}: {e}")
         mc.save_csv(args.out)
         keep.done()
-    print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {args.seeds} runs in "
+    print(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {counted(args.seeds, 'run')} in "
           f"{time.perf_counter() - t:.2f} s -> {args.out}")
     print(mc.report())
     return 0

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from rmfac._checks import check_count, check_flag, check_mean_length, check_progress
+from rmfac._checks import check_count, check_flag, check_mean_length, check_progress, counted
 from rmfac.checkpoint import Checkpoint, run_chunks
 from rmfac.defaults import SETTLING_TOL, TAIL
 from rmfac.files import write_atomic
@@ -142,7 +142,7 @@ class MonteCarlo:
         ('3 runs, 0 diverged', 4)
         """
         s = self.summary
-        return (f"{s['runs']} runs, {s['diverged']} diverged\n"
+        return (f"{counted(s['runs'], 'run')}, {s['diverged']} diverged\n"
                 f"E||xi|| (mean over runs of the tail mean of ||xi_i||) = {s['E_tail_mean_xi']:.4g} "
                 f"(std {s['std_tail_mean_xi']:.3g})\n"
                 f"percentiles of the tail mean ||xi||: 5% {s['p5']:.4g}  25% {s['p25']:.4g}  "
