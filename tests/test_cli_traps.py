@@ -141,12 +141,14 @@ def test_ctrl_c_while_the_command_starts_is_one_line_too(tmp_path, delay):
         return
     assert not out.exists()
     if "Traceback" in err:
-        # only python's own start-up (site) and the few lines before rmfac.cli.console.run installs its
-        # handler (the package's __init__, console's own import) may still be interrupted so
+        # only python's own start-up (site) and the ~10 ms before rmfac.cli.console.run installs its
+        # handler may still be interrupted so: the packages' __init__ files (rmfac, rmfac.model, ... each
+        # building its lazy API with rmfac/_api.py) and console's own import; never anything that runs
         import re
 
         frames = set(re.findall(r'File "' + re.escape(os.path.dirname(rmfac.__file__)) + r'/([\w/]+\.py)"', err))
-        assert frames <= {"__init__.py", "console.py"} and "in run" not in err, err
+        assert all(f.endswith("__init__.py") or f in ("_api.py", "cli/console.py") for f in frames), err
+        assert "in run" not in err, err
         return
     assert proc.returncode in (130, -signal.SIGINT), (proc.returncode, err)
     if proc.returncode == 130:
