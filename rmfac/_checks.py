@@ -14,8 +14,8 @@ Values
 Message forms (one per surface; each check written once)
     A scenario key (a file's key, or the same value given to a model class such as an attack model)
     is checked by :func:`check_number` / :func:`check_interval` / :func:`check_bool`
-    (``key = value: expected ... in [lo, hi]``) and, for lists, by :func:`component_numbers`,
-    :func:`check_indices` and :func:`index_list` (``key: expected ..., got value``); the exception is a
+    (``key = value: expected ... in [lo, hi]``) and, for lists, by ``component_numbers``,
+    ``check_indices`` and ``index_list`` (``key: expected ..., got value``); the exception is a
     :class:`~rmfac.errors.ScenarioError`, or the ``error`` class given (e.g.
     :class:`~rmfac.errors.GraphError`). A Python argument of a function or settings object is
     checked by :func:`check_real` (with its shorthands :func:`check_tail`, :func:`check_positive`,
@@ -1347,7 +1347,7 @@ def component_numbers(value, key, lo=None, lo_open=False, error=ScenarioError):
 
 
 def component_vector(value, n, key, error=ScenarioError):
-    """A parameter of :func:`component_numbers` as a float array (n,)."""
+    """A parameter of ``component_numbers`` as a float array (n,)."""
     if isinstance(value, (list, tuple)):
         if len(value) != n:
             raise refusal(error, key, list(value), "one number (one component)" if n == 1 else
@@ -1357,7 +1357,7 @@ def component_vector(value, n, key, error=ScenarioError):
 
 
 def check_indices(value, key, error=ScenarioError):
-    """"all" or a list of distinct integer indices (the range is checked by :func:`index_list`)."""
+    """"all" or a list of distinct integer indices (the range is checked by ``index_list``)."""
     v = plain_value(value)
     if isinstance(v, str) and v == "all":
         return "all"
@@ -1373,7 +1373,7 @@ def check_indices(value, key, error=ScenarioError):
 
 
 def index_list(value, size, key, error=ScenarioError):
-    """:func:`check_indices`, then every index in 0..size-1; "all" is every index."""
+    """``check_indices``, then every index in 0..size-1; "all" is every index."""
     value = check_indices(value, key, error)
     if value == "all":
         return list(range(size))
