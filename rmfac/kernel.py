@@ -501,10 +501,10 @@ def singular_extremes(phi, b, i, c0, m, work):
         smax = math.sqrt(lmax)
         smin = math.sqrt(det2 / lmax) if lmax > 0.0 else 0.0
         return smax, smin
-    return _jacobi_extremes(phi, b, i, c0, m, work)
+    return _jacobi_extremes(phi, b, np.int64(i), np.int64(c0), np.int64(m), work)   # one signature (no literals)
 
 
-@lane
+@hot   # not inlined: only blocks with min(n, m) > 2 run it, and inlined it would be compiled into every caller
 def _jacobi_extremes(phi, b, i, c0, m, work):
     """Singular extremes of the block by one-sided Jacobi (Hestenes): the k = min(n, m)
     columns of the block (or of its transpose), stored column by column in ``work``, are

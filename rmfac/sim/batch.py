@@ -422,7 +422,9 @@ def _run_paper(T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, 
     Every state lives in the arrays passed, so the run can be split into segments of steps (between
     which Python can act on Ctrl-C)."""
     for b in nb.prange(y_init.shape[0]):
-        _run_paper_variant(b, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
+        # int64: numba types the loop index as int64 first and as uint64 in the parallel loop; one type
+        # here compiles the variant's code (and all it calls) once, not twice
+        _run_paper_variant(np.int64(b), T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
 
 
 @hot
@@ -1105,7 +1107,11 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
         seg = max(1, CHUNK_AGENT_STEPS // max(1, Bc * N))
         yi, w = _c(y_init), _c(sc.plant.weights)
         for k_lo in range(0, T, seg):
-            _run_paper(T, k_lo, min(T, k_lo + seg), o, yi, w, world, prog, att, ctl, p, acc, agent, r, scratch)
+            if Bc == 1:   # a single run: no parallel loop (compiled at the first batch of several variants)
+                _run_paper_variant(0, T, k_lo, min(T, k_lo + seg), o, yi, w, world, prog, att, ctl, p, acc, agent, r,
+                                   scratch)
+            else:
+                _run_paper(T, k_lo, min(T, k_lo + seg), o, yi, w, world, prog, att, ctl, p, acc, agent, r, scratch)
             check_interrupt()
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
