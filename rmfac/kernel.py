@@ -459,6 +459,12 @@ def singular_extremes(phi, b, i, c0, m, work):
     >>> kernel.singular_extremes(phi, 0, 0, 0, 1, np.empty(9))
     (1.0, 1.0)
     """
+    return _extremes(phi, np.int64(b), np.int64(i), np.int64(c0), np.int64(m), work)   # one signature (no literals)
+
+
+@hot   # not inlined (numba): compiled once, not into each of its callers; LLVM still inlines it where it pays
+def _extremes(phi, b, i, c0, m, work):
+    """The body of :func:`singular_extremes` (int64 indices)."""
     n = phi.shape[2]
     ss = 0.0
     for p in range(n):
@@ -501,7 +507,7 @@ def singular_extremes(phi, b, i, c0, m, work):
         smax = math.sqrt(lmax)
         smin = math.sqrt(det2 / lmax) if lmax > 0.0 else 0.0
         return smax, smin
-    return _jacobi_extremes(phi, b, np.int64(i), np.int64(c0), np.int64(m), work)   # one signature (no literals)
+    return _jacobi_extremes(phi, b, i, c0, m, work)
 
 
 @hot   # not inlined: only blocks with min(n, m) > 2 run it, and inlined it would be compiled into every caller
