@@ -2,6 +2,7 @@
 
     python benchmarks/compile_time.py [--jobs reproduce,batch,attack,tests] [--top 25] [--source DIR]
                                       [--out FILE.json]
+    python benchmarks/compile_time.py --walls 3 [--source DIR] [--against DIR]
 
 Each job runs in a fresh subprocess with ``NUMBA_CACHE_DIR`` pointed at a new empty folder, so numba
 compiles everything it needs (nothing of rmfac's own cache, rmfac/**/__pycache__, is read or
@@ -24,11 +25,17 @@ seconds, and per function how many specialisations it got; for the other jobs it
 ``rmfac reproduce`` needs too (``R``). ``--source DIR`` puts DIR first on PYTHONPATH (an unpacked
 ``git archive`` of another revision, to compare). The machine's load average is printed with the
 figures: they vary with it.
+
+``--walls N`` instead times the whole command ``rmfac reproduce --out TMP`` N times cold (an empty
+cache, compilation included) and then N times warm (on the cache the cold run filled), and prints the
+medians; with ``--against DIR`` it does the same for DIR (another revision), the two alternating run
+by run, so that both see the same machine state.
 """
 import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -129,6 +136,48 @@ def run_job(name, source):
     return res
 
 
+def reproduce_wall(source, cache):
+    """Wall seconds of ``rmfac reproduce --out TMP`` on ``source`` (default: this checkout), caching in ``cache``."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    env["PYTHONPATH"] = os.pathsep.join([os.path.abspath(source or ROOT)] + ([env["PYTHONPATH"]]
+                                                                            if env.get("PYTHONPATH") else []))
+    out = tempfile.mkdtemp(prefix="rmfac-compile-reproduce-")
+    code = "import sys; from rmfac.cli.console import run; sys.exit(run(sys.argv[1:]))"
+    t = time.perf_counter()
+    p = subprocess.run([sys.executable, "-c", code, "reproduce", "--out", os.path.join(out, "out")], env=env,
+                       cwd=tempfile.gettempdir(), capture_output=True, text=True)
+    dt = time.perf_counter() - t
+    shutil.rmtree(out, ignore_errors=True)
+    if p.returncode != 0:
+        raise RuntimeError(f"rmfac reproduce failed (status {p.returncode}):\n{p.stderr[-3000:]}")
+    return dt
+
+
+def walls(n, sources):
+    """Cold and warm wall times of rmfac reproduce, n of each per source, the sources alternating."""
+    caches = {s: [] for s in sources}
+    cold = {s: [] for s in sources}
+    warm = {s: [] for s in sources}
+    for j in range(n):
+        for s in sources:
+            cache = tempfile.mkdtemp(prefix="rmfac-numba-cache-")
+            caches[s].append(cache)
+            cold[s].append(reproduce_wall(s, cache))
+            print(f"   cold run {j + 1}: {s or ROOT}: {cold[s][-1]:.1f} s (load {os.getloadavg()[0]:.2f})", flush=True)
+    for j in range(n):
+        for s in sources:
+            warm[s].append(reproduce_wall(s, caches[s][0]))
+            print(f"   warm run {j + 1}: {s or ROOT}: {warm[s][-1]:.1f} s (load {os.getloadavg()[0]:.2f})", flush=True)
+    for s in sources:
+        for cache in caches[s]:
+            shutil.rmtree(cache, ignore_errors=True)
+    print("\n   rmfac reproduce --out TMP, wall s (medians)   cold (compiling)   warm")
+    for s in sources:
+        print(f"   {s or ROOT:<40} {statistics.median(cold[s]):17.1f}   {statistics.median(warm[s]):5.1f}"
+              f"   (cold {', '.join(f'{x:.1f}' for x in cold[s])}; warm {', '.join(f'{x:.1f}' for x in warm[s])})")
+    return {s or ROOT: {"cold_s": cold[s], "warm_s": warm[s]} for s in sources}
+
+
 def short(fn):
     return fn.replace("rmfac.", "", 1)
 
@@ -164,10 +213,19 @@ def main():
     ap.add_argument("--top", type=int, default=25, help="specialisations listed per job")
     ap.add_argument("--source", metavar="DIR", help="put DIR first on PYTHONPATH (another checkout)")
     ap.add_argument("--out", metavar="FILE.json", help="also write every compilation as JSON")
+    ap.add_argument("--walls", type=int, metavar="N", help="time rmfac reproduce N times cold and N times warm")
+    ap.add_argument("--against", metavar="DIR", help="with --walls: also time DIR, alternating")
     ap.add_argument("--worker", nargs=3, metavar=("JOB", "OUT", "ROOT"), help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
         return worker(*a.worker)
+    if a.walls:
+        print(f"{os.cpu_count()} CPUs, load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
+        res = walls(a.walls, [a.source] + ([a.against] if a.against else []))
+        if a.out:
+            with open(a.out, "w") as fh:
+                json.dump(res, fh, indent=1)
+        return None
     jobs = [j for j in a.jobs.split(",") if j]
     bad = [j for j in jobs if j not in JOBS]
     if bad:

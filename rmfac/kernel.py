@@ -415,7 +415,8 @@ def singular_extremes(phi, b, i, c0, m, work):
     cancellation where the two values are close), one-sided Jacobi otherwise (in ``work``,
     scratch of at least n m entries); NaN for a non-finite matrix.
 
-    Compiled (numba) and inlined into the compiled loops; callable from Python too.
+    Compiled (numba): a call inlined into the compiled loops of a body compiled once (inlined, the body
+    was compiled again into every caller, a third of the first run's compile time); callable from Python too.
 
     Parameters
     ----------

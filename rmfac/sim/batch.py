@@ -7,7 +7,7 @@ agents of that variant, built from the lane functions of :mod:`rmfac.kernel`)
 followed by the plant update:
 
 - the paper plant with the paper's FDI (or none) runs in one compiled loop,
-  variants in parallel (``numba.prange``);
+  variants in parallel (one block of variants per thread);
 - any other plant or FDI (user functions, python-control systems) runs a
   Python loop over time that calls the same compiled :func:`variant_step`.
 
@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numba as nb
@@ -59,7 +60,6 @@ from rmfac.kernel import (
     controller_lane,
     hold_lane,
     hot,
-    hot_parallel,
     neighborhood_lane,
     norm_lane,
     singular_extremes,
@@ -415,53 +415,69 @@ def _init_acc(acc, agent):
     acc[_DIVERGED] = -1.0
 
 
-@hot_parallel
-def _run_paper(T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
-    """Steps k_lo..k_hi - 1 (and, when k_hi = T, the last output y(T)) of all variants of a
-    paper-plant scenario (plant weights ``w``) with a compiled FDI program, variants in parallel.
-    Every state lives in the arrays passed, so the run can be split into segments of steps (between
-    which Python can act on Ctrl-C)."""
-    for b in nb.prange(y_init.shape[0]):
-        # int64: numba types the loop index as int64 first and as uint64 in the parallel loop; one type
-        # here compiles the variant's code (and all it calls) once, not twice
-        _run_paper_variant(np.int64(b), T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch)
-
-
 @hot
-def _run_paper_variant(b, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
-    """Variant b of :func:`_run_paper` (its own function: numba's parallel loops mishandle the scratch tuple)."""
+def _run_paper(lo, hi, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
+    """Steps k_lo..k_hi - 1 (and, when k_hi = T, the last output y(T)) of variants lo..hi - 1 of a
+    paper-plant scenario (plant weights ``w``) with a compiled FDI program. Every state lives in the
+    arrays passed, so the run can be split into segments of steps (between which Python can act on
+    Ctrl-C) and the variants into blocks, one per thread (:func:`_paper_segments`; the function
+    releases the GIL). Not numba's parallel loop: compiling one took as long as compiling everything
+    it runs, on every first run."""
     N, n = y_init.shape[1], y_init.shape[2]
-    s = variant_scratch(scratch, b)
-    y, ynext = s.y, s.ynext
-    if k_lo == 0:
-        for i in range(N):
-            for q in range(n):
-                y[i, q] = y_init[b, i, q]
-        _init_acc(acc[b], agent[b])
-    elif acc[b, _DIVERGED] >= 0:          # stopped in an earlier segment
-        return
-    for k in range(k_lo, k_hi + 1 if k_hi >= T else k_hi):
-        if o.record:
-            record_output(r, b, k, y)
-        if diverged(y):
-            acc[b, _DIVERGED] = k
-            break
-        if k == T:
-            break
-        variant_fdi(prog, att, k, b, y, s.delta)
-        for i in range(N):
-            for q in range(n):
-                s.yt[i, q] = y[i, q] + s.delta[i, q]
-        variant_step(k, b, y, world, o, c, p, s)
-        accumulate(k, b, y, world, o, c, p, s, acc, agent)
-        if o.record:
-            record_step(r, b, k, c, s, o.observers)
-        dk = world.d[k]
-        for i in range(N):
-            paper_plant_lane(y, c.u, b, i, w, dk, ynext)
-        for i in range(N):
-            for q in range(n):
-                y[i, q] = ynext[i, q]
+    for b in range(lo, hi):
+        s = variant_scratch(scratch, b)
+        y, ynext = s.y, s.ynext
+        if k_lo == 0:
+            for i in range(N):
+                for q in range(n):
+                    y[i, q] = y_init[b, i, q]
+            _init_acc(acc[b], agent[b])
+        elif acc[b, _DIVERGED] >= 0:          # stopped in an earlier segment
+            continue
+        for k in range(k_lo, k_hi + 1 if k_hi >= T else k_hi):
+            if o.record:
+                record_output(r, b, k, y)
+            if diverged(y):
+                acc[b, _DIVERGED] = k
+                break
+            if k == T:
+                break
+            variant_fdi(prog, att, k, b, y, s.delta)
+            for i in range(N):
+                for q in range(n):
+                    s.yt[i, q] = y[i, q] + s.delta[i, q]
+            variant_step(k, b, y, world, o, c, p, s)
+            accumulate(k, b, y, world, o, c, p, s, acc, agent)
+            if o.record:
+                record_step(r, b, k, c, s, o.observers)
+            dk = world.d[k]
+            for i in range(N):
+                paper_plant_lane(y, c.u, b, i, w, dk, ynext)
+            for i in range(N):
+                for q in range(n):
+                    y[i, q] = ynext[i, q]
+
+
+def _paper_segments(T, seg, args):
+    """Run :func:`_run_paper` over all steps, in segments of ``seg`` steps (Ctrl-C is acted on between
+    them), the variants split into one contiguous block per thread (``numba.get_num_threads()``,
+    as numba's parallel loops did; each variant is computed alone, so the split changes no result)."""
+    B = args[1].shape[0]
+    threads = max(1, min(B, nb.get_num_threads()))
+    bounds = [B * j // threads for j in range(threads + 1)]
+    pool = ThreadPoolExecutor(threads) if threads > 1 else None
+    try:
+        for k_lo in range(0, T, seg):
+            part = (T, k_lo, min(T, k_lo + seg)) + args
+            if pool is None:
+                _run_paper(0, B, *part)
+            else:
+                for f in [pool.submit(_run_paper, bounds[j], bounds[j + 1], *part) for j in range(threads)]:
+                    f.result()
+            check_interrupt()
+    finally:
+        if pool is not None:
+            pool.shutdown()
 
 
 @hot
@@ -1106,13 +1122,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
         # an interruption (the signal is acted on between segments)
         seg = max(1, CHUNK_AGENT_STEPS // max(1, Bc * N))
         yi, w = _c(y_init), _c(sc.plant.weights)
-        for k_lo in range(0, T, seg):
-            if Bc == 1:   # a single run: no parallel loop (compiled at the first batch of several variants)
-                _run_paper_variant(0, T, k_lo, min(T, k_lo + seg), o, yi, w, world, prog, att, ctl, p, acc, agent, r,
-                                   scratch)
-            else:
-                _run_paper(T, k_lo, min(T, k_lo + seg), o, yi, w, world, prog, att, ctl, p, acc, agent, r, scratch)
-            check_interrupt()
+        _paper_segments(T, seg, (o, yi, w, world, prog, att, ctl, p, acc, agent, r, scratch))
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
     _init_rows(acc, agent)
