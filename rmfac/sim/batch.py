@@ -460,10 +460,10 @@ def _run_paper(lo, hi, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc,
 
 def _paper_segments(T, seg, args):
     """Run :func:`_run_paper` over all steps, in segments of ``seg`` steps (Ctrl-C is acted on between
-    them), the variants split into one contiguous block per thread (``numba.get_num_threads()``,
+    them), the variants split into one contiguous block per thread (``NUMBA_NUM_THREADS``, the CPUs,
     as numba's parallel loops did; each variant is computed alone, so the split changes no result)."""
     B = args[1].shape[0]
-    threads = max(1, min(B, nb.get_num_threads()))
+    threads = max(1, min(B, nb.config.NUMBA_NUM_THREADS))
     bounds = [B * j // threads for j in range(threads + 1)]
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
     try:
