@@ -511,7 +511,7 @@ def main(argv=None):
     install()
     try:      # from here on, an interrupt is the one line below (also during the cache check)
         if args.command != "plot" and jitcache.cold():
-            print("rmfac: first use of these sources: compiling the engine (1-4 minutes, once; cached afterwards)",
+            print("rmfac: first use of these sources: compiling the engine (under a minute, once; cached afterwards)",
                   file=sys.stderr, flush=True)
         status = handlers[args.command](args)
         check_interrupt()
