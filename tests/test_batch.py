@@ -107,6 +107,27 @@ def test_chunked_equals_unchunked(metrics_only):
             np.testing.assert_array_equal(a.arrays[k], b.arrays[k])
 
 
+@pytest.mark.parametrize("threads", [1, 2, 3, 9])
+def test_thread_blocks_equal_single_runs(monkeypatch, threads):
+    """The variants run in one block per thread (NUMBA_NUM_THREADS, read at each run): any split, including
+    more threads than variants and blocks of unequal sizes, gives each variant its single run bit for bit
+    (a block that skipped or repeated a variant, or shared work arrays, would differ)."""
+    import numba
+
+    sc = rmfac.paper_scenario("leader-follower", attacks="fdi+dos", steps=150)
+    ov = {"eta": np.linspace(0.05, 0.3, 7), "rho": np.linspace(0.05, 0.9, 7)}
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", threads)
+    out = rmfac.simulate_batch(sc, overrides=ov, seeds=np.arange(7) + 3)
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 1)
+    for b in range(7):
+        one = rmfac.simulate_batch(sc, overrides={k: v[b:b + 1] for k, v in ov.items()}, seeds=[b + 3])
+        for k in out.arrays:
+            np.testing.assert_array_equal(out.arrays[k][b] if k != "y0" else out.arrays[k],
+                                          one.arrays[k][0] if k != "y0" else one.arrays[k], err_msg=f"{k}, b = {b}")
+        for k in METRICS:
+            np.testing.assert_array_equal(out.metrics[k][b], one.metrics[k][0])
+
+
 def test_seeds_give_random_dos_per_variant():
     sc = rmfac.paper_scenario("leader-follower", steps=400)
     out = rmfac.simulate_batch(sc, seeds=[5, 6], dos_mean_on=10, dos_mean_off=50)
