@@ -415,7 +415,8 @@ def singular_extremes(phi, b, i, c0, m, work):
     cancellation where the two values are close), one-sided Jacobi otherwise (in ``work``,
     scratch of at least n m entries); NaN for a non-finite matrix.
 
-    Compiled (numba) and inlined into the compiled loops; callable from Python too.
+    Compiled (numba): a call inlined into the compiled loops of a body compiled once (inlined, the body
+    was compiled again into every caller, a third of the first run's compile time); callable from Python too.
 
     Parameters
     ----------
@@ -459,6 +460,12 @@ def singular_extremes(phi, b, i, c0, m, work):
     >>> kernel.singular_extremes(phi, 0, 0, 0, 1, np.empty(9))
     (1.0, 1.0)
     """
+    return _extremes(phi, np.int64(b), np.int64(i), np.int64(c0), np.int64(m), work)   # one signature (no literals)
+
+
+@hot   # not inlined (numba): compiled once, not into each of its callers; LLVM still inlines it where it pays
+def _extremes(phi, b, i, c0, m, work):
+    """The body of :func:`singular_extremes` (int64 indices)."""
     n = phi.shape[2]
     ss = 0.0
     for p in range(n):
@@ -504,7 +511,7 @@ def singular_extremes(phi, b, i, c0, m, work):
     return _jacobi_extremes(phi, b, i, c0, m, work)
 
 
-@lane
+@hot   # not inlined: only blocks with min(n, m) > 2 run it, and inlined it would be compiled into every caller
 def _jacobi_extremes(phi, b, i, c0, m, work):
     """Singular extremes of the block by one-sided Jacobi (Hestenes): the k = min(n, m)
     columns of the block (or of its transpose), stored column by column in ``work``, are
