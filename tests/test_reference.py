@@ -101,7 +101,10 @@ def test_random_scenarios_match_reference(sc):
         if v.size == 0:
             continue
         scale = max(1.0, float(np.max(np.abs(v))))
-        np.testing.assert_allclose(got[key].astype(float), v, rtol=0, atol=1e-9 * scale, err_msg=key)
+        # rtol: the two implementations round differently, and in a run whose signals grow by orders of
+        # magnitude within a few steps the difference grows with them (seen: u = 339.3255257 against
+        # 339.3255241 at step 22 of a run reaching 1,400, a relative 4.6e-9)
+        np.testing.assert_allclose(got[key].astype(float), v, rtol=1e-8, atol=1e-9 * scale, err_msg=key)
 
 
 @pytest.mark.parametrize("leaderless", [False, True])
