@@ -36,6 +36,7 @@ from rmfac.analysis.serialize import to_json
 from rmfac.analysis.verdicts import CERTIFIED, CHECKS, NOT_CERTIFIED, REQUIRED
 
 from rmfac._checks import check_count, check_real
+from rmfac.model import gains as gains_registry
 from rmfac.model.graph import graph_from_dict
 
 # index_runs and agent_list are helpers of the reports and the command line
@@ -383,6 +384,43 @@ class Certificate:
         return f"<Certificate {self.verdict}: {len(self.conditions)} conditions, {len(self.failing)} failing>"
 
 
+def remedies_outside_theorem(controller: dict) -> list:
+    """The remedies of a ``[controller]`` table (:meth:`rmfac.Controller.describe`) whose values lie
+    outside the theorem's intervals of the gain registry, as ``"name = value (theorem: {..})"``.
+
+    ``hold_decay`` counts for the schemes with a DoS hold (``resilient``, ``dos-compensation``);
+    ``du_limit`` for every scheme. A table without the keys has the defaults (1 and inf: inside).
+
+    Parameters
+    ----------
+    controller : dict
+        The ``[controller]`` table (a result's ``meta["scenario"]["controller"]``).
+
+    Returns
+    -------
+    list of str
+        Empty when the controller is the theorem's.
+
+    Examples
+    --------
+    >>> remedies_outside_theorem({"scheme": "resilient"})
+    []
+    >>> remedies_outside_theorem({"scheme": "resilient", "hold_decay": 0.5, "du_limit": [0.2, float("inf")]})
+    ['hold_decay = 0.5 (theorem: {1})', 'du_limit = [0.2, inf] (theorem: {inf})']
+    """
+    out = []
+    for name in gains_registry.REMEDIES:
+        g = gains_registry.GAINS[name]
+        if name == "hold_decay" and controller.get("scheme") == "mfac":
+            continue
+        v = controller.get(name, g.default)
+        vals = np.atleast_1d(np.asarray(v, dtype=float))
+        if not all(gains_registry.inside(float(x), g.theorem) for x in vals):
+            text = f"{float(vals[0]):g}" if np.ndim(v) == 0 else "[" + ", ".join(f"{float(x):g}" for x in vals) + "]"
+            out.append(f"{name} = {text} (theorem: {gains_registry.interval_text(g.theorem)})")
+    return out
+
+
 def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=None, progress=None):
     """Check the conditions of the paper's proof along ``result`` (a resilient-scheme run).
 
@@ -456,6 +494,16 @@ def certify(result, margin=0.01, window=10, tau_d=100.0, t_a=10.0, box_margin=No
     div = result.diverged_at
     progress("graph: reachability search", 0, None)
     add("run_finite", None, div is None, detail="" if div is None else f"diverged at k = {div}")
+
+    outside = remedies_outside_theorem(ctrl)
+    add("theorem_controller", None, not outside,
+        detail="no remedy: the paper's DoS hold and control law" if not outside else
+        "; ".join(outside) + ": the paper's theorem does not cover this controller")
+    if outside:
+        notes.append("the certificate does not apply: " + "; ".join(outside) + " lie outside the theorem's "
+                     "intervals (the paper's proof covers neither the hold decay nor the increment limit); the "
+                     "other checks are reported as computed along the run, but no verdict can certify this "
+                     "controller")
 
     gc = graph_checks(graph_from_dict(meta["scenario"]["graph"]))   # any [graph] form: matrix, edges, generator
     add("graph_spanning_tree", None, gc.holds, None if gc.leaderless else _f(gc.min_real), None, gc.message)

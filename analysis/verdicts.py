@@ -28,6 +28,7 @@ __all__ = ["CHECKS", "REQUIRED", "DIAGNOSTIC", "SWEEP_CHECKS", "SWEEP_PASS", "SW
 #: key -> display name, in the order of the certificate
 CHECKS = {
     "run_finite": "run stays finite",
+    "theorem_controller": "hold_decay = 1 and du_limit = inf (theorem)",
     "graph_spanning_tree": "graph has a spanning tree (Assumption 1)",
     "gamma_contracts": "gamma contraction along the run (eq21)",
     "gamma_common_norm": "gamma common quadratic norm (eq19-eq22)",
@@ -44,8 +45,9 @@ CHECKS = {
 }
 
 #: the conditions of the paper's proof: "certified" means all of them hold
-REQUIRED = ("run_finite", "graph_spanning_tree", "gamma_contracts", "gamma_common_norm", "ppjm_window_contracts",
-            "eta_mu_in_region", "observer_map_contracts", "observer_gain_box", "dos_frequency", "dos_duration")
+REQUIRED = ("run_finite", "theorem_controller", "graph_spanning_tree", "gamma_contracts", "gamma_common_norm",
+            "ppjm_window_contracts", "eta_mu_in_region", "observer_map_contracts", "observer_gain_box",
+            "dos_frequency", "dos_duration")
 
 #: checks that explain a run but do not enter the verdict
 DIAGNOSTIC = tuple(k for k in CHECKS if k not in REQUIRED)

@@ -872,7 +872,8 @@ def check_number(value, key, lo=None, hi=None, lo_open=False, hi_open=False, int
 
 def check_interval(value, key, iv, integer=False, error=ScenarioError):
     """:func:`check_number` with an interval tuple ``(lo, hi, lo_open, hi_open)`` of
-    :mod:`rmfac.model.gains` (infinite bounds are unbounded).
+    :mod:`rmfac.model.gains` (infinite bounds are unbounded; an upper bound inf with
+    ``hi_open = False`` admits inf itself).
 
     Parameters
     ----------
@@ -897,10 +898,17 @@ def check_interval(value, key, iv, integer=False, error=ScenarioError):
     >>> import math
     >>> check_interval(0.2, "controller.eta", (0.0, math.inf, True, True))
     0.2
+    >>> check_interval(math.inf, "controller.du_limit", (0.0, math.inf, True, False))
+    inf
+    >>> check_interval(0, "controller.du_limit", (0.0, math.inf, True, False))
+    Traceback (most recent call last):
+    ...
+    rmfac.errors.ScenarioError: controller.du_limit = 0: expected a number in (0, inf]
     """
     lo, hi, lo_open, hi_open = iv
     return check_number(value, key, None if lo == -math.inf else lo, None if hi == math.inf else hi,
-                        lo_open=lo_open, hi_open=hi_open, integer=integer, error=error)
+                        lo_open=lo_open, hi_open=hi_open, integer=integer, error=error,
+                        inf=hi == math.inf and not hi_open)
 
 
 def check_bool(value, key, error=ScenarioError) -> bool:

@@ -107,6 +107,15 @@ class Gains(NamedTuple):
         Output pseudo-order of the dynamic linearisation (0 for CFDL and PFDL).
     Lu : int, default 1
         Input pseudo-order (1 for CFDL, the paper's form).
+    hold_decay : float or array_like, default 1.0
+        The DoS hold decay of step 4, in [0, 1]: a jammed component of chi keeps
+        ``hold_decay`` times its last value (1: the paper's hold; 0: read as 0).
+        Used by :func:`step` (and :func:`dos_compensate`), not by :func:`controller_step`.
+    du_limit : float or array_like, default inf
+        The limit of step 8 on each component of the control increment, > 0:
+        ``du = clip(u_law - u(k-1), -du_limit, du_limit)``; a scalar or one value per
+        input component, shape ``(..., m)``. All inf (the default): no limit, u(k) is the
+        control law's value exactly.
 
     See Also
     --------
@@ -123,6 +132,8 @@ class Gains(NamedTuple):
     ...                      phi0=-np.eye(2))
     >>> gains.eps1, gains.matrix_norm, gains.estimator, gains.Ly, gains.Lu
     (1e-05, '2', 'neighborhood', 0, 1)
+    >>> gains.hold_decay, gains.du_limit          # the paper's scheme: no remedy
+    (1.0, inf)
 
     FFDL with Ly = 1, Lu = 2 for one output and one input (Phi0 is 1 x 3):
 
@@ -145,6 +156,8 @@ class Gains(NamedTuple):
     estimator: str = "neighborhood"
     Ly: int = 0
     Lu: int = 1
+    hold_decay: object = 1.0
+    du_limit: object = math.inf
 
 
 class State(NamedTuple):
@@ -358,7 +371,8 @@ class Ctl(NamedTuple):
 
 
 class Params(NamedTuple):
-    """Per-variant gains: ``eta`` (B, Ly+Lu), ``rho`` .. ``eps2`` (B,), ``l`` (B, 8), ``phi0`` (B, n, L).
+    """Per-variant gains: ``eta`` (B, Ly+Lu), ``rho`` .. ``eps2`` (B,), ``l`` (B, 8), ``phi0`` (B, n, L),
+    ``hold_decay`` (B,), ``du_limit`` (B, m).
 
     The fields of :class:`Gains` as C-contiguous float64 arrays, one row per
     variant b (B variants, n the output dimension, ``L = n Ly + m Lu``); the
@@ -383,6 +397,11 @@ class Params(NamedTuple):
         Reset threshold on ||Phi(k)|| (eq11).
     eps2 : ndarray, shape (B,)
         Reset threshold on |H(k-1)| (CFDL: |du(k-1)|; eq11).
+    hold_decay : ndarray, shape (B,)
+        DoS hold decay of step 4 (1: the paper's hold); read by the callers of
+        :func:`hold_lane`, not by :func:`controller_lane`.
+    du_limit : ndarray, shape (B, m)
+        Limit on each component of the control increment (step 8); all inf: no limit.
 
     Examples
     --------
@@ -393,9 +412,10 @@ class Params(NamedTuple):
     >>> B = 1
     >>> p = kernel.Params(eta=np.full((B, 1), 0.1), rho=np.full(B, 0.1), lam=np.ones(B),
     ...                   mu=np.ones(B), l=np.zeros((B, 8)), phi0=np.full((B, 1, 1), -1.0),
-    ...                   eps1=np.full(B, 1e-5), eps2=np.full(B, 1e-5))
-    >>> p.phi0.shape, float(p.eta[0, 0])
-    ((1, 1, 1), 0.1)
+    ...                   eps1=np.full(B, 1e-5), eps2=np.full(B, 1e-5),
+    ...                   hold_decay=np.ones(B), du_limit=np.full((B, 1), np.inf))
+    >>> p.phi0.shape, float(p.eta[0, 0]), p.du_limit.shape
+    ((1, 1, 1), 0.1, (1, 1))
     """
 
     eta: np.ndarray
@@ -406,6 +426,8 @@ class Params(NamedTuple):
     phi0: np.ndarray
     eps1: np.ndarray
     eps2: np.ndarray
+    hold_decay: np.ndarray
+    du_limit: np.ndarray
 
 
 @lane
@@ -630,9 +652,11 @@ def _sign(x):
 
 
 @lane
-def hold_lane(chi_prev, b, i, xa, h, hold, out):
-    """Step 4 (eq4, read as a hold) for agent i of variant b: out_i = H xa_i + (I - H) chi(k-1) (``hold``), or H xa_i.
-    ``chi_prev``: chi(k-1) (B, N, n); ``xa``, ``h``, ``out``: (N, n).
+def hold_lane(chi_prev, b, i, xa, h, hold, decay, out):
+    """Step 4 (eq4, read as a hold) for agent i of variant b: out_i = H xa_i + decay (I - H) chi(k-1)
+    (``hold``), or H xa_i. ``chi_prev``: chi(k-1) (B, N, n); ``xa``, ``h``, ``out``: (N, n).
+    Evaluated component-wise as ``h xa + decay * ((1 - h) chi(k-1))``: with ``decay`` = 1
+    (the paper's hold) exactly ``h xa + (1 - h) chi(k-1)``.
 
     Compiled (numba) and inlined into the compiled loops; callable from Python too.
     B is the number of variants, N of agents, n the output dimension.
@@ -652,6 +676,9 @@ def hold_lane(chi_prev, b, i, xa, h, hold, out):
     hold : bool
         Hold the last received value (eq4; schemes ``resilient`` and
         ``dos-compensation``), or read a jammed component as 0 (``mfac``).
+    decay : float
+        The hold decay in [0, 1] (``hold_decay``; 1: the paper's hold, 0: a jammed
+        component reads 0 as without the hold); not read without ``hold``.
     out : ndarray, shape (N, n)
         Row i receives chi_i(k); the other rows are not touched.
 
@@ -668,16 +695,19 @@ def hold_lane(chi_prev, b, i, xa, h, hold, out):
     >>> chi_prev = np.array([[[1.0, 2.0]]])           # (B, N, n) = (1, 1, 2)
     >>> xa, h = np.array([[5.0, 6.0]]), np.array([[1.0, 0.0]])
     >>> out = np.empty((1, 2))
-    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, True, out)
+    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, True, 1.0, out)
     >>> out                                           # held: chi(k-1)
     array([[5., 2.]])
-    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, False, out)
+    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, True, 0.25, out)
+    >>> out                                           # hold decay 0.25: 0.25 chi(k-1)
+    array([[5. , 0.5]])
+    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, False, 1.0, out)
     >>> out                                           # mfac baseline: lost reads 0
     array([[5., 0.]])
     """
     for q in range(xa.shape[1]):
         r = h[i, q] * xa[i, q]
-        out[i, q] = r + (1.0 - h[i, q]) * chi_prev[b, i, q] if hold else r
+        out[i, q] = r + decay * ((1.0 - h[i, q]) * chi_prev[b, i, q]) if hold else r
 
 
 @lane
@@ -754,6 +784,10 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     P^T [...] / (mu + ||P||^2)) instead of the paper's neighbourhood estimator.
     ``p.eta[b]`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
     estimator this is the paper's scheme: eq10 (step 5), eq11 (step 6), eq12 (step 8), eq6-eq9 (step 9).
+    The increment limit ``p.du_limit[b]`` (one value per input component) applies to the law of
+    either estimator: when some component is finite, du = clip(u_law - u(k-1), -du_limit, du_limit)
+    and u(k) = u(k-1) + du in every component; when all are inf, u(k) = u_law exactly. Steps 9
+    and 10 use this du.
 
     Compiled (numba) and inlined into the compiled loops (the batched engine's
     ``rmfac.sim.batch.variant_step``, the python-control blocks and the loop of
@@ -815,12 +849,21 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     ...                chi_prev=z.copy(), chih=z.copy(), thh=z.copy(), dh=z.copy(), deh=z.copy())
     >>> p = kernel.Params(eta=np.full((B, 1), 0.1), rho=np.full(B, 0.1), lam=np.ones(B),
     ...                   mu=np.ones(B), l=np.zeros((B, 8)), phi0=np.full((B, n, m), -1.0),
-    ...                   eps1=np.full(B, 1e-5), eps2=np.full(B, 1e-5))
+    ...                   eps1=np.full(B, 1e-5), eps2=np.full(B, 1e-5),
+    ...                   hold_decay=np.ones(B), du_limit=np.full((B, m), np.inf))
     >>> chi, yk, chit = np.array([[2.0]]), np.zeros((B, n)), np.zeros((B, n))
     >>> reset = np.zeros(B, dtype=bool)
     >>> kernel._controller_lanes(c, p, chi, yk, 0, 1, False, chit, reset)
     >>> bool(reset[0]), c.u, c.chi_prev       # u(0) = 0 - 0.1 * (-1) * 2 / (1 + 1)
     (True, array([[[0.1]]]), array([[[2.]]]))
+
+    The same step with the increment limit du_limit = 0.04: du(0) = clip(0.1, -0.04, 0.04):
+
+    >>> c.u[:], c.du[:], c.chi_prev[:] = 0.0, 0.0, 0.0
+    >>> c.phi[:] = -1.0
+    >>> kernel._controller_lanes(c, p._replace(du_limit=np.full((B, m), 0.04)), chi, yk, 0, 1, False, chit, reset)
+    >>> c.u, c.du
+    (array([[[0.04]]]), array([[[0.04]]]))
     """
     n, L = c.phi.shape[2], c.phi.shape[3]
     m = c.u.shape[2]
@@ -875,6 +918,11 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     for r in range(n):
         chit[i, r] = chi[i, r] - c.chih[b, i, r] if resilient else 0.0
     dd = p.mu[b] + pn * pn
+    # step 8's increment limit (docs/algorithm.rst, "Remedies"): on when some component is finite
+    limited = False
+    for q in range(m):
+        if p.du_limit[b, q] < math.inf:
+            limited = True
     if output:
         # w = eta_{Ly+1} xi(k) - sum_j<=Ly eta_j Phi_j dy(k-j+1) - sum_j>=Ly+2 eta_j Phi_j du(k+Ly-j+1)
         # (docs/family.rst, the output estimator's law); chit (zero for these schemes) is reused as
@@ -904,9 +952,7 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
             acc = 0.0
             for r in range(n):
                 acc += phi[b, i, r, c0 + q] * chit[i, r]
-            unew = u[b, i, q] + acc / dd
-            du[b, i, q] = unew - u[b, i, q]
-            u[b, i, q] = unew
+            _increment(u, du, b, i, q, u[b, i, q] + acc / dd, limited, p.du_limit[b, q])
         for r in range(n):
             chit[i, r] = 0.0
         for j in range(Ly - 1, 0, -1):
@@ -927,9 +973,7 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
                 else:
                     bracket = chi[i, r]
                 acc += phi[b, i, r, q] * bracket
-            unew = u[b, i, q] - e0 * (acc / dd)
-            du[b, i, q] = unew - u[b, i, q]
-            u[b, i, q] = unew
+            _increment(u, du, b, i, q, u[b, i, q] - e0 * (acc / dd), limited, p.du_limit[b, q])
     # step 9, eq6-eq9: observer group (simultaneous update from the values at step k; CFDL only;
     # l1 with delta-hat and l2 with d-hat, as in eq12)
     if resilient:
@@ -950,6 +994,22 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     return reset
 
 
+@lane
+def _increment(u, du, b, i, q, u_law, limited, lim):
+    """Step 8's last part for component q of lane (b, i): du = u_law - u(k-1), clipped to
+    [-lim, lim] and u(k) = u(k-1) + du when ``limited``; else u(k) = u_law exactly (the paper's)."""
+    d = u_law - u[b, i, q]
+    if limited:
+        if d > lim:
+            d = lim
+        elif d < -lim:
+            d = -lim
+        u[b, i, q] = u[b, i, q] + d
+    else:
+        u[b, i, q] = u_law
+    du[b, i, q] = d
+
+
 @jit
 def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
     """controller_lane for every lane b (agent axis of length 1); ``chi``, ``yk``, ``chit`` (B, n)."""
@@ -961,9 +1021,9 @@ def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
 
 
 @jit
-def _hold_lanes(chi_prev, xa, h, hold, out):
+def _hold_lanes(chi_prev, xa, h, hold, decay, out):
     for b in range(xa.shape[0]):
-        hold_lane(chi_prev, b, 0, xa[b:b + 1], h[b:b + 1], hold, out[b:b + 1])
+        hold_lane(chi_prev, b, 0, xa[b:b + 1], h[b:b + 1], hold, decay[b], out[b:b + 1])
 
 
 @jit
@@ -1218,12 +1278,13 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
     return out.reshape(lead + (N, n))
 
 
-def dos_compensate(chi_prev, xa, h, hold: bool):
-    """Step 4 (eq4): chi(k) = H xa + (I - H) chi(k-1) with the hold (``hold=True``),
+def dos_compensate(chi_prev, xa, h, hold: bool, decay=1.0):
+    """Step 4 (eq4): chi(k) = H xa + decay (I - H) chi(k-1) with the hold (``hold=True``),
     or chi(k) = H xa without compensation (the ``mfac`` baseline).
 
     ``h`` holds the per-component flags (1 received, 0 jammed); without the
-    hold ``chi_prev`` is not used.
+    hold ``chi_prev`` is not used. ``decay`` is the hold decay ``hold_decay``
+    (1, the default: the paper's hold), evaluated as ``h xa + decay * ((1 - h) chi(k-1))``.
 
     Parameters
     ----------
@@ -1236,6 +1297,9 @@ def dos_compensate(chi_prev, xa, h, hold: bool):
     hold : bool
         Hold the last received value (schemes ``resilient`` and
         ``dos-compensation``) or not (``mfac``).
+    decay : float or array_like, shape (...), default 1.0
+        The hold decay in [0, 1] (``hold_decay``), one per lane of the leading axes
+        or one for all; not used without the hold.
 
     Returns
     -------
@@ -1255,13 +1319,17 @@ def dos_compensate(chi_prev, xa, h, hold: bool):
     array([5., 2.])
     >>> kernel.dos_compensate(chi_prev, xa, h, hold=False)    # lost reads 0
     array([5., 0.])
+    >>> kernel.dos_compensate(chi_prev, xa, h, hold=True, decay=0.5)   # held at half
+    array([5., 1.])
     """
     xa, h = _f64(xa), _f64(h)
     chi_prev = _f64(chi_prev) if hold else np.zeros(xa.shape[-1:])
-    shape = np.broadcast_shapes(xa.shape, h.shape, chi_prev.shape)
+    decay = _f64(decay)
+    shape = np.broadcast_shapes(xa.shape, h.shape, chi_prev.shape, decay.shape + (1,))
     lead, tail = shape[:-1], shape[-1:]
     out = np.empty((int(np.prod(lead, dtype=int)),) + tail)
-    _hold_lanes(_lanes(chi_prev, lead, tail)[:, None], _lanes(xa, lead, tail), _lanes(h, lead, tail), bool(hold), out)
+    _hold_lanes(_lanes(chi_prev, lead, tail)[:, None], _lanes(xa, lead, tail), _lanes(h, lead, tail), bool(hold),
+                _lanes(decay, lead, ()), out)
     return out.reshape(shape)
 
 
@@ -1283,7 +1351,8 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     control law uses chi(k) in place of the bracket and the observer fields
     stay as they are. ``gains.estimator``, ``gains.Ly``, ``gains.Lu`` select the
     MFAC form (:mod:`rmfac.model.gains`); the paper's scheme is the default
-    (neighbourhood estimator, CFDL).
+    (neighbourhood estimator, CFDL). ``gains.du_limit`` (default inf: none) limits
+    each component of the increment du(k) = u(k) - u(k-1).
 
     Parameters
     ----------
@@ -1340,6 +1409,12 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     >>> out.u
     array([[0.1],
            [0.2]])
+
+    The increment limit du_limit = 0.04 clips du(0) = 0.1:
+
+    >>> nxt, out = kernel.controller_step(state, np.array([2.0]), gains._replace(du_limit=0.04), scheme="mfac")
+    >>> out.u, nxt.du
+    (array([0.04]), array([0.04]))
     """
     if scheme not in SCHEMES:
         raise ValueError(f"scheme: got {scheme!r}, expected one of {SCHEMES}")
@@ -1353,12 +1428,14 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     chi = _f64(chi)
     if output and y is None:
         raise ValueError("y: the output estimator needs the measured output y(k)")
-    scal = [_f64(x) for x in (gains.rho, gains.lam, gains.mu, gains.eps1, gains.eps2)]
+    scal = [_f64(x) for x in (gains.rho, gains.lam, gains.mu, gains.eps1, gains.eps2, gains.hold_decay)]
     eta_a = _f64(gains.eta)
     lvec, phi0 = _f64(gains.l), _f64(gains.phi0)
+    dul = _f64(gains.du_limit)
+    dul = dul[..., None] if dul.ndim == 0 else dul        # (..., m): a scalar means every component
     lead = np.broadcast_shapes(state.u.shape[:-1], phi_in.shape[:-2], chi.shape[:-1], lvec.shape[:-1],
                                phi0.shape[:-2], (eta_a.shape if Ly + Lu == 1 else eta_a.shape[:-1]),
-                               *(s.shape for s in scal))
+                               dul.shape[:-1], *(s.shape for s in scal))
     vec_n = (n,)
     u, du = _lanes(state.u, lead, (m,)), _lanes(state.du, lead, (m,))
     du_past = _lanes(np.zeros((Lu - 1, m)) if state.du_past is None else state.du_past, lead, (Lu - 1, m))
@@ -1369,12 +1446,13 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     chi_prev, chih, thh, dh, deh = (_lanes(x, lead, vec_n) for x in
                                     (state.chi, state.chih, state.thh, state.dh, state.deh))
     used = (chih.copy(), thh.copy(), dh.copy(), deh.copy())
-    rho, lam, mu, eps1, eps2 = (_lanes(s, lead, ()) for s in scal)
+    rho, lam, mu, eps1, eps2, decay = (_lanes(s, lead, ()) for s in scal)
     chit = np.empty_like(chih)
     reset = np.empty(chih.shape[0], dtype=np.bool_)
     ctl = Ctl(*(x[:, None] for x in (u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh)))
     prm = Params(eta=eta_lanes(eta_a, lead, Ly + Lu), rho=rho, lam=lam, mu=mu, l=_lanes(lvec, lead, (8,)),
-                 phi0=_lanes(phi0, lead, (n, L)), eps1=eps1, eps2=eps2)
+                 phi0=_lanes(phi0, lead, (n, L)), eps1=eps1, eps2=eps2, hold_decay=decay,
+                 du_limit=_lanes(dul, lead, (m,)))
     _controller_lanes(ctl, prm, _lanes(chi, lead, vec_n), yk, code, SCHEME_CODE[scheme], output, chit, reset)
 
     def back(x, tail):
@@ -1396,7 +1474,7 @@ def step(state: State, xa, h, gains: Gains, scheme: str = "resilient", y=None):
     Returns ``(next_state, output, chi)``.
 
     The hold of step 4 is on for ``resilient`` and ``dos-compensation``, off for
-    ``mfac``.
+    ``mfac``; ``gains.hold_decay`` is its decay (1: the paper's hold).
 
     Parameters
     ----------
@@ -1445,6 +1523,6 @@ def step(state: State, xa, h, gains: Gains, scheme: str = "resilient", y=None):
     >>> chi, np.round(out.u, 6), bool(out.reset)
     (array([2.]), array([0.12375]), False)
     """
-    chi = dos_compensate(state.chi, xa, h, hold=(scheme != "mfac"))
+    chi = dos_compensate(state.chi, xa, h, hold=(scheme != "mfac"), decay=gains.hold_decay)
     nxt, out = controller_step(state, chi, gains, scheme, y=y)
     return nxt, out, chi

@@ -14,6 +14,19 @@ Two intervals per gain:
   outside it still runs; the simulator warns once per validation, naming the
   interval, and :mod:`rmfac.analysis.certificates` is what judges the theorem's ranges.
 
+An interval is a tuple ``(lo, hi, lo_open, hi_open)``. An infinite end is
+unbounded and open, except that ``hi = inf`` with ``hi_open = False`` admits
+inf itself (``(0, inf]``: the increment limit ``du_limit``, whose default inf
+means "no limit"); ``lo == hi`` closed is the single value ``{lo}``.
+
+The two remedies against DoS windup (docs/algorithm.rst, "Remedies"),
+:data:`REMEDIES`, are gains like the others: ``hold_decay`` (step 4: a jammed
+component keeps ``hold_decay`` times its last value; default 1, the paper's
+hold) and ``du_limit`` (step 8: a limit on each component of the control
+increment; a number or one per input component; default inf, no limit). The
+theorem's interval of each is its default alone ({1} and {inf}): the paper's
+proof covers neither remedy, so any other value is outside the theorem.
+
 Names: the project follows the paper (``rho``, ``lambda`` = the estimator's
 step and weight, ``eta``, ``mu`` = the control law's step and weight). Hou and
 Jin's textbook and the MATLAB toolbox swap the letters:
@@ -38,6 +51,8 @@ Examples
 1.9
 >>> gains.interval_text(gains.GAINS["l3"].theorem)
 '(1, 2]'
+>>> [gains.interval_text(gains.GAINS["du_limit"].accepted), gains.interval_text(gains.GAINS["du_limit"].theorem)]
+['(0, inf]', '{inf}']
 """
 from __future__ import annotations
 
@@ -68,7 +83,7 @@ class Gain(NamedTuple):
         The default value.
     theorem : tuple
         The interval the paper's theorem assumes, ``(lo, hi, lo_open, hi_open)``;
-        an infinite end is open.
+        an infinite end is open (except an upper end inf with ``hi_open = False``: inf admitted).
     accepted : tuple
         The interval the simulator runs, in the same form.
     meaning : str
@@ -110,12 +125,19 @@ GAINS = dict([
     _row("eps2", "eps2", 1e-5, _NONNEG, _NONNEG, "reset threshold on |du(k-1)| (|H(k-1)|)"),
     *(_row(f"l{j}", f"l{j}", PAPER_L[j - 1], _L_THEOREM[j], _ANY, f"observer gain l{j} (eq6-eq9)")
       for j in range(1, 9)),
+    _row("hold_decay", "hold_decay", 1.0, (1.0, 1.0, False, False), (0.0, 1.0, False, False),
+         "DoS hold decay (step 4): a jammed component keeps hold_decay x its last value; 1: the paper's hold"),
+    _row("du_limit", "du_limit", INF, (INF, INF, False, False), (0.0, INF, True, False),
+         "limit on each component of the control increment (step 8); inf: no limit"),
 ])
 
 #: the scalar gains that are fields of rmfac.Controller (l1..l8 live in its vector ``l``)
 SCALAR = ("eta", "rho", "lambda", "mu", "eps1", "eps2")
 #: the observer gains l1..l8 (the entries of the list ``l``)
 OBSERVER = tuple(f"l{j}" for j in range(1, 9))
+#: the two remedies against DoS windup, fields of rmfac.Controller: ``hold_decay`` (a number) and
+#: ``du_limit`` (a number or one per input component); their defaults are the paper's scheme
+REMEDIES = ("hold_decay", "du_limit")
 #: every registry name, in the registry's order
 NAMES = tuple(GAINS)
 #: Controller attribute -> registry name (``lam`` -> ``lambda``)
@@ -145,7 +167,8 @@ def interval_text(iv) -> str:
     Parameters
     ----------
     iv : tuple
-        ``(lo, hi, lo_open, hi_open)``; infinite ends are shown open.
+        ``(lo, hi, lo_open, hi_open)``; infinite ends are shown open, except ``hi = inf`` with
+        ``hi_open = False`` (inf admitted: ``inf]``); a closed ``lo == hi`` is the single value ``{lo}``.
 
     Returns
     -------
@@ -155,9 +178,14 @@ def interval_text(iv) -> str:
     --------
     >>> interval_text((0.0, 1.0, True, False)), interval_text((0.0, INF, False, True))
     ('(0, 1]', '[0, inf)')
+    >>> [interval_text(iv) for iv in ((0.0, INF, True, False), (1.0, 1.0, False, False), (INF, INF, False, False))]
+    ['(0, inf]', '{1}', '{inf}']
     """
     lo, hi, lo_open, hi_open = iv
-    return _interval_text(None if lo == -INF else lo, None if hi == INF else hi, lo_open, hi_open)
+    if lo == hi and not lo_open and not hi_open:
+        return f"{{{lo:g}}}"
+    return _interval_text(None if lo == -INF else lo, None if hi == INF else hi, lo_open, hi_open,
+                          inf=hi == INF and not hi_open)
 
 
 def inside(value, iv) -> bool:
@@ -178,6 +206,8 @@ def inside(value, iv) -> bool:
     --------
     >>> inside(1.0, (0.0, 1.0, True, False)), inside(0.0, (0.0, 1.0, True, False))
     (True, False)
+    >>> inside(INF, (0.0, INF, True, False)), inside(INF, (0.0, INF, True, True)), inside(2.0, (INF, INF, False, False))
+    (True, False, False)
     """
     return in_interval(value, *iv)
 
@@ -255,5 +285,5 @@ def table_markdown() -> str:
     return "\n".join(rows)
 
 
-__all__ = ["GAINS", "Gain", "PAPER_L", "SCALAR", "OBSERVER", "NAMES", "BY_FIELD", "defaults", "interval_text",
-           "inside", "warn_outside_theorem", "table_markdown"]
+__all__ = ["GAINS", "Gain", "PAPER_L", "SCALAR", "OBSERVER", "REMEDIES", "NAMES", "BY_FIELD", "defaults",
+           "interval_text", "inside", "warn_outside_theorem", "table_markdown"]

@@ -55,7 +55,8 @@ def _same(a, b):
 
 _CONTROLLER_DEFAULTS = {"scheme": "resilient", "estimator": "neighborhood", "form": "cfdl", "Ly": 0, "Lu": 1,
                         **{GAINS[g].field: GAINS[g].default for g in gains_mod.SCALAR},
-                        "l": None, "phi0": None, "matrix_norm": "2", "u_init": None}
+                        "l": None, "phi0": None, "matrix_norm": "2", "u_init": None,
+                        **{GAINS[g].field: GAINS[g].default for g in gains_mod.REMEDIES}}
 
 
 @dataclass(init=False)
@@ -94,6 +95,15 @@ class Controller:
         The norm of ||Phi(k)|| in the reset test (default "2").
     u_init : array_like (N, m), optional
         u_i(-1); default 0.
+    hold_decay : float in [0, 1]
+        The DoS hold decay of step 4 (docs/algorithm.rst, "Remedies"): a jammed
+        component of chi keeps ``hold_decay`` times its last value at each jammed
+        step. Default 1: the paper's hold. Read by ``resilient`` and
+        ``dos-compensation`` (``mfac`` has no hold).
+    du_limit : float or sequence of m floats, > 0 (inf allowed)
+        A limit on each component of the control increment (step 8):
+        du = clip(u_law - u(k-1), -du_limit, du_limit). One number for every input
+        component or one per component. Default inf: no limit (the paper's law).
     **kw
         The settings above, by name (``lambda`` for ``lam`` too).
 
@@ -102,6 +112,8 @@ class Controller:
     >>> c = Controller(scheme="mfac", estimator="output", form="pfdl", Lu=3, **{"lambda": 2.0})
     >>> c.lam, c.Lu, c.form
     (2.0, 3, 'pfdl')
+    >>> c.hold_decay, c.du_limit               # the remedies are off by default
+    (1.0, inf)
     """
 
     scheme: str
@@ -119,6 +131,8 @@ class Controller:
     phi0: object
     matrix_norm: str
     u_init: object
+    hold_decay: float
+    du_limit: object
 
     def __init__(self, *args, **kw):
         names = list(_CONTROLLER_DEFAULTS)
@@ -153,8 +167,9 @@ class Controller:
         """Check the settings for a run's sizes and fill in the defaults that depend on them.
 
         Normalises the settings in place: gains become floats (``eta`` an array for
-        Ly + Lu > 1), ``l`` defaults to :data:`rmfac.model.gains.PAPER_L` for ``resilient``,
-        ``phi0`` and ``u_init`` to their defaults of shape (n, n Ly + m Lu) and (N, m).
+        Ly + Lu > 1, ``du_limit`` an array (m,) when given per component), ``l`` defaults to
+        :data:`rmfac.model.gains.PAPER_L` for ``resilient``, ``phi0`` and ``u_init`` to their
+        defaults of shape (n, n Ly + m Lu) and (N, m).
 
         Parameters
         ----------
@@ -225,8 +240,28 @@ class Controller:
         if self.u_init is None:
             self.u_init = np.zeros((n_agents, m))
         self.u_init = numbers(self.u_init, f"{key}.u_init", (n_agents, m))
+        self.hold_decay = check_interval(self.hold_decay, f"{key}.hold_decay", GAINS["hold_decay"].accepted)
+        if self.scheme != "mfac":        # the mfac baseline has no hold to decay
+            values["hold_decay"] = self.hold_decay
+        self.du_limit = self._check_du_limit(key, m)
+        values["du_limit"] = self.du_limit
         if warn:
             gains_mod.warn_outside_theorem(values, key, stacklevel=5)
+
+    def _check_du_limit(self, key, m):
+        iv = GAINS["du_limit"].accepted
+        v = self.du_limit
+        if isinstance(v, np.ndarray) and v.ndim == 0:
+            v = v.item()
+        if not isinstance(v, (list, tuple, np.ndarray)):
+            return check_interval(v, f"{key}.du_limit", iv)
+        arr = numbers(v, f"{key}.du_limit", (None,), finite=False)
+        if arr.shape != (m,):
+            raise ScenarioError(f"{key}.du_limit: expected one number or m = {m} numbers (one per input "
+                                f"component), got {arr.size}")
+        for j, x in enumerate(arr):
+            check_interval(float(x), f"{key}.du_limit[{j}]", iv)
+        return arr
 
     def _check_eta(self, key):
         g = GAINS["eta"]
@@ -280,16 +315,25 @@ class Controller:
         eta = self.eta if self.n_eta == 1 else self.eta_vector()
         return kernel.Gains(eta=eta, rho=self.rho, lam=self.lam, mu=self.mu, l=l, phi0=self.phi0,
                             eps1=self.eps1, eps2=self.eps2, matrix_norm=self.matrix_norm,
-                            estimator=self.estimator, Ly=self.Ly, Lu=self.Lu)
+                            estimator=self.estimator, Ly=self.Ly, Lu=self.Lu, hold_decay=self.hold_decay,
+                            du_limit=self.du_limit)
 
-    def describe(self):
+    def describe(self, all_gains=False):
         """The ``[controller]`` table of a scenario file, every setting filled in (after :meth:`validate`).
+
+        Parameters
+        ----------
+        all_gains : bool
+            Also write ``hold_decay`` and ``du_limit`` when they have their defaults (1 and inf:
+            the paper's scheme); by default they are written only when they differ, so that a
+            scenario without the remedies gives the table it always gave.
 
         Returns
         -------
         dict
             Plain Python numbers and lists; the estimator and form only when not the
-            paper's (neighborhood, cfdl); ``lambda`` for ``lam``.
+            paper's (neighborhood, cfdl); ``lambda`` for ``lam``; ``du_limit`` a number or a
+            list (inf where a component has no limit).
 
         Examples
         --------
@@ -298,6 +342,12 @@ class Controller:
         >>> c.describe()
         {'scheme': 'mfac', 'eta': 0.1, 'rho': 0.1, 'lambda': 2.0, 'mu': 1.0, 'phi0': [[-1.0]], \
 'eps1': 1e-05, 'eps2': 1e-05, 'matrix_norm': '2', 'u_init': [[0.0]]}
+        >>> c = Controller(du_limit=[0.5, float("inf")])
+        >>> c.validate(n_agents=1, n=2, m=2, warn=False)
+        >>> {k: c.describe()[k] for k in ("du_limit",)}, "hold_decay" in c.describe()
+        ({'du_limit': [0.5, inf]}, False)
+        >>> c.describe(all_gains=True)["hold_decay"]
+        1.0
         """
         d = {"scheme": self.scheme}
         if (self.estimator, self.form) != ("neighborhood", "cfdl"):
@@ -308,6 +358,11 @@ class Controller:
             d["l"] = np.asarray(self.l, dtype=float).tolist()
         d.update(phi0=self.phi0.tolist(), eps1=self.eps1, eps2=self.eps2, matrix_norm=self.matrix_norm,
                  u_init=self.u_init.tolist())
+        if all_gains or self.hold_decay != GAINS["hold_decay"].default:
+            d["hold_decay"] = self.hold_decay
+        dul = np.asarray(self.du_limit, dtype=float)
+        if all_gains or np.any(dul != GAINS["du_limit"].default):
+            d["du_limit"] = dul.tolist() if dul.ndim else float(dul)
         return d
 
 
@@ -549,9 +604,10 @@ class Scenario:
         ----------
         gains : dict
             Registry name -> value: the scalar gains (``eta``, ``rho``, ``lambda``, ``mu``, ``eps1``,
-            ``eps2``; ``eta`` may be a vector of one entry per lag), ``l`` (the 8 observer gains) and
+            ``eps2``; ``eta`` may be a vector of one entry per lag), ``l`` (the 8 observer gains),
             ``l1`` ... ``l8`` (one observer gain each, applied after ``l``; the observer gains not given
-            keep the scenario's values, or :data:`rmfac.model.gains.PAPER_L` when it has none).
+            keep the scenario's values, or :data:`rmfac.model.gains.PAPER_L` when it has none) and the
+            remedies ``hold_decay`` and ``du_limit`` (a number or one per input component).
 
         Returns
         -------
@@ -568,13 +624,15 @@ class Scenario:
         >>> sc = paper_scenario("leaderless", steps=50).with_gains({"eta": 0.2, "l3": 1.5})
         >>> sc.controller.eta, float(sc.controller.l[2])
         (0.2, 1.5)
+        >>> sc.with_gains({"hold_decay": 0.5, "du_limit": [0.2, 0.3]}).controller.du_limit
+        array([0.2, 0.3])
         """
-        unknown = sorted(set(gains) - set(gains_mod.SCALAR) - set(gains_mod.OBSERVER) - {"l"}, key=str)
+        known = list(gains_mod.SCALAR) + ["l"] + list(gains_mod.OBSERVER) + list(gains_mod.REMEDIES)
+        unknown = sorted(set(gains) - set(known), key=str)
         if unknown:
-            raise ScenarioError(f"{key_text(unknown[0])}: not a gain (expected one of "
-                                f"{list(gains_mod.SCALAR) + ['l'] + list(gains_mod.OBSERVER)})")
+            raise ScenarioError(f"{key_text(unknown[0])}: not a gain (expected one of {known})")
         ctrl = {}
-        for k in gains_mod.SCALAR:
+        for k in (*gains_mod.SCALAR, *gains_mod.REMEDIES):
             if k in gains:
                 v = gains[k]
                 ctrl[GAINS[k].field] = float(v) if np.ndim(v) == 0 else np.array(v, dtype=float)
@@ -590,13 +648,19 @@ class Scenario:
             ctrl["l"] = l
         return self.replace_controller(**ctrl) if ctrl else self
 
-    def to_dict(self) -> dict:
+    def to_dict(self, all_gains=False) -> dict:
         """The scenario as a TOML-shaped dict with every default filled in.
 
         The ``graph`` table is :meth:`rmfac.Graph.describe`: a generated graph as its generator table
         (``generator = "ring_lattice"``, ``agents``, ...), a graph of at most
         ``rmfac.model.graph.DENSE_MAX_AGENTS`` (100) agents as ``adjacency``/``pinning``, a larger one as
         ``agents``/``edges``/``pinning``; :func:`scenario_from_dict` reads each back to an equal graph.
+
+        Parameters
+        ----------
+        all_gains : bool
+            Write the remedies ``hold_decay`` and ``du_limit`` in ``[controller]`` even at their
+            defaults (:meth:`Controller.describe`); by default only when they differ from them.
 
         Returns
         -------
@@ -620,7 +684,7 @@ class Scenario:
             d["plant"]["initial_output"] = self.initial_output.tolist()
         d["disturbance"] = self.disturbance.describe()
         d["attack"] = {"fdi": self.fdi.describe(), "dos": self.dos.describe()}
-        d["controller"] = self.controller.describe()
+        d["controller"] = self.controller.describe(all_gains=all_gains)
         return d
 
 
@@ -631,7 +695,7 @@ _KEYS = {
     "disturbance": {"model", "period"},
     "attack": {"fdi", "dos"},
     "controller": {"scheme", "estimator", "form", "Ly", "Lu", "l", "phi0", "matrix_norm", "u_init",
-                   *gains_mod.SCALAR},
+                   *gains_mod.SCALAR, *gains_mod.REMEDIES},
 }
 
 

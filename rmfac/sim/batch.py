@@ -266,7 +266,7 @@ def variant_step(k, b, y, world, o, c, p, s):
     neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, y0k, o.leader, s.xi)
     neighborhood_lane(world.indptr, world.nbr, world.w, world.g, s.yt, y0k, o.leader, s.xa)
     for i in range(y.shape[0]):
-        hold_lane(c.chi_prev, b, i, s.xa, h, o.hold, s.chi)
+        hold_lane(c.chi_prev, b, i, s.xa, h, o.hold, p.hold_decay[b], s.chi)
         for q in range(y.shape[1]):
             s.used[0, i, q] = c.chih[b, i, q]
             s.used[1, i, q] = c.thh[b, i, q]
@@ -745,6 +745,8 @@ def validate_overrides(scenario, overrides, seeds):
             continue
         if k == "eta" and c.n_eta > 1 and np.ndim(v) == 2:
             shape = (c.n_eta,)
+        elif k == "du_limit" and np.ndim(v) == 2:      # one limit per input component
+            shape = (m,)
         elif k in GAIN_OVERRIDES or k in ("fdi_phase", "fdi_amplitude"):
             iv = gains_mod.GAINS[k].accepted if k in gains_mod.GAINS else (-math.inf, math.inf, True, True)
             if k == "fdi_amplitude":
@@ -762,12 +764,12 @@ def validate_overrides(scenario, overrides, seeds):
         else:
             shape = {"l": (8,), "phi0": (n, L), "u_init": (N, m), "initial_output": (N, n)}[k]
         try:
-            out[k] = numbers(v, f"overrides[{k!r}]", (B,) + shape)
+            out[k] = numbers(v, f"overrides[{k!r}]", (B,) + shape, finite=k != "du_limit")
         except ScenarioError as e:
             raise ValueError(str(e)) from None
-        if k == "eta":
+        if k in ("eta", "du_limit"):
             for x in out[k].ravel():
-                check_interval(float(x), "overrides['eta']", gains_mod.GAINS["eta"].accepted)
+                check_interval(float(x), f"overrides[{k!r}]", gains_mod.GAINS[k].accepted)
     fdis = out.get("fdi", [scenario.fdi])
     if "fdi_phase" in out and not any(isinstance(e, PaperFDI) for f in fdis for e in f.leaves()):
         raise ValueError("overrides['fdi_phase']: the scenario has no paper FDI entry whose phase could vary")
@@ -781,6 +783,8 @@ def validate_overrides(scenario, overrides, seeds):
         theorem.update({f"l{j + 1}": out["l"][:, j] for j in range(8)})
     elif c.scheme != "resilient":
         theorem = {k: v for k, v in theorem.items() if k not in gains_mod.OBSERVER}
+    if c.scheme == "mfac":                      # no hold to decay
+        theorem.pop("hold_decay", None)
     gains_mod.warn_outside_theorem(theorem, "overrides", stacklevel=4)
     return out, seeds, B
 
@@ -796,7 +800,8 @@ def _all_numbers(v):
 
 def variant_scenario(scenario, overrides, seeds, b, settings):
     """The scenario of variant ``b``."""
-    gains = {k: overrides[k][b] for k in (*gains_mod.SCALAR, "l", *gains_mod.OBSERVER) if k in overrides}
+    gains = {k: overrides[k][b] for k in (*gains_mod.SCALAR, "l", *gains_mod.OBSERVER, *gains_mod.REMEDIES)
+             if k in overrides}
     scenario = scenario.with_gains(gains)
     ctrl = {k: overrides[k][b] for k in ("phi0", "u_init") if k in overrides}
     changes = {}
@@ -841,8 +846,10 @@ def _per_variant(scenario, overrides, B):
         if f"l{j}" in overrides:
             l[:, j - 1] = overrides[f"l{j}"]
     phi0 = _c(np.broadcast_to(overrides.get("phi0", c.phi0), (B,) + c.phi0.shape))
+    dul = np.asarray(overrides.get("du_limit", c.du_limit), dtype=float)
+    dul = _c(np.broadcast_to(dul.reshape(B, -1) if "du_limit" in overrides else dul, (B, m)))
     p = Params(eta=eta, rho=scalar("rho"), lam=scalar("lambda"), mu=scalar("mu"), l=_c(l), phi0=phi0,
-               eps1=scalar("eps1"), eps2=scalar("eps2"))
+               eps1=scalar("eps1"), eps2=scalar("eps2"), hold_decay=scalar("hold_decay"), du_limit=dul)
     u_init = np.array(np.broadcast_to(overrides.get("u_init", c.u_init), (B, N, m)), dtype=float)
     y_init = np.array(np.broadcast_to(overrides.get("initial_output", scenario.initial_output), (B, N, n)),
                       dtype=float)
@@ -929,7 +936,8 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
         The base scenario.
     overrides : dict, optional
         Parameter name -> B values: ``eta``, ``rho``, ``lambda``, ``mu``,
-        ``eps1``, ``eps2``, ``l1`` .. ``l8`` (B,), ``l`` (B, 8), ``phi0``
+        ``eps1``, ``eps2``, ``l1`` .. ``l8``, ``hold_decay`` (B,), ``du_limit`` (B,)
+        or (B, m) (one limit per input component), ``l`` (B, 8), ``phi0``
         (B, n, n Ly + m Lu), ``u_init`` (B, N, m), ``initial_output`` (B, N, n),
         ``dos`` (a list of B :class:`~rmfac.DosSchedule`), ``fdi`` (a list
         of B FDI models, each replacing the scenario's for its variant; fastest when

@@ -19,11 +19,11 @@ The fine-grained blocks, for loops wired by hand:
   ``chi[c]``; outputs ``u[j]``, ``phi[p*m+q]``, ``reset`` and, for
   ``resilient``, ``chi_hat[c]``, ``chi_tilde[c]``, ``theta_hat[c]``,
   ``d_hat[c]``, ``delta_hat[c]``. Gains are ``params`` (``eta``, ``rho``,
-  ``lambda``, ``mu``, ``l1``..``l8``, ``eps1``, ``eps2``), so
+  ``lambda``, ``mu``, ``l1``..``l8``, ``eps1``, ``eps2``, ``hold_decay``, ``du_limit``), so
   ``input_output_response(..., params=...)`` can override them (the same
   for :func:`agent_controller`).
-- :func:`dos_observer`: the DoS compensation observer (step 4). Inputs
-  ``xa[c]``, ``h[c]``; output ``chi[c]``.
+- :func:`dos_observer`: the DoS compensation observer (step 4; ``params``
+  ``hold_decay``). Inputs ``xa[c]``, ``h[c]``; output ``chi[c]``.
 - :func:`fdi_channel`: y -> y + delta(k, y). Inputs ``y[c]``; outputs ``yt[c]``, ``delta[c]``.
 - :func:`neighborhood_block`: the graph's neighborhood errors. Inputs
   ``y{j}[c]`` for every agent j (and ``yref[c]`` with a leader); outputs
@@ -55,7 +55,7 @@ from rmfac import kernel
 from rmfac._checks import brief, user_array
 from rmfac.kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
 from rmfac.model import gains as gains_mod
-from rmfac.model.gains import GAINS, NAMES, OBSERVER, PAPER_L, SCALAR
+from rmfac.model.gains import GAINS, NAMES, OBSERVER, PAPER_L, REMEDIES, SCALAR
 from rmfac.model.plants import names, picklable, portable_dumps
 
 __all__ = ["agent_controller", "attacked_agent", "dos_observer", "fdi_channel", "neighborhood_block",
@@ -67,12 +67,14 @@ OBSERVER_OUTPUTS = ("chi_hat", "chi_tilde", "theta_hat", "d_hat", "delta_hat")
 
 def gain_params(gains: kernel.Gains) -> dict:
     """The python-control ``params`` dict of a :class:`~rmfac.kernel.Gains` (``eta`` is a list
-    eta_1 .. eta_{Ly+Lu} for PFDL/FFDL)."""
+    eta_1 .. eta_{Ly+Lu} for PFDL/FFDL, ``du_limit`` a list when given per input component)."""
     l = np.asarray(gains.l, dtype=float)  # noqa: E741
     eta = np.asarray(gains.eta, dtype=float)
+    dul = np.asarray(gains.du_limit, dtype=float)
     p = {"eta": float(eta) if eta.ndim == 0 else eta.tolist()}
     p.update({name: float(getattr(gains, GAINS[name].field)) for name in SCALAR if name != "eta"})
     p.update({f"l{j + 1}": float(l[j]) for j in range(8)})
+    p.update(hold_decay=float(gains.hold_decay), du_limit=float(dul) if dul.ndim == 0 else dul.tolist())
     return p
 
 
@@ -80,7 +82,8 @@ def _gains(params, phi0, matrix_norm, estimator="neighborhood", Ly=0, Lu=1):
     p = {**GAIN_DEFAULTS, **(params or {})}
     return kernel.Gains(eta=p["eta"], rho=p["rho"], lam=p["lambda"], mu=p["mu"],
                         l=np.array([p[f"l{j}"] for j in range(1, 9)], dtype=float), phi0=phi0,
-                        eps1=p["eps1"], eps2=p["eps2"], matrix_norm=matrix_norm, estimator=estimator, Ly=Ly, Lu=Lu)
+                        eps1=p["eps1"], eps2=p["eps2"], matrix_norm=matrix_norm, estimator=estimator, Ly=Ly, Lu=Lu,
+                        hold_decay=p["hold_decay"], du_limit=p["du_limit"])
 
 
 class _Layout:
@@ -113,7 +116,7 @@ _M, _LY, _NORM, _SCHEME, _OUTPUT, _OBSERVERS, _NETWORK, _HOLD, _LEADER, _GUARD =
 
 
 @jit
-def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa: E741
+def _block_step(x, inp, eta, gs, l, phi0, dul, opts, nbrs, g, out, xn, work):  # noqa: E741
     """One controller block at one step on python-control's flat vectors (docs/algorithm.rst steps 2 and
     4-10 through the kernel's lanes).
 
@@ -121,9 +124,10 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
     estimator) or, with ``opts[_NETWORK]``, ``yt`` of the K local agents (the agent first, then its
     neighbours in increasing order), ``yref`` (with ``opts[_LEADER]``) and ``h``; ``nbrs`` (the
     neighbour lists of :func:`rmfac.kernel.neighbor_lists`) and ``g`` (K,) are the local graph (only
-    row 0, the agent's, has neighbours). ``gs`` = (rho, lambda, mu, eps1,
-    eps2). Writes the outputs to ``out`` (u, phi, reset, the observer values used at step k and
-    chi-tilde, then chi and xa with the network) and the next state to ``xn``; ``work`` is scratch.
+    row 0, the agent's, has neighbours). ``gs`` = (rho, lambda, mu, eps1, eps2, hold_decay); ``dul``
+    (m,) is the increment limit du_limit. Writes the outputs to ``out`` (u, phi, reset, the observer
+    values used at step k and chi-tilde, then chi and xa with the network) and the next state to
+    ``xn``; ``work`` is scratch.
     """
     m, Ly, norm_kind, scheme = opts[_M], opts[_LY], opts[_NORM], opts[_SCHEME]
     output, observers, network = opts[_OUTPUT] != 0, opts[_OBSERVERS] != 0, opts[_NETWORK] != 0
@@ -176,7 +180,7 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
         h0 = (K + 1) * n if leader else K * n
         neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, yl, y0, leader, xl)
         hold_lane(chi_prev.reshape((1, 1, n)), 0, 0, xl, inp[h0:h0 + n].reshape((1, n)), opts[_HOLD] != 0,
-                  chi.reshape((1, n)))
+                  gs[5], chi.reshape((1, n)))
         yk = yl[0]
     else:
         for c in range(n):
@@ -195,7 +199,7 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
             chi_prev.reshape((1, 1, n)), hats[0].reshape((1, 1, n)), hats[1].reshape((1, 1, n)),
             hats[2].reshape((1, 1, n)), hats[3].reshape((1, 1, n)))
     p = Params(eta.reshape((1, eta.shape[0])), gs[0:1], gs[1:2], gs[2:3], l.reshape((1, 8)), phi0.reshape((1, n, L)),
-               gs[3:4], gs[4:5])
+               gs[3:4], gs[4:5], gs[5:6], dul.reshape((1, m)))
     reset = controller_lane(c, p, 0, 0, chi.reshape((1, n)), yk.reshape((1, n)), chit.reshape((1, n)), hv, svw,
                             norm_kind, scheme, output)
     for j in range(m):
@@ -296,8 +300,13 @@ class _Step:
         self.eta = np.ascontiguousarray(np.broadcast_to(eta, (self.n_eta,)) if eta.size == 1 else eta)
         if self.eta.shape != (self.n_eta,):
             raise ValueError(f"params: eta has {eta.size} entries, expected 1 or Ly + Lu = {self.n_eta}")
-        self.gs = np.array([p["rho"], p["lambda"], p["mu"], p["eps1"], p["eps2"]], dtype=float)
+        self.gs = np.array([p["rho"], p["lambda"], p["mu"], p["eps1"], p["eps2"], p["hold_decay"]], dtype=float)
         self.l = np.array([p[f"l{j}"] for j in range(1, 9)], dtype=float)
+        m = int(self.opts[_M])
+        dul = np.asarray(p["du_limit"], dtype=float).reshape(-1)
+        if dul.size not in (1, m):
+            raise ValueError(f"params: du_limit has {dul.size} entries, expected 1 or m = {m} (one per input)")
+        self.dul = np.ascontiguousarray(np.broadcast_to(dul, (m,)))
         self.params, self.snapshot = params, copy.deepcopy(params)
         self.cache.clear()
 
@@ -314,7 +323,7 @@ class _Step:
                                  f"({self.ninputs},), got {x.shape} and {u.shape}")
             out, xn = np.empty(self.noutputs), np.empty(self.nstates)
             _block_step(np.ascontiguousarray(x), np.ascontiguousarray(u), self.eta, self.gs, self.l, self.phi0,
-                        self.opts, self.nbrs, self.g, out, xn, self.work)
+                        self.dul, self.opts, self.nbrs, self.g, out, xn, self.work)
             if len(self.cache) >= 4:
                 self.cache.clear()
             hit = self.cache[key] = (out, xn)
@@ -497,7 +506,7 @@ def apply_params(spec, params, n_agents, n, m, warn, key="params", stacklevel=5)
     """
     spec = copy.deepcopy(spec)
     for k, v in params.items():
-        if k in SCALAR:
+        if k in SCALAR or k in REMEDIES:
             setattr(spec, GAINS[k].field, v)
     spec.validate(n_agents, n, m, key=key, warn=False)
     given_l = [j for j, k in enumerate(OBSERVER) if k in params]
@@ -508,9 +517,10 @@ def apply_params(spec, params, n_agents, n, m, warn, key="params", stacklevel=5)
             lv[j] = params[OBSERVER[j]]
         chk.l = lv
         chk.validate(n_agents, n, m, key=key, warn=False)
-    if warn:       # l1..l8 only where the observers read them (as for a scenario's controller)
+    if warn:       # l1..l8 (hold_decay) only where the observers (the hold) read them, as for a scenario
         gains_mod.warn_outside_theorem({k: v for k, v in params.items() if (k != "eta" or np.ndim(v) == 0) and
-                                        (k not in OBSERVER or spec.scheme == "resilient")},
+                                        (k not in OBSERVER or spec.scheme == "resilient") and
+                                        (k != "hold_decay" or spec.scheme != "mfac")},
                                        key, stacklevel=stacklevel)
     return spec
 
@@ -535,7 +545,7 @@ def controller_spec(controller, params, n_agents, n, m, warn):
     spec.validate(n_agents, n, m, warn=False)
     spec = apply_params(spec, params or {}, n_agents, n, m, warn, stacklevel=5)
     defaults = {**gain_params(spec.gains()), **({} if own_l else {k: v for k, v in GAIN_DEFAULTS.items()
-                                                                  if k not in SCALAR})}
+                                                                  if k in OBSERVER})}
     return spec, defaults
 
 
@@ -579,8 +589,11 @@ def resilient_controller(n, m, controller=None, params=None, name=None, guard=Fa
         output y(k).
     params : dict, optional
         Gains over those of ``controller`` (``eta``, ``rho``, ``lambda``, ``mu``, ``l1``..``l8``,
-        ``eps1``, ``eps2``; :mod:`rmfac.model.gains`): the system's default ``params``.
-        ``eta`` may be a list eta_1 .. eta_{Ly+Lu}.
+        ``eps1``, ``eps2``, ``hold_decay``, ``du_limit``; :mod:`rmfac.model.gains`): the system's
+        default ``params``. ``eta`` may be a list eta_1 .. eta_{Ly+Lu}, ``du_limit`` a list of one
+        limit per input component. This block has no DoS hold (its input is chi already):
+        ``hold_decay`` is accepted and not read; it acts in :func:`agent_controller` and
+        :func:`dos_observer`.
     name : str, optional
     guard : bool
         Replace non-finite outputs by +-1e300 (used by the engines so that a
@@ -706,28 +719,46 @@ def _alive(x, y, limit):
 
 
 @jit
-def _hold_block(chi_prev, u, hold, out):
+def _hold_block(chi_prev, u, hold, decay, out):
     n = out.shape[0]
     hold_lane(chi_prev.reshape((1, 1, n)), 0, 0, u[:n].reshape((1, n)), u[n:2 * n].reshape((1, n)), hold,
-              out.reshape((1, n)))
+              decay, out.reshape((1, n)))
 
 
 class _HoldFunction:
-    """chi = H xa + (I - H) chi(k-1) of :func:`dos_observer` (update and output)."""
+    """chi = H xa + hold_decay (I - H) chi(k-1) of :func:`dos_observer` (update and output); the decay
+    is the ``params`` entry ``hold_decay`` (checked once per value: a number in [0, 1])."""
 
     def __init__(self, n, hold):
         self.n, self.hold, self.empty = n, bool(hold), np.zeros(n)
+        self.checked = {1.0}
+
+    def decay(self, p):
+        v = (p or {}).get("hold_decay", 1.0)
+        try:
+            known = v in self.checked
+        except TypeError:           # unhashable: an array or a list
+            known = False
+        if not known:
+            from rmfac._checks import check_interval
+
+            v = check_interval(v, "params.hold_decay", GAINS["hold_decay"].accepted)
+            gains_mod.warn_outside_theorem({"hold_decay": v}, "params", stacklevel=4)
+            if len(self.checked) < 16:
+                self.checked.add(v)
+        return float(v)
 
     def __call__(self, t, x, u, p):
         out = np.empty(self.n)
         _hold_block(np.ascontiguousarray(x, dtype=np.float64) if self.hold else self.empty,
-                    np.ascontiguousarray(u, dtype=np.float64), self.hold, out)
+                    np.ascontiguousarray(u, dtype=np.float64), self.hold, self.decay(p) if self.hold else 1.0, out)
         return out
 
 
-def dos_observer(n, hold=True, name=None):
-    """The DoS compensation observer chi(k) = H xa + (I - H) chi(k-1) (eq4 as a
-    hold). Its initial state chi(-1) = 0 is the zero vector.
+def dos_observer(n, hold=True, name=None, hold_decay=1.0):
+    """The DoS compensation observer chi(k) = H xa + hold_decay (I - H) chi(k-1)
+    (eq4 as a hold; hold_decay = 1: the paper's hold). Its initial state
+    chi(-1) = 0 is the zero vector.
 
     Parameters
     ----------
@@ -738,12 +769,21 @@ def dos_observer(n, hold=True, name=None):
         (no state), the ``mfac`` baseline.
     name : str, optional
         The system's name.
+    hold_decay : float in [0, 1]
+        The hold decay (docs/algorithm.rst, "Remedies"): the system's default ``params``
+        entry ``hold_decay``, which ``input_output_response(..., params=...)`` can
+        override. Default 1: the paper's hold.
 
     Returns
     -------
     control.NonlinearIOSystem
         dt=True; inputs ``xa[c]`` (the measured error) then ``h[c]`` (1 received,
         0 jammed); outputs ``chi[c]``.
+
+    Raises
+    ------
+    rmfac.errors.ScenarioError
+        A ``hold_decay`` outside [0, 1] (a ValueError), named ``params.hold_decay``.
 
     Examples
     --------
@@ -752,14 +792,24 @@ def dos_observer(n, hold=True, name=None):
     >>> U = np.array([[1.0, 2.0, 3.0], [1.0, 0.0, 1.0]])   # xa, then h
     >>> np.asarray(ct.input_output_response(obs, np.arange(3), U).outputs).ravel()
     array([1., 1., 3.])
+
+    With the hold decay 0.5 a jammed component keeps half of its last value:
+
+    >>> import warnings
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore")           # outside the theorem's {1}: a warning
+    ...     out = ct.input_output_response(obs, np.arange(3), U, params={"hold_decay": 0.5}).outputs
+    >>> np.asarray(out).ravel()
+    array([1. , 0.5, 3. ])
     """
     import control as ct
 
     inputs = names("xa", n) + names("h", n)
     chi = _HoldFunction(n, hold)
     if hold:
+        chi.decay({"hold_decay": hold_decay})         # checked (and warned about) when built
         return ct.nlsys(chi, chi, inputs=inputs, outputs=names("chi", n), states=names("chi_prev", n),
-                        dt=True, name=name)
+                        dt=True, name=name, params={"hold_decay": float(hold_decay)})
     return picklable(ct.nlsys(None, chi, inputs=inputs, outputs=names("chi", n), dt=True, name=name))
 
 
