@@ -1,6 +1,10 @@
 """An independent, deliberately plain implementation of docs/algorithm.rst, written from the
 page (loops over agents, numpy.linalg for norms), sharing no code with rmfac's kernel. It reads a
-TOML-shaped scenario dict (Scenario.to_dict()) with the built-in paper plant / FDI / disturbance."""
+TOML-shaped scenario dict (Scenario.to_dict()) with the built-in paper plant / FDI / disturbance.
+
+With the two remedies of the page's "Remedies" section, read from ``[controller]`` (absent: the
+paper's scheme): ``hold_decay`` multiplies the held value of a jammed component at step 4,
+``du_limit`` (a number or one per input component) clips the increment of step 8."""
 import math
 
 import numpy as np
@@ -35,6 +39,9 @@ def run(sc):
     l1, l2, l3, l4, l5, l6, l7, l8 = c.get("l") or [0.0] * 8
     phi0 = np.array(c["phi0"], dtype=float)
     eps1, eps2 = c["eps1"], c["eps2"]
+    hold_decay = c.get("hold_decay", 1.0)                              # 1: the paper's hold
+    du_limit = np.broadcast_to(np.array(c.get("du_limit", math.inf), dtype=float), (m,))
+    limited = bool(np.any(np.isfinite(du_limit)))                     # all inf: no limit
 
     def norm(P):
         return np.linalg.norm(P, "fro") if c["matrix_norm"] == "fro" else np.linalg.svd(P, compute_uv=False)[0]
@@ -84,7 +91,8 @@ def run(sc):
         y_next = np.zeros_like(y)
         for i in range(N):
             H = np.diag(h[k, i])
-            chi = H @ xa[i] + ((np.eye(n) - H) @ chi_prev[i] if scheme != "mfac" else 0.0)
+            # step 4: hold_decay * ((1 - h) * chi(k-1)), component-wise (the remedy's order of evaluation)
+            chi = H @ xa[i] + (hold_decay * ((1.0 - h[k, i]) * chi_prev[i]) if scheme != "mfac" else 0.0)
             v = du[i]
             P = phi[i] + rho * np.outer(chi - chi_prev[i] - phi[i] @ v, v) / (lam + v @ v)
             flip = any(phi0[p, q] != 0 and np.sign(P[p, q]) != np.sign(phi0[p, q]) for p in range(n) for q in range(m))
@@ -99,6 +107,9 @@ def run(sc):
                 chit = np.zeros(n)
             unew = u[i] - eta * P.T @ bracket / (mu + norm(P) ** 2)
             dunew = unew - u[i]
+            if limited:                       # step 8's increment limit: clip, then u(k) = u(k-1) + du
+                dunew = np.clip(dunew, -du_limit, du_limit)
+                unew = u[i] + dunew
             row["chih"].append(chih[i].copy())
             if scheme == "resilient":
                 p = P @ dunew + thh[i]

@@ -3,7 +3,11 @@ CFDL, PFDL, FFDL with the textbook output estimator, and the paper's CFDL neighb
 with the signal path of docs/algorithm.rst steps 1-4 and its "mfac" / "dos-compensation"
 baselines. Written from the page: loops over agents, explicit lists for H(k-1), Phi_j blocks by
 slicing, numpy.linalg for norms. It shares no code with rmfac and knows nothing about plant models:
-the plant is a plain Python function plant_step(k, i, y_i, u_i) -> y_i(k+1)."""
+the plant is a plain Python function plant_step(k, i, y_i, u_i) -> y_i(k+1).
+
+The remedies of docs/algorithm.rst ("Remedies") are arguments: ``hold_decay`` (the hold of
+dos-compensation keeps hold_decay times the last value) and ``du_limit`` (a number or one per input
+component: the increment of either estimator's law is clipped to it, u(k) = u(k-1) + du)."""
 import numpy as np
 
 SCHEMES = ("mfac", "dos-compensation")
@@ -23,7 +27,8 @@ def _check_orders(form, estimator, Ly, Lu):
 
 
 def run_family(*, steps, adjacency, pinning, y0, plant_step, y_init, dos_flags, fdi=None, scheme, estimator,
-               form, Ly, Lu, eta, rho, lam, mu, phi0, eps1=1e-5, eps2=1e-5, matrix_norm="2", u_init):
+               form, Ly, Lu, eta, rho, lam, mu, phi0, eps1=1e-5, eps2=1e-5, matrix_norm="2", u_init,
+               hold_decay=1.0, du_limit=float("inf")):
     """Simulate N agents for ``steps`` steps; see the module docstring.
 
     Returns a dict with y (T+1, N, n), u (T, N, m), chi, xi, xi_measured, delta (T, N, n),
@@ -48,6 +53,8 @@ def run_family(*, steps, adjacency, pinning, y0, plant_step, y_init, dos_flags, 
     assert phi0.shape == (n, width), f"phi0: expected shape {(n, width)}, got {phi0.shape}"
     h = np.array(dos_flags, dtype=float)
     assert h.shape == (T, N, n)
+    du_limit = np.broadcast_to(np.array(du_limit, dtype=float), (m,))
+    limited = bool(np.any(np.isfinite(du_limit)))
 
     def norm(P):
         if matrix_norm == "fro":
@@ -105,7 +112,7 @@ def run_family(*, steps, adjacency, pinning, y0, plant_step, y_init, dos_flags, 
             Hd = np.diag(h[k, i])
             chi = Hd @ xa[i]
             if scheme == "dos-compensation":
-                chi = chi + (np.eye(n) - Hd) @ chi_prev[i]
+                chi = chi + hold_decay * ((1.0 - h[k, i]) * chi_prev[i])
             # own measured output increment dy(k) = yt(k) - yt(k-1), yt(-1) = yt(0)
             dy_hist[i].append(yt[i] - (yt[i] if k == 0 else yt_prev[i]))
             # H(k-1) = [dy(k-1) .. dy(k-Ly), du(k-1) .. du(k-Lu)]
@@ -130,7 +137,11 @@ def run_family(*, steps, adjacency, pinning, y0, plant_step, y_init, dos_flags, 
                 for j in range(Ly + 2, Ly + Lu + 1):
                     bracket = bracket - eta[j - 1] * block(P, j) @ du(i, k + Ly - j + 1)
                 un = u_prev[i] + Pb.T @ bracket / den
-            du_hist[i].append(un - u_prev[i])
+            d = un - u_prev[i]
+            if limited:                  # the increment limit, for either law: clip, then u(k) = u(k-1) + du
+                d = np.clip(d, -du_limit, du_limit)
+                un = u_prev[i] + d
+            du_hist[i].append(d)
             u_new[i] = un
             phi[i] = P
             chi_prev[i] = chi

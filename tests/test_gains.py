@@ -30,19 +30,24 @@ def _range_warnings(record):
 # ----------------------------------------------------------------------------- the rows
 
 def test_every_row_is_complete():
-    assert G.NAMES == ("eta", "rho", "lambda", "mu", "eps1", "eps2", "l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8")
+    assert G.NAMES == ("eta", "rho", "lambda", "mu", "eps1", "eps2", "l1", "l2", "l3", "l4", "l5", "l6", "l7", "l8",
+                       "hold_decay", "du_limit")
     for key, g in G.GAINS.items():
         assert g.name == key
         assert isinstance(g.field, str) and g.field
         assert isinstance(g.default, float)
         for iv in (g.theorem, g.accepted):
             lo, hi, lo_open, hi_open = iv
-            assert lo < hi and isinstance(lo_open, bool) and isinstance(hi_open, bool)
-            assert (lo != -INF or lo_open) and (hi != INF or hi_open)   # an infinite end is open
+            assert isinstance(lo_open, bool) and isinstance(hi_open, bool)
+            assert lo < hi or (lo == hi and not lo_open and not hi_open)    # or a single value {lo}
+            assert lo != -INF or lo_open                                    # an infinite lower end is open
+            # an infinite upper end is open, except where inf itself is a value (du_limit: no limit)
+            assert hi != INF or hi_open or key == "du_limit"
         assert isinstance(g.meaning, str) and g.meaning
     assert G.GAINS["lambda"].field == "lam" and G.BY_FIELD["lam"] == "lambda"
     assert all(G.GAINS[n].field == n for n in G.NAMES if n != "lambda")
-    assert set(G.SCALAR) | set(G.OBSERVER) == set(G.NAMES)
+    assert set(G.SCALAR) | set(G.OBSERVER) | set(G.REMEDIES) == set(G.NAMES)
+    assert not set(G.SCALAR) & set(G.REMEDIES)
 
 
 def test_defaults_lie_inside_both_intervals():
@@ -52,7 +57,7 @@ def test_defaults_lie_inside_both_intervals():
     # docs/algorithm.rst's values and the observer gains PAPER_L
     assert G.defaults() == {"eta": 0.1, "rho": 0.1, "lambda": 1.0, "mu": 1.0, "eps1": 1e-5, "eps2": 1e-5,
                             "l1": 0.53, "l2": 0.53, "l3": 1.9, "l4": 0.26, "l5": 0.07, "l6": 1.35, "l7": 0.5,
-                            "l8": 0.25}
+                            "l8": 0.25, "hold_decay": 1.0, "du_limit": INF}
 
 
 def test_theorem_interval_inside_accepted_one():
@@ -71,6 +76,8 @@ def test_theorem_interval_inside_accepted_one():
     ("eps1", "theorem", "[0, inf)"), ("eps2", "accepted", "[0, inf)"),
     ("l3", "theorem", "(1, 2]"), ("l6", "theorem", "(1, 2]"), ("l1", "theorem", "(0, 1]"),
     ("l8", "accepted", "(-inf, inf)"),
+    ("hold_decay", "theorem", "{1}"), ("hold_decay", "accepted", "[0, 1]"),
+    ("du_limit", "theorem", "{inf}"), ("du_limit", "accepted", "(0, inf]"),
 ])
 def test_interval_text(name, which, text):
     assert G.interval_text(getattr(G.GAINS[name], which)) == text
@@ -256,5 +263,28 @@ def test_sweep_gains_are_registry_names():
 
 def test_controller_defaults_are_the_registry():
     c = Controller()
-    for name in G.SCALAR:
+    for name in G.SCALAR + G.REMEDIES:
         assert getattr(c, G.GAINS[name].field) == G.GAINS[name].default, name
+
+
+# ----------------------------------------------------------------------------- the remedies
+
+def test_remedies_intervals_by_hand():
+    """[0, 1] and (0, inf] accepted; the theorem admits the defaults alone."""
+    hd, dl = G.GAINS["hold_decay"], G.GAINS["du_limit"]
+    assert [G.inside(x, hd.accepted) for x in (0.0, 0.5, 1.0, -1e-12, 1.0 + 1e-12)] == [True] * 3 + [False] * 2
+    assert [G.inside(x, hd.theorem) for x in (1.0, 1.0 - 1e-12, 0.0)] == [True, False, False]
+    assert [G.inside(x, dl.accepted) for x in (1e-300, 5.0, INF, 0.0, -1.0)] == [True] * 3 + [False] * 2
+    assert [G.inside(x, dl.theorem) for x in (INF, 1e300)] == [True, False]
+    assert not G.inside(math.nan, dl.accepted) and not G.inside(math.nan, hd.accepted)
+
+
+def test_remedies_outside_theorem_warn_in_the_registry_words():
+    with pytest.warns(G.GainRangeWarning, match=r"controller\.hold_decay = 0\.5 \(theorem: \{1\}\)"):
+        scenario_from_dict(_dict(scheme="dos-compensation", hold_decay=0.5))
+    with pytest.warns(G.GainRangeWarning, match=r"controller\.du_limit = 0\.2 \(theorem: \{inf\}\)"):
+        scenario_from_dict(_dict(du_limit=0.2))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", G.GainRangeWarning)
+        scenario_from_dict(_dict(hold_decay=0.5))            # mfac has no hold: hold_decay is not read
+        scenario_from_dict(_dict(scheme="resilient", hold_decay=1.0, du_limit=INF))

@@ -230,7 +230,8 @@ def _reference(c):
                       fdi=(lambda k, i, y: _fdi(k, y)) if c["fdi"] else None, scheme=c["scheme"],
                       estimator=c["estimator"], form=c["form"], Ly=c["Ly"], Lu=c["Lu"], eta=c["eta"], rho=c["rho"],
                       lam=c["lam"], mu=c["mu"], phi0=c["phi0"], eps1=c["eps1"], eps2=c["eps2"],
-                      matrix_norm=c["matrix_norm"], u_init=c["u_init"])
+                      matrix_norm=c["matrix_norm"], u_init=c["u_init"], hold_decay=c.get("hold_decay", 1.0),
+                      du_limit=c.get("du_limit", math.inf))
 
 
 def _scenario(c, legacy=False):
@@ -238,6 +239,7 @@ def _scenario(c, legacy=False):
     leader as a piecewise-constant rmfac.Leader with one piece per step)."""
     kw = dict(scheme=c["scheme"], rho=c["rho"], lam=c["lam"], mu=c["mu"], phi0=c["phi0_arg"], eps1=c["eps1"],
               eps2=c["eps2"], matrix_norm=c["matrix_norm"], u_init=c["u_init"])
+    kw.update({k: c[k] for k in ("hold_decay", "du_limit") if k in c})      # the remedies (tests/test_remedies.py)
     if legacy:
         assert c["estimator"] == "neighborhood"
         kw["eta"] = c["eta"][0]

@@ -253,7 +253,7 @@ def warn_outside_theorem(values: dict, key: str = "controller", stacklevel: int 
         g = GAINS.get(name)
         if g is None or v is None:
             continue
-        arr = np.atleast_1d(np.asarray(v, dtype=float))
+        arr = np.asarray(v, dtype=float).ravel()        # any shape: per variant, per component
         bad = arr[~np.array([inside(float(x), g.theorem) for x in arr.ravel()], dtype=bool)] if arr.size else arr
         if bad.size:
             out.append(f"{key}.{name} = {float(bad.ravel()[0]):g} (theorem: {interval_text(g.theorem)})")

@@ -624,7 +624,10 @@ class Scenario:
         >>> sc = paper_scenario("leaderless", steps=50).with_gains({"eta": 0.2, "l3": 1.5})
         >>> sc.controller.eta, float(sc.controller.l[2])
         (0.2, 1.5)
-        >>> sc.with_gains({"hold_decay": 0.5, "du_limit": [0.2, 0.3]}).controller.du_limit
+        >>> import warnings
+        >>> with warnings.catch_warnings():                  # the remedies lie outside the theorem: a warning
+        ...     warnings.simplefilter("ignore")
+        ...     sc.with_gains({"hold_decay": 0.5, "du_limit": [0.2, 0.3]}).controller.du_limit
         array([0.2, 0.3])
         """
         known = list(gains_mod.SCALAR) + ["l"] + list(gains_mod.OBSERVER) + list(gains_mod.REMEDIES)
