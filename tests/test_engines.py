@@ -67,7 +67,14 @@ def scenarios(draw):
         l=[draw(st.floats(0.0, 1.0)) for _ in range(8)],
         u_init=[[draw(st.floats(-1, 1)) for _ in range(m)] for _ in range(N)],
         eps2=draw(st.sampled_from([0.0, 1e-5, 1e-3])),
-        matrix_norm=draw(st.sampled_from(["2", "fro"])))
+        matrix_norm=draw(st.sampled_from(["2", "fro"])),
+        # the remedies (docs/algorithm.rst, "Remedies"): off (the paper), or hold_decay and du_limit drawn
+        **(draw(st.fixed_dictionaries({
+            "hold_decay": st.one_of(st.just(0.0), st.floats(0.0, 1.0)),
+            "du_limit": st.one_of(st.floats(0.005, 1.0),
+                                  st.lists(st.one_of(st.floats(0.005, 1.0), st.just(float("inf"))),
+                                           min_size=m, max_size=m))}))
+           if draw(st.booleans()) else {}))
     blocks = []
     for _ in range(draw(st.integers(0, 2))):
         s = draw(st.integers(0, steps))

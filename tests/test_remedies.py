@@ -244,6 +244,23 @@ def test_family_with_remedies_matches_reference_control(c):
     _compare_family(_reference_family(c), _simulate(_scenario_family(c), "control"))
 
 
+@pytest.mark.parametrize("scheme", SCHEMES)
+@pytest.mark.parametrize("name", ["leaderless", "leader-follower"])
+def test_engines_agree_bit_for_bit_with_remedies(name, scheme):
+    """Both remedies on: every array the kernel computes is bit for bit the same in both engines. The
+    true ``xi`` of the python-control engine is the interconnection's output map (a sum over the graph's
+    terms formed by python-control, not the kernel), equal to the last bits, as without the remedies."""
+    sc = _with(rmfac.paper_scenario(name, scheme=scheme, steps=150), 0.3, [0.05, INF])
+    a, b = _simulate(sc, "control"), _simulate(sc, "batch")
+    assert a.arrays.keys() == b.arrays.keys() and a.diverged_at == b.diverged_at
+    assert np.any(np.isclose(np.abs(np.diff(b.u[:, :, 0], axis=0)), 0.05, rtol=1e-12, atol=0))   # it binds
+    for k, v in b.arrays.items():
+        if k == "xi":
+            np.testing.assert_allclose(a.arrays[k], v, rtol=0, atol=4 * np.finfo(float).eps * max(1, np.max(abs(v))))
+        else:
+            np.testing.assert_array_equal(a.arrays[k], v, err_msg=k)
+
+
 # ----------------------------------------------------------------------------- the defaults: the paper's scheme
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -268,8 +285,9 @@ def test_default_overrides_change_no_bit():
     base = rmfac.simulate_batch(sc)
     out = rmfac.simulate_batch(sc, overrides={"hold_decay": [1.0, 1.0], "du_limit": [[INF, INF], [INF, INF]]})
     for b in range(2):
-        for k, v in base.arrays.items():
-            np.testing.assert_array_equal(out.arrays[k][b], v[0], err_msg=k)
+        got = out.result(b)
+        for k, v in base.result(0).arrays.items():
+            np.testing.assert_array_equal(got.arrays[k], v, err_msg=k)
 
 
 def test_a_huge_limit_recomputes_u_and_stays_close():
@@ -290,8 +308,9 @@ def test_overrides_equal_single_runs():
     scal = rmfac.simulate_batch(sc, overrides={"du_limit": [0.04, 0.3]})
     for b in range(3):
         one = _simulate(_with(sc, hd[b], dl[b]), "batch")
+        got = out.result(b)
         for k, v in one.arrays.items():
-            np.testing.assert_array_equal(out.arrays[k][b], v, err_msg=k)
+            np.testing.assert_array_equal(got.arrays[k], v, err_msg=k)
         c = out.variant(b).controller
         assert c.hold_decay == hd[b] and np.array_equal(c.du_limit, dl[b])
     for b, lim in enumerate([0.04, 0.3]):
