@@ -104,3 +104,17 @@ def test_limits_table_has_every_constant(name):
     finally:
         sys.path.pop(0)
     assert name in {const for _, _, const in rmfac_docs.limit_rows()}
+
+
+def test_controller_keys_are_documented():
+    """Every key a scenario file's ``[controller]`` can hold (all gains written, the remedies included) has
+    its row in docs/scenario.rst, and the algorithm page defines the remedies."""
+    from rmfac import paper_scenario
+
+    d = paper_scenario("leaderless", steps=5).to_dict(all_gains=True)["controller"]
+    assert {"hold_decay", "du_limit"} <= set(d)
+    text = _page("scenario.rst").split("``[controller]``\n---")[1].split(".. _scenario-limits:")[0]
+    missing = sorted(set(d) - {"eps1", "eps2", "eta", "rho", "lambda", "mu"} - _named(text))
+    assert not missing, f"docs/scenario.rst [controller] does not name {missing}"
+    remedies = _page("algorithm.rst").split(".. _remedies:")[1].split(".. _paper-signals:")[0]
+    assert {"hold_decay", "du_limit"} <= _named(remedies)
