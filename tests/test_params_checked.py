@@ -38,6 +38,10 @@ def _build_error(params):
     ({"lamda": 0.9}, TypeError, "(did you mean 'lambda'?)"),
     ({"Eta": 0.9}, TypeError, "(did you mean 'eta'?)"),
     ({"l3": "x"}, ValueError, "params.l"),
+    ({"hold_decay": 1.5}, ValueError, "params.hold_decay = 1.5: expected a finite number in [0, 1]"),
+    ({"du_limit": 0}, ValueError, "params.du_limit = 0: expected a number in (0, inf]"),
+    ({"du_limit": [0.1, 0.2]}, ValueError, "params.du_limit: expected one number or m = 1 numbers"),
+    ({"du_limt": 0.1}, TypeError, "(did you mean 'du_limit'?)"),
 ])
 def test_simulation_time_params_refused_as_at_build_time(params, error, text):
     ctrl = _ctrl()
@@ -170,3 +174,16 @@ def test_parameters_of_other_systems_in_an_interconnection_pass():
 def test_block_alone_refuses_names_of_no_gain():
     with pytest.raises(TypeError, match=r"params: got 'a', expected gain names from \['eta'"):
         _run(_ctrl(), {"a": 0.9})
+
+
+def test_remedies_at_simulation_time_warn_outside_the_theorem():
+    """hold_decay and du_limit given at simulation time: the theorem's intervals are {1} and {inf}."""
+    ctrl = resilient_controller(1, 1, rmfac.Controller(scheme="dos-compensation"), name="ctrl0")
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        _run(ctrl, {"hold_decay": 0.5, "du_limit": 0.25})
+    msgs = " ".join(str(x.message) for x in w if issubclass(x.category, GainRangeWarning))
+    assert "params.hold_decay = 0.5 (theorem: {1})" in msgs and "params.du_limit = 0.25 (theorem: {inf})" in msgs
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", GainRangeWarning)
+        _run(ctrl, {"hold_decay": 1.0, "du_limit": float("inf")})
