@@ -151,7 +151,10 @@ class _ConstantAttack:
         return self.dos
 
     def eval_fdi(self):
-        return TableFDI(table=np.ascontiguousarray(np.broadcast_to(self.values, (self.steps,) + self.values.shape)))
+        return TableFDI(table=np.ascontiguousarray(self.delta()))
+
+    def delta(self):
+        return np.broadcast_to(self.values, (self.steps,) + self.values.shape)
 
 
 def compare_schemes(scenario, budget, schemes=SCHEMES, **kwargs) -> dict:

@@ -610,7 +610,13 @@ def repair_fdi(values, r):
     (forward pass); values already within the bounds (up to :data:`rmfac.analysis.attack.budget.BUDGET_SLACK`, as
     :meth:`AttackBudget.check`
     counts them) are left exactly as they are."""
-    v = np.array(values, dtype=float)
+    return _repair_fdi_pieces(np.array(values, dtype=float), [0, len(values)], r)
+
+
+def _repair_fdi_pieces(v, bounds, r):
+    """:func:`repair_fdi` of several attacks' values at once: ``v`` (sum of P, N, n) holds attack j's
+    pieces in rows ``bounds[j]:bounds[j + 1]``; repaired in place (the agent mask and the clipping
+    element by element over all rows, the forward rate pass within each attack) and returned."""
     mask = np.zeros(v.shape[1], dtype=bool)
     mask[r["agents"]] = True
     v[:, ~mask] = 0.0
@@ -619,11 +625,12 @@ def repair_fdi(values, r):
     v[over] = np.copysign(a[over], v[over])
     rate = r["rate"]
     if rate is not None:
-        for p in range(1, v.shape[0]):
-            jump = v[p] - v[p - 1]
-            bad = np.abs(jump) > rate + BUDGET_SLACK
-            if bad.any():
-                v[p] = np.where(bad, v[p - 1] + np.copysign(rate, jump), v[p])
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            for p in range(lo + 1, hi):
+                jump = v[p] - v[p - 1]
+                bad = np.abs(jump) > rate + BUDGET_SLACK
+                if bad.any():
+                    v[p] = np.where(bad, v[p - 1] + np.copysign(rate, jump), v[p])
     v[v == 0] = 0.0  # no negative zeros
     return v
 
@@ -662,11 +669,50 @@ def repair(attack: Attack, budget: AttackBudget) -> Attack:
     >>> repair(r, b) == r
     True
     """
-    res = budget.resolved(attack.n_agents, attack.n)
+    return repair_all([attack], budget)[0]
+
+
+def repair_all(attacks, budget: AttackBudget) -> list:
+    """:func:`repair` of every attack of a population (the budget resolved once, the FDI values
+    repaired in one array): ``repair_all(attacks, budget)[b] == repair(attacks[b], budget)``.
+
+    Parameters
+    ----------
+    attacks : sequence of Attack
+        Of the same sizes (T, N, n), with the budget's DoS groups.
+    budget : AttackBudget
+
+    Returns
+    -------
+    list of Attack
+
+    Examples
+    --------
+    >>> from rmfac.analysis.attack.space import Attack
+    >>> b = AttackBudget(dos={"kappa": 1.0, "xi0": 25.0}, fdi_amplitude=0.5)
+    >>> a = Attack(100, 1, 1, groups=(([0], [0]),), intervals=(((10, 50),),), values=[[[0.7]]])
+    >>> c = Attack(100, 1, 1, groups=(([0], [0]),), intervals=(((60, 61),),), values=[[[-0.2]]])
+    >>> [(r.intervals, r.values.ravel().tolist()) for r in repair_all([a, c], b)]
+    [((((10, 35),),), [0.5]), ((((60, 61),),), [-0.2])]
+    """
+    from rmfac.analysis.attack.space import _attack
+
+    attacks = list(attacks)
+    if not attacks:
+        return []
+    N, n = attacks[0].n_agents, attacks[0].n
+    res = budget.resolved(N, n)
     groups = [(ag, co) for ag, co, _ in res["groups"]]
-    if groups != list(attack.groups):
-        raise ValueError(f"attack: its DoS groups {list(attack.groups)} are not the budget's {groups}")
-    ivs = tuple(repair_dos_group(iv, attack.steps, g) for iv, (_, _, g) in zip(attack.intervals, res["groups"]))
-    return dataclasses.replace(attack, intervals=ivs, values=repair_fdi(attack.values, res))
-
-
+    for attack in attacks:
+        if (attack.n_agents, attack.n) != (N, n):
+            raise ValueError(f"attacks: got sizes (N, n) = {(attack.n_agents, attack.n)} and {(N, n)}, expected "
+                             "one size for all")
+        if groups != list(attack.groups):
+            raise ValueError(f"attack: its DoS groups {list(attack.groups)} are not the budget's {groups}")
+    bounds = np.cumsum([0] + [len(a.values) for a in attacks]).tolist()
+    values = _repair_fdi_pieces(np.concatenate([np.asarray(a.values, dtype=float) for a in attacks]), bounds, res)
+    out = []
+    for j, a in enumerate(attacks):
+        ivs = tuple(repair_dos_group(iv, a.steps, g) for iv, (_, _, g) in zip(a.intervals, res["groups"]))
+        out.append(_attack(a.steps, N, n, a.groups, ivs, a.breaks, values[bounds[j]:bounds[j + 1]].copy()))
+    return out

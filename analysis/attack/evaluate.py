@@ -22,8 +22,11 @@ import warnings
 
 import numpy as np
 
+from rmfac.analysis.attack.space import Attack, population_tables
+
 from rmfac.checkpoint import check_sendable, executor_workers
-from rmfac.sim.batch import BOUND_METRICS, METRICS, simulate_batch
+from rmfac.sim.batch import BOUND_METRICS, METRICS
+from rmfac.sim.prepared import PreparedScenario
 
 __all__ = []
 
@@ -38,18 +41,25 @@ def check_objective(objective):
     return objective
 
 
-def evaluate_attacks(scenario, attacks, chunk_size=None):
-    """Metrics of ``scenario`` under each attack: one :func:`rmfac.simulate_batch` call (metrics only)
-    with per-variant ``dos`` and ``fdi`` overrides (module-level, so executors can pickle it).
+def evaluate_attacks(scenario, attacks, chunk_size=None, prepared=None):
+    """Metrics of ``scenario`` under each attack: the population's DoS flags and FDI tables built
+    once in arrays (:func:`population_tables`) and run in one batched call, metrics only
+    (module-level, so executors can pickle it). The metrics equal those of
+    :func:`rmfac.simulate_batch` with per-variant ``dos`` and ``fdi`` overrides (the attacks'
+    :meth:`~rmfac.analysis.attack.space.Attack.dos_schedule` and
+    :meth:`~rmfac.analysis.attack.space.Attack.eval_fdi`) bit for bit.
 
     Parameters
     ----------
     scenario : rmfac.Scenario
         The scenario attacked.
     attacks : sequence of Attack
-        The candidates (``AttackSpace.decode``, repaired onto the budget).
+        The candidates (``AttackSpace.decode``, repaired onto the budget), or objects with
+        ``dos_schedule()`` and ``delta()`` (T, N, n).
     chunk_size : int, optional
         Variants per compiled chunk (:func:`rmfac.simulate_batch`).
+    prepared : rmfac.sim.prepared.PreparedScenario, optional
+        ``scenario`` prepared once for many calls (made here when not given).
 
     Returns
     -------
@@ -70,11 +80,43 @@ def evaluate_attacks(scenario, attacks, chunk_size=None):
     attacks = list(attacks)
     if not attacks:
         return {k: np.zeros(0) for k in OBJECTIVES}
-    ov = {"dos": [a.dos_schedule() for a in attacks], "fdi": [a.eval_fdi() for a in attacks]}
+    if prepared is None:
+        prepared = PreparedScenario(scenario, chunk_size=chunk_size)
+    flags, table = attack_tables(attacks, prepared.shape)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        out = simulate_batch(scenario, overrides=ov, metrics_only=True, chunk_size=chunk_size)
-    return {k: np.asarray(v, dtype=float) for k, v in out.metrics.items()}
+        out = prepared.metrics(flags, table)
+    return {k: np.asarray(v, dtype=float) for k, v in out.items()}
+
+
+def attack_tables(attacks, shape):
+    """(DoS flags uint8, FDI table), each (B, T, N, n), of a population: :func:`population_tables`
+    for :class:`~rmfac.analysis.attack.space.Attack` candidates; for other candidates (the
+    constant-bias baseline's) the flags of their ``dos_schedule()`` (once per distinct schedule)
+    and their ``delta()``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rmfac.analysis.attack.space import Attack
+    >>> a = Attack(4, 1, 1, groups=(([0], [0]),), intervals=(((1, 2),),), values=[[[0.25]]])
+    >>> flags, table = attack_tables([a], (4, 1, 1))
+    >>> flags.ravel().tolist(), table.ravel().tolist()
+    ([1, 0, 1, 1], [0.25, 0.25, 0.25, 0.25])
+    """
+    if all(isinstance(a, Attack) for a in attacks):
+        return population_tables(attacks)
+    T, N, n = shape
+    flags = np.empty((len(attacks), T, N, n), dtype=np.uint8)
+    table = np.empty((len(attacks), T, N, n))
+    seen = {}
+    for b, a in enumerate(attacks):
+        sched = a.dos_schedule()
+        if id(sched) not in seen:
+            seen[id(sched)] = (sched, sched.flags(T, N, n))    # the schedule kept: its id stays its own
+        flags[b] = seen[id(sched)][1]
+        table[b] = a.delta()
+    return flags, table
 
 
 def scores(metrics, objective):
@@ -100,6 +142,12 @@ class Evaluator:
         self.chunks = chunks
         self.done = 0
         self._checked = False
+        self._prepared = None     # the scenario prepared once, for the populations evaluated here
+
+    def _evaluate(self, attacks):
+        if self._prepared is None:
+            self._prepared = PreparedScenario(self.scenario, chunk_size=self.chunk_size)
+        return evaluate_attacks(self.scenario, attacks, self.chunk_size, self._prepared)
 
     def submit(self, attacks):
         """Start a population; returns a handle for :meth:`collect`."""
@@ -125,7 +173,7 @@ class Evaluator:
         if kind == "saved":
             m = obj
         elif kind == "now":
-            m = evaluate_attacks(self.scenario, obj, self.chunk_size)
+            m = self._evaluate(obj)
         else:
             parts = [f.result() for f in obj]
             m = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}

@@ -43,7 +43,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from rmfac.analysis.attack.budget import AttackBudget, repair
+from rmfac.analysis.attack.budget import AttackBudget, repair_all
 from rmfac.analysis.attack.evaluate import Evaluator, check_objective, chunk_sequence, evaluate_attacks, scores
 from rmfac.analysis.attack.space import Attack, AttackSpace, check_layout
 from rmfac.analysis.serialize import to_json, to_toml
@@ -360,7 +360,7 @@ def optimize(optimizer, space, budget, evaluator, evaluations, deadline=None):
                 and (asked == 0 or deadline is None or time.perf_counter() <= deadline)):
             X = optimizer.ask()
             take = min(len(X), evaluations - asked)
-            atts = [repair(space.decode(x[:d]), budget) for x in X[:take]]
+            atts = repair_all(space.decode_all(np.array([x[:d] for x in X[:take]]).reshape(take, d)), budget)
             pending.append((X, atts, evaluator.submit(atts)))
             asked += take
             new = True

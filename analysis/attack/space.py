@@ -172,6 +172,79 @@ class Attack:
         return base.replace(fdi=self.fdi_model(), dos=self.dos_schedule())
 
 
+def population_tables(attacks):
+    """The DoS flags and FDI tables of a population of attacks, built once in arrays for the engine
+    (:meth:`rmfac.sim.prepared.PreparedScenario.metrics`).
+
+    Row b equals ``attacks[b].flags()`` and ``attacks[b].delta()``, i.e. what
+    :meth:`Attack.dos_schedule` and :meth:`Attack.eval_fdi` give the engine: the jammed intervals of
+    every group, clipped to [0, T), go into one difference array per group (+1 at each start, -1 at
+    each end; jammed where the running sum is positive), and the pieces of every attack into one
+    ``numpy.repeat``.
+
+    Parameters
+    ----------
+    attacks : sequence of Attack
+        At least one, all of the same sizes (T, N, n) and DoS groups.
+
+    Returns
+    -------
+    flags : ndarray of uint8, shape (B, T, N, n)
+        1 received, 0 jammed.
+    table : ndarray, shape (B, T, N, n)
+        delta.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = Attack(6, 1, 1, groups=(([0], [0]),), intervals=(((1, 3), (2, 4)),), breaks=(0, 2, 6),
+    ...            values=np.array([[[0.5]], [[-0.5]]]))
+    >>> b = Attack(6, 1, 1, groups=(([0], [0]),), intervals=(((5, 9),),))
+    >>> flags, table = population_tables([a, b])
+    >>> flags[:, :, 0, 0].tolist(), table[0, :, 0, 0].tolist()
+    ([[1, 0, 0, 0, 1, 1], [1, 1, 1, 1, 1, 0]], [0.5, 0.5, -0.5, -0.5, -0.5, -0.5])
+    >>> bool(np.array_equal(flags[0], a.flags()) and np.array_equal(table[1], b.delta()))
+    True
+    """
+    attacks = list(attacks)
+    B = len(attacks)
+    T, N, n = attacks[0].steps, attacks[0].n_agents, attacks[0].n
+    flags = np.ones((B, T, N, n), dtype=np.uint8)
+    for j, (ag, co) in enumerate(attacks[0].groups):
+        rows, starts, ends = [], [], []
+        for b, a in enumerate(attacks):
+            for s, e in a.intervals[j]:
+                rows.append(b)
+                starts.append(s)
+                ends.append(e)
+        if not rows:
+            continue
+        rows = np.array(rows)
+        starts, ends = np.clip(starts, 0, T), np.clip(ends, 0, T)
+        keep = ends > starts
+        count = np.zeros((B, T + 1), dtype=np.int64)
+        np.add.at(count, (rows[keep], starts[keep]), 1)
+        np.add.at(count, (rows[keep], ends[keep]), -1)
+        jammed = np.cumsum(count[:, :T], axis=1) > 0
+        A, C = np.asarray(ag)[:, None], np.asarray(co)[None, :]
+        flags[:, :, A, C] = np.where(jammed[:, :, None, None], 0, flags[:, :, A, C])
+    values = np.concatenate([a.values for a in attacks])
+    lengths = np.concatenate([np.diff(a.breaks) for a in attacks])
+    table = np.repeat(values, lengths, axis=0).reshape(B, T, N, n)
+    return flags, table
+
+
+def _attack(steps, n_agents, n, groups, intervals, breaks, values):
+    """An :class:`Attack` of values already in its normal form (what ``__post_init__`` makes of its
+    arguments: lists of groups, tuples of int intervals and breaks, a fresh float array (P, N, n)),
+    without checking them again: the decoding and the repair of a population make them so."""
+    a = object.__new__(Attack)
+    a.steps, a.n_agents, a.n = steps, n_agents, n
+    a.groups = tuple((list(ag), list(co)) for ag, co in groups)
+    a.intervals, a.breaks, a.values = intervals, breaks, values
+    return a
+
+
 # ============================================================================ the parameterisation
 
 def check_layout(intervals=None, pieces=4, breaks="dos", lead=20, steps=None):
@@ -367,29 +440,33 @@ class AttackSpace:
         return Attack(self.steps, self.n_agents, self.n, self.groups, tuple(() for _ in self.groups))
 
     def _split(self, x):
-        x = np.clip(np.asarray(x, dtype=float).reshape(-1), 0.0, 1.0)
-        if x.shape[0] != self.dim:
-            raise ValueError(f"x: got {x.shape[0]} numbers, expected {self.dim}")
+        """The decoded numbers of the rows of x (B, d): per group the starts and lengths (B, K), the
+        piece boundaries (B, P + 1; sorted, 0 first and T last) and the FDI coordinates (B, rest)."""
+        x = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
+        if x.ndim != 2 or x.shape[1] != self.dim:
+            raise ValueError(f"x: got {x.shape[-1] if x.ndim else 1} numbers, expected {self.dim}")
+        B = x.shape[0]
         T, o = self.steps, 0
         starts, lengths = [], []
         for K, L in zip(self._K, self._L):
-            starts.append(np.minimum(np.floor(x[o:o + K] * T), T - 1).astype(int))
-            lengths.append(np.round(x[o + K:o + 2 * K] * L).astype(int))
+            starts.append(np.minimum(np.floor(x[:, o:o + K] * T), T - 1).astype(int))
+            lengths.append(np.round(x[:, o + K:o + 2 * K] * L).astype(int))
             o += 2 * K
         inner = []
         if self._n_anchor:
-            off = np.round(x[o:o + self._n_anchor] * self.lead).astype(int)
-            inner.append(np.concatenate(starts) - off)
+            off = np.round(x[:, o:o + self._n_anchor] * self.lead).astype(int)
+            inner.append(np.concatenate(starts, axis=1) - off)
             o += self._n_anchor
         if self._n_free:
-            inner.append(np.round(x[o:o + self._n_free] * T).astype(int))
+            inner.append(np.round(x[:, o:o + self._n_free] * T).astype(int))
             o += self._n_free
         if self.mode in ("dos", "free"):
-            inner = np.sort(np.clip(np.concatenate(inner), 1, T - 1)) if inner else np.zeros(0, dtype=int)
-            b = np.concatenate([[0], inner, [T]])
+            inner = (np.sort(np.clip(np.concatenate(inner, axis=1), 1, T - 1), axis=1) if inner
+                     else np.zeros((B, 0), dtype=int))
+            b = np.concatenate([np.zeros((B, 1), dtype=int), inner, np.full((B, 1), T)], axis=1)
         else:
-            b = np.array(self._fixed)
-        return starts, lengths, b, x[o:]
+            b = np.broadcast_to(np.array(self._fixed), (B, len(self._fixed)))
+        return starts, lengths, b, x[:, o:]
 
     def decode(self, x) -> Attack:
         """The candidate attack of x (clipped to the box; not yet repaired).
@@ -414,19 +491,55 @@ class AttackSpace:
         >>> a.intervals, a.breaks, a.values[:, 0].tolist()
         ((((50, 59),),), (0, 50, 100), [[0.5, 0.0], [-0.5, 0.0]])
         """
-        starts, lengths, b, xv = self._split(x)
-        T = self.steps
-        ivs = tuple(tuple((int(s), int(min(T, s + m))) for s, m in zip(st, ln) if m > 0)
-                    for st, ln in zip(starts, lengths))
+        return self.decode_all(np.asarray(x, dtype=float).reshape(1, -1))[0]
+
+    def decode_all(self, X) -> list:
+        """The candidate attacks of the rows of X, decoded together (the arithmetic of a population in
+        arrays; row b gives what :meth:`decode` gives for ``X[b]``).
+
+        Parameters
+        ----------
+        X : array_like, shape (B, dim)
+            Points of the box.
+
+        Returns
+        -------
+        list of Attack
+            Not yet within the budget: see :func:`rmfac.analysis.attack.budget.repair_all`.
+
+        Examples
+        --------
+        >>> import numpy as np, rmfac
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=100)
+        >>> sp = AttackSpace(sc, AttackBudget(dos={"kappa": 1, "xi0": 9}, fdi_amplitude=0.5, fdi_agents=[0]))
+        >>> X = np.random.default_rng(0).random((5, sp.dim))
+        >>> sp.decode_all(X) == [sp.decode(x) for x in X]
+        True
+        """
+        starts, lengths, b, xv = self._split(X)
+        T, N, n = self.steps, self.n_agents, self.n
+        B = b.shape[0]
+        ivs = [[] for _ in range(B)]
+        for st, ln in zip(starts, lengths):
+            ends = np.minimum(T, st + ln).tolist()
+            on = (ln > 0).tolist()
+            for r, (s_r, e_r, on_r) in enumerate(zip(st.tolist(), ends, on)):
+                ivs[r].append(tuple((s, e) for s, e, k in zip(s_r, e_r, on_r) if k))
         if self.mode == "none":
-            return Attack(T, self.n_agents, self.n, self.groups, ivs)
-        v = (xv.reshape(self._P, len(self._fdi_idx)) * 2.0 - 1.0) * self._amp
-        keep = np.diff(b) > 0  # pieces of zero length (equal boundaries) vanish
-        values = np.zeros((int(keep.sum()), self.n_agents, self.n))
-        for j, (i, c) in enumerate(self._fdi_idx):
-            values[:, i, c] = v[keep, j]
-        breaks = tuple(int(t) for t in np.concatenate([b[:-1][keep], [T]]))
-        return Attack(T, self.n_agents, self.n, self.groups, ivs, breaks, values)
+            return [_attack(T, N, n, self.groups, tuple(iv), (0, T), np.zeros((1, N, n))) for iv in ivs]
+        F = len(self._fdi_idx)
+        v = (xv.reshape(B, self._P, F) * 2.0 - 1.0) * self._amp
+        full = np.zeros((B, self._P, N, n))
+        rows, cols = [i for i, _ in self._fdi_idx], [c for _, c in self._fdi_idx]
+        full[:, :, rows, cols] = v
+        keep = np.diff(b, axis=1) > 0  # pieces of zero length (equal boundaries) vanish
+        bl = b.tolist()
+        out = []
+        for r in range(B):
+            k = keep[r]
+            breaks = tuple(t for t, kk in zip(bl[r][:-1], k.tolist()) if kk) + (T,)
+            out.append(_attack(T, N, n, self.groups, tuple(ivs[r]), breaks, full[r][k]))
+        return out
 
     def encode(self, attack: Attack):
         """A vector x whose decoding is close to ``attack``: intervals to the grid (the first K of
@@ -474,7 +587,7 @@ class AttackSpace:
             others += [others[-1] if others else self.steps - 1] * (self._n_free - len(others))
             x[o:o + self._n_free] = np.array(others) / self.steps
             o += self._n_free
-        _, _, b, _ = self._split(x)
+        b = self._split(x[None])[2][0]
         d = attack.delta()
         for p in range(self._P):
             row = d[min(b[p], self.steps - 1)]

@@ -29,6 +29,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import threading
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
@@ -465,19 +467,31 @@ def _paper_segments(T, seg, args):
     B = args[1].shape[0]
     threads = max(1, min(B, nb.config.NUMBA_NUM_THREADS))
     bounds = [B * j // threads for j in range(threads + 1)]
-    pool = ThreadPoolExecutor(threads) if threads > 1 else None
-    try:
-        for k_lo in range(0, T, seg):
-            part = (T, k_lo, min(T, k_lo + seg)) + args
-            if pool is None:
-                _run_paper(0, B, *part)
-            else:
-                for f in [pool.submit(_run_paper, bounds[j], bounds[j + 1], *part) for j in range(threads)]:
-                    f.result()
-            check_interrupt()
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    pool = _pool(threads) if threads > 1 else None
+    for k_lo in range(0, T, seg):
+        part = (T, k_lo, min(T, k_lo + seg)) + args
+        if pool is None:
+            _run_paper(0, B, *part)
+        else:
+            futures = [pool.submit(_run_paper, bounds[j], bounds[j + 1], *part) for j in range(1, threads)]
+            _run_paper(bounds[0], bounds[1], *part)        # the first block on the calling thread
+            for f in futures:
+                f.result()
+        check_interrupt()
+
+
+_POOLS = {}
+
+
+def _pool(threads):
+    """The worker threads of :func:`_paper_segments`: ``threads - 1`` of them (the calling thread runs the
+    first block), made once per process, calling thread and thread count and reused by every later call
+    (starting threads costs milliseconds, as much as the run of a small population). A forked child, and
+    each thread of a thread executor, makes its own."""
+    key = (os.getpid(), threading.get_ident(), threads)
+    if key not in _POOLS:
+        _POOLS[key] = ThreadPoolExecutor(threads - 1, thread_name_prefix="rmfac-batch")
+    return _POOLS[key]
 
 
 @hot
@@ -849,11 +863,11 @@ def _per_variant(scenario, overrides, B):
     return p, u_init, y_init
 
 
-def _dos_flags(scenario, overrides, seeds, lo, hi, settings):
-    """(H (S, T, N, n) uint8, hidx (B,)) for variants lo..hi-1."""
-    T, N, n = scenario.steps, scenario.n_agents, scenario.n
+def _dos_flags(setup, overrides, seeds, lo, hi, settings):
+    """(H (S, T, N, n) uint8, hidx (B,)) for variants lo..hi-1 of ``setup``'s scenario (a :class:`Setup`)."""
+    T, N, n = setup.T, setup.N, setup.n
     if seeds is None and "dos" not in overrides:
-        return scenario.dos_flags().astype(np.uint8)[None], np.zeros(hi - lo, dtype=np.int64)
+        return setup.dos(), np.zeros(hi - lo, dtype=np.int64)
     if seeds is None:
         H = np.empty((hi - lo, T, N, n), dtype=np.uint8)
         for j, b in enumerate(range(lo, hi)):
@@ -1014,15 +1028,16 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
     phases = _c(overrides.get("fdi_phase", np.zeros(B)))
     fdi_vary = {"phase": "fdi_phase" in overrides, "amplitude": _c(overrides.get("fdi_amplitude", np.ones(B)))}
     arrays = None if metrics_only else allocate(scenario, B)
+    setup = Setup(scenario, tail, tol)
     for lo in range(0, B, chunk_size):
         hi = min(B, lo + chunk_size)
-        H, hidx = _dos_flags(scenario, overrides, seeds, lo, hi, settings)
+        H, hidx = _dos_flags(setup, overrides, seeds, lo, hi, settings)
         part = slice(lo, hi)
         rec = None if arrays is None else {k: v[part] for k, v in arrays.items() if k != "y0"}
         phase = phases[part]
         with np.errstate(all="ignore"):
-            _run_chunk(scenario, Params(*(v[part] for v in gains)), u_init[part], y_init[part], H, hidx,
-                       phase, fdi_vary["phase"], fdi_vary["amplitude"][part], acc[part], agent[part], rec, tail, tol,
+            _run_chunk(setup, Params(*(v[part] for v in gains)), u_init[part], y_init[part], H, hidx,
+                       phase, fdi_vary["phase"], fdi_vary["amplitude"][part], acc[part], agent[part], rec,
                        fdis=overrides["fdi"][lo:hi] if "fdi" in overrides else None)
         if rec is not None:
             rec["dos"][:] = H[hidx]
@@ -1083,23 +1098,72 @@ def _recorder(rec, N, n, m, L):
     return Rec(**fields)
 
 
-def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent, rec, tail, tol, fdis=None):
-    """Run variants of one chunk, writing metric accumulators (and trajectories). ``fdis``: one FDI
-    per variant (replacing the scenario's); when all are functions of time alone their signals are
-    stacked (``sig``, (B, T, N, n)) and the compiled paths add them, else the Python loop runs
-    one runner per variant."""
-    T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
+class Setup:
+    """What every chunk of a run of scenario ``sc`` shares, computed once (not per chunk or per
+    call): the sizes, the run-wide settings :class:`Opts` (without recording), the leader's
+    trajectory, the graph's neighbour lists and pinning, the disturbance, the plant weights of a
+    paper plant, the scenario's DoS flags and its compiled FDI (these two when first asked for).
+
+    Parameters
+    ----------
+    sc : Scenario
+    tail, tol : float
+        The metrics' tail fraction and settling threshold (checked by the caller).
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> s = Setup(rmfac.paper_scenario("leader-follower", steps=50), 0.2, 0.05)
+    >>> s.T, s.N, s.n, s.opts.k0, s.paper, s.dos().shape
+    (50, 6, 2, 40, True, (1, 50, 6, 2))
+    """
+
+    def __init__(self, sc, tail, tol):
+        T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
+        c = sc.controller
+        self.scenario = sc
+        self.T, self.N, self.n, self.m, self.L = T, N, n, m, c.phi0.shape[1]
+        leader = not sc.leaderless
+        k0 = min(T - 1, int(np.floor(T * (1 - tail))))
+        self.opts = Opts(scheme=SCHEME_CODE[c.scheme], hold=c.scheme != "mfac", norm_kind=NORM_CODE[c.matrix_norm],
+                         output=c.estimator == "output", leader=leader, k0=k0, tol=float(tol), record=False,
+                         observers=False, c0=n * c.Ly)
+        self.y0 = _c(sc.reference() if leader else np.zeros((T, n)))
+        self.d = _c(sc.disturbance_array())
+        self.nbrs, self.g = sc.graph.neighbors(), _c(sc.graph.pinning)
+        self.paper = isinstance(sc.plant, PaperPlant)
+        self.w = _c(sc.plant.weights) if self.paper else None
+        self._cache = {}
+
+    def dos(self):
+        """The scenario's own DoS flags, H (1, T, N, n) uint8 for :class:`World` (one schedule)."""
+        if "dos" not in self._cache:
+            self._cache["dos"] = self.scenario.dos_flags().astype(np.uint8)[None]
+        return self._cache["dos"]
+
+    def program(self, own=True):
+        """The compiled FDI program: the scenario's (``own``; None for an FDI without a compiled form)
+        or the empty one (variants with their own time-only signals)."""
+        key = "own" if own else "none"
+        if key not in self._cache:
+            f = self.scenario.fdi if own else FDI()
+            self._cache[key] = f.compile(self.T, self.N, self.n)
+        return self._cache[key]
+
+
+def _run_chunk(setup, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent, rec, fdis=None, sig=None):
+    """Run variants of one chunk of ``setup``'s scenario (a :class:`Setup`), writing metric accumulators
+    (and trajectories). ``fdis``: one FDI per variant (replacing the scenario's); when all are functions
+    of time alone their signals are stacked (``sig``, (B, T, N, n)) and the compiled paths add them, else
+    the Python loop runs one runner per variant. ``sig`` given instead: the variants' own time-only
+    signals, already stacked (B, T, N, n), replacing the scenario's FDI."""
+    sc = setup.scenario
+    T, N, n, m, L = setup.T, setup.N, setup.n, setup.m, setup.L
     Bc = y_init.shape[0]
     c = sc.controller
-    L = c.phi0.shape[1]
-    k0 = min(T - 1, int(np.floor(T * (1 - tail))))
-    nbrs, g = sc.graph.neighbors(), _c(sc.graph.pinning)
-    leader = not sc.leaderless
-    o = Opts(scheme=SCHEME_CODE[c.scheme], hold=c.scheme != "mfac", norm_kind=NORM_CODE[c.matrix_norm],
-             output=c.estimator == "output", leader=leader, k0=k0, tol=float(tol), record=rec is not None,
-             observers=rec is not None and "chi_hat" in rec, c0=n * c.Ly)
-    y0 = _c(sc.reference() if leader else np.zeros((T, n)))
-    d = _c(sc.disturbance_array())
+    o = setup.opts._replace(record=rec is not None, observers=rec is not None and "chi_hat" in rec)
+    y0 = setup.y0
+    d = setup.d if setup.paper else setup.d.copy()   # a user plant is handed rows of it
     z = np.zeros((Bc, N, n))
     ctl = Ctl(u=_c(u_init), du=np.zeros((Bc, N, m)), du_past=np.zeros((Bc, N, c.Lu - 1, m)),
               dy=np.zeros((Bc, N, c.Ly, n)), y_prev=np.full((Bc, N, n), np.nan),
@@ -1107,22 +1171,24 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
               thh=z.copy(), dh=z.copy(), deh=z.copy())
     r = _recorder(rec, N, n, m, L)
     scratch = new_scratch(Bc, N, n, L)
-    sig = np.zeros((0, T, N, n))
-    if fdis is None:
-        prog = sc.fdi.compile(T, N, n)
+    if sig is not None:
+        prog = setup.program(own=False)
+    elif fdis is None:
+        sig = np.zeros((0, T, N, n))
+        prog = setup.program()
     else:
+        sig = np.zeros((0, T, N, n))
         progs = [f.compile(T, N, n) for f in fdis]
-        prog = FDI().compile(T, N, n) if all(_time_only(q) for q in progs) else None
+        prog = setup.program(own=False) if all(_time_only(q) for q in progs) else None
         if prog is not None:
             sig = np.stack([q.add for q in progs])
-    world = World(y0, *nbrs, g, d, H, hidx)
+    world = World(y0, *setup.nbrs, setup.g, d, H, hidx)
     att = None if prog is None else Attack(fdi_memory(prog, Bc, N, n), sig, amp, _c(phase), bool(use_phase))
-    if isinstance(sc.plant, PaperPlant) and att is not None:
+    if setup.paper and att is not None:
         # segments of about CHUNK_AGENT_STEPS agent-steps: a long run or a large network never holds up
         # an interruption (the signal is acted on between segments)
         seg = max(1, CHUNK_AGENT_STEPS // max(1, Bc * N))
-        yi, w = _c(y_init), _c(sc.plant.weights)
-        _paper_segments(T, seg, (o, yi, w, world, prog, att, ctl, p, acc, agent, r, scratch))
+        _paper_segments(T, seg, (o, _c(y_init), setup.w, world, prog, att, ctl, p, acc, agent, r, scratch))
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step
     _init_rows(acc, agent)
