@@ -21,7 +21,6 @@ import pickle
 import warnings
 
 import numpy as np
-
 from rmfac.analysis.attack.space import Attack, population_tables
 
 from rmfac.checkpoint import check_sendable, executor_workers

@@ -94,12 +94,13 @@ class PreparedScenario:
         return (self.setup.T, self.setup.N, self.setup.n)
 
     def _check(self, value, name, B):
+        """``value`` as an array of shape (B, T, N, n) (B from the other array when given), or None."""
         if value is None:
             return None, B
         arr = np.asarray(value)
         if arr.ndim != 4 or arr.shape[1:] != self.shape or (B is not None and arr.shape[0] != B) or arr.shape[0] == 0:
             want = f"({'B' if B is None else B}, {', '.join(str(s) for s in self.shape)})"
-            raise ValueError(f"{name}: got {brief(value)} of shape {arr.shape}, expected an array of shape {want} "
+            raise ValueError(f"{name}: got an array of shape {arr.shape}, expected shape {want} "
                              f"(B >= 1 variants x steps x agents x components)")
         return arr, arr.shape[0]
 
@@ -140,8 +141,8 @@ class PreparedScenario:
         >>> prep.metrics(fdi_table=np.zeros((2, 80, 6, 1)))
         Traceback (most recent call last):
         ...
-        ValueError: fdi_table: got array(shape=(2, 80, 6, 1)) of shape (2, 80, 6, 1), expected an array of shape \
-(B, 80, 6, 2) (B >= 1 variants x steps x agents x components)
+        ValueError: fdi_table: got an array of shape (2, 80, 6, 1), expected shape (B, 80, 6, 2) (B >= 1 variants x \
+steps x agents x components)
         """
         H, B = self._check(dos_flags, "dos_flags", None)
         table, B = self._check(fdi_table, "fdi_table", B)
