@@ -19,9 +19,10 @@ compiles first; ``benchmarks/compile_time.py`` times that):
 ``--against DIR`` runs the same in DIR (an unpacked ``git archive`` of another revision: it is put
 first on PYTHONPATH), the two alternating command by command so both see the same machine; with
 ``--repeat N`` each figure is the median of N runs. The machine's load average is printed beside
-each figure: on a shared machine they vary with it. The other figures of issue 20 come from
-``benchmarks/bench_engines.py`` (the batched engine against the plain python-control loop) and
-``benchmarks/compile_time.py`` (a first run's compilation).
+each figure: on a shared machine the wall times vary with it; the CPU seconds per evaluation
+(the command's own, start-up and report included, against the engine's) vary less. The other
+figures of issue 20 come from ``benchmarks/bench_engines.py`` (the batched engine against the plain
+python-control loop) and ``benchmarks/compile_time.py`` (a first run's compilation).
 """
 import argparse
 import json
@@ -48,10 +49,10 @@ rmfac.simulate_batch(sc.replace(steps=20), metrics_only=True)          # load th
 eta = np.full({ENGINE_B}, sc.controller.eta)
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", RuntimeWarning)
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     rmfac.simulate_batch(sc, overrides={{"eta": eta}}, metrics_only=True)
-    dt = time.perf_counter() - t
-print(json.dumps({{"seconds": dt, "evaluations": {ENGINE_B}}}))
+    dt, dc = time.perf_counter() - t, time.process_time() - c
+print(json.dumps({{"seconds": dt, "cpu_seconds": dc, "evaluations": {ENGINE_B}}}))
 """
 
 
@@ -94,7 +95,8 @@ def _attack(args, source):
 def engine(source, E):
     wall, cpu, out, _ = _run([sys.executable, "-c", ENGINE_CODE], source)
     r = json.loads(out.strip().splitlines()[-1])
-    return {"wall_s": wall, "cpu_s": cpu, "rate": r["evaluations"] / r["seconds"], "seconds": r["seconds"]}
+    return {"wall_s": wall, "cpu_s": cpu, "rate": r["evaluations"] / r["seconds"], "seconds": r["seconds"],
+            "cpu_ms": r["cpu_seconds"] / r["evaluations"] * 1e3}
 
 
 def search(source, E):
@@ -103,14 +105,14 @@ def search(source, E):
     n = sum(r["evaluations"] for r in runs.values())
     s = sum(r["elapsed_s"] for r in runs.values())
     return {"wall_s": wall, "cpu_s": cpu, "evaluations": n, "search_s": s, "rate": n / s,
-            "best_value": res["best_value"]}
+            "cpu_ms": cpu / n * 1e3, "best_value": res["best_value"]}
 
 
 def study(source, E):
     wall, cpu, res = _attack(["--evaluations", str(E)], source)
     st = res["settings"]["study"]
     return {"wall_s": wall, "cpu_s": cpu, "evaluations": res["planned"], "study_s": st["elapsed_s"],
-            "best_value": res["best_value"]}
+            "cpu_ms": cpu / res["planned"] * 1e3, "best_value": res["best_value"]}
 
 
 def main():
@@ -148,16 +150,19 @@ def main():
         res = results[name[s]]
         print(f"== {name[s]}")
         e = res["engine"]
-        print(f"   engine: simulate_batch, B = {ENGINE_B:,}, metrics only: {med(e, 'rate'):,.0f} evaluations/s "
-              f"(load {med(e, 'load'):.1f})")
+        print(f"   engine: simulate_batch, B = {ENGINE_B:,}, metrics only: {med(e, 'rate'):,.0f} evaluations/s, "
+              f"{med(e, 'cpu_ms'):.2f} ms CPU per evaluation (load {med(e, 'load'):.1f})")
         q = res["search"]
         print(f"   search: rmfac attack --evaluations {E} --schemes resilient --no-baseline: {med(q, 'wall_s'):.1f} s "
-              f"wall for {q[0]['evaluations']:,} evaluations; the searches {med(q, 'rate'):,.0f} evaluations/s = "
-              f"{med(q, 'rate') / med(e, 'rate'):.2f} x the engine's rate (load {med(q, 'load'):.1f})")
+              f"wall, {med(q, 'cpu_s'):.1f} s CPU for {q[0]['evaluations']:,} evaluations; the searches "
+              f"{med(q, 'rate'):,.0f} evaluations/s = {med(q, 'rate') / med(e, 'rate'):.2f} x the engine's rate; "
+              f"the command {med(q, 'cpu_ms'):.2f} ms CPU per evaluation = {med(q, 'cpu_ms') / med(e, 'cpu_ms'):.2f} "
+              f"x the engine's (load {med(q, 'load'):.1f})")
         if "study" in res:
             d = res["study"]
-            print(f"   study:  rmfac attack --evaluations {E}: {med(d, 'wall_s'):.1f} s wall for "
-                  f"{d[0]['evaluations']:,} evaluations (load {med(d, 'load'):.1f})")
+            print(f"   study:  rmfac attack --evaluations {E}: {med(d, 'wall_s'):.1f} s wall, {med(d, 'cpu_s'):.1f} s "
+                  f"CPU for {d[0]['evaluations']:,} evaluations, {med(d, 'cpu_ms'):.2f} ms CPU per evaluation "
+                  f"(load {med(d, 'load'):.1f})")
     if a.out:
         with open(a.out, "w") as fh:
             json.dump({"evaluations": E, "cpu_count": os.cpu_count(), "results": results}, fh, indent=2)

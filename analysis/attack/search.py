@@ -5,8 +5,9 @@
 :meth:`AttackSearch.run` searches a scenario: a candidate is a vector x in the unit box, decoded
 into an ``Attack`` (:mod:`rmfac.analysis.attack.space`), put onto the budget by
 :func:`~rmfac.analysis.attack.budget.repair` and evaluated a population at a time by
-:func:`~rmfac.analysis.attack.evaluate.evaluate_attacks` (one :func:`rmfac.simulate_batch` call,
-metrics only, per-variant ``dos`` and ``fdi`` overrides). The optimisers have the ask/tell shape of
+:func:`~rmfac.analysis.attack.evaluate.evaluate_attacks` (the population decoded, repaired and
+turned into DoS flags and FDI tables in arrays, then one batched run, metrics only, of the scenario
+prepared once per search: :class:`rmfac.sim.prepared.PreparedScenario`). The optimisers have the ask/tell shape of
 pycma's ``cma.interfaces.OOOptimizer`` (``ask() -> candidates``, ``tell(candidates, values)``,
 ``stop()``, ``result``): :class:`IpopCMA` (pycma's ``cma.CMAEvolutionStrategy``, separable by
 default, with IPOP restarts) and :class:`RandomSearch` (the baseline); :func:`optimize` is the one

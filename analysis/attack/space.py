@@ -222,14 +222,18 @@ def population_tables(attacks):
         rows = np.array(rows)
         starts, ends = np.clip(starts, 0, T), np.clip(ends, 0, T)
         keep = ends > starts
-        count = np.zeros((B, T + 1), dtype=np.int64)
-        np.add.at(count, (rows[keep], starts[keep]), 1)
-        np.add.at(count, (rows[keep], ends[keep]), -1)
-        jammed = np.cumsum(count[:, :T], axis=1) > 0
-        A, C = np.asarray(ag)[:, None], np.asarray(co)[None, :]
-        flags[:, :, A, C] = np.where(jammed[:, :, None, None], 0, flags[:, :, A, C])
+        row0 = rows[keep] * (T + 1)
+        count = (np.bincount(row0 + starts[keep], minlength=B * (T + 1))
+                 - np.bincount(row0 + ends[keep], minlength=B * (T + 1)))
+        free = (np.cumsum(count.reshape(B, T + 1)[:, :T], axis=1) <= 0).view(np.uint8)    # (B, T): 1 received
+        if set(ag) == set(range(N)) and set(co) == set(range(n)):         # every channel
+            flags &= free[:, :, None, None]
+        else:
+            for i in ag:
+                for c in co:
+                    flags[:, :, i, c] &= free
     values = np.concatenate([a.values for a in attacks])
-    lengths = np.concatenate([np.diff(a.breaks) for a in attacks])
+    lengths = [hi - lo for a in attacks for lo, hi in zip(a.breaks[:-1], a.breaks[1:])]
     table = np.repeat(values, lengths, axis=0).reshape(B, T, N, n)
     return flags, table
 

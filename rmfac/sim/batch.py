@@ -69,6 +69,7 @@ from rmfac.kernel import (
 from rmfac.memory import CHUNK_AGENT_STEPS, check_batch, default_chunk_size
 from rmfac.model import gains as gains_mod
 from rmfac.model.attacks import FDI, DosSchedule, PaperFDI, random_dos
+from rmfac.model.attacks.dos import random_intervals
 from rmfac.model.attacks.files import make_fdi
 from rmfac.model.attacks.program import fdi_memory, fdi_program_delta
 from rmfac.model.plants import PaperPlant, paper_plant_lane
@@ -874,11 +875,13 @@ def _dos_flags(setup, overrides, seeds, lo, hi, settings):
             overrides["dos"][b].validate(N, n)
             H[j] = overrides["dos"][b].flags(T, N, n)
         return H, np.arange(hi - lo, dtype=np.int64)
-    # one schedule per distinct seed (sweeps repeat the same seeds at every grid point)
+    # one schedule per distinct seed (sweeps repeat the same seeds at every grid point): the intervals of
+    # random_dos(T, mean_on, mean_off, seed), which jams every agent and component, written into the flags
     uniq, hidx = np.unique(np.asarray(seeds[lo:hi]), return_inverse=True)
-    H = np.empty((len(uniq), T, N, n), dtype=np.uint8)
+    H = np.ones((len(uniq), T, N, n), dtype=np.uint8)
     for j, seed in enumerate(uniq):
-        H[j] = random_dos(T, settings["dos_mean_on"], settings["dos_mean_off"], seed=int(seed)).flags(T, N, n)
+        for start, stop in random_intervals(T, settings["dos_mean_on"], settings["dos_mean_off"], int(seed)):
+            H[j, start:stop] = 0
     return H, hidx.astype(np.int64).reshape(-1)
 
 

@@ -288,8 +288,18 @@ class PeriodicDos(_Dos):
         return (k >= self.offset) & ((k - self.offset) % self.period < self.on)
 
 
-def _random_intervals(steps, mean_on, mean_off, seed):
-    """The geometric-run generator of :func:`random_dos` (received first)."""
+def random_intervals(steps, mean_on, mean_off, seed):
+    """The jammed intervals of :func:`random_dos` (its arguments checked by the caller): the
+    geometric-run generator, received first; each ``[start, stop)`` within ``[0, steps)``.
+
+    Examples
+    --------
+    >>> ivs = random_intervals(300, 5.0, 20.0, 1)
+    >>> ivs == random_dos(300, mean_on=5, mean_off=20, seed=1).blocks[0].intervals
+    True
+    >>> all(0 < s < e <= 300 for s, e in ivs)
+    True
+    """
     rng = np.random.default_rng(seed)
     k, ivs = 0, []
     while True:
@@ -367,7 +377,7 @@ class RandomDos(_Dos):
         >>> all(0 < a < b <= 300 for a, b in ivs), all(b1 < a2 for (_, b1), (a2, _) in zip(ivs, ivs[1:]))
         (True, True)
         """
-        return _random_intervals(steps, self.mean_on, self.mean_off, self.seed)
+        return random_intervals(steps, self.mean_on, self.mean_off, self.seed)
 
     def _jammed_steps(self, steps):
         return DosBlock(self.intervals(steps))._jammed_steps(steps) if steps else np.zeros(0, dtype=bool)
@@ -697,7 +707,7 @@ def random_dos(steps: int, mean_on: float, mean_off: float, seed=None,
         raise ValueError(f"seed: got {brief(seed)}, expected an integer >= 0 or None")
     check_indices(agents, "agents")
     check_indices(components, "components")
-    ivs = _random_intervals(steps, mean_on, mean_off, seed)
+    ivs = random_intervals(steps, mean_on, mean_off, seed)
     if not ivs:
         return DosSchedule([])
     return DosSchedule([DosBlock(ivs, agents=agents, components=components)])

@@ -1,8 +1,9 @@
-"""The attack search's population path (decode_all, repair_all, population_tables and
+"""The population path of the attack search (decode_all, repair_all, population_tables and
 rmfac.sim.prepared.PreparedScenario) against the per-variant path it replaced: each candidate decoded
 alone (a reference decoder written here from the documented layout), repaired alone (a reference loop),
 turned into the replayable models (DosSchedule of DosBlocks, FDISum of BiasFDI pieces) and run by
-rmfac.simulate_batch with per-variant overrides, or by the control engine. Equal bit for bit."""
+rmfac.simulate_batch with per-variant overrides, or by the control engine; and the seeded DoS flags of
+Monte Carlo runs and sweeps against random_dos's schedules. Equal bit for bit."""
 import contextlib
 import pickle
 import warnings
@@ -274,3 +275,20 @@ def test_prepared_scenario_refuses_bad_arrays(sc):
         PreparedScenario({})
     with pytest.raises(ValueError, match="chunk_size"):
         PreparedScenario(sc, chunk_size=0)
+
+
+# ----------------------------------------------------------------------------- seeded DoS (Monte Carlo, sweeps)
+
+def test_seeded_dos_flags_equal_random_dos_schedules():
+    from rmfac.model.attacks import random_dos
+    from rmfac.sim.batch import Setup, _dos_flags
+
+    sc = rmfac.paper_scenario("leader-follower", steps=400)
+    T, N, n = sc.steps, sc.n_agents, sc.n
+    setup = Setup(sc, 0.2, 0.05)
+    seeds = np.array([5, 3, 5, 0, 17, 3, 2 ** 40])
+    for on, off in ((20.0, 150.0), (1.0, 1.0), (7.5, 30.0)):
+        H, hidx = _dos_flags(setup, {}, seeds, 1, 7, {"dos_mean_on": on, "dos_mean_off": off})
+        assert H.dtype == np.uint8 and H.shape == (5, T, N, n)          # seeds 3, 5, 0, 17, 2**40
+        for j, seed in enumerate(seeds[1:7]):
+            assert np.array_equal(H[hidx[j]], random_dos(T, on, off, seed=int(seed)).flags(T, N, n)), (on, off, seed)
