@@ -42,11 +42,11 @@ def check_objective(objective):
 
 def evaluate_attacks(scenario, attacks, chunk_size=None, prepared=None):
     """Metrics of ``scenario`` under each attack: the population's DoS flags and FDI tables built
-    once in arrays (:func:`population_tables`) and run in one batched call, metrics only
-    (module-level, so executors can pickle it). The metrics equal those of
-    :func:`rmfac.simulate_batch` with per-variant ``dos`` and ``fdi`` overrides (the attacks'
-    :meth:`~rmfac.analysis.attack.space.Attack.dos_schedule` and
-    :meth:`~rmfac.analysis.attack.space.Attack.eval_fdi`) bit for bit.
+    once in arrays (:func:`~rmfac.analysis.attack.space.population_tables`) and run in one batched
+    call of the scenario prepared once (:class:`~rmfac.sim.prepared.PreparedScenario`), metrics only
+    (module-level, so executors can pickle it). The metrics equal, bit for bit, those of
+    :func:`rmfac.simulate_batch` with per-variant ``dos`` and ``fdi`` overrides (each attack's
+    ``dos_schedule()`` and ``eval_fdi()``, or its replayable ``fdi_model()``).
 
     Parameters
     ----------

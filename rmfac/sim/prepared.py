@@ -90,7 +90,14 @@ class PreparedScenario:
 
     @property
     def shape(self):
-        """(T, N, n): the shape of one variant's DoS flags and FDI table."""
+        """(T, N, n): the shape of one variant's DoS flags and FDI table.
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> PreparedScenario(rmfac.paper_scenario("leader-follower", steps=30)).shape
+        (30, 6, 2)
+        """
         return (self.setup.T, self.setup.N, self.setup.n)
 
     def _check(self, value, name, B):
