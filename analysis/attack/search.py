@@ -5,8 +5,9 @@
 :meth:`AttackSearch.run` searches a scenario: a candidate is a vector x in the unit box, decoded
 into an ``Attack`` (:mod:`rmfac.analysis.attack.space`), put onto the budget by
 :func:`~rmfac.analysis.attack.budget.repair` and evaluated a population at a time by
-:func:`~rmfac.analysis.attack.evaluate.evaluate_attacks` (one :func:`rmfac.simulate_batch` call,
-metrics only, per-variant ``dos`` and ``fdi`` overrides). The optimisers have the ask/tell shape of
+:func:`~rmfac.analysis.attack.evaluate.evaluate_attacks` (the population decoded, repaired and
+turned into DoS flags and FDI tables in arrays, then one batched run, metrics only, of the scenario
+prepared once per search: :class:`rmfac.sim.prepared.PreparedScenario`). The optimisers have the ask/tell shape of
 pycma's ``cma.interfaces.OOOptimizer`` (``ask() -> candidates``, ``tell(candidates, values)``,
 ``stop()``, ``result``): :class:`IpopCMA` (pycma's ``cma.CMAEvolutionStrategy``, separable by
 default, with IPOP restarts) and :class:`RandomSearch` (the baseline); :func:`optimize` is the one
@@ -43,7 +44,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from rmfac.analysis.attack.budget import AttackBudget, repair
+from rmfac.analysis.attack.budget import AttackBudget, repair_all
 from rmfac.analysis.attack.evaluate import Evaluator, check_objective, chunk_sequence, evaluate_attacks, scores
 from rmfac.analysis.attack.space import Attack, AttackSpace, check_layout
 from rmfac.analysis.serialize import to_json, to_toml
@@ -360,7 +361,7 @@ def optimize(optimizer, space, budget, evaluator, evaluations, deadline=None):
                 and (asked == 0 or deadline is None or time.perf_counter() <= deadline)):
             X = optimizer.ask()
             take = min(len(X), evaluations - asked)
-            atts = [repair(space.decode(x[:d]), budget) for x in X[:take]]
+            atts = repair_all(space.decode_all(np.array([x[:d] for x in X[:take]]).reshape(take, d)), budget)
             pending.append((X, atts, evaluator.submit(atts)))
             asked += take
             new = True
