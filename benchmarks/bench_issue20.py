@@ -3,7 +3,7 @@ leader-follower paper scenario, the search's rate at it, and the wall time of th
 commands of the goals.
 
     python benchmarks/bench_issue20.py [--evaluations 20000] [--against DIR] [--repeat 1] [--skip-study]
-                                       [--out FILE.json]
+                                       [--out FILE.json] [--all]
 
 Printed, each measured in its own subprocess on the compiled code already cached (a first run
 compiles first; ``benchmarks/compile_time.py`` times that):
@@ -22,7 +22,9 @@ first on PYTHONPATH), the two alternating command by command so both see the sam
 each figure: on a shared machine the wall times vary with it; the CPU seconds per evaluation
 (the command's own, start-up and report included, against the engine's) vary less. The other
 figures of issue 20 come from ``benchmarks/bench_engines.py`` (the batched engine against the plain
-python-control loop) and ``benchmarks/compile_time.py`` (a first run's compilation).
+python-control loop) and ``benchmarks/compile_time.py`` (a first run's compilation); ``--all`` runs
+them after these figures, in the same run (``bench_engines.py --quick`` and ``compile_time.py --walls 1``,
+with ``--against DIR`` for the latter too).
 """
 import argparse
 import json
@@ -122,11 +124,13 @@ def main():
     ap.add_argument("--repeat", type=int, default=1, help="runs of each figure (the median is printed)")
     ap.add_argument("--skip-study", action="store_true", help="leave out the whole default study")
     ap.add_argument("--out", help="write the figures as JSON")
+    ap.add_argument("--all", action="store_true",
+                    help="then run bench_engines.py --quick and compile_time.py --walls 1")
     a = ap.parse_args()
     if a.evaluations < 1 or a.repeat < 1:
         ap.error("--evaluations and --repeat: expected integers >= 1")
     sources = [None] + ([a.against] if a.against else [])
-    name = {None: ROOT, a.against: a.against}
+    name = {None: ROOT, **({a.against: a.against} if a.against else {})}
     jobs = [("engine", engine), ("search", search)] + ([] if a.skip_study else [("study", study)])
     results = {name[s]: {} for s in sources}
     # warm the compiled-code cache of each source first (not timed)
@@ -168,6 +172,15 @@ def main():
             json.dump({"evaluations": E, "cpu_count": os.cpu_count(), "results": results}, fh, indent=2)
             fh.write("\n")
         print(f"wrote {a.out}")
+    if a.all:
+        out = tempfile.mkdtemp(prefix="rmfac-bench20-")
+        for argv in ([os.path.join(HERE, "bench_engines.py"), "--quick", "--out", os.path.join(out, "engines.json")],
+                     [os.path.join(HERE, "compile_time.py"), "--walls", "1"]
+                     + (["--against", os.path.abspath(a.against)] if a.against else [])):
+            print(f"\n$ python {' '.join(os.path.relpath(x, ROOT) if x.startswith(ROOT) else x for x in argv)}",
+                  flush=True)
+            subprocess.run([sys.executable] + argv, check=True)
+        shutil.rmtree(out, ignore_errors=True)
 
 
 if __name__ == "__main__":

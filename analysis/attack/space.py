@@ -176,8 +176,8 @@ def population_tables(attacks):
     """The DoS flags and FDI tables of a population of attacks, built once in arrays for the engine
     (:meth:`rmfac.sim.prepared.PreparedScenario.metrics`).
 
-    Row b equals ``attacks[b].flags()`` and ``attacks[b].delta()``, i.e. what
-    :meth:`Attack.dos_schedule` and :meth:`Attack.eval_fdi` give the engine: the jammed intervals of
+    Row b equals ``attacks[b].flags()`` and ``attacks[b].delta()``, i.e. what the attack's
+    ``dos_schedule()`` and ``eval_fdi()`` give the engine: the jammed intervals of
     every group, clipped to [0, T), go into one difference array per group (+1 at each start, -1 at
     each end; jammed where the running sum is positive), and the pieces of every attack into one
     ``numpy.repeat``.
