@@ -12,7 +12,9 @@ its folder in the repository is ``analysis/``) imports the rest of :mod:`rmfac`,
 - :func:`bound_estimate` (the ultimate bound of the proof from measured quantities);
 - :func:`certify` (all of it, per agent, as a JSON-able certificate);
 - :func:`sweep` (bound-versus-gain sweeps on the batched engine, any executor) and
-  :func:`make_report` (HTML + Markdown report of a sweep).
+  :func:`make_report` (HTML + Markdown report of a sweep);
+- :func:`worst_attack` (the worst attack within a budget) and :func:`design` (the min-max design of
+  gains against every attack of a budget, :mod:`rmfac.analysis.robust`).
 
 Examples
 --------
@@ -23,6 +25,7 @@ Examples
 from rmfac.analysis.attack import API as ATTACK_API
 from rmfac.analysis.checks import API as CHECKS_API
 from rmfac.analysis.report import API as REPORT_API
+from rmfac.analysis.robust import API as ROBUST_API
 
 from rmfac._api import lazy_api
 
@@ -34,6 +37,7 @@ API = {
     **{f"attack.{m}": names for m, names in ATTACK_API.items()},
     **{f"checks.{m}": names for m, names in CHECKS_API.items()},
     **{f"report.{m}": names for m, names in REPORT_API.items()},
+    **{f"robust.{m}": names for m, names in ROBUST_API.items()},
 }
 
 __all__, __getattr__, __dir__ = lazy_api(__name__, API)

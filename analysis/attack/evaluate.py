@@ -23,6 +23,7 @@ import warnings
 import numpy as np
 
 from rmfac.checkpoint import check_sendable, executor_workers
+from rmfac.errors import GainRangeWarning
 from rmfac.sim.batch import BOUND_METRICS, METRICS, simulate_batch
 
 __all__ = []
@@ -38,9 +39,10 @@ def check_objective(objective):
     return objective
 
 
-def evaluate_attacks(scenario, attacks, chunk_size=None):
+def evaluate_attacks(scenario, attacks, chunk_size=None, gains=None):
     """Metrics of ``scenario`` under each attack: one :func:`rmfac.simulate_batch` call (metrics only)
-    with per-variant ``dos`` and ``fdi`` overrides (module-level, so executors can pickle it).
+    with per-variant ``dos`` and ``fdi`` overrides, and per-variant gains with ``gains`` (module-level,
+    so executors can pickle it).
 
     Parameters
     ----------
@@ -50,6 +52,9 @@ def evaluate_attacks(scenario, attacks, chunk_size=None):
         The candidates (``AttackSpace.decode``, repaired onto the budget).
     chunk_size : int, optional
         Variants per compiled chunk (:func:`rmfac.simulate_batch`).
+    gains : dict, optional
+        Registry name -> one value per attack (gain overrides of :func:`rmfac.simulate_batch`; the
+        min-max design evaluates gain candidates x attacks in one call).
 
     Returns
     -------
@@ -66,13 +71,20 @@ def evaluate_attacks(scenario, attacks, chunk_size=None):
     >>> m = evaluate_attacks(sc, [sp.empty(), sp.decode([1.0] * sp.dim)])
     >>> bool(m["tail_max_xi"][1] > m["tail_max_xi"][0])
     True
+    >>> g = evaluate_attacks(sc, [sp.empty()] * 2, gains={"eta": [0.1, 0.05]})["tail_max_xi"]
+    >>> bool(g[0] == m["tail_max_xi"][0]), bool(g[1] != g[0])
+    (True, True)
     """
     attacks = list(attacks)
     if not attacks:
         return {k: np.zeros(0) for k in OBJECTIVES}
     ov = {"dos": [a.dos_schedule() for a in attacks], "fdi": [a.eval_fdi() for a in attacks]}
+    for name, v in (gains or {}).items():
+        ov[name] = np.asarray(v, dtype=float)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
+        if gains:        # candidates outside the theorem's intervals are the point of a design (it reports them)
+            warnings.simplefilter("ignore", GainRangeWarning)
         out = simulate_batch(scenario, overrides=ov, metrics_only=True, chunk_size=chunk_size)
     return {k: np.asarray(v, dtype=float) for k, v in out.metrics.items()}
 
@@ -91,32 +103,40 @@ def scores(metrics, objective):
 class Evaluator:
     """Runs populations in-process or on an executor, counts evaluations and reports progress; with
     ``chunks`` (a :class:`rmfac.checkpoint.ChunkSequence`) every population is a chunk, saved once
-    evaluated and handed back from the checkpoint when a resumed search asks for it again."""
+    evaluated and handed back from the checkpoint when a resumed search asks for it again. ``gains``
+    (registry name -> value) applies gains to every variant, as overrides; :meth:`submit` takes
+    per-variant gains too (the min-max design's candidates x attacks)."""
 
-    def __init__(self, scenario, objective, executor, tasks, chunk_size, progress, total, chunks=None):
+    def __init__(self, scenario, objective, executor, tasks, chunk_size, progress, total, chunks=None, gains=None):
         self.scenario, self.objective, self.executor = scenario, objective, executor
+        self.gains = dict(gains or {})
         self.tasks = tasks if tasks is not None else (1 if executor is None else 2 * executor_workers(executor))
         self.chunk_size, self.progress, self.total = chunk_size, progress, total
         self.chunks = chunks
         self.done = 0
         self._checked = False
 
-    def submit(self, attacks):
-        """Start a population; returns a handle for :meth:`collect`."""
+    def submit(self, attacks, gains=None):
+        """Start a population (``gains``: registry name -> one value per attack, on top of the
+        evaluator's own); returns a handle for :meth:`collect`."""
         attacks = list(attacks)
+        g = {k: np.full(len(attacks), float(v)) for k, v in self.gains.items()}
+        g.update({k: np.asarray(v, dtype=float) for k, v in (gains or {}).items()})
         j = data = None
         if self.chunks is not None:
-            data = pickle.dumps(attacks, protocol=4)             # what the population's numbers depend on
+            # what the population's numbers depend on (the attacks alone when no gain varies)
+            data = pickle.dumps((attacks, sorted((k, v.tolist()) for k, v in g.items())) if g else attacks, protocol=4)
             j, saved = self.chunks.take(data, len(attacks))
             if saved is not None:
                 return ("saved", saved, j, data)
         if self.executor is None or len(attacks) <= 1:
-            return ("now", attacks, j, data)
+            return ("now", (attacks, g), j, data)
         parts = np.array_split(np.arange(len(attacks)), min(self.tasks, len(attacks)))
         if not self._checked:            # once: work that cannot be sent is refused before any is
             check_sendable(self.executor, evaluate_attacks, (self.scenario, attacks[:1], self.chunk_size))
             self._checked = True
-        futs = [self.executor.submit(evaluate_attacks, self.scenario, [attacks[j] for j in p], self.chunk_size)
+        futs = [self.executor.submit(evaluate_attacks, self.scenario, [attacks[j] for j in p], self.chunk_size,
+                                     {k: v[p] for k, v in g.items()} or None)
                 for p in parts if len(p)]
         return ("futures", futs, j, data)
 
@@ -125,7 +145,7 @@ class Evaluator:
         if kind == "saved":
             m = obj
         elif kind == "now":
-            m = evaluate_attacks(self.scenario, obj, self.chunk_size)
+            m = evaluate_attacks(self.scenario, obj[0], self.chunk_size, obj[1] or None)
         else:
             parts = [f.result() for f in obj]
             m = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -137,8 +157,8 @@ class Evaluator:
             self.progress(self.done, self.total)
         return m, scores(m, self.objective)
 
-    def __call__(self, attacks):
-        return self.collect(self.submit(attacks))
+    def __call__(self, attacks, gains=None):
+        return self.collect(self.submit(attacks, gains))
 
 
 def chunk_sequence(checkpoint, resume, kind, settings, chunks, time_limit=None):

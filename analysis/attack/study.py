@@ -246,7 +246,7 @@ def planned_evaluations(scenario, budget, settings) -> int:
     return sum(n for _, n in evaluation_plan(scenario, budget, settings))
 
 
-class _Stages:
+class Stages:
     """One progress callback over the stages of a study."""
 
     def __init__(self, progress, total):
@@ -378,7 +378,7 @@ def run_study(scenario, budget, settings=None, executor=None, progress=None, che
         "robustness": None if robustness is None else [float(v) for v in robustness],
         "robustness_vary": robustness_vary, "baseline": bool(baseline), "search": to_json(settings.search)},
         planned, search.time_limit)
-    stages = _Stages(progress, planned)
+    stages = Stages(progress, planned)
     if progress is not None:
         progress(0, planned)            # the study is set up: the bar can be drawn
     main = search.run(scenario, executor, stages.stage(evaluations * _searches(optimizer)), chunks)

@@ -1,0 +1,212 @@
+"""The min-max loop of the design: CMA-ES over the gains against a growing archive of hard attacks.
+
+The problem is ``minimise over u in [0, 1]^d: W(u) = max over attacks a of J(u, a)``. W can only be
+estimated from below, by searching attacks; the loop of :func:`minmax` keeps that estimate honest
+for the point it would choose:
+
+1. the **archive** holds attacks; a gain candidate's value is its worst value over the archive, every
+   candidate of a CMA-ES population evaluated against the whole archive in one call of ``evaluate``
+   (candidates x attacks). Some archive columns are references (the scenario's own attack when it is
+   outside the budget): evaluated, not counted in the worst case;
+2. the **incumbent** is the candidate with the lowest worst case over the archive at the time it was
+   evaluated against all of it; when the archive grows, the incumbent's value on the new attack is
+   known (the search that found it ran on the incumbent), so its worst case is always over the
+   whole archive;
+3. each **round** begins with a fresh attack search on the incumbent (``search``). An attack that beats
+   the archive on the incumbent joins it; then ``generations`` CMA-ES generations run on the gains.
+   The loop stops when ``patience`` fresh searches in a row have not raised the incumbent's worst
+   case by more than the share ``tol``, or when the next step would pass ``evaluations``.
+
+This is the shape of the worst-case ranking approximation of Miyagi, Fukuchi, Sakuma and Akimoto
+(CMA-ES with a set of worst-case scenarios kept from one generation to the next, GECCO 2022) and of
+Akimoto's adversarial CMA-ES, simplified for an expensive inner problem: the inner maximisation is a
+full attack search run once per round on the incumbent only, and the attacks it finds are kept for
+every later candidate. CMA-ES is :class:`rmfac.analysis.attack.search.IpopCMA` (the attack search's
+optimiser; the same ask/tell interface).
+
+Examples
+--------
+A saddle: J(x, y) = (x - 0.3)^2 - (y - 0.7)^2 on [0, 1]^2; the inner search returns the exact maximiser
+y = 0.7 (one evaluation), so the design converges to x = 0.3, W = 0:
+
+>>> import numpy as np
+>>> J = lambda X, Y: (np.asarray(X)[:, :1] - 0.3) ** 2 - (np.asarray(Y)[None, :] - 0.7) ** 2
+>>> res = minmax(lambda U, A: J(U, A), lambda u, arch, row, r, left: (0.7, float(J([u], [0.7])[0, 0]), 1),
+...              [0.9], archive=[0.0], evaluations=2000, seed=1)
+>>> bool(abs(res.incumbent[0] - 0.3) < 0.02), bool(res.worst < 1e-3), res.stopped
+(True, True, 'stalled')
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["minmax", "MinMaxRun"]
+
+_BIG = 1e12  # stands for +inf in the values handed to CMA-ES
+
+
+@dataclass
+class MinMaxRun:
+    """The outcome of :func:`minmax`.
+
+    Attributes
+    ----------
+    incumbent : ndarray (d,)
+        The chosen point of the unit box.
+    row : ndarray
+        Its values against every archive attack (the archive's order).
+    worst : float
+        Its worst value over the counted attacks.
+    archive : list
+        The attacks (the initial ones first).
+    counted : list of bool
+        Per archive attack, whether it counts in the worst case.
+    candidates : list of dict
+        Every gain candidate evaluated: ``u`` (list), ``row`` (values against the archive of its time),
+        ``worst``, ``evaluations`` (spent when it was evaluated) and ``round``.
+    rounds : list of dict
+        Per fresh attack search: ``round``, ``evaluations`` (spent after it), ``fresh_value`` (the value
+        it found on the incumbent), ``before`` (the incumbent's worst case over the archive before it),
+        ``added`` (the attack joined the archive) and ``raised`` (by more than ``tol``).
+    history : list of (int, float)
+        (evaluations spent, the incumbent's worst case over the archive), after every step.
+    evaluations : int
+        Evaluations spent (the searches' and the candidates').
+    stopped : str
+        ``"stalled"`` (fresh searches no longer raise the worst case) or ``"evaluations"``.
+    """
+
+    incumbent: np.ndarray
+    row: np.ndarray
+    worst: float
+    archive: list
+    counted: list
+    candidates: list = field(default_factory=list)
+    rounds: list = field(default_factory=list)
+    history: list = field(default_factory=list)
+    evaluations: int = 0
+    stopped: str = "evaluations"
+
+
+def _worst(row, counted):
+    v = np.asarray(row, dtype=float)[np.asarray(counted, dtype=bool)]
+    return float(np.max(v)) if v.size else -math.inf
+
+
+def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generations=4, population=None, sigma0=0.2,
+           seed=0, patience=2, tol=0.01, cma_options=None) -> MinMaxRun:
+    """Minimise over the unit box the worst value over an archive of attacks that fresh searches grow.
+
+    Parameters
+    ----------
+    evaluate : callable(U, attacks) -> ndarray (len(U), len(attacks))
+        The values J (larger is worse) of each point of the unit box against each attack, in one call;
+        it costs len(U) x len(attacks) evaluations.
+    search : callable(u, archive, row, round, left) -> (attack, value, cost)
+        A fresh attack search on the point ``u`` (``row``: its values against the archive; ``left``:
+        the evaluations that remain): the attack found, its value on ``u`` and the evaluations spent.
+    x0 : array_like (d,)
+        The first incumbent (the scenario's own gains) and the mean of CMA-ES.
+    archive : list
+        The initial attacks (at least one: the null attack).
+    counted : list of bool, optional
+        Which initial attacks count in the worst case (default all); found attacks always count.
+    evaluations : int
+        The evaluations the loop may spend (no step starts that would pass it).
+    generations : int
+        CMA-ES generations per round.
+    population : int, optional
+        Candidates per generation (default max(8, 4 + 3 ln d), the CMA-ES default with a floor).
+    sigma0 : float
+        The initial CMA-ES step in the unit box.
+    seed : int
+        The seed of CMA-ES (the searches get theirs from ``round``).
+    patience : int
+        Stop after this many fresh searches in a row that do not raise the worst case by more than ``tol``.
+    tol : float
+        The relative rise that counts as raising the worst case.
+    cma_options : dict, optional
+        Options for ``cma.CMAEvolutionStrategy`` (default: a full covariance).
+
+    Returns
+    -------
+    MinMaxRun
+
+    Examples
+    --------
+    The example of the module: J(x, y) = (x - 0.3)^2 - (y - 0.7)^2.
+
+    >>> import numpy as np
+    >>> J = lambda X, Y: (np.asarray(X)[:, :1] - 0.3) ** 2 - (np.asarray(Y)[None, :] - 0.7) ** 2
+    >>> best_y = lambda u, arch, row, r, left: (0.7, float(J([u], [0.7])[0, 0]), 1)
+    >>> res = minmax(J, best_y, [0.9], archive=[0.0], evaluations=2000, seed=1)
+    >>> res.archive[:2], res.rounds[0]["added"], [r["raised"] for r in res.rounds]
+    ([0.0, 0.7], True, [True, False, False])
+    """
+    from rmfac.analysis.attack.search import IpopCMA
+
+    x0 = np.clip(np.asarray(x0, dtype=float).reshape(-1), 0.0, 1.0)
+    d = x0.shape[0]
+    archive = list(archive)
+    counted = [True] * len(archive) if counted is None else [bool(c) for c in counted]
+    if not archive or len(counted) != len(archive):
+        raise ValueError("archive: expected at least one initial attack (and one counted flag per attack)")
+    lam = population or max(8, 4 + int(3 * math.log(max(d, 2))))
+    spent = 0
+
+    def run_points(U, rnd):
+        nonlocal spent
+        F = np.asarray(evaluate(np.asarray(U), archive), dtype=float).reshape(len(U), len(archive))
+        spent += len(U) * len(archive)
+        out = []
+        for u, f in zip(U, F):
+            w = _worst(f, counted)
+            out.append(w)
+            run.candidates.append({"u": np.asarray(u).tolist(), "row": f.tolist(), "worst": w, "evaluations": spent,
+                                   "round": rnd})
+        return F, np.array(out)
+
+    run = MinMaxRun(incumbent=x0, row=np.zeros(0), worst=math.inf, archive=archive, counted=counted)
+    F, W = run_points([x0], 0)
+    inc, row = x0, F[0]
+    run.history.append((spent, _worst(row, counted)))
+    opts = {"CMA_diagonal": False, **(cma_options or {})}
+    es = IpopCMA(x0, sigma0, lam, seed, opts)
+    stalls, rnd = 0, 0
+    while spent < evaluations:
+        before = _worst(row, counted)
+        attack, value, cost = search(inc, archive, row, rnd, evaluations - spent)
+        spent += int(cost)
+        value = float(value)
+        added = value > before
+        raised = value > before + tol * abs(before)
+        if added:
+            archive.append(attack)
+            counted.append(True)
+            row = np.append(row, value)
+        run.rounds.append({"round": rnd, "evaluations": spent, "fresh_value": value, "before": before,
+                           "added": bool(added), "raised": bool(raised)})
+        run.history.append((spent, _worst(row, counted)))
+        stalls = 0 if raised else stalls + 1
+        if stalls >= patience:
+            run.stopped = "stalled"
+            break
+        for _ in range(generations):
+            if spent + lam * len(archive) > evaluations:
+                break
+            X = es.ask()
+            F, W = run_points([x[:d] for x in X], rnd)
+            es.tell(X, list(np.clip(W, -_BIG, _BIG)))
+            j = int(np.argmin(W))
+            if W[j] < _worst(row, counted):
+                inc, row = np.asarray(X[j][:d], dtype=float), F[j]
+            run.history.append((spent, _worst(row, counted)))
+        else:
+            rnd += 1
+            continue
+        break
+    run.incumbent, run.row, run.worst, run.evaluations = inc, np.asarray(row), _worst(row, counted), spent
+    return run

@@ -1,0 +1,469 @@
+"""The min-max design of gains: :func:`design` and its :class:`DesignResult`.
+
+:func:`design` minimises over the gains of a :class:`~rmfac.analysis.robust.box.GainBox` the worst value
+of an objective over the attacks of an :class:`~rmfac.analysis.attack.budget.AttackBudget`, with the
+loop of :func:`rmfac.analysis.robust.loop.minmax` on the batched engine:
+
+- the archive starts with the null attack (the nominal run) and the scenario's own attack (counted in
+  the worst case when it lies within the budget; a reference column otherwise);
+- every population of gain candidates is evaluated against the whole archive in one
+  :func:`rmfac.simulate_batch` call (candidates x attacks: gain overrides and each attack's DoS and
+  FDI per variant, :func:`rmfac.analysis.attack.evaluate.evaluate_attacks`);
+- each round's fresh attack search on the incumbent is the attack search's own loop
+  (:func:`rmfac.analysis.attack.search.optimize`, CMA-ES over the budget's
+  :class:`~rmfac.analysis.attack.space.AttackSpace`), started from the centre of the attack box in
+  even rounds and from the archive attack hardest on the incumbent in odd ones, with ``inner_evaluations``;
+- at the end, a fresh and independent :class:`~rmfac.analysis.attack.search.AttackSearch` (another
+  seed, ``verify_evaluations``, by default 4 x ``inner_evaluations``) runs on the chosen gains, and the
+  same search on the scenario's own gains (the baseline), so that the improvement is measured, not
+  claimed: every number is a lower bound of the true worst case, found by a search.
+
+Every evaluated population is a chunk of one :class:`rmfac.checkpoint.ChunkSequence` (``checkpoint``,
+``resume``), so an interrupted design resumes where it stopped, with the result of an uninterrupted one.
+
+Examples
+--------
+>>> import rmfac
+>>> from rmfac.analysis.attack.budget import AttackBudget, DosBudget
+>>> from rmfac.analysis.robust.search import design
+>>> sc = rmfac.paper_scenario("leader-follower", steps=80)
+>>> res = design(sc, AttackBudget(dos=DosBudget(kappa=1, xi0=10), fdi_amplitude=0.2), gains=["eta", "mu"],
+...              evaluations=300, inner_evaluations=64, verify_evaluations=64)
+>>> sorted(res.gains), res.scenario.controller.eta == res.gains["eta"]
+(['eta', 'mu'], True)
+>>> res.verification["evaluations"], res.baseline["verification"]["evaluations"]
+(64, 64)
+"""
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from rmfac.analysis.attack.budget import AttackBudget
+from rmfac.analysis.attack.evaluate import Evaluator, check_objective, chunk_sequence, evaluate_attacks
+from rmfac.analysis.attack.search import SETTINGS, AttackResult, AttackSearch, IpopCMA, optimize
+from rmfac.analysis.attack.study import Stages
+from rmfac.analysis.robust.box import WITHIN, GainBox, scheme_gains
+from rmfac.analysis.robust.loop import minmax
+from rmfac.analysis.serialize import to_json
+
+from rmfac._checks import check_count, check_real
+from rmfac.checkpoint import check_sendable
+from rmfac.model import gains as gains_mod
+from rmfac.model.scenario import Scenario
+
+__all__ = ["design", "DesignResult", "ScenarioAttack", "current_gains", "default_gains"]
+
+#: the settings of the attack searches that a design passes on (the parameterisation and CMA-ES's step)
+SEARCH_SETTINGS = ("intervals", "pieces", "breaks", "lead", "sigma0", "cma_options")
+#: the verification searches' seed is the design's seed plus this
+VERIFY_SEED = 1000
+
+
+@dataclass(frozen=True)
+class ScenarioAttack:
+    """A scenario's own attack as an archive entry: its DoS schedule and FDI, handed to the engine as
+    the per-variant overrides of an ``Attack`` are.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> a = ScenarioAttack.of(rmfac.paper_scenario("leader-follower", steps=50))
+    >>> type(a.dos_schedule()).__name__, a.eval_fdi().describe()["model"]
+    ('DosSchedule', 'paper')
+    """
+
+    dos: object
+    fdi: object
+
+    @classmethod
+    def of(cls, scenario):
+        """The attack of ``scenario``."""
+        return cls(scenario.dos, scenario.fdi)
+
+    def dos_schedule(self):
+        """The DoS schedule."""
+        return self.dos
+
+    def eval_fdi(self):
+        """The FDI model."""
+        return self.fdi
+
+    def __repr__(self):
+        return "ScenarioAttack(the scenario's own attack)"
+
+
+def current_gains(scenario, names) -> dict:
+    """The scenario's values of the gains ``names`` (registry names).
+
+    Parameters
+    ----------
+    scenario : rmfac.Scenario
+    names : sequence of str
+
+    Returns
+    -------
+    dict
+        name -> float (a vector ``eta`` of equal entries as one number).
+
+    Raises
+    ------
+    ValueError
+        ``eta`` with different entries per lag (the design searches one common value).
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> current_gains(rmfac.paper_scenario("leaderless", steps=10), ["eta", "lambda", "l3"])
+    {'eta': 0.1, 'lambda': 1.0, 'l3': 1.9}
+    """
+    c = scenario.controller
+    out = {}
+    for name in names:
+        if name in gains_mod.OBSERVER:
+            l = gains_mod.PAPER_L if c.l is None else c.l  # noqa: E741
+            out[name] = float(np.asarray(l, dtype=float)[gains_mod.OBSERVER.index(name)])
+        elif name == "eta":
+            eta = np.asarray(c.eta_vector(), dtype=float).ravel()
+            if np.any(eta != eta[0]):
+                raise ValueError(f"gains: the scenario's eta has one value per lag ({eta.tolist()}); the design "
+                                 f"searches one common eta: leave eta out of the gains, or give equal values")
+            out[name] = float(eta[0])
+        else:
+            out[name] = float(getattr(c, gains_mod.GAINS[name].field))
+    return out
+
+
+def default_gains(scheme, within="accepted") -> tuple:
+    """The gains a design searches by default: :func:`rmfac.analysis.robust.box.scheme_gains` without those
+    that cannot be searched ``within`` (the remedies, whose theorem interval is one value).
+
+    Examples
+    --------
+    >>> default_gains("mfac")[:4], "hold_decay" in default_gains("resilient", within="theorem")
+    (('eta', 'rho', 'lambda', 'mu'), False)
+    """
+    out = []
+    for name in scheme_gains(scheme):
+        try:
+            GainBox([name], within)
+        except ValueError:
+            continue
+        out.append(name)
+    return tuple(out)
+
+
+# ============================================================================ the result
+
+@dataclass
+class DesignResult:
+    """The outcome of :func:`design` (which builds it; the parameters are its attributes).
+
+    Parameters
+    ----------
+    gains : dict
+        The chosen gains (registry name -> value).
+    scenario : rmfac.Scenario
+        The scenario with the chosen gains (its own attack kept): the designed scenario.
+    worst : AttackResult
+        The worst attack found on the chosen gains by the verification search (replayable:
+        ``worst.scenario``, ``worst.toml``).
+    design_value : float
+        The chosen gains' worst value over the design's archive (found while designing).
+    verification : dict
+        ``best_value``, ``evaluations`` and ``seed`` of the fresh search on the chosen gains.
+    baseline : dict
+        The scenario's own gains: ``gains``, ``design_value`` (their worst value over the final archive),
+        ``verification`` (as above, same seed), ``nominal``, ``own`` and ``result`` (its AttackResult).
+    nominal, own : float
+        The chosen gains' value without attack and under the scenario's own attack.
+    tradeoff : list of dict
+        Every gain candidate evaluated: ``gains``, ``worst`` (over the archive of its time), ``nominal``,
+        ``own``, ``round``.
+    certificate : dict
+        ``verdict`` of :func:`rmfac.analysis.certify` on the designed scenario (None for a scheme without
+        observers, with ``note``) and ``outside_theorem`` (the gains outside the theorem's intervals, as
+        ``name = value (theorem: interval)``).
+    box : dict
+        The search box (:meth:`GainBox.describe`) and ``within``.
+    rounds, history : list
+        The fresh searches of the design and the incumbent's worst case vs evaluations
+        (:class:`rmfac.analysis.robust.loop.MinMaxRun`).
+    budget : AttackBudget
+    objective : str
+    settings : dict
+        The design's settings, evaluations spent, why it stopped, wall times.
+    """
+
+    gains: dict
+    scenario: Scenario
+    worst: AttackResult
+    design_value: float
+    verification: dict
+    baseline: dict
+    nominal: float
+    own: float
+    tradeoff: list
+    certificate: dict
+    box: dict
+    rounds: list
+    history: list
+    budget: AttackBudget
+    objective: str
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def worst_value(self) -> float:
+        """The chosen gains' worst value found: the larger of the design's and the verification's."""
+        return max(self.design_value, self.verification["best_value"])
+
+    def summary(self) -> dict:
+        """A JSON-able summary (the content of ``result.json`` without the trade-off points).
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> from rmfac.analysis.attack.budget import AttackBudget
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+        >>> r = design(sc, AttackBudget(fdi_amplitude=0.1), gains=["eta"], evaluations=60, inner_evaluations=16,
+        ...            verify_evaluations=16)
+        >>> s = r.summary()
+        >>> sorted(s["verification"]), sorted(s["baseline"]["verification"])
+        (['best_value', 'evaluations', 'seed'], ['best_value', 'evaluations', 'seed'])
+        """
+        base = {k: v for k, v in self.baseline.items() if k != "result"}
+        return to_json({"objective": self.objective, "gains": self.gains, "design_value": self.design_value,
+                        "worst_value": self.worst_value, "verification": self.verification, "nominal": self.nominal,
+                        "own": self.own, "baseline": base, "certificate": self.certificate, "box": self.box,
+                        "budget": self.budget.describe(), "rounds": self.rounds, "settings": self.settings})
+
+
+# ============================================================================ the rmfac side of the loop
+
+class _FixedGains:
+    """The evaluator of an attack search on one gain point (the design's evaluator, gains added)."""
+
+    def __init__(self, evaluator, gains):
+        self.evaluator, self.gains = evaluator, gains
+
+    def submit(self, attacks):
+        attacks = list(attacks)
+        return self.evaluator.submit(attacks, {k: np.full(len(attacks), v) for k, v in self.gains.items()})
+
+    def collect(self, handle):
+        return self.evaluator.collect(handle)
+
+
+def _quiet(fn, *args, **kwargs):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return fn(*args, **kwargs)
+
+
+def _certificate(sc, names, budget):
+    """certify's verdict on the designed scenario and the gains outside the theorem's intervals."""
+    vals = current_gains(sc, [n for n in dict.fromkeys(list(names) + list(scheme_gains(sc.controller.scheme)))])
+    outside = [f"{n} = {v:g} (theorem: {gains_mod.interval_text(gains_mod.GAINS[n].theorem)})"
+               for n, v in vals.items() if not gains_mod.inside(v, gains_mod.GAINS[n].theorem)]
+    out = {"verdict": None, "outside_theorem": outside, "note": ""}
+    if sc.controller.scheme != "resilient":
+        out["note"] = f"not certified: certify needs the resilient scheme (the observers), not {sc.controller.scheme}"
+        return out
+    from rmfac.analysis.certificates import certify
+    from rmfac.sim.engines import simulate
+
+    g = budget.dos[0] if budget.dos else None
+    tau_d = g.tau_d if g is not None and g.kappa is not None else 100.0
+    t_a = g.t_a if g is not None and g.xi0 is not None else 10.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cert = certify(simulate(sc, engine="batch"), tau_d=tau_d, t_a=t_a)
+    out["verdict"] = cert.verdict
+    out["note"] = f"rmfac certify of design.toml (its own attack; tau_D = {tau_d:g}, T_a = {t_a:g})"
+    return out
+
+
+def design(scenario, budget, gains=None, objective="tail_max_xi", within="accepted", evaluations=20000,
+           inner_evaluations=1000, verify_evaluations=None, seed=0, *, generations=4, population=None, sigma0=0.2,
+           patience=2, tol=0.01, search=None, executor=None, tasks=None, chunk_size=None, progress=None,
+           checkpoint=None, resume=False) -> DesignResult:
+    """Gains that keep ``objective`` small under every attack of ``budget``: a min-max search.
+
+    Minimises over the gains g in the box the worst value W(g) = max over attacks a in the budget of
+    J(g, a), J the objective of a run (a metric of :data:`rmfac.sim.batch.METRICS`, on the true
+    signals; a diverged run counts +inf). W is estimated from below by attack searches (the method:
+    :mod:`rmfac.analysis.robust.search` and :mod:`rmfac.analysis.robust.loop`), so the design ends with
+    a fresh, independent attack search on the chosen gains and the same on the scenario's own gains.
+
+    Parameters
+    ----------
+    scenario : rmfac.Scenario
+        The starting point (its own gains are the baseline and the first incumbent; its own attack
+        is the trade-off's reference).
+    budget : AttackBudget
+        What the attacker may do.
+    gains : sequence of str, optional
+        The gains searched (registry names; default :func:`default_gains` of the scenario's scheme:
+        eta, rho, lambda, mu, l1..l8 for ``resilient``, and the remedies ``hold_decay`` and ``du_limit``
+        when the registry has them). The others keep the scenario's values.
+    objective : str
+        Minimised in the worst case (default ``tail_max_xi``).
+    within : {"accepted", "theorem"}
+        The registry's interval the box lies in (:class:`~rmfac.analysis.robust.box.GainBox`).
+    evaluations : int
+        Simulations the design loop may spend (attack searches and gain candidates x archive).
+    inner_evaluations : int
+        Candidate attacks per fresh search of the loop.
+    verify_evaluations : int, optional
+        Candidate attacks of each verification search (default 4 x ``inner_evaluations``).
+    seed : int
+        Seeds CMA-ES on the gains (round r's attack search: seed + 1 + r; the verification searches:
+        seed + 1000).
+    generations, population, sigma0, patience, tol
+        The loop (:func:`rmfac.analysis.robust.loop.minmax`): CMA-ES generations per round, candidates
+        per generation, the initial step in the unit box, the stop rule.
+    search : dict, optional
+        Settings of the attack searches (``intervals``, ``pieces``, ``breaks``, ``lead``, ``sigma0``,
+        ``cma_options`` of :class:`~rmfac.analysis.attack.search.AttackSearch`).
+    executor, tasks, chunk_size
+        As for :meth:`AttackSearch.run` (the result does not depend on them).
+    progress : callable(done, total), optional
+        Simulations done, of an upper bound (``evaluations`` + 2 x ``verify_evaluations`` + the
+        replays); called with (total, total) at the end.
+    checkpoint : str or path-like, optional
+        A folder where every evaluated population is saved; it must not exist unless ``resume``.
+    resume : bool
+        Continue from ``checkpoint`` (made with the same arguments).
+
+    Returns
+    -------
+    DesignResult
+
+    Raises
+    ------
+    TypeError
+        ``scenario`` or ``budget`` of the wrong type.
+    ValueError
+        An unknown gain or objective, a count out of range, a budget that allows no attack.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> from rmfac.analysis.attack.budget import AttackBudget
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    >>> r = design(sc, AttackBudget(fdi_amplitude=0.1), gains=["eta", "rho"], evaluations=80, inner_evaluations=16,
+    ...            verify_evaluations=16)
+    >>> r.design_value <= r.baseline["design_value"], r.verification["seed"]
+    (True, 1000)
+    >>> design(sc, AttackBudget(fdi_amplitude=0.1), gains=["zeta"])
+    Traceback (most recent call last):
+    ...
+    ValueError: gains: 'zeta' is not a gain the design can search (expected some of ['eta', 'rho', ...])
+    """
+    t0 = time.perf_counter()
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"scenario: got {type(scenario).__name__}, expected an rmfac.Scenario")
+    if not isinstance(budget, AttackBudget):
+        raise TypeError(f"budget: got {type(budget).__name__}, expected an AttackBudget")
+    objective = check_objective(objective)
+    if within not in WITHIN:
+        raise ValueError(f"within: got {within!r}, expected 'accepted' or 'theorem'")
+    names = default_gains(scenario.controller.scheme, within) if gains is None else \
+        ([gains] if isinstance(gains, str) else list(gains))
+    box = GainBox(names, within)
+    evaluations = check_count(evaluations, "evaluations", 1)
+    inner = check_count(inner_evaluations, "inner_evaluations", 1)
+    verify = 4 * inner if verify_evaluations is None else check_count(verify_evaluations, "verify_evaluations", 1)
+    seed = check_count(seed, "seed", 0)
+    generations = check_count(generations, "generations", 1)
+    population = None if population is None else check_count(population, "population", 2)
+    sigma0 = check_real(sigma0, "sigma0", 0, lo_open=True)
+    patience = check_count(patience, "patience", 1)
+    tol = check_real(tol, "tol", 0)
+    search = dict(search or {})
+    for k in search:
+        if k not in SEARCH_SETTINGS:
+            raise ValueError(f"search: {k!r} is not a setting the design passes on (expected some of "
+                             f"{list(SEARCH_SETTINGS)})")
+    kw = {k: v for k, v in search.items()}
+    attack_search = AttackSearch(budget, objective=objective, evaluations=verify, seed=seed + VERIFY_SEED,
+                                 compare=False, tasks=tasks, chunk_size=chunk_size, **kw)
+    space = attack_search.space(scenario)
+    if space.dim == 0:
+        raise ValueError("budget: allows no attack on the scenario (no jammed interval fits its DoS bounds and its "
+                         "FDI bound is 0); expected a budget with some attack")
+    base_gains = current_gains(scenario, box.names)
+    check_sendable(executor, evaluate_attacks, (scenario, [], chunk_size))     # before anything is written
+    total = evaluations + 2 * verify
+    chunks = chunk_sequence(checkpoint, resume, "design", lambda: {
+        "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
+        "box": box.describe(), "within": within, "evaluations": evaluations, "inner_evaluations": inner,
+        "verify_evaluations": verify, "seed": seed, "generations": generations, "population": population,
+        "sigma0": sigma0, "patience": patience, "tol": tol, "search": to_json(search)}, total + 16)
+    stages = Stages(progress, total)
+    if progress is not None:
+        progress(0, total)
+    ev = Evaluator(scenario, objective, executor, tasks, chunk_size, stages.stage(evaluations), evaluations, chunks)
+
+    own_in = _quiet(budget.check_scenario, scenario)["ok"]
+    archive, counted = [space.empty(), ScenarioAttack.of(scenario)], [True, bool(own_in)]
+
+    def evaluate(U, attacks):
+        G = box.matrix(U)
+        k, a = len(G), len(attacks)
+        pairs = [att for _ in range(k) for att in attacks]
+        g = {n: np.repeat(G[:, j], a) for j, n in enumerate(box.names)}
+        _, s = ev(pairs, g)
+        return s.reshape(k, a)
+
+    sig = search.get("sigma0", SETTINGS["sigma0"])
+    lam = max(32, 4 + int(3 * math.log(max(space.dim, 2))))
+
+    def fresh(u, arch, row, rnd, left):
+        x0 = space.center()
+        if rnd % 2 == 1:          # odd rounds: from the archive attack hardest on the incumbent
+            found = [(v, j) for j, (v, a) in enumerate(zip(row, arch)) if hasattr(a, "intervals")]
+            if found:
+                x0 = space.encode(arch[max(found)[1]])
+        es = IpopCMA(x0, sig, lam, seed + 1 + rnd, search.get("cma_options"))
+        best = optimize(es, space, budget, _FixedGains(ev, box.values(u)), min(inner, left))
+        return best.attack, best.value, best.history[-1][0]
+
+    run = minmax(evaluate, fresh, box.unit(base_gains), archive, counted, evaluations=evaluations,
+                 generations=generations, population=population, sigma0=sigma0, seed=seed, patience=patience,
+                 tol=tol)
+    chosen = box.values(run.incumbent)
+    designed = scenario.with_gains(chosen)
+    # the baseline (the scenario's own gains, as they are) over the final archive
+    _, base_row = ev(run.archive, {n: np.full(len(run.archive), v) for n, v in base_gains.items()})
+    base_design = max(float(v) for v, c in zip(base_row, run.counted) if c)
+    t_loop = time.perf_counter() - t0
+    # the verification: a fresh, independent search (another seed, more evaluations) on each
+    ver = attack_search.run(designed, executor, stages.stage(verify), chunks)
+    base_ver = attack_search.run(scenario, executor, stages.stage(verify), chunks)
+    stages.finish()
+    tradeoff = [{"gains": box.values(c["u"]), "worst": c["worst"], "nominal": c["row"][0], "own": c["row"][1],
+                 "round": c["round"], "evaluations": c["evaluations"]} for c in run.candidates]
+    cert = _certificate(designed, box.names, budget)
+    from rmfac import __version__
+
+    vrec = lambda r: {"best_value": r.best_value, "evaluations": r.settings["runs"][r.settings["optimizer"]][  # noqa: E731
+        "evaluations"], "seed": r.settings["seed"]}
+    settings = {"gains": list(box.names), "within": within, "evaluations": evaluations, "inner_evaluations": inner,
+                "verify_evaluations": verify, "seed": seed, "generations": generations,
+                "population": population or max(8, 4 + int(3 * math.log(max(box.dim, 2)))), "sigma0": sigma0,
+                "patience": patience, "tol": tol, "search": to_json(search), "spent": run.evaluations,
+                "stopped": run.stopped, "archive": len(run.archive), "own_attack_counted": bool(own_in),
+                "attack_space": space.describe(), "elapsed_design_s": t_loop,
+                "elapsed_s": time.perf_counter() - t0, "version": __version__,
+                "executor": None if executor is None else type(executor).__name__}
+    return DesignResult(
+        gains=chosen, scenario=designed, worst=ver, design_value=run.worst, verification=vrec(ver),
+        baseline={"gains": base_gains, "design_value": base_design, "verification": vrec(base_ver),
+                  "nominal": float(base_row[0]), "own": float(base_row[1]), "result": base_ver},
+        nominal=float(run.row[0]), own=float(run.row[1]), tradeoff=tradeoff, certificate=cert,
+        box={"within": within, "gains": box.describe()}, rounds=run.rounds,
+        history=[(int(e), float(v)) for e, v in run.history], budget=budget, objective=objective, settings=settings)
