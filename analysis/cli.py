@@ -1,4 +1,4 @@
-"""``rmfac certify``, ``sweep``, ``report`` and ``attack``: registered as subcommands of the ``rmfac``
+"""``rmfac certify``, ``sweep``, ``report``, ``attack`` and ``design``: registered as subcommands of the ``rmfac``
 command line through the entry point group ``rmfac.commands`` (rmfac never imports analysis)."""
 from __future__ import annotations
 
@@ -56,8 +56,9 @@ def register(sub):
     r.add_argument("file", metavar="SWEEP.csv", help="sweep file written by rmfac sweep")
     r.add_argument("--out", required=True, metavar="DIR", help="output folder")
     from rmfac.analysis.attack.cli import register as register_attack
+    from rmfac.analysis.robust.cli import register as register_design
 
-    return {"certify": _certify, "sweep": _sweep, "report": _report, **register_attack(sub)}
+    return {"certify": _certify, "sweep": _sweep, "report": _report, **register_attack(sub), **register_design(sub)}
 
 
 def _sweep(args):

@@ -28,7 +28,8 @@ from rmfac.analysis.errors import BadOption
 
 from rmfac._checks import check_count, check_real, component_numbers, number_text
 
-__all__ = ["register", "attack_command", "prepare", "parse_sizes", "DEFAULT_EVALUATIONS"]
+__all__ = ["register", "attack_command", "prepare", "parse_sizes", "DEFAULT_EVALUATIONS", "add_budget_options",
+           "budget_of_options", "integer_option", "out_folder", "check_budget_options"]
 
 DEFAULT_EVALUATIONS = 5000
 
@@ -47,24 +48,7 @@ def register(sub):
     from rmfac.cli.commands import add_steps
 
     add_steps(a)
-    b = a.add_argument_group("budget")
-    b.add_argument("--budget-of-scenario", action="store_true",
-                   help="the budget of the scenario's own attack (the default without --kappa, --xi0, --fdi-bound, "
-                        "--fdi-rate, --max-intervals)")
-    b.add_argument("--tau-d", metavar="X", help="DoS frequency parameter tau_D in steps (> 0 or inf): onsets "
-                                                "n(k0, k) <= kappa + (k - k0)/tau_D (default 100 with "
-                                                "--budget-of-scenario, inf with --kappa)")
-    b.add_argument("--t-a", metavar="Y", help="DoS duration parameter T_a in steps (> 0 or inf): jammed steps "
-                                              "Xi(k0, k) <= Xi0 + (k - k0)/T_a (default 10 with "
-                                              "--budget-of-scenario, inf with --xi0)")
-    b.add_argument("--kappa", metavar="K", help="DoS frequency constant kappa >= 0 (explicit budget)")
-    b.add_argument("--xi0", metavar="Z", help="DoS duration constant Xi0 >= 0 in steps (explicit budget)")
-    b.add_argument("--max-intervals", metavar="M", help="at most M jammed intervals per channel (integer >= 0)")
-    b.add_argument("--fdi-bound", metavar="A", help="FDI amplitude bound |delta_c(k)| <= a_c: one number >= 0 or "
-                                                    "one per component, comma-separated (default 0: no FDI, "
-                                                    "unless --budget-of-scenario)")
-    b.add_argument("--fdi-rate", metavar="R", help="FDI rate bound |delta_c(k) - delta_c(k-1)| <= r_c (one number "
-                                                   "or one per component; default none)")
+    add_budget_options(a)
     s = a.add_argument_group("search")
     s.add_argument("--objective", metavar="NAME", default="tail_max_xi",
                    help="metric to maximise (default tail_max_xi; any of rmfac.sim.batch.METRICS or psi1, varpi, "
@@ -95,6 +79,28 @@ def register(sub):
     return {"attack": attack_command}
 
 
+def add_budget_options(parser):
+    """Add the budget options of ``rmfac attack`` (also those of ``rmfac design``) to ``parser``."""
+    b = parser.add_argument_group("budget")
+    b.add_argument("--budget-of-scenario", action="store_true",
+                   help="the budget of the scenario's own attack (the default without --kappa, --xi0, --fdi-bound, "
+                        "--fdi-rate, --max-intervals)")
+    b.add_argument("--tau-d", metavar="X", help="DoS frequency parameter tau_D in steps (> 0 or inf): onsets "
+                                                "n(k0, k) <= kappa + (k - k0)/tau_D (default 100 with "
+                                                "--budget-of-scenario, inf with --kappa)")
+    b.add_argument("--t-a", metavar="Y", help="DoS duration parameter T_a in steps (> 0 or inf): jammed steps "
+                                              "Xi(k0, k) <= Xi0 + (k - k0)/T_a (default 10 with "
+                                              "--budget-of-scenario, inf with --xi0)")
+    b.add_argument("--kappa", metavar="K", help="DoS frequency constant kappa >= 0 (explicit budget)")
+    b.add_argument("--xi0", metavar="Z", help="DoS duration constant Xi0 >= 0 in steps (explicit budget)")
+    b.add_argument("--max-intervals", metavar="M", help="at most M jammed intervals per channel (integer >= 0)")
+    b.add_argument("--fdi-bound", metavar="A", help="FDI amplitude bound |delta_c(k)| <= a_c: one number >= 0 or "
+                                                    "one per component, comma-separated (default 0: no FDI, "
+                                                    "unless --budget-of-scenario)")
+    b.add_argument("--fdi-rate", metavar="R", help="FDI rate bound |delta_c(k) - delta_c(k-1)| <= r_c (one number "
+                                                   "or one per component; default none)")
+
+
 # ============================================================================ parsing
 
 def _parsed(text, kind=float):
@@ -112,7 +118,7 @@ def _number(opt, text, lo=0.0, lo_open=False, inf=False):
         raise BadOption(f"{opt} {text}: expected {number_text(lo, None, lo_open, inf=inf)}") from None
 
 
-def _integer(opt, text, lo):
+def integer_option(opt, text, lo):
     try:
         return check_count(_parsed(text, int), opt, lo)
     except (TypeError, ValueError):
@@ -167,7 +173,7 @@ def parse_sizes(text):
     return [float(v) for v in sizes]
 
 
-def _check_out_dir(out_arg):
+def out_folder(out_arg):
     from rmfac.files import check_out_folder
 
     bad = check_out_folder(out_arg)
@@ -176,7 +182,7 @@ def _check_out_dir(out_arg):
     return os.path.abspath(out_arg)
 
 
-def _budget(args, sc):
+def budget_of_options(args, sc):
     """The AttackBudget of the options (BadOption naming the option) and a description of its origin."""
     import dataclasses
 
@@ -188,7 +194,7 @@ def _budget(args, sc):
                                 ("--max-intervals", args.max_intervals)) if v is not None]
     amp = None if args.fdi_bound is None else _per_component("--fdi-bound", args.fdi_bound, n, file)
     rate = None if args.fdi_rate is None else _per_component("--fdi-rate", args.fdi_rate, n, file)
-    m = None if args.max_intervals is None else _integer("--max-intervals", args.max_intervals, 0)
+    m = None if args.max_intervals is None else integer_option("--max-intervals", args.max_intervals, 0)
     if args.budget_of_scenario or not (explicit_opts or modifiers):
         if explicit_opts:
             opt = explicit_opts[0]
@@ -240,6 +246,58 @@ def _schemes(text):
     return tuple(dict.fromkeys(names))
 
 
+def check_budget_options(args, out):
+    """The checks of ``rmfac attack`` and ``rmfac design`` after their own options: the checkpoint beside
+    ``out`` (present only with ``--resume``), the scenario file and the budget options.
+
+    Returns
+    -------
+    (Scenario, AttackBudget, str)
+        The scenario (with ``--steps``), the budget and the words of its origin.
+
+    Raises
+    ------
+    BadOption
+        The one-line message naming the option, its value and what was expected.
+    """
+    from rmfac.analysis.attack.study import search_dimension
+
+    from rmfac.checkpoint import presence_error
+    from rmfac.cli.commands import checkpoint_path
+
+    bad = presence_error(checkpoint_path(out), args.resume)
+    if bad:
+        raise BadOption(bad)
+    if not os.path.isfile(args.file):
+        raise BadOption(f"{args.file}: no such file")
+    from rmfac.cli.commands import load
+
+    sc, bad = load(args)
+    if bad:
+        raise BadOption(bad)
+    for opt in ("--kappa", "--xi0", "--tau-d", "--t-a"):  # check the numbers even where the mode refuses them
+        v = getattr(args, opt[2:].replace("-", "_"))
+        if v is not None:
+            _number(opt, v, lo_open=opt in ("--tau-d", "--t-a"), inf=opt in ("--tau-d", "--t-a"))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            budget, mode = budget_of_options(args, sc)
+    except BadOption:
+        raise
+    except ValueError as e:
+        raise BadOption(f"budget: {e}") from None
+    try:
+        budget.resolved(sc.n_agents, sc.n)
+        dim = search_dimension(sc, budget)
+    except ValueError as e:
+        raise BadOption(f"budget: {e}") from None
+    if dim == 0:
+        raise BadOption(f"budget ({mode}): allows no attack on {args.file} (no jammed interval fits its DoS bounds "
+                        f"and its FDI bound is 0); expected DoS bounds that allow a jammed interval or --fdi-bound > 0")
+    return sc, budget, mode
+
+
 def prepare(args):
     """Check every option and load the scenario, before any search.
 
@@ -261,54 +319,22 @@ def prepare(args):
     """
     from rmfac.analysis.attack.evaluate import OBJECTIVES
     from rmfac.analysis.attack.search import OPTIMIZERS
-    from rmfac.analysis.attack.study import StudySettings, search_dimension
+    from rmfac.analysis.attack.study import StudySettings
     from rmfac.analysis.report.attack import VARY
 
-    out = _check_out_dir(args.out)
+    out = out_folder(args.out)
     if args.objective not in OBJECTIVES:
         raise BadOption(f"--objective {args.objective}: expected one of {', '.join(OBJECTIVES)}")
-    evaluations = _integer("--evaluations", args.evaluations, 1)
+    evaluations = integer_option("--evaluations", args.evaluations, 1)
     if args.optimizer not in OPTIMIZERS:
         raise BadOption(f"--optimizer {args.optimizer}: expected {' or '.join(OPTIMIZERS)}")
-    seed = _integer("--seed", args.seed, 0)
+    seed = integer_option("--seed", args.seed, 0)
     schemes = _schemes(args.schemes)
     sizes = None if args.robustness is None else parse_sizes(args.robustness)
     if args.robustness_vary not in VARY:
         raise BadOption(f"--robustness-vary {args.robustness_vary}: expected one of {', '.join(VARY)}")
-    workers = _integer("--workers", args.workers, 0)
-    from rmfac.checkpoint import presence_error
-    from rmfac.cli.commands import checkpoint_path
-
-    bad = presence_error(checkpoint_path(out), args.resume)
-    if bad:
-        raise BadOption(bad)
-    if not os.path.isfile(args.file):
-        raise BadOption(f"{args.file}: no such file")
-    from rmfac.cli.commands import load
-
-    sc, bad = load(args)
-    if bad:
-        raise BadOption(bad)
-    for opt in ("--kappa", "--xi0", "--tau-d", "--t-a"):  # check the numbers even where the mode refuses them
-        v = getattr(args, opt[2:].replace("-", "_"))
-        if v is not None:
-            _number(opt, v, lo_open=opt in ("--tau-d", "--t-a"), inf=opt in ("--tau-d", "--t-a"))
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            budget, mode = _budget(args, sc)
-    except BadOption:
-        raise
-    except ValueError as e:
-        raise BadOption(f"budget: {e}") from None
-    try:
-        budget.resolved(sc.n_agents, sc.n)
-        dim = search_dimension(sc, budget)
-    except ValueError as e:
-        raise BadOption(f"budget: {e}") from None
-    if dim == 0:
-        raise BadOption(f"budget ({mode}): allows no attack on {args.file} (no jammed interval fits its DoS bounds "
-                        f"and its FDI bound is 0); expected DoS bounds that allow a jammed interval or --fdi-bound > 0")
+    workers = integer_option("--workers", args.workers, 0)
+    sc, budget, mode = check_budget_options(args, out)
     settings = StudySettings(objective=args.objective, evaluations=evaluations, optimizer=args.optimizer, seed=seed,
                              schemes=schemes, robustness=sizes, robustness_vary=args.robustness_vary,
                              baseline=not args.no_baseline,

@@ -220,8 +220,13 @@ class DesignResult:
         """The chosen gains' worst value found: the larger of the design's and the verification's."""
         return max(self.design_value, self.verification["best_value"])
 
-    def summary(self) -> dict:
+    def summary(self, inf_text=False) -> dict:
         """A JSON-able summary (the content of ``result.json`` without the trade-off points).
+
+        Parameters
+        ----------
+        inf_text : bool
+            Infinities as the strings "inf" / "-inf" (default None), as :func:`rmfac.analysis.serialize.to_json`.
 
         Examples
         --------
@@ -238,7 +243,8 @@ class DesignResult:
         return to_json({"objective": self.objective, "gains": self.gains, "design_value": self.design_value,
                         "worst_value": self.worst_value, "verification": self.verification, "nominal": self.nominal,
                         "own": self.own, "baseline": base, "certificate": self.certificate, "box": self.box,
-                        "budget": self.budget.describe(), "rounds": self.rounds, "settings": self.settings})
+                        "budget": self.budget.describe(), "rounds": self.rounds, "settings": self.settings},
+                       inf_text=inf_text)
 
 
 # ============================================================================ the rmfac side of the loop
@@ -273,6 +279,7 @@ def _certificate(sc, names, budget):
         out["note"] = f"not certified: certify needs the resilient scheme (the observers), not {sc.controller.scheme}"
         return out
     from rmfac.analysis.certificates import certify
+
     from rmfac.sim.engines import simulate
 
     g = budget.dos[0] if budget.dos else None

@@ -1,0 +1,192 @@
+"""``rmfac design``: gains that hold in the worst case, as a subcommand of the ``rmfac`` command line
+(registered by :func:`rmfac.analysis.cli.register` through the entry point group ``rmfac.commands``).
+
+    rmfac design FILE.toml --out DIR [the budget options of rmfac attack] [--gains NAME,...]
+                 [--within accepted|theorem] [--objective NAME] [--evaluations E] [--inner-evaluations I]
+                 [--verify-evaluations V] [--seed S] [--workers W | --scheduler ADDRESS] [--resume] [--steps T]
+
+The budget options are those of ``rmfac attack`` (default: the budget of the scenario's own attack with
+tau_D = 100, T_a = 10). Every option is checked before any work; a bad one exits with status 2 and one
+line ``rmfac: error: --OPTION VALUE: expected ...``, and nothing is written.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from rmfac.analysis.errors import BadOption
+
+__all__ = ["register", "design_command", "prepare", "DEFAULTS"]
+
+#: the defaults of ``rmfac design`` (and of benchmarks/bench_design.py)
+DEFAULTS = {"objective": "tail_max_xi", "within": "accepted", "evaluations": 20000, "inner_evaluations": 1000,
+            "verify_evaluations": None}
+
+
+def register(sub):
+    """Add the ``design`` subparser to ``sub``; returns {"design": handler}."""
+    from rmfac.analysis.attack.cli import add_budget_options
+
+    from rmfac.cli.commands import add_resume, add_scheduler, add_steps
+
+    a = sub.add_parser(
+        "design", help="min-max design: gains that keep the worst attack of a budget small -> folder + report",
+        description="Search gains (inside the registry's accepted or theorem intervals) that minimise the worst "
+                    "value of a metric over the attacks of a budget: CMA-ES over the gains against an archive of "
+                    "hard attacks that fresh attack searches on the best gains grow; then a fresh, independent "
+                    "attack search on the chosen gains and on the file's own gains. Writes DIR/design.toml (the "
+                    "scenario file with the chosen gains), DIR/worst.toml (the worst attack found on them, "
+                    "replayable with rmfac simulate), DIR/result.json, DIR/index.html and DIR/report.md with "
+                    "PNG figures. Every worst case is found by a search: a lower bound of the true one.")
+    a.add_argument("file", metavar="FILE.toml", help="scenario file")
+    a.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files in it replaced)")
+    add_steps(a)
+    add_budget_options(a)
+    s = a.add_argument_group("design")
+    s.add_argument("--gains", metavar="NAME,...",
+                   help="gains to search (default: every gain of the file's scheme: eta, rho, lambda, mu, and "
+                        "l1..l8 for resilient, with the remedies hold_decay and du_limit where they apply)")
+    s.add_argument("--within", metavar="accepted|theorem", default=DEFAULTS["within"],
+                   help="the gain intervals the search box lies in: the simulator's accepted ones (default) or the "
+                        "paper theorem's")
+    s.add_argument("--objective", metavar="NAME", default=DEFAULTS["objective"],
+                   help="metric minimised in the worst case (default tail_max_xi)")
+    s.add_argument("--evaluations", metavar="E", default=str(DEFAULTS["evaluations"]),
+                   help=f"simulations of the design loop (default {DEFAULTS['evaluations']}: its attack searches and "
+                        "the gain candidates x archive attacks)")
+    s.add_argument("--inner-evaluations", metavar="I", default=str(DEFAULTS["inner_evaluations"]),
+                   help=f"candidate attacks per fresh attack search of the loop (default "
+                        f"{DEFAULTS['inner_evaluations']})")
+    s.add_argument("--verify-evaluations", metavar="V",
+                   help="candidate attacks of each verification search (default 4 x --inner-evaluations)")
+    s.add_argument("--seed", metavar="S", default="0", help="seed of the design (default 0; the verification "
+                                                            "searches use S + 1000)")
+    s.add_argument("--workers", metavar="W", default="0", help="processes (default 0: this process only)")
+    add_scheduler(s)
+    add_resume(s, "design", "DIR")
+    return {"design": design_command}
+
+
+def prepare(args):
+    """Check every option and load the scenario, before any work.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed ``rmfac design`` options.
+
+    Returns
+    -------
+    dict
+        ``out``, ``scenario``, ``budget``, ``budget_mode``, ``workers`` and ``kwargs`` (of
+        :func:`rmfac.analysis.design`).
+
+    Raises
+    ------
+    BadOption
+        The one-line message naming the option, its value and what was expected.
+    """
+    from rmfac.analysis.attack.cli import check_budget_options, integer_option, out_folder
+    from rmfac.analysis.attack.evaluate import OBJECTIVES
+    from rmfac.analysis.robust.box import WITHIN, GainBox
+    from rmfac.analysis.robust.search import current_gains, default_gains
+
+    out = out_folder(args.out)
+    if args.objective not in OBJECTIVES:
+        raise BadOption(f"--objective {args.objective}: expected one of {', '.join(OBJECTIVES)}")
+    if args.within not in WITHIN:
+        raise BadOption(f"--within {args.within}: expected accepted or theorem")
+    evaluations = integer_option("--evaluations", args.evaluations, 1)
+    inner = integer_option("--inner-evaluations", args.inner_evaluations, 1)
+    verify = None if args.verify_evaluations is None else \
+        integer_option("--verify-evaluations", args.verify_evaluations, 1)
+    seed = integer_option("--seed", args.seed, 0)
+    workers = integer_option("--workers", args.workers, 0)
+    names = None
+    if args.gains is not None:
+        names = [g.strip() for g in str(args.gains).split(",")]
+        try:
+            GainBox(names, args.within)
+        except ValueError as e:
+            raise BadOption(f"--gains {args.gains}: {str(e).removeprefix('gains: ')}") from None
+    sc, budget, mode = check_budget_options(args, out)
+    try:
+        current_gains(sc, names or default_gains(sc.controller.scheme, args.within))
+    except ValueError as e:
+        raise BadOption(f"{args.file}: {e}") from None
+    kw = dict(gains=names, objective=args.objective, within=args.within, evaluations=evaluations,
+              inner_evaluations=inner, verify_evaluations=verify, seed=seed)
+    return dict(out=out, scenario=sc, budget=budget, budget_mode=mode, workers=workers, kwargs=kw)
+
+
+def design_command(args):
+    """``rmfac design``: 0 on success, 2 on a bad option (nothing written), 130 on Ctrl-C.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+
+    Returns
+    -------
+    int
+    """
+    from rmfac.analysis.report.attack import describe_budget, value_text
+    from rmfac.analysis.report.design import answer, write_design
+    from rmfac.analysis.robust.search import design
+
+    from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, progress_bar
+    from rmfac.cli.workers import open_executor, run_failure, stop_pool
+
+    try:
+        p = prepare(args)
+    except BadOption as e:
+        return fail(str(e))
+    sc, budget, kw = p["scenario"], p["budget"], p["kwargs"]
+    verify = kw["verify_evaluations"] or 4 * kw["inner_evaluations"]
+    total = kw["evaluations"] + 2 * verify
+    print(f"budget {p['budget_mode']}:", file=sys.stderr)
+    for line in describe_budget(budget):
+        print(f"  {line}", file=sys.stderr)
+    print(f"plan: at most {total:,} simulations (design loop {kw['evaluations']:,}, two verification searches of "
+          f"{verify:,})", file=sys.stderr)
+    checkpoint = checkpoint_path(p["out"])
+    t = time.perf_counter()
+    ex, bad = open_executor(p["workers"], args.scheduler, "design")
+    if bad:
+        return fail(bad)
+    finished = False
+    with keeping_checkpoint("design", checkpoint) as keep:
+        try:
+            with progress_bar(total, "simulation", "design") as progress:
+                try:
+                    res = design(sc, budget, executor=ex, progress=progress, checkpoint=checkpoint,
+                                 resume=args.resume, **kw)
+                except Exception as e:
+                    status = run_failure(ex, e, checkpoint, progress)
+                    if status is None:
+                        raise
+                    return status
+            finished = True
+        finally:
+            stop_pool(ex, wait=finished)
+        res.settings.update(scenario_file=os.path.abspath(args.file), scenario_name=os.path.basename(args.file),
+                            budget_mode=p["budget_mode"], workers=p["workers"])
+        files = write_design(res, p["out"])
+        keep.done()
+    import textwrap
+
+    def say(text, first=""):
+        print(textwrap.fill(text, width=100, initial_indent=first, subsequent_indent="  ",
+                            break_on_hyphens=False, break_long_words=False))
+
+    b = res.baseline
+    before = max(b["design_value"], b["verification"]["best_value"])
+    say(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {res.objective}: worst case on the designed gains "
+        f"{value_text(res.worst_value)} (design {value_text(res.design_value)}, verification "
+        f"{value_text(res.verification['best_value'])}), on the file's gains {value_text(before)}; "
+        f"own attack {value_text(res.own)} (file's gains {value_text(b['own'])}) in {time.perf_counter() - t:.1f} s "
+        f"-> {args.out}")
+    say(answer(res), "  ")
+    say(f"{len(files)} files (report: {os.path.join(args.out, 'index.html')})", "  ")
+    return 0
