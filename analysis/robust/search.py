@@ -112,7 +112,8 @@ def current_gains(scenario, names) -> dict:
     Raises
     ------
     ValueError
-        ``eta`` with different entries per lag (the design searches one common value).
+        ``eta`` with different entries per lag, or ``du_limit`` per input component (the design
+        searches one common value).
 
     Examples
     --------
@@ -126,14 +127,14 @@ def current_gains(scenario, names) -> dict:
         if name in gains_mod.OBSERVER:
             l = gains_mod.PAPER_L if c.l is None else c.l  # noqa: E741
             out[name] = float(np.asarray(l, dtype=float)[gains_mod.OBSERVER.index(name)])
-        elif name == "eta":
-            eta = np.asarray(c.eta_vector(), dtype=float).ravel()
-            if np.any(eta != eta[0]):
-                raise ValueError(f"gains: the scenario's eta has one value per lag ({eta.tolist()}); the design "
-                                 f"searches one common eta: leave eta out of the gains, or give equal values")
-            out[name] = float(eta[0])
         else:
-            out[name] = float(getattr(c, gains_mod.GAINS[name].field))
+            v = np.asarray(c.eta_vector() if name == "eta" else getattr(c, gains_mod.GAINS[name].field),
+                           dtype=float).ravel()
+            if np.any(v != v[0]):
+                per = "lag" if name == "eta" else "input component"
+                raise ValueError(f"gains: the scenario's {name} has one value per {per} ({v.tolist()}); the design "
+                                 f"searches one common {name}: leave {name} out of the gains, or give equal values")
+            out[name] = float(v[0])
     return out
 
 
