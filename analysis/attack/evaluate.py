@@ -49,7 +49,9 @@ def evaluate_attacks(scenario, attacks, chunk_size=None, gains=None):
     scenario : rmfac.Scenario
         The scenario attacked.
     attacks : sequence of Attack
-        The candidates (``AttackSpace.decode``, repaired onto the budget).
+        The candidates (``AttackSpace.decode``, repaired onto the budget): objects with
+        ``dos_schedule()`` and ``eval_fdi()``; an ``eval_fdi()`` of None keeps the scenario's own FDI
+        (:class:`rmfac.analysis.robust.search.ScenarioAttack`; those variants run in a call of their own).
     chunk_size : int, optional
         Variants per compiled chunk (:func:`rmfac.simulate_batch`).
     gains : dict, optional
@@ -78,15 +80,28 @@ def evaluate_attacks(scenario, attacks, chunk_size=None, gains=None):
     attacks = list(attacks)
     if not attacks:
         return {k: np.zeros(0) for k in OBJECTIVES}
-    ov = {"dos": [a.dos_schedule() for a in attacks], "fdi": [a.eval_fdi() for a in attacks]}
-    for name, v in (gains or {}).items():
-        ov[name] = np.asarray(v, dtype=float)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        if gains:        # candidates outside the theorem's intervals are the point of a design (it reports them)
-            warnings.simplefilter("ignore", GainRangeWarning)
-        out = simulate_batch(scenario, overrides=ov, metrics_only=True, chunk_size=chunk_size)
-    return {k: np.asarray(v, dtype=float) for k, v in out.metrics.items()}
+    fdis = [a.eval_fdi() for a in attacks]
+    gains = {name: np.asarray(v, dtype=float) for name, v in (gains or {}).items()}
+    # one call per kind of FDI: the engine's compiled loop takes per-variant FDI that are functions of time
+    # alone; an FDI that reads y (the scenario's own, None here) in the same call would put every variant
+    # on the Python loop, so those variants run in a call of their own, with the scenario's FDI
+    own = np.array([f is None for f in fdis])
+    out = {}
+    for part in (np.flatnonzero(~own), np.flatnonzero(own)):
+        if not len(part):
+            continue
+        ov = {"dos": [attacks[j].dos_schedule() for j in part]}
+        if not own[part[0]]:
+            ov["fdi"] = [fdis[j] for j in part]
+        ov.update({name: v[part] for name, v in gains.items()})
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            if gains:    # candidates outside the theorem's intervals are the point of a design (it reports them)
+                warnings.simplefilter("ignore", GainRangeWarning)
+            m = simulate_batch(scenario, overrides=ov, metrics_only=True, chunk_size=chunk_size).metrics
+        for k, v in m.items():
+            out.setdefault(k, np.empty(len(attacks)))[part] = np.asarray(v, dtype=float)
+    return out
 
 
 def scores(metrics, objective):

@@ -282,7 +282,7 @@ def write_design(res, out_dir) -> list:
 
         head = (f"# rmfac design: the scenario with the gains of a min-max design ({res.objective}, worst case found "
                 f"{value_text(res.worst_value)}; the file's gains {value_text(_worst_before(res))})\n")
-        put("design.toml", head + to_toml(res.scenario.to_dict()))
+        put("design.toml", head + to_toml(res.scenario.to_dict(all_gains=True)))
         put("worst.toml", res.worst.toml)
         put("tradeoff.csv", _tradeoff_csv(res))
         figs = []

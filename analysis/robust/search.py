@@ -72,8 +72,8 @@ class ScenarioAttack:
     --------
     >>> import rmfac
     >>> a = ScenarioAttack.of(rmfac.paper_scenario("leader-follower", steps=50))
-    >>> type(a.dos_schedule()).__name__, a.eval_fdi().describe()["model"]
-    ('DosSchedule', 'paper')
+    >>> type(a.dos_schedule()).__name__, a.eval_fdi() is None, a.fdi.describe()["model"]
+    ('DosSchedule', True, 'paper')
     """
 
     dos: object
@@ -89,8 +89,9 @@ class ScenarioAttack:
         return self.dos
 
     def eval_fdi(self):
-        """The FDI model."""
-        return self.fdi
+        """None: the scenario's own FDI (which may read y, so it is not handed over as a per-variant
+        override: :func:`~rmfac.analysis.attack.evaluate.evaluate_attacks` runs it in a call of its own)."""
+        return None
 
     def __repr__(self):
         return "ScenarioAttack(the scenario's own attack)"
@@ -419,8 +420,22 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     own_in = _quiet(budget.check_scenario, scenario)["ok"]
     archive, counted = [space.empty(), ScenarioAttack.of(scenario)], [True, bool(own_in)]
 
-    def evaluate(U, attacks):
+    # the first incumbent: the scenario's own gains on the box (du_limit = inf on its upper end), those exact
+    # values wherever the loop hands back its point (the unit box's round trip may move a last bit)
+    x0 = box.unit(base_gains)
+    start = np.array([min(max(base_gains[n], box.bounds(n)[0]), box.bounds(n)[1]) for n in box.names])
+
+    def gains_matrix(U):
+        U = np.asarray(U, dtype=float).reshape(-1, box.dim)
         G = box.matrix(U)
+        G[np.all(U == x0, axis=1)] = start
+        return G
+
+    def gains_of(u):
+        return dict(zip(box.names, gains_matrix(u)[0].tolist()))
+
+    def evaluate(U, attacks):
+        G = gains_matrix(U)
         k, a = len(G), len(attacks)
         pairs = [att for _ in range(k) for att in attacks]
         g = {n: np.repeat(G[:, j], a) for j, n in enumerate(box.names)}
@@ -437,13 +452,13 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
             if found:
                 x0 = space.encode(arch[max(found)[1]])
         es = IpopCMA(x0, sig, lam, seed + 1 + rnd, search.get("cma_options"))
-        best = optimize(es, space, budget, _FixedGains(ev, box.values(u)), min(inner, left))
+        best = optimize(es, space, budget, _FixedGains(ev, gains_of(u)), min(inner, left))
         return best.attack, best.value, best.history[-1][0]
 
-    run = minmax(evaluate, fresh, box.unit(base_gains), archive, counted, evaluations=evaluations,
+    run = minmax(evaluate, fresh, x0, archive, counted, evaluations=evaluations,
                  generations=generations, population=population, sigma0=sigma0, seed=seed, patience=patience,
                  tol=tol)
-    chosen = box.values(run.incumbent)
+    chosen = gains_of(run.incumbent)
     designed = scenario.with_gains(chosen)
     # the baseline (the scenario's own gains, as they are) over the final archive
     _, base_row = ev(run.archive, {n: np.full(len(run.archive), v) for n, v in base_gains.items()})
@@ -453,7 +468,7 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     ver = attack_search.run(designed, executor, stages.stage(verify), chunks)
     base_ver = attack_search.run(scenario, executor, stages.stage(verify), chunks)
     stages.finish()
-    tradeoff = [{"gains": box.values(c["u"]), "worst": c["worst"], "nominal": c["row"][0], "own": c["row"][1],
+    tradeoff = [{"gains": gains_of(c["u"]), "worst": c["worst"], "nominal": c["row"][0], "own": c["row"][1],
                  "round": c["round"], "evaluations": c["evaluations"]} for c in run.candidates]
     cert = _certificate(designed, box.names, budget)
     from rmfac import __version__
