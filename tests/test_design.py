@@ -71,6 +71,10 @@ def test_the_chosen_gains_and_the_designed_scenario(res):
     assert r.settings["spent"] <= KW["evaluations"] and r.settings["stopped"] in ("stalled", "evaluations")
     assert r.settings["own_attack_counted"] is True
     assert r.design_value >= r.own and r.design_value >= r.nominal     # both attacks are in the counted archive
+    # the limit: under the scenario's own attack at most 10 % worse than the first incumbent (the file's gains)
+    assert r.settings["own_slack"] == 0.1
+    assert r.settings["own_limit"] == pytest.approx(1.1 * r.tradeoff[0]["own"], rel=1e-15)
+    assert r.own <= r.settings["own_limit"]
 
 
 def test_the_worst_attack_replays_on_both_engines(res):
@@ -111,7 +115,8 @@ def test_the_tradeoff_points_are_what_their_gains_give(res):
     assert first["round"] == 0 and first["gains"]["du_limit"] == GainBox(["du_limit"]).bounds("du_limit")[1]
     rng = np.random.default_rng(0)
     for p in [first, r.tradeoff[-1]] + [r.tradeoff[j] for j in rng.choice(len(r.tradeoff), 3, replace=False)]:
-        assert set(p) == {"gains", "worst", "nominal", "own", "round", "evaluations"}
+        assert set(p) == {"gains", "worst", "nominal", "own", "within", "round", "evaluations"}
+        assert p["within"] == (p["own"] <= r.settings["own_limit"])
         assert p["nominal"] == _value(_clean(p["gains"]))
         assert p["own"] == _value(_scenario().with_gains(p["gains"]))
         assert p["worst"] >= max(p["nominal"], p["own"])
@@ -143,6 +148,13 @@ def test_the_summary_is_json(res):
     assert back["gains"] == r.gains and back["verification"] == r.verification
     assert back["baseline"]["verification"] == r.baseline["verification"]
     assert back["baseline"]["gains"]["du_limit"] == "inf"
+
+
+def test_without_the_limit_the_worst_case_alone():
+    sc = _scenario()
+    r = design(sc, _budget(sc), gains=["eta", "hold_decay"], evaluations=150, inner_evaluations=16,
+               verify_evaluations=16, own_slack=math.inf)
+    assert r.settings["own_limit"] == math.inf and all(p["within"] for p in r.tradeoff)
 
 
 def test_theorem_box_keeps_the_gains_inside_the_theorem():
@@ -210,6 +222,7 @@ BAD = [
     (dict(verify_evaluations=0), ValueError, r"^verify_evaluations"),
     (dict(seed=-1), ValueError, r"^seed"),
     (dict(sigma0=0), ValueError, r"^sigma0"),
+    (dict(own_slack=-0.1), ValueError, r"^own_slack"),
     (dict(search={"popsize": 8}), ValueError, r"^search: 'popsize' is not a setting the design passes on"),
     (dict(resume=True), ValueError, r"^resume: True needs a checkpoint folder"),
     (dict(budget=AttackBudget(fdi_amplitude=0.0)), ValueError, r"^budget: allows no attack"),

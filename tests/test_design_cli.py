@@ -73,7 +73,7 @@ def test_writes_every_file(run):
     assert data["worst_value"] == max(_num(data["design_value"]), _num(data["verification"]["best_value"]))
     # tradeoff.csv: a header of the gains and the values, one row per candidate, the first the file's gains
     rows = [line.split(",") for line in (out / "tradeoff.csv").read_text().splitlines()]
-    assert rows[0] == ["round", "evaluations"] + GAINS.split(",") + ["worst", "nominal", "own"]
+    assert rows[0] == ["round", "evaluations"] + GAINS.split(",") + ["worst", "nominal", "own", "within_limit"]
     assert len(rows) > 10 and float(rows[1][2]) == 0.1 and float(rows[1][5]) == 100.0
 
 

@@ -187,3 +187,42 @@ def test_the_stopping_rule_and_the_evaluation_budget():
 def _spent_before_searches(run, p):
     """The evaluations spent before each search: from the rounds' records (spent after it minus its cost)."""
     return [r["evaluations"] - p.cost for r in run.rounds]
+
+
+# ----------------------------------------------------------------------------- the limit on the own column
+#
+# The saddle above with a reference column "own" (evaluated, not counted): own(u) = 1 + (0.9 - u1). From
+# x0 = (0.9, 0.1), own(x0) = 1; with slack 0.3 a candidate is within the limit when own(u) <= 1.3, i.e.
+# u1 >= 0.6. W rises as u1 leaves 0.3, so the constrained optimum is u = (0.6, 0.6), W = 1.25 * 0.3^2 = 0.1125.
+
+def saddle_with_own(U, A):
+    U = np.asarray(U, dtype=float)
+    out = np.empty((len(U), len(A)))
+    for j, a in enumerate(A):
+        out[:, j] = 1 + (0.9 - U[:, 0]) if a == "own" else saddle_J(U, [a])[:, 0]
+    return out
+
+
+def test_the_limit_keeps_the_own_column_within_its_slack():
+    def search(u, archive, row, rnd, left):
+        grid = np.linspace(0.0, 1.0, 101)
+        v = saddle_J([u], grid)[0]
+        return float(grid[np.argmax(v)]), float(v.max()), 101
+
+    run = minmax(saddle_with_own, search, [0.9, 0.1], archive=[0.0, "own"], counted=[True, False], evaluations=8000,
+                 seed=3, patience=3, limit=(1, 0.3))
+    assert run.bound == pytest.approx(1.3, rel=1e-12)
+    u = run.incumbent
+    assert 1 + (0.9 - u[0]) <= 1.3 + 1e-12                       # within the limit
+    assert abs(u[0] - 0.6) < 0.02 and abs(u[1] - 0.6) < 0.03, u
+    assert saddle_W(u) == pytest.approx(0.1125, abs=0.01)
+    # candidates outside the limit were evaluated (the search explored them) and marked
+    assert any(not c["within"] for c in run.candidates) and run.candidates[0]["within"]
+    for c in run.candidates:
+        assert c["within"] == (c["row"][1] <= 1.3)
+    # without the limit the same problem goes to the saddle (0.3, 0.6)
+    free = minmax(saddle_with_own, search, [0.9, 0.1], archive=[0.0, "own"], counted=[True, False],
+                  evaluations=8000, seed=3, patience=3)
+    assert abs(free.incumbent[0] - 0.3) < 0.03 and free.bound == math.inf
+    with pytest.raises(ValueError, match=r"^limit: column 5 is not an initial archive attack"):
+        minmax(saddle_with_own, search, [0.9, 0.1], archive=[0.0, "own"], evaluations=10, limit=(5, 0.1))

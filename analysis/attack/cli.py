@@ -29,7 +29,7 @@ from rmfac.analysis.errors import BadOption
 from rmfac._checks import check_count, check_real, component_numbers, number_text
 
 __all__ = ["register", "attack_command", "prepare", "parse_sizes", "DEFAULT_EVALUATIONS", "add_budget_options",
-           "budget_of_options", "integer_option", "out_folder", "check_budget_options"]
+           "budget_of_options", "integer_option", "number_option", "out_folder", "check_budget_options"]
 
 DEFAULT_EVALUATIONS = 5000
 
@@ -116,6 +116,11 @@ def _number(opt, text, lo=0.0, lo_open=False, inf=False):
         return check_real(_parsed(text), opt, lo, lo_open=lo_open, inf=inf)
     except (TypeError, ValueError):
         raise BadOption(f"{opt} {text}: expected {number_text(lo, None, lo_open, inf=inf)}") from None
+
+
+def number_option(opt, text, lo=0.0, inf=False):
+    """The number of option ``opt`` (at least ``lo``; inf admitted with ``inf``), or BadOption naming it."""
+    return _number(opt, text, lo, inf=inf)
 
 
 def integer_option(opt, text, lo):

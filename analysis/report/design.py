@@ -80,6 +80,10 @@ def answer(res) -> str:
                 f"{value_text(after)}).")
     price = (f" Under the scenario's own attack: {value_text(res.own)} (file's gains {value_text(b['own'])}); "
              f"without attack: {value_text(res.nominal)} (file's gains {value_text(b['nominal'])}).")
+    lim = res.settings.get("own_limit", math.inf)
+    if math.isfinite(lim):
+        price += (f" The design kept the value under the scenario's own attack at most {value_text(lim)} "
+                  f"({fmt(100 * res.settings['own_slack'])} % above the file's gains).")
     caveat = (f" Both worst cases were found by searches (the design's own and a fresh, independent search of "
               f"{res.verification['evaluations']:,} attacks with seed {res.verification['seed']}): the true worst "
               f"case may be higher.")
@@ -120,7 +124,11 @@ def tradeoff_figure(res):
     xs = xs[np.isfinite(xs) & (xs > 0)]
     if xs.size and xs.max() / xs.min() > 30:
         a.set_xscale("log")
-    set_scale(a, y, [b["own"], res.own])
+    lim = res.settings.get("own_limit", math.inf)
+    if math.isfinite(lim):
+        a.axhline(lim, color="tab:red", ls=":", lw=1.2,
+                  label=f"limit under the own attack ({value_text(lim)}): candidates above rank last")
+    set_scale(a, y, [b["own"], res.own] + ([lim] if math.isfinite(lim) else []))
     a.set_xlabel(f"worst {_label(res.objective)} found")
     a.set_ylabel(f"{_label(res.objective)}\nunder the scenario's own attack")
     a.set_title("trade-off: the worst case against the scenario's own attack (lower left is better)", fontsize=9)
@@ -178,11 +186,11 @@ def xi_figure(res, runs):
 
 def _tradeoff_csv(res):
     names = list(res.gains)
-    lines = [",".join(["round", "evaluations"] + names + ["worst", "nominal", "own"])]
+    lines = [",".join(["round", "evaluations"] + names + ["worst", "nominal", "own", "within_limit"])]
     f = lambda v: ("inf" if v > 0 else "-inf") if math.isinf(v) else ("" if math.isnan(v) else repr(float(v)))  # noqa: E731
     for p in res.tradeoff:
         lines.append(",".join([str(p["round"]), str(p["evaluations"])] + [repr(float(p["gains"][n])) for n in names]
-                              + [f(p["worst"]), f(p["nominal"]), f(p["own"])]))
+                              + [f(p["worst"]), f(p["nominal"]), f(p["own"]), str(bool(p["within"])).lower()]))
     return "\n".join(lines) + "\n"
 
 
@@ -243,6 +251,9 @@ def _blocks(res, folder, figs, runs):
                             f"{'counts' if s['own_attack_counted'] else 'is outside the budget: reference only'})",
                             f"fresh searches: {s['inner_evaluations']:,} attacks each; verification: "
                             f"{s['verify_evaluations']:,} each, seed {res.verification['seed']}",
+                            "limit under the scenario's own attack: " + (
+                                f"{value_text(s['own_limit'])} ({fmt(100 * s['own_slack'])} % above the file's gains)"
+                                if math.isfinite(s["own_limit"]) else "none (the worst case alone)"),
                             f"CMA-ES on the gains: population {s['population']}, {s['generations']} generations per "
                             f"round, sigma0 {fmt(s['sigma0'])}; seed {s['seed']}",
                             f"elapsed: {fmt(s['elapsed_s'])} s (design loop {fmt(s['elapsed_design_s'])} s); "

@@ -3,7 +3,8 @@
 
     rmfac design FILE.toml --out DIR [the budget options of rmfac attack] [--gains NAME,...]
                  [--within accepted|theorem] [--objective NAME] [--evaluations E] [--inner-evaluations I]
-                 [--verify-evaluations V] [--seed S] [--workers W | --scheduler ADDRESS] [--resume] [--steps T]
+                 [--verify-evaluations V] [--own-slack S] [--seed S] [--workers W | --scheduler ADDRESS]
+                 [--resume] [--steps T]
 
 The budget options are those of ``rmfac attack`` (default: the budget of the scenario's own attack with
 tau_D = 100, T_a = 10). Every option is checked before any work; a bad one exits with status 2 and one
@@ -21,7 +22,7 @@ __all__ = ["register", "design_command", "prepare", "DEFAULTS"]
 
 #: the defaults of ``rmfac design`` (and of benchmarks/bench_design.py)
 DEFAULTS = {"objective": "tail_max_xi", "within": "accepted", "evaluations": 20000, "inner_evaluations": 1000,
-            "verify_evaluations": None}
+            "verify_evaluations": None, "own_slack": 0.1}
 
 
 def register(sub):
@@ -60,6 +61,10 @@ def register(sub):
                         f"{DEFAULTS['inner_evaluations']})")
     s.add_argument("--verify-evaluations", metavar="V",
                    help="candidate attacks of each verification search (default 4 x --inner-evaluations)")
+    s.add_argument("--own-slack", metavar="S", default=str(DEFAULTS["own_slack"]),
+                   help="the designed gains may be at most the share S worse than the file's gains under the file's "
+                        "own attack (without attack when it has none): default 0.1 (10 %%); inf: no limit, the "
+                        "worst case alone")
     s.add_argument("--seed", metavar="S", default="0", help="seed of the design (default 0; the verification "
                                                             "searches use S + 1000)")
     s.add_argument("--workers", metavar="W", default="0", help="processes (default 0: this process only)")
@@ -87,7 +92,7 @@ def prepare(args):
     BadOption
         The one-line message naming the option, its value and what was expected.
     """
-    from rmfac.analysis.attack.cli import check_budget_options, integer_option, out_folder
+    from rmfac.analysis.attack.cli import check_budget_options, integer_option, number_option, out_folder
     from rmfac.analysis.attack.evaluate import OBJECTIVES
     from rmfac.analysis.robust.box import WITHIN, GainBox
     from rmfac.analysis.robust.search import current_gains, default_gains
@@ -101,6 +106,7 @@ def prepare(args):
     inner = integer_option("--inner-evaluations", args.inner_evaluations, 1)
     verify = None if args.verify_evaluations is None else \
         integer_option("--verify-evaluations", args.verify_evaluations, 1)
+    own_slack = number_option("--own-slack", args.own_slack, 0, inf=True)
     seed = integer_option("--seed", args.seed, 0)
     workers = integer_option("--workers", args.workers, 0)
     names = None
@@ -116,7 +122,7 @@ def prepare(args):
     except ValueError as e:
         raise BadOption(f"{args.file}: {e}") from None
     kw = dict(gains=names, objective=args.objective, within=args.within, evaluations=evaluations,
-              inner_evaluations=inner, verify_evaluations=verify, seed=seed)
+              inner_evaluations=inner, verify_evaluations=verify, seed=seed, own_slack=own_slack)
     return dict(out=out, scenario=sc, budget=budget, budget_mode=mode, workers=workers, kwargs=kw)
 
 

@@ -15,7 +15,12 @@ for the point it would choose:
 3. each **round** begins with a fresh attack search on the incumbent (``search``). An attack that beats
    the archive on the incumbent joins it; then ``generations`` CMA-ES generations run on the gains.
    The loop stops when ``patience`` fresh searches in a row have not raised the incumbent's worst
-   case by more than the share ``tol``, or when the next step would pass ``evaluations``.
+   case by more than the share ``tol``, or when the next step would pass ``evaluations``;
+4. with a **limit** ``(column, slack)``, a candidate is *within the limit* when its value against the
+   archive attack ``column`` is at most (1 + slack) times the first incumbent's: the design keeps the
+   behaviour under the scenario's own attack (or without attack) close to that of the scenario's own
+   gains. Candidates within the limit rank first, by their worst case; the others after them, by how
+   far they exceed the limit (a constrained CMA-ES by ranking; the first incumbent is within it).
 
 This is the shape of the worst-case ranking approximation of Miyagi, Fukuchi, Sakuma and Akimoto
 (CMA-ES with a set of worst-case scenarios kept from one generation to the next, GECCO 2022) and of
@@ -55,7 +60,7 @@ class MinMaxRun:
     Attributes
     ----------
     incumbent : ndarray (d,)
-        The chosen point of the unit box.
+        The chosen point of the unit box (within the limit, when there is one).
     row : ndarray
         Its values against every archive attack (the archive's order).
     worst : float
@@ -66,7 +71,8 @@ class MinMaxRun:
         Per archive attack, whether it counts in the worst case.
     candidates : list of dict
         Every gain candidate evaluated: ``u`` (list), ``row`` (values against the archive of its time),
-        ``worst``, ``evaluations`` (spent when it was evaluated) and ``round``.
+        ``worst``, ``within`` (the limit holds; True without a limit), ``evaluations`` (spent when it
+        was evaluated) and ``round``.
     rounds : list of dict
         Per fresh attack search: ``round``, ``evaluations`` (spent after it), ``fresh_value`` (the value
         it found on the incumbent), ``before`` (the incumbent's worst case over the archive before it),
@@ -77,6 +83,8 @@ class MinMaxRun:
         Evaluations spent (the searches' and the candidates').
     stopped : str
         ``"stalled"`` (fresh searches no longer raise the worst case) or ``"evaluations"``.
+    bound : float
+        The limit's bound on the value against its column (inf without a limit).
     """
 
     incumbent: np.ndarray
@@ -89,6 +97,7 @@ class MinMaxRun:
     history: list = field(default_factory=list)
     evaluations: int = 0
     stopped: str = "evaluations"
+    bound: float = math.inf
 
 
 def _worst(row, counted):
@@ -96,8 +105,21 @@ def _worst(row, counted):
     return float(np.max(v)) if v.size else -math.inf
 
 
+def _key(row, counted, column, bound):
+    """The rank of a candidate: (0, worst) within the limit, (1, excess over the bound) outside it."""
+    if column is None or row[column] <= bound:
+        return (0, _worst(row, counted))
+    excess = row[column] - bound
+    return (1, excess if excess == excess else math.inf)     # NaN (a run that diverged): as far as can be
+
+
+def _value(key):
+    """The number handed to CMA-ES (minimised; rank-based, so only the order matters): the keys' order."""
+    return float(np.clip(key[1], -_BIG, _BIG)) if key[0] == 0 else 2 * _BIG + float(np.clip(key[1], 0, _BIG))
+
+
 def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generations=4, population=None, sigma0=0.2,
-           seed=0, patience=2, tol=0.01, cma_options=None) -> MinMaxRun:
+           seed=0, patience=2, tol=0.01, limit=None, cma_options=None) -> MinMaxRun:
     """Minimise over the unit box the worst value over an archive of attacks that fresh searches grow.
 
     Parameters
@@ -128,6 +150,9 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
         Stop after this many fresh searches in a row that do not raise the worst case by more than ``tol``.
     tol : float
         The relative rise that counts as raising the worst case.
+    limit : (int, float), optional
+        ``(column, slack)``: a candidate is within the limit when its value against the initial archive
+        attack ``column`` is at most (1 + slack) |v0|, v0 the first incumbent's value (step 4 above).
     cma_options : dict, optional
         Options for ``cma.CMAEvolutionStrategy`` (default: a full covariance).
 
@@ -155,6 +180,10 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
     if not archive or len(counted) != len(archive):
         raise ValueError("archive: expected at least one initial attack (and one counted flag per attack)")
     lam = population or max(8, 4 + int(3 * math.log(max(d, 2))))
+    column = None if limit is None else int(limit[0])
+    if column is not None and not 0 <= column < len(archive):
+        raise ValueError(f"limit: column {column} is not an initial archive attack (0 .. {len(archive) - 1})")
+    bound = math.inf
     spent = 0
 
     def run_points(U, rnd):
@@ -163,15 +192,18 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
         spent += len(U) * len(archive)
         out = []
         for u, f in zip(U, F):
-            w = _worst(f, counted)
-            out.append(w)
-            run.candidates.append({"u": np.asarray(u).tolist(), "row": f.tolist(), "worst": w, "evaluations": spent,
-                                   "round": rnd})
-        return F, np.array(out)
+            k = _key(f, counted, column, bound)
+            out.append(k)
+            run.candidates.append({"u": np.asarray(u).tolist(), "row": f.tolist(), "worst": _worst(f, counted),
+                                   "within": k[0] == 0, "evaluations": spent, "round": rnd})
+        return F, out
 
     run = MinMaxRun(incumbent=x0, row=np.zeros(0), worst=math.inf, archive=archive, counted=counted)
-    F, W = run_points([x0], 0)
+    F, _ = run_points([x0], 0)
     inc, row = x0, F[0]
+    if column is not None:
+        bound = (1.0 + float(limit[1])) * abs(float(row[column]))
+        run.candidates[0]["within"] = True
     run.history.append((spent, _worst(row, counted)))
     opts = {"CMA_diagonal": False, **(cma_options or {})}
     es = IpopCMA(x0, sigma0, lam, seed, opts)
@@ -198,10 +230,12 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
             if spent + lam * len(archive) > evaluations:
                 break
             X = es.ask()
-            F, W = run_points([x[:d] for x in X], rnd)
-            es.tell(X, list(np.clip(W, -_BIG, _BIG)))
-            j = int(np.argmin(W))
-            if W[j] < _worst(row, counted):
+            if spent + len(X) * len(archive) > evaluations:     # a restart doubled the population
+                break
+            F, K = run_points([x[:d] for x in X], rnd)
+            es.tell(X, [_value(k) for k in K])
+            j = min(range(len(K)), key=K.__getitem__)
+            if K[j] < _key(row, counted, column, bound):
                 inc, row = np.asarray(X[j][:d], dtype=float), F[j]
             run.history.append((spent, _worst(row, counted)))
         else:
@@ -209,4 +243,5 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
             continue
         break
     run.incumbent, run.row, run.worst, run.evaluations = inc, np.asarray(row), _worst(row, counted), spent
+    run.bound = bound
     return run

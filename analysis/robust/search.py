@@ -61,6 +61,8 @@ __all__ = ["design", "DesignResult", "ScenarioAttack", "current_gains", "default
 SEARCH_SETTINGS = ("intervals", "pieces", "breaks", "lead", "sigma0", "cma_options")
 #: the verification searches' seed is the design's seed plus this
 VERIFY_SEED = 1000
+#: the default share by which the designed gains may be worse than the scenario's own under its own attack
+OWN_SLACK = 0.1
 
 
 @dataclass(frozen=True)
@@ -184,7 +186,7 @@ class DesignResult:
         The chosen gains' value without attack and under the scenario's own attack.
     tradeoff : list of dict
         Every gain candidate evaluated: ``gains``, ``worst`` (over the archive of its time), ``nominal``,
-        ``own``, ``round``.
+        ``own``, ``within`` (``own`` within the limit of ``own_slack``), ``round``, ``evaluations``.
     certificate : dict
         ``verdict`` of :func:`rmfac.analysis.certify` on the designed scenario (None for a scheme without
         observers, with ``note``) and ``outside_theorem`` (the gains outside the theorem's intervals, as
@@ -296,9 +298,9 @@ def _certificate(sc, names, budget):
 
 
 def design(scenario, budget, gains=None, objective="tail_max_xi", within="accepted", evaluations=20000,
-           inner_evaluations=1000, verify_evaluations=None, seed=0, *, generations=4, population=None, sigma0=0.2,
-           patience=2, tol=0.01, search=None, executor=None, tasks=None, chunk_size=None, progress=None,
-           checkpoint=None, resume=False) -> DesignResult:
+           inner_evaluations=1000, verify_evaluations=None, seed=0, *, own_slack=OWN_SLACK, generations=4,
+           population=None, sigma0=0.2, patience=2, tol=0.01, search=None, executor=None, tasks=None,
+           chunk_size=None, progress=None, checkpoint=None, resume=False) -> DesignResult:
     """Gains that keep ``objective`` small under every attack of ``budget``: a min-max search.
 
     Minimises over the gains g in the box the worst value W(g) = max over attacks a in the budget of
@@ -331,6 +333,11 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     seed : int
         Seeds CMA-ES on the gains (round r's attack search: seed + 1 + r; the verification searches:
         seed + 1000).
+    own_slack : float >= 0 or inf
+        The price the design may pay in the scenario's own run: the chosen gains' value under the
+        scenario's own attack (or without attack, when it has none) is at most (1 + ``own_slack``)
+        times that of the scenario's own gains (default 0.1: 10 % worse; inf: no limit, the worst case
+        alone). Gains over the limit rank after every gain within it (:func:`~rmfac.analysis.robust.loop.minmax`).
     generations, population, sigma0, patience, tol
         The loop (:func:`rmfac.analysis.robust.loop.minmax`): CMA-ES generations per round, candidates
         per generation, the initial step in the unit box, the stop rule.
@@ -392,6 +399,7 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     sigma0 = check_real(sigma0, "sigma0", 0, lo_open=True)
     patience = check_count(patience, "patience", 1)
     tol = check_real(tol, "tol", 0)
+    own_slack = check_real(own_slack, "own_slack", 0, inf=True)
     search = dict(search or {})
     for k in search:
         if k not in SEARCH_SETTINGS:
@@ -411,7 +419,8 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
         "box": box.describe(), "within": within, "evaluations": evaluations, "inner_evaluations": inner,
         "verify_evaluations": verify, "seed": seed, "generations": generations, "population": population,
-        "sigma0": sigma0, "patience": patience, "tol": tol, "search": to_json(search)}, total + 16)
+        "sigma0": sigma0, "patience": patience, "tol": tol, "own_slack": to_json(own_slack),
+        "search": to_json(search)}, total + 16)
     stages = Stages(progress, total)
     if progress is not None:
         progress(0, total)
@@ -457,7 +466,7 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
 
     run = minmax(evaluate, fresh, x0, archive, counted, evaluations=evaluations,
                  generations=generations, population=population, sigma0=sigma0, seed=seed, patience=patience,
-                 tol=tol)
+                 tol=tol, limit=None if math.isinf(own_slack) else (1, own_slack))
     chosen = gains_of(run.incumbent)
     designed = scenario.with_gains(chosen)
     # the baseline (the scenario's own gains, as they are) over the final archive
@@ -469,7 +478,8 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     base_ver = attack_search.run(scenario, executor, stages.stage(verify), chunks)
     stages.finish()
     tradeoff = [{"gains": gains_of(c["u"]), "worst": c["worst"], "nominal": c["row"][0], "own": c["row"][1],
-                 "round": c["round"], "evaluations": c["evaluations"]} for c in run.candidates]
+                 "within": c["within"], "round": c["round"], "evaluations": c["evaluations"]}
+                for c in run.candidates]
     cert = _certificate(designed, box.names, budget)
     from rmfac import __version__
 
@@ -478,7 +488,8 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     settings = {"gains": list(box.names), "within": within, "evaluations": evaluations, "inner_evaluations": inner,
                 "verify_evaluations": verify, "seed": seed, "generations": generations,
                 "population": population or max(8, 4 + int(3 * math.log(max(box.dim, 2)))), "sigma0": sigma0,
-                "patience": patience, "tol": tol, "search": to_json(search), "spent": run.evaluations,
+                "patience": patience, "tol": tol, "own_slack": own_slack, "own_limit": run.bound,
+                "search": to_json(search), "spent": run.evaluations,
                 "stopped": run.stopped, "archive": len(run.archive), "own_attack_counted": bool(own_in),
                 "attack_space": space.describe(), "elapsed_design_s": t_loop,
                 "elapsed_s": time.perf_counter() - t0, "version": __version__,
