@@ -60,6 +60,8 @@ def main():
     ap.add_argument("--gains", default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--own-slack", type=float, default=None)
+    ap.add_argument("--generations", type=int, default=None, help="CMA-ES generations per round (design())")
+    ap.add_argument("--patience", type=int, default=None, help="the stopping rule's patience (design())")
     ap.add_argument("--check", type=int, default=0, help="evaluations of the independent check search (0: none)")
     ap.add_argument("--check-seed", type=int, default=777)
     ap.add_argument("--out", default=None, help="write result.json here")
@@ -78,8 +80,9 @@ def main():
         kw["inner_evaluations"] = a.inner
     if a.gains:
         kw["gains"] = a.gains.split(",")
-    if a.own_slack is not None:
-        kw["own_slack"] = a.own_slack
+    for name in ("own_slack", "generations", "patience"):
+        if getattr(a, name) is not None:
+            kw[name] = getattr(a, name)
     ex, bad = open_executor(a.workers, None, "design")
     if bad:
         raise SystemExit(bad)

@@ -111,3 +111,12 @@ def test_attack_zoo_engines_agree():
     assert control.diverged_at is None
     assert np.any(batch.delta != 0) and np.any(batch.dos == 0)
     assert_results_equal(control, batch, rtol=1e-9)
+
+
+@pytest.mark.filterwarnings("ignore::rmfac.errors.GainRangeWarning")
+def test_robust_design_example(tmp_path, capsys):
+    res = _load("robust_design").main(steps=200, out=str(tmp_path / "d"), evaluations=150, inner=12)
+    assert res.scenario.steps == 200 and res.verification["evaluations"] == 48
+    assert {"design.toml", "worst.toml", "tradeoff.png", "index.html"} <= set(os.listdir(tmp_path / "d"))
+    out = capsys.readouterr().out
+    assert "worst case (verification)" in out and f"{res.verification['best_value']:14.4g}" in out

@@ -93,10 +93,10 @@ def _dotted(node):
 
 
 
-@pytest.mark.parametrize("index", range(3))
+@pytest.mark.parametrize("index", range(4))
 def test_readme_python_examples_name_existing_objects(index):
     blocks = _blocks(_readme(), "python")
-    assert len(blocks) == 3                         # python-control, batch, attack
+    assert len(blocks) == 4                         # python-control, batch, attack, design
     tree = ast.parse(blocks[index])
     names = {}
     for node in ast.walk(tree):

@@ -51,7 +51,7 @@ def evaluate_attacks(scenario, attacks, chunk_size=None, gains=None):
     attacks : sequence of Attack
         The candidates (``AttackSpace.decode``, repaired onto the budget): objects with
         ``dos_schedule()`` and ``eval_fdi()``; an ``eval_fdi()`` of None keeps the scenario's own FDI
-        (:class:`rmfac.analysis.robust.search.ScenarioAttack`; those variants run in a call of their own).
+        (:class:`rmfac.analysis.ScenarioAttack`; those variants run in a call of their own).
     chunk_size : int, optional
         Variants per compiled chunk (:func:`rmfac.simulate_batch`).
     gains : dict, optional

@@ -6,7 +6,7 @@
   kept; ``rmfac simulate design.toml`` replays the "own attack" value of the designed gains);
 - ``worst.toml``: the worst attack the verification search found on the chosen gains
   (``rmfac simulate worst.toml`` replays the verification's value);
-- ``result.json``: :meth:`rmfac.analysis.robust.search.DesignResult.summary`, with the answer in words and
+- ``result.json``: :meth:`rmfac.analysis.DesignResult.summary`, with the answer in words and
   the files (``inf`` / ``-inf`` as the strings ``"inf"`` / ``"-inf"``);
 - ``tradeoff.csv``: every gain candidate evaluated (its gains, worst value over the archive of its time,
   nominal value, value under the scenario's own attack);

@@ -1,5 +1,5 @@
 """Robust gains: the min-max design of gains that keep an objective small under every attack of a budget
-(:func:`rmfac.analysis.design` is :func:`rmfac.analysis.robust.search.design`).
+(:func:`rmfac.analysis.design` is :func:`rmfac.analysis.design`).
 
 The package's modules, each owning one part:
 
@@ -23,7 +23,7 @@ from rmfac._api import lazy_api
 
 # public name lists per submodule (each the submodule's __all__)
 API = {
-    "box": "GainBox SEARCH_RANGES scheme_gains",
+    "box": "GainBox scheme_gains",
     "loop": "minmax MinMaxRun",
     "search": "design DesignResult ScenarioAttack current_gains default_gains",
 }

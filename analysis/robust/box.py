@@ -2,8 +2,9 @@
 
 The gain registry (:data:`rmfac.model.gains.GAINS`) gives every gain an accepted interval (what the
 simulator runs) and the theorem's interval (what the paper's convergence argument assumes); most of
-them are unbounded or open. A search needs finite ends, so :data:`SEARCH_RANGES` gives every gain
-a finite search range and a scale, in one place:
+them are unbounded or open. A search needs finite ends, so
+:data:`~rmfac.analysis.robust.box.SEARCH_RANGES` gives every gain a finite search range and a scale,
+in one place:
 
 =================  ==================  ======  ============================================
 gain               search range        scale   why
@@ -46,7 +47,7 @@ import numpy as np
 
 from rmfac.model import gains as gains_mod
 
-__all__ = ["GainBox", "SEARCH_RANGES", "scheme_gains"]
+__all__ = ["GainBox", "scheme_gains"]
 
 #: name -> (lo, hi, scale): the finite search range of every gain (the table of the module docstring)
 SEARCH_RANGES = {
@@ -117,7 +118,7 @@ class GainBox:
     Parameters
     ----------
     names : sequence of str
-        Registry names (:data:`rmfac.model.gains.NAMES`) with a row in :data:`SEARCH_RANGES`.
+        Registry names (:data:`rmfac.model.gains.NAMES`) with a row in :data:`~rmfac.analysis.robust.box.SEARCH_RANGES`.
     within : {"accepted", "theorem"}
         The registry's interval that every box interval lies in.
 

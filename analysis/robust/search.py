@@ -1,8 +1,8 @@
-"""The min-max design of gains: :func:`design` and its :class:`DesignResult`.
+"""The min-max design of gains: :func:`rmfac.analysis.design` and its :class:`rmfac.analysis.DesignResult`.
 
-:func:`design` minimises over the gains of a :class:`~rmfac.analysis.robust.box.GainBox` the worst value
+:func:`rmfac.analysis.design` minimises over the gains of a :class:`~rmfac.analysis.GainBox` the worst value
 of an objective over the attacks of an :class:`~rmfac.analysis.attack.budget.AttackBudget`, with the
-loop of :func:`rmfac.analysis.robust.loop.minmax` on the batched engine:
+loop of :func:`rmfac.analysis.minmax` on the batched engine:
 
 - the archive starts with the null attack (the nominal run) and the scenario's own attack (counted in
   the worst case when it lies within the budget; a reference column otherwise);
@@ -142,7 +142,7 @@ def current_gains(scenario, names) -> dict:
 
 
 def default_gains(scheme, within="accepted") -> tuple:
-    """The gains a design searches by default: :func:`rmfac.analysis.robust.box.scheme_gains` without those
+    """The gains a design searches by default: :func:`rmfac.analysis.scheme_gains` without those
     that cannot be searched ``within`` (the remedies, whose theorem interval is one value).
 
     Examples
@@ -195,7 +195,7 @@ class DesignResult:
         The search box (:meth:`GainBox.describe`) and ``within``.
     rounds, history : list
         The fresh searches of the design and the incumbent's worst case vs evaluations
-        (:class:`rmfac.analysis.robust.loop.MinMaxRun`).
+        (:class:`rmfac.analysis.MinMaxRun`).
     budget : AttackBudget
     objective : str
     settings : dict
@@ -323,7 +323,7 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     objective : str
         Minimised in the worst case (default ``tail_max_xi``).
     within : {"accepted", "theorem"}
-        The registry's interval the box lies in (:class:`~rmfac.analysis.robust.box.GainBox`).
+        The registry's interval the box lies in (:class:`~rmfac.analysis.GainBox`).
     evaluations : int
         Simulations the design loop may spend (attack searches and gain candidates x archive).
     inner_evaluations : int
@@ -337,9 +337,9 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         The price the design may pay in the scenario's own run: the chosen gains' value under the
         scenario's own attack (or without attack, when it has none) is at most (1 + ``own_slack``)
         times that of the scenario's own gains (default 0.1: 10 % worse; inf: no limit, the worst case
-        alone). Gains over the limit rank after every gain within it (:func:`~rmfac.analysis.robust.loop.minmax`).
+        alone). Gains over the limit rank after every gain within it (:func:`~rmfac.analysis.minmax`).
     generations, population, sigma0, patience, tol
-        The loop (:func:`rmfac.analysis.robust.loop.minmax`): CMA-ES generations per round, candidates
+        The loop (:func:`rmfac.analysis.minmax`): CMA-ES generations per round, candidates
         per generation, the initial step in the unit box, the stop rule.
     search : dict, optional
         Settings of the attack searches (``intervals``, ``pieces``, ``breaks``, ``lead``, ``sigma0``,

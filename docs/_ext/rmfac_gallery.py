@@ -21,6 +21,7 @@ ARGV = {
     "leaderless.py": ["--out", "_out/leaderless"],
     "leader_follower.py": ["--out", "_out/leader_follower"],
     "classic_mfac.py": ["--out", "_out/classic_mfac"],
+    "robust_design.py": ["--out", "_out/robust_design"],
 }
 
 #: the figures shown per script, in this order (the first is the thumbnail); a script not listed
@@ -30,6 +31,7 @@ SHOW = {
                       "resilient_estimation.png", "mfac_outputs.png"),
     "leader_follower.py": ("schemes.png", "resilient_outputs.png", "resilient_attacks.png",
                            "resilient_estimation.png", "mfac_outputs.png"),
+    "robust_design.py": ("tradeoff.png", "trajectories_xi.png", "convergence.png"),
 }
 
 _STAGE = None
