@@ -32,12 +32,14 @@ from rmfac.defaults import SETTLING_TOL, TAIL
 from rmfac.memory import check_batch, default_chunk_size
 from rmfac.sim.batch import (
     _NSLOTS,
+    GAIN_OVERRIDES,
     Params,
     Setup,
     _bound_metrics,
     _metrics_from_acc,
     _per_variant,
     _run_chunk,
+    validate_overrides,
 )
 
 __all__ = ["PreparedScenario"]
@@ -86,7 +88,6 @@ class PreparedScenario:
         self.chunk_size = None if chunk_size is None else check_count(chunk_size, "chunk_size")
         self.scenario = scenario
         self.setup = Setup(scenario, self.tail, self.tol)
-        self._gains = _per_variant(scenario, {}, 1)       # one row of each, repeated for a population
 
     @property
     def shape(self):
@@ -111,8 +112,9 @@ class PreparedScenario:
                              f"(B >= 1 variants x steps x agents x components)")
         return arr, arr.shape[0]
 
-    def metrics(self, dos_flags=None, fdi_table=None):
-        """The metrics of B variants of the scenario, each with its own DoS flags and FDI signal.
+    def metrics(self, dos_flags=None, fdi_table=None, gains=None):
+        """The metrics of B variants of the scenario, each with its own DoS flags, FDI signal and,
+        with ``gains``, its own gains.
 
         Parameters
         ----------
@@ -122,6 +124,11 @@ class PreparedScenario:
         fdi_table : array_like, shape (B, T, N, n), optional
             The injected signal delta of each variant, a function of time alone, replacing the
             scenario's FDI (default: the scenario's FDI for every variant).
+        gains : dict, optional
+            Registry name (:data:`rmfac.model.gains.NAMES`, e.g. ``eta``, ``rho``, ``hold_decay``,
+            ``du_limit``) -> one value per variant, as the gain overrides of
+            :func:`rmfac.simulate_batch` (``eta`` (B, Ly + Lu) and ``du_limit`` (B, m) accepted too),
+            checked, warned about and applied as those are (default: the scenario's gains).
 
         Returns
         -------
@@ -130,9 +137,12 @@ class PreparedScenario:
 
         Raises
         ------
+        TypeError
+            ``gains`` is not a dict.
         ValueError
-            An array of the wrong shape, flags other than 0 and 1, a table that is not finite, or
-            two arrays with different B.
+            An array of the wrong shape, flags other than 0 and 1, a table that is not finite, a
+            name of ``gains`` that is not a gain, a gain out of its accepted range, or arrays and
+            gains with different B.
 
         Examples
         --------
@@ -150,9 +160,33 @@ class PreparedScenario:
         ...
         ValueError: fdi_table: got an array of shape (2, 80, 6, 1), expected shape (B, 80, 6, 2) (B >= 1 variants x \
 steps x agents x components)
+
+        Gains per variant, as ``simulate_batch``'s overrides give them (values outside the
+        theorem's warn, as there):
+
+        >>> import warnings
+        >>> g = {"rho": [0.2, 0.3], "du_limit": [np.inf, 0.05]}
+        >>> with warnings.catch_warnings():
+        ...     warnings.simplefilter("ignore")
+        ...     fast = prep.metrics(fdi_table=np.repeat(table, 2, axis=0), gains=g)["tail_max_xi"]
+        ...     slow = rmfac.simulate_batch(sc, overrides={"fdi": [BiasFDI([0.0, 0.2])] * 2, **g}, metrics_only=True)
+        >>> fast.tolist() == slow.metrics["tail_max_xi"].tolist()
+        True
         """
         H, B = self._check(dos_flags, "dos_flags", None)
         table, B = self._check(fdi_table, "fdi_table", B)
+        overrides = {}
+        if gains is not None:
+            if not isinstance(gains, dict):
+                raise TypeError(f"gains: expected a dict of gain name -> one value per variant, got {brief(gains)}")
+            unknown = sorted(set(gains) - set(GAIN_OVERRIDES), key=str)
+            if unknown:
+                raise ValueError(f"gains: unknown gain {unknown[0]!r} (expected one of {list(GAIN_OVERRIDES)})")
+            if gains:
+                overrides, _, Bg = validate_overrides(self.scenario, gains, None)
+                if B is not None and Bg != B:
+                    raise ValueError(f"gains: got {Bg} values per gain, expected {B} (one per variant of the arrays)")
+                B = Bg
         B = 1 if B is None else B
         if H is not None:
             if H.dtype != np.uint8:
@@ -170,9 +204,7 @@ steps x agents x components)
         check_batch(self.scenario, B, metrics_only=True, chunk_size=chunk, dos_schedules=B if H is not None else 1,
                     fdi_variants=table is not None)
         setup = self.setup
-        p1, u1, y1 = self._gains
-        gains = Params(*(np.repeat(v, B, axis=0) for v in p1))
-        u_init, y_init = np.repeat(u1, B, axis=0), np.repeat(y1, B, axis=0)
+        params, u_init, y_init = _per_variant(self.scenario, overrides, B)     # as simulate_batch's
         acc = np.empty((B, _NSLOTS))
         agent = np.empty((B, setup.N, 3 + 2 * setup.n))
         phase, amp = np.zeros(B), np.ones(B)
@@ -184,10 +216,10 @@ steps x agents x components)
             else:
                 Hc, hidx = H[part], np.arange(hi - lo, dtype=np.int64)
             with np.errstate(all="ignore"):
-                _run_chunk(setup, Params(*(v[part] for v in gains)), u_init[part], y_init[part], Hc, hidx,
+                _run_chunk(setup, Params(*(v[part] for v in params)), u_init[part], y_init[part], Hc, hidx,
                            phase[part], False, amp[part], acc[part], agent[part], None,
                            sig=None if table is None else table[part])
         resilient = self.scenario.controller.scheme == "resilient"
         metrics = _metrics_from_acc(acc, setup.T, resilient)
-        metrics.update(_bound_metrics(agent, gains.l[:, 2], resilient, metrics["diverged_at"]))
+        metrics.update(_bound_metrics(agent, params.l[:, 2], resilient, metrics["diverged_at"]))
         return metrics
