@@ -277,6 +277,140 @@ def test_prepared_scenario_refuses_bad_arrays(sc):
         PreparedScenario(sc, chunk_size=0)
 
 
+# ----------------------------------------------------------------------------- gains per variant (the design)
+
+def _gain_draws(sc, B, seed):
+    """Per-variant gains of the registry around the scenario's, the remedies on for some variants
+    (hold_decay < 1, a finite du_limit) and off (1, inf) for others."""
+    rng = np.random.default_rng(seed)
+    c = sc.controller
+    g = {"eta": c.eta * rng.uniform(0.3, 3.0, B), "rho": c.rho * rng.uniform(0.5, 1.5, B),
+         "lambda": c.lam * rng.uniform(0.2, 4.0, B), "l3": rng.uniform(1.0, 2.0, B),
+         "hold_decay": np.where(rng.random(B) < 0.7, rng.uniform(0.0, 1.0, B), 1.0),
+         "du_limit": np.where(rng.random(B) < 0.7, rng.uniform(0.005, 0.2, B), np.inf)}
+    g["hold_decay"][0], g["du_limit"][1] = 0.0, np.inf
+    return g
+
+
+@pytest.mark.parametrize("scheme", ["resilient", "dos-compensation", "mfac"])
+def test_prepared_gains_per_variant_equal_simulate_batch_overrides(scheme):
+    sc = rmfac.paper_scenario("leader-follower", scheme=scheme, steps=160)
+    budget = AttackBudget(dos={"kappa": 1.5, "tau_d": 60, "xi0": 40, "t_a": 4}, fdi_amplitude=[0.6, 0.3])
+    sp, X = population(sc, budget, 13, seed=11, pieces=2)
+    atts = repair_all(sp.decode_all(X), budget)
+    g = _gain_draws(sc, len(atts), seed=3)
+    ov = {"dos": [a.dos_schedule() for a in atts], "fdi": [a.fdi_model() for a in atts], **g}
+    with _quiet(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", rmfac.errors.GainRangeWarning)
+        ref = rmfac.simulate_batch(sc, overrides=ov, metrics_only=True).metrics
+        plain = per_variant_metrics(sc, atts)
+        flags, table = population_tables(atts)
+        for chunk in (None, 1, 4, 13):
+            assert_metrics_equal(PreparedScenario(sc, chunk_size=chunk).metrics(flags, table, g), ref)
+            assert_metrics_equal(evaluate_attacks(sc, atts, chunk_size=chunk, gains=g), ref)
+        # each variant alone: the scenario with its gains applied (Controller fields, not overrides)
+        for b in (0, 1, 6, 12):
+            alone = rmfac.simulate_batch(atts[b].to_scenario(sc.with_gains({k: v[b] for k, v in g.items()})),
+                                         metrics_only=True).metrics
+            assert_metrics_equal({k: v[b:b + 1] for k, v in ref.items()}, alone)
+    # the gains do change the runs (so the comparisons above could fail)
+    assert np.sum(ref["tail_max_xi"] != plain["tail_max_xi"]) >= len(atts) - 1
+    limited = np.isfinite(g["du_limit"]) & np.isnan(ref["diverged_at"])
+    # max_du is the norm of the increment: each of the m components clipped to du_limit
+    assert limited.any() and np.all(ref["max_du"][limited] <= np.sqrt(sc.m) * g["du_limit"][limited] * (1 + 1e-12))
+    assert np.all(ref["max_du"][~np.isfinite(g["du_limit"])] > 0.05)
+    if scheme != "mfac":                     # the hold decays: hold_decay = 0 alone changes the run
+        one = {**{k: v[:1] for k, v in g.items()}, "hold_decay": [1.0]}
+        with _quiet(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", rmfac.errors.GainRangeWarning)
+            held = PreparedScenario(sc).metrics(flags[:1], table[:1], one)
+        assert held["tail_max_xi"][0] != ref["tail_max_xi"][0]
+
+
+def test_prepared_gains_per_component_and_vector_eta():
+    # du_limit (B, m) one limit per input component; eta (B, Ly + Lu) of a PFDL controller
+    sc = rmfac.paper_scenario("leader-follower", scheme="mfac", steps=120)
+    sc = sc.replace_controller(estimator="output", form="pfdl", Lu=2,
+                               phi0=np.hstack([sc.controller.phi0, np.zeros((2, 2))]))
+    assert sc.controller.n_eta == 2 and sc.m == 2
+    budget = AttackBudget(dos={"xi0": 30}, fdi_amplitude=0.4)
+    sp, X = population(sc, budget, 5, seed=4, pieces=2)
+    atts = repair_all(sp.decode_all(X), budget)
+    g = {"du_limit": [[0.05, np.inf], [np.inf, 0.02], [0.1, 0.1], [np.inf, np.inf], [0.01, 0.3]],
+         "eta": [[0.1, 0.05], [0.2, 0.1], [0.1, 0.1], [0.05, 0.3], [0.1, 0.02]]}
+    ov = {"dos": [a.dos_schedule() for a in atts], "fdi": [a.fdi_model() for a in atts], **g}
+    with _quiet(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", rmfac.errors.GainRangeWarning)
+        ref = rmfac.simulate_batch(sc, overrides=ov, metrics_only=True).metrics
+        assert_metrics_equal(evaluate_attacks(sc, atts, gains=g), ref)
+        alone = rmfac.simulate_batch(atts[1].to_scenario(sc.with_gains({k: v[1] for k, v in g.items()})),
+                                     metrics_only=True).metrics
+    assert_metrics_equal({k: v[1:2] for k, v in ref.items()}, alone)
+    assert len(set(ref["tail_max_xi"].tolist())) == 5
+
+
+def test_evaluate_attacks_mixed_kinds_with_gains():
+    """Attack candidates (arrays), a constant bias with delta() (arrays), an FDI model without delta()
+    (simulate_batch) and the scenario's own attack (a call of its own), in one population with gains:
+    each row that of the scenario with its gains and attack run alone."""
+    from rmfac.analysis.attack.baselines import _ConstantAttack
+    from rmfac.analysis.robust.search import ScenarioAttack
+
+    sc = rmfac.paper_scenario("leader-follower", steps=120)
+    budget = AttackBudget(dos={"xi0": 25}, fdi_amplitude=0.5)
+    sp, X = population(sc, budget, 3, seed=5, pieces=2)
+    atts = repair_all(sp.decode_all(X), budget)
+
+    class ModelOnly:                    # dos_schedule() and eval_fdi(), no delta()
+        def __init__(self, a):
+            self.a = a
+
+        def dos_schedule(self):
+            return self.a.dos_schedule()
+
+        def eval_fdi(self):
+            return self.a.fdi_model()
+
+    const = _ConstantAttack(np.full((sc.n_agents, sc.n), 0.1), sc.steps, atts[0].dos_schedule())
+    own = ScenarioAttack.of(sc)
+    pop = [atts[0], own, ModelOnly(atts[1]), const, atts[2], own, ModelOnly(atts[2])]
+    g = {"rho": np.linspace(0.05, 0.2, len(pop)), "hold_decay": [1.0, 0.5, 0.9, 0.0, 1.0, 1.0, 0.3],
+         "du_limit": [np.inf, 0.1, 0.05, np.inf, 0.02, np.inf, np.inf]}
+    with _quiet(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", rmfac.errors.GainRangeWarning)
+        got = evaluate_attacks(sc, pop, gains=g)
+        prep = PreparedScenario(sc, chunk_size=2)
+        assert_metrics_equal(evaluate_attacks(sc, pop, gains=g, prepared=prep), got)
+        scenarios = [atts[0].to_scenario(sc), sc, atts[1].to_scenario(sc),
+                     sc.replace(fdi=BiasFDI([0.1, 0.1]), dos=atts[0].dos_schedule()), atts[2].to_scenario(sc), sc,
+                     atts[2].to_scenario(sc)]
+        for b, s in enumerate(scenarios):
+            alone = rmfac.simulate_batch(s.with_gains({k: np.asarray(v)[b] for k, v in g.items()}),
+                                         metrics_only=True).metrics
+            assert_metrics_equal({k: v[b:b + 1] for k, v in got.items()}, alone)
+    assert got["tail_max_xi"][1] != got["tail_max_xi"][5]        # the own attack with two sets of gains
+
+
+def test_prepared_scenario_refuses_bad_gains(sc):
+    prep = PreparedScenario(sc)
+    T, N, n = prep.shape
+    ok = np.ones((2, T, N, n), dtype=np.uint8)
+    with pytest.raises(TypeError, match=r"^gains: expected a dict of gain name -> one value per variant, got "):
+        prep.metrics(ok, gains=[0.1, 0.2])
+    with pytest.raises(ValueError, match=r"^gains: unknown gain 'phi0' \(expected one of \['eta', "):
+        prep.metrics(ok, gains={"phi0": np.zeros((2, 2, 2))})
+    with pytest.raises(ValueError, match=r"^gains: got 3 values per gain, expected 2 \(one per variant of the "
+                                         r"arrays\)$"):
+        prep.metrics(ok, gains={"rho": [0.1, 0.1, 0.1]})
+    with pytest.raises(ValueError, match=r"^gains\['hold_decay'\]\[1\] = 1.5: expected a finite number in \[0, 1\]$"):
+        prep.metrics(ok, gains={"hold_decay": [1.0, 1.5]})
+    with pytest.raises(ValueError, match=r"^gains\['du_limit'\]"):
+        prep.metrics(ok, gains={"du_limit": [0.1, -1.0]})
+    with pytest.warns(rmfac.errors.GainRangeWarning, match="hold_decay"):
+        m = prep.metrics(ok, gains={"hold_decay": [1.0, 0.5]})
+    assert m["tail_max_xi"].shape == (2,)
+
+
 # ----------------------------------------------------------------------------- seeded DoS (Monte Carlo, sweeps)
 
 def test_seeded_dos_flags_equal_random_dos_schedules():

@@ -183,7 +183,10 @@ steps x agents x components)
             if unknown:
                 raise ValueError(f"gains: unknown gain {unknown[0]!r} (expected one of {list(GAIN_OVERRIDES)})")
             if gains:
-                overrides, _, Bg = validate_overrides(self.scenario, gains, None)
+                try:
+                    overrides, _, Bg = validate_overrides(self.scenario, gains, None)
+                except ValueError as e:      # simulate_batch's checks, naming this argument
+                    raise ValueError(str(e).replace("overrides[", "gains[")) from None
                 if B is not None and Bg != B:
                     raise ValueError(f"gains: got {Bg} values per gain, expected {B} (one per variant of the arrays)")
                 B = Bg
