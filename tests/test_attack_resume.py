@@ -32,9 +32,9 @@ def _counting(monkeypatch):
     calls = []
     real = attack_module.evaluate_attacks
 
-    def run(scenario, attacks, chunk_size=None, prepared=None):
+    def run(scenario, attacks, *args, **kwargs):
         calls.append(len(attacks))
-        return real(scenario, attacks, chunk_size, prepared)
+        return real(scenario, attacks, *args, **kwargs)
 
     monkeypatch.setattr(attack_module, "evaluate_attacks", run)
     return calls

@@ -170,9 +170,9 @@ def _counting(monkeypatch):
     calls = []
     real = evaluate_module.evaluate_attacks
 
-    def run(scenario, attacks, chunk_size=None, gains=None):
+    def run(scenario, attacks, *args, **kwargs):
         calls.append(len(attacks))
-        return real(scenario, attacks, chunk_size, gains)
+        return real(scenario, attacks, *args, **kwargs)
 
     monkeypatch.setattr(evaluate_module, "evaluate_attacks", run)
     return calls
