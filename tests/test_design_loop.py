@@ -226,3 +226,28 @@ def test_the_limit_keeps_the_own_column_within_its_slack():
     assert abs(free.incumbent[0] - 0.3) < 0.03 and free.bound == math.inf
     with pytest.raises(ValueError, match=r"^limit: column 5 is not an initial archive attack"):
         minmax(saddle_with_own, search, [0.9, 0.1], archive=[0.0, "own"], evaluations=10, limit=(5, 0.1))
+
+
+def test_the_searches_get_more_effort_before_the_loop_stops():
+    # an attack's strength is what its search could spend: 10 evaluations find 1.0, 20 find 2.0, 40 find 4.0
+    sizes = []
+
+    def search(u, archive, row, rnd, size):
+        sizes.append(size)
+        return size / 10, size / 10 * (1 + u[0]), size
+
+    p = Scripted([0.0])
+    run = minmax(p.evaluate, search, [0.0], archive=[1.0], evaluations=10_000, inner=10, levels=(1, 2, 4),
+                 population=4, generations=1, patience=1, seed=0, sigma0=1e-6)
+    # level 1 stalls at once (1.0 does not beat 1.0); level 2 raises once then stalls; level 4 the same, then stop
+    assert sizes == [10, 20, 20, 40, 40] and [r["size"] for r in run.rounds] == sizes
+    assert [r["added"] for r in run.rounds] == [False, True, False, True, False]
+    assert run.archive == [1.0, 2.0, 4.0] and run.stopped == "stalled"
+    # a search is cut to what remains of the evaluations: 1 (the first incumbent) + 10 + 4 (a generation) spent,
+    # so the level-4 search gets 10, not 40
+    sizes.clear()
+    run = minmax(p.evaluate, search, [0.0], archive=[1.0], evaluations=25, inner=10, levels=(1, 4), patience=1,
+                 population=4, generations=1, seed=0, sigma0=1e-6)
+    assert sizes == [10, 10] and run.evaluations == 25
+    with pytest.raises(ValueError, match=r"^levels: got \[0\], expected at least one effort >= 1"):
+        minmax(p.evaluate, search, [0.0], archive=[1.0], evaluations=25, levels=(0,))

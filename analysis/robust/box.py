@@ -180,7 +180,13 @@ class GainBox:
 
     @property
     def dim(self) -> int:
-        """The number of gains searched."""
+        """The number of gains searched.
+
+        Examples
+        --------
+        >>> GainBox(["eta", "rho", "l1"]).dim
+        3
+        """
         return len(self.names)
 
     def __repr__(self):
@@ -188,6 +194,16 @@ class GainBox:
 
     def bounds(self, name):
         """(lo, hi) of a gain's box interval, in the gain's own units.
+
+        Parameters
+        ----------
+        name : str
+            One of :attr:`names`.
+
+        Returns
+        -------
+        tuple of float
+            The interval's ends (inside the registry's interval ``within``).
 
         Examples
         --------
@@ -197,7 +213,12 @@ class GainBox:
         return self._ends[self.names.index(name)]
 
     def describe(self) -> dict:
-        """name -> {"lo", "hi", "scale"} (JSON-able).
+        """The box as name -> {"lo", "hi", "scale"}.
+
+        Returns
+        -------
+        dict
+            JSON-able: the ends rounded to 12 digits, the scale ``"log"`` or ``"linear"``.
 
         Examples
         --------
@@ -227,7 +248,17 @@ class GainBox:
         return dict(zip(self.names, self.matrix(np.reshape(u, (1, -1)))[0].tolist()))
 
     def matrix(self, U) -> np.ndarray:
-        """The gains of many points, (k, dim) -> (k, dim) in the gains' own units.
+        """The gains of many points of the unit box.
+
+        Parameters
+        ----------
+        U : array_like (k, dim)
+            Points of the unit box (clipped to it).
+
+        Returns
+        -------
+        ndarray (k, dim)
+            The gains in their own units (the ends of an interval exactly at 0 and 1).
 
         Examples
         --------
@@ -245,8 +276,17 @@ class GainBox:
         return out
 
     def unit(self, gains) -> np.ndarray:
-        """The point of the unit box of ``gains`` (name -> value; values outside the box are clipped onto it,
-        inf onto the upper end).
+        """The point of the unit box of some gains.
+
+        Parameters
+        ----------
+        gains : dict
+            name -> value for every gain of the box (values outside it are clipped onto it, inf onto
+            the upper end).
+
+        Returns
+        -------
+        ndarray (dim,)
 
         Examples
         --------

@@ -57,8 +57,9 @@ def register(sub):
                    help=f"simulations of the design loop (default {DEFAULTS['evaluations']}: its attack searches and "
                         "the gain candidates x archive attacks)")
     s.add_argument("--inner-evaluations", metavar="I", default=str(DEFAULTS["inner_evaluations"]),
-                   help=f"candidate attacks per fresh attack search of the loop (default "
-                        f"{DEFAULTS['inner_evaluations']})")
+                   help=f"candidate attacks per fresh attack search of the loop at first (default "
+                        f"{DEFAULTS['inner_evaluations']}; twice, then four times as many once two searches in a "
+                        "row no longer raise the worst case)")
     s.add_argument("--verify-evaluations", metavar="V",
                    help="candidate attacks of each verification search (default 4 x --inner-evaluations)")
     s.add_argument("--own-slack", metavar="S", default=str(DEFAULTS["own_slack"]),

@@ -14,8 +14,10 @@ for the point it would choose:
    whole archive;
 3. each **round** begins with a fresh attack search on the incumbent (``search``). An attack that beats
    the archive on the incumbent joins it; then ``generations`` CMA-ES generations run on the gains.
-   The loop stops when ``patience`` fresh searches in a row have not raised the incumbent's worst
-   case by more than the share ``tol``, or when the next step would pass ``evaluations``;
+   When ``patience`` fresh searches in a row have not raised the incumbent's worst case by more
+   than the share ``tol``, the searches get more effort (the next of ``levels`` times ``inner``
+   evaluations); at the last level the loop stops. It also stops when the next step would pass
+   ``evaluations``;
 4. with a **limit** ``(column, slack)``, a candidate is *within the limit* when its value against the
    archive attack ``column`` is at most (1 + slack) times the first incumbent's: the design keeps the
    behaviour under the scenario's own attack (or without attack) close to that of the scenario's own
@@ -36,7 +38,7 @@ y = 0.7 (one evaluation), so the design converges to x = 0.3, W = 0:
 
 >>> import numpy as np
 >>> J = lambda X, Y: (np.asarray(X)[:, :1] - 0.3) ** 2 - (np.asarray(Y)[None, :] - 0.7) ** 2
->>> res = minmax(lambda U, A: J(U, A), lambda u, arch, row, r, left: (0.7, float(J([u], [0.7])[0, 0]), 1),
+>>> res = minmax(lambda U, A: J(U, A), lambda u, arch, row, r, size: (0.7, float(J([u], [0.7])[0, 0]), 1),
 ...              [0.9], archive=[0.0], evaluations=2000, seed=1)
 >>> bool(abs(res.incumbent[0] - 0.3) < 0.02), bool(res.worst < 1e-3), res.stopped
 (True, True, 'stalled')
@@ -55,9 +57,9 @@ _BIG = 1e12  # stands for +inf in the values handed to CMA-ES
 
 @dataclass
 class MinMaxRun:
-    """The outcome of :func:`minmax`.
+    """The outcome of :func:`minmax` (which builds it; the parameters are its attributes).
 
-    Attributes
+    Parameters
     ----------
     incumbent : ndarray (d,)
         The chosen point of the unit box (within the limit, when there is one).
@@ -76,7 +78,8 @@ class MinMaxRun:
     rounds : list of dict
         Per fresh attack search: ``round``, ``evaluations`` (spent after it), ``fresh_value`` (the value
         it found on the incumbent), ``before`` (the incumbent's worst case over the archive before it),
-        ``added`` (the attack joined the archive) and ``raised`` (by more than ``tol``).
+        ``size`` (the evaluations it was given), ``added`` (the attack joined the archive) and
+        ``raised`` (by more than ``tol``).
     history : list of (int, float)
         (evaluations spent, the incumbent's worst case over the archive), after every step.
     evaluations : int
@@ -85,6 +88,15 @@ class MinMaxRun:
         ``"stalled"`` (fresh searches no longer raise the worst case) or ``"evaluations"``.
     bound : float
         The limit's bound on the value against its column (inf without a limit).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> run = minmax(lambda U, A: np.asarray(A, float)[None, :] * (1 + np.asarray(U)[:, :1]),
+    ...              lambda u, arch, row, r, size: (2.0, 2.0 * (1 + u[0]), 1), [0.5], archive=[1.0],
+    ...              evaluations=100, population=4, generations=1)
+    >>> run.archive, run.stopped, len(run.rounds)
+    ([1.0, 2.0], 'stalled', 3)
     """
 
     incumbent: np.ndarray
@@ -118,8 +130,8 @@ def _value(key):
     return float(np.clip(key[1], -_BIG, _BIG)) if key[0] == 0 else 2 * _BIG + float(np.clip(key[1], 0, _BIG))
 
 
-def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generations=4, population=None, sigma0=0.2,
-           seed=0, patience=2, tol=0.01, limit=None, cma_options=None) -> MinMaxRun:
+def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=None, levels=(1,), generations=4,
+           population=None, sigma0=0.2, seed=0, patience=2, tol=0.01, limit=None, cma_options=None) -> MinMaxRun:
     """Minimise over the unit box the worst value over an archive of attacks that fresh searches grow.
 
     Parameters
@@ -127,9 +139,9 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
     evaluate : callable(U, attacks) -> ndarray (len(U), len(attacks))
         The values J (larger is worse) of each point of the unit box against each attack, in one call;
         it costs len(U) x len(attacks) evaluations.
-    search : callable(u, archive, row, round, left) -> (attack, value, cost)
-        A fresh attack search on the point ``u`` (``row``: its values against the archive; ``left``:
-        the evaluations that remain): the attack found, its value on ``u`` and the evaluations spent.
+    search : callable(u, archive, row, round, size) -> (attack, value, cost)
+        A fresh attack search on the point ``u`` (``row``: its values against the archive; ``size``:
+        the evaluations it may spend): the attack found, its value on ``u`` and the evaluations spent.
     x0 : array_like (d,)
         The first incumbent (the scenario's own gains) and the mean of CMA-ES.
     archive : list
@@ -138,6 +150,10 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
         Which initial attacks count in the worst case (default all); found attacks always count.
     evaluations : int
         The evaluations the loop may spend (no step starts that would pass it).
+    inner : int, optional
+        The evaluations of a fresh search at level 1 (default: whatever remains of ``evaluations``).
+    levels : sequence of int
+        The efforts of the fresh searches, in multiples of ``inner``, tried in turn (default (1,)).
     generations : int
         CMA-ES generations per round.
     population : int, optional
@@ -166,7 +182,7 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
 
     >>> import numpy as np
     >>> J = lambda X, Y: (np.asarray(X)[:, :1] - 0.3) ** 2 - (np.asarray(Y)[None, :] - 0.7) ** 2
-    >>> best_y = lambda u, arch, row, r, left: (0.7, float(J([u], [0.7])[0, 0]), 1)
+    >>> best_y = lambda u, arch, row, r, size: (0.7, float(J([u], [0.7])[0, 0]), 1)
     >>> res = minmax(J, best_y, [0.9], archive=[0.0], evaluations=2000, seed=1)
     >>> res.archive[:2], res.rounds[0]["added"], [r["raised"] for r in res.rounds]
     ([0.0, 0.7], True, [True, False, False])
@@ -207,10 +223,15 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
     run.history.append((spent, _worst(row, counted)))
     opts = {"CMA_diagonal": False, **(cma_options or {})}
     es = IpopCMA(x0, sigma0, lam, seed, opts)
-    stalls, rnd = 0, 0
+    levels = [int(v) for v in levels]
+    if not levels or min(levels) < 1:
+        raise ValueError(f"levels: got {levels}, expected at least one effort >= 1")
+    stalls, rnd, level = 0, 0, 0
     while spent < evaluations:
         before = _worst(row, counted)
-        attack, value, cost = search(inc, archive, row, rnd, evaluations - spent)
+        left = evaluations - spent
+        size = left if inner is None else min(int(inner) * levels[level], left)
+        attack, value, cost = search(inc, archive, row, rnd, size)
         spent += int(cost)
         value = float(value)
         added = value > before
@@ -220,12 +241,14 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, generati
             counted.append(True)
             row = np.append(row, value)
         run.rounds.append({"round": rnd, "evaluations": spent, "fresh_value": value, "before": before,
-                           "added": bool(added), "raised": bool(raised)})
+                           "size": int(size), "added": bool(added), "raised": bool(raised)})
         run.history.append((spent, _worst(row, counted)))
         stalls = 0 if raised else stalls + 1
         if stalls >= patience:
-            run.stopped = "stalled"
-            break
+            if level == len(levels) - 1:
+                run.stopped = "stalled"
+                break
+            level, stalls = level + 1, 0
         for _ in range(generations):
             if spent + lam * len(archive) > evaluations:
                 break

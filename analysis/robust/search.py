@@ -12,7 +12,8 @@ loop of :func:`rmfac.analysis.minmax` on the batched engine:
 - each round's fresh attack search on the incumbent is the attack search's own loop
   (:func:`rmfac.analysis.attack.search.optimize`, CMA-ES over the budget's
   :class:`~rmfac.analysis.attack.space.AttackSpace`), started from the centre of the attack box in
-  even rounds and from the archive attack hardest on the incumbent in odd ones, with ``inner_evaluations``;
+  even rounds and from the archive attack hardest on the incumbent in odd ones, with
+  ``inner_evaluations`` (twice and four times as many once the smaller searches stall);
 - at the end, a fresh and independent :class:`~rmfac.analysis.attack.search.AttackSearch` (another
   seed, ``verify_evaluations``, by default 4 x ``inner_evaluations``) runs on the chosen gains, and the
   same search on the scenario's own gains (the baseline), so that the improvement is measured, not
@@ -61,14 +62,24 @@ __all__ = ["design", "DesignResult", "ScenarioAttack", "current_gains", "default
 SEARCH_SETTINGS = ("intervals", "pieces", "breaks", "lead", "sigma0", "cma_options")
 #: the verification searches' seed is the design's seed plus this
 VERIFY_SEED = 1000
+#: the efforts of the design's fresh attack searches, in multiples of ``inner_evaluations``: when two in a
+#: row no longer raise the worst case, the next level; the loop stops when the last level stalls
+LEVELS = (1, 2, 4)
 #: the default share by which the designed gains may be worse than the scenario's own under its own attack
 OWN_SLACK = 0.1
 
 
 @dataclass(frozen=True)
 class ScenarioAttack:
-    """A scenario's own attack as an archive entry: its DoS schedule and FDI, handed to the engine as
-    the per-variant overrides of an ``Attack`` are.
+    """A scenario's own attack as an archive entry of the design: its DoS schedule as a per-variant
+    override, its FDI kept as the scenario's (:meth:`eval_fdi` is None).
+
+    Parameters
+    ----------
+    dos : DosSchedule
+        The scenario's DoS schedule (``Scenario.dos``).
+    fdi : FDI
+        The scenario's FDI model (``Scenario.fdi``; read by the reports, not handed to the engine).
 
     Examples
     --------
@@ -83,16 +94,51 @@ class ScenarioAttack:
 
     @classmethod
     def of(cls, scenario):
-        """The attack of ``scenario``."""
+        """The attack of a scenario.
+
+        Parameters
+        ----------
+        scenario : rmfac.Scenario
+
+        Returns
+        -------
+        ScenarioAttack
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> sc = rmfac.paper_scenario("leaderless", steps=20)
+        >>> ScenarioAttack.of(sc).dos is sc.dos
+        True
+        """
         return cls(scenario.dos, scenario.fdi)
 
     def dos_schedule(self):
-        """The DoS schedule."""
+        """The DoS schedule, as the engine's per-variant override takes it.
+
+        Returns
+        -------
+        DosSchedule
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> sc = rmfac.paper_scenario("leaderless", steps=20)
+        >>> ScenarioAttack.of(sc).dos_schedule() is sc.dos
+        True
+        """
         return self.dos
 
     def eval_fdi(self):
         """None: the scenario's own FDI (which may read y, so it is not handed over as a per-variant
-        override: :func:`~rmfac.analysis.attack.evaluate.evaluate_attacks` runs it in a call of its own)."""
+        override: :func:`~rmfac.analysis.attack.evaluate.evaluate_attacks` runs it in a call of its own).
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> print(ScenarioAttack.of(rmfac.paper_scenario("leaderless", steps=20)).eval_fdi())
+        None
+        """
         return None
 
     def __repr__(self):
@@ -144,6 +190,18 @@ def current_gains(scenario, names) -> dict:
 def default_gains(scheme, within="accepted") -> tuple:
     """The gains a design searches by default: :func:`rmfac.analysis.scheme_gains` without those
     that cannot be searched ``within`` (the remedies, whose theorem interval is one value).
+
+    Parameters
+    ----------
+    scheme : str
+        ``"resilient"``, ``"dos-compensation"`` or ``"mfac"``.
+    within : {"accepted", "theorem"}
+        The registry's interval of the box.
+
+    Returns
+    -------
+    tuple of str
+        Registry names, in the registry's order.
 
     Examples
     --------
@@ -200,6 +258,16 @@ class DesignResult:
     objective : str
     settings : dict
         The design's settings, evaluations spent, why it stopped, wall times.
+
+    Examples
+    --------
+    >>> import rmfac
+    >>> from rmfac.analysis.attack.budget import AttackBudget
+    >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+    >>> r = design(sc, AttackBudget(fdi_amplitude=0.1), gains=["eta"], evaluations=40, inner_evaluations=8,
+    ...            verify_evaluations=8)
+    >>> type(r).__name__, list(r.gains), r.worst.scenario.controller.eta == r.gains["eta"]
+    ('DesignResult', ['eta'], True)
     """
 
     gains: dict
@@ -221,7 +289,18 @@ class DesignResult:
 
     @property
     def worst_value(self) -> float:
-        """The chosen gains' worst value found: the larger of the design's and the verification's."""
+        """The chosen gains' worst value found: the larger of the design's and the verification's.
+
+        Examples
+        --------
+        >>> import rmfac
+        >>> from rmfac.analysis.attack.budget import AttackBudget
+        >>> sc = rmfac.paper_scenario("leader-follower", steps=60, attacks="none")
+        >>> r = design(sc, AttackBudget(fdi_amplitude=0.1), gains=["eta"], evaluations=40, inner_evaluations=8,
+        ...            verify_evaluations=8)
+        >>> r.worst_value == max(r.design_value, r.verification["best_value"])
+        True
+        """
         return max(self.design_value, self.verification["best_value"])
 
     def summary(self, inf_text=False) -> dict:
@@ -231,6 +310,11 @@ class DesignResult:
         ----------
         inf_text : bool
             Infinities as the strings "inf" / "-inf" (default None), as :func:`rmfac.analysis.serialize.to_json`.
+
+        Returns
+        -------
+        dict
+            Plain numbers, strings, lists and dicts (no trade-off points, no AttackResult).
 
         Examples
         --------
@@ -327,7 +411,9 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     evaluations : int
         Simulations the design loop may spend (attack searches and gain candidates x archive).
     inner_evaluations : int
-        Candidate attacks per fresh search of the loop.
+        Candidate attacks per fresh search of the loop, at first: x2, then x4
+        (:data:`~rmfac.analysis.robust.search.LEVELS`) when two searches in a row no longer raise the
+        worst case.
     verify_evaluations : int, optional
         Candidate attacks of each verification search (default 4 x ``inner_evaluations``).
     seed : int
@@ -454,17 +540,17 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     sig = search.get("sigma0", SETTINGS["sigma0"])
     lam = max(32, 4 + int(3 * math.log(max(space.dim, 2))))
 
-    def fresh(u, arch, row, rnd, left):
+    def fresh(u, arch, row, rnd, size):
         x0 = space.center()
         if rnd % 2 == 1:          # odd rounds: from the archive attack hardest on the incumbent
             found = [(v, j) for j, (v, a) in enumerate(zip(row, arch)) if hasattr(a, "intervals")]
             if found:
                 x0 = space.encode(arch[max(found)[1]])
         es = IpopCMA(x0, sig, lam, seed + 1 + rnd, search.get("cma_options"))
-        best = optimize(es, space, budget, _FixedGains(ev, gains_of(u)), min(inner, left))
+        best = optimize(es, space, budget, _FixedGains(ev, gains_of(u)), size)
         return best.attack, best.value, best.history[-1][0]
 
-    run = minmax(evaluate, fresh, x0, archive, counted, evaluations=evaluations,
+    run = minmax(evaluate, fresh, x0, archive, counted, evaluations=evaluations, inner=inner, levels=LEVELS,
                  generations=generations, population=population, sigma0=sigma0, seed=seed, patience=patience,
                  tol=tol, limit=None if math.isinf(own_slack) else (1, own_slack))
     chosen = gains_of(run.incumbent)
