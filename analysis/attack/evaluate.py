@@ -46,7 +46,7 @@ def evaluate_attacks(scenario, attacks, chunk_size=None, gains=None, prepared=No
     """Metrics of ``scenario`` under each attack, with per-variant gains with ``gains``, metrics only
     (module-level, so executors can pickle it).
 
-    :class:`~rmfac.analysis.attack.space.Attack` candidates (and others with ``delta()``) are run
+    ``Attack`` candidates (``AttackSpace.decode``, and others with ``delta()``) are run
     from arrays: the population's DoS flags and FDI tables built at once
     (:func:`~rmfac.analysis.attack.space.population_tables`) and run in one batched call of the
     scenario prepared once (:class:`~rmfac.sim.prepared.PreparedScenario`). The other candidates

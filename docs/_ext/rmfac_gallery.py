@@ -44,7 +44,7 @@ def stage(docs, root):
     src = os.path.join(root, "examples")
     dst = os.path.join(docs, "_build", "gallery-src")
     shutil.rmtree(dst, ignore_errors=True)
-    os.makedirs(dst)
+    os.makedirs(os.path.join(dst, "_out"))        # the parent of every --out of ARGV (a script may be run alone)
     for name in sorted(os.listdir(src)):
         path = os.path.join(src, name)
         if name.endswith(".py") and os.path.isfile(path):
