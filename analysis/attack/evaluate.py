@@ -1,9 +1,10 @@
 """Evaluating candidate attacks: a population in one batched call, in-process or on an executor,
 with every evaluated population saved to a checkpoint.
 
-:func:`evaluate_attacks` runs a scenario under each candidate in one :func:`rmfac.simulate_batch`
-call (metrics only, per-variant ``dos`` and ``fdi`` overrides); :func:`scores` turns the metrics
-into the objective maximised (:data:`OBJECTIVES`, a diverged run counting +inf); an
+:func:`evaluate_attacks` runs a scenario under each candidate in one batched call (metrics only;
+from arrays through :class:`~rmfac.sim.prepared.PreparedScenario`, or per-variant ``dos`` and
+``fdi`` overrides of :func:`rmfac.simulate_batch`), with per-variant gains if asked; :func:`scores`
+turns the metrics into the objective maximised (:data:`OBJECTIVES`, a diverged run counting +inf); an
 :class:`Evaluator` splits populations over an executor, reports progress and hands populations saved
 in a :class:`rmfac.checkpoint.ChunkSequence` (:func:`chunk_sequence`) back when a search is resumed.
 
@@ -24,7 +25,8 @@ import numpy as np
 from rmfac.analysis.attack.space import Attack, population_tables
 
 from rmfac.checkpoint import check_sendable, executor_workers
-from rmfac.sim.batch import BOUND_METRICS, METRICS
+from rmfac.errors import GainRangeWarning
+from rmfac.sim.batch import BOUND_METRICS, METRICS, simulate_batch
 from rmfac.sim.prepared import PreparedScenario
 
 __all__ = []
@@ -40,13 +42,20 @@ def check_objective(objective):
     return objective
 
 
-def evaluate_attacks(scenario, attacks, chunk_size=None, prepared=None):
-    """Metrics of ``scenario`` under each attack: the population's DoS flags and FDI tables built
-    once in arrays (:func:`~rmfac.analysis.attack.space.population_tables`) and run in one batched
-    call of the scenario prepared once (:class:`~rmfac.sim.prepared.PreparedScenario`), metrics only
-    (module-level, so executors can pickle it). The metrics equal, bit for bit, those of
-    :func:`rmfac.simulate_batch` with per-variant ``dos`` and ``fdi`` overrides (each attack's
-    ``dos_schedule()`` and ``eval_fdi()``, or its replayable ``fdi_model()``).
+def evaluate_attacks(scenario, attacks, chunk_size=None, gains=None, prepared=None):
+    """Metrics of ``scenario`` under each attack, with per-variant gains with ``gains``, metrics only
+    (module-level, so executors can pickle it).
+
+    ``Attack`` candidates (``AttackSpace.decode``, and others with ``delta()``) are run
+    from arrays: the population's DoS flags and FDI tables built at once
+    (:func:`~rmfac.analysis.attack.space.population_tables`) and run in one batched call of the
+    scenario prepared once (:class:`~rmfac.sim.prepared.PreparedScenario`). The other candidates
+    run through :func:`rmfac.simulate_batch` with per-variant ``dos`` and ``fdi`` overrides; those
+    whose ``eval_fdi()`` is None (the scenario's own FDI, which may read y:
+    :class:`rmfac.analysis.ScenarioAttack`) in a call of their own, since an FDI that reads y among
+    per-variant FDI would put the whole call on the Python loop. Every metric equals, bit for bit,
+    that of :func:`rmfac.simulate_batch` with the attack's ``dos_schedule()`` and ``eval_fdi()`` and
+    the gains as overrides.
 
     Parameters
     ----------
@@ -54,11 +63,15 @@ def evaluate_attacks(scenario, attacks, chunk_size=None, prepared=None):
         The scenario attacked.
     attacks : sequence of Attack
         The candidates (``AttackSpace.decode``, repaired onto the budget), or objects with
-        ``dos_schedule()`` and ``delta()`` (T, N, n).
+        ``dos_schedule()`` and ``delta()`` (T, N, n) or ``eval_fdi()``; an ``eval_fdi()`` of None
+        keeps the scenario's own FDI (:class:`rmfac.analysis.ScenarioAttack`).
     chunk_size : int, optional
         Variants per compiled chunk (:func:`rmfac.simulate_batch`).
+    gains : dict, optional
+        Registry name -> one value per attack (gain overrides of :func:`rmfac.simulate_batch`; the
+        min-max design evaluates gain candidates x attacks in one call).
     prepared : rmfac.sim.prepared.PreparedScenario, optional
-        ``scenario`` prepared once for many calls (made here when not given).
+        ``scenario`` prepared once for many calls (made here when needed and not given).
 
     Returns
     -------
@@ -75,17 +88,42 @@ def evaluate_attacks(scenario, attacks, chunk_size=None, prepared=None):
     >>> m = evaluate_attacks(sc, [sp.empty(), sp.decode([1.0] * sp.dim)])
     >>> bool(m["tail_max_xi"][1] > m["tail_max_xi"][0])
     True
+    >>> g = evaluate_attacks(sc, [sp.empty()] * 2, gains={"eta": [0.1, 0.05]})["tail_max_xi"]
+    >>> bool(g[0] == m["tail_max_xi"][0]), bool(g[1] != g[0])
+    (True, True)
     """
     attacks = list(attacks)
     if not attacks:
         return {k: np.zeros(0) for k in OBJECTIVES}
-    if prepared is None:
-        prepared = PreparedScenario(scenario, chunk_size=chunk_size)
-    flags, table = attack_tables(attacks, prepared.shape)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        out = prepared.metrics(flags, table)
-    return {k: np.asarray(v, dtype=float) for k, v in out.items()}
+    gains = {name: np.asarray(v, dtype=float) for name, v in (gains or {}).items()}
+    # three kinds of candidate: from arrays (the prepared scenario), with a per-variant FDI model, and
+    # with the scenario's own FDI (a call of its own: one that reads y would put the others on the Python loop)
+    kind = np.array([0 if isinstance(a, Attack) or hasattr(a, "delta") else 2 if a.eval_fdi() is None else 1
+                     for a in attacks])
+    out = {}
+    for k in range(3):
+        part = np.flatnonzero(kind == k)
+        if not len(part):
+            continue
+        sub = [attacks[j] for j in part]
+        g = {name: v[part] for name, v in gains.items()}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            if gains:    # candidates outside the theorem's intervals are the point of a design (it reports them)
+                warnings.simplefilter("ignore", GainRangeWarning)
+            if k == 0:
+                if prepared is None:
+                    prepared = PreparedScenario(scenario, chunk_size=chunk_size)
+                flags, table = attack_tables(sub, prepared.shape)
+                m = prepared.metrics(flags, table, g or None)
+            else:
+                ov = {"dos": [a.dos_schedule() for a in sub], **g}
+                if k == 1:
+                    ov["fdi"] = [a.eval_fdi() for a in sub]
+                m = simulate_batch(scenario, overrides=ov, metrics_only=True, chunk_size=chunk_size).metrics
+        for name, v in m.items():
+            out.setdefault(name, np.empty(len(attacks)))[part] = np.asarray(v, dtype=float)
+    return out
 
 
 def attack_tables(attacks, shape):
@@ -132,10 +170,13 @@ def scores(metrics, objective):
 class Evaluator:
     """Runs populations in-process or on an executor, counts evaluations and reports progress; with
     ``chunks`` (a :class:`rmfac.checkpoint.ChunkSequence`) every population is a chunk, saved once
-    evaluated and handed back from the checkpoint when a resumed search asks for it again."""
+    evaluated and handed back from the checkpoint when a resumed search asks for it again. ``gains``
+    (registry name -> value) applies gains to every variant, as overrides; :meth:`submit` takes
+    per-variant gains too (the min-max design's candidates x attacks)."""
 
-    def __init__(self, scenario, objective, executor, tasks, chunk_size, progress, total, chunks=None):
+    def __init__(self, scenario, objective, executor, tasks, chunk_size, progress, total, chunks=None, gains=None):
         self.scenario, self.objective, self.executor = scenario, objective, executor
+        self.gains = dict(gains or {})
         self.tasks = tasks if tasks is not None else (1 if executor is None else 2 * executor_workers(executor))
         self.chunk_size, self.progress, self.total = chunk_size, progress, total
         self.chunks = chunks
@@ -143,27 +184,32 @@ class Evaluator:
         self._checked = False
         self._prepared = None     # the scenario prepared once, for the populations evaluated here
 
-    def _evaluate(self, attacks):
+    def _evaluate(self, attacks, gains):
         if self._prepared is None:
             self._prepared = PreparedScenario(self.scenario, chunk_size=self.chunk_size)
-        return evaluate_attacks(self.scenario, attacks, self.chunk_size, self._prepared)
+        return evaluate_attacks(self.scenario, attacks, self.chunk_size, gains or None, self._prepared)
 
-    def submit(self, attacks):
-        """Start a population; returns a handle for :meth:`collect`."""
+    def submit(self, attacks, gains=None):
+        """Start a population (``gains``: registry name -> one value per attack, on top of the
+        evaluator's own); returns a handle for :meth:`collect`."""
         attacks = list(attacks)
+        g = {k: np.full(len(attacks), float(v)) for k, v in self.gains.items()}
+        g.update({k: np.asarray(v, dtype=float) for k, v in (gains or {}).items()})
         j = data = None
         if self.chunks is not None:
-            data = pickle.dumps(attacks, protocol=4)             # what the population's numbers depend on
+            # what the population's numbers depend on (the attacks alone when no gain varies)
+            data = pickle.dumps((attacks, sorted((k, v.tolist()) for k, v in g.items())) if g else attacks, protocol=4)
             j, saved = self.chunks.take(data, len(attacks))
             if saved is not None:
                 return ("saved", saved, j, data)
         if self.executor is None or len(attacks) <= 1:
-            return ("now", attacks, j, data)
+            return ("now", (attacks, g), j, data)
         parts = np.array_split(np.arange(len(attacks)), min(self.tasks, len(attacks)))
         if not self._checked:            # once: work that cannot be sent is refused before any is
             check_sendable(self.executor, evaluate_attacks, (self.scenario, attacks[:1], self.chunk_size))
             self._checked = True
-        futs = [self.executor.submit(evaluate_attacks, self.scenario, [attacks[j] for j in p], self.chunk_size)
+        futs = [self.executor.submit(evaluate_attacks, self.scenario, [attacks[j] for j in p], self.chunk_size,
+                                     {k: v[p] for k, v in g.items()} or None)
                 for p in parts if len(p)]
         return ("futures", futs, j, data)
 
@@ -172,7 +218,7 @@ class Evaluator:
         if kind == "saved":
             m = obj
         elif kind == "now":
-            m = self._evaluate(obj)
+            m = self._evaluate(*obj)
         else:
             parts = [f.result() for f in obj]
             m = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -184,8 +230,8 @@ class Evaluator:
             self.progress(self.done, self.total)
         return m, scores(m, self.objective)
 
-    def __call__(self, attacks):
-        return self.collect(self.submit(attacks))
+    def __call__(self, attacks, gains=None):
+        return self.collect(self.submit(attacks, gains))
 
 
 def chunk_sequence(checkpoint, resume, kind, settings, chunks, time_limit=None):

@@ -21,6 +21,7 @@ ARGV = {
     "leaderless.py": ["--out", "_out/leaderless"],
     "leader_follower.py": ["--out", "_out/leader_follower"],
     "classic_mfac.py": ["--out", "_out/classic_mfac"],
+    "robust_design.py": ["--out", "_out/robust_design"],
 }
 
 #: the figures shown per script, in this order (the first is the thumbnail); a script not listed
@@ -30,6 +31,7 @@ SHOW = {
                       "resilient_estimation.png", "mfac_outputs.png"),
     "leader_follower.py": ("schemes.png", "resilient_outputs.png", "resilient_attacks.png",
                            "resilient_estimation.png", "mfac_outputs.png"),
+    "robust_design.py": ("tradeoff.png", "trajectories_xi.png", "convergence.png"),
 }
 
 _STAGE = None
@@ -42,7 +44,7 @@ def stage(docs, root):
     src = os.path.join(root, "examples")
     dst = os.path.join(docs, "_build", "gallery-src")
     shutil.rmtree(dst, ignore_errors=True)
-    os.makedirs(dst)
+    os.makedirs(os.path.join(dst, "_out"))        # the parent of every --out of ARGV (a script may be run alone)
     for name in sorted(os.listdir(src)):
         path = os.path.join(src, name)
         if name.endswith(".py") and os.path.isfile(path):
