@@ -32,9 +32,9 @@ def _counting(monkeypatch):
     calls = []
     real = attack_module.evaluate_attacks
 
-    def run(scenario, attacks, chunk_size=None):
+    def run(scenario, attacks, chunk_size=None, gains=None):
         calls.append(len(attacks))
-        return real(scenario, attacks, chunk_size)
+        return real(scenario, attacks, chunk_size, gains)
 
     monkeypatch.setattr(attack_module, "evaluate_attacks", run)
     return calls
