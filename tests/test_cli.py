@@ -207,17 +207,21 @@ for argv in [["--help"]] + [[c, "--help"] for c in sub.choices]:
             codes[" ".join(argv)] = e.code
     assert "usage: rmfac" in text.getvalue(), argv
 print(json.dumps({{"codes": codes, "heavy": sorted(m for m in sys.modules if m.split(".")[0] in {HEAVY!r}),
-                  "analysis": sorted(m for m in sys.modules if m.startswith("analysis."))}}))
+                  "analysis": sorted(m for m in sys.modules if m.startswith("rmfac.analysis."))}}))
 """)
-    assert {"simulate", "reproduce", "montecarlo", "certify", "sweep", "report", "attack"} <= {
+    assert {"simulate", "reproduce", "montecarlo", "certify", "sweep", "report", "attack", "design"} <= {
         c.split()[0] for c in got["codes"] if c != "--help"}
     assert all(code == 0 for code in got["codes"].values()), got["codes"]
     assert got["heavy"] == []
-    assert set(got["analysis"]) <= {"rmfac.analysis.cli", "rmfac.analysis.attack.cli"}   # the parsers only
+    # the parsers only (and the packages' lazy __init__ files, the errors they name)
+    assert set(got["analysis"]) <= {"rmfac.analysis.cli", "rmfac.analysis.attack.cli", "rmfac.analysis.robust.cli",
+                                    "rmfac.analysis.errors", "rmfac.analysis.attack", "rmfac.analysis.checks",
+                                    "rmfac.analysis.report", "rmfac.analysis.robust"}
+    assert "rmfac.analysis.robust.cli" in got["analysis"]
 
 
 @pytest.mark.parametrize("command", ["--help", "simulate", "reproduce", "montecarlo", "certify", "sweep", "report",
-                                     "attack"])
+                                     "attack", "design"])
 def test_console_script_help_exits_0(command):
     exe = shutil.which("rmfac") or os.path.join(os.path.dirname(sys.executable), "rmfac")
     argv = [exe, "--help"] if command == "--help" else [exe, command, "--help"]
