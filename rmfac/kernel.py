@@ -43,9 +43,9 @@ import numpy as np
 
 from rmfac import jitcache
 
-__all__ = ["Gains", "State", "StepOutput", "Ctl", "Params", "singular_extremes", "norm_lane", "hold_lane",
-           "neighborhood_lane", "controller_lane", "neighbor_lists", "form_sizes", "initial_state", "matrix_norm",
-           "neighborhood_error", "dos_compensate", "eta_lanes", "controller_step", "step"]
+__all__ = ["Gains", "State", "StepOutput", "Ctl", "Params", "work_arrays", "singular_extremes", "norm_lane",
+           "hold_lane", "neighborhood_lane", "controller_lane", "neighbor_lists", "form_sizes", "initial_state",
+           "matrix_norm", "neighborhood_error", "dos_compensate", "eta_lanes", "controller_step", "step"]
 
 jitcache.refresh()
 
@@ -60,8 +60,10 @@ jit = nb.njit(cache=True, nogil=True)
 lane = nb.njit(cache=True, nogil=True, inline="always")
 # The batched engine's loops: compiled without numba's reference counting (``_nrt=False``), which
 # would otherwise cost most of a step (an atomic update per array per lane call); they allocate
-# nothing, every buffer comes from the caller.
-hot = nb.njit(cache=True, nogil=True, _nrt=False)
+# nothing, every buffer comes from the caller. NumPy's error model: a division is a plain IEEE
+# division (no test for a zero divisor around it, which would keep the loops over the variants
+# from being vectorised; the divisors of the algorithm are positive gains plus squares).
+hot = nb.njit(cache=True, nogil=True, _nrt=False, error_model="numpy")
 hot_parallel = nb.njit(cache=True, parallel=True, _nrt=False)
 
 
@@ -283,43 +285,54 @@ class StepOutput(NamedTuple):
 
 # ============================================================================ compiled lanes
 #
-# The lanes index the state arrays in place (``c.u[b, i, q]``) instead of taking per-agent
-# views: a view made inside a compiled loop costs a reference-count update on every call,
-# which was most of the time of a step.
+# The variant axis is the last one, contiguous: a lane works on agent i of a *block* of W
+# variants (``c.u[i, q, v]``, v = 0..W-1), and each of its statements is a loop over v
+# innermost, which the compiler turns into vector instructions across the variants where that is
+# exact under IEEE arithmetic (+, -, *, /, sqrt, abs, comparisons and selections); the
+# transcendental functions (hypot, pow, sin, cos) stay calls, one per variant. A single run is a
+# block of W = 1. The lanes index the arrays in place instead of taking views: a view made inside
+# a compiled loop costs a reference-count update on every call.
+
+# rows of the per-agent work array ``t`` (N, WORK_ROWS, W) of controller_lane and singular_extremes
+(_VV, _DEN, _PV, _RES, _FLIP, _NRM, _PN, _DD, _ACC, _PR, _SMAX, _SMIN, _FRO, _FSMAX, _FSMIN, _FFRO, _SS, _GA, _GB,
+ _GC, _HYP, _DET, WORK_ROWS) = range(23)
+EXTREMES = _SMAX   # t[i, EXTREMES: EXTREMES + 3] after controller_lane: smax, smin, ||.||_F of Phi_{Ly+1}
+PNORM = _PN        # t[i, PNORM] after controller_lane: ||Phi_{Ly+1}|| (the norm of the control law)
+
 
 class Ctl(NamedTuple):
-    """The controller states of variants b and agents i (:class:`State`, leading axes (B, N)):
-    u(k-1), du(k-1), du(k-2)..du(k-Lu) ``(B, N, Lu-1, m)``, dy(k-1)..dy(k-Ly) ``(B, N, Ly, n)``,
-    y(k-1), Phi(k-1) ``(B, N, n, L)``, chi(k-1) and the observer hats used at step k.
+    """The controller states of agents i and a block of W variants v (:class:`State`, variant axis
+    last): u(k-1), du(k-1), du(k-2)..du(k-Lu) ``(N, Lu-1, m, W)``, dy(k-1)..dy(k-Ly) ``(N, Ly, n, W)``,
+    y(k-1), Phi(k-1) ``(N, n, L, W)``, chi(k-1) and the observer hats used at step k.
 
-    B is the number of variants (scenarios run side by side), N of agents, n the
-    output and m the input dimension, ``L = n Ly + m Lu``. Every field is a
-    C-contiguous float64 array; :func:`controller_lane` updates lane (b, i) in
-    place to the values stored for step k+1.
+    N is the number of agents, n the output and m the input dimension, ``L = n Ly + m Lu``, W the
+    number of variants (scenarios run side by side; 1 for a single run). Every field is a
+    C-contiguous float64 array; :func:`controller_lane` updates agent i of every variant in place
+    to the values stored for step k+1.
 
     Parameters
     ----------
-    u : ndarray, shape (B, N, m)
+    u : ndarray, shape (N, m, W)
         u(k-1).
-    du : ndarray, shape (B, N, m)
+    du : ndarray, shape (N, m, W)
         du(k-1) = u(k-1) - u(k-2).
-    du_past : ndarray, shape (B, N, Lu - 1, m)
+    du_past : ndarray, shape (N, Lu - 1, m, W)
         du(k-2) .. du(k-Lu).
-    dy : ndarray, shape (B, N, Ly, n)
+    dy : ndarray, shape (N, Ly, n, W)
         dy(k-1) .. dy(k-Ly).
-    y_prev : ndarray, shape (B, N, n)
+    y_prev : ndarray, shape (N, n, W)
         y(k-1) (output estimator; NaN before step 0: not measured yet).
-    phi : ndarray, shape (B, N, n, L)
+    phi : ndarray, shape (N, n, L, W)
         Phi(k-1).
-    chi_prev : ndarray, shape (B, N, n)
+    chi_prev : ndarray, shape (N, n, W)
         chi(k-1).
-    chih : ndarray, shape (B, N, n)
+    chih : ndarray, shape (N, n, W)
         chi-hat(k).
-    thh : ndarray, shape (B, N, n)
+    thh : ndarray, shape (N, n, W)
         theta-hat(k).
-    dh : ndarray, shape (B, N, n)
+    dh : ndarray, shape (N, n, W)
         d-hat(k).
-    deh : ndarray, shape (B, N, n)
+    deh : ndarray, shape (N, n, W)
         delta-hat(k).
 
     See Also
@@ -329,19 +342,19 @@ class Ctl(NamedTuple):
 
     Examples
     --------
-    The initial state of B = 2 variants of N = 3 agents with n = m = 1 (CFDL):
+    The initial state of N = 3 agents with n = m = 1 (CFDL) for a block of W = 2 variants:
 
     >>> import numpy as np
     >>> from rmfac import kernel
-    >>> B, N, n, m, Ly, Lu = 2, 3, 1, 1, 0, 1
+    >>> N, n, m, Ly, Lu, W = 3, 1, 1, 0, 1, 2
     >>> L = n * Ly + m * Lu
-    >>> z = np.zeros((B, N, n))
-    >>> c = kernel.Ctl(u=np.zeros((B, N, m)), du=np.zeros((B, N, m)),
-    ...                du_past=np.zeros((B, N, Lu - 1, m)), dy=np.zeros((B, N, Ly, n)),
-    ...                y_prev=np.full((B, N, n), np.nan), phi=np.full((B, N, n, L), -1.0),
+    >>> z = np.zeros((N, n, W))
+    >>> c = kernel.Ctl(u=np.zeros((N, m, W)), du=np.zeros((N, m, W)),
+    ...                du_past=np.zeros((N, Lu - 1, m, W)), dy=np.zeros((N, Ly, n, W)),
+    ...                y_prev=np.full((N, n, W), np.nan), phi=np.full((N, n, L, W), -1.0),
     ...                chi_prev=z.copy(), chih=z.copy(), thh=z.copy(), dh=z.copy(), deh=z.copy())
     >>> c.phi.shape, c.du_past.shape
-    ((2, 3, 1, 1), (2, 3, 0, 1))
+    ((3, 1, 1, 2), (3, 0, 1, 2))
     """
 
     u: np.ndarray
@@ -358,42 +371,43 @@ class Ctl(NamedTuple):
 
 
 class Params(NamedTuple):
-    """Per-variant gains: ``eta`` (B, Ly+Lu), ``rho`` .. ``eps2`` (B,), ``l`` (B, 8), ``phi0`` (B, n, L).
+    """Per-variant gains of a block of W variants (variant axis last): ``eta`` (Ly+Lu, W), ``rho`` ..
+    ``eps2`` (W,), ``l`` (8, W), ``phi0`` (n, L, W).
 
-    The fields of :class:`Gains` as C-contiguous float64 arrays, one row per
-    variant b (B variants, n the output dimension, ``L = n Ly + m Lu``); the
+    The fields of :class:`Gains` as C-contiguous float64 arrays, one column per
+    variant v (n the output dimension, ``L = n Ly + m Lu``); the
     options of :class:`Gains` (norm, estimator) are arguments of
     :func:`controller_lane`, and Ly, Lu are read from the shapes of :class:`Ctl`.
 
     Parameters
     ----------
-    eta : ndarray, shape (B, Ly + Lu)
+    eta : ndarray, shape (Ly + Lu, W)
         Control-law steps eta_1 .. eta_{Ly+Lu} (eq12; CFDL: eta).
-    rho : ndarray, shape (B,)
+    rho : ndarray, shape (W,)
         Estimator step (eq10).
-    lam : ndarray, shape (B,)
+    lam : ndarray, shape (W,)
         Estimator weight lambda (eq10).
-    mu : ndarray, shape (B,)
+    mu : ndarray, shape (W,)
         Control-law weight (eq12).
-    l : ndarray, shape (B, 8)
+    l : ndarray, shape (8, W)
         Observer gains l1 .. l8 (eq6-eq9, eq12).
-    phi0 : ndarray, shape (B, n, L)
+    phi0 : ndarray, shape (n, L, W)
         Initial PPJM and reset value (eq11).
-    eps1 : ndarray, shape (B,)
+    eps1 : ndarray, shape (W,)
         Reset threshold on ||Phi(k)|| (eq11).
-    eps2 : ndarray, shape (B,)
+    eps2 : ndarray, shape (W,)
         Reset threshold on |H(k-1)| (CFDL: |du(k-1)|; eq11).
 
     Examples
     --------
-    The gains of one variant (B = 1) of the paper's scheme with n = m = 1:
+    The gains of one variant (W = 1) of the paper's scheme with n = m = 1:
 
     >>> import numpy as np
     >>> from rmfac import kernel
-    >>> B = 1
-    >>> p = kernel.Params(eta=np.full((B, 1), 0.1), rho=np.full(B, 0.1), lam=np.ones(B),
-    ...                   mu=np.ones(B), l=np.zeros((B, 8)), phi0=np.full((B, 1, 1), -1.0),
-    ...                   eps1=np.full(B, 1e-5), eps2=np.full(B, 1e-5))
+    >>> W = 1
+    >>> p = kernel.Params(eta=np.full((1, W), 0.1), rho=np.full(W, 0.1), lam=np.ones(W),
+    ...                   mu=np.ones(W), l=np.zeros((8, W)), phi0=np.full((1, 1, W), -1.0),
+    ...                   eps1=np.full(W, 1e-5), eps2=np.full(W, 1e-5))
     >>> p.phi0.shape, float(p.eta[0, 0])
     ((1, 1, 1), 0.1)
     """
@@ -408,37 +422,60 @@ class Params(NamedTuple):
     eps2: np.ndarray
 
 
-@lane
-def singular_extremes(phi, b, i, c0, m, work):
-    """(largest, smallest) singular value of the n x m block ``phi[b, i, :, c0:c0 + m]`` (the
-    smallest of its min(n, m) singular values). Closed forms for min(n, m) <= 2 (free of
-    cancellation where the two values are close), one-sided Jacobi otherwise (in ``work``,
-    scratch of at least n m entries); NaN for a non-finite matrix.
-
-    Compiled (numba): a call inlined into the compiled loops of a body compiled once (inlined, the body
-    was compiled again into every caller, a third of the first run's compile time); callable from Python too.
+def work_arrays(N, n, L, W):
+    """The scratch of :func:`controller_lane` for N agents and W variants: ``hv`` (L, W), ``t``
+    (N, WORK_ROWS, W) and ``work`` (n L,) (the Jacobi method's).
 
     Parameters
     ----------
-    phi : ndarray, shape (B, N, n, L)
-        PPJM estimates of B variants and N agents (the layout of :class:`Ctl`), float64.
-    b : int
-        Variant of the lane.
+    N, n, L, W : int
+        Agents, output dimension, columns of Phi, variants.
+
+    Returns
+    -------
+    hv, t, work : ndarray
+        Zero-filled float64 arrays.
+
+    Examples
+    --------
+    >>> [a.shape for a in work_arrays(6, 2, 2, 32)]
+    [(2, 32), (6, 23, 32), (4,)]
+    """
+    return np.zeros((L, W)), np.zeros((N, WORK_ROWS, W)), np.zeros(n * L)
+
+
+@hot   # not inlined (numba): compiled once, not into each of its callers; LLVM still inlines it where it pays
+def singular_extremes(phi, i, c0, m, t, r0, extremes, work):
+    """Largest and smallest singular values and the Frobenius norm of the n x m blocks
+    ``phi[i, :, c0:c0 + m, v]`` of every variant v, into ``t[r0]``, ``t[r0 + 1]``, ``t[r0 + 2]``.
+
+    The smallest of the min(n, m) singular values. Closed forms for min(n, m) <= 2 (free of
+    cancellation where the two values are close), one-sided Jacobi otherwise (per variant, in
+    ``work``, scratch of at least n m entries); NaN for a non-finite matrix (the Frobenius norm
+    is then that of the entries, inf or NaN). With ``extremes`` False only the Frobenius norm is
+    computed.
+
+    Compiled (numba) once, not inlined into its callers; callable from Python too.
+
+    Parameters
+    ----------
+    phi : ndarray, shape (N, n, L, W)
+        PPJM estimates of N agents and W variants (the layout of :class:`Ctl`), float64.
     i : int
-        Agent of the lane.
+        Agent.
     c0 : int
         First column of the block (``c0 + m <= L``).
     m : int
         Number of columns of the block.
+    t : ndarray, shape (WORK_ROWS, W)
+        float64 work rows (agent i's of the controller's scratch); rows r0 .. r0 + 2 receive the
+        results, the rows of the closed forms are overwritten.
+    r0 : int
+        First result row.
+    extremes : bool
+        Compute the singular values (else only the Frobenius norm).
     work : ndarray, shape (n m,) or longer
         float64 scratch, overwritten (only when min(n, m) > 2).
-
-    Returns
-    -------
-    smax : float
-        The largest singular value of the block (its 2-norm); NaN if the block is not finite.
-    smin : float
-        The smallest of its min(n, m) singular values; NaN if the block is not finite.
 
     See Also
     --------
@@ -446,83 +483,116 @@ def singular_extremes(phi, b, i, c0, m, work):
 
     Examples
     --------
+    Two variants (W = 2) of one agent's 2 x 2 matrix:
+
     >>> import numpy as np
     >>> from rmfac import kernel
-    >>> phi = np.array([[3.0, 0.0], [0.0, -4.0]]).reshape(1, 1, 2, 2)   # B = N = 1, n = m = 2
-    >>> kernel.singular_extremes(phi, 0, 0, 0, 2, np.empty(4))
-    (4.0, 3.0)
+    >>> phi = np.stack([np.array([[3.0, 0.0], [0.0, -4.0]]), np.ones((2, 2))], axis=-1)[None]
+    >>> phi.shape                                   # (N, n, m, W)
+    (1, 2, 2, 2)
+    >>> t = np.zeros((kernel.WORK_ROWS, 2))
+    >>> kernel.singular_extremes(phi, 0, 0, 2, t, 0, True, np.empty(4))
+    >>> t[0], t[1], t[2]                            # smax, smin, Frobenius
+    (array([4., 2.]), array([3., 0.]), array([5., 2.]))
 
     A 3 x 3 block (one-sided Jacobi), and the first column alone (3 x 1):
 
-    >>> phi = np.diag([1.0, -2.0, 0.5]).reshape(1, 1, 3, 3)
-    >>> kernel.singular_extremes(phi, 0, 0, 0, 3, np.empty(9))
+    >>> phi = np.diag([1.0, -2.0, 0.5]).reshape(1, 3, 3, 1)
+    >>> t1 = np.zeros((kernel.WORK_ROWS, 1))
+    >>> kernel.singular_extremes(phi, 0, 0, 3, t1, 0, True, np.empty(9))
+    >>> float(t1[0, 0]), float(t1[1, 0])
     (2.0, 0.5)
-    >>> kernel.singular_extremes(phi, 0, 0, 0, 1, np.empty(9))
+    >>> kernel.singular_extremes(phi, 0, 0, 1, t1, 0, True, np.empty(9))
+    >>> float(t1[0, 0]), float(t1[1, 0])
     (1.0, 1.0)
     """
-    return _extremes(phi, np.int64(b), np.int64(i), np.int64(c0), np.int64(m), work)   # one signature (no literals)
-
-
-@hot   # not inlined (numba): compiled once, not into each of its callers; LLVM still inlines it where it pays
-def _extremes(phi, b, i, c0, m, work):
-    """The body of :func:`singular_extremes` (int64 indices)."""
-    n = phi.shape[2]
-    ss = 0.0
+    n, W = phi.shape[1], phi.shape[3]
+    ss, fro = t[_SS], t[r0 + 2]
+    for v in range(W):
+        ss[v] = 0.0
     for p in range(n):
         for q in range(m):
-            ss += phi[b, i, p, c0 + q] * phi[b, i, p, c0 + q]
-    if not math.isfinite(ss):
-        return math.nan, math.nan
+            for v in range(W):
+                x = phi[i, p, c0 + q, v]
+                ss[v] += x * x
+    for v in range(W):
+        fro[v] = math.sqrt(ss[v])
+    if not extremes:
+        return
+    smax, smin = t[r0], t[r0 + 1]
     if n == 1 or m == 1:
-        s = math.sqrt(ss)
-        return s, s
+        for v in range(W):
+            s = fro[v] if math.isfinite(ss[v]) else math.nan
+            smax[v] = s
+            smin[v] = s
+        return
     if n == 2 or m == 2:
         # Gram matrix G (2 x 2) of the side of size 2
-        a = bb = cc = 0.0
+        a, bb, cc, hyp, det2 = t[_GA], t[_GB], t[_GC], t[_HYP], t[_DET]
+        for v in range(W):
+            a[v] = 0.0
+            bb[v] = 0.0
+            cc[v] = 0.0
         if n == 2:
             for q in range(m):
-                x0, x1 = phi[b, i, 0, c0 + q], phi[b, i, 1, c0 + q]
-                a += x0 * x0
-                bb += x1 * x1
-                cc += x0 * x1
+                for v in range(W):
+                    x0, x1 = phi[i, 0, c0 + q, v], phi[i, 1, c0 + q, v]
+                    a[v] += x0 * x0
+                    bb[v] += x1 * x1
+                    cc[v] += x0 * x1
         else:
             for p in range(n):
-                x0, x1 = phi[b, i, p, c0], phi[b, i, p, c0 + 1]
-                a += x0 * x0
-                bb += x1 * x1
-                cc += x0 * x1
-        lmax = 0.5 * (a + bb) + math.hypot(0.5 * (a - bb), cc)
+                for v in range(W):
+                    x0, x1 = phi[i, p, c0, v], phi[i, p, c0 + 1, v]
+                    a[v] += x0 * x0
+                    bb[v] += x1 * x1
+                    cc[v] += x0 * x1
+        for v in range(W):      # a call per variant (hypot is not vectorised: its last bit would change)
+            hyp[v] = math.hypot(0.5 * (a[v] - bb[v]), cc[v])
         if n == 2 and m == 2:
-            det = phi[b, i, 0, c0] * phi[b, i, 1, c0 + 1] - phi[b, i, 0, c0 + 1] * phi[b, i, 1, c0]
-            det2 = det * det
+            for v in range(W):
+                det = phi[i, 0, c0, v] * phi[i, 1, c0 + 1, v] - phi[i, 0, c0 + 1, v] * phi[i, 1, c0, v]
+                det2[v] = det * det
         else:  # Cauchy-Binet: det G = sum of the squared 2 x 2 minors
-            det2 = 0.0
+            for v in range(W):
+                det2[v] = 0.0
             k = max(n, m)
             for r in range(k):
                 for s in range(r + 1, k):
-                    if n == 2:
-                        mnr = phi[b, i, 0, c0 + r] * phi[b, i, 1, c0 + s] - phi[b, i, 0, c0 + s] * phi[b, i, 1, c0 + r]
-                    else:
-                        mnr = phi[b, i, r, c0] * phi[b, i, s, c0 + 1] - phi[b, i, s, c0] * phi[b, i, r, c0 + 1]
-                    det2 += mnr * mnr
-        smax = math.sqrt(lmax)
-        smin = math.sqrt(det2 / lmax) if lmax > 0.0 else 0.0
-        return smax, smin
-    return _jacobi_extremes(phi, b, i, c0, m, work)
+                    for v in range(W):
+                        if n == 2:
+                            mnr = (phi[i, 0, c0 + r, v] * phi[i, 1, c0 + s, v]
+                                   - phi[i, 0, c0 + s, v] * phi[i, 1, c0 + r, v])
+                        else:
+                            mnr = phi[i, r, c0, v] * phi[i, s, c0 + 1, v] - phi[i, s, c0, v] * phi[i, r, c0 + 1, v]
+                        det2[v] += mnr * mnr
+        for v in range(W):
+            lmax = 0.5 * (a[v] + bb[v]) + hyp[v]
+            big = math.sqrt(lmax)
+            small = math.sqrt(det2[v] / lmax) if lmax > 0.0 else 0.0
+            ok = math.isfinite(ss[v])
+            smax[v] = big if ok else math.nan
+            smin[v] = small if ok else math.nan
+        return
+    for v in range(W):
+        if math.isfinite(ss[v]):
+            smax[v], smin[v] = _jacobi_extremes(phi, i, v, c0, m, work)
+        else:
+            smax[v] = smin[v] = math.nan
 
 
 @hot   # not inlined: only blocks with min(n, m) > 2 run it, and inlined it would be compiled into every caller
-def _jacobi_extremes(phi, b, i, c0, m, work):
-    """Singular extremes of the block by one-sided Jacobi (Hestenes): the k = min(n, m)
+def _jacobi_extremes(phi, i, v, c0, m, work):
+    """Singular extremes of the block of variant v by one-sided Jacobi (Hestenes): the k = min(n, m)
     columns of the block (or of its transpose), stored column by column in ``work``, are
     rotated pairwise until orthogonal; the singular values are then their norms."""
-    n = phi.shape[2]
+    n = phi.shape[1]
     tr = m > n                      # orthogonalise the k = min(n, m) columns of the block or its transpose
     k = n if tr else m
     h = m if tr else n              # column length
     for col in range(k):
         for r in range(h):
-            work[col * h + r] = phi[b, i, col, c0 + r] if tr else phi[b, i, r, c0 + col]
+            work[col * h + r] = phi[i, col, c0 + r, v] if tr else phi[i, r, c0 + col, v]
     for _ in range(60):
         rotated = False
         for j in range(k - 1):
@@ -557,32 +627,37 @@ def _jacobi_extremes(phi, b, i, c0, m, work):
 
 
 @lane
-def norm_lane(phi, b, i, c0, m, norm_kind, work):
-    """||phi[b, i, :, c0:c0 + m]||: the 2-norm (``norm_kind`` 0) or the Frobenius norm (1), steps 6 and 8.
+def norm_lane(phi, i, c0, m, norm_kind, t, r0, extremes, work, out):
+    """||phi[i, :, c0:c0 + m, v]|| of every variant v into ``out`` (W,): the 2-norm (``norm_kind`` 0)
+    or the Frobenius norm (1), steps 6 and 8, through :func:`singular_extremes`, whose rows r0 .. r0 + 2
+    of ``t`` keep smax, smin and the Frobenius norm (``extremes``: the singular values are computed
+    for the Frobenius norm too).
 
-    Compiled (numba) and inlined into the compiled loops; callable from Python too.
+    Compiled (numba) and inlined into the compiled loops.
 
     Parameters
     ----------
-    phi : ndarray, shape (B, N, n, L)
-        PPJM estimates of B variants and N agents (the layout of :class:`Ctl`), float64.
-    b : int
-        Variant of the lane.
+    phi : ndarray, shape (N, n, L, W)
+        PPJM estimates (the layout of :class:`Ctl`).
     i : int
-        Agent of the lane.
+        Agent.
     c0 : int
         First column of the block (``c0 + m <= L``).
     m : int
         Number of columns of the block.
     norm_kind : int
         0 for the 2-norm, 1 for the Frobenius norm (``NORM_CODE`` of ``"2"``, ``"fro"``).
+    t : ndarray, shape (WORK_ROWS, W)
+        Work rows, as for :func:`singular_extremes`.
+    r0 : int
+        First result row of :func:`singular_extremes`.
+    extremes : bool
+        Also compute the singular values when ``norm_kind`` is 1.
     work : ndarray, shape (n m,) or longer
-        float64 scratch for :func:`singular_extremes`, overwritten.
-
-    Returns
-    -------
-    float
-        The norm of the block; NaN if the block is not finite.
+        Scratch of the Jacobi method.
+    out : ndarray, shape (W,)
+        Receives the norms (NaN where a block is not finite, for the 2-norm); not a row r0 .. r0 + 2
+        of ``t``.
 
     See Also
     --------
@@ -590,17 +665,12 @@ def norm_lane(phi, b, i, c0, m, norm_kind, work):
 
     Examples
     --------
-    Calling the lane from Python compiles it as a function of its own (a few
-    seconds); the example runs it through the compiled loop of
-    :func:`matrix_norm`, ``_norm_lanes`` (this lane on the whole matrix of every
-    variant b, agent axis of length 1), which any call of :func:`matrix_norm` has
-    compiled already. Two variants (B = 2) of a 2 x 2 matrix:
+    Through the compiled loop of :func:`matrix_norm`, ``_norm_lanes`` (this lane on one agent,
+    the matrices of a block of W = 2 variants):
 
     >>> import numpy as np
     >>> from rmfac import kernel
-    >>> phi = np.array([[[3.0, 0.0], [0.0, -4.0]], [[1.0, 1.0], [1.0, 1.0]]])[:, None]
-    >>> phi.shape                                   # (B, N, n, m)
-    (2, 1, 2, 2)
+    >>> phi = np.stack([np.array([[3.0, 0.0], [0.0, -4.0]]), np.ones((2, 2))], axis=-1)[None]
     >>> out = np.empty(2)
     >>> kernel._norm_lanes(phi, 0, out)             # norm_kind 0: the 2-norm
     >>> out
@@ -609,13 +679,10 @@ def norm_lane(phi, b, i, c0, m, norm_kind, work):
     >>> out
     array([5., 2.])
     """
-    if norm_kind == 1:
-        ss = 0.0
-        for p in range(phi.shape[2]):
-            for q in range(m):
-                ss += phi[b, i, p, c0 + q] * phi[b, i, p, c0 + q]
-        return math.sqrt(ss)
-    return singular_extremes(phi, b, i, c0, m, work)[0]
+    singular_extremes(phi, i, c0, m, t, r0, extremes or norm_kind == 0, work)
+    src = t[r0] if norm_kind == 0 else t[r0 + 2]
+    for v in range(out.shape[0]):
+        out[v] = src[v]
 
 
 @lane
@@ -630,29 +697,27 @@ def _sign(x):
 
 
 @lane
-def hold_lane(chi_prev, b, i, xa, h, hold, out):
-    """Step 4 (eq4, read as a hold) for agent i of variant b: out_i = H xa_i + (I - H) chi(k-1) (``hold``), or H xa_i.
-    ``chi_prev``: chi(k-1) (B, N, n); ``xa``, ``h``, ``out``: (N, n).
+def hold_lane(chi_prev, i, xa, h, hold, out):
+    """Step 4 (eq4, read as a hold) for agent i of every variant v: out_i = H xa_i + (I - H) chi(k-1)
+    (``hold``), or H xa_i. ``chi_prev``, ``xa``, ``h``, ``out``: (N, n, W).
 
     Compiled (numba) and inlined into the compiled loops; callable from Python too.
-    B is the number of variants, N of agents, n the output dimension.
+    N is the number of agents, n the output dimension, W the number of variants.
 
     Parameters
     ----------
-    chi_prev : ndarray, shape (B, N, n)
-        chi(k-1) of every variant and agent (read only with ``hold``).
-    b : int
-        Variant of the lane.
+    chi_prev : ndarray, shape (N, n, W)
+        chi(k-1) of every agent and variant (read only with ``hold``).
     i : int
         Agent of the lane.
-    xa : ndarray, shape (N, n)
-        The measured neighbourhood errors xi^a(k) of the agents of variant b (step 2).
-    h : ndarray, shape (N, n)
+    xa : ndarray, shape (N, n, W)
+        The measured neighbourhood errors xi^a(k) (step 2).
+    h : ndarray, shape (N, n, W)
         The DoS flags h(k) of step 3, one per component: 1 received, 0 jammed.
     hold : bool
         Hold the last received value (eq4; schemes ``resilient`` and
         ``dos-compensation``), or read a jammed component as 0 (``mfac``).
-    out : ndarray, shape (N, n)
+    out : ndarray, shape (N, n, W)
         Row i receives chi_i(k); the other rows are not touched.
 
     See Also
@@ -661,34 +726,41 @@ def hold_lane(chi_prev, b, i, xa, h, hold, out):
 
     Examples
     --------
-    One variant of one agent with n = 2, the second component jammed:
+    One agent with n = 2, the second component jammed, one variant (W = 1):
 
     >>> import numpy as np
     >>> from rmfac import kernel
-    >>> chi_prev = np.array([[[1.0, 2.0]]])           # (B, N, n) = (1, 1, 2)
-    >>> xa, h = np.array([[5.0, 6.0]]), np.array([[1.0, 0.0]])
-    >>> out = np.empty((1, 2))
-    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, True, out)
-    >>> out                                           # held: chi(k-1)
-    array([[5., 2.]])
-    >>> kernel.hold_lane(chi_prev, 0, 0, xa, h, False, out)
-    >>> out                                           # mfac baseline: lost reads 0
-    array([[5., 0.]])
+    >>> chi_prev = np.array([[[1.0], [2.0]]])          # (N, n, W) = (1, 2, 1)
+    >>> xa, h = np.array([[[5.0], [6.0]]]), np.array([[[1.0], [0.0]]])
+    >>> out = np.empty((1, 2, 1))
+    >>> kernel.hold_lane(chi_prev, 0, xa, h, True, out)
+    >>> out[0, :, 0]                                  # held: chi(k-1)
+    array([5., 2.])
+    >>> kernel.hold_lane(chi_prev, 0, xa, h, False, out)
+    >>> out[0, :, 0]                                  # mfac baseline: lost reads 0
+    array([5., 0.])
     """
+    W = xa.shape[2]
     for q in range(xa.shape[1]):
-        r = h[i, q] * xa[i, q]
-        out[i, q] = r + (1.0 - h[i, q]) * chi_prev[b, i, q] if hold else r
+        if hold:
+            for v in range(W):
+                r = h[i, q, v] * xa[i, q, v]
+                out[i, q, v] = r + (1.0 - h[i, q, v]) * chi_prev[i, q, v]
+        else:
+            for v in range(W):
+                out[i, q, v] = h[i, q, v] * xa[i, q, v]
 
 
 @lane
 def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
-    """Step 2 (eq3, signs of its global form) for all agents of one scenario: out_i = sum_j a_ij (y_j - y_i) +
-    g_i (y0 - y_i), the sum over the neighbour list (CSR: row i holds the j with a_ij > 0
+    """Step 2 (eq3, signs of its global form) for all agents of a block of variants: out_i = sum_j a_ij
+    (y_j - y_i) + g_i (y0 - y_i), the sum over the neighbour list (CSR: row i holds the j with a_ij > 0
     in ascending order, ``nbr[indptr[i]:indptr[i+1]]`` with weights ``w``, see
-    :func:`neighbor_lists`); ``y`` (N, n); the pinning term only when ``leader``.
+    :func:`neighbor_lists`); ``y`` (N, n, W); the pinning term only when ``leader``.
 
     Compiled (numba) and inlined into the compiled loops; callable from Python too.
-    N is the number of agents, n the output dimension, nnz the number of edges.
+    N is the number of agents, n the output dimension, W the number of variants, nnz the number
+    of edges.
 
     Parameters
     ----------
@@ -700,14 +772,14 @@ def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
         Edge weights a_ij.
     g : ndarray, shape (N,)
         Pinning gains g_i.
-    y : ndarray, shape (N, n)
+    y : ndarray, shape (N, n, W)
         The outputs y_j(k) (true or measured).
-    y0 : ndarray, shape (n,)
+    y0 : ndarray, shape (n, W)
         The leader's output y0(k) (read only when ``leader``).
     leader : bool
         Whether to add the pinning term (False: leaderless).
-    out : ndarray, shape (N, n)
-        Receives xi_i(k) for every agent.
+    out : ndarray, shape (N, n, W)
+        Receives xi_i(k) for every agent (must not be ``y``).
 
     See Also
     --------
@@ -715,83 +787,86 @@ def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
 
     Examples
     --------
-    Agent 0 hears agent 1, agent 1 hears the leader:
+    Agent 0 hears agent 1, agent 1 hears the leader (one variant, W = 1):
 
     >>> import numpy as np
     >>> from rmfac import kernel
     >>> indptr, nbr, w = kernel.neighbor_lists(np.array([[0.0, 1.0], [0.0, 0.0]]))
-    >>> out = np.empty((2, 1))
+    >>> out = np.empty((2, 1, 1))
     >>> kernel.neighborhood_lane(indptr, nbr, w, np.array([0.0, 1.0]),
-    ...                          np.array([[1.0], [3.0]]), np.array([5.0]), True, out)
-    >>> out
+    ...                          np.array([[[1.0]], [[3.0]]]), np.array([[5.0]]), True, out)
+    >>> out[:, :, 0]
     array([[2.],
            [2.]])
     """
-    N, n = y.shape
+    N, n, W = y.shape
     for i in range(N):
         for q in range(n):
-            acc = 0.0
+            for v in range(W):
+                out[i, q, v] = 0.0
             for e in range(indptr[i], indptr[i + 1]):
-                acc += w[e] * (y[nbr[e], q] - y[i, q])
+                j, we = nbr[e], w[e]
+                for v in range(W):
+                    out[i, q, v] += we * (y[j, q, v] - y[i, q, v])
             if leader and g[i] != 0.0:
-                acc += g[i] * (y0[q] - y[i, q])
-            out[i, q] = acc
+                gi = g[i]
+                for v in range(W):
+                    out[i, q, v] += gi * (y0[q, v] - y[i, q, v])
 
 
 @lane
-def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, output):
-    """Steps 5-10 for agent i of variant b at one step, given chi(k) = ``chi[i]`` (and, for the
-    output estimator, the agent's measured output y(k) = ``yk[i]``).
+def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, scheme, output):
+    """Steps 5-10 for agent i of every variant v of a block at one step, given chi(k) = ``chi[i]``
+    (and, for the output estimator, the agent's measured output y(k) = ``yk[i]``).
 
     ``c`` (:class:`Ctl`) holds the state (u(k-1), du(k-1), the older increments
     ``du_past`` and ``dy``, ``y_prev``, Phi(k-1), chi(k-1) and the observer hats),
     updated in place to the values stored for step k+1; ``p`` (:class:`Params`) the
-    gains of variant b; ``chit[i]`` receives chi-tilde(k); ``hv`` is scratch of length
-    n Ly + m Lu (receives H(k-1)), ``work`` of length n (n Ly + m Lu) (the norms).
-    Returns whether the reset fired. ``scheme``: 0 resilient, 1 mfac, 2 dos-compensation
-    (no observers: the law uses chi(k)).
+    gains; ``chit[i]`` receives chi-tilde(k) and ``reset[i]`` whether the reset fired; ``hv``
+    (L, W) is scratch (receives H(k-1)), ``t[i]`` the work rows (``t[i, EXTREMES:EXTREMES + 3]``
+    receive smax, smin and the Frobenius norm of the block Phi_{Ly+1} of Phi(k), the values
+    the metrics use), ``work`` the Jacobi method's scratch.
+    ``scheme``: 0 resilient, 1 mfac, 2 dos-compensation (no observers: the law uses chi(k)).
     ``output``: the output estimator of the MFAC family (s(k) = dy(k), u(k) = u(k-1) +
     P^T [...] / (mu + ||P||^2)) instead of the paper's neighbourhood estimator.
-    ``p.eta[b]`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
+    ``p.eta`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
     estimator this is the paper's scheme: eq10 (step 5), eq11 (step 6), eq12 (step 8), eq6-eq9 (step 9).
 
-    Compiled (numba) and inlined into the compiled loops (the batched engine's
-    ``rmfac.sim.batch.variant_step``, the python-control blocks and the loop of
-    :func:`controller_step`). B is the number of variants, N of agents, n the
-    output and m the input dimension, ``L = n Ly + m Lu``; Ly and Lu are read
-    from the shapes of ``c.dy`` and ``c.du_past``.
+    Every statement is a loop over the variants v innermost (vectorised by the compiler where that
+    is exact). Compiled (numba) and inlined into the compiled loops (the batched engine's
+    ``rmfac.sim.batch.variant_step``, the python-control blocks, W = 1, and the loop of
+    :func:`controller_step`). N is the number of agents, n the output and m the input dimension,
+    ``L = n Ly + m Lu``, W the number of variants; Ly and Lu are read from the shapes of ``c.dy``
+    and ``c.du_past``.
 
     Parameters
     ----------
     c : Ctl
-        The controller states (leading axes (B, N)); lane (b, i) is updated in place.
+        The controller states (leading axis N, variant axis W last); agent i is updated in place.
     p : Params
-        The gains (leading axis B); row b is read.
-    b : int
-        Variant of the lane.
+        The gains (variant axis W last).
     i : int
         Agent of the lane.
-    chi : ndarray, shape (N, n)
-        chi(k) of the agents of variant b (after step 4); row i is read.
-    yk : ndarray, shape (N, n)
+    chi : ndarray, shape (N, n, W)
+        chi(k) (after step 4); row i is read.
+    yk : ndarray, shape (N, n, W)
         The measured outputs y(k); row i is read by the output estimator only.
-    chit : ndarray, shape (N, n)
+    chit : ndarray, shape (N, n, W)
         Row i receives chi-tilde(k) (0 unless ``scheme`` is 0).
-    hv : ndarray, shape (L,)
+    reset : ndarray of bool, shape (N, W)
+        Row i receives whether the reset (eq11) fired.
+    hv : ndarray, shape (L, W)
         float64 scratch; receives H(k-1).
+    t : ndarray, shape (N, WORK_ROWS, W)
+        float64 work rows (:func:`work_arrays`); row i is written.
     work : ndarray, shape (n L,)
-        float64 scratch for the norms (:func:`norm_lane`).
+        float64 scratch for the Jacobi method (:func:`singular_extremes`).
     norm_kind : int
         0 for the matrix 2-norm, 1 for the Frobenius norm (``NORM_CODE``).
     scheme : int
         0 ``resilient``, 1 ``mfac``, 2 ``dos-compensation`` (``SCHEME_CODE``).
     output : bool
         The output estimator (docs/family.rst) instead of the neighbourhood estimator.
-
-    Returns
-    -------
-    bool
-        Whether the reset (eq11) fired.
 
     See Also
     --------
@@ -801,182 +876,237 @@ def controller_lane(c, p, b, i, chi, yk, chit, hv, work, norm_kind, scheme, outp
     --------
     Calling the lane from Python compiles it as a function of its own (about
     half a minute); the example runs it through the compiled loop of
-    :func:`controller_step`, ``_controller_lanes`` (this lane for every variant b,
-    agent axis of length 1), which any call of :func:`controller_step` has
-    compiled already. One variant of one agent, n = m = 1, scheme ``mfac``:
+    :func:`controller_step`, ``_controller_lanes`` (this lane on one agent, the
+    variants as the block), which any call of :func:`controller_step` has
+    compiled already. One agent, n = m = 1, scheme ``mfac``, a block of W = 1:
 
     >>> import numpy as np
     >>> from rmfac import kernel
-    >>> B, N, n, m = 1, 1, 1, 1
-    >>> z = np.zeros((B, N, n))
-    >>> c = kernel.Ctl(u=np.zeros((B, N, m)), du=np.zeros((B, N, m)),
-    ...                du_past=np.zeros((B, N, 0, m)), dy=np.zeros((B, N, 0, n)),
-    ...                y_prev=np.full((B, N, n), np.nan), phi=np.full((B, N, n, m), -1.0),
+    >>> N, n, m, W = 1, 1, 1, 1
+    >>> z = np.zeros((N, n, W))
+    >>> c = kernel.Ctl(u=np.zeros((N, m, W)), du=np.zeros((N, m, W)),
+    ...                du_past=np.zeros((N, 0, m, W)), dy=np.zeros((N, 0, n, W)),
+    ...                y_prev=np.full((N, n, W), np.nan), phi=np.full((N, n, m, W), -1.0),
     ...                chi_prev=z.copy(), chih=z.copy(), thh=z.copy(), dh=z.copy(), deh=z.copy())
-    >>> p = kernel.Params(eta=np.full((B, 1), 0.1), rho=np.full(B, 0.1), lam=np.ones(B),
-    ...                   mu=np.ones(B), l=np.zeros((B, 8)), phi0=np.full((B, n, m), -1.0),
-    ...                   eps1=np.full(B, 1e-5), eps2=np.full(B, 1e-5))
-    >>> chi, yk, chit = np.array([[2.0]]), np.zeros((B, n)), np.zeros((B, n))
-    >>> reset = np.zeros(B, dtype=bool)
+    >>> p = kernel.Params(eta=np.full((1, W), 0.1), rho=np.full(W, 0.1), lam=np.ones(W),
+    ...                   mu=np.ones(W), l=np.zeros((8, W)), phi0=np.full((n, m, W), -1.0),
+    ...                   eps1=np.full(W, 1e-5), eps2=np.full(W, 1e-5))
+    >>> chi, yk, chit = np.full((N, n, W), 2.0), np.zeros((N, n, W)), np.zeros((N, n, W))
+    >>> reset = np.zeros((N, W), dtype=bool)
     >>> kernel._controller_lanes(c, p, chi, yk, 0, 1, False, chit, reset)
-    >>> bool(reset[0]), c.u, c.chi_prev       # u(0) = 0 - 0.1 * (-1) * 2 / (1 + 1)
-    (True, array([[[0.1]]]), array([[[2.]]]))
+    >>> bool(reset[0, 0]), float(c.u[0, 0, 0]), float(c.chi_prev[0, 0, 0])   # u(0) = 0 - 0.1 * (-1) * 2 / (1 + 1)
+    (True, 0.1, 2.0)
     """
-    n, L = c.phi.shape[2], c.phi.shape[3]
-    m = c.u.shape[2]
-    Ly = c.dy.shape[2]
-    Lu = c.du_past.shape[2] + 1
+    n, L, W = c.phi.shape[1], c.phi.shape[2], c.phi.shape[3]
+    m = c.u.shape[1]
+    Ly = c.dy.shape[1]
+    Lu = c.du_past.shape[1] + 1
     c0 = n * Ly                     # first column of the block Phi_{Ly+1} (the one multiplying du)
-    u, du, phi = c.u, c.du, c.phi
-    if output and c.y_prev[b, i, 0] != c.y_prev[b, i, 0]:   # NaN: step 0, y(-1) = y(0)
-        for r in range(n):
-            c.y_prev[b, i, r] = yk[i, r]
+    u, du, phi, ti = c.u, c.du, c.phi, t[i]
+    if output:
+        for v in range(W):
+            if c.y_prev[i, 0, v] != c.y_prev[i, 0, v]:   # NaN: step 0, y(-1) = y(0)
+                for r in range(n):
+                    c.y_prev[i, r, v] = yk[i, r, v]
     # step 5, eq10: PPJM estimate from H(k-1) = [dy(k-1) .. dy(k-Ly), du(k-1) .. du(k-Lu)] (CFDL: H(k-1) = du(k-1))
     for j in range(Ly):
         for r in range(n):
-            hv[j * n + r] = c.dy[b, i, j, r]
+            for v in range(W):
+                hv[j * n + r, v] = c.dy[i, j, r, v]
     for q in range(m):
-        hv[c0 + q] = du[b, i, q]
+        for v in range(W):
+            hv[c0 + q, v] = du[i, q, v]
     for j in range(Lu - 1):
         for q in range(m):
-            hv[c0 + (j + 1) * m + q] = c.du_past[b, i, j, q]
-    vv = 0.0
+            for v in range(W):
+                hv[c0 + (j + 1) * m + q, v] = c.du_past[i, j, q, v]
+    vv, den, pv, res = ti[_VV], ti[_DEN], ti[_PV], ti[_RES]
+    for v in range(W):
+        vv[v] = 0.0
     for col in range(L):
-        vv += hv[col] * hv[col]
-    den = p.lam[b] + vv
-    rho = p.rho[b]
+        for v in range(W):
+            vv[v] += hv[col, v] * hv[col, v]
+    for v in range(W):
+        den[v] = p.lam[v] + vv[v]
     for r in range(n):
-        pv = 0.0
+        for v in range(W):
+            pv[v] = 0.0
         for col in range(L):
-            pv += phi[b, i, r, col] * hv[col]
-        s = (yk[i, r] - c.y_prev[b, i, r]) if output else (chi[i, r] - c.chi_prev[b, i, r])
-        resid = s - pv
+            for v in range(W):
+                pv[v] += phi[i, r, col, v] * hv[col, v]
+        if output:
+            for v in range(W):
+                res[v] = (yk[i, r, v] - c.y_prev[i, r, v]) - pv[v]
+        else:
+            for v in range(W):
+                res[v] = (chi[i, r, v] - c.chi_prev[i, r, v]) - pv[v]
         for col in range(L):
-            phi[b, i, r, col] = phi[b, i, r, col] + rho * resid * hv[col] / den
+            for v in range(W):
+                phi[i, r, col, v] = phi[i, r, col, v] + p.rho[v] * res[v] * hv[col, v] / den[v]
     # step 6, eq11: reset rule (sign test on the Ly+1 block only, entries with nonzero Phi0)
-    flip = False
+    flip = ti[_FLIP]
+    for v in range(W):
+        flip[v] = 0.0
     for r in range(n):
         for q in range(m):
-            f0 = p.phi0[b, r, c0 + q]
-            if f0 != 0.0 and _sign(phi[b, i, r, c0 + q]) != _sign(f0):
-                flip = True
-    nrm = norm_lane(phi, b, i, 0, L, norm_kind, work)
-    reset = nrm < p.eps1[b] or math.sqrt(vv) < p.eps2[b] or flip
-    if reset:
+            for v in range(W):
+                f0 = p.phi0[r, c0 + q, v]
+                bad = (f0 != 0.0) & (_sign(phi[i, r, c0 + q, v]) != _sign(f0))
+                flip[v] = 1.0 if bad else flip[v]
+    whole = L == m                  # Phi is its block Phi_{Ly+1}: its norms are the block's
+    r0 = _SMAX if whole else _FSMAX
+    nrm = ti[_NRM]
+    norm_lane(phi, i, 0, L, norm_kind, ti, r0, whole, work, nrm)
+    fired = False
+    for v in range(W):
+        rs = (nrm[v] < p.eps1[v]) | (math.sqrt(vv[v]) < p.eps2[v]) | (flip[v] != 0.0)
+        reset[i, v] = rs
+        fired |= rs
+    if fired:
         for r in range(n):
             for col in range(L):
-                phi[b, i, r, col] = p.phi0[b, r, col]
-        nrm = norm_lane(phi, b, i, 0, L, norm_kind, work)
-    pn = nrm if L == m else norm_lane(phi, b, i, c0, m, norm_kind, work)   # ||P||, P = Phi_{Ly+1}
+                for v in range(W):
+                    phi[i, r, col, v] = p.phi0[r, col, v] if reset[i, v] else phi[i, r, col, v]
+        # again for every variant: those without a reset get the same values
+        norm_lane(phi, i, 0, L, norm_kind, ti, r0, whole, work, nrm)
+    pn = ti[_PN]                    # ||P||, P = Phi_{Ly+1}
+    if whole:
+        for v in range(W):
+            pn[v] = nrm[v]
+    else:
+        norm_lane(phi, i, c0, m, norm_kind, ti, _SMAX, True, work, pn)
     # steps 7-8: observer error chi-tilde (defined below eq9) and control law eq12
     resilient = scheme == 0
     lv = p.l
-    l1, l2, l3 = lv[b, 0], lv[b, 1], lv[b, 2]
+    l1, l2, l3 = lv[0], lv[1], lv[2]
     for r in range(n):
-        chit[i, r] = chi[i, r] - c.chih[b, i, r] if resilient else 0.0
-    dd = p.mu[b] + pn * pn
+        if resilient:
+            for v in range(W):
+                chit[i, r, v] = chi[i, r, v] - c.chih[i, r, v]
+        else:
+            for v in range(W):
+                chit[i, r, v] = 0.0
+    dd, acc = ti[_DD], ti[_ACC]
+    for v in range(W):
+        dd[v] = p.mu[v] + pn[v] * pn[v]
     if output:
         # w = eta_{Ly+1} xi(k) - sum_j<=Ly eta_j Phi_j dy(k-j+1) - sum_j>=Ly+2 eta_j Phi_j du(k+Ly-j+1)
         # (docs/family.rst, the output estimator's law); chit (zero for these schemes) is reused as
         # scratch for w, then cleared
-        for r in range(n):
-            wv = p.eta[b, Ly] * chi[i, r]
-            for j in range(Ly):             # Phi_{j+1} dy(k-j): dy(k) = yk - y_prev, then dy[j-1]
-                acc = 0.0
-                for q in range(n):
-                    dyc = (yk[i, q] - c.y_prev[b, i, q]) if j == 0 else c.dy[b, i, j - 1, q]
-                    acc += phi[b, i, r, j * n + q] * dyc
-                wv -= p.eta[b, j] * acc
-            for j in range(1, Lu):          # Phi_{Ly+1+j} du(k-j): du(k-1) = du, then du_past[j-2]
-                acc = 0.0
+        for v in range(W):
+            for r in range(n):
+                wv = p.eta[Ly, v] * chi[i, r, v]
+                for j in range(Ly):             # Phi_{j+1} dy(k-j): dy(k) = yk - y_prev, then dy[j-1]
+                    a = 0.0
+                    for q in range(n):
+                        dyc = (yk[i, q, v] - c.y_prev[i, q, v]) if j == 0 else c.dy[i, j - 1, q, v]
+                        a += phi[i, r, j * n + q, v] * dyc
+                    wv -= p.eta[j, v] * a
+                for j in range(1, Lu):          # Phi_{Ly+1+j} du(k-j): du(k-1) = du, then du_past[j-2]
+                    a = 0.0
+                    for q in range(m):
+                        duq = du[i, q, v] if j == 1 else c.du_past[i, j - 2, q, v]
+                        a += phi[i, r, c0 + j * m + q, v] * duq
+                    wv -= p.eta[Ly + j, v] * a
+                chit[i, r, v] = wv
+            for j in range(Lu - 2, 0, -1):
                 for q in range(m):
-                    duq = du[b, i, q] if j == 1 else c.du_past[b, i, j - 2, q]
-                    acc += phi[b, i, r, c0 + j * m + q] * duq
-                wv -= p.eta[b, Ly + j] * acc
-            chit[i, r] = wv
-        for j in range(Lu - 2, 0, -1):
+                    c.du_past[i, j, q, v] = c.du_past[i, j - 1, q, v]
+            if Lu > 1:
+                for q in range(m):
+                    c.du_past[i, 0, q, v] = du[i, q, v]
             for q in range(m):
-                c.du_past[b, i, j, q] = c.du_past[b, i, j - 1, q]
-        if Lu > 1:
-            for q in range(m):
-                c.du_past[b, i, 0, q] = du[b, i, q]
-        for q in range(m):
-            acc = 0.0
+                a = 0.0
+                for r in range(n):
+                    a += phi[i, r, c0 + q, v] * chit[i, r, v]
+                unew = u[i, q, v] + a / dd[v]
+                du[i, q, v] = unew - u[i, q, v]
+                u[i, q, v] = unew
             for r in range(n):
-                acc += phi[b, i, r, c0 + q] * chit[i, r]
-            unew = u[b, i, q] + acc / dd
-            du[b, i, q] = unew - u[b, i, q]
-            u[b, i, q] = unew
-        for r in range(n):
-            chit[i, r] = 0.0
-        for j in range(Ly - 1, 0, -1):
+                chit[i, r, v] = 0.0
+            for j in range(Ly - 1, 0, -1):
+                for r in range(n):
+                    c.dy[i, j, r, v] = c.dy[i, j - 1, r, v]
+            if Ly > 0:
+                for r in range(n):
+                    c.dy[i, 0, r, v] = yk[i, r, v] - c.y_prev[i, r, v]
             for r in range(n):
-                c.dy[b, i, j, r] = c.dy[b, i, j - 1, r]
-        if Ly > 0:
-            for r in range(n):
-                c.dy[b, i, 0, r] = yk[i, r] - c.y_prev[b, i, r]
-        for r in range(n):
-            c.y_prev[b, i, r] = yk[i, r]
+                c.y_prev[i, r, v] = yk[i, r, v]
     else:
-        e0 = p.eta[b, 0]
+        e0 = p.eta[0]
         for q in range(m):
-            acc = 0.0
+            for v in range(W):
+                acc[v] = 0.0
             for r in range(n):
                 if resilient:
-                    bracket = c.chih[b, i, r] + l3 * chit[i, r] + l1 * c.deh[b, i, r] + l2 * c.dh[b, i, r]
+                    for v in range(W):
+                        bracket = (c.chih[i, r, v] + l3[v] * chit[i, r, v] + l1[v] * c.deh[i, r, v]
+                                   + l2[v] * c.dh[i, r, v])
+                        acc[v] += phi[i, r, q, v] * bracket
                 else:
-                    bracket = chi[i, r]
-                acc += phi[b, i, r, q] * bracket
-            unew = u[b, i, q] - e0 * (acc / dd)
-            du[b, i, q] = unew - u[b, i, q]
-            u[b, i, q] = unew
+                    for v in range(W):
+                        acc[v] += phi[i, r, q, v] * chi[i, r, v]
+            for v in range(W):
+                unew = u[i, q, v] - e0[v] * (acc[v] / dd[v])
+                du[i, q, v] = unew - u[i, q, v]
+                u[i, q, v] = unew
     # step 9, eq6-eq9: observer group (simultaneous update from the values at step k; CFDL only;
-    # l1 with delta-hat and l2 with d-hat, as in eq12)
+    # l1 with delta-hat and l2 with d-hat, as in eq12): chi-hat first, then theta-hat, d-hat and
+    # delta-hat, each from values the earlier ones have not changed
     if resilient:
-        l4, l5, l6, l7, l8 = lv[b, 3], lv[b, 4], lv[b, 5], lv[b, 6], lv[b, 7]
+        l4, l5, l6, l7, l8 = lv[3], lv[4], lv[5], lv[6], lv[7]
+        pr = ti[_PR]
         for r in range(n):
-            pr = 0.0
+            for v in range(W):
+                pr[v] = 0.0
             for q in range(m):
-                pr += phi[b, i, r, q] * du[b, i, q]
-            pr = pr + c.thh[b, i, r]
-            c0_, t0, d0, e0_ = c.chih[b, i, r], c.thh[b, i, r], c.dh[b, i, r], c.deh[b, i, r]
-            c.chih[b, i, r] = c0_ + pr + l1 * e0_ + l2 * d0 + l3 * chit[i, r]
-            c.thh[b, i, r] = t0 + l4 * d0 + l5 * e0_ + l6 * chit[i, r]
-            c.dh[b, i, r] = d0 + l7 * pr
-            c.deh[b, i, r] = e0_ + l8 * pr
+                for v in range(W):
+                    pr[v] += phi[i, r, q, v] * du[i, q, v]
+            for v in range(W):
+                pr[v] = pr[v] + c.thh[i, r, v]
+            for v in range(W):
+                c.chih[i, r, v] = (c.chih[i, r, v] + pr[v] + l1[v] * c.deh[i, r, v] + l2[v] * c.dh[i, r, v]
+                                   + l3[v] * chit[i, r, v])
+            for v in range(W):
+                c.thh[i, r, v] = c.thh[i, r, v] + l4[v] * c.dh[i, r, v] + l5[v] * c.deh[i, r, v] + l6[v] * chit[i, r, v]
+            for v in range(W):
+                c.dh[i, r, v] = c.dh[i, r, v] + l7[v] * pr[v]
+            for v in range(W):
+                c.deh[i, r, v] = c.deh[i, r, v] + l8[v] * pr[v]
     # step 10: store chi(k) (u(k), du(k) and Phi(k) are already in place)
     for r in range(n):
-        c.chi_prev[b, i, r] = chi[i, r]
-    return reset
+        for v in range(W):
+            c.chi_prev[i, r, v] = chi[i, r, v]
 
 
 @jit
 def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
-    """controller_lane for every lane b (agent axis of length 1); ``chi``, ``yk``, ``chit`` (B, n)."""
-    hv = np.empty(c.phi.shape[3])
-    work = np.empty(c.phi.shape[2] * c.phi.shape[3])
-    for b in range(c.u.shape[0]):
-        reset[b] = controller_lane(c, p, b, 0, chi[b:b + 1], yk[b:b + 1], chit[b:b + 1], hv, work, norm_kind,
-                                   scheme, output)
+    """controller_lane for every agent of the block; ``chi``, ``yk``, ``chit`` (N, n, W), ``reset`` (N, W)."""
+    N, n, L, W = c.phi.shape
+    hv = np.empty((L, W))
+    t = np.empty((N, WORK_ROWS, W))
+    work = np.empty(n * L)
+    for i in range(N):
+        controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, scheme, output)
 
 
 @jit
 def _hold_lanes(chi_prev, xa, h, hold, out):
-    for b in range(xa.shape[0]):
-        hold_lane(chi_prev, b, 0, xa[b:b + 1], h[b:b + 1], hold, out[b:b + 1])
+    for i in range(xa.shape[0]):
+        hold_lane(chi_prev, i, xa, h, hold, out)
 
 
 @jit
 def _neighborhood_lanes(indptr, nbr, w, g, y, y0, leader, out):
-    for b in range(y.shape[0]):
-        neighborhood_lane(indptr, nbr, w, g, y[b], y0[b], leader, out[b])
+    neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out)
 
 
 @jit
 def _norm_lanes(phi, norm_kind, out):
-    work = np.empty(phi.shape[2] * phi.shape[3])
-    for b in range(phi.shape[0]):
-        out[b] = norm_lane(phi, b, 0, 0, phi.shape[3], norm_kind, work)
+    """norm_lane of agent 0 of ``phi`` (1, n, m, W) for every variant, into ``out`` (W,)."""
+    t = np.empty((WORK_ROWS, phi.shape[3]))
+    work = np.empty(phi.shape[1] * phi.shape[2])
+    norm_lane(phi, 0, 0, phi.shape[2], norm_kind, t, 0, False, work, out)
 
 
 def neighbor_lists(adjacency):
@@ -1018,6 +1148,16 @@ def neighbor_lists(adjacency):
 
 def _f64(x):
     return np.asarray(x, dtype=np.float64)
+
+
+def _blocks(lanes):
+    """Lanes (count, ...) as one block of variants (..., count): the variant axis last, contiguous."""
+    return np.ascontiguousarray(np.moveaxis(lanes, 0, -1))
+
+
+def _unblock(block):
+    """The inverse of :func:`_blocks`: (..., count) back to lanes (count, ...)."""
+    return np.ascontiguousarray(np.moveaxis(block, -1, 0))
 
 
 def _lanes(x, lead, tail):
@@ -1164,9 +1304,9 @@ def matrix_norm(phi, kind: str = "2"):
     code = _norm_code(kind)
     phi = _f64(phi)
     lead, tail = phi.shape[:-2], phi.shape[-2:]
-    lanes = _lanes(phi, lead, tail)
-    out = np.empty(lanes.shape[0])
-    _norm_lanes(lanes[:, None], code, out)
+    lanes = _blocks(_lanes(phi, lead, tail))[None]
+    out = np.empty(lanes.shape[-1])
+    _norm_lanes(lanes, code, out)
     return out.reshape(lead)
 
 
@@ -1211,11 +1351,11 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
     N, n = y.shape[-2:]
     leader = y0 is not None and bool(np.any(g != 0))
     lead = y.shape[:-2] if y0 is None else np.broadcast_shapes(y.shape[:-2], _f64(y0).shape[:-1])
-    ys = _lanes(y, lead, (N, n))
-    y0s = _lanes(np.zeros(n) if y0 is None else y0, lead, (n,))
+    ys = _blocks(_lanes(y, lead, (N, n)))
+    y0s = _blocks(_lanes(np.zeros(n) if y0 is None else y0, lead, (n,)))
     out = np.empty_like(ys)
     _neighborhood_lanes(indptr, nbr, w, g, ys, y0s, leader, out)
-    return out.reshape(lead + (N, n))
+    return _unblock(out).reshape(lead + (N, n))
 
 
 def dos_compensate(chi_prev, xa, h, hold: bool):
@@ -1260,9 +1400,10 @@ def dos_compensate(chi_prev, xa, h, hold: bool):
     chi_prev = _f64(chi_prev) if hold else np.zeros(xa.shape[-1:])
     shape = np.broadcast_shapes(xa.shape, h.shape, chi_prev.shape)
     lead, tail = shape[:-1], shape[-1:]
-    out = np.empty((int(np.prod(lead, dtype=int)),) + tail)
-    _hold_lanes(_lanes(chi_prev, lead, tail)[:, None], _lanes(xa, lead, tail), _lanes(h, lead, tail), bool(hold), out)
-    return out.reshape(shape)
+    blk = [_blocks(_lanes(x, lead, tail))[None] for x in (chi_prev, xa, h)]
+    out = np.empty_like(blk[0])
+    _hold_lanes(*blk, bool(hold), out)
+    return _unblock(out[0]).reshape(shape)
 
 
 def eta_lanes(eta, lead, L):
@@ -1370,12 +1511,16 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
                                     (state.chi, state.chih, state.thh, state.dh, state.deh))
     used = (chih.copy(), thh.copy(), dh.copy(), deh.copy())
     rho, lam, mu, eps1, eps2 = (_lanes(s, lead, ()) for s in scal)
-    chit = np.empty_like(chih)
-    reset = np.empty(chih.shape[0], dtype=np.bool_)
-    ctl = Ctl(*(x[:, None] for x in (u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh)))
-    prm = Params(eta=eta_lanes(eta_a, lead, Ly + Lu), rho=rho, lam=lam, mu=mu, l=_lanes(lvec, lead, (8,)),
-                 phi0=_lanes(phi0, lead, (n, L)), eps1=eps1, eps2=eps2)
-    _controller_lanes(ctl, prm, _lanes(chi, lead, vec_n), yk, code, SCHEME_CODE[scheme], output, chit, reset)
+    # the lanes as one block of variants (variant axis last, one agent)
+    ctl = Ctl(*(_blocks(x)[None] for x in (u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh)))
+    prm = Params(eta=_blocks(eta_lanes(eta_a, lead, Ly + Lu)), rho=rho, lam=lam, mu=mu,
+                 l=_blocks(_lanes(lvec, lead, (8,))), phi0=_blocks(_lanes(phi0, lead, (n, L))), eps1=eps1, eps2=eps2)
+    chit = np.empty_like(ctl.chih)
+    reset = np.empty((1, chih.shape[0]), dtype=np.bool_)
+    _controller_lanes(ctl, prm, _blocks(_lanes(chi, lead, vec_n))[None], _blocks(yk)[None], code, SCHEME_CODE[scheme],
+                      output, chit, reset)
+    u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh = (_unblock(x[0]) for x in ctl)
+    chit, reset = _unblock(chit[0]), reset[0]
 
     def back(x, tail):
         return x.reshape(lead + tail)

@@ -55,19 +55,34 @@ def _pow(a, w):
 
 
 @lane
-def paper_plant_lane(y, u, b, i, w, d, out):
-    """Agent i of the paper's plant: out_i = f(y_i, u_i) + d_i with weights w_i = (w1..w5) (compiled);
-    ``y``, ``d``, ``out`` (N, 2), ``u`` (B, N, 2) (variant b), ``w`` (N, 5)."""
-    a1 = abs(y[i, 0])
-    out[i, 0] = y[i, 0] * u[b, i, 0] / (1.0 + _pow(a1, w[i, 0])) + w[i, 1] * u[b, i, 0] + d[i, 0]
-    out[i, 1] = (y[i, 1] * u[b, i, 1] / (1.0 + _pow(a1, w[i, 2]) + _pow(abs(y[i, 1]), w[i, 3])) + w[i, 4] * u[b, i, 1]
-                 + d[i, 1])
+def paper_plant_lane(y, u, i, w, d, out, pw):
+    """Agent i of the paper's plant for every variant v of a block: out_i = f(y_i, u_i) + d_i with
+    weights w_i = (w1..w5) (compiled); ``y``, ``u``, ``out`` (N, 2, W), ``w`` (N, 5), ``d`` (N, 2), ``pw``
+    (3, W) scratch (the powers |y1|^w1, |y1|^w3, |y2|^w4: a vectorised square where the exponent is
+    2, else a call of pow per variant)."""
+    W = y.shape[2]
+    for r, c, e in ((0, 0, 0), (1, 0, 2), (2, 1, 3)):
+        we = w[i, e]
+        if we == 2.0:
+            for v in range(W):
+                a = abs(y[i, c, v])
+                pw[r, v] = a * a
+        else:
+            for v in range(W):
+                pw[r, v] = _pow(abs(y[i, c, v]), we)
+    w1, w4, d0, d1 = w[i, 1], w[i, 4], d[i, 0], d[i, 1]
+    for v in range(W):
+        out[i, 0, v] = y[i, 0, v] * u[i, 0, v] / (1.0 + pw[0, v]) + w1 * u[i, 0, v] + d0
+        out[i, 1, v] = y[i, 1, v] * u[i, 1, v] / (1.0 + pw[1, v] + pw[2, v]) + w4 * u[i, 1, v] + d1
 
 
 @jit
 def _paper_plant_lanes(y, u, w, d, out):
-    for b in range(y.shape[0]):
-        paper_plant_lane(y[b:b + 1], u[b:b + 1, None], 0, 0, w[b:b + 1], d[b:b + 1], out[b:b + 1])
+    """paper_plant_lane with every row of ``y`` (L, 2) an agent of its own (a block of one variant)."""
+    L = y.shape[0]
+    pw = np.empty((3, 1))
+    for i in range(L):
+        paper_plant_lane(y.reshape((L, 2, 1)), u.reshape((L, 2, 1)), i, w, d, out.reshape((L, 2, 1)), pw)
 
 
 def paper_f(y, u, w, d=0.0):
@@ -147,7 +162,7 @@ class _PaperUpdate:
         u = np.ascontiguousarray(u, dtype=np.float64)
         out = np.empty(2)
         x = np.ascontiguousarray(x, dtype=np.float64)
-        _paper_plant_lanes(x[None], u[None, :2], self.w[None], u[None, 2:], out[None])
+        _paper_plant_lanes(x[None], u[None, :2], self.w[None], np.ascontiguousarray(u[None, 2:]), out[None])
         return out
 
 

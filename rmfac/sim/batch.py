@@ -53,22 +53,24 @@ from rmfac.defaults import DIVERGENCE_LIMIT, SETTLING_TOL, TAIL
 from rmfac.errors import GainRangeWarning, ScenarioError
 from rmfac.interrupt import check as check_interrupt
 from rmfac.kernel import (
+    EXTREMES,
     NORM_CODE,
+    PNORM,
     SCHEME_CODE,
+    WORK_ROWS,
     Ctl,
     Params,
     controller_lane,
     hold_lane,
     hot,
+    lane,
     neighborhood_lane,
-    norm_lane,
-    singular_extremes,
 )
 from rmfac.memory import CHUNK_AGENT_STEPS, check_batch, default_chunk_size
 from rmfac.model import gains as gains_mod
 from rmfac.model.attacks import FDI, DosSchedule, PaperFDI, random_dos
 from rmfac.model.attacks.files import make_fdi
-from rmfac.model.attacks.program import fdi_memory, fdi_program_delta
+from rmfac.model.attacks.program import fdi_block
 from rmfac.model.plants import PaperPlant, paper_plant_lane
 from rmfac.sim.result import (
     OBSERVER_ARRAYS,
@@ -90,6 +92,10 @@ METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_
            "reset_count", "max_gamma_radius", "min_sigma_phi", "max_du")
 # also in BatchResult.metrics: the bound terms of the paper's proof (resilient scheme)
 BOUND_METRICS = ("psi1", "varpi", "bound_estimate")
+
+# the blocks of variants of the compiled paper-plant loop (variant axis last; docs/performance.rst)
+BLOCK = 32          # variants per block from SMALL_BATCH variants on
+SMALL_BATCH = 8     # fewer variants run in blocks of one
 
 
 # ============================================================================ compiled parts
@@ -175,10 +181,11 @@ class World(NamedTuple):
 
 
 class Attack(NamedTuple):
-    """How the variants of a chunk vary the FDI program (:class:`rmfac.model.attacks.program.FdiProgram`, passed
-    beside it: numba's parallel loops take no nested named tuples): its replay memory per variant,
-    the variants' own time-only signals ``sig`` (B, T, N, n; or zero-size), the amplitudes and
-    phases (B,), and whether the phases override the program's."""
+    """How the variants of a block vary the FDI program (:class:`rmfac.model.attacks.program.FdiProgram`, passed
+    beside it), the variant axis last: the replay memory ``fmem`` (R, maxlen, N, n, W), the variants' own
+    time-only signals ``sig`` (T, N, n, W; or zero-size), the amplitudes and phases (W,), and whether the
+    phases override the program's. For a chunk every field has a leading block axis
+    (:func:`block_attack` picks block j's)."""
 
     fmem: np.ndarray
     sig: np.ndarray
@@ -188,70 +195,101 @@ class Attack(NamedTuple):
 
 
 class Scratch(NamedTuple):
-    """Work arrays of one step, one per variant of a chunk (leading axis B; :func:`variant_scratch`
-    picks variant b's)."""
+    """Work arrays of one step of a block of W variants (variant axis last); for a chunk every field has a
+    leading block axis (:func:`block_scratch` picks block j's). ``y`` and ``ynext`` carry the outputs
+    from one step (and one segment of steps) to the next."""
 
-    xi: np.ndarray      # (N, n) true neighbourhood error
-    xa: np.ndarray      # (N, n) measured
-    chi: np.ndarray     # (N, n)
-    used: np.ndarray    # (4, N, n) observer hats used at step k
-    chit: np.ndarray    # (N, n)
-    reset: np.ndarray   # (N,) bool
-    hv: np.ndarray      # (L,) H(k-1)
-    work: np.ndarray    # (n L,) the norms' scratch
-    delta: np.ndarray   # (N, n) injected FDI
-    yt: np.ndarray      # (N, n) attacked measurements
-    mean: np.ndarray    # (n,) the mean output (leaderless metrics)
-    y: np.ndarray       # (N, n) y(k) (paper plant)
-    ynext: np.ndarray   # (N, n) y(k+1) (paper plant)
+    xi: np.ndarray      # (N, n, W) true neighbourhood error
+    xa: np.ndarray      # (N, n, W) measured
+    chi: np.ndarray     # (N, n, W)
+    used: np.ndarray    # (4, N, n, W) observer hats used at step k
+    chit: np.ndarray    # (N, n, W)
+    reset: np.ndarray   # (N, W) bool
+    hv: np.ndarray      # (L, W) H(k-1)
+    t: np.ndarray       # (N, WORK_ROWS, W) the controller's work rows (norms kept for the metrics)
+    work: np.ndarray    # (n L,) the Jacobi method's scratch
+    delta: np.ndarray   # (N, n, W) injected FDI
+    yt: np.ndarray      # (N, n, W) attacked measurements
+    ref: np.ndarray     # (n, W) the reference of the tracking error: y0(k), or the mean output (leaderless)
+    y: np.ndarray       # (N, n, W) y(k)
+    ynext: np.ndarray   # (N, n, W) y(k+1) (paper plant)
+    h: np.ndarray       # (N, n, W) the DoS flags h(k) as numbers
+    y0: np.ndarray      # (n, W) the leader's y0(k)
+    pw: np.ndarray      # (3, W) the paper plant's powers
+    tf: np.ndarray      # (3, W) the paper FDI's time factors
+    tmp: np.ndarray     # (_TMP_ROWS, W) the metrics' work rows
 
 
-def new_scratch(B, N, n, L):
-    """A :class:`Scratch` for B variants (the compiled loops allocate nothing)."""
-    e = lambda *shape: np.zeros((B,) + shape)  # noqa: E731
-    return Scratch(e(N, n), e(N, n), e(N, n), e(4, N, n), e(N, n), np.zeros((B, N), dtype=np.bool_), e(L),
-                   e(n * L), e(N, n), e(N, n), e(n), e(N, n), e(N, n))
+# rows of Scratch.tmp
+(_SX, _SC, _ST, _NX, _NC, _NT, _WORST, _GAM, _DDA, _SP, _SV, _PG, _TT, _SD, _BAD, _TMP_ROWS) = range(16)
+
+
+def new_scratch(nblk, N, n, L, W):
+    """A :class:`Scratch` for ``nblk`` blocks of W variants (the compiled loops allocate nothing)."""
+    e = lambda *shape: np.zeros((nblk,) + shape + (W,))  # noqa: E731
+    return Scratch(e(N, n), e(N, n), e(N, n), e(4, N, n), e(N, n), np.zeros((nblk, N, W), dtype=np.bool_), e(L),
+                   e(N, WORK_ROWS), np.zeros((nblk, n * L)), e(N, n), e(N, n), e(n), e(N, n), e(N, n), e(N, n), e(n),
+                   e(3), e(3), e(_TMP_ROWS))
 
 
 @hot
-def variant_scratch(s, b):
-    """Variant b's work arrays (views of the chunk's)."""
-    return Scratch(s.xi[b], s.xa[b], s.chi[b], s.used[b], s.chit[b], s.reset[b], s.hv[b], s.work[b], s.delta[b],
-                   s.yt[b], s.mean[b], s.y[b], s.ynext[b])
+def block_scratch(s, j):
+    """Block j's work arrays (views of the chunk's)."""
+    return Scratch(s.xi[j], s.xa[j], s.chi[j], s.used[j], s.chit[j], s.reset[j], s.hv[j], s.t[j], s.work[j],
+                   s.delta[j], s.yt[j], s.ref[j], s.y[j], s.ynext[j], s.h[j], s.y0[j], s.pw[j], s.tf[j], s.tmp[j])
 
 
 @hot
-def variant_step(k, b, y, world, o, c, p, s):
-    """docs/algorithm.rst steps 2-10 at step k for every agent of variant ``b``.
+def block_ctl(c, j):
+    """Block j's controller states (views)."""
+    return Ctl(c.u[j], c.du[j], c.du_past[j], c.dy[j], c.y_prev[j], c.phi[j], c.chi_prev[j], c.chih[j], c.thh[j],
+               c.dh[j], c.deh[j])
 
-    ``y``: true outputs (N, n); ``s.yt``: the attacked ones; ``world``: the leader, graph and DoS
-    flags (:class:`World`); the controller state ``c`` (variant b) is updated in place. Written
+
+@hot
+def block_params(p, j):
+    """Block j's gains (views)."""
+    return Params(p.eta[j], p.rho[j], p.lam[j], p.mu[j], p.l[j], p.phi0[j], p.eps1[j], p.eps2[j])
+
+
+@hot
+def block_attack(a, j):
+    """Block j's FDI variation (views)."""
+    return Attack(a.fmem[j], a.sig[j], a.amp[j], a.phase[j], a.use_phase)
+
+
+@hot
+def variant_step(k, hidx, y, world, o, c, p, s):
+    """docs/algorithm.rst steps 2-10 at step k for every agent of a block of W variants (variant axis last).
+
+    ``y``: true outputs (N, n, W); ``s.yt``: the attacked ones; ``world``: the leader, graph and DoS
+    flags (:class:`World`); the controller state ``c`` is updated in place. Written
     into the scratch ``s``: ``xi``, ``xa`` (true and measured neighborhood errors), ``chi``, ``used``
-    (4, N, n: the observer hats used at step k), ``chit``, ``reset`` (N,).
+    (4, N, n, W: the observer hats used at step k), ``chit``, ``reset`` (N, W), the controller's work rows.
 
     Parameters
     ----------
     k : int
         The step.
-    b : int
-        The variant (row of ``c``, ``p`` and ``world.hidx``).
-    y : ndarray, shape (N, n)
-        The true outputs y(k) of variant b.
+    hidx : ndarray of int64, shape (W,)
+        The DoS schedule (index into ``world.H``) of each variant of the block.
+    y : ndarray, shape (N, n, W)
+        The true outputs y(k).
     world : World
         The leader, graph, disturbance and DoS flags shared by the chunk.
     o : Opts
         The run-wide settings (scheme, hold, norm, estimator, leader).
     c : rmfac.kernel.Ctl
-        The controller states of the chunk, shape (B, N, ...); lane (b, i) is updated in place.
+        The controller states of the block, shape (N, ..., W); updated in place.
     p : rmfac.kernel.Params
-        The gains of the chunk, one row per variant.
+        The gains of the block, variant axis last.
     s : Scratch
-        Variant b's work arrays (``variant_scratch(scratch, b)``); ``s.yt`` (N, n) holds the attacked
+        The block's work arrays (``block_scratch(scratch, j)``); ``s.yt`` (N, n, W) holds the attacked
         outputs on entry, the fields above are written.
 
     Examples
     --------
-    :func:`rmfac.simulate_batch` runs every variant as a sequence of ``variant_step`` calls (the
+    :func:`rmfac.simulate_batch` runs every block of variants as a sequence of ``variant_step`` calls (the
     compiled loop for the paper plant, a Python loop over time for a user plant); a variant equals
     the same scenario run alone:
 
@@ -259,218 +297,312 @@ def variant_step(k, b, y, world, o, c, p, s):
     >>> sc = rmfac.paper_scenario("leader-follower", steps=50)
     >>> out = simulate_batch(sc, overrides={"eta": [0.1, 0.2]}, metrics_only=True)
     >>> one = simulate_batch(sc.replace_controller(eta=0.2), metrics_only=True)
-    >>> bool(np.isclose(out.metrics["tail_max_xi"][1], one.metrics["tail_max_xi"][0], rtol=1e-12))
+    >>> bool(out.metrics["tail_max_xi"][1] == one.metrics["tail_max_xi"][0])
     True
     """
-    y0k, h = world.y0[k], world.H[world.hidx[b], k]
-    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, y0k, o.leader, s.xi)
-    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, s.yt, y0k, o.leader, s.xa)
-    for i in range(y.shape[0]):
-        hold_lane(c.chi_prev, b, i, s.xa, h, o.hold, s.chi)
-        for q in range(y.shape[1]):
-            s.used[0, i, q] = c.chih[b, i, q]
-            s.used[1, i, q] = c.thh[b, i, q]
-            s.used[2, i, q] = c.dh[b, i, q]
-            s.used[3, i, q] = c.deh[b, i, q]
-        s.reset[i] = controller_lane(c, p, b, i, s.chi, s.yt, s.chit, s.hv, s.work, o.norm_kind, o.scheme,
-                                     o.output)
-
-
-@hot
-def _put(dst, b, k, src):
-    """dst[b, k] = src for (N, n) arrays (element by element: nothing allocated)."""
-    for i in range(src.shape[0]):
-        for q in range(src.shape[1]):
-            dst[b, k, i, q] = src[i, q]
-
-
-@hot
-def record_output(r, b, k, y):
-    """Store y(k) of variant b."""
-    _put(r.y, b, k, y)
-
-
-@hot
-def record_step(r, b, k, c, s, observers):
-    """Store step k of variant b (the one recording routine of every path)."""
-    m, n, L = c.u.shape[2], c.phi.shape[2], c.phi.shape[3]
-    for i in range(c.u.shape[1]):
-        for q in range(m):
-            r.u[b, k, i, q] = c.u[b, i, q]
+    N, n, W = y.shape
+    H = world.H
+    for i in range(N):
         for q in range(n):
-            for col in range(L):
-                r.phi_hat[b, k, i, q, col] = c.phi[b, i, q, col]
-        r.reset[b, k, i] = s.reset[i]
-    _put(r.xi, b, k, s.xi)
-    _put(r.xi_measured, b, k, s.xa)
-    _put(r.chi, b, k, s.chi)
-    _put(r.delta, b, k, s.delta)
-    if observers:
-        _put(r.chi_hat, b, k, s.used[0])
-        _put(r.theta_hat, b, k, s.used[1])
-        _put(r.d_hat, b, k, s.used[2])
-        _put(r.delta_hat, b, k, s.used[3])
-        _put(r.chi_tilde, b, k, s.chit)
+            for v in range(W):
+                s.h[i, q, v] = H[hidx[v], k, i, q]
+    for q in range(n):
+        y0q = world.y0[k, q]
+        for v in range(W):
+            s.y0[q, v] = y0q
+    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, s.y0, o.leader, s.xi)
+    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, s.yt, s.y0, o.leader, s.xa)
+    for i in range(N):
+        hold_lane(c.chi_prev, i, s.xa, s.h, o.hold, s.chi)
+        for q in range(n):
+            for v in range(W):
+                s.used[0, i, q, v] = c.chih[i, q, v]
+                s.used[1, i, q, v] = c.thh[i, q, v]
+                s.used[2, i, q, v] = c.dh[i, q, v]
+                s.used[3, i, q, v] = c.deh[i, q, v]
+        controller_lane(c, p, i, s.chi, s.yt, s.chit, s.reset, s.hv, s.t, s.work, o.norm_kind, o.scheme, o.output)
 
 
 @hot
-def diverged(y):
-    """Whether y (N, n) has a non-finite entry or one with |y| > :data:`rmfac.defaults.DIVERGENCE_LIMIT`."""
+def _put(dst, b0, nv, k, src, live):
+    """dst[b0 + v, k] = src[..., v] for the live variants v < nv of (N, n, W) arrays (element by element)."""
+    for v in range(nv):
+        if live[v] < 0:
+            for i in range(src.shape[0]):
+                for q in range(src.shape[1]):
+                    dst[b0 + v, k, i, q] = src[i, q, v]
+
+
+@hot
+def record_output(r, b0, nv, k, y, ab):
+    """Store y(k) of the live variants b0 .. b0 + nv - 1 of a block (``ab``: the block's accumulators)."""
+    _put(r.y, b0, nv, k, y, ab[_DIVERGED])
+
+
+@hot
+def record_step(r, b0, nv, k, c, s, observers, ab):
+    """Store step k of the live variants b0 .. b0 + nv - 1 of a block (the one recording routine of every path)."""
+    live = ab[_DIVERGED]
+    m, n, L = c.u.shape[1], c.phi.shape[1], c.phi.shape[2]
+    for v in range(nv):
+        if live[v] < 0:
+            b = b0 + v
+            for i in range(c.u.shape[0]):
+                for q in range(m):
+                    r.u[b, k, i, q] = c.u[i, q, v]
+                for q in range(n):
+                    for col in range(L):
+                        r.phi_hat[b, k, i, q, col] = c.phi[i, q, col, v]
+                r.reset[b, k, i] = s.reset[i, v]
+    _put(r.xi, b0, nv, k, s.xi, live)
+    _put(r.xi_measured, b0, nv, k, s.xa, live)
+    _put(r.chi, b0, nv, k, s.chi, live)
+    _put(r.delta, b0, nv, k, s.delta, live)
+    if observers:
+        _put(r.chi_hat, b0, nv, k, s.used[0], live)
+        _put(r.theta_hat, b0, nv, k, s.used[1], live)
+        _put(r.d_hat, b0, nv, k, s.used[2], live)
+        _put(r.delta_hat, b0, nv, k, s.used[3], live)
+        _put(r.chi_tilde, b0, nv, k, s.chit, live)
+
+
+@hot
+def diverged(y, bad):
+    """``bad[v]`` = 1 where y (N, n, W) of variant v has a non-finite entry or one with
+    |y| > :data:`rmfac.defaults.DIVERGENCE_LIMIT`, else 0."""
+    W = y.shape[2]
+    for v in range(W):
+        bad[v] = 0.0
     for i in range(y.shape[0]):
         for c in range(y.shape[1]):
-            v = y[i, c]
-            if not (abs(v) <= DIVERGENCE_LIMIT):
-                return True
-    return False
+            for v in range(W):
+                bad[v] = bad[v] if abs(y[i, c, v]) <= DIVERGENCE_LIMIT else 1.0
+
+
+@lane
+def _fold(x, vmax, vsum, vsq):
+    """The tail sup, sum and sum of squares of the values x (W,) (one agent)."""
+    for v in range(x.shape[0]):
+        vmax[v] = max(vmax[v], x[v])
+    for v in range(x.shape[0]):
+        vsum[v] += x[v]
+    for v in range(x.shape[0]):
+        vsq[v] += x[v] * x[v]
 
 
 @hot
-def accumulate(k, b, y, world, o, c, p, s, acc, agent):
-    """Fold step k of variant b into its metric accumulators ``acc[b]`` and, per agent,
-    ``agent[b]`` (N, 3 + 2n): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
+def accumulate(k, y, world, o, c, p, s, ac, ag):
+    """Fold step k of a block of variants into its metric accumulators ``ac`` (slots, W) and, per agent,
+    ``ag`` (N, 3 + 2n, W): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
     varpi = ||chih(k) - gamma(k-1) chih(k-1)|| (eq18), eps2 = max s(gamma(k)), then chit(k)
     and gamma(k) chih(k) for the next step. gamma is taken from the Phi_{Ly+1} block and
-    the step eta_{Ly+1}."""
-    N, n = y.shape
-    m = c.u.shape[2]
-    Ly = c.dy.shape[2]
-    eta, mu, l3 = p.eta[b, Ly], p.mu[b], p.l[b, 2]
-    y0k = world.y0[k]
-    xi, chit, chih, phi, ac, ag = s.xi, s.chit, s.used[0], c.phi, acc[b], agent[b]
+    the step eta_{Ly+1}; its singular values and norm are those the controller computed for the
+    same Phi(k) (``s.t``, bit for bit what computing them again gives)."""
+    N, n, W = y.shape
+    m = c.u.shape[1]
+    Ly = c.dy.shape[1]
+    eta, mu, l3 = p.eta[Ly], p.mu, p.l[2]
+    xi, chit, chih, phi, ref, tm = s.xi, s.chit, s.used[0], c.phi, s.ref, s.tmp
     tail = k >= o.k0
-    if not o.leader:  # leaderless: the disagreement from the mean output
+    if o.leader:
         for q in range(n):
-            ref = 0.0
+            y0q = world.y0[k, q]
+            for v in range(W):
+                ref[q, v] = y0q
+    else:  # leaderless: the disagreement from the mean output
+        for q in range(n):
+            for v in range(W):
+                ref[q, v] = 0.0
             for j in range(N):
-                ref += y[j, q]
-            s.mean[q] = ref / N
-    worst = 0.0
+                for v in range(W):
+                    ref[q, v] += y[j, q, v]
+            for v in range(W):
+                ref[q, v] = ref[q, v] / N
+    sx, sc, st, nx, nc, nt, worst = tm[_SX], tm[_SC], tm[_ST], tm[_NX], tm[_NC], tm[_NT], tm[_WORST]
+    gam, dd, sp, sv, pg, tt, sd = tm[_GAM], tm[_DDA], tm[_SP], tm[_SV], tm[_PG], tm[_TT], tm[_SD]
+    for v in range(W):
+        worst[v] = 0.0
     for i in range(N):
-        sx = 0.0
-        st = 0.0
-        sc = 0.0
+        for v in range(W):
+            sx[v] = 0.0
+            sc[v] = 0.0
+            st[v] = 0.0
         for q in range(n):
-            sx += xi[i, q] * xi[i, q]
-            sc += chit[i, q] * chit[i, q]
-            e = y[i, q] - (y0k[q] if o.leader else s.mean[q])
-            st += e * e
-        nx, nc, nt = math.sqrt(sx), math.sqrt(sc), math.sqrt(st)
-        worst = max(worst, nt)
+            for v in range(W):
+                sx[v] += xi[i, q, v] * xi[i, q, v]
+                sc[v] += chit[i, q, v] * chit[i, q, v]
+                e = y[i, q, v] - ref[q, v]
+                st[v] += e * e
+        for v in range(W):
+            nx[v] = math.sqrt(sx[v])
+            nc[v] = math.sqrt(sc[v])
+            nt[v] = math.sqrt(st[v])
+            worst[v] = max(worst[v], nt[v])
         if tail:
-            ac[_XI_MAX] = max(ac[_XI_MAX], nx)
-            ac[_XI_SUM] += nx
-            ac[_XI_SQ] += nx * nx
-            ac[_CT_MAX] = max(ac[_CT_MAX], nc)
-            ac[_CT_SUM] += nc
-            ac[_CT_SQ] += nc * nc
-            ac[_TR_MAX] = max(ac[_TR_MAX], nt)
-            ac[_TR_SUM] += nt
-            ac[_TR_SQ] += nt * nt
-            ac[_COUNT] += 1.0
-        if s.reset[i]:
-            ac[_RESETS] += 1.0
-        smax, smin = singular_extremes(phi, b, i, o.c0, m, s.work)
-        nrm = smax if o.norm_kind == 0 else norm_lane(phi, b, i, o.c0, m, 1, s.work)
-        slow = smin if n <= m else 0.0
-        dd = mu + nrm * nrm
-        gam = max(abs(1.0 - eta * smax * smax / dd), abs(1.0 - eta * slow * slow / dd))
-        ac[_GAMMA_MAX] = max(ac[_GAMMA_MAX], gam)
-        ac[_SIGMA_MIN] = min(ac[_SIGMA_MIN], smin)
-        ag[i, 2] = max(ag[i, 2], gam)
+            _fold(nx, ac[_XI_MAX], ac[_XI_SUM], ac[_XI_SQ])
+            _fold(nc, ac[_CT_MAX], ac[_CT_SUM], ac[_CT_SQ])
+            _fold(nt, ac[_TR_MAX], ac[_TR_SUM], ac[_TR_SQ])
+            cnt = ac[_COUNT]
+            for v in range(W):
+                cnt[v] += 1.0
+        resets = ac[_RESETS]
+        for v in range(W):
+            resets[v] = resets[v] + 1.0 if s.reset[i, v] else resets[v]
+        smax, smin, pn = s.t[i, EXTREMES], s.t[i, EXTREMES + 1], s.t[i, PNORM]
+        small = n <= m
+        for v in range(W):
+            slow = smin[v] if small else 0.0
+            dd[v] = mu[v] + pn[v] * pn[v]
+            gam[v] = max(abs(1.0 - eta[v] * smax[v] * smax[v] / dd[v]), abs(1.0 - eta[v] * slow * slow / dd[v]))
+        gmax, smn, ag2 = ac[_GAMMA_MAX], ac[_SIGMA_MIN], ag[i, 2]
+        for v in range(W):
+            gmax[v] = max(gmax[v], gam[v])
+        for v in range(W):
+            smn[v] = min(smn[v], smin[v])
+        for v in range(W):
+            ag2[v] = max(ag2[v], gam[v])
         if k > 0:
-            sp = 0.0
-            sv = 0.0
+            for v in range(W):
+                sp[v] = 0.0
+                sv[v] = 0.0
             for q in range(n):
-                e1 = chit[i, q] - (1.0 - l3) * ag[i, 3 + q]
-                e2 = chih[i, q] - ag[i, 3 + n + q]
-                sp += e1 * e1
-                sv += e2 * e2
-            ag[i, 0] = max(ag[i, 0], math.sqrt(sp))
-            ag[i, 1] = max(ag[i, 1], math.sqrt(sv))
+                for v in range(W):
+                    e1 = chit[i, q, v] - (1.0 - l3[v]) * ag[i, 3 + q, v]
+                    e2 = chih[i, q, v] - ag[i, 3 + n + q, v]
+                    sp[v] += e1 * e1
+                    sv[v] += e2 * e2
+            ag0, ag1 = ag[i, 0], ag[i, 1]
+            for v in range(W):
+                ag0[v] = max(ag0[v], math.sqrt(sp[v]))
+            for v in range(W):
+                ag1[v] = max(ag1[v], math.sqrt(sv[v]))
         for q in range(n):
-            ag[i, 3 + q] = chit[i, q]
-            pg = 0.0
+            for v in range(W):
+                ag[i, 3 + q, v] = chit[i, q, v]
+                pg[v] = 0.0
             for j in range(m):
-                t = 0.0
+                for v in range(W):
+                    tt[v] = 0.0
                 for r in range(n):
-                    t += phi[b, i, r, o.c0 + j] * chih[i, r]
-                pg += phi[b, i, q, o.c0 + j] * t
-            ag[i, 3 + n + q] = chih[i, q] - eta * pg / dd
-        sd = 0.0
+                    for v in range(W):
+                        tt[v] += phi[i, r, o.c0 + j, v] * chih[i, r, v]
+                for v in range(W):
+                    pg[v] += phi[i, q, o.c0 + j, v] * tt[v]
+            for v in range(W):
+                ag[i, 3 + n + q, v] = chih[i, q, v] - eta[v] * pg[v] / dd[v]
+        for v in range(W):
+            sd[v] = 0.0
         for j in range(m):
-            sd += c.du[b, i, j] * c.du[b, i, j]
-        ac[_DU_MAX] = max(ac[_DU_MAX], math.sqrt(sd))
-    if not (worst <= o.tol):
-        ac[_LAST_BAD] = k
+            for v in range(W):
+                sd[v] += c.du[i, j, v] * c.du[i, j, v]
+        dmax = ac[_DU_MAX]
+        for v in range(W):
+            dmax[v] = max(dmax[v], math.sqrt(sd[v]))
+    last = ac[_LAST_BAD]
+    for v in range(W):
+        last[v] = last[v] if worst[v] <= o.tol else k
+
+
+def new_accumulators(nblk, W, B, N, n):
+    """The metric accumulators of ``nblk`` blocks of W variants ((nblk, slots, W) and, per agent,
+    (nblk, N, 3 + 2n, W)), at their initial values; the lanes past the B variants are marked stopped."""
+    acc = np.zeros((nblk, _NSLOTS, W))
+    acc[:, [_XI_MAX, _CT_MAX, _TR_MAX, _GAMMA_MAX, _DU_MAX]] = -np.inf
+    acc[:, _LAST_BAD] = -1.0
+    acc[:, _SIGMA_MIN] = np.inf
+    acc[:, _DIVERGED] = -1.0
+    acc[:, _DIVERGED].reshape(-1)[B:] = 0.0          # padding: never run as a variant
+    return acc, np.zeros((nblk, N, 3 + 2 * n, W))
 
 
 @hot
-def _init_acc(acc, agent):
-    agent[:] = 0.0
-    acc[:] = 0.0
-    acc[_XI_MAX] = acc[_CT_MAX] = acc[_TR_MAX] = -np.inf
-    acc[_LAST_BAD] = -1.0
-    acc[_GAMMA_MAX] = acc[_DU_MAX] = -np.inf
-    acc[_SIGMA_MIN] = np.inf
-    acc[_DIVERGED] = -1.0
+def _freeze(ab, gb, v, acc, agent):
+    """Copy lane v of a block's accumulators (``ab`` (slots, W), ``gb`` (N, 3 + 2n, W)) to its variant's
+    rows ``acc`` (slots,) and ``agent`` (N, 3 + 2n)."""
+    for j in range(ab.shape[0]):
+        acc[j] = ab[j, v]
+    for i in range(gb.shape[0]):
+        for j in range(gb.shape[1]):
+            agent[i, j] = gb[i, j, v]
 
 
 @hot
-def _run_paper(lo, hi, T, k_lo, k_hi, o, y_init, w, world, prog, att, c, p, acc, agent, r, scratch):
-    """Steps k_lo..k_hi - 1 (and, when k_hi = T, the last output y(T)) of variants lo..hi - 1 of a
-    paper-plant scenario (plant weights ``w``) with a compiled FDI program. Every state lives in the
-    arrays passed, so the run can be split into segments of steps (between which Python can act on
-    Ctrl-C) and the variants into blocks, one per thread (:func:`_paper_segments`; the function
-    releases the GIL). Not numba's parallel loop: compiling one took as long as compiling everything
-    it runs, on every first run."""
-    N, n = y_init.shape[1], y_init.shape[2]
-    for b in range(lo, hi):
-        s = variant_scratch(scratch, b)
-        y, ynext = s.y, s.ynext
-        if k_lo == 0:
-            for i in range(N):
-                for q in range(n):
-                    y[i, q] = y_init[b, i, q]
-            _init_acc(acc[b], agent[b])
-        elif acc[b, _DIVERGED] >= 0:          # stopped in an earlier segment
+def _run_paper(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch):
+    """Steps k_lo..k_hi - 1 (and, when k_hi = T, the last output y(T)) of the blocks jlo..jhi - 1 of
+    variants of a paper-plant scenario (plant weights ``w``) with a compiled FDI program. Every state
+    lives in the arrays passed (the outputs in ``scratch.y``), so the run can be split into segments
+    of steps (between which Python can act on Ctrl-C) and the blocks among threads
+    (:func:`_paper_segments`; the function releases the GIL). Not numba's parallel loop: compiling
+    one took as long as compiling everything it runs, on every first run.
+
+    The W variants of a block run side by side; a variant that stops (diverges) has its
+    accumulators copied to its rows of ``acc`` and ``agent`` at once (its lane of the block goes on
+    being computed, unused); the others are copied there after the last step."""
+    W = c.u.shape[-1]
+    N, n = c.chi_prev.shape[1], c.chi_prev.shape[2]
+    for j in range(jlo, jhi):
+        b0 = j * W
+        nv = min(W, B - b0)
+        ab, gb = acc_b[j], agent_b[j]
+        live = False
+        for v in range(nv):
+            if ab[_DIVERGED, v] < 0:
+                live = True
+        if not live:                          # stopped in an earlier segment
             continue
+        s, cj, pj, aj = block_scratch(scratch, j), block_ctl(c, j), block_params(p, j), block_attack(att, j)
+        hidx = world.hidx[j]
+        y, ynext, bad = s.y, s.ynext, s.tmp[_BAD]
         for k in range(k_lo, k_hi + 1 if k_hi >= T else k_hi):
             if o.record:
-                record_output(r, b, k, y)
-            if diverged(y):
-                acc[b, _DIVERGED] = k
+                record_output(r, b0, nv, k, y, ab)
+            diverged(y, bad)
+            live = False
+            for v in range(nv):
+                if ab[_DIVERGED, v] < 0:
+                    if bad[v] != 0.0:
+                        ab[_DIVERGED, v] = k
+                        _freeze(ab, gb, v, acc[b0 + v], agent[b0 + v])
+                    else:
+                        live = True
+            if not live:
                 break
             if k == T:
+                for v in range(nv):
+                    if ab[_DIVERGED, v] < 0:
+                        _freeze(ab, gb, v, acc[b0 + v], agent[b0 + v])
                 break
-            variant_fdi(prog, att, k, b, y, s.delta)
+            variant_fdi(prog, aj, k, y, s.delta, s.tf)
             for i in range(N):
                 for q in range(n):
-                    s.yt[i, q] = y[i, q] + s.delta[i, q]
-            variant_step(k, b, y, world, o, c, p, s)
-            accumulate(k, b, y, world, o, c, p, s, acc, agent)
+                    for v in range(W):
+                        s.yt[i, q, v] = y[i, q, v] + s.delta[i, q, v]
+            variant_step(k, hidx, y, world, o, cj, pj, s)
+            accumulate(k, y, world, o, cj, pj, s, ab, gb)
             if o.record:
-                record_step(r, b, k, c, s, o.observers)
+                record_step(r, b0, nv, k, cj, s, o.observers, ab)
             dk = world.d[k]
             for i in range(N):
-                paper_plant_lane(y, c.u, b, i, w, dk, ynext)
+                paper_plant_lane(y, cj.u, i, w, dk, ynext, s.pw)
             for i in range(N):
                 for q in range(n):
-                    y[i, q] = ynext[i, q]
+                    for v in range(W):
+                        y[i, q, v] = ynext[i, q, v]
 
 
 def _paper_segments(T, seg, args):
     """Run :func:`_run_paper` over all steps, in segments of ``seg`` steps (Ctrl-C is acted on between
-    them), the variants split into one contiguous block per thread (``NUMBA_NUM_THREADS``, the CPUs,
-    as numba's parallel loops did; each variant is computed alone, so the split changes no result)."""
-    B = args[1].shape[0]
-    threads = max(1, min(B, nb.config.NUMBA_NUM_THREADS))
-    bounds = [B * j // threads for j in range(threads + 1)]
+    them), the blocks of variants split into one contiguous range per thread (``NUMBA_NUM_THREADS``, the
+    CPUs, as numba's parallel loops did; each variant is computed alone, so the split changes no result)."""
+    nblk = args[-1].y.shape[0]
+    threads = max(1, min(nblk, nb.config.NUMBA_NUM_THREADS))
+    bounds = [nblk * j // threads for j in range(threads + 1)]
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
     try:
         for k_lo in range(0, T, seg):
             part = (T, k_lo, min(T, k_lo + seg)) + args
             if pool is None:
-                _run_paper(0, B, *part)
+                _run_paper(0, nblk, *part)
             else:
                 for f in [pool.submit(_run_paper, bounds[j], bounds[j + 1], *part) for j in range(threads)]:
                     f.result()
@@ -481,20 +613,17 @@ def _paper_segments(T, seg, args):
 
 
 @hot
-def _step_variants(k, alive, y, yt, delta, world, o, c, p, acc, agent, r, scratch):
-    """Step k of every live variant (the Python-loop path for user plants and FDI); ``yt``/``delta`` (B, N, n)."""
-    N, n = y.shape[1], y.shape[2]
+def _step_variants(k, y, world, o, c, p, acc_b, agent_b, r, scratch):
+    """Step k of every live variant (the Python-loop path for user plants and FDI: blocks of one variant,
+    ``scratch.yt``/``scratch.delta`` filled by the caller, ``y`` (B, N, n, 1))."""
     for b in range(y.shape[0]):
-        if alive[b]:
-            s = variant_scratch(scratch, b)
-            for i in range(N):
-                for q in range(n):
-                    s.yt[i, q] = yt[b, i, q]
-                    s.delta[i, q] = delta[b, i, q]
-            variant_step(k, b, y[b], world, o, c, p, s)
-            accumulate(k, b, y[b], world, o, c, p, s, acc, agent)
+        ab = acc_b[b]
+        if ab[_DIVERGED, 0] < 0:
+            s, cb, pb = block_scratch(scratch, b), block_ctl(c, b), block_params(p, b)
+            variant_step(k, world.hidx[b], y[b], world, o, cb, pb, s)
+            accumulate(k, y[b], world, o, cb, pb, s, ab, agent_b[b])
             if o.record:
-                record_step(r, b, k, c, s, o.observers)
+                record_step(r, b, 1, k, cb, s, o.observers, ab)
 
 
 # ============================================================================ results
@@ -1083,11 +1212,34 @@ def _recorder(rec, N, n, m, L):
     return Rec(**fields)
 
 
+def _to_blocks(x, W):
+    """Per-variant values (B, ...) as blocks of W variants (nblk, ..., W), the variant axis last and
+    contiguous; the last block is padded with copies of the last variant."""
+    x = np.asarray(x)
+    B = x.shape[0]
+    nblk = -(-B // W)
+    idx = np.minimum(np.arange(nblk * W), B - 1)
+    return np.ascontiguousarray(np.moveaxis(x[idx].reshape((nblk, W) + x.shape[1:]), 1, -1))
+
+
+def _from_blocks(xb, B):
+    """The inverse of :func:`_to_blocks`: (nblk, ..., W) back to (B, ...)."""
+    nblk, W = xb.shape[0], xb.shape[-1]
+    return np.moveaxis(xb, -1, 1).reshape((nblk * W,) + xb.shape[1:-1])[:B]
+
+
+def block_width(B, paper=True):
+    """Variants per block for a chunk of B variants: :data:`BLOCK` for the compiled paper-plant loop
+    from :data:`SMALL_BATCH` variants on, else 1 (a single run, a small batch, the Python loop of a
+    user plant: a block of one variant costs what one variant alone does)."""
+    return BLOCK if paper and B >= SMALL_BATCH else 1
+
+
 def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent, rec, tail, tol, fdis=None):
     """Run variants of one chunk, writing metric accumulators (and trajectories). ``fdis``: one FDI
     per variant (replacing the scenario's); when all are functions of time alone their signals are
     stacked (``sig``, (B, T, N, n)) and the compiled paths add them, else the Python loop runs
-    one runner per variant."""
+    one runner per variant. The variants run in blocks of :func:`block_width` (variant axis last)."""
     T, N, n, m = sc.steps, sc.n_agents, sc.n, sc.m
     Bc = y_init.shape[0]
     c = sc.controller
@@ -1100,13 +1252,6 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
              observers=rec is not None and "chi_hat" in rec, c0=n * c.Ly)
     y0 = _c(sc.reference() if leader else np.zeros((T, n)))
     d = _c(sc.disturbance_array())
-    z = np.zeros((Bc, N, n))
-    ctl = Ctl(u=_c(u_init), du=np.zeros((Bc, N, m)), du_past=np.zeros((Bc, N, c.Lu - 1, m)),
-              dy=np.zeros((Bc, N, c.Ly, n)), y_prev=np.full((Bc, N, n), np.nan),
-              phi=_c(np.broadcast_to(p.phi0[:, None], (Bc, N, n, L))), chi_prev=z.copy(), chih=z.copy(),
-              thh=z.copy(), dh=z.copy(), deh=z.copy())
-    r = _recorder(rec, N, n, m, L)
-    scratch = new_scratch(Bc, N, n, L)
     sig = np.zeros((0, T, N, n))
     if fdis is None:
         prog = sc.fdi.compile(T, N, n)
@@ -1115,19 +1260,40 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
         prog = FDI().compile(T, N, n) if all(_time_only(q) for q in progs) else None
         if prog is not None:
             sig = np.stack([q.add for q in progs])
-    world = World(y0, *nbrs, g, d, H, hidx)
-    att = None if prog is None else Attack(fdi_memory(prog, Bc, N, n), sig, amp, _c(phase), bool(use_phase))
-    if isinstance(sc.plant, PaperPlant) and att is not None:
+    paper = isinstance(sc.plant, PaperPlant) and prog is not None
+    W = block_width(Bc, paper)
+    nblk = -(-Bc // W)
+
+    def blk(x):
+        return _to_blocks(x, W)
+
+    z = np.zeros((nblk, N, n, W))
+    ctl = Ctl(u=blk(_c(u_init)), du=np.zeros((nblk, N, m, W)), du_past=np.zeros((nblk, N, c.Lu - 1, m, W)),
+              dy=np.zeros((nblk, N, c.Ly, n, W)), y_prev=np.full((nblk, N, n, W), np.nan),
+              phi=blk(np.broadcast_to(p.phi0[:, None], (Bc, N, n, L))), chi_prev=z.copy(), chih=z.copy(),
+              thh=z.copy(), dh=z.copy(), deh=z.copy())
+    pb = Params(*(blk(x) for x in p))
+    r = _recorder(rec, N, n, m, L)
+    scratch = new_scratch(nblk, N, n, L, W)
+    acc_b, agent_b = new_accumulators(nblk, W, Bc, N, n)
+    world = World(y0, *nbrs, g, d, H, blk(hidx.astype(np.int64)))
+    att = None
+    if prog is not None:
+        R = prog.rep_k0.shape[0]
+        fmem = np.zeros((nblk, R, int(prog.rep_len.max()) if R else 0, N, n, W))
+        sigb = blk(sig) if sig.shape[0] else np.zeros((nblk, 0, N, n, W))
+        att = Attack(fmem, sigb, blk(_c(amp)), blk(_c(phase)), bool(use_phase))
+    if paper:
         # segments of about CHUNK_AGENT_STEPS agent-steps: a long run or a large network never holds up
         # an interruption (the signal is acted on between segments)
         seg = max(1, CHUNK_AGENT_STEPS // max(1, Bc * N))
-        yi, w = _c(y_init), _c(sc.plant.weights)
-        _paper_segments(T, seg, (o, yi, w, world, prog, att, ctl, p, acc, agent, r, scratch))
+        scratch.y[:] = blk(_c(y_init))
+        w = _c(sc.plant.weights)
+        _paper_segments(T, seg, (o, Bc, w, world, prog, att, ctl, pb, acc_b, agent_b, acc, agent, r, scratch))
         return
-    # Python loop over time for user plants / FDI, calling the same compiled variant_step
-    _init_rows(acc, agent)
+    # Python loop over time for user plants / FDI, calling the same compiled variant_step (blocks of one variant)
     x = [sc.plant.initial_state(y_init[b]) for b in range(Bc)]
-    alive = np.ones(Bc, dtype=bool)
+    stopped = acc_b[:, _DIVERGED, 0]                 # a view: < 0 while the variant runs
     if att is not None:
         runners = None
     elif fdis is None:
@@ -1135,57 +1301,59 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
     else:
         runners = [(f.with_paper_phase(float(phase[b])) if use_phase else f).runner(T, N, n)
                    for b, f in enumerate(fdis)]
-    delta = np.zeros((Bc, N, n))
+    y = scratch.y
+    bad = np.zeros(1)
     for k in range(T + 1):
-        y = np.zeros((Bc, N, n))
         for b in range(Bc):
-            if alive[b]:
-                y[b] = user_array(sc.plant.output(k, x[b]), (N, n),
-                                  f"plant: {type(sc.plant).__name__}.output(k, x) at step k = {k}")
+            if stopped[b] < 0:
+                y[b, :, :, 0] = user_array(sc.plant.output(k, x[b]), (N, n),
+                                           f"plant: {type(sc.plant).__name__}.output(k, x) at step k = {k}")
                 if rec is not None:
-                    rec["y"][b, k] = y[b]
-                if diverged(y[b]):
-                    alive[b] = False
-                    acc[b, _DIVERGED] = k
-        if k == T or not alive.any():
+                    rec["y"][b, k] = y[b, :, :, 0]
+                diverged(y[b], bad)
+                if bad[0]:
+                    stopped[b] = k
+        if k == T or not (stopped < 0).any():
             break
         if att is not None:
-            _fdi_variants(prog, att, k, alive, y, delta)
+            _fdi_variants(prog, att, k, y, acc_b, scratch)
         else:
             for b in range(Bc):
-                if alive[b]:
-                    delta[b] = amp[b] * np.asarray(runners[b](k, y[b]), dtype=float)
-        yt = y + delta
-        _step_variants(k, alive, y, yt, delta, world, o, ctl, p, acc, agent, r, scratch)
+                if stopped[b] < 0:
+                    scratch.delta[b, :, :, 0] = amp[b] * np.asarray(runners[b](k, y[b, :, :, 0]), dtype=float)
+        np.add(y, scratch.delta, out=scratch.yt)
+        _step_variants(k, y, world, o, ctl, pb, acc_b, agent_b, r, scratch)
         for b in range(Bc):
-            if alive[b]:
-                x[b] = sc.plant.update(k, x[b], ctl.u[b], d[k])
+            if stopped[b] < 0:
+                x[b] = sc.plant.update(k, x[b], ctl.u[b, :, :, 0], d[k])
+    acc[:] = _from_blocks(acc_b, Bc)
+    agent[:] = _from_blocks(agent_b, Bc)
 
 
 @hot
-def _fdi_variants(prog, att, k, alive, y, delta):
+def _fdi_variants(prog, att, k, y, acc_b, scratch):
+    """The compiled FDI of every live variant (blocks of one variant)."""
     for b in range(y.shape[0]):
-        if alive[b]:
-            variant_fdi(prog, att, k, b, y[b], delta[b])
+        if acc_b[b, _DIVERGED, 0] < 0:
+            variant_fdi(prog, block_attack(att, b), k, y[b], scratch.delta[b], scratch.tf[b])
 
 
 @hot
-def variant_fdi(prog, att, k, b, y, out):
-    """delta (N, n) of variant b at step k: the program, plus the variant's own signal ``att.sig[b]``
-    when the variants carry their own time-only FDI, times the variant's amplitude."""
-    fdi_program_delta(prog, k, y, att.fmem[b], att.phase[b], att.use_phase, out)
+def variant_fdi(prog, att, k, y, out, tf):
+    """delta (N, n, W) of a block of variants at step k: the program, plus the variants' own signals
+    ``att.sig`` when the variants carry their own time-only FDI, times each variant's amplitude."""
+    fdi_block(prog, k, y, att.fmem, att.phase, att.use_phase, out, tf)
     own = att.sig.shape[0] > 0
-    amp = att.amp[b]
-    for i in range(y.shape[0]):
-        for q in range(y.shape[1]):
-            v = out[i, q] + att.sig[b, k, i, q] if own else out[i, q]
-            out[i, q] = amp * v
-
-
-@hot
-def _init_rows(acc, agent):
-    for b in range(acc.shape[0]):
-        _init_acc(acc[b], agent[b])
+    amp = att.amp
+    N, n, W = y.shape
+    for i in range(N):
+        for q in range(n):
+            if own:
+                for v in range(W):
+                    out[i, q, v] = amp[v] * (out[i, q, v] + att.sig[k, i, q, v])
+            else:
+                for v in range(W):
+                    out[i, q, v] = amp[v] * out[i, q, v]
 
 
 __all__ = ["BatchResult", "simulate_batch"]

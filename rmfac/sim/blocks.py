@@ -53,7 +53,17 @@ import numpy as np
 
 from rmfac import kernel
 from rmfac._checks import brief, user_array
-from rmfac.kernel import NORM_CODE, SCHEME_CODE, Ctl, Params, controller_lane, hold_lane, jit, neighborhood_lane
+from rmfac.kernel import (
+    NORM_CODE,
+    SCHEME_CODE,
+    WORK_ROWS,
+    Ctl,
+    Params,
+    controller_lane,
+    hold_lane,
+    jit,
+    neighborhood_lane,
+)
 from rmfac.model import gains as gains_mod
 from rmfac.model.gains import GAINS, NAMES, OBSERVER, PAPER_L, SCALAR
 from rmfac.model.plants import names, picklable, portable_dumps
@@ -167,6 +177,8 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
     xl = work[w:w + K * n].reshape((K, n))
     w += K * n
     svw = work[w:w + n * L]
+    w += n * L
+    t = work[w:w + WORK_ROWS].reshape((1, WORK_ROWS, 1))
     if network:
         for j in range(K):
             for c in range(n):
@@ -174,9 +186,10 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
         leader = opts[_LEADER] != 0
         y0 = inp[K * n:(K + 1) * n] if leader else yl[0]
         h0 = (K + 1) * n if leader else K * n
-        neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, yl, y0, leader, xl)
-        hold_lane(chi_prev.reshape((1, 1, n)), 0, 0, xl, inp[h0:h0 + n].reshape((1, n)), opts[_HOLD] != 0,
-                  chi.reshape((1, n)))
+        neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, yl.reshape((K, n, 1)), y0.reshape((n, 1)), leader,
+                          xl.reshape((K, n, 1)))
+        hold_lane(chi_prev.reshape((1, n, 1)), 0, xl.reshape((K, n, 1)), inp[h0:h0 + n].reshape((1, n, 1)),
+                  opts[_HOLD] != 0, chi.reshape((1, n, 1)))
         yk = yl[0]
     else:
         for c in range(n):
@@ -190,14 +203,17 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
             out[q + 2 * n + c] = hats[1, c]
             out[q + 3 * n + c] = hats[2, c]
             out[q + 4 * n + c] = hats[3, c]
-    c = Ctl(u.reshape((1, 1, m)), du.reshape((1, 1, m)), du_past.reshape((1, 1, Lu - 1, m)),
-            dy.reshape((1, 1, Ly, n)), y_prev.reshape((1, 1, n)), phi.reshape((1, 1, n, L)),
-            chi_prev.reshape((1, 1, n)), hats[0].reshape((1, 1, n)), hats[1].reshape((1, 1, n)),
-            hats[2].reshape((1, 1, n)), hats[3].reshape((1, 1, n)))
-    p = Params(eta.reshape((1, eta.shape[0])), gs[0:1], gs[1:2], gs[2:3], l.reshape((1, 8)), phi0.reshape((1, n, L)),
+    # one agent, a block of one variant (the variant axis last)
+    c = Ctl(u.reshape((1, m, 1)), du.reshape((1, m, 1)), du_past.reshape((1, Lu - 1, m, 1)),
+            dy.reshape((1, Ly, n, 1)), y_prev.reshape((1, n, 1)), phi.reshape((1, n, L, 1)),
+            chi_prev.reshape((1, n, 1)), hats[0].reshape((1, n, 1)), hats[1].reshape((1, n, 1)),
+            hats[2].reshape((1, n, 1)), hats[3].reshape((1, n, 1)))
+    p = Params(eta.reshape((eta.shape[0], 1)), gs[0:1], gs[1:2], gs[2:3], l.reshape((8, 1)), phi0.reshape((n, L, 1)),
                gs[3:4], gs[4:5])
-    reset = controller_lane(c, p, 0, 0, chi.reshape((1, n)), yk.reshape((1, n)), chit.reshape((1, n)), hv, svw,
-                            norm_kind, scheme, output)
+    fired = np.zeros((1, 1), dtype=np.bool_)
+    controller_lane(c, p, 0, chi.reshape((1, n, 1)), yk.reshape((1, n, 1)), chit.reshape((1, n, 1)), fired,
+                    hv.reshape((L, 1)), t, svw, norm_kind, scheme, output)
+    reset = fired[0, 0]
     for j in range(m):
         out[j] = u[j]
     for p in range(n):
@@ -250,7 +266,7 @@ class _Step:
         self.n_eta = spec.Ly + spec.Lu
         self.defaults = dict(defaults)
         self.noutputs, self.ninputs, self.nstates = noutputs, ninputs, lay.size
-        self.work = np.zeros(lay.L + 7 * n + 2 * self.g.shape[0] * n + n * lay.L)
+        self.work = np.zeros(lay.L + 7 * n + 2 * self.g.shape[0] * n + n * lay.L + WORK_ROWS)
         self.spec, self.n_agents = spec, spec.u_init.shape[0]
         self.params = self.snapshot = None
         self.cache = {}
@@ -708,8 +724,8 @@ def _alive(x, y, limit):
 @jit
 def _hold_block(chi_prev, u, hold, out):
     n = out.shape[0]
-    hold_lane(chi_prev.reshape((1, 1, n)), 0, 0, u[:n].reshape((1, n)), u[n:2 * n].reshape((1, n)), hold,
-              out.reshape((1, n)))
+    hold_lane(chi_prev.reshape((1, n, 1)), 0, u[:n].reshape((1, n, 1)), u[n:2 * n].reshape((1, n, 1)), hold,
+              out.reshape((1, n, 1)))
 
 
 class _HoldFunction:
@@ -869,7 +885,9 @@ def fdi_channel(delta, n, name=None, agent=0):
 def _neighborhood_block(nbrs, g, u, leader, out):
     N, n = out.shape
     y = u[:N * n].reshape((N, n))
-    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, y, u[N * n:(N + 1) * n] if leader else y[0], leader, out)
+    y0 = u[N * n:(N + 1) * n] if leader else u[:n]
+    neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, y.reshape((N, n, 1)), y0.reshape((n, 1)), leader,
+                      out.reshape((N, n, 1)))
 
 
 def neighborhood_block(graph, n, name=None):

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from rmfac._checks import step_index
-from rmfac.kernel import jit, lane
+from rmfac.kernel import hot, jit, lane
 
 __all__ = []
 
@@ -251,7 +251,7 @@ def fdi_program_delta(prog, k, y, mem, phase_override, use_phase_override, out):
 
     Notes
     -----
-    delta starts at 0.0 and only active terms are added, so a program of a
+    A block of one variant of :func:`fdi_block`. delta starts at 0.0 and only active terms are added, so a program of a
     single paper entry on every agent gives exactly :func:`paper_fdi_apply`.
 
     Examples
@@ -271,31 +271,86 @@ def fdi_program_delta(prog, k, y, mem, phase_override, use_phase_override, out):
     True
     """
     N, n = y.shape
+    R, ml = mem.shape[0], mem.shape[1]
+    phase = np.full(1, phase_override)
+    tf = np.empty((3, 1))
+    fdi_block(prog, k, y.reshape((N, n, 1)), mem.reshape((R, ml, N, n, 1)), phase, use_phase_override,
+              out.reshape((N, n, 1)), tf)
+
+
+@hot
+def fdi_block(prog, k, y, mem, phase, use_phase, out, tf):
+    """delta (N, n, W) of every agent and every variant v of a block at step ``k`` for a compiled
+    :class:`FdiProgram` (numba; the variant axis last).
+
+    Parameters
+    ----------
+    prog : FdiProgram
+    k : int
+        The step, called for k = 0..T-1 in order (the replay memory is updated).
+    y : ndarray (N, n, W)
+        The true outputs.
+    mem : ndarray (R, maxlen, N, n, W)
+        The replay memory of the block's variants, updated in place.
+    phase : ndarray (W,)
+        With ``use_phase``, the phase of every paper entry, per variant.
+    use_phase : bool
+    out : ndarray (N, n, W)
+        Receives delta (must not alias ``y``).
+    tf : ndarray (3, W)
+        Scratch: the time factors of the paper's signal.
+
+    Examples
+    --------
+    Two variants (W = 2) of the paper's FDI on one agent, the second with a phase of 100 steps,
+    equal the one-agent lane:
+
+    >>> from rmfac.model.attacks import PaperFDI
+    >>> prog = PaperFDI().compile(10, 1, 2)
+    >>> y, out = np.ones((1, 2, 2)), np.empty((1, 2, 2))
+    >>> mem = np.zeros((0, 0, 1, 2, 2))
+    >>> fdi_block(prog, 4, y, mem, np.array([0.0, 100.0]), True, out, np.empty((3, 2)))
+    >>> ref = np.empty(2)
+    >>> paper_fdi_lane(4, y[0, :, 1], PaperFDI().period, 100.0, ref)
+    >>> bool(np.array_equal(out[0, :, 1], ref))
+    True
+    """
+    N, n, W = y.shape
     for i in range(N):
         for c in range(n):
-            d = 0.0 + prog.add[k, i, c]
+            a = 0.0 + prog.add[k, i, c]
             s = prog.scale[k, i, c]
             if s != 0.0:
-                d += s * y[i, c]
-            out[i, c] = d
+                for v in range(W):
+                    out[i, c, v] = a + s * y[i, c, v]
+            else:
+                for v in range(W):
+                    out[i, c, v] = a
     for p in range(prog.paper_period.shape[0]):
         on = False
         for i in range(N):
             if prog.paper_mask[p, k, i] != 0.0:
                 on = True
         if on:
-            ph = phase_override if use_phase_override else prog.paper_phase[p]
-            c5, c4, s2 = paper_fdi_time(k, prog.paper_period[p], ph)
+            if use_phase:
+                for v in range(W):
+                    tf[0, v], tf[1, v], tf[2, v] = paper_fdi_time(k, prog.paper_period[p], phase[v])
+            else:
+                c5, c4, s2 = paper_fdi_time(k, prog.paper_period[p], prog.paper_phase[p])
+                for v in range(W):
+                    tf[0, v], tf[1, v], tf[2, v] = c5, c4, s2
             for i in range(N):
                 w = prog.paper_mask[p, k, i]
-                if w != 0.0:
-                    d0, d1 = _paper_pair(c5, c4, s2, y[i, 0], y[i, 1])
-                    if w == 1.0:
-                        out[i, 0] += d0
-                        out[i, 1] += d1
-                    else:
-                        out[i, 0] += w * d0
-                        out[i, 1] += w * d1
+                if w == 1.0:
+                    for v in range(W):
+                        d0, d1 = _paper_pair(tf[0, v], tf[1, v], tf[2, v], y[i, 0, v], y[i, 1, v])
+                        out[i, 0, v] += d0
+                        out[i, 1, v] += d1
+                elif w != 0.0:
+                    for v in range(W):
+                        d0, d1 = _paper_pair(tf[0, v], tf[1, v], tf[2, v], y[i, 0, v], y[i, 1, v])
+                        out[i, 0, v] += w * d0
+                        out[i, 1, v] += w * d1
     for r in range(prog.rep_k0.shape[0]):
         src = prog.rep_src[r, k]
         g = prog.rep_gain[r]
@@ -305,10 +360,12 @@ def fdi_program_delta(prog, k, y, mem, phase_override, use_phase_override, out):
             for i in range(N):
                 if prog.rep_agents[r, i]:
                     for c in range(n):
-                        out[i, c] += g * (mem[r, j, i, c] - y[i, c])
+                        for v in range(W):
+                            out[i, c, v] += g * (mem[r, j, i, c, v] - y[i, c, v])
         j = k - k0
         if 0 <= j < prog.rep_len[r]:
             for i in range(N):
                 if prog.rep_agents[r, i]:
                     for c in range(n):
-                        mem[r, j, i, c] = y[i, c]
+                        for v in range(W):
+                            mem[r, j, i, c, v] = y[i, c, v]
