@@ -43,8 +43,8 @@ import numpy as np
 
 from rmfac import jitcache
 
-__all__ = ["Gains", "State", "StepOutput", "Ctl", "Params", "work_arrays", "singular_extremes", "norm_lane",
-           "hold_lane", "neighborhood_lane", "controller_lane", "neighbor_lists", "form_sizes", "initial_state",
+__all__ = ["Gains", "State", "StepOutput", "Ctl", "Params", "singular_extremes", "norm_lane", "hold_lane",
+           "neighborhood_lane", "controller_lane", "neighbor_lists", "form_sizes", "initial_state",
            "matrix_norm", "neighborhood_error", "dos_compensate", "eta_lanes", "controller_step", "step"]
 
 jitcache.refresh()
@@ -422,30 +422,8 @@ class Params(NamedTuple):
     eps2: np.ndarray
 
 
-def work_arrays(N, n, L, W):
-    """The scratch of :func:`controller_lane` for N agents and W variants: ``hv`` (L, W), ``t``
-    (N, WORK_ROWS, W) and ``work`` (n L,) (the Jacobi method's).
-
-    Parameters
-    ----------
-    N, n, L, W : int
-        Agents, output dimension, columns of Phi, variants.
-
-    Returns
-    -------
-    hv, t, work : ndarray
-        Zero-filled float64 arrays.
-
-    Examples
-    --------
-    >>> [a.shape for a in work_arrays(6, 2, 2, 32)]
-    [(2, 32), (6, 23, 32), (4,)]
-    """
-    return np.zeros((L, W)), np.zeros((N, WORK_ROWS, W)), np.zeros(n * L)
-
-
 @hot   # not inlined (numba): compiled once, not into each of its callers; LLVM still inlines it where it pays
-def singular_extremes(phi, i, c0, m, t, r0, extremes, work):
+def singular_extremes(phi, i, c0, m, t, r0, extremes, work, W):
     """Largest and smallest singular values and the Frobenius norm of the n x m blocks
     ``phi[i, :, c0:c0 + m, v]`` of every variant v, into ``t[r0]``, ``t[r0 + 1]``, ``t[r0 + 2]``.
 
@@ -476,6 +454,8 @@ def singular_extremes(phi, i, c0, m, t, r0, extremes, work):
         Compute the singular values (else only the Frobenius norm).
     work : ndarray, shape (n m,) or longer
         float64 scratch, overwritten (only when min(n, m) > 2).
+    W : int
+        The number of variants of the block (the length of the variant axis).
 
     See Also
     --------
@@ -491,7 +471,7 @@ def singular_extremes(phi, i, c0, m, t, r0, extremes, work):
     >>> phi.shape                                   # (N, n, m, W)
     (1, 2, 2, 2)
     >>> t = np.zeros((kernel.WORK_ROWS, 2))
-    >>> kernel.singular_extremes(phi, 0, 0, 2, t, 0, True, np.empty(4))
+    >>> kernel.singular_extremes(phi, 0, 0, 2, t, 0, True, np.empty(4), 2)
     >>> t[0], t[1], t[2]                            # smax, smin, Frobenius
     (array([4., 2.]), array([3., 0.]), array([5., 2.]))
 
@@ -499,14 +479,14 @@ def singular_extremes(phi, i, c0, m, t, r0, extremes, work):
 
     >>> phi = np.diag([1.0, -2.0, 0.5]).reshape(1, 3, 3, 1)
     >>> t1 = np.zeros((kernel.WORK_ROWS, 1))
-    >>> kernel.singular_extremes(phi, 0, 0, 3, t1, 0, True, np.empty(9))
+    >>> kernel.singular_extremes(phi, 0, 0, 3, t1, 0, True, np.empty(9), 1)
     >>> float(t1[0, 0]), float(t1[1, 0])
     (2.0, 0.5)
-    >>> kernel.singular_extremes(phi, 0, 0, 1, t1, 0, True, np.empty(9))
+    >>> kernel.singular_extremes(phi, 0, 0, 1, t1, 0, True, np.empty(9), 1)
     >>> float(t1[0, 0]), float(t1[1, 0])
     (1.0, 1.0)
     """
-    n, W = phi.shape[1], phi.shape[3]
+    n = phi.shape[1]
     ss, fro = t[_SS], t[r0 + 2]
     for v in range(W):
         ss[v] = 0.0
@@ -627,7 +607,7 @@ def _jacobi_extremes(phi, i, v, c0, m, work):
 
 
 @lane
-def norm_lane(phi, i, c0, m, norm_kind, t, r0, extremes, work, out):
+def norm_lane(phi, i, c0, m, norm_kind, t, r0, extremes, work, out, W):
     """||phi[i, :, c0:c0 + m, v]|| of every variant v into ``out`` (W,): the 2-norm (``norm_kind`` 0)
     or the Frobenius norm (1), steps 6 and 8, through :func:`singular_extremes`, whose rows r0 .. r0 + 2
     of ``t`` keep smax, smin and the Frobenius norm (``extremes``: the singular values are computed
@@ -658,6 +638,8 @@ def norm_lane(phi, i, c0, m, norm_kind, t, r0, extremes, work, out):
     out : ndarray, shape (W,)
         Receives the norms (NaN where a block is not finite, for the 2-norm); not a row r0 .. r0 + 2
         of ``t``.
+    W : int
+        The number of variants of the block.
 
     See Also
     --------
@@ -679,9 +661,11 @@ def norm_lane(phi, i, c0, m, norm_kind, t, r0, extremes, work, out):
     >>> out
     array([5., 2.])
     """
-    singular_extremes(phi, i, c0, m, t, r0, extremes or norm_kind == 0, work)
+    # int64 and bool values, not literals: one compiled singular_extremes for every caller (and W)
+    ext = (np.int64(extremes) + np.int64(norm_kind == 0)) > 0
+    singular_extremes(phi, i, np.int64(c0), np.int64(m), t, np.int64(r0), ext, work, W)
     src = t[r0] if norm_kind == 0 else t[r0 + 2]
-    for v in range(out.shape[0]):
+    for v in range(W):
         out[v] = src[v]
 
 
@@ -697,7 +681,7 @@ def _sign(x):
 
 
 @lane
-def hold_lane(chi_prev, i, xa, h, hold, out):
+def hold_lane(chi_prev, i, xa, h, hold, out, W):
     """Step 4 (eq4, read as a hold) for agent i of every variant v: out_i = H xa_i + (I - H) chi(k-1)
     (``hold``), or H xa_i. ``chi_prev``, ``xa``, ``h``, ``out``: (N, n, W).
 
@@ -719,6 +703,8 @@ def hold_lane(chi_prev, i, xa, h, hold, out):
         ``dos-compensation``), or read a jammed component as 0 (``mfac``).
     out : ndarray, shape (N, n, W)
         Row i receives chi_i(k); the other rows are not touched.
+    W : int
+        The number of variants of the block.
 
     See Also
     --------
@@ -733,14 +719,13 @@ def hold_lane(chi_prev, i, xa, h, hold, out):
     >>> chi_prev = np.array([[[1.0], [2.0]]])          # (N, n, W) = (1, 2, 1)
     >>> xa, h = np.array([[[5.0], [6.0]]]), np.array([[[1.0], [0.0]]])
     >>> out = np.empty((1, 2, 1))
-    >>> kernel.hold_lane(chi_prev, 0, xa, h, True, out)
+    >>> kernel.hold_lane(chi_prev, 0, xa, h, True, out, 1)
     >>> out[0, :, 0]                                  # held: chi(k-1)
     array([5., 2.])
-    >>> kernel.hold_lane(chi_prev, 0, xa, h, False, out)
+    >>> kernel.hold_lane(chi_prev, 0, xa, h, False, out, 1)
     >>> out[0, :, 0]                                  # mfac baseline: lost reads 0
     array([5., 0.])
     """
-    W = xa.shape[2]
     for q in range(xa.shape[1]):
         if hold:
             for v in range(W):
@@ -752,7 +737,7 @@ def hold_lane(chi_prev, i, xa, h, hold, out):
 
 
 @lane
-def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
+def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out, W):
     """Step 2 (eq3, signs of its global form) for all agents of a block of variants: out_i = sum_j a_ij
     (y_j - y_i) + g_i (y0 - y_i), the sum over the neighbour list (CSR: row i holds the j with a_ij > 0
     in ascending order, ``nbr[indptr[i]:indptr[i+1]]`` with weights ``w``, see
@@ -780,6 +765,8 @@ def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
         Whether to add the pinning term (False: leaderless).
     out : ndarray, shape (N, n, W)
         Receives xi_i(k) for every agent (must not be ``y``).
+    W : int
+        The number of variants of the block.
 
     See Also
     --------
@@ -794,12 +781,12 @@ def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
     >>> indptr, nbr, w = kernel.neighbor_lists(np.array([[0.0, 1.0], [0.0, 0.0]]))
     >>> out = np.empty((2, 1, 1))
     >>> kernel.neighborhood_lane(indptr, nbr, w, np.array([0.0, 1.0]),
-    ...                          np.array([[[1.0]], [[3.0]]]), np.array([[5.0]]), True, out)
+    ...                          np.array([[[1.0]], [[3.0]]]), np.array([[5.0]]), True, out, 1)
     >>> out[:, :, 0]
     array([[2.],
            [2.]])
     """
-    N, n, W = y.shape
+    N, n = y.shape[0], y.shape[1]
     for i in range(N):
         for q in range(n):
             for v in range(W):
@@ -815,7 +802,7 @@ def neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out):
 
 
 @lane
-def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, scheme, output):
+def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, scheme, output, W):
     """Steps 5-10 for agent i of every variant v of a block at one step, given chi(k) = ``chi[i]``
     (and, for the output estimator, the agent's measured output y(k) = ``yk[i]``).
 
@@ -858,7 +845,7 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
     hv : ndarray, shape (L, W)
         float64 scratch; receives H(k-1).
     t : ndarray, shape (N, WORK_ROWS, W)
-        float64 work rows (:func:`work_arrays`); row i is written.
+        float64 work rows (``WORK_ROWS`` of them per agent); row i is written.
     work : ndarray, shape (n L,)
         float64 scratch for the Jacobi method (:func:`singular_extremes`).
     norm_kind : int
@@ -867,6 +854,9 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
         0 ``resilient``, 1 ``mfac``, 2 ``dos-compensation`` (``SCHEME_CODE``).
     output : bool
         The output estimator (docs/family.rst) instead of the neighbourhood estimator.
+    W : int
+        The number of variants of the block (1 for a single run; a constant where the caller knows
+        it, so that the loops over the variants are compiled for that length).
 
     See Also
     --------
@@ -897,7 +887,7 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
     >>> bool(reset[0, 0]), float(c.u[0, 0, 0]), float(c.chi_prev[0, 0, 0])   # u(0) = 0 - 0.1 * (-1) * 2 / (1 + 1)
     (True, 0.1, 2.0)
     """
-    n, L, W = c.phi.shape[1], c.phi.shape[2], c.phi.shape[3]
+    n, L = c.phi.shape[1], c.phi.shape[2]
     m = c.u.shape[1]
     Ly = c.dy.shape[1]
     Lu = c.du_past.shape[1] + 1
@@ -956,7 +946,7 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
     whole = L == m                  # Phi is its block Phi_{Ly+1}: its norms are the block's
     r0 = _SMAX if whole else _FSMAX
     nrm = ti[_NRM]
-    norm_lane(phi, i, 0, L, norm_kind, ti, r0, whole, work, nrm)
+    norm_lane(phi, i, 0, L, norm_kind, ti, r0, whole, work, nrm, W)
     fired = False
     for v in range(W):
         rs = (nrm[v] < p.eps1[v]) | (math.sqrt(vv[v]) < p.eps2[v]) | (flip[v] != 0.0)
@@ -968,13 +958,13 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
                 for v in range(W):
                     phi[i, r, col, v] = p.phi0[r, col, v] if reset[i, v] else phi[i, r, col, v]
         # again for every variant: those without a reset get the same values
-        norm_lane(phi, i, 0, L, norm_kind, ti, r0, whole, work, nrm)
+        norm_lane(phi, i, 0, L, norm_kind, ti, r0, whole, work, nrm, W)
     pn = ti[_PN]                    # ||P||, P = Phi_{Ly+1}
     if whole:
         for v in range(W):
             pn[v] = nrm[v]
     else:
-        norm_lane(phi, i, c0, m, norm_kind, ti, _SMAX, True, work, pn)
+        norm_lane(phi, i, c0, m, norm_kind, ti, _SMAX, True, work, pn, W)
     # steps 7-8: observer error chi-tilde (defined below eq9) and control law eq12
     resilient = scheme == 0
     lv = p.l
@@ -1087,18 +1077,18 @@ def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
     t = np.empty((N, WORK_ROWS, W))
     work = np.empty(n * L)
     for i in range(N):
-        controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, scheme, output)
+        controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, scheme, output, W)
 
 
 @jit
 def _hold_lanes(chi_prev, xa, h, hold, out):
     for i in range(xa.shape[0]):
-        hold_lane(chi_prev, i, xa, h, hold, out)
+        hold_lane(chi_prev, i, xa, h, hold, out, xa.shape[2])
 
 
 @jit
 def _neighborhood_lanes(indptr, nbr, w, g, y, y0, leader, out):
-    neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out)
+    neighborhood_lane(indptr, nbr, w, g, y, y0, leader, out, y.shape[2])
 
 
 @jit
@@ -1106,7 +1096,7 @@ def _norm_lanes(phi, norm_kind, out):
     """norm_lane of agent 0 of ``phi`` (1, n, m, W) for every variant, into ``out`` (W,)."""
     t = np.empty((WORK_ROWS, phi.shape[3]))
     work = np.empty(phi.shape[1] * phi.shape[2])
-    norm_lane(phi, 0, 0, phi.shape[2], norm_kind, t, 0, False, work, out)
+    norm_lane(phi, 0, 0, phi.shape[2], norm_kind, t, 0, False, work, out, phi.shape[3])
 
 
 def neighbor_lists(adjacency):

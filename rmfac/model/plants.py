@@ -55,12 +55,11 @@ def _pow(a, w):
 
 
 @lane
-def paper_plant_lane(y, u, i, w, d, out, pw):
+def paper_plant_lane(y, u, i, w, d, out, pw, W):
     """Agent i of the paper's plant for every variant v of a block: out_i = f(y_i, u_i) + d_i with
     weights w_i = (w1..w5) (compiled); ``y``, ``u``, ``out`` (N, 2, W), ``w`` (N, 5), ``d`` (N, 2), ``pw``
     (3, W) scratch (the powers |y1|^w1, |y1|^w3, |y2|^w4: a vectorised square where the exponent is
-    2, else a call of pow per variant)."""
-    W = y.shape[2]
+    2, else a call of pow per variant); W the number of variants of the block."""
     for r, c, e in ((0, 0, 0), (1, 0, 2), (2, 1, 3)):
         we = w[i, e]
         if we == 2.0:
@@ -82,7 +81,7 @@ def _paper_plant_lanes(y, u, w, d, out):
     L = y.shape[0]
     pw = np.empty((3, 1))
     for i in range(L):
-        paper_plant_lane(y.reshape((L, 2, 1)), u.reshape((L, 2, 1)), i, w, d, out.reshape((L, 2, 1)), pw)
+        paper_plant_lane(y.reshape((L, 2, 1)), u.reshape((L, 2, 1)), i, w, d, out.reshape((L, 2, 1)), pw, 1)
 
 
 def paper_f(y, u, w, d=0.0):

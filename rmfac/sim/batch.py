@@ -94,7 +94,7 @@ METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_
 BOUND_METRICS = ("psi1", "varpi", "bound_estimate")
 
 # the blocks of variants of the compiled paper-plant loop (variant axis last; docs/performance.rst)
-BLOCK = 32          # variants per block from SMALL_BATCH variants on
+BLOCK = 128         # at most this many variants per block (block_width)
 SMALL_BATCH = 8     # fewer variants run in blocks of one
 
 
@@ -259,7 +259,7 @@ def block_attack(a, j):
 
 
 @hot
-def variant_step(k, hidx, y, world, o, c, p, s):
+def variant_step(k, hidx, y, world, o, c, p, s, W):
     """docs/algorithm.rst steps 2-10 at step k for every agent of a block of W variants (variant axis last).
 
     ``y``: true outputs (N, n, W); ``s.yt``: the attacked ones; ``world``: the leader, graph and DoS
@@ -286,6 +286,9 @@ def variant_step(k, hidx, y, world, o, c, p, s):
     s : Scratch
         The block's work arrays (``block_scratch(scratch, j)``); ``s.yt`` (N, n, W) holds the attacked
         outputs on entry, the fields above are written.
+    W : int
+        The number of variants of the block: the constant 1 (a block of one variant, compiled for it),
+        or the block's width read from its arrays.
 
     Examples
     --------
@@ -300,7 +303,7 @@ def variant_step(k, hidx, y, world, o, c, p, s):
     >>> bool(out.metrics["tail_max_xi"][1] == one.metrics["tail_max_xi"][0])
     True
     """
-    N, n, W = y.shape
+    N, n = y.shape[0], y.shape[1]
     H = world.H
     for i in range(N):
         for q in range(n):
@@ -310,17 +313,18 @@ def variant_step(k, hidx, y, world, o, c, p, s):
         y0q = world.y0[k, q]
         for v in range(W):
             s.y0[q, v] = y0q
-    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, s.y0, o.leader, s.xi)
-    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, s.yt, s.y0, o.leader, s.xa)
+    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, y, s.y0, o.leader, s.xi, W)
+    neighborhood_lane(world.indptr, world.nbr, world.w, world.g, s.yt, s.y0, o.leader, s.xa, W)
     for i in range(N):
-        hold_lane(c.chi_prev, i, s.xa, s.h, o.hold, s.chi)
+        hold_lane(c.chi_prev, i, s.xa, s.h, o.hold, s.chi, W)
         for q in range(n):
             for v in range(W):
                 s.used[0, i, q, v] = c.chih[i, q, v]
                 s.used[1, i, q, v] = c.thh[i, q, v]
                 s.used[2, i, q, v] = c.dh[i, q, v]
                 s.used[3, i, q, v] = c.deh[i, q, v]
-        controller_lane(c, p, i, s.chi, s.yt, s.chit, s.reset, s.hv, s.t, s.work, o.norm_kind, o.scheme, o.output)
+        controller_lane(c, p, i, s.chi, s.yt, s.chit, s.reset, s.hv, s.t, s.work, o.norm_kind, o.scheme, o.output,
+                        W)
 
 
 @hot
@@ -367,10 +371,9 @@ def record_step(r, b0, nv, k, c, s, observers, ab):
 
 
 @hot
-def diverged(y, bad):
+def diverged(y, bad, W):
     """``bad[v]`` = 1 where y (N, n, W) of variant v has a non-finite entry or one with
-    |y| > :data:`rmfac.defaults.DIVERGENCE_LIMIT`, else 0."""
-    W = y.shape[2]
+    |y| > :data:`rmfac.defaults.DIVERGENCE_LIMIT`, else 0 (W variants)."""
     for v in range(W):
         bad[v] = 0.0
     for i in range(y.shape[0]):
@@ -380,25 +383,25 @@ def diverged(y, bad):
 
 
 @lane
-def _fold(x, vmax, vsum, vsq):
+def _fold(x, vmax, vsum, vsq, W):
     """The tail sup, sum and sum of squares of the values x (W,) (one agent)."""
-    for v in range(x.shape[0]):
+    for v in range(W):
         vmax[v] = max(vmax[v], x[v])
-    for v in range(x.shape[0]):
+    for v in range(W):
         vsum[v] += x[v]
-    for v in range(x.shape[0]):
+    for v in range(W):
         vsq[v] += x[v] * x[v]
 
 
 @hot
-def accumulate(k, y, world, o, c, p, s, ac, ag):
+def accumulate(k, y, world, o, c, p, s, ac, ag, W):
     """Fold step k of a block of variants into its metric accumulators ``ac`` (slots, W) and, per agent,
     ``ag`` (N, 3 + 2n, W): the sups psi1 = ||chit(k) - (1 - l3) chit(k-1)|| (eq16-eq17),
     varpi = ||chih(k) - gamma(k-1) chih(k-1)|| (eq18), eps2 = max s(gamma(k)), then chit(k)
     and gamma(k) chih(k) for the next step. gamma is taken from the Phi_{Ly+1} block and
     the step eta_{Ly+1}; its singular values and norm are those the controller computed for the
     same Phi(k) (``s.t``, bit for bit what computing them again gives)."""
-    N, n, W = y.shape
+    N, n = y.shape[0], y.shape[1]
     m = c.u.shape[1]
     Ly = c.dy.shape[1]
     eta, mu, l3 = p.eta[Ly], p.mu, p.l[2]
@@ -439,9 +442,9 @@ def accumulate(k, y, world, o, c, p, s, ac, ag):
             nt[v] = math.sqrt(st[v])
             worst[v] = max(worst[v], nt[v])
         if tail:
-            _fold(nx, ac[_XI_MAX], ac[_XI_SUM], ac[_XI_SQ])
-            _fold(nc, ac[_CT_MAX], ac[_CT_SUM], ac[_CT_SQ])
-            _fold(nt, ac[_TR_MAX], ac[_TR_SUM], ac[_TR_SQ])
+            _fold(nx, ac[_XI_MAX], ac[_XI_SUM], ac[_XI_SQ], W)
+            _fold(nc, ac[_CT_MAX], ac[_CT_SUM], ac[_CT_SQ], W)
+            _fold(nt, ac[_TR_MAX], ac[_TR_SUM], ac[_TR_SQ], W)
             cnt = ac[_COUNT]
             for v in range(W):
                 cnt[v] += 1.0
@@ -527,7 +530,7 @@ def _freeze(ab, gb, v, acc, agent):
 
 
 @hot
-def _run_paper(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch):
+def _run_paper(jlo, jhi, T, k_lo, k_hi, W, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch):
     """Steps k_lo..k_hi - 1 (and, when k_hi = T, the last output y(T)) of the blocks jlo..jhi - 1 of
     variants of a paper-plant scenario (plant weights ``w``) with a compiled FDI program. Every state
     lives in the arrays passed (the outputs in ``scratch.y``), so the run can be split into segments
@@ -537,8 +540,9 @@ def _run_paper(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, 
 
     The W variants of a block run side by side; a variant that stops (diverges) has its
     accumulators copied to its rows of ``acc`` and ``agent`` at once (its lane of the block goes on
-    being computed, unused); the others are copied there after the last step."""
-    W = c.u.shape[-1]
+    being computed, unused); the others are copied there after the last step. ``W`` is a constant of
+    the caller (:func:`_run_single`, :func:`_run_wide`): the loops over the variants are compiled for
+    their length."""
     N, n = c.chi_prev.shape[1], c.chi_prev.shape[2]
     for j in range(jlo, jhi):
         b0 = j * W
@@ -556,7 +560,7 @@ def _run_paper(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, 
         for k in range(k_lo, k_hi + 1 if k_hi >= T else k_hi):
             if o.record:
                 record_output(r, b0, nv, k, y, ab)
-            diverged(y, bad)
+            diverged(y, bad, W)
             live = False
             for v in range(nv):
                 if ab[_DIVERGED, v] < 0:
@@ -572,29 +576,43 @@ def _run_paper(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, 
                     if ab[_DIVERGED, v] < 0:
                         _freeze(ab, gb, v, acc[b0 + v], agent[b0 + v])
                 break
-            variant_fdi(prog, aj, k, y, s.delta, s.tf)
+            variant_fdi(prog, aj, k, y, s.delta, s.tf, W)
             for i in range(N):
                 for q in range(n):
                     for v in range(W):
                         s.yt[i, q, v] = y[i, q, v] + s.delta[i, q, v]
-            variant_step(k, hidx, y, world, o, cj, pj, s)
-            accumulate(k, y, world, o, cj, pj, s, ab, gb)
+            variant_step(k, hidx, y, world, o, cj, pj, s, W)
+            accumulate(k, y, world, o, cj, pj, s, ab, gb, W)
             if o.record:
                 record_step(r, b0, nv, k, cj, s, o.observers, ab)
             dk = world.d[k]
             for i in range(N):
-                paper_plant_lane(y, cj.u, i, w, dk, ynext, s.pw)
+                paper_plant_lane(y, cj.u, i, w, dk, ynext, s.pw, W)
             for i in range(N):
                 for q in range(n):
                     for v in range(W):
                         y[i, q, v] = ynext[i, q, v]
 
 
-def _paper_segments(T, seg, args):
+@hot
+def _run_single(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch):
+    """:func:`_run_paper` for blocks of one variant (a single run, a small batch)."""
+    _run_paper(jlo, jhi, T, k_lo, k_hi, 1, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch)
+
+
+@hot
+def _run_wide(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch):
+    """:func:`_run_paper` for blocks of more than one variant (any width: the loops' length is read from the arrays)."""
+    _run_paper(jlo, jhi, T, k_lo, k_hi, c.u.shape[-1], o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent,
+               r, scratch)
+
+
+def _paper_segments(T, seg, W, args):
     """Run :func:`_run_paper` over all steps, in segments of ``seg`` steps (Ctrl-C is acted on between
     them), the blocks of variants split into one contiguous range per thread (``NUMBA_NUM_THREADS``, the
     CPUs, as numba's parallel loops did; each variant is computed alone, so the split changes no result)."""
     nblk = args[-1].y.shape[0]
+    run = _run_single if W == 1 else _run_wide
     threads = max(1, min(nblk, nb.config.NUMBA_NUM_THREADS))
     bounds = [nblk * j // threads for j in range(threads + 1)]
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
@@ -602,9 +620,9 @@ def _paper_segments(T, seg, args):
         for k_lo in range(0, T, seg):
             part = (T, k_lo, min(T, k_lo + seg)) + args
             if pool is None:
-                _run_paper(0, nblk, *part)
+                run(0, nblk, *part)
             else:
-                for f in [pool.submit(_run_paper, bounds[j], bounds[j + 1], *part) for j in range(threads)]:
+                for f in [pool.submit(run, bounds[j], bounds[j + 1], *part) for j in range(threads)]:
                     f.result()
             check_interrupt()
     finally:
@@ -620,8 +638,8 @@ def _step_variants(k, y, world, o, c, p, acc_b, agent_b, r, scratch):
         ab = acc_b[b]
         if ab[_DIVERGED, 0] < 0:
             s, cb, pb = block_scratch(scratch, b), block_ctl(c, b), block_params(p, b)
-            variant_step(k, world.hidx[b], y[b], world, o, cb, pb, s)
-            accumulate(k, y[b], world, o, cb, pb, s, ab, agent_b[b])
+            variant_step(k, world.hidx[b], y[b], world, o, cb, pb, s, 1)
+            accumulate(k, y[b], world, o, cb, pb, s, ab, agent_b[b], 1)
             if o.record:
                 record_step(r, b, 1, k, cb, s, o.observers, ab)
 
@@ -1228,11 +1246,38 @@ def _from_blocks(xb, B):
     return np.moveaxis(xb, -1, 1).reshape((nblk * W,) + xb.shape[1:-1])[:B]
 
 
-def block_width(B, paper=True):
-    """Variants per block for a chunk of B variants: :data:`BLOCK` for the compiled paper-plant loop
-    from :data:`SMALL_BATCH` variants on, else 1 (a single run, a small batch, the Python loop of a
-    user plant: a block of one variant costs what one variant alone does)."""
-    return BLOCK if paper and B >= SMALL_BATCH else 1
+def block_width(B, paper=True, threads=1):
+    """Variants per block for a chunk of B variants.
+
+    1 for fewer than :data:`SMALL_BATCH` variants and for the Python loop of a user plant or FDI (a
+    single run, a small batch: a block of one variant is compiled for that width and costs what the
+    variant alone does). Otherwise the fewest blocks of at most :data:`BLOCK` variants, at least one
+    per thread while each gets :data:`SMALL_BATCH` variants, of equal widths (the last block is
+    padded to the width with copies of the last variant, computed and not used).
+
+    Parameters
+    ----------
+    B : int
+        The variants of the chunk.
+    paper : bool, default True
+        Whether the chunk runs in the compiled paper-plant loop.
+    threads : int, default 1
+        The threads the blocks are split among.
+
+    Returns
+    -------
+    int
+        The block width W.
+
+    Examples
+    --------
+    >>> block_width(1), block_width(7), block_width(32), block_width(32, threads=2), block_width(10_000)
+    (1, 1, 32, 16, 127)
+    """
+    if not paper or B < SMALL_BATCH:
+        return 1
+    nblk = max(-(-B // BLOCK), min(threads, B // SMALL_BATCH))
+    return -(-B // nblk)
 
 
 def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent, rec, tail, tol, fdis=None):
@@ -1261,7 +1306,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
         if prog is not None:
             sig = np.stack([q.add for q in progs])
     paper = isinstance(sc.plant, PaperPlant) and prog is not None
-    W = block_width(Bc, paper)
+    W = block_width(Bc, paper, nb.config.NUMBA_NUM_THREADS)
     nblk = -(-Bc // W)
 
     def blk(x):
@@ -1289,7 +1334,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
         seg = max(1, CHUNK_AGENT_STEPS // max(1, Bc * N))
         scratch.y[:] = blk(_c(y_init))
         w = _c(sc.plant.weights)
-        _paper_segments(T, seg, (o, Bc, w, world, prog, att, ctl, pb, acc_b, agent_b, acc, agent, r, scratch))
+        _paper_segments(T, seg, W, (o, Bc, w, world, prog, att, ctl, pb, acc_b, agent_b, acc, agent, r, scratch))
         return
     # Python loop over time for user plants / FDI, calling the same compiled variant_step (blocks of one variant)
     x = [sc.plant.initial_state(y_init[b]) for b in range(Bc)]
@@ -1310,7 +1355,7 @@ def _run_chunk(sc, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent
                                            f"plant: {type(sc.plant).__name__}.output(k, x) at step k = {k}")
                 if rec is not None:
                     rec["y"][b, k] = y[b, :, :, 0]
-                diverged(y[b], bad)
+                diverged(y[b], bad, 1)
                 if bad[0]:
                     stopped[b] = k
         if k == T or not (stopped < 0).any():
@@ -1335,17 +1380,17 @@ def _fdi_variants(prog, att, k, y, acc_b, scratch):
     """The compiled FDI of every live variant (blocks of one variant)."""
     for b in range(y.shape[0]):
         if acc_b[b, _DIVERGED, 0] < 0:
-            variant_fdi(prog, block_attack(att, b), k, y[b], scratch.delta[b], scratch.tf[b])
+            variant_fdi(prog, block_attack(att, b), k, y[b], scratch.delta[b], scratch.tf[b], 1)
 
 
 @hot
-def variant_fdi(prog, att, k, y, out, tf):
+def variant_fdi(prog, att, k, y, out, tf, W):
     """delta (N, n, W) of a block of variants at step k: the program, plus the variants' own signals
     ``att.sig`` when the variants carry their own time-only FDI, times each variant's amplitude."""
-    fdi_block(prog, k, y, att.fmem, att.phase, att.use_phase, out, tf)
+    fdi_block(prog, k, y, att.fmem, att.phase, att.use_phase, out, tf, W)
     own = att.sig.shape[0] > 0
     amp = att.amp
-    N, n, W = y.shape
+    N, n = y.shape[0], y.shape[1]
     for i in range(N):
         for q in range(n):
             if own:

@@ -187,9 +187,9 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
         y0 = inp[K * n:(K + 1) * n] if leader else yl[0]
         h0 = (K + 1) * n if leader else K * n
         neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, yl.reshape((K, n, 1)), y0.reshape((n, 1)), leader,
-                          xl.reshape((K, n, 1)))
+                          xl.reshape((K, n, 1)), 1)
         hold_lane(chi_prev.reshape((1, n, 1)), 0, xl.reshape((K, n, 1)), inp[h0:h0 + n].reshape((1, n, 1)),
-                  opts[_HOLD] != 0, chi.reshape((1, n, 1)))
+                  opts[_HOLD] != 0, chi.reshape((1, n, 1)), 1)
         yk = yl[0]
     else:
         for c in range(n):
@@ -212,7 +212,7 @@ def _block_step(x, inp, eta, gs, l, phi0, opts, nbrs, g, out, xn, work):  # noqa
                gs[3:4], gs[4:5])
     fired = np.zeros((1, 1), dtype=np.bool_)
     controller_lane(c, p, 0, chi.reshape((1, n, 1)), yk.reshape((1, n, 1)), chit.reshape((1, n, 1)), fired,
-                    hv.reshape((L, 1)), t, svw, norm_kind, scheme, output)
+                    hv.reshape((L, 1)), t, svw, norm_kind, scheme, output, 1)
     reset = fired[0, 0]
     for j in range(m):
         out[j] = u[j]
@@ -725,7 +725,7 @@ def _alive(x, y, limit):
 def _hold_block(chi_prev, u, hold, out):
     n = out.shape[0]
     hold_lane(chi_prev.reshape((1, n, 1)), 0, u[:n].reshape((1, n, 1)), u[n:2 * n].reshape((1, n, 1)), hold,
-              out.reshape((1, n, 1)))
+              out.reshape((1, n, 1)), 1)
 
 
 class _HoldFunction:
@@ -887,7 +887,7 @@ def _neighborhood_block(nbrs, g, u, leader, out):
     y = u[:N * n].reshape((N, n))
     y0 = u[N * n:(N + 1) * n] if leader else u[:n]
     neighborhood_lane(nbrs[0], nbrs[1], nbrs[2], g, y.reshape((N, n, 1)), y0.reshape((n, 1)), leader,
-                      out.reshape((N, n, 1)))
+                      out.reshape((N, n, 1)), 1)
 
 
 def neighborhood_block(graph, n, name=None):

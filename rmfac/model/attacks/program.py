@@ -275,11 +275,11 @@ def fdi_program_delta(prog, k, y, mem, phase_override, use_phase_override, out):
     phase = np.full(1, phase_override)
     tf = np.empty((3, 1))
     fdi_block(prog, k, y.reshape((N, n, 1)), mem.reshape((R, ml, N, n, 1)), phase, use_phase_override,
-              out.reshape((N, n, 1)), tf)
+              out.reshape((N, n, 1)), tf, 1)
 
 
 @hot
-def fdi_block(prog, k, y, mem, phase, use_phase, out, tf):
+def fdi_block(prog, k, y, mem, phase, use_phase, out, tf, W):
     """delta (N, n, W) of every agent and every variant v of a block at step ``k`` for a compiled
     :class:`FdiProgram` (numba; the variant axis last).
 
@@ -299,6 +299,8 @@ def fdi_block(prog, k, y, mem, phase, use_phase, out, tf):
         Receives delta (must not alias ``y``).
     tf : ndarray (3, W)
         Scratch: the time factors of the paper's signal.
+    W : int
+        The number of variants of the block.
 
     Examples
     --------
@@ -309,13 +311,13 @@ def fdi_block(prog, k, y, mem, phase, use_phase, out, tf):
     >>> prog = PaperFDI().compile(10, 1, 2)
     >>> y, out = np.ones((1, 2, 2)), np.empty((1, 2, 2))
     >>> mem = np.zeros((0, 0, 1, 2, 2))
-    >>> fdi_block(prog, 4, y, mem, np.array([0.0, 100.0]), True, out, np.empty((3, 2)))
+    >>> fdi_block(prog, 4, y, mem, np.array([0.0, 100.0]), True, out, np.empty((3, 2)), 2)
     >>> ref = np.empty(2)
     >>> paper_fdi_lane(4, y[0, :, 1], PaperFDI().period, 100.0, ref)
     >>> bool(np.array_equal(out[0, :, 1], ref))
     True
     """
-    N, n, W = y.shape
+    N, n = y.shape[0], y.shape[1]
     for i in range(N):
         for c in range(n):
             a = 0.0 + prog.add[k, i, c]
