@@ -305,3 +305,86 @@ def test_a_run_split_into_segments_of_steps_is_the_same_run(make, monkeypatch):
                 np.testing.assert_array_equal(split.metrics[k], whole.metrics[k], err_msg=f"{k}, {steps_per_segment}")
             for k in whole.arrays:
                 np.testing.assert_array_equal(split.arrays[k], whole.arrays[k], err_msg=f"{k}, {steps_per_segment}")
+
+
+# ----------------------------------------------------------------------------- the variant-innermost layout
+
+@st.composite
+def block_cases(draw):
+    """A paper-plant batch run in blocks of variants (the variant axis innermost): random schemes,
+    attacks, gains per variant, some variants that run away (phi0 = +I, large eta: they diverge at
+    different steps, inside a block and inside a segment of steps), random DoS per variant, per-variant
+    FDI phases and amplitudes or per-variant time-only FDI models; and how the run is cut: chunk
+    sizes (1 and odd sizes), block widths (odd, larger than the chunk), threads, segments of steps."""
+    from rmfac.model.attacks import BiasFDI, SineFDI
+
+    name = draw(st.sampled_from(["leader-follower", "leaderless"]))
+    scheme = draw(st.sampled_from(SCHEMES))
+    attacks = draw(st.sampled_from(["none", "fdi", "dos", "fdi+dos"]))
+    sc = rmfac.paper_scenario(name, scheme=scheme, attacks=attacks, steps=draw(st.integers(5, 60)))
+    B = draw(st.integers(1, 45))
+    run = [draw(st.booleans()) and draw(st.booleans()) for _ in range(B)]
+    ov = {"eta": [draw(st.floats(0.8, 2.0)) if r else draw(st.floats(0.01, 0.5)) for r in run],
+          "rho": [draw(st.floats(0.05, 1.5)) for _ in range(B)],
+          "mu": [draw(st.floats(0.2, 3.0)) for _ in range(B)],
+          "l3": [draw(st.floats(0.0, 1.9)) for _ in range(B)],
+          "eps2": [0.0 if r else draw(st.sampled_from([1e-5, 1e-3, 0.05])) for r in run],
+          "phi0": [np.eye(2) * draw(st.floats(0.5, 2.0)) if r else -np.eye(2) for r in run]}
+    fdi = draw(st.sampled_from(["scenario", "phase", "own"]))
+    if fdi == "phase" and "fdi" in attacks:
+        ov["fdi_phase"] = [draw(st.floats(0.0, 500.0)) for _ in range(B)]
+        ov["fdi_amplitude"] = [draw(st.floats(0.0, 2.0)) for _ in range(B)]
+    elif fdi == "own":
+        ov["fdi"] = [draw(st.sampled_from([BiasFDI([draw(st.floats(-0.5, 0.5)), 0.2], agents=[1]),
+                                           SineFDI([0.2, 0.1], period=[draw(st.integers(5, 40)), 30])]))
+                     for _ in range(B)]
+    seeds = [draw(st.integers(0, 50)) for _ in range(B)] if draw(st.booleans()) else None
+    cut = {"chunk_size": draw(st.sampled_from([None, 1, 3, 7, 13])),
+           "block": draw(st.sampled_from([2, 3, 5, 128])), "small": draw(st.sampled_from([1, 8])),
+           "threads": draw(st.integers(1, 3)), "segment": draw(st.sampled_from([None, 1, 7])),
+           "metrics_only": draw(st.booleans())}
+    return sc, ov, seeds, cut
+
+
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(block_cases())
+def test_blocks_of_variants_equal_single_runs(case):
+    """Every variant of a batch run in blocks (variant axis innermost, any block width, chunk size,
+    thread split and segment length) equals bit for bit its run alone, which runs in a block of one
+    variant (the path a single run takes), trajectories and metrics, also for variants that diverge
+    inside a block while the others go on; the last variant also equals the python-control engine."""
+    from unittest import mock
+
+    import numba
+
+    import rmfac.sim.batch as batch
+
+    sc, ov, seeds, cut = case
+    B = len(ov["eta"])
+    seg = {} if cut["segment"] is None else {"CHUNK_AGENT_STEPS": cut["segment"] * sc.n_agents * max(B, 1)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        with mock.patch.multiple(batch, BLOCK=cut["block"], SMALL_BATCH=cut["small"], **seg), \
+                mock.patch.object(numba.config, "NUMBA_NUM_THREADS", cut["threads"]):
+            out = rmfac.simulate_batch(sc, overrides=ov, seeds=seeds, metrics_only=cut["metrics_only"],
+                                       chunk_size=cut["chunk_size"])
+        for b in range(B):
+            one = rmfac.simulate_batch(sc, overrides={k: v[b:b + 1] for k, v in ov.items()},
+                                       seeds=None if seeds is None else seeds[b:b + 1],
+                                       metrics_only=cut["metrics_only"])
+            for k in out.metrics:
+                np.testing.assert_array_equal(out.metrics[k][b], one.metrics[k][0], err_msg=f"{k}, b = {b}")
+            if not cut["metrics_only"]:
+                for k in out.arrays:
+                    np.testing.assert_array_equal(out.arrays[k][b] if k != "y0" else out.arrays[k],
+                                                  one.arrays[k][0] if k != "y0" else one.arrays[k],
+                                                  err_msg=f"{k}, b = {b}")
+        if not cut["metrics_only"]:
+            # bit for bit but for the true xi, which the python-control loop forms in its output map (another
+            # order of the same sums)
+            ref, got = rmfac.simulate(out.variant(B - 1), engine="control"), out.result(B - 1)
+            assert sorted(ref.arrays) == sorted(got.arrays) and ref.diverged_at == got.diverged_at
+            for k in ref.arrays:
+                if k != "xi":
+                    np.testing.assert_array_equal(got.arrays[k], ref.arrays[k], err_msg=k)
+            np.testing.assert_allclose(got.arrays["xi"], ref.arrays["xi"], rtol=1e-12, atol=1e-12)

@@ -530,7 +530,7 @@ def _freeze(ab, gb, v, acc, agent):
 
 
 @hot
-def _run_paper(jlo, jhi, T, k_lo, k_hi, W, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch):
+def _run_paper(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch, W=1):
     """Steps k_lo..k_hi - 1 (and, when k_hi = T, the last output y(T)) of the blocks jlo..jhi - 1 of
     variants of a paper-plant scenario (plant weights ``w``) with a compiled FDI program. Every state
     lives in the arrays passed (the outputs in ``scratch.y``), so the run can be split into segments
@@ -540,9 +540,10 @@ def _run_paper(jlo, jhi, T, k_lo, k_hi, W, o, B, w, world, prog, att, c, p, acc_
 
     The W variants of a block run side by side; a variant that stops (diverges) has its
     accumulators copied to its rows of ``acc`` and ``agent`` at once (its lane of the block goes on
-    being computed, unused); the others are copied there after the last step. ``W`` is a constant of
-    the caller (:func:`_run_single`, :func:`_run_wide`): the loops over the variants are compiled for
-    their length."""
+    being computed, unused); the others are copied there after the last step. ``W``, the block width,
+    left out is the constant 1: the blocks of one variant (a single run, a small batch) have their
+    own compiled code, in which the loops over the variants are gone; given, it is read at run time
+    (one compiled code for every wider block)."""
     N, n = c.chi_prev.shape[1], c.chi_prev.shape[2]
     for j in range(jlo, jhi):
         b0 = j * W
@@ -594,35 +595,21 @@ def _run_paper(jlo, jhi, T, k_lo, k_hi, W, o, B, w, world, prog, att, c, p, acc_
                         y[i, q, v] = ynext[i, q, v]
 
 
-@hot
-def _run_single(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch):
-    """:func:`_run_paper` for blocks of one variant (a single run, a small batch)."""
-    _run_paper(jlo, jhi, T, k_lo, k_hi, 1, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch)
-
-
-@hot
-def _run_wide(jlo, jhi, T, k_lo, k_hi, o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent, r, scratch):
-    """:func:`_run_paper` for blocks of more than one variant (any width: the loops' length is read from the arrays)."""
-    _run_paper(jlo, jhi, T, k_lo, k_hi, c.u.shape[-1], o, B, w, world, prog, att, c, p, acc_b, agent_b, acc, agent,
-               r, scratch)
-
-
 def _paper_segments(T, seg, W, args):
     """Run :func:`_run_paper` over all steps, in segments of ``seg`` steps (Ctrl-C is acted on between
     them), the blocks of variants split into one contiguous range per thread (``NUMBA_NUM_THREADS``, the
     CPUs, as numba's parallel loops did; each variant is computed alone, so the split changes no result)."""
     nblk = args[-1].y.shape[0]
-    run = _run_single if W == 1 else _run_wide
     threads = max(1, min(nblk, nb.config.NUMBA_NUM_THREADS))
     bounds = [nblk * j // threads for j in range(threads + 1)]
     pool = ThreadPoolExecutor(threads) if threads > 1 else None
     try:
         for k_lo in range(0, T, seg):
-            part = (T, k_lo, min(T, k_lo + seg)) + args
+            part = (T, k_lo, min(T, k_lo + seg)) + args + (() if W == 1 else (W,))
             if pool is None:
-                run(0, nblk, *part)
+                _run_paper(0, nblk, *part)
             else:
-                for f in [pool.submit(run, bounds[j], bounds[j + 1], *part) for j in range(threads)]:
+                for f in [pool.submit(_run_paper, bounds[j], bounds[j + 1], *part) for j in range(threads)]:
                     f.result()
             check_interrupt()
     finally:
