@@ -232,27 +232,27 @@ def new_scratch(nblk, N, n, L, W):
                    e(3), e(3), e(_TMP_ROWS))
 
 
-@hot
+@lane
 def block_scratch(s, j):
     """Block j's work arrays (views of the chunk's)."""
     return Scratch(s.xi[j], s.xa[j], s.chi[j], s.used[j], s.chit[j], s.reset[j], s.hv[j], s.t[j], s.work[j],
                    s.delta[j], s.yt[j], s.ref[j], s.y[j], s.ynext[j], s.h[j], s.y0[j], s.pw[j], s.tf[j], s.tmp[j])
 
 
-@hot
+@lane
 def block_ctl(c, j):
     """Block j's controller states (views)."""
     return Ctl(c.u[j], c.du[j], c.du_past[j], c.dy[j], c.y_prev[j], c.phi[j], c.chi_prev[j], c.chih[j], c.thh[j],
                c.dh[j], c.deh[j])
 
 
-@hot
+@lane
 def block_params(p, j):
     """Block j's gains (views)."""
     return Params(p.eta[j], p.rho[j], p.lam[j], p.mu[j], p.l[j], p.phi0[j], p.eps1[j], p.eps2[j])
 
 
-@hot
+@lane
 def block_attack(a, j):
     """Block j's FDI variation (views)."""
     return Attack(a.fmem[j], a.sig[j], a.amp[j], a.phase[j], a.use_phase)
