@@ -959,12 +959,12 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
                     phi[i, r, col, v] = p.phi0[r, col, v] if reset[i, v] else phi[i, r, col, v]
         # again for every variant: those without a reset get the same values
         norm_lane(phi, i, 0, L, norm_kind, ti, r0, whole, work, nrm, W)
-    pn = ti[_PN]                    # ||P||, P = Phi_{Ly+1}
-    if whole:
-        for v in range(W):
-            pn[v] = nrm[v]
-    else:
+    pn, dd, acc = ti[_PN], ti[_DD], ti[_ACC]        # ||P||, P = Phi_{Ly+1}
+    if not whole:
         norm_lane(phi, i, c0, m, norm_kind, ti, _SMAX, True, work, pn, W)
+    for v in range(W):
+        pn[v] = nrm[v] if whole else pn[v]
+        dd[v] = p.mu[v] + pn[v] * pn[v]
     # steps 7-8: observer error chi-tilde (defined below eq9) and control law eq12
     resilient = scheme == 0
     lv = p.l
@@ -976,9 +976,6 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
         else:
             for v in range(W):
                 chit[i, r, v] = 0.0
-    dd, acc = ti[_DD], ti[_ACC]
-    for v in range(W):
-        dd[v] = p.mu[v] + pn[v] * pn[v]
     if output:
         # w = eta_{Ly+1} xi(k) - sum_j<=Ly eta_j Phi_j dy(k-j+1) - sum_j>=Ly+2 eta_j Phi_j du(k+Ly-j+1)
         # (docs/family.rst, the output estimator's law); chit (zero for these schemes) is reused as
@@ -1041,8 +1038,7 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
                 du[i, q, v] = unew - u[i, q, v]
                 u[i, q, v] = unew
     # step 9, eq6-eq9: observer group (simultaneous update from the values at step k; CFDL only;
-    # l1 with delta-hat and l2 with d-hat, as in eq12): chi-hat first, then theta-hat, d-hat and
-    # delta-hat, each from values the earlier ones have not changed
+    # l1 with delta-hat and l2 with d-hat, as in eq12)
     if resilient:
         l4, l5, l6, l7, l8 = lv[3], lv[4], lv[5], lv[6], lv[7]
         pr = ti[_PR]
@@ -1052,17 +1048,13 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
             for q in range(m):
                 for v in range(W):
                     pr[v] += phi[i, r, q, v] * du[i, q, v]
-            for v in range(W):
-                pr[v] = pr[v] + c.thh[i, r, v]
-            for v in range(W):
-                c.chih[i, r, v] = (c.chih[i, r, v] + pr[v] + l1[v] * c.deh[i, r, v] + l2[v] * c.dh[i, r, v]
-                                   + l3[v] * chit[i, r, v])
-            for v in range(W):
-                c.thh[i, r, v] = c.thh[i, r, v] + l4[v] * c.dh[i, r, v] + l5[v] * c.deh[i, r, v] + l6[v] * chit[i, r, v]
-            for v in range(W):
-                c.dh[i, r, v] = c.dh[i, r, v] + l7[v] * pr[v]
-            for v in range(W):
-                c.deh[i, r, v] = c.deh[i, r, v] + l8[v] * pr[v]
+            for v in range(W):      # each from the values at step k (the ones after it do not change)
+                prv = pr[v] + c.thh[i, r, v]
+                c0_, t0, d0, e0_ = c.chih[i, r, v], c.thh[i, r, v], c.dh[i, r, v], c.deh[i, r, v]
+                c.chih[i, r, v] = c0_ + prv + l1[v] * e0_ + l2[v] * d0 + l3[v] * chit[i, r, v]
+                c.thh[i, r, v] = t0 + l4[v] * d0 + l5[v] * e0_ + l6[v] * chit[i, r, v]
+                c.dh[i, r, v] = d0 + l7[v] * prv
+                c.deh[i, r, v] = e0_ + l8[v] * prv
     # step 10: store chi(k) (u(k), du(k) and Phi(k) are already in place)
     for r in range(n):
         for v in range(W):

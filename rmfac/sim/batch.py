@@ -221,7 +221,7 @@ class Scratch(NamedTuple):
 
 
 # rows of Scratch.tmp
-(_SX, _SC, _ST, _NX, _NC, _NT, _WORST, _GAM, _DDA, _SP, _SV, _PG, _TT, _SD, _BAD, _TMP_ROWS) = range(16)
+(_SX, _SC, _ST, _NX, _NC, _NT, _WORST, _DDA, _SP, _SV, _PG, _TT, _SD, _BAD, _TMP_ROWS) = range(15)
 
 
 def new_scratch(nblk, N, n, L, W):
@@ -387,9 +387,7 @@ def _fold(x, vmax, vsum, vsq, W):
     """The tail sup, sum and sum of squares of the values x (W,) (one agent)."""
     for v in range(W):
         vmax[v] = max(vmax[v], x[v])
-    for v in range(W):
         vsum[v] += x[v]
-    for v in range(W):
         vsq[v] += x[v] * x[v]
 
 
@@ -422,7 +420,7 @@ def accumulate(k, y, world, o, c, p, s, ac, ag, W):
             for v in range(W):
                 ref[q, v] = ref[q, v] / N
     sx, sc, st, nx, nc, nt, worst = tm[_SX], tm[_SC], tm[_ST], tm[_NX], tm[_NC], tm[_NT], tm[_WORST]
-    gam, dd, sp, sv, pg, tt, sd = tm[_GAM], tm[_DDA], tm[_SP], tm[_SV], tm[_PG], tm[_TT], tm[_SD]
+    dd, sp, sv, pg, tt, sd = tm[_DDA], tm[_SP], tm[_SV], tm[_PG], tm[_TT], tm[_SD]
     for v in range(W):
         worst[v] = 0.0
     for i in range(N):
@@ -445,25 +443,20 @@ def accumulate(k, y, world, o, c, p, s, ac, ag, W):
             _fold(nx, ac[_XI_MAX], ac[_XI_SUM], ac[_XI_SQ], W)
             _fold(nc, ac[_CT_MAX], ac[_CT_SUM], ac[_CT_SQ], W)
             _fold(nt, ac[_TR_MAX], ac[_TR_SUM], ac[_TR_SQ], W)
-            cnt = ac[_COUNT]
-            for v in range(W):
-                cnt[v] += 1.0
-        resets = ac[_RESETS]
+        cnt, resets = ac[_COUNT], ac[_RESETS]
         for v in range(W):
+            cnt[v] = cnt[v] + 1.0 if tail else cnt[v]
             resets[v] = resets[v] + 1.0 if s.reset[i, v] else resets[v]
         smax, smin, pn = s.t[i, EXTREMES], s.t[i, EXTREMES + 1], s.t[i, PNORM]
         small = n <= m
+        gmax, smn, ag2 = ac[_GAMMA_MAX], ac[_SIGMA_MIN], ag[i, 2]
         for v in range(W):
             slow = smin[v] if small else 0.0
             dd[v] = mu[v] + pn[v] * pn[v]
-            gam[v] = max(abs(1.0 - eta[v] * smax[v] * smax[v] / dd[v]), abs(1.0 - eta[v] * slow * slow / dd[v]))
-        gmax, smn, ag2 = ac[_GAMMA_MAX], ac[_SIGMA_MIN], ag[i, 2]
-        for v in range(W):
-            gmax[v] = max(gmax[v], gam[v])
-        for v in range(W):
+            g = max(abs(1.0 - eta[v] * smax[v] * smax[v] / dd[v]), abs(1.0 - eta[v] * slow * slow / dd[v]))
+            gmax[v] = max(gmax[v], g)
             smn[v] = min(smn[v], smin[v])
-        for v in range(W):
-            ag2[v] = max(ag2[v], gam[v])
+            ag2[v] = max(ag2[v], g)
         if k > 0:
             for v in range(W):
                 sp[v] = 0.0
@@ -477,7 +470,6 @@ def accumulate(k, y, world, o, c, p, s, ac, ag, W):
             ag0, ag1 = ag[i, 0], ag[i, 1]
             for v in range(W):
                 ag0[v] = max(ag0[v], math.sqrt(sp[v]))
-            for v in range(W):
                 ag1[v] = max(ag1[v], math.sqrt(sv[v]))
         for q in range(n):
             for v in range(W):
