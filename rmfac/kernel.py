@@ -109,6 +109,15 @@ class Gains(NamedTuple):
         Output pseudo-order of the dynamic linearisation (0 for CFDL and PFDL).
     Lu : int, default 1
         Input pseudo-order (1 for CFDL, the paper's form).
+    hold_decay : float or array_like, default 1.0
+        The DoS hold decay of step 4, in [0, 1]: a jammed component of chi keeps
+        ``hold_decay`` times its last value (1: the paper's hold; 0: read as 0).
+        Used by :func:`step` (and :func:`dos_compensate`), not by :func:`controller_step`.
+    du_limit : float or array_like, default inf
+        The limit of step 8 on each component of the control increment, > 0:
+        ``du = clip(u_law - u(k-1), -du_limit, du_limit)``; a scalar or one value per
+        input component, shape ``(..., m)``. All inf (the default): no limit, u(k) is the
+        control law's value exactly.
 
     See Also
     --------
@@ -125,6 +134,8 @@ class Gains(NamedTuple):
     ...                      phi0=-np.eye(2))
     >>> gains.eps1, gains.matrix_norm, gains.estimator, gains.Ly, gains.Lu
     (1e-05, '2', 'neighborhood', 0, 1)
+    >>> gains.hold_decay, gains.du_limit          # the paper's scheme: no remedy
+    (1.0, inf)
 
     FFDL with Ly = 1, Lu = 2 for one output and one input (Phi0 is 1 x 3):
 
@@ -147,6 +158,8 @@ class Gains(NamedTuple):
     estimator: str = "neighborhood"
     Ly: int = 0
     Lu: int = 1
+    hold_decay: object = 1.0
+    du_limit: object = math.inf
 
 
 class State(NamedTuple):
@@ -294,8 +307,8 @@ class StepOutput(NamedTuple):
 # a compiled loop costs a reference-count update on every call.
 
 # rows of the per-agent work array ``t`` (N, WORK_ROWS, W) of controller_lane and singular_extremes
-(_VV, _DEN, _PV, _RES, _FLIP, _NRM, _PN, _DD, _ACC, _PR, _SMAX, _SMIN, _FRO, _FSMAX, _FSMIN, _FFRO, _SS, _GA, _GB,
- _GC, _HYP, _DET, WORK_ROWS) = range(23)
+(_VV, _DEN, _PV, _RES, _FLIP, _NRM, _PN, _DD, _ACC, _PR, _LIM, _SMAX, _SMIN, _FRO, _FSMAX, _FSMIN, _FFRO, _SS, _GA,
+ _GB, _GC, _HYP, _DET, WORK_ROWS) = range(24)
 EXTREMES = _SMAX   # t[i, EXTREMES: EXTREMES + 3] after controller_lane: smax, smin, ||.||_F of Phi_{Ly+1}
 PNORM = _PN        # t[i, PNORM] after controller_lane: ||Phi_{Ly+1}|| (the norm of the control law)
 
@@ -372,7 +385,7 @@ class Ctl(NamedTuple):
 
 class Params(NamedTuple):
     """Per-variant gains of a block of W variants (variant axis last): ``eta`` (Ly+Lu, W), ``rho`` ..
-    ``eps2`` (W,), ``l`` (8, W), ``phi0`` (n, L, W).
+    ``eps2`` (W,), ``l`` (8, W), ``phi0`` (n, L, W), ``hold_decay`` (W,), ``du_limit`` (m, W).
 
     The fields of :class:`Gains` as C-contiguous float64 arrays, one column per
     variant v (n the output dimension, ``L = n Ly + m Lu``); the
@@ -397,6 +410,11 @@ class Params(NamedTuple):
         Reset threshold on ||Phi(k)|| (eq11).
     eps2 : ndarray, shape (W,)
         Reset threshold on |H(k-1)| (CFDL: |du(k-1)|; eq11).
+    hold_decay : ndarray, shape (W,)
+        DoS hold decay of step 4 (1: the paper's hold); read by the callers of
+        :func:`hold_lane`, not by :func:`controller_lane`.
+    du_limit : ndarray, shape (m, W)
+        Limit on each component of the control increment (step 8); all inf: no limit.
 
     Examples
     --------
@@ -407,9 +425,10 @@ class Params(NamedTuple):
     >>> W = 1
     >>> p = kernel.Params(eta=np.full((1, W), 0.1), rho=np.full(W, 0.1), lam=np.ones(W),
     ...                   mu=np.ones(W), l=np.zeros((8, W)), phi0=np.full((1, 1, W), -1.0),
-    ...                   eps1=np.full(W, 1e-5), eps2=np.full(W, 1e-5))
-    >>> p.phi0.shape, float(p.eta[0, 0])
-    ((1, 1, 1), 0.1)
+    ...                   eps1=np.full(W, 1e-5), eps2=np.full(W, 1e-5),
+    ...                   hold_decay=np.ones(W), du_limit=np.full((1, W), np.inf))
+    >>> p.phi0.shape, float(p.eta[0, 0]), p.du_limit.shape
+    ((1, 1, 1), 0.1, (1, 1))
     """
 
     eta: np.ndarray
@@ -420,6 +439,8 @@ class Params(NamedTuple):
     phi0: np.ndarray
     eps1: np.ndarray
     eps2: np.ndarray
+    hold_decay: np.ndarray
+    du_limit: np.ndarray
 
 
 @hot   # not inlined (numba): compiled once, not into each of its callers; LLVM still inlines it where it pays
@@ -681,9 +702,11 @@ def _sign(x):
 
 
 @lane
-def hold_lane(chi_prev, i, xa, h, hold, out, W):
-    """Step 4 (eq4, read as a hold) for agent i of every variant v: out_i = H xa_i + (I - H) chi(k-1)
-    (``hold``), or H xa_i. ``chi_prev``, ``xa``, ``h``, ``out``: (N, n, W).
+def hold_lane(chi_prev, i, xa, h, hold, decay, out, W):
+    """Step 4 (eq4, read as a hold) for agent i of every variant v: out_i = H xa_i + decay (I - H) chi(k-1)
+    (``hold``), or H xa_i. ``chi_prev``, ``xa``, ``h``, ``out``: (N, n, W), ``decay`` (W,).
+    Evaluated component-wise as ``h xa + decay * ((1 - h) chi(k-1))``: with ``decay`` = 1
+    (the paper's hold) exactly ``h xa + (1 - h) chi(k-1)``.
 
     Compiled (numba) and inlined into the compiled loops; callable from Python too.
     N is the number of agents, n the output dimension, W the number of variants.
@@ -701,6 +724,9 @@ def hold_lane(chi_prev, i, xa, h, hold, out, W):
     hold : bool
         Hold the last received value (eq4; schemes ``resilient`` and
         ``dos-compensation``), or read a jammed component as 0 (``mfac``).
+    decay : ndarray, shape (W,)
+        The hold decay in [0, 1] of every variant (``hold_decay``; 1: the paper's hold, 0: a jammed
+        component reads 0 as without the hold); not read without ``hold``.
     out : ndarray, shape (N, n, W)
         Row i receives chi_i(k); the other rows are not touched.
     W : int
@@ -719,10 +745,13 @@ def hold_lane(chi_prev, i, xa, h, hold, out, W):
     >>> chi_prev = np.array([[[1.0], [2.0]]])          # (N, n, W) = (1, 2, 1)
     >>> xa, h = np.array([[[5.0], [6.0]]]), np.array([[[1.0], [0.0]]])
     >>> out = np.empty((1, 2, 1))
-    >>> kernel.hold_lane(chi_prev, 0, xa, h, True, out, 1)
+    >>> kernel.hold_lane(chi_prev, 0, xa, h, True, np.ones(1), out, 1)
     >>> out[0, :, 0]                                  # held: chi(k-1)
     array([5., 2.])
-    >>> kernel.hold_lane(chi_prev, 0, xa, h, False, out, 1)
+    >>> kernel.hold_lane(chi_prev, 0, xa, h, True, np.full(1, 0.25), out, 1)
+    >>> out[0, :, 0]                                  # hold decay 0.25: 0.25 chi(k-1)
+    array([5. , 0.5])
+    >>> kernel.hold_lane(chi_prev, 0, xa, h, False, np.ones(1), out, 1)
     >>> out[0, :, 0]                                  # mfac baseline: lost reads 0
     array([5., 0.])
     """
@@ -730,7 +759,7 @@ def hold_lane(chi_prev, i, xa, h, hold, out, W):
         if hold:
             for v in range(W):
                 r = h[i, q, v] * xa[i, q, v]
-                out[i, q, v] = r + (1.0 - h[i, q, v]) * chi_prev[i, q, v]
+                out[i, q, v] = r + decay[v] * ((1.0 - h[i, q, v]) * chi_prev[i, q, v])
         else:
             for v in range(W):
                 out[i, q, v] = h[i, q, v] * xa[i, q, v]
@@ -818,6 +847,10 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
     P^T [...] / (mu + ||P||^2)) instead of the paper's neighbourhood estimator.
     ``p.eta`` holds eta_1 .. eta_{Ly+Lu}. With Ly = 0, Lu = 1 and the neighbourhood
     estimator this is the paper's scheme: eq10 (step 5), eq11 (step 6), eq12 (step 8), eq6-eq9 (step 9).
+    The increment limit ``p.du_limit[:, v]`` (one value per input component) applies to the law of
+    either estimator: for a variant with some finite component, du = clip(u_law - u(k-1), -du_limit, du_limit)
+    and u(k) = u(k-1) + du in every component; when all are inf, u(k) = u_law exactly. Steps 9
+    and 10 use this du.
 
     Every statement is a loop over the variants v innermost (vectorised by the compiler where that
     is exact). Compiled (numba) and inlined into the compiled loops (the batched engine's
@@ -880,12 +913,21 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
     ...                chi_prev=z.copy(), chih=z.copy(), thh=z.copy(), dh=z.copy(), deh=z.copy())
     >>> p = kernel.Params(eta=np.full((1, W), 0.1), rho=np.full(W, 0.1), lam=np.ones(W),
     ...                   mu=np.ones(W), l=np.zeros((8, W)), phi0=np.full((n, m, W), -1.0),
-    ...                   eps1=np.full(W, 1e-5), eps2=np.full(W, 1e-5))
+    ...                   eps1=np.full(W, 1e-5), eps2=np.full(W, 1e-5),
+    ...                   hold_decay=np.ones(W), du_limit=np.full((m, W), np.inf))
     >>> chi, yk, chit = np.full((N, n, W), 2.0), np.zeros((N, n, W)), np.zeros((N, n, W))
     >>> reset = np.zeros((N, W), dtype=bool)
     >>> kernel._controller_lanes(c, p, chi, yk, 0, 1, False, chit, reset)
     >>> bool(reset[0, 0]), float(c.u[0, 0, 0]), float(c.chi_prev[0, 0, 0])   # u(0) = 0 - 0.1 * (-1) * 2 / (1 + 1)
     (True, 0.1, 2.0)
+
+    The same step with the increment limit du_limit = 0.04: du(0) = clip(0.1, -0.04, 0.04):
+
+    >>> c.u[:], c.du[:], c.chi_prev[:] = 0.0, 0.0, 0.0
+    >>> c.phi[:] = -1.0
+    >>> kernel._controller_lanes(c, p._replace(du_limit=np.full((m, W), 0.04)), chi, yk, 0, 1, False, chit, reset)
+    >>> float(c.u[0, 0, 0]), float(c.du[0, 0, 0])
+    (0.04, 0.04)
     """
     n, L = c.phi.shape[1], c.phi.shape[2]
     m = c.u.shape[1]
@@ -959,12 +1001,17 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
                     phi[i, r, col, v] = p.phi0[r, col, v] if reset[i, v] else phi[i, r, col, v]
         # again for every variant: those without a reset get the same values
         norm_lane(phi, i, 0, L, norm_kind, ti, r0, whole, work, nrm, W)
-    pn, dd, acc = ti[_PN], ti[_DD], ti[_ACC]        # ||P||, P = Phi_{Ly+1}
+    pn, dd, acc, lim = ti[_PN], ti[_DD], ti[_ACC], ti[_LIM]        # ||P||, P = Phi_{Ly+1}
     if not whole:
         norm_lane(phi, i, c0, m, norm_kind, ti, _SMAX, True, work, pn, W)
     for v in range(W):
         pn[v] = nrm[v] if whole else pn[v]
         dd[v] = p.mu[v] + pn[v] * pn[v]
+        lim[v] = 0.0
+    # step 8's increment limit (docs/algorithm.rst, "Remedies"): on for a variant when some component is finite
+    for q in range(m):
+        for v in range(W):
+            lim[v] = 1.0 if p.du_limit[q, v] < math.inf else lim[v]
     # steps 7-8: observer error chi-tilde (defined below eq9) and control law eq12
     resilient = scheme == 0
     lv = p.l
@@ -1006,9 +1053,7 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
                 a = 0.0
                 for r in range(n):
                     a += phi[i, r, c0 + q, v] * chit[i, r, v]
-                unew = u[i, q, v] + a / dd[v]
-                du[i, q, v] = unew - u[i, q, v]
-                u[i, q, v] = unew
+                _increment(u, du, i, q, v, u[i, q, v] + a / dd[v], lim[v] != 0.0, p.du_limit[q, v])
             for r in range(n):
                 chit[i, r, v] = 0.0
             for j in range(Ly - 1, 0, -1):
@@ -1034,9 +1079,7 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
                     for v in range(W):
                         acc[v] += phi[i, r, q, v] * chi[i, r, v]
             for v in range(W):
-                unew = u[i, q, v] - e0[v] * (acc[v] / dd[v])
-                du[i, q, v] = unew - u[i, q, v]
-                u[i, q, v] = unew
+                _increment(u, du, i, q, v, u[i, q, v] - e0[v] * (acc[v] / dd[v]), lim[v] != 0.0, p.du_limit[q, v])
     # step 9, eq6-eq9: observer group (simultaneous update from the values at step k; CFDL only;
     # l1 with delta-hat and l2 with d-hat, as in eq12)
     if resilient:
@@ -1061,6 +1104,17 @@ def controller_lane(c, p, i, chi, yk, chit, reset, hv, t, work, norm_kind, schem
             c.chi_prev[i, r, v] = chi[i, r, v]
 
 
+@lane
+def _increment(u, du, i, q, v, u_law, limited, lim):
+    """Step 8's last part for component q of agent i, variant v: du = u_law - u(k-1), clipped to
+    [-lim, lim] and u(k) = u(k-1) + du when ``limited``; else u(k) = u_law exactly (the paper's).
+    Written with selections (no branch), so that the loop over the variants stays one vector loop."""
+    d = u_law - u[i, q, v]
+    dc = lim if d > lim else (-lim if d < -lim else d)
+    u[i, q, v] = u[i, q, v] + dc if limited else u_law
+    du[i, q, v] = dc if limited else d
+
+
 @jit
 def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
     """controller_lane for every agent of the block; ``chi``, ``yk``, ``chit`` (N, n, W), ``reset`` (N, W)."""
@@ -1073,9 +1127,9 @@ def _controller_lanes(c, p, chi, yk, norm_kind, scheme, output, chit, reset):
 
 
 @jit
-def _hold_lanes(chi_prev, xa, h, hold, out):
+def _hold_lanes(chi_prev, xa, h, hold, decay, out):
     for i in range(xa.shape[0]):
-        hold_lane(chi_prev, i, xa, h, hold, out, xa.shape[2])
+        hold_lane(chi_prev, i, xa, h, hold, decay, out, xa.shape[2])
 
 
 @jit
@@ -1340,12 +1394,13 @@ def neighborhood_error(adjacency, pinning, y, y0=None):
     return _unblock(out).reshape(lead + (N, n))
 
 
-def dos_compensate(chi_prev, xa, h, hold: bool):
-    """Step 4 (eq4): chi(k) = H xa + (I - H) chi(k-1) with the hold (``hold=True``),
+def dos_compensate(chi_prev, xa, h, hold: bool, decay=1.0):
+    """Step 4 (eq4): chi(k) = H xa + decay (I - H) chi(k-1) with the hold (``hold=True``),
     or chi(k) = H xa without compensation (the ``mfac`` baseline).
 
     ``h`` holds the per-component flags (1 received, 0 jammed); without the
-    hold ``chi_prev`` is not used.
+    hold ``chi_prev`` is not used. ``decay`` is the hold decay ``hold_decay``
+    (1, the default: the paper's hold), evaluated as ``h xa + decay * ((1 - h) chi(k-1))``.
 
     Parameters
     ----------
@@ -1358,6 +1413,9 @@ def dos_compensate(chi_prev, xa, h, hold: bool):
     hold : bool
         Hold the last received value (schemes ``resilient`` and
         ``dos-compensation``) or not (``mfac``).
+    decay : float or array_like, shape (...), default 1.0
+        The hold decay in [0, 1] (``hold_decay``), one per lane of the leading axes
+        or one for all; not used without the hold.
 
     Returns
     -------
@@ -1377,14 +1435,17 @@ def dos_compensate(chi_prev, xa, h, hold: bool):
     array([5., 2.])
     >>> kernel.dos_compensate(chi_prev, xa, h, hold=False)    # lost reads 0
     array([5., 0.])
+    >>> kernel.dos_compensate(chi_prev, xa, h, hold=True, decay=0.5)   # held at half
+    array([5., 1.])
     """
     xa, h = _f64(xa), _f64(h)
     chi_prev = _f64(chi_prev) if hold else np.zeros(xa.shape[-1:])
-    shape = np.broadcast_shapes(xa.shape, h.shape, chi_prev.shape)
+    decay = _f64(decay)
+    shape = np.broadcast_shapes(xa.shape, h.shape, chi_prev.shape, decay.shape + (1,))
     lead, tail = shape[:-1], shape[-1:]
     blk = [_blocks(_lanes(x, lead, tail))[None] for x in (chi_prev, xa, h)]
     out = np.empty_like(blk[0])
-    _hold_lanes(*blk, bool(hold), out)
+    _hold_lanes(*blk, bool(hold), _lanes(decay, lead, ()), out)
     return _unblock(out[0]).reshape(shape)
 
 
@@ -1406,7 +1467,8 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     control law uses chi(k) in place of the bracket and the observer fields
     stay as they are. ``gains.estimator``, ``gains.Ly``, ``gains.Lu`` select the
     MFAC form (:mod:`rmfac.model.gains`); the paper's scheme is the default
-    (neighbourhood estimator, CFDL).
+    (neighbourhood estimator, CFDL). ``gains.du_limit`` (default inf: none) limits
+    each component of the increment du(k) = u(k) - u(k-1).
 
     Parameters
     ----------
@@ -1463,6 +1525,12 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     >>> out.u
     array([[0.1],
            [0.2]])
+
+    The increment limit du_limit = 0.04 clips du(0) = 0.1:
+
+    >>> nxt, out = kernel.controller_step(state, np.array([2.0]), gains._replace(du_limit=0.04), scheme="mfac")
+    >>> out.u, nxt.du
+    (array([0.04]), array([0.04]))
     """
     if scheme not in SCHEMES:
         raise ValueError(f"scheme: got {scheme!r}, expected one of {SCHEMES}")
@@ -1476,12 +1544,14 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     chi = _f64(chi)
     if output and y is None:
         raise ValueError("y: the output estimator needs the measured output y(k)")
-    scal = [_f64(x) for x in (gains.rho, gains.lam, gains.mu, gains.eps1, gains.eps2)]
+    scal = [_f64(x) for x in (gains.rho, gains.lam, gains.mu, gains.eps1, gains.eps2, gains.hold_decay)]
     eta_a = _f64(gains.eta)
     lvec, phi0 = _f64(gains.l), _f64(gains.phi0)
+    dul = _f64(gains.du_limit)
+    dul = dul[..., None] if dul.ndim == 0 else dul        # (..., m): a scalar means every component
     lead = np.broadcast_shapes(state.u.shape[:-1], phi_in.shape[:-2], chi.shape[:-1], lvec.shape[:-1],
                                phi0.shape[:-2], (eta_a.shape if Ly + Lu == 1 else eta_a.shape[:-1]),
-                               *(s.shape for s in scal))
+                               dul.shape[:-1], *(s.shape for s in scal))
     vec_n = (n,)
     u, du = _lanes(state.u, lead, (m,)), _lanes(state.du, lead, (m,))
     du_past = _lanes(np.zeros((Lu - 1, m)) if state.du_past is None else state.du_past, lead, (Lu - 1, m))
@@ -1492,11 +1562,12 @@ def controller_step(state: State, chi, gains: Gains, scheme: str = "resilient", 
     chi_prev, chih, thh, dh, deh = (_lanes(x, lead, vec_n) for x in
                                     (state.chi, state.chih, state.thh, state.dh, state.deh))
     used = (chih.copy(), thh.copy(), dh.copy(), deh.copy())
-    rho, lam, mu, eps1, eps2 = (_lanes(s, lead, ()) for s in scal)
+    rho, lam, mu, eps1, eps2, decay = (_lanes(s, lead, ()) for s in scal)
     # the lanes as one block of variants (variant axis last, one agent)
     ctl = Ctl(*(_blocks(x)[None] for x in (u, du, du_past, dy, y_prev, phi, chi_prev, chih, thh, dh, deh)))
     prm = Params(eta=_blocks(eta_lanes(eta_a, lead, Ly + Lu)), rho=rho, lam=lam, mu=mu,
-                 l=_blocks(_lanes(lvec, lead, (8,))), phi0=_blocks(_lanes(phi0, lead, (n, L))), eps1=eps1, eps2=eps2)
+                 l=_blocks(_lanes(lvec, lead, (8,))), phi0=_blocks(_lanes(phi0, lead, (n, L))), eps1=eps1, eps2=eps2,
+                 hold_decay=decay, du_limit=_blocks(_lanes(dul, lead, (m,))))
     chit = np.empty_like(ctl.chih)
     reset = np.empty((1, chih.shape[0]), dtype=np.bool_)
     _controller_lanes(ctl, prm, _blocks(_lanes(chi, lead, vec_n))[None], _blocks(yk)[None], code, SCHEME_CODE[scheme],
@@ -1523,7 +1594,7 @@ def step(state: State, xa, h, gains: Gains, scheme: str = "resilient", y=None):
     Returns ``(next_state, output, chi)``.
 
     The hold of step 4 is on for ``resilient`` and ``dos-compensation``, off for
-    ``mfac``.
+    ``mfac``; ``gains.hold_decay`` is its decay (1: the paper's hold).
 
     Parameters
     ----------
@@ -1572,6 +1643,6 @@ def step(state: State, xa, h, gains: Gains, scheme: str = "resilient", y=None):
     >>> chi, np.round(out.u, 6), bool(out.reset)
     (array([2.]), array([0.12375]), False)
     """
-    chi = dos_compensate(state.chi, xa, h, hold=(scheme != "mfac"))
+    chi = dos_compensate(state.chi, xa, h, hold=(scheme != "mfac"), decay=gains.hold_decay)
     nxt, out = controller_step(state, chi, gains, scheme, y=y)
     return nxt, out, chi

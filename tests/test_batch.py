@@ -312,7 +312,7 @@ def test_a_run_split_into_segments_of_steps_is_the_same_run(make, monkeypatch):
 @st.composite
 def block_cases(draw):
     """A paper-plant batch run in blocks of variants (the variant axis innermost): random schemes,
-    attacks, gains per variant, some variants that run away (phi0 = +I, large eta: they diverge at
+    attacks, gains and remedies per variant, some variants that run away (phi0 = +I, large eta: they diverge at
     different steps, inside a block and inside a segment of steps), random DoS per variant, per-variant
     FDI phases and amplitudes or per-variant time-only FDI models; and how the run is cut: chunk
     sizes (1 and odd sizes), block widths (odd, larger than the chunk), threads, segments of steps."""
@@ -330,6 +330,10 @@ def block_cases(draw):
           "l3": [draw(st.floats(0.0, 1.9)) for _ in range(B)],
           "eps2": [0.0 if r else draw(st.sampled_from([1e-5, 1e-3, 0.05])) for r in run],
           "phi0": [np.eye(2) * draw(st.floats(0.5, 2.0)) if r else -np.eye(2) for r in run]}
+    if draw(st.booleans()):     # the remedies, on for some variants of a block and off (1, inf) for others
+        ov["hold_decay"] = [draw(st.sampled_from([1.0, 0.0, 0.5, draw(st.floats(0.0, 1.0))])) for _ in range(B)]
+        ov["du_limit"] = [[draw(st.sampled_from([np.inf, 0.01, 0.2, draw(st.floats(1e-3, 1.0))])) for _ in range(2)]
+                          for _ in range(B)]
     fdi = draw(st.sampled_from(["scenario", "phase", "own"]))
     if fdi == "phase" and "fdi" in attacks:
         ov["fdi_phase"] = [draw(st.floats(0.0, 500.0)) for _ in range(B)]
