@@ -188,7 +188,8 @@ def test_certify_strict_exits_1_unless_certified(tmp_path):
     assert strict.returncode == 1, strict.stderr
 
 
-@pytest.mark.parametrize("cmd", [["attack", LF], ["design", LF], ["certify", LF], ["sweep", LF, "--grid", "eta=0.1,0.2"]])
+@pytest.mark.parametrize("cmd", [["attack", LF], ["design", LF], ["certify", LF],
+                                 ["sweep", LF, "--grid", "eta=0.1,0.2"]])
 def test_steps_is_offered_wherever_a_scenario_is_read(tmp_path, capsys, cmd):
     out = tmp_path / ("att" if cmd[0] in ("attack", "design") else "x.json" if cmd[0] == "certify" else "x.csv")
     assert main(cmd + ["--steps", "0", "--out", str(out)]) == 2

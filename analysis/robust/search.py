@@ -53,6 +53,7 @@ from rmfac.analysis.serialize import to_json
 
 from rmfac._checks import check_count, check_real
 from rmfac.checkpoint import check_sendable
+from rmfac.errors import GainRangeWarning
 from rmfac.model import gains as gains_mod
 from rmfac.model.scenario import Scenario
 
@@ -352,8 +353,11 @@ class _FixedGains:
 
 
 def _quiet(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` without RuntimeWarnings, nor GainRangeWarnings: gains outside the theorem's
+    intervals are what a design may choose, and its certificate names them."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
+        warnings.simplefilter("ignore", GainRangeWarning)
         return fn(*args, **kwargs)
 
 
@@ -554,13 +558,13 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
                  generations=generations, population=population, sigma0=sigma0, seed=seed, patience=patience,
                  tol=tol, limit=None if math.isinf(own_slack) else (1, own_slack))
     chosen = gains_of(run.incumbent)
-    designed = scenario.with_gains(chosen)
+    designed = _quiet(scenario.with_gains, chosen)
     # the baseline (the scenario's own gains, as they are) over the final archive
     _, base_row = ev(run.archive, {n: np.full(len(run.archive), v) for n, v in base_gains.items()})
     base_design = max(float(v) for v, c in zip(base_row, run.counted) if c)
     t_loop = time.perf_counter() - t0
     # the verification: a fresh, independent search (another seed, more evaluations) on each
-    ver = attack_search.run(designed, executor, stages.stage(verify), chunks)
+    ver = _quiet(attack_search.run, designed, executor, stages.stage(verify), chunks)
     base_ver = attack_search.run(scenario, executor, stages.stage(verify), chunks)
     stages.finish()
     tradeoff = [{"gains": gains_of(c["u"]), "worst": c["worst"], "nominal": c["row"][0], "own": c["row"][1],
