@@ -198,7 +198,7 @@ class GainBox:
         Parameters
         ----------
         name : str
-            One of :attr:`names`.
+            One of the box's ``names``.
 
         Returns
         -------

@@ -73,7 +73,7 @@ OWN_SLACK = 0.1
 @dataclass(frozen=True)
 class ScenarioAttack:
     """A scenario's own attack as an archive entry of the design: its DoS schedule as a per-variant
-    override, its FDI kept as the scenario's (:meth:`eval_fdi` is None).
+    override, its FDI kept as the scenario's (``eval_fdi()`` is None).
 
     Parameters
     ----------
