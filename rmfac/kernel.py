@@ -2,8 +2,9 @@
 estimate eq10, reset eq11, control law eq12, observers eq6-eq9; docs/algorithm.rst), written once.
 
 The algebra lives in small compiled (numba) functions that work on one agent
-(a *lane*): :func:`controller_lane` (steps 5-10), :func:`hold_lane` (step 4),
-:func:`neighborhood_lane` (step 2) and :func:`singular_extremes` (the norms).
+(a *lane*) of a block of W variants, the variant axis last: :func:`controller_lane`
+(steps 5-10), :func:`hold_lane` (step 4), :func:`neighborhood_lane` (step 2) and
+:func:`singular_extremes` (the norms). A single run is a block of W = 1.
 Everything else calls them:
 
 - the NumPy-level functions below (:func:`controller_step`, :func:`step`,

@@ -1,13 +1,16 @@
 """The batched engine: many variants of a scenario through the one kernel.
 
 :func:`simulate_batch` runs B variants of a scenario (per-variant gains,
-initial values, DoS schedules, FDI phases) in one go. Each variant is a
-sequence of :func:`variant_step` calls (docs/algorithm.rst steps 1-10 for all
-agents of that variant, built from the lane functions of :mod:`rmfac.kernel`)
+initial values, DoS schedules, FDI phases) in one go. Each block of variants is
+a sequence of :func:`variant_step` calls (docs/algorithm.rst steps 1-10 for all
+agents of the block's variants, built from the lane functions of :mod:`rmfac.kernel`)
 followed by the plant update:
 
-- the paper plant with the paper's FDI (or none) runs in one compiled loop,
-  variants in parallel (one block of variants per thread);
+- the paper plant with the paper's FDI (or none) runs in one compiled loop, the
+  variants in blocks (:func:`block_width`; the variant axis of every array last, so
+  that each statement is a loop over the block's variants), the blocks split among
+  threads; a single run or a small batch runs in blocks of one variant, compiled for
+  that width;
 - any other plant or FDI (user functions, python-control systems) runs a
   Python loop over time that calls the same compiled :func:`variant_step`.
 

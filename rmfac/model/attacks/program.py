@@ -1,8 +1,9 @@
 """The compiled FDI: the paper's signal in numba and an FDI model as a program of plain arrays.
 
 :meth:`rmfac.FDI.compile` turns an FDI model into an :class:`FdiProgram` (through
-:class:`ProgramBuilder`); the batched engine applies it with :func:`fdi_program_delta`, one step of
-every agent, with the replay memory of :func:`fdi_memory`. The paper's signal is written once, here
+:class:`ProgramBuilder`); the batched engine applies it with :func:`fdi_block`, one step of
+every agent of a block of variants (the variant axis last; :func:`fdi_program_delta` is the same for
+one variant, with the replay memory of :func:`fdi_memory`). The paper's signal is written once, here
 (:func:`paper_fdi_time`, :func:`paper_fdi_apply`, :func:`paper_fdi_lane`), and used by
 :class:`rmfac.PaperFDI` too. :class:`FdiRunner` is the stateful Python counterpart for FDI models that
 have no compiled form (callables).
@@ -115,7 +116,7 @@ class FdiRunner:
 # ============================================================================ the compiled program
 
 class FdiProgram(NamedTuple):
-    """An FDI compiled to plain arrays for :func:`fdi_program_delta`.
+    """An FDI compiled to plain arrays for :func:`fdi_block` (and :func:`fdi_program_delta`).
 
     Attributes
     ----------
