@@ -1240,10 +1240,10 @@ def _from_blocks(xb, B):
 def block_width(B, paper=True, threads=1):
     """Variants per block for a chunk of B variants.
 
-    1 for fewer than :data:`SMALL_BATCH` variants and for the Python loop of a user plant or FDI (a
+    1 for fewer than ``SMALL_BATCH`` (8) variants and for the Python loop of a user plant or FDI (a
     single run, a small batch: a block of one variant is compiled for that width and costs what the
-    variant alone does). Otherwise the fewest blocks of at most :data:`BLOCK` variants, at least one
-    per thread while each gets :data:`SMALL_BATCH` variants, of equal widths (the last block is
+    variant alone does). Otherwise the fewest blocks of at most ``BLOCK`` (128) variants, at least one
+    per thread while each gets ``SMALL_BATCH`` variants, of equal widths (the last block is
     padded to the width with copies of the last variant, computed and not used).
 
     Parameters
