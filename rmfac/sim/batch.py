@@ -1,13 +1,16 @@
 """The batched engine: many variants of a scenario through the one kernel.
 
 :func:`simulate_batch` runs B variants of a scenario (per-variant gains,
-initial values, DoS schedules, FDI phases) in one go. Each variant is a
-sequence of :func:`variant_step` calls (docs/algorithm.rst steps 1-10 for all
-agents of that variant, built from the lane functions of :mod:`rmfac.kernel`)
+initial values, DoS schedules, FDI phases) in one go. Each block of variants is
+a sequence of :func:`variant_step` calls (docs/algorithm.rst steps 1-10 for all
+agents of the block's variants, built from the lane functions of :mod:`rmfac.kernel`)
 followed by the plant update:
 
-- the paper plant with the paper's FDI (or none) runs in one compiled loop,
-  variants in parallel (one block of variants per thread);
+- the paper plant with the paper's FDI (or none) runs in one compiled loop, the
+  variants in blocks (:func:`block_width`; the variant axis of every array last, so
+  that each statement is a loop over the block's variants), the blocks split among
+  threads; a single run or a small batch runs in blocks of one variant, compiled for
+  that width;
 - any other plant or FDI (user functions, python-control systems) runs a
   Python loop over time that calls the same compiled :func:`variant_step`.
 
@@ -1308,10 +1311,10 @@ def _from_blocks(xb, B):
 def block_width(B, paper=True, threads=1):
     """Variants per block for a chunk of B variants.
 
-    1 for fewer than :data:`SMALL_BATCH` variants and for the Python loop of a user plant or FDI (a
+    1 for fewer than ``SMALL_BATCH`` (8) variants and for the Python loop of a user plant or FDI (a
     single run, a small batch: a block of one variant is compiled for that width and costs what the
-    variant alone does). Otherwise the fewest blocks of at most :data:`BLOCK` variants, at least one
-    per thread while each gets :data:`SMALL_BATCH` variants, of equal widths (the last block is
+    variant alone does). Otherwise the fewest blocks of at most ``BLOCK`` (128) variants, at least one
+    per thread while each gets ``SMALL_BATCH`` variants, of equal widths (the last block is
     padded to the width with copies of the last variant, computed and not used).
 
     Parameters
