@@ -695,7 +695,7 @@ def repair_all(attacks, budget: AttackBudget) -> list:
     >>> [(r.intervals, r.values.ravel().tolist()) for r in repair_all([a, c], b)]
     [((((10, 35),),), [0.5]), ((((60, 61),),), [-0.2])]
     """
-    from rmfac.analysis.attack.space import _attack
+    from rmfac.analysis.attack.space import normal_attack
 
     attacks = list(attacks)
     if not attacks:
@@ -714,5 +714,5 @@ def repair_all(attacks, budget: AttackBudget) -> list:
     out = []
     for j, a in enumerate(attacks):
         ivs = tuple(repair_dos_group(iv, a.steps, g) for iv, (_, _, g) in zip(a.intervals, res["groups"]))
-        out.append(_attack(a.steps, N, n, a.groups, ivs, a.breaks, values[bounds[j]:bounds[j + 1]].copy()))
+        out.append(normal_attack(a.steps, N, n, a.groups, ivs, a.breaks, values[bounds[j]:bounds[j + 1]].copy()))
     return out

@@ -238,7 +238,7 @@ def population_tables(attacks):
     return flags, table
 
 
-def _attack(steps, n_agents, n, groups, intervals, breaks, values):
+def normal_attack(steps, n_agents, n, groups, intervals, breaks, values):
     """An :class:`Attack` of values already in its normal form (what ``__post_init__`` makes of its
     arguments: lists of groups, tuples of int intervals and breaks, a fresh float array (P, N, n)),
     without checking them again: the decoding and the repair of a population make them so."""
@@ -530,7 +530,7 @@ class AttackSpace:
             for r, (s_r, e_r, on_r) in enumerate(zip(st.tolist(), ends, on)):
                 ivs[r].append(tuple((s, e) for s, e, k in zip(s_r, e_r, on_r) if k))
         if self.mode == "none":
-            return [_attack(T, N, n, self.groups, tuple(iv), (0, T), np.zeros((1, N, n))) for iv in ivs]
+            return [normal_attack(T, N, n, self.groups, tuple(iv), (0, T), np.zeros((1, N, n))) for iv in ivs]
         F = len(self._fdi_idx)
         v = (xv.reshape(B, self._P, F) * 2.0 - 1.0) * self._amp
         full = np.zeros((B, self._P, N, n))
@@ -542,7 +542,7 @@ class AttackSpace:
         for r in range(B):
             k = keep[r]
             breaks = tuple(t for t, kk in zip(bl[r][:-1], k.tolist()) if kk) + (T,)
-            out.append(_attack(T, N, n, self.groups, tuple(ivs[r]), breaks, full[r][k]))
+            out.append(normal_attack(T, N, n, self.groups, tuple(ivs[r]), breaks, full[r][k]))
         return out
 
     def encode(self, attack: Attack):

@@ -91,7 +91,7 @@ OVERRIDES = GAIN_OVERRIDES + ARRAY_OVERRIDES + OTHER_OVERRIDES
 
 # metric accumulator slots (per variant)
 (_XI_MAX, _XI_SUM, _XI_SQ, _CT_MAX, _CT_SUM, _CT_SQ, _TR_MAX, _TR_SUM, _TR_SQ, _COUNT, _LAST_BAD, _RESETS,
- _GAMMA_MAX, _SIGMA_MIN, _DU_MAX, _DIVERGED, _NSLOTS) = range(17)
+ _GAMMA_MAX, _SIGMA_MIN, _DU_MAX, _DIVERGED, NSLOTS) = range(17)
 
 METRICS = ("tail_max_xi", "tail_mean_xi", "tail_rms_xi", "tail_max_chit", "tail_mean_chit", "tail_rms_chit",
            "tail_max_tracking", "tail_mean_tracking", "tail_rms_tracking", "settling_step", "diverged_at",
@@ -508,7 +508,7 @@ def accumulate(k, y, world, o, c, p, s, ac, ag, W):
 def new_accumulators(nblk, W, B, N, n):
     """The metric accumulators of ``nblk`` blocks of W variants ((nblk, slots, W) and, per agent,
     (nblk, N, 3 + 2n, W)), at their initial values; the lanes past the B variants are marked stopped."""
-    acc = np.zeros((nblk, _NSLOTS, W))
+    acc = np.zeros((nblk, NSLOTS, W))
     acc[:, [_XI_MAX, _CT_MAX, _TR_MAX, _GAMMA_MAX, _DU_MAX]] = -np.inf
     acc[:, _LAST_BAD] = -1.0
     acc[:, _SIGMA_MIN] = np.inf
@@ -974,7 +974,7 @@ def _c(x):
     return np.array(x, dtype=np.float64, order="C")
 
 
-def _per_variant(scenario, overrides, B):
+def per_variant(scenario, overrides, B):
     """Per-variant gains (:class:`Params`), u_init (B, N, m) and y(0) (B, N, n)."""
     c = scenario.controller
     N, n, m = scenario.n_agents, scenario.n, scenario.m
@@ -1043,7 +1043,7 @@ def _finish_metrics(acc, resilient):
     return m, T_last, div, dead
 
 
-def _bound_metrics(agent, l3, resilient, diverged_at):
+def bound_metrics(agent, l3, resilient, diverged_at):
     """psi1, varpi (max over agents) and the ultimate-bound estimate of the paper's proof,
     Upsilon = max_i [psi1_i / (1 - |1 - l3|) + varpi_i / (1 - eps2_i)] (inf when a factor is >= 1)."""
     psi1, varpi, eps2 = agent[:, :, 0], agent[:, :, 1], agent[:, :, 2]
@@ -1057,7 +1057,7 @@ def _bound_metrics(agent, l3, resilient, diverged_at):
     return out
 
 
-def _metrics_from_acc(acc, steps, resilient):
+def metrics_from_acc(acc, steps, resilient):
     m, last_bad, div, dead = _finish_metrics(acc, resilient)
     settle = np.where(last_bad < 0, 0.0, last_bad + 1.0)
     settle[(last_bad + 1 >= steps) | dead] = np.nan
@@ -1162,9 +1162,9 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
                 dos_schedules=schedules, fdi_variants="fdi" in overrides)
     settings = {"dos_mean_on": dos_mean_on, "dos_mean_off": dos_mean_off, "tail": tail, "tol": tol}
     T = scenario.steps
-    gains, u_init, y_init = _per_variant(scenario, overrides, B)
+    gains, u_init, y_init = per_variant(scenario, overrides, B)
     resilient = scenario.controller.scheme == "resilient"
-    acc = np.empty((B, _NSLOTS))
+    acc = np.empty((B, NSLOTS))
     agent = np.empty((B, scenario.n_agents, 3 + 2 * scenario.n))
     phases = _c(overrides.get("fdi_phase", np.zeros(B)))
     fdi_vary = {"phase": "fdi_phase" in overrides, "amplitude": _c(overrides.get("fdi_amplitude", np.ones(B)))}
@@ -1177,15 +1177,15 @@ def simulate_batch(scenario, overrides=None, seeds=None, metrics_only=False, chu
         rec = None if arrays is None else {k: v[part] for k, v in arrays.items() if k != "y0"}
         phase = phases[part]
         with np.errstate(all="ignore"):
-            _run_chunk(setup, Params(*(v[part] for v in gains)), u_init[part], y_init[part], H, hidx,
+            run_chunk(setup, Params(*(v[part] for v in gains)), u_init[part], y_init[part], H, hidx,
                        phase, fdi_vary["phase"], fdi_vary["amplitude"][part], acc[part], agent[part], rec,
                        fdis=overrides["fdi"][lo:hi] if "fdi" in overrides else None)
         if rec is not None:
             rec["dos"][:] = H[hidx]
         if progress is not None:
             progress(hi, B)
-    metrics = _metrics_from_acc(acc, T, resilient)
-    metrics.update(_bound_metrics(agent, gains.l[:, 2], resilient, metrics["diverged_at"]))
+    metrics = metrics_from_acc(acc, T, resilient)
+    metrics.update(bound_metrics(agent, gains.l[:, 2], resilient, metrics["diverged_at"]))
     if arrays is not None:
         for b in range(B):
             div = metrics["diverged_at"][b]
@@ -1342,7 +1342,7 @@ def block_width(B, paper=True, threads=1):
     return -(-B // nblk)
 
 
-def _run_chunk(setup, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent, rec, fdis=None, sig=None):
+def run_chunk(setup, p, u_init, y_init, H, hidx, phase, use_phase, amp, acc, agent, rec, fdis=None, sig=None):
     """Run variants of one chunk of ``setup``'s scenario (a :class:`Setup`), writing metric accumulators
     (and trajectories). ``fdis``: one FDI per variant (replacing the scenario's); when all are functions
     of time alone their signals are stacked (``sig``, (B, T, N, n)) and the compiled paths add them, else

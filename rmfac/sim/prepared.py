@@ -31,14 +31,14 @@ from rmfac._checks import brief, check_count, check_positive, check_tail
 from rmfac.defaults import SETTLING_TOL, TAIL
 from rmfac.memory import check_batch, default_chunk_size
 from rmfac.sim.batch import (
-    _NSLOTS,
     GAIN_OVERRIDES,
+    NSLOTS,
     Params,
     Setup,
-    _bound_metrics,
-    _metrics_from_acc,
-    _per_variant,
-    _run_chunk,
+    bound_metrics,
+    metrics_from_acc,
+    per_variant,
+    run_chunk,
     validate_overrides,
 )
 
@@ -207,8 +207,8 @@ steps x agents x components)
         check_batch(self.scenario, B, metrics_only=True, chunk_size=chunk, dos_schedules=B if H is not None else 1,
                     fdi_variants=table is not None)
         setup = self.setup
-        params, u_init, y_init = _per_variant(self.scenario, overrides, B)     # as simulate_batch's
-        acc = np.empty((B, _NSLOTS))
+        params, u_init, y_init = per_variant(self.scenario, overrides, B)     # as simulate_batch's
+        acc = np.empty((B, NSLOTS))
         agent = np.empty((B, setup.N, 3 + 2 * setup.n))
         phase, amp = np.zeros(B), np.ones(B)
         for lo in range(0, B, chunk):
@@ -219,10 +219,10 @@ steps x agents x components)
             else:
                 Hc, hidx = H[part], np.arange(hi - lo, dtype=np.int64)
             with np.errstate(all="ignore"):
-                _run_chunk(setup, Params(*(v[part] for v in params)), u_init[part], y_init[part], Hc, hidx,
+                run_chunk(setup, Params(*(v[part] for v in params)), u_init[part], y_init[part], Hc, hidx,
                            phase[part], False, amp[part], acc[part], agent[part], None,
                            sig=None if table is None else table[part])
         resilient = self.scenario.controller.scheme == "resilient"
-        metrics = _metrics_from_acc(acc, setup.T, resilient)
-        metrics.update(_bound_metrics(agent, params.l[:, 2], resilient, metrics["diverged_at"]))
+        metrics = metrics_from_acc(acc, setup.T, resilient)
+        metrics.update(bound_metrics(agent, params.l[:, 2], resilient, metrics["diverged_at"]))
         return metrics
