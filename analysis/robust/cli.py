@@ -22,7 +22,7 @@ __all__ = ["register", "design_command", "prepare", "DEFAULTS"]
 
 #: the defaults of ``rmfac design`` (and of benchmarks/bench_design.py)
 DEFAULTS = {"objective": "tail_max_xi", "within": "accepted", "evaluations": 20000, "inner_evaluations": 1000,
-            "verify_evaluations": None, "own_slack": 0.1}
+            "verify_evaluations": None, "restarts": 1, "select_evaluations": None, "own_slack": 0.1}
 
 
 def register(sub):
@@ -62,6 +62,12 @@ def register(sub):
                         "row no longer raise the worst case)")
     s.add_argument("--verify-evaluations", metavar="V",
                    help="candidate attacks of each verification search (default 4 x --inner-evaluations)")
+    s.add_argument("--restarts", metavar="R", default=str(DEFAULTS["restarts"]),
+                   help=f"design loops one after the other, sharing the archive; each loop's best gains then get a "
+                        f"selection search and the best over the whole archive is chosen (default "
+                        f"{DEFAULTS['restarts']})")
+    s.add_argument("--select-evaluations", metavar="N",
+                   help="candidate attacks of each selection search (default: --verify-evaluations)")
     s.add_argument("--own-slack", metavar="S", default=str(DEFAULTS["own_slack"]),
                    help="the designed gains may be at most the share S worse than the file's gains under the file's "
                         "own attack (without attack when it has none): default 0.1 (10 %%); inf: no limit, the "
@@ -107,6 +113,9 @@ def prepare(args):
     inner = integer_option("--inner-evaluations", args.inner_evaluations, 1)
     verify = None if args.verify_evaluations is None else \
         integer_option("--verify-evaluations", args.verify_evaluations, 1)
+    restarts = integer_option("--restarts", args.restarts, 1)
+    select = None if args.select_evaluations is None else \
+        integer_option("--select-evaluations", args.select_evaluations, 1)
     own_slack = number_option("--own-slack", args.own_slack, 0, inf=True)
     seed = integer_option("--seed", args.seed, 0)
     workers = integer_option("--workers", args.workers, 0)
@@ -123,7 +132,8 @@ def prepare(args):
     except ValueError as e:
         raise BadOption(f"{args.file}: {e}") from None
     kw = dict(gains=names, objective=args.objective, within=args.within, evaluations=evaluations,
-              inner_evaluations=inner, verify_evaluations=verify, seed=seed, own_slack=own_slack)
+              inner_evaluations=inner, verify_evaluations=verify, seed=seed, restarts=restarts,
+              select_evaluations=select, own_slack=own_slack)
     return dict(out=out, scenario=sc, budget=budget, budget_mode=mode, workers=workers, kwargs=kw)
 
 
@@ -151,12 +161,14 @@ def design_command(args):
         return fail(str(e))
     sc, budget, kw = p["scenario"], p["budget"], p["kwargs"]
     verify = kw["verify_evaluations"] or 4 * kw["inner_evaluations"]
-    total = kw["evaluations"] + 2 * verify
+    select = 0 if kw["restarts"] == 1 else kw["select_evaluations"] or verify
+    total = kw["evaluations"] + kw["restarts"] * select + 2 * verify
     print(f"budget {p['budget_mode']}:", file=sys.stderr)
     for line in describe_budget(budget):
         print(f"  {line}", file=sys.stderr)
-    print(f"plan: at most {total:,} simulations (design loop {kw['evaluations']:,}, two verification searches of "
-          f"{verify:,})", file=sys.stderr)
+    loops = f"{kw['restarts']} design loops of {kw['evaluations'] // kw['restarts']:,} in all {kw['evaluations']:,}, " \
+        f"{kw['restarts']} selection searches of {select:,}" if kw["restarts"] > 1 else f"design loop {kw['evaluations']:,}"
+    print(f"plan: at most {total:,} simulations ({loops}, two verification searches of {verify:,})", file=sys.stderr)
     checkpoint = checkpoint_path(p["out"])
     t = time.perf_counter()
     ex, bad = open_executor(p["workers"], args.scheduler, "design")

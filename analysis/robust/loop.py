@@ -131,7 +131,8 @@ def _value(key):
 
 
 def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=None, levels=(1,), generations=4,
-           population=None, sigma0=0.2, seed=0, patience=2, tol=0.01, limit=None, cma_options=None) -> MinMaxRun:
+           population=None, sigma0=0.2, seed=0, patience=2, tol=0.01, limit=None, cma_options=None,
+           first_search=True) -> MinMaxRun:
     """Minimise over the unit box the worst value over an archive of attacks that fresh searches grow.
 
     Parameters
@@ -171,6 +172,9 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
         attack ``column`` is at most (1 + slack) |v0|, v0 the first incumbent's value (step 4 above).
     cma_options : dict, optional
         Options for ``cma.CMAEvolutionStrategy`` (default: a full covariance).
+    first_search : bool
+        Begin with a fresh search on ``x0`` (default); False: with CMA-ES generations, when the archive
+        already holds the attacks found on ``x0`` (a restart of the design with the archive of the last).
 
     Returns
     -------
@@ -228,27 +232,28 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
         raise ValueError(f"levels: got {levels}, expected at least one effort >= 1")
     stalls, rnd, level = 0, 0, 0
     while spent < evaluations:
-        before = _worst(row, counted)
-        left = evaluations - spent
-        size = left if inner is None else min(int(inner) * levels[level], left)
-        attack, value, cost = search(inc, archive, row, rnd, size)
-        spent += int(cost)
-        value = float(value)
-        added = value > before
-        raised = value > before + tol * abs(before)
-        if added:
-            archive.append(attack)
-            counted.append(True)
-            row = np.append(row, value)
-        run.rounds.append({"round": rnd, "evaluations": spent, "fresh_value": value, "before": before,
-                           "size": int(size), "added": bool(added), "raised": bool(raised)})
-        run.history.append((spent, _worst(row, counted)))
-        stalls = 0 if raised else stalls + 1
-        if stalls >= patience:
-            if level == len(levels) - 1:
-                run.stopped = "stalled"
-                break
-            level, stalls = level + 1, 0
+        if rnd > 0 or first_search:
+            before = _worst(row, counted)
+            left = evaluations - spent
+            size = left if inner is None else min(int(inner) * levels[level], left)
+            attack, value, cost = search(inc, archive, row, rnd, size)
+            spent += int(cost)
+            value = float(value)
+            added = value > before
+            raised = value > before + tol * abs(before)
+            if added:
+                archive.append(attack)
+                counted.append(True)
+                row = np.append(row, value)
+            run.rounds.append({"round": rnd, "evaluations": spent, "fresh_value": value, "before": before,
+                               "size": int(size), "added": bool(added), "raised": bool(raised)})
+            run.history.append((spent, _worst(row, counted)))
+            stalls = 0 if raised else stalls + 1
+            if stalls >= patience:
+                if level == len(levels) - 1:
+                    run.stopped = "stalled"
+                    break
+                level, stalls = level + 1, 0
         for _ in range(generations):
             if spent + lam * len(archive) > evaluations:
                 break

@@ -352,6 +352,11 @@ class _FixedGains:
         return self.evaluator.collect(handle)
 
 
+def _max_counted(row, counted):
+    """The worst value of a row of values against the archive, over the attacks that count."""
+    return max(float(v) for v, c in zip(row, counted) if c)
+
+
 def _quiet(fn, *args, **kwargs):
     """``fn(*args, **kwargs)`` without RuntimeWarnings, nor GainRangeWarnings: gains outside the theorem's
     intervals are what a design may choose, and its certificate names them."""
@@ -386,7 +391,8 @@ def _certificate(sc, names, budget):
 
 
 def design(scenario, budget, gains=None, objective="tail_max_xi", within="accepted", evaluations=20000,
-           inner_evaluations=1000, verify_evaluations=None, seed=0, *, own_slack=OWN_SLACK, generations=4,
+           inner_evaluations=1000, verify_evaluations=None, seed=0, *, restarts=1, select_evaluations=None,
+           own_slack=OWN_SLACK, generations=4,
            population=None, sigma0=0.2, patience=2, tol=0.01, search=None, executor=None, tasks=None,
            chunk_size=None, progress=None, checkpoint=None, resume=False) -> DesignResult:
     """Gains that keep ``objective`` small under every attack of ``budget``: a min-max search.
@@ -421,8 +427,18 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     verify_evaluations : int, optional
         Candidate attacks of each verification search (default 4 x ``inner_evaluations``).
     seed : int
-        Seeds CMA-ES on the gains (round r's attack search: seed + 1 + r; the verification searches:
-        seed + 1000).
+        Seeds CMA-ES on the gains (restart j: seed + j; the r-th attack search of the design, counted over
+        the restarts: seed + 1 + r; the verification searches: seed + 1000).
+    restarts : int >= 1
+        Design loops, one after the other, each with ``evaluations / restarts`` simulations, its own seed
+        and the archive the loops before it grew (the later ones begin with CMA-ES generations: the
+        attacks found on the scenario's gains are in the archive). Each loop's incumbent then gets a
+        selection search of ``select_evaluations`` attacks, whose attacks join the archive, and the
+        design chooses the incumbent with the lowest worst case over the whole archive (within the limit
+        of ``own_slack``). Default 1: one loop, no selection search.
+    select_evaluations : int, optional
+        Candidate attacks of each selection search (default ``verify_evaluations``; only with
+        ``restarts`` > 1).
     own_slack : float >= 0 or inf
         The price the design may pay in the scenario's own run: the chosen gains' value under the
         scenario's own attack (or without attack, when it has none) is at most (1 + ``own_slack``)
@@ -484,6 +500,12 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     inner = check_count(inner_evaluations, "inner_evaluations", 1)
     verify = 4 * inner if verify_evaluations is None else check_count(verify_evaluations, "verify_evaluations", 1)
     seed = check_count(seed, "seed", 0)
+    restarts = check_count(restarts, "restarts", 1)
+    if restarts > evaluations:
+        raise ValueError(f"restarts: got {restarts}, expected at most evaluations = {evaluations} (each loop needs "
+                         f"simulations of its own)")
+    select = 0 if restarts == 1 else verify if select_evaluations is None else \
+        check_count(select_evaluations, "select_evaluations", 1)
     generations = check_count(generations, "generations", 1)
     population = None if population is None else check_count(population, "population", 2)
     sigma0 = check_real(sigma0, "sigma0", 0, lo_open=True)
@@ -504,17 +526,18 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
                          "FDI bound is 0); expected a budget with some attack")
     base_gains = current_gains(scenario, box.names)
     check_sendable(executor, evaluate_attacks, (scenario, [], chunk_size))     # before anything is written
-    total = evaluations + 2 * verify
+    total = evaluations + restarts * select + 2 * verify
     chunks = chunk_sequence(checkpoint, resume, "design", lambda: {
         "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
         "box": box.describe(), "within": within, "evaluations": evaluations, "inner_evaluations": inner,
         "verify_evaluations": verify, "seed": seed, "generations": generations, "population": population,
         "sigma0": sigma0, "patience": patience, "tol": tol, "own_slack": to_json(own_slack),
-        "search": to_json(search)}, total + 16)
+        "search": to_json(search), "restarts": restarts, "select_evaluations": select}, total + 16)
     stages = Stages(progress, total)
     if progress is not None:
         progress(0, total)
-    ev = Evaluator(scenario, objective, executor, tasks, chunk_size, stages.stage(evaluations), evaluations, chunks)
+    loop_sims = evaluations + restarts * select
+    ev = Evaluator(scenario, objective, executor, tasks, chunk_size, stages.stage(loop_sims), loop_sims, chunks)
 
     own_in = _quiet(budget.check_scenario, scenario)["ok"]
     archive, counted = [space.empty(), ScenarioAttack.of(scenario)], [True, bool(own_in)]
@@ -544,24 +567,60 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     sig = search.get("sigma0", SETTINGS["sigma0"])
     lam = max(32, 4 + int(3 * math.log(max(space.dim, 2))))
 
+    searches = [0]      # attack searches so far (over the restarts): each gets a seed of its own
+
     def fresh(u, arch, row, rnd, size):
         x0 = space.center()
         if rnd % 2 == 1:          # odd rounds: from the archive attack hardest on the incumbent
             found = [(v, j) for j, (v, a) in enumerate(zip(row, arch)) if hasattr(a, "intervals")]
             if found:
                 x0 = space.encode(arch[max(found)[1]])
-        es = IpopCMA(x0, sig, lam, seed + 1 + rnd, search.get("cma_options"))
+        es = IpopCMA(x0, sig, lam, seed + 1 + searches[0], search.get("cma_options"))
+        searches[0] += 1
         best = optimize(es, space, budget, _FixedGains(ev, gains_of(u)), size)
         return best.attack, best.value, best.history[-1][0]
 
-    run = minmax(evaluate, fresh, x0, archive, counted, evaluations=evaluations, inner=inner, levels=LEVELS,
-                 generations=generations, population=population, sigma0=sigma0, seed=seed, patience=patience,
-                 tol=tol, limit=None if math.isinf(own_slack) else (1, own_slack))
+    limit = None if math.isinf(own_slack) else (1, own_slack)
+    runs, spent, rounds, history, candidates = [], 0, [], [], []
+    for j in range(restarts):
+        share = evaluations // restarts + (1 if j < evaluations % restarts else 0)
+        run = minmax(evaluate, fresh, x0, archive, counted, evaluations=share, inner=inner, levels=LEVELS,
+                     generations=generations, population=population, sigma0=sigma0, seed=seed + j,
+                     patience=patience, tol=tol, limit=limit, first_search=j == 0)
+        archive, counted = run.archive, run.counted
+        rounds += [{**r, "evaluations": spent + r["evaluations"], "restart": j} for r in run.rounds]
+        history += [(spent + e, v) for e, v in run.history]
+        candidates += [{**c, "evaluations": spent + c["evaluations"], "restart": j} for c in run.candidates]
+        spent += run.evaluations
+        runs.append(run)
+    chosen_run, picks = runs[0], []
+    if restarts > 1:
+        # the selection: a fresh search on each loop's incumbent (its attacks join the archive), then every
+        # incumbent against the whole archive; the lowest worst case within the limit is chosen
+        for j, r in enumerate(runs):
+            attack, value, cost = fresh(r.incumbent, archive, r.row, 0, select)
+            spent += int(cost)
+            archive.append(attack)
+            counted.append(True)
+            picks.append({"restart": j, "seed": seed + j, "loop_worst": r.worst, "selection_value": float(value)})
+        U = np.array([r.incumbent for r in runs])
+        F = evaluate(U, archive)
+        spent += F.size
+        bound = runs[0].bound
+        keys = [(0 if not math.isfinite(bound) or f[1] <= bound else 1, _max_counted(f, counted)) for f in F]
+        best = min(range(restarts), key=keys.__getitem__)
+        for j, f in enumerate(F):
+            picks[j].update(worst=_max_counted(f, counted), within=keys[j][0] == 0, chosen=j == best,
+                            gains=gains_of(runs[j].incumbent))
+        chosen_run = runs[best]
+        chosen_run.row, chosen_run.worst = F[best], keys[best][1]
+        history.append((spent, chosen_run.worst))
+    run = chosen_run
     chosen = gains_of(run.incumbent)
     designed = _quiet(scenario.with_gains, chosen)
     # the baseline (the scenario's own gains, as they are) over the final archive
-    _, base_row = ev(run.archive, {n: np.full(len(run.archive), v) for n, v in base_gains.items()})
-    base_design = max(float(v) for v, c in zip(base_row, run.counted) if c)
+    _, base_row = ev(archive, {n: np.full(len(archive), v) for n, v in base_gains.items()})
+    base_design = _max_counted(base_row, counted)
     t_loop = time.perf_counter() - t0
     # the verification: a fresh, independent search (another seed, more evaluations) on each
     ver = _quiet(attack_search.run, designed, executor, stages.stage(verify), chunks)
@@ -569,7 +628,7 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     stages.finish()
     tradeoff = [{"gains": gains_of(c["u"]), "worst": c["worst"], "nominal": c["row"][0], "own": c["row"][1],
                  "within": c["within"], "round": c["round"], "evaluations": c["evaluations"]}
-                for c in run.candidates]
+                for c in candidates]
     cert = _certificate(designed, box.names, budget)
     from rmfac import __version__
 
@@ -579,8 +638,9 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
                 "verify_evaluations": verify, "seed": seed, "generations": generations,
                 "population": population or max(8, 4 + int(3 * math.log(max(box.dim, 2)))), "sigma0": sigma0,
                 "patience": patience, "tol": tol, "own_slack": own_slack, "own_limit": run.bound,
-                "search": to_json(search), "spent": run.evaluations,
-                "stopped": run.stopped, "archive": len(run.archive), "own_attack_counted": bool(own_in),
+                "search": to_json(search), "spent": spent, "restarts": restarts, "select_evaluations": select,
+                "selection": picks, "stopped": ", ".join(r.stopped for r in runs), "archive": len(archive),
+                "own_attack_counted": bool(own_in),
                 "attack_space": space.describe(), "elapsed_design_s": t_loop,
                 "elapsed_s": time.perf_counter() - t0, "version": __version__,
                 "executor": None if executor is None else type(executor).__name__}
@@ -589,5 +649,5 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         baseline={"gains": base_gains, "design_value": base_design, "verification": vrec(base_ver),
                   "nominal": float(base_row[0]), "own": float(base_row[1]), "result": base_ver},
         nominal=float(run.row[0]), own=float(run.row[1]), tradeoff=tradeoff, certificate=cert,
-        box={"within": within, "gains": box.describe()}, rounds=run.rounds,
-        history=[(int(e), float(v)) for e, v in run.history], budget=budget, objective=objective, settings=settings)
+        box={"within": within, "gains": box.describe()}, rounds=rounds,
+        history=[(int(e), float(v)) for e, v in history], budget=budget, objective=objective, settings=settings)
