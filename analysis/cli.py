@@ -62,6 +62,8 @@ def register(sub):
 
 
 def _sweep(args):
+    import functools
+
     from rmfac.analysis.sweeps import (
         CHECKS,
         SWEEP_PASS,
@@ -74,8 +76,8 @@ def _sweep(args):
 
     from rmfac._checks import counted
     from rmfac.checkpoint import presence_error
-    from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, load, option_error, progress_bar
-    from rmfac.cli.workers import open_executor, run_failure, stop_pool
+    from rmfac.cli.commands import checkpoint_path, fail, load, option_error
+    from rmfac.cli.workers import run_checkpointed
     from rmfac.files import check_out_file
 
     try:
@@ -109,33 +111,17 @@ def _sweep(args):
     if bad:
         return fail(bad)
 
-    checkpoint = checkpoint_path(args.out)          # work saved as it completes, beside the output
+    # chunks independent of --workers, so that a sweep can be resumed with another count
+    work = functools.partial(sweep, sc, grid, seeds=args.seeds, margin=args.margin, dos_mean_on=args.mean_on,
+                             dos_mean_off=args.mean_off, scenario_file=os.path.abspath(args.file),
+                             points_per_task=max(1, -(-P // 20)))
     t = time.perf_counter()
-    ex, bad = open_executor(args.workers, args.scheduler, "sweep")
-    if bad:
-        return fail(bad)
-    finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
-    with keeping_checkpoint("sweep", checkpoint) as keep:
-        try:
-            with progress_bar(P, "point", "sweep") as progress:
-                try:
-                    # chunks independent of --workers, so that a sweep can be resumed with another count
-                    sw = sweep(sc, grid, seeds=args.seeds, margin=args.margin, executor=ex, progress=progress,
-                               dos_mean_on=args.mean_on, dos_mean_off=args.mean_off,
-                               scenario_file=os.path.abspath(args.file), points_per_task=max(1, -(-P // 20)),
-                               checkpoint=checkpoint, resume=args.resume)
-                except Exception as e:        # bad input or the dask cluster lost: one line
-                    status = run_failure(ex, e, checkpoint, progress)
-                    if status is None and isinstance(e, ValueError):       # a value the sweep refused
-                        return fail(f"{args.file}: {e}")
-                    if status is None:        # an error of the work is raised
-                        raise
-                    return status
-            finished = True
-        finally:
-            stop_pool(ex, wait=finished)
-        csv_path, json_path = sw.save(args.out)
-        keep.done()
+    status, sw, paths = run_checkpointed("sweep", args.out, work, lambda sw: sw.save(args.out), workers=args.workers,
+                                         scheduler=args.scheduler, resume=args.resume, total=P, unit="point",
+                                         bad_input=args.file)      # a value the sweep refused: one line
+    if status:
+        return status
+    csv_path, json_path = paths
     best = sw.best()
     print(f"{args.file}: {counted(P, 'grid point')} x {counted(max(args.seeds, 1), 'run')} in "
           f"{time.perf_counter() - t:.1f} s -> "

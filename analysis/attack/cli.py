@@ -29,7 +29,8 @@ from rmfac.analysis.errors import BadOption
 from rmfac._checks import check_count, check_real, component_numbers, number_text
 
 __all__ = ["register", "attack_command", "prepare", "parse_sizes", "DEFAULT_EVALUATIONS", "add_budget_options",
-           "budget_of_options", "integer_option", "number_option", "out_folder", "check_budget_options"]
+           "budget_of_options", "integer_option", "number_option", "objective_option", "out_folder",
+           "check_budget_options", "run_command", "say"]
 
 DEFAULT_EVALUATIONS = 5000
 
@@ -128,6 +129,16 @@ def integer_option(opt, text, lo):
         return check_count(_parsed(text, int), opt, lo)
     except (TypeError, ValueError):
         raise BadOption(f"{opt} {text}: expected an integer >= {lo}") from None
+
+
+def objective_option(text):
+    """The ``--objective`` of ``rmfac attack`` and ``rmfac design`` (a name of
+    :data:`rmfac.analysis.attack.evaluate.OBJECTIVES`), or BadOption naming it."""
+    from rmfac.analysis.attack.evaluate import OBJECTIVES
+
+    if text not in OBJECTIVES:
+        raise BadOption(f"--objective {text}: expected one of {', '.join(OBJECTIVES)}")
+    return text
 
 
 def _per_component(opt, text, n, file):
@@ -322,14 +333,12 @@ def prepare(args):
     BadOption
         The one-line message naming the option, its value and what was expected.
     """
-    from rmfac.analysis.attack.evaluate import OBJECTIVES
     from rmfac.analysis.attack.search import OPTIMIZERS
     from rmfac.analysis.attack.study import StudySettings
     from rmfac.analysis.report.attack import VARY
 
     out = out_folder(args.out)
-    if args.objective not in OBJECTIVES:
-        raise BadOption(f"--objective {args.objective}: expected one of {', '.join(OBJECTIVES)}")
+    objective_option(args.objective)
     evaluations = integer_option("--evaluations", args.evaluations, 1)
     if args.optimizer not in OPTIMIZERS:
         raise BadOption(f"--optimizer {args.optimizer}: expected {' or '.join(OPTIMIZERS)}")
@@ -351,6 +360,87 @@ def prepare(args):
 
 # ============================================================================ the command
 
+def say(text, first=""):
+    """Print ``text`` on stdout in lines of at most 100 characters, the first starting with ``first``,
+    the others with two spaces (the closing lines of ``rmfac attack`` and ``rmfac design``).
+
+    Parameters
+    ----------
+    text : str
+    first : str
+        The start of the first line (default none).
+
+    Examples
+    --------
+    >>> say("worst attack found: 1.5 " + 20 * "word ", "  ")
+      worst attack found: 1.5 word word word word word word word word word word word word word word word
+      word word word word word
+    """
+    import textwrap
+
+    print(textwrap.fill(text, width=100, initial_indent=first, subsequent_indent="  ",
+                        break_on_hyphens=False, break_long_words=False))
+
+
+def run_command(command, args, p, plan, work, write, *, total, unit):
+    """The run of ``rmfac attack`` and ``rmfac design`` once :func:`prepare` has checked the options: the
+    budget and the plan on stderr, then the work on the executor of ``--workers`` / ``--scheduler``, its
+    checkpoint kept until ``write`` has written the folder (:func:`rmfac.cli.workers.run_checkpointed`).
+
+    Parameters
+    ----------
+    command : str
+        ``"attack"`` or ``"design"``: the progress bar's label.
+    args : argparse.Namespace
+        The command's options (``--scheduler``, ``--resume``).
+    p : dict
+        What the command's ``prepare`` returned (``out``, ``budget``, ``budget_mode``, ``workers``).
+    plan : list of str
+        The lines of the plan, printed after the budget.
+    work : callable
+        ``work(executor=..., progress=..., checkpoint=..., resume=...)``: the search, its result.
+    write : callable
+        ``write(result)``: writes the folder, returns the files written.
+    total : int
+        The amount of work, in ``unit`` (the progress bar's total).
+    unit : str
+        The progress bar's unit.
+
+    Returns
+    -------
+    (int, object, list)
+        0, the result and the files written; else the exit status, its one line printed, and None, None.
+
+    Examples
+    --------
+    >>> import argparse, contextlib, io, os, tempfile
+    >>> from rmfac.analysis.attack import AttackBudget
+    >>> p = dict(out=os.path.join(tempfile.mkdtemp(), "demo"), budget=AttackBudget(fdi_amplitude=0.1),
+    ...          budget_mode="explicit (--fdi-bound)", workers=0)
+    >>> args = argparse.Namespace(scheduler=None, resume=False)
+    >>> err = io.StringIO()
+    >>> with contextlib.redirect_stderr(err):
+    ...     run_command("demo", args, p, ["plan: 1 step"], lambda **kw: 42, lambda r: [], total=1, unit="step")
+    (0, 42, [])
+    >>> print(err.getvalue().strip())
+    budget explicit (--fdi-bound):
+      DoS: none (no channel may be jammed)
+      FDI on all agents: |delta_c(k)| <= a = 0.1; no rate bound
+    plan: 1 step
+    """
+    from rmfac.analysis.report.attack import describe_budget
+
+    from rmfac.cli.workers import run_checkpointed
+
+    print(f"budget {p['budget_mode']}:", file=sys.stderr)
+    for line in describe_budget(p["budget"]):
+        print(f"  {line}", file=sys.stderr)
+    for line in plan:
+        print(line, file=sys.stderr)
+    return run_checkpointed(command, p["out"], work, write, workers=p["workers"], scheduler=args.scheduler,
+                            resume=args.resume, total=total, unit=unit)
+
+
 def attack_command(args):
     """``rmfac attack``: 0 on success, 2 on a bad option (nothing written), 130 on Ctrl-C.
 
@@ -362,8 +452,11 @@ def attack_command(args):
     -------
     int
     """
+    import functools
+
+    from rmfac.analysis.attack.search import OPTIMIZERS
     from rmfac.analysis.attack.study import evaluation_plan, run_study
-    from rmfac.analysis.report.attack import describe_budget, value_text
+    from rmfac.analysis.report.attack import answer, random_beat_main, value_text
 
     from rmfac.cli.commands import fail
 
@@ -374,52 +467,19 @@ def attack_command(args):
     sc, budget, settings = p["scenario"], p["budget"], p["settings"]
     plan = evaluation_plan(sc, budget, settings)
     total = sum(n for _, n in plan)
-    print(f"budget {p['budget_mode']}:", file=sys.stderr)
-    for line in describe_budget(budget):
-        print(f"  {line}", file=sys.stderr)
-    print(f"plan: {total:,} candidate attacks (--evaluations {settings.evaluations:,} per search)", file=sys.stderr)
-    for what, n in plan:
-        print(f"  {what}: {n:,}", file=sys.stderr)
-    from rmfac.cli.commands import checkpoint_path, keeping_checkpoint, progress_bar
-    from rmfac.cli.workers import open_executor, run_failure, stop_pool
-
-    checkpoint = checkpoint_path(p["out"])          # every evaluated population saved, beside the folder
+    lines = [f"plan: {total:,} candidate attacks (--evaluations {settings.evaluations:,} per search)"]
+    lines += [f"  {what}: {n:,}" for what, n in plan]
     t = time.perf_counter()
-    ex, bad = open_executor(p["workers"], args.scheduler, "attack")
-    if bad:
-        return fail(bad)
-    finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
-    with keeping_checkpoint("attack", checkpoint) as keep:
-        try:
-            with progress_bar(total, "attack", "attack") as progress:
-                try:
-                    study = run_study(sc, budget, settings, executor=ex, progress=progress, checkpoint=checkpoint,
-                                      resume=args.resume)
-                except Exception as e:        # bad input or the dask cluster lost: one line
-                    status = run_failure(ex, e, checkpoint, progress)
-                    if status is None:        # an error of the work is raised
-                        raise
-                    return status
-            finished = True
-        finally:
-            stop_pool(ex, wait=finished)
-        files = study.write(p["out"])
-        keep.done()
+    status, study, files = run_command("attack", args, p, lines, functools.partial(run_study, sc, budget, settings),
+                                       lambda study: study.write(p["out"]), total=total, unit="attack")
+    if status:
+        return status
     m, c = study.main, study.main.comparisons
     extra = []
     if "random_value" in c and settings.optimizer != "random":
         extra.append(f"random search {value_text(c['random_value'])}")
     if study.baseline is not None:
         extra.append(f"constant bias {value_text(study.baseline.best_value)}")
-    import textwrap
-
-    from rmfac.analysis.attack.search import OPTIMIZERS
-    from rmfac.analysis.report.attack import answer, random_beat_main
-
-    def say(text, first=""):
-        print(textwrap.fill(text, width=100, initial_indent=first, subsequent_indent="  ",
-                            break_on_hyphens=False, break_long_words=False))
-
     by = OPTIMIZERS.get(settings.optimizer, settings.optimizer)
     say(f"{args.file}: {study.scheme}, {sc.steps} steps, {settings.objective}: worst attack found by {by} "
         f"{value_text(m.best_value)} (own attack {value_text(c.get('own_value'))}"

@@ -13,7 +13,6 @@ line ``rmfac: error: --OPTION VALUE: expected ...``, and nothing is written.
 from __future__ import annotations
 
 import os
-import sys
 import time
 
 from rmfac.analysis.errors import BadOption
@@ -93,14 +92,18 @@ def prepare(args):
     BadOption
         The one-line message naming the option, its value and what was expected.
     """
-    from rmfac.analysis.attack.cli import check_budget_options, integer_option, number_option, out_folder
-    from rmfac.analysis.attack.evaluate import OBJECTIVES
+    from rmfac.analysis.attack.cli import (
+        check_budget_options,
+        integer_option,
+        number_option,
+        objective_option,
+        out_folder,
+    )
     from rmfac.analysis.robust.box import WITHIN, GainBox
     from rmfac.analysis.robust.search import current_gains, default_gains
 
     out = out_folder(args.out)
-    if args.objective not in OBJECTIVES:
-        raise BadOption(f"--objective {args.objective}: expected one of {', '.join(OBJECTIVES)}")
+    objective_option(args.objective)
     if args.within not in WITHIN:
         raise BadOption(f"--within {args.within}: expected accepted or theorem")
     evaluations = integer_option("--evaluations", args.evaluations, 1)
@@ -138,12 +141,14 @@ def design_command(args):
     -------
     int
     """
-    from rmfac.analysis.report.attack import describe_budget, value_text
+    import functools
+
+    from rmfac.analysis.attack.cli import run_command, say
+    from rmfac.analysis.report.attack import value_text
     from rmfac.analysis.report.design import answer, write_design
     from rmfac.analysis.robust.search import design
 
-    from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, progress_bar
-    from rmfac.cli.workers import open_executor, run_failure, stop_pool
+    from rmfac.cli.commands import fail
 
     try:
         p = prepare(args)
@@ -152,41 +157,19 @@ def design_command(args):
     sc, budget, kw = p["scenario"], p["budget"], p["kwargs"]
     verify = kw["verify_evaluations"] or 4 * kw["inner_evaluations"]
     total = kw["evaluations"] + 2 * verify
-    print(f"budget {p['budget_mode']}:", file=sys.stderr)
-    for line in describe_budget(budget):
-        print(f"  {line}", file=sys.stderr)
-    print(f"plan: at most {total:,} simulations (design loop {kw['evaluations']:,}, two verification searches of "
-          f"{verify:,})", file=sys.stderr)
-    checkpoint = checkpoint_path(p["out"])
-    t = time.perf_counter()
-    ex, bad = open_executor(p["workers"], args.scheduler, "design")
-    if bad:
-        return fail(bad)
-    finished = False
-    with keeping_checkpoint("design", checkpoint) as keep:
-        try:
-            with progress_bar(total, "simulation", "design") as progress:
-                try:
-                    res = design(sc, budget, executor=ex, progress=progress, checkpoint=checkpoint,
-                                 resume=args.resume, **kw)
-                except Exception as e:
-                    status = run_failure(ex, e, checkpoint, progress)
-                    if status is None:
-                        raise
-                    return status
-            finished = True
-        finally:
-            stop_pool(ex, wait=finished)
+    plan = [f"plan: at most {total:,} simulations (design loop {kw['evaluations']:,}, two verification searches of "
+            f"{verify:,})"]
+
+    def write(res):
         res.settings.update(scenario_file=os.path.abspath(args.file), scenario_name=os.path.basename(args.file),
                             budget_mode=p["budget_mode"], workers=p["workers"])
-        files = write_design(res, p["out"])
-        keep.done()
-    import textwrap
+        return write_design(res, p["out"])
 
-    def say(text, first=""):
-        print(textwrap.fill(text, width=100, initial_indent=first, subsequent_indent="  ",
-                            break_on_hyphens=False, break_long_words=False))
-
+    t = time.perf_counter()
+    status, res, files = run_command("design", args, p, plan, functools.partial(design, sc, budget, **kw), write,
+                                     total=total, unit="simulation")
+    if status:
+        return status
     b = res.baseline
     before = max(b["design_value"], b["verification"]["best_value"])
     say(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {res.objective}: worst case on the designed gains "

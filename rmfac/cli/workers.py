@@ -1,8 +1,10 @@
 """Worker processes that stop when the command stops, and the executor of a command's options.
 
-:func:`open_executor` is the one place where ``rmfac sweep`` and ``rmfac attack`` make their executor
-from ``--workers N`` (a process pool) or ``--scheduler ADDRESS`` (a dask.distributed ``Client`` of
-the cluster at that address), checking the pair and the connection before any work.
+:func:`open_executor` is the one place where ``rmfac sweep``, ``rmfac attack`` and ``rmfac design``
+make their executor from ``--workers N`` (a process pool) or ``--scheduler ADDRESS`` (a
+dask.distributed ``Client`` of the cluster at that address), checking the pair and the connection
+before any work; :func:`run_checkpointed` is the one place where they run their checkpointed work on
+it and write their output.
 :func:`process_pool` is the ``--workers N`` pool: a
 ``concurrent.futures.ProcessPoolExecutor`` with the "spawn" start method (numba's OpenMP threads make
 ``fork`` unsafe) whose workers ignore SIGINT (a Ctrl-C in the terminal reaches the whole process
@@ -21,7 +23,8 @@ from __future__ import annotations
 import signal
 import sys
 
-__all__ = ["open_executor", "cluster_failure", "process_pool", "stop_pool", "CONNECT_TIMEOUT"]
+__all__ = ["open_executor", "run_checkpointed", "cluster_failure", "run_failure", "process_pool", "stop_pool",
+           "CONNECT_TIMEOUT"]
 
 _PR_SET_PDEATHSIG = 1
 
@@ -124,6 +127,87 @@ def open_executor(workers=0, scheduler=None, command="rmfac"):
           f"thread{'s' * (threads != 1)}" + ("" if n else " (the work waits for `dask worker ADDRESS`)"),
           file=sys.stderr, flush=True)
     return client, None
+
+
+def run_checkpointed(command, out, work, write, *, workers, scheduler, resume, total, unit, bad_input=None):
+    """Run a command's checkpointed work on the executor of its options, then write its output.
+
+    The executor is that of ``--workers`` / ``--scheduler`` (:func:`open_executor`); the work draws a
+    progress bar of ``total`` ``unit`` labelled ``command`` on stderr and saves its chunks in the
+    checkpoint beside ``out`` (:func:`rmfac.cli.commands.checkpoint_path`). On Ctrl-C, SIGTERM or an
+    error the workers are stopped at once, not waited for, and the checkpoint is kept (an interruption
+    says where); once ``write`` has written the output, the checkpoint is removed.
+
+    Parameters
+    ----------
+    command : str
+        The command's name: the progress bar's label and the start of the executor's line on stderr.
+    out : str
+        The command's output (a file or a folder); the checkpoint is ``OUT.checkpoint``.
+    work : callable
+        ``work(executor=..., progress=..., checkpoint=..., resume=...)``: the command's work, its result.
+    write : callable
+        ``write(result)``: writes the output; what it returns is returned.
+    workers : int
+        ``--workers``.
+    scheduler : str or None
+        ``--scheduler``.
+    resume : bool
+        ``--resume``: passed to ``work``.
+    total : int
+        The amount of work, in ``unit`` (the progress bar's total).
+    unit : str
+        The progress bar's unit.
+    bad_input : str, optional
+        A file name: a ``ValueError`` of the work is then bad input, one line naming the file (status 2),
+        instead of being raised.
+
+    Returns
+    -------
+    (int, object, object)
+        0, the result of ``work`` and what ``write`` returned; else the exit status (2: bad options, a
+        refused checkpoint or ``bad_input``; 1: the dask cluster failed), its one line printed, and
+        None, None. Any other error of the work is raised.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> out = os.path.join(tempfile.mkdtemp(), "demo.txt")
+    >>> def write(result):
+    ...     with open(out, "w") as f:
+    ...         f.write(str(result))
+    ...     return [out]
+    >>> status, result, files = run_checkpointed("demo", out, lambda **kw: 6 * 7, write, workers=0,
+    ...                                          scheduler=None, resume=False, total=1, unit="step")
+    >>> status, result, open(out).read(), os.path.exists(out + ".checkpoint")
+    (0, 42, '42', False)
+    """
+    from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, progress_bar
+
+    checkpoint = checkpoint_path(out)          # work saved as it completes, beside the output
+    ex, bad = open_executor(workers, scheduler, command)
+    if bad:
+        return fail(bad), None, None
+    finished = False          # on Ctrl-C, SIGTERM or an error the workers are stopped at once, not waited for
+    with keeping_checkpoint(command, checkpoint) as keep:
+        try:
+            with progress_bar(total, unit, command) as progress:
+                try:
+                    result = work(executor=ex, progress=progress, checkpoint=checkpoint, resume=resume)
+                except Exception as e:        # bad input or the dask cluster lost: one line
+                    status = run_failure(ex, e, checkpoint, progress)
+                    if status is None and bad_input is not None and isinstance(e, ValueError):
+                        progress.close()
+                        status = fail(f"{bad_input}: {e}")
+                    if status is None:        # an error of the work is raised
+                        raise
+                    return status, None, None
+            finished = True
+        finally:
+            stop_pool(ex, wait=finished)
+        written = write(result)
+        keep.done()
+    return 0, result, written
 
 
 def cluster_failure(executor, error, checkpoint=None):
