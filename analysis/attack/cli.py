@@ -29,8 +29,8 @@ from rmfac.analysis.errors import BadOption
 from rmfac._checks import check_count, check_real, component_numbers, number_text
 
 __all__ = ["register", "attack_command", "prepare", "parse_sizes", "DEFAULT_EVALUATIONS", "add_budget_options",
-           "budget_of_options", "integer_option", "number_option", "objective_option", "out_folder",
-           "check_budget_options", "run_command", "say"]
+           "add_scenario_options", "add_run_options", "budget_of_options", "integer_option", "number_option",
+           "objective_option", "out_folder", "check_budget_options", "run_command", "say"]
 
 DEFAULT_EVALUATIONS = 5000
 
@@ -44,12 +44,7 @@ def register(sub):
                     "compare it with the scenario's own attack, random search, a constant-bias baseline and "
                     "the other schemes, and write DIR/worst.toml (replayable with rmfac simulate), "
                     "DIR/history.csv, DIR/result.json, DIR/index.html and DIR/report.md with PNG figures.")
-    a.add_argument("file", metavar="FILE.toml", help="scenario file")
-    a.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files in it replaced)")
-    from rmfac.cli.commands import add_steps
-
-    add_steps(a)
-    add_budget_options(a)
+    add_scenario_options(a)
     s = a.add_argument_group("search")
     s.add_argument("--objective", metavar="NAME", default="tail_max_xi",
                    help="metric to maximise (default tail_max_xi; any of rmfac.sim.batch.METRICS or psi1, varpi, "
@@ -72,12 +67,29 @@ def register(sub):
     s.add_argument("--no-baseline", action="store_true",
                    help="skip the constant-bias baseline (every sign pattern at full amplitude, computed when there "
                         "are at most 4096 patterns)")
-    s.add_argument("--workers", metavar="W", default="0", help="processes (default 0: this process only)")
+    add_run_options(s, "attack study")
+    return {"attack": attack_command}
+
+
+def add_scenario_options(parser):
+    """Add the arguments that ``rmfac attack`` and ``rmfac design`` begin with to ``parser``: the scenario
+    file, ``--out DIR``, ``--steps`` and the budget options (:func:`add_budget_options`)."""
+    from rmfac.cli.commands import add_steps
+
+    parser.add_argument("file", metavar="FILE.toml", help="scenario file")
+    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files in it replaced)")
+    add_steps(parser)
+    add_budget_options(parser)
+
+
+def add_run_options(group, what):
+    """Add the options of ``rmfac attack`` and ``rmfac design`` that say where the work runs to ``group``:
+    ``--workers``, ``--scheduler`` and ``--resume`` (of the ``what`` in DIR.checkpoint)."""
     from rmfac.cli.commands import add_resume, add_scheduler
 
-    add_scheduler(s)
-    add_resume(s, "attack study", "DIR")
-    return {"attack": attack_command}
+    group.add_argument("--workers", metavar="W", default="0", help="processes (default 0: this process only)")
+    add_scheduler(group)
+    add_resume(group, what, "DIR")
 
 
 def add_budget_options(parser):
@@ -390,7 +402,7 @@ def run_command(command, args, p, plan, work, write, *, total, unit):
     Parameters
     ----------
     command : str
-        ``"attack"`` or ``"design"``: the progress bar's label.
+        ``"attack"`` or ``"design"``: the label of the progress bar and of the lines on stderr.
     args : argparse.Namespace
         The command's options (``--scheduler``, ``--resume``).
     p : dict

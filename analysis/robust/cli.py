@@ -26,9 +26,7 @@ DEFAULTS = {"objective": "tail_max_xi", "within": "accepted", "evaluations": 200
 
 def register(sub):
     """Add the ``design`` subparser to ``sub``; returns {"design": handler}."""
-    from rmfac.analysis.attack.cli import add_budget_options
-
-    from rmfac.cli.commands import add_resume, add_scheduler, add_steps
+    from rmfac.analysis.attack.cli import add_run_options, add_scenario_options
 
     a = sub.add_parser(
         "design", help="min-max design: gains that keep the worst attack of a budget small -> folder + report",
@@ -39,10 +37,7 @@ def register(sub):
                     "scenario file with the chosen gains), DIR/worst.toml (the worst attack found on them, "
                     "replayable with rmfac simulate), DIR/result.json, DIR/index.html and DIR/report.md with "
                     "PNG figures. Every worst case is found by a search: a lower bound of the true one.")
-    a.add_argument("file", metavar="FILE.toml", help="scenario file")
-    a.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files in it replaced)")
-    add_steps(a)
-    add_budget_options(a)
+    add_scenario_options(a)
     s = a.add_argument_group("design")
     s.add_argument("--gains", metavar="NAME,...",
                    help="gains to search (default: every gain of the file's scheme: eta, rho, lambda, mu, and "
@@ -67,9 +62,7 @@ def register(sub):
                         "worst case alone")
     s.add_argument("--seed", metavar="S", default="0", help="seed of the design (default 0; the verification "
                                                             "searches use S + 1000)")
-    s.add_argument("--workers", metavar="W", default="0", help="processes (default 0: this process only)")
-    add_scheduler(s)
-    add_resume(s, "design", "DIR")
+    add_run_options(s, "design")
     return {"design": design_command}
 
 
