@@ -3,6 +3,7 @@
 before any submission or file), ``--scheduler`` on the command line, and a real dask LocalCluster
 (127.0.0.1 only) whose worker process is killed mid-run: nothing lost, progress and the checkpoint
 advance while the lost task is recomputed, the sweep equal byte for byte to the one-process sweep."""
+import json
 import os
 import signal
 import threading
@@ -347,6 +348,34 @@ def test_cli_attack_on_a_scheduler_equals_workers_0(tmp_path, cluster, capsys):
     assert rc == 0, err
     for name in ("history.csv", "worst.toml"):
         assert (tmp_path / "d" / name).read_bytes() == (tmp_path / "l" / name).read_bytes(), name
+
+
+def test_cli_design_on_a_scheduler_equals_workers_0(tmp_path, cluster, capsys):
+    """A small ``rmfac design`` on the cluster: its tasks go through the scheduler, and the folder equals
+    that of ``--workers 0`` (the gains, every value of result.json but the timings and the executor's
+    name, design.toml and worst.toml)."""
+    from test_design_cli import _timeless
+
+    f = _small_file(tmp_path, steps=60)
+    args = ["design", f, "--fdi-bound", "0.1", "--gains", "eta,mu", "--evaluations", "60", "--inner-evaluations",
+            "16", "--verify-evaluations", "16"]
+    transitions = cluster.scheduler.transition_counter
+    rc, _, err = _run(args + ["--scheduler", cluster.scheduler_address, "--out", str(tmp_path / "d")], capsys)
+    assert rc == 0, err
+    assert f"design: on the dask cluster at {cluster.scheduler_address}: 2 workers, 2 threads" in err
+    assert cluster.scheduler.transition_counter > transitions          # the simulations ran on the cluster
+    rc, _, err = _run(args + ["--workers", "0", "--out", str(tmp_path / "l")], capsys)
+    assert rc == 0, err
+    assert "dask" not in err
+    on_cluster, here = (json.loads((tmp_path / d / "result.json").read_text()) for d in ("d", "l"))
+    assert list(on_cluster["gains"]) == ["eta", "mu"] and on_cluster["gains"] == here["gains"]
+    assert (on_cluster["worst_value"], on_cluster["design_value"], on_cluster["own"]) == \
+        (here["worst_value"], here["design_value"], here["own"])
+    assert (on_cluster["settings"].pop("executor"), here["settings"].pop("executor")) == ("Client", None)
+    assert _timeless(on_cluster) == _timeless(here)
+    for name in ("design.toml", "worst.toml"):
+        assert (tmp_path / "d" / name).read_bytes() == (tmp_path / "l" / name).read_bytes(), name
+    assert not [p for p in os.listdir(tmp_path) if p.endswith(".checkpoint")]
 
 
 @pytest.mark.parametrize("command", ["sweep", "attack"])
