@@ -13,7 +13,6 @@ line ``rmfac: error: --OPTION VALUE: expected ...``, and nothing is written.
 from __future__ import annotations
 
 import os
-import sys
 import time
 
 from rmfac.analysis.errors import BadOption
@@ -27,9 +26,7 @@ DEFAULTS = {"objective": "tail_max_xi", "within": "accepted", "evaluations": 200
 
 def register(sub):
     """Add the ``design`` subparser to ``sub``; returns {"design": handler}."""
-    from rmfac.analysis.attack.cli import add_budget_options
-
-    from rmfac.cli.commands import add_resume, add_scheduler, add_steps
+    from rmfac.analysis.attack.cli import add_run_options, add_scenario_options
 
     a = sub.add_parser(
         "design", help="min-max design: gains that keep the worst attack of a budget small -> folder + report",
@@ -40,10 +37,7 @@ def register(sub):
                     "scenario file with the chosen gains), DIR/worst.toml (the worst attack found on them, "
                     "replayable with rmfac simulate), DIR/result.json, DIR/index.html and DIR/report.md with "
                     "PNG figures. Every worst case is found by a search: a lower bound of the true one.")
-    a.add_argument("file", metavar="FILE.toml", help="scenario file")
-    a.add_argument("--out", required=True, metavar="DIR", help="output folder (created; files in it replaced)")
-    add_steps(a)
-    add_budget_options(a)
+    add_scenario_options(a)
     s = a.add_argument_group("design")
     s.add_argument("--gains", metavar="NAME,...",
                    help="gains to search (default: every gain of the file's scheme: eta, rho, lambda, mu, and "
@@ -74,9 +68,7 @@ def register(sub):
                         "worst case alone")
     s.add_argument("--seed", metavar="S", default="0", help="seed of the design (default 0; the verification "
                                                             "searches use S + 1000)")
-    s.add_argument("--workers", metavar="W", default="0", help="processes (default 0: this process only)")
-    add_scheduler(s)
-    add_resume(s, "design", "DIR")
+    add_run_options(s, "design")
     return {"design": design_command}
 
 
@@ -99,14 +91,18 @@ def prepare(args):
     BadOption
         The one-line message naming the option, its value and what was expected.
     """
-    from rmfac.analysis.attack.cli import check_budget_options, integer_option, number_option, out_folder
-    from rmfac.analysis.attack.evaluate import OBJECTIVES
+    from rmfac.analysis.attack.cli import (
+        check_budget_options,
+        integer_option,
+        number_option,
+        objective_option,
+        out_folder,
+    )
     from rmfac.analysis.robust.box import WITHIN, GainBox
     from rmfac.analysis.robust.search import current_gains, default_gains
 
     out = out_folder(args.out)
-    if args.objective not in OBJECTIVES:
-        raise BadOption(f"--objective {args.objective}: expected one of {', '.join(OBJECTIVES)}")
+    objective_option(args.objective)
     if args.within not in WITHIN:
         raise BadOption(f"--within {args.within}: expected accepted or theorem")
     evaluations = integer_option("--evaluations", args.evaluations, 1)
@@ -148,12 +144,14 @@ def design_command(args):
     -------
     int
     """
-    from rmfac.analysis.report.attack import describe_budget, value_text
+    import functools
+
+    from rmfac.analysis.attack.cli import run_command, say
+    from rmfac.analysis.report.attack import value_text
     from rmfac.analysis.report.design import answer, write_design
     from rmfac.analysis.robust.search import design
 
-    from rmfac.cli.commands import checkpoint_path, fail, keeping_checkpoint, progress_bar
-    from rmfac.cli.workers import open_executor, run_failure, stop_pool
+    from rmfac.cli.commands import fail
 
     try:
         p = prepare(args)
@@ -163,42 +161,22 @@ def design_command(args):
     verify = kw["verify_evaluations"] or 4 * kw["inner_evaluations"]
     select = 0 if kw["restarts"] == 1 else kw["select_evaluations"] or verify
     total = kw["evaluations"] + kw["restarts"] * select + 2 * verify
-    print(f"budget {p['budget_mode']}:", file=sys.stderr)
-    for line in describe_budget(budget):
-        print(f"  {line}", file=sys.stderr)
-    loops = f"{kw['restarts']} design loops of {kw['evaluations'] // kw['restarts']:,} in all {kw['evaluations']:,}, " \
-        f"{kw['restarts']} selection searches of {select:,}" if kw["restarts"] > 1 else f"design loop {kw['evaluations']:,}"
-    print(f"plan: at most {total:,} simulations ({loops}, two verification searches of {verify:,})", file=sys.stderr)
-    checkpoint = checkpoint_path(p["out"])
-    t = time.perf_counter()
-    ex, bad = open_executor(p["workers"], args.scheduler, "design")
-    if bad:
-        return fail(bad)
-    finished = False
-    with keeping_checkpoint("design", checkpoint) as keep:
-        try:
-            with progress_bar(total, "simulation", "design") as progress:
-                try:
-                    res = design(sc, budget, executor=ex, progress=progress, checkpoint=checkpoint,
-                                 resume=args.resume, **kw)
-                except Exception as e:
-                    status = run_failure(ex, e, checkpoint, progress)
-                    if status is None:
-                        raise
-                    return status
-            finished = True
-        finally:
-            stop_pool(ex, wait=finished)
+    r = kw["restarts"]
+    loops = (f"{r} design loops of {kw['evaluations'] // r:,} ({kw['evaluations']:,} in all), "
+             f"{r} selection searches of {select:,}") if kw["restarts"] > 1 else \
+        f"design loop {kw['evaluations']:,}"
+    plan = [f"plan: at most {total:,} simulations ({loops}, two verification searches of {verify:,})"]
+
+    def write(res):
         res.settings.update(scenario_file=os.path.abspath(args.file), scenario_name=os.path.basename(args.file),
                             budget_mode=p["budget_mode"], workers=p["workers"])
-        files = write_design(res, p["out"])
-        keep.done()
-    import textwrap
+        return write_design(res, p["out"])
 
-    def say(text, first=""):
-        print(textwrap.fill(text, width=100, initial_indent=first, subsequent_indent="  ",
-                            break_on_hyphens=False, break_long_words=False))
-
+    t = time.perf_counter()
+    status, res, files = run_command("design", args, p, plan, functools.partial(design, sc, budget, **kw), write,
+                                     total=total, unit="simulation")
+    if status:
+        return status
     b = res.baseline
     before = max(b["design_value"], b["verification"]["best_value"])
     say(f"{args.file}: {sc.controller.scheme}, {sc.steps} steps, {res.objective}: worst case on the designed gains "
