@@ -21,7 +21,8 @@ from rmfac.model import gains as gains_mod
 
 STEPS = 200      # the first DoS interval [150, 190) lies inside: the budget has DoS and FDI
 GAINS = ["eta", "mu", "hold_decay", "du_limit"]
-KW = dict(gains=GAINS, evaluations=360, inner_evaluations=32, seed=4)
+KW = dict(gains=GAINS, evaluations=360, inner_evaluations=32, verify_evaluations=128, restarts=1, refine=False,
+          seed=4)
 OBJ = "tail_max_xi"
 evaluate_module = importlib.import_module("rmfac.analysis.attack.evaluate")
 # the design's gains lie outside the theorem's intervals on purpose (the remedies); the warning is tested elsewhere
@@ -94,14 +95,14 @@ def test_the_worst_attack_replays_on_both_engines(res):
 def test_verification_and_baseline_are_fresh_searches_with_another_seed(res):
     sc, budget, r = res
     seed = KW["seed"] + 1000
-    assert r.verification == {"best_value": r.worst.best_value, "evaluations": 4 * KW["inner_evaluations"],
+    assert r.verification == {"best_value": r.worst.best_value, "evaluations": KW["verify_evaluations"],
                               "seed": seed}
     # the same search, made here on its own: the verification is a search of 4 x inner evaluations, another seed
-    search = AttackSearch(budget, objective=OBJ, evaluations=4 * KW["inner_evaluations"], seed=seed, compare=False)
+    search = AttackSearch(budget, objective=OBJ, evaluations=KW["verify_evaluations"], seed=seed, compare=False)
     assert search.run(r.scenario).best_value == r.verification["best_value"]
     b = r.baseline
     assert b["gains"] == current_gains(sc, GAINS) and b["gains"]["du_limit"] == math.inf
-    assert b["verification"]["seed"] == seed and b["verification"]["evaluations"] == 4 * KW["inner_evaluations"]
+    assert b["verification"]["seed"] == seed and b["verification"]["evaluations"] == KW["verify_evaluations"]
     assert b["verification"]["best_value"] == search.run(sc).best_value
     assert abs(_value(b["result"].scenario) - b["verification"]["best_value"]) <= 1e-12
     assert b["nominal"] == _value(_clean(b["gains"])) and b["own"] == _value(sc)
@@ -115,7 +116,7 @@ def test_the_tradeoff_points_are_what_their_gains_give(res):
     assert first["round"] == 0 and first["gains"]["du_limit"] == GainBox(["du_limit"]).bounds("du_limit")[1]
     rng = np.random.default_rng(0)
     for p in [first, r.tradeoff[-1]] + [r.tradeoff[j] for j in rng.choice(len(r.tradeoff), 3, replace=False)]:
-        assert set(p) == {"gains", "worst", "nominal", "own", "within", "round", "evaluations"}
+        assert set(p) == {"gains", "worst", "nominal", "own", "within", "restart", "round", "evaluations"}
         assert p["within"] == (p["own"] <= r.settings["own_limit"])
         assert p["nominal"] == _value(_clean(p["gains"]))
         assert p["own"] == _value(_scenario().with_gains(p["gains"]))
@@ -220,6 +221,10 @@ BAD = [
     (dict(evaluations=0), ValueError, r"^evaluations"),
     (dict(inner_evaluations=1.5), (TypeError, ValueError), r"^inner_evaluations"),
     (dict(verify_evaluations=0), ValueError, r"^verify_evaluations"),
+    (dict(restarts=0), ValueError, r"^restarts"),
+    (dict(restarts=50), ValueError, r"^restarts: got 50 and a refinement, expected at most evaluations = 50 loops"),
+    (dict(refine="yes"), (TypeError, ValueError), r"^refine"),
+    (dict(restarts=2, select_evaluations=0), ValueError, r"^select_evaluations"),
     (dict(seed=-1), ValueError, r"^seed"),
     (dict(sigma0=0), ValueError, r"^sigma0"),
     (dict(own_slack=-0.1), ValueError, r"^own_slack"),
@@ -242,3 +247,39 @@ def test_bad_arguments_are_refused_before_any_simulation(bad, kind, message, mon
         with pytest.raises(kind, match=message):
             design(**kw, checkpoint=tmp_path / "cp")
         assert not (tmp_path / "cp").exists()
+
+
+def test_restarts_share_the_archive_and_the_selection_chooses_the_lowest_worst_case():
+    sc = _scenario()
+    r = design(sc, _budget(sc), gains=["eta", "mu", "hold_decay"], evaluations=440, inner_evaluations=24,
+               verify_evaluations=48, select_evaluations=40, restarts=3, seed=5)
+    s = r.settings
+    picks = s["selection"]
+    assert s["restarts"] == 3 and s["refine"] is True
+    assert [p["restart"] for p in picks] == [0, 1, 2, 3] and [p["seed"] for p in picks] == [5, 6, 7, 8]
+    assert [p["refined"] for p in picks] == [False, False, False, True]
+    # each pick: its worst over the final archive is at least what its own loop and its selection search found
+    for p in picks:
+        assert p["worst"] >= p["loop_worst"] - 1e-12 and p["worst"] >= p["selection_value"] - 1e-12
+    within = [p for p in picks if p["within"]]
+    best = min(within, key=lambda p: p["worst"])
+    assert [p["chosen"] for p in picks] == [p is best for p in picks]
+    assert r.gains == best["gains"] and r.design_value == best["worst"]
+    # the chosen gains' values re-simulated on their own: without attack and under the scenario's own attack
+    assert r.nominal == _value(_clean(r.gains))
+    assert r.own == _value(sc.with_gains(r.gains))
+    # the rounds and candidates of the four loops, in order, with the simulations counted over the loops
+    assert 0 in {x["restart"] for x in r.rounds} <= {0, 1, 2, 3}     # a later loop may spend all on generations
+    assert [x["evaluations"] for x in r.rounds] == sorted(x["evaluations"] for x in r.rounds)
+    assert [p["restart"] for p in r.tradeoff] == sorted(p["restart"] for p in r.tradeoff)
+    assert {p["restart"] for p in r.tradeoff} == {0, 1, 2, 3}
+    assert s["spent"] <= 440 + 4 * 40 + 7 * s["archive"] and s["stopped"].count(",") == 3
+    # the later loops begin with CMA-ES generations on the shared archive: no fresh search on the file's gains
+    assert all(x["round"] >= 1 for x in r.rounds if x["restart"] > 0)
+    assert [x["round"] for x in r.rounds if x["restart"] == 0][0] == 0
+    # the refinement starts from one of the three loops' incumbents, and its limit is the file's gains' own
+    first = [p for p in r.tradeoff if p["restart"] == 3][0]
+    assert first["gains"] in [p["gains"] for p in picks[:3]]
+    assert first["own"] <= s["own_limit"]
+    for p in r.tradeoff:
+        assert p["within"] == (p["own"] <= s["own_limit"])

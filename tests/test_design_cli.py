@@ -22,7 +22,8 @@ STEPS = 200  # the paper's first DoS interval [150, 190) is inside, so the budge
 FIGURES = ["convergence.png", "tradeoff.png", "trajectories_xi.png"]
 FILES = sorted(list(design_report.FILES) + FIGURES)
 GAINS = "eta,mu,hold_decay,du_limit"
-ARGS = ["--gains", GAINS, "--evaluations", "300", "--inner-evaluations", "24", "--seed", "1"]
+ARGS = ["--gains", GAINS, "--evaluations", "300", "--inner-evaluations", "24", "--verify-evaluations", "96",
+        "--restarts", "2", "--no-refine", "--select-evaluations", "40", "--seed", "1"]
 CONTROLLER_KEYS = ["scheme", "eta", "rho", "lambda", "mu", "l", "phi0", "eps1", "eps2", "matrix_norm", "u_init",
                    "hold_decay", "du_limit"]
 evaluate_module = importlib.import_module("rmfac.analysis.attack.evaluate")
@@ -65,16 +66,21 @@ def test_writes_every_file(run):
     for who in (data, data["baseline"]):
         v = who["verification"]
         assert sorted(v) == ["best_value", "evaluations", "seed"]
-        assert v["evaluations"] == 4 * 24 and v["seed"] == 1001
+        assert v["evaluations"] == 96 and v["seed"] == 1001
     assert data["settings"]["evaluations"] == 300 and data["settings"]["inner_evaluations"] == 24
-    assert data["settings"]["spent"] <= 300
+    # the loops' 300, two selection searches of 40 and both incumbents against the final archive
+    s = data["settings"]
+    assert s["restarts"] == 2 and s["spent"] <= 300 + 2 * 40 + 2 * s["archive"]
+    assert [p["chosen"] for p in s["selection"]].count(True) == 1
     assert data["budget"]["dos"][0]["tau_d"] == 100.0 and data["budget"]["dos"][0]["t_a"] == 10.0
     assert data["worst_budget_check"]["ok"] is True
     assert data["worst_value"] == max(_num(data["design_value"]), _num(data["verification"]["best_value"]))
     # tradeoff.csv: a header of the gains and the values, one row per candidate, the first the file's gains
     rows = [line.split(",") for line in (out / "tradeoff.csv").read_text().splitlines()]
-    assert rows[0] == ["round", "evaluations"] + GAINS.split(",") + ["worst", "nominal", "own", "within_limit"]
-    assert len(rows) > 10 and float(rows[1][2]) == 0.1 and float(rows[1][5]) == 100.0
+    assert rows[0] == (["restart", "round", "evaluations"] + GAINS.split(",")
+                       + ["worst", "nominal", "own", "within_limit"])
+    assert len(rows) > 10 and float(rows[1][3]) == 0.1 and float(rows[1][6]) == 100.0
+    assert {r[0] for r in rows[1:]} == {"0", "1"}                # two design loops (--restarts 2)
 
 
 def test_design_toml_is_the_scenario_file_with_the_chosen_gains(run, tmp_path):
@@ -134,7 +140,8 @@ def test_the_default_gains_are_every_gain_of_the_scheme_with_the_remedies(tmp_pa
     assert {"hold_decay", "du_limit", "l1", "l8", "eta"} <= set(data["gains"])
     assert data["verification"]["evaluations"] == 4
     err = capsys.readouterr().err
-    assert "plan: at most 48 simulations (design loop 40, two verification searches of 4)" in err
+    assert ("plan: at most 64 simulations (3 design loops and the refinement: 40 in all, 4 selection searches of 4, "
+            "two verification searches of 4)") in err
     # within the theorem's intervals: the remedies (a single value there) are not searched
     assert main(["design", f, "--out", str(out), "--fdi-bound", "0.1", "--evaluations", "40",
                  "--inner-evaluations", "4", "--verify-evaluations", "4", "--within", "theorem"]) == 0
@@ -203,6 +210,10 @@ BAD = [
     (["--evaluations", "1e4"], "--evaluations 1e4: expected an integer >= 1"),
     (["--inner-evaluations", "-3"], "--inner-evaluations -3: expected an integer >= 1"),
     (["--verify-evaluations", "0"], "--verify-evaluations 0: expected an integer >= 1"),
+    (["--restarts", "0"], "--restarts 0: expected an integer >= 1"),
+    (["--evaluations", "3", "--restarts", "3"], "--restarts 3: expected at most --evaluations (3) design loops with "
+                                                "the refinement"),
+    (["--select-evaluations", "x"], "--select-evaluations x: expected an integer >= 1"),
     (["--seed", "-1"], "--seed -1: expected an integer >= 0"),
     (["--workers", "two"], "--workers two: expected an integer >= 0"),
     (["--kappa", "-1"], "--kappa -1: expected a number >= 0"),

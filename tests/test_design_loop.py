@@ -251,3 +251,19 @@ def test_the_searches_get_more_effort_before_the_loop_stops():
     assert sizes == [10, 10] and run.evaluations == 25
     with pytest.raises(ValueError, match=r"^levels: got \[0\], expected at least one effort >= 1"):
         minmax(p.evaluate, search, [0.0], archive=[1.0], evaluations=25, levels=(0,))
+
+
+def test_a_loop_without_the_first_search_begins_with_generations():
+    # a restart of the design: the archive already holds what a search on x0 would find
+    p = Scripted([3.0])
+    run = minmax(p.evaluate, p.search, [0.5], archive=[0.0, 2.0], evaluations=200, population=4, generations=3,
+                 patience=1, seed=0, first_search=False)
+    # before the first search: the first incumbent and three generations of four, each against the archive of 2
+    assert [shape for shape, _ in p.calls[:4]] == [(1, 1), (4, 1), (4, 1), (4, 1)]
+    assert p.searches and p.searches[0]["round"] == 1
+    assert run.rounds[0]["round"] == 1 and run.rounds[0]["evaluations"] == 1 * 2 + 3 * 4 * 2 + p.cost
+    # with the first search (the default), the search comes before any generation
+    q = Scripted([3.0])
+    minmax(q.evaluate, q.search, [0.5], archive=[0.0, 2.0], evaluations=200, population=4, generations=3,
+           patience=1, seed=0)
+    assert len(q.calls) >= 1 and q.searches[0]["round"] == 0 and len(q.calls[0][0]) == 2 and q.calls[1][1][-1] == 3.0

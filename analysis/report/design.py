@@ -186,10 +186,11 @@ def xi_figure(res, runs):
 
 def _tradeoff_csv(res):
     names = list(res.gains)
-    lines = [",".join(["round", "evaluations"] + names + ["worst", "nominal", "own", "within_limit"])]
+    lines = [",".join(["restart", "round", "evaluations"] + names + ["worst", "nominal", "own", "within_limit"])]
     f = lambda v: ("inf" if v > 0 else "-inf") if math.isinf(v) else ("" if math.isnan(v) else repr(float(v)))  # noqa: E731
     for p in res.tradeoff:
-        lines.append(",".join([str(p["round"]), str(p["evaluations"])] + [repr(float(p["gains"][n])) for n in names]
+        lines.append(",".join([str(p["restart"]), str(p["round"]), str(p["evaluations"])]
+                              + [repr(float(p["gains"][n])) for n in names]
                               + [f(p["worst"]), f(p["nominal"]), f(p["own"]), str(bool(p["within"])).lower()]))
     return "\n".join(lines) + "\n"
 

@@ -20,8 +20,8 @@ from rmfac.analysis.errors import BadOption
 __all__ = ["register", "design_command", "prepare", "DEFAULTS"]
 
 #: the defaults of ``rmfac design`` (and of benchmarks/bench_design.py)
-DEFAULTS = {"objective": "tail_max_xi", "within": "accepted", "evaluations": 20000, "inner_evaluations": 1000,
-            "verify_evaluations": None, "restarts": 1, "select_evaluations": None, "own_slack": 0.1}
+DEFAULTS = {"objective": "tail_max_xi", "within": "accepted", "evaluations": 80000, "inner_evaluations": 1000,
+            "verify_evaluations": None, "restarts": 3, "refine": True, "select_evaluations": None, "own_slack": 0.1}
 
 
 def register(sub):
@@ -48,18 +48,22 @@ def register(sub):
     s.add_argument("--objective", metavar="NAME", default=DEFAULTS["objective"],
                    help="metric minimised in the worst case (default tail_max_xi)")
     s.add_argument("--evaluations", metavar="E", default=str(DEFAULTS["evaluations"]),
-                   help=f"simulations of the design loop (default {DEFAULTS['evaluations']}: its attack searches and "
-                        "the gain candidates x archive attacks)")
+                   help=f"simulations of the design loops in all (default {DEFAULTS['evaluations']}, shared by the "
+                        "--restarts loops: their attack searches and the gain candidates x archive attacks)")
     s.add_argument("--inner-evaluations", metavar="I", default=str(DEFAULTS["inner_evaluations"]),
                    help=f"candidate attacks per fresh attack search of the loop at first (default "
                         f"{DEFAULTS['inner_evaluations']}; twice, then four times as many once two searches in a "
                         "row no longer raise the worst case)")
     s.add_argument("--verify-evaluations", metavar="V",
-                   help="candidate attacks of each verification search (default 4 x --inner-evaluations)")
+                   help="candidate attacks of each verification search (default 20000, as many as a default "
+                        "rmfac attack search)")
     s.add_argument("--restarts", metavar="R", default=str(DEFAULTS["restarts"]),
                    help=f"design loops one after the other, sharing the archive; each loop's best gains then get a "
                         f"selection search and the best over the whole archive is chosen (default "
                         f"{DEFAULTS['restarts']})")
+    s.add_argument("--no-refine", dest="refine", action="store_false",
+                   help="no refinement loop from the chosen gains after the selection (default: one, with a share "
+                        "of --evaluations like each restart)")
     s.add_argument("--select-evaluations", metavar="N",
                    help="candidate attacks of each selection search (default: --verify-evaluations)")
     s.add_argument("--own-slack", metavar="S", default=str(DEFAULTS["own_slack"]),
@@ -110,6 +114,9 @@ def prepare(args):
     verify = None if args.verify_evaluations is None else \
         integer_option("--verify-evaluations", args.verify_evaluations, 1)
     restarts = integer_option("--restarts", args.restarts, 1)
+    if restarts + args.refine > evaluations:
+        raise BadOption(f"--restarts {args.restarts}: expected at most --evaluations ({evaluations}) design loops"
+                        f"{' with the refinement' if args.refine else ''}: each needs simulations of its own")
     select = None if args.select_evaluations is None else \
         integer_option("--select-evaluations", args.select_evaluations, 1)
     own_slack = number_option("--own-slack", args.own_slack, 0, inf=True)
@@ -129,7 +136,7 @@ def prepare(args):
         raise BadOption(f"{args.file}: {e}") from None
     kw = dict(gains=names, objective=args.objective, within=args.within, evaluations=evaluations,
               inner_evaluations=inner, verify_evaluations=verify, seed=seed, restarts=restarts,
-              select_evaluations=select, own_slack=own_slack)
+              refine=args.refine, select_evaluations=select, own_slack=own_slack)
     return dict(out=out, scenario=sc, budget=budget, budget_mode=mode, workers=workers, kwargs=kw)
 
 
@@ -149,7 +156,7 @@ def design_command(args):
     from rmfac.analysis.attack.cli import run_command, say
     from rmfac.analysis.report.attack import value_text
     from rmfac.analysis.report.design import answer, write_design
-    from rmfac.analysis.robust.search import design
+    from rmfac.analysis.robust.search import VERIFY_EVALUATIONS, design
 
     from rmfac.cli.commands import fail
 
@@ -158,13 +165,13 @@ def design_command(args):
     except BadOption as e:
         return fail(str(e))
     sc, budget, kw = p["scenario"], p["budget"], p["kwargs"]
-    verify = kw["verify_evaluations"] or 4 * kw["inner_evaluations"]
-    select = 0 if kw["restarts"] == 1 else kw["select_evaluations"] or verify
-    total = kw["evaluations"] + kw["restarts"] * select + 2 * verify
-    r = kw["restarts"]
-    loops = (f"{r} design loops of {kw['evaluations'] // r:,} ({kw['evaluations']:,} in all), "
-             f"{r} selection searches of {select:,}") if kw["restarts"] > 1 else \
-        f"design loop {kw['evaluations']:,}"
+    verify = kw["verify_evaluations"] or VERIFY_EVALUATIONS
+    r = kw["restarts"] + kw["refine"]
+    select = 0 if r == 1 else kw["select_evaluations"] or verify
+    total = kw["evaluations"] + r * select + 2 * verify
+    what = f"{kw['restarts']} design loops" + (" and the refinement" if kw["refine"] else "")
+    loops = f"{what}: {kw['evaluations']:,} in all, {r} selection searches of {select:,}" if r > 1 \
+        else f"design loop {kw['evaluations']:,}"
     plan = [f"plan: at most {total:,} simulations ({loops}, two verification searches of {verify:,})"]
 
     def write(res):

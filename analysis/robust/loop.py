@@ -167,9 +167,10 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
         Stop after this many fresh searches in a row that do not raise the worst case by more than ``tol``.
     tol : float
         The relative rise that counts as raising the worst case.
-    limit : (int, float), optional
+    limit : (int, float) or (int, float, float), optional
         ``(column, slack)``: a candidate is within the limit when its value against the initial archive
-        attack ``column`` is at most (1 + slack) |v0|, v0 the first incumbent's value (step 4 above).
+        attack ``column`` is at most (1 + slack) |v0|, v0 the first incumbent's value (step 4 above);
+        ``(column, slack, v0)`` gives v0 (a loop that starts from another point than the reference).
     cma_options : dict, optional
         Options for ``cma.CMAEvolutionStrategy`` (default: a full covariance).
     first_search : bool
@@ -222,7 +223,7 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
     F, _ = run_points([x0], 0)
     inc, row = x0, F[0]
     if column is not None:
-        bound = (1.0 + float(limit[1])) * abs(float(row[column]))
+        bound = (1.0 + float(limit[1])) * abs(float(row[column] if len(limit) < 3 else limit[2]))
         run.candidates[0]["within"] = True
     run.history.append((spent, _worst(row, counted)))
     opts = {"CMA_diagonal": False, **(cma_options or {})}

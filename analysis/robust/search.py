@@ -51,7 +51,7 @@ from rmfac.analysis.robust.box import WITHIN, GainBox, scheme_gains
 from rmfac.analysis.robust.loop import minmax
 from rmfac.analysis.serialize import to_json
 
-from rmfac._checks import check_count, check_real
+from rmfac._checks import check_count, check_flag, check_real
 from rmfac.checkpoint import check_sendable
 from rmfac.errors import GainRangeWarning
 from rmfac.model import gains as gains_mod
@@ -68,6 +68,14 @@ VERIFY_SEED = 1000
 LEVELS = (1, 2, 4)
 #: the default share by which the designed gains may be worse than the scenario's own under its own attack
 OWN_SLACK = 0.1
+#: the default number of design loops (each with a third of the evaluations, the archive shared)
+RESTARTS = 3
+#: the default effort of the verification searches and of the selection searches: that of a default
+#: attack search (``rmfac attack``), so that the search a user runs next on the design starts from no
+#: weaker a position than the design's own verification
+VERIFY_EVALUATIONS = SETTINGS["evaluations"]
+#: the refinement loop's CMA-ES step is the loops' ``sigma0`` divided by this
+REFINE_STEP = 4
 
 
 @dataclass(frozen=True)
@@ -245,7 +253,8 @@ class DesignResult:
         The chosen gains' value without attack and under the scenario's own attack.
     tradeoff : list of dict
         Every gain candidate evaluated: ``gains``, ``worst`` (over the archive of its time), ``nominal``,
-        ``own``, ``within`` (``own`` within the limit of ``own_slack``), ``round``, ``evaluations``.
+        ``own``, ``within`` (``own`` within the limit of ``own_slack``), ``restart`` (the design loop),
+        ``round``, ``evaluations``.
     certificate : dict
         ``verdict`` of :func:`rmfac.analysis.certify` on the designed scenario (None for a scheme without
         observers, with ``note``) and ``outside_theorem`` (the gains outside the theorem's intervals, as
@@ -390,8 +399,9 @@ def _certificate(sc, names, budget):
     return out
 
 
-def design(scenario, budget, gains=None, objective="tail_max_xi", within="accepted", evaluations=20000,
-           inner_evaluations=1000, verify_evaluations=None, seed=0, *, restarts=1, select_evaluations=None,
+def design(scenario, budget, gains=None, objective="tail_max_xi", within="accepted", evaluations=80000,
+           inner_evaluations=1000, verify_evaluations=None, seed=0, *, restarts=RESTARTS, refine=True,
+           select_evaluations=None,
            own_slack=OWN_SLACK, generations=4,
            population=None, sigma0=0.2, patience=2, tol=0.01, search=None, executor=None, tasks=None,
            chunk_size=None, progress=None, checkpoint=None, resume=False) -> DesignResult:
@@ -419,13 +429,15 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     within : {"accepted", "theorem"}
         The registry's interval the box lies in (:class:`~rmfac.analysis.GainBox`).
     evaluations : int
-        Simulations the design loop may spend (attack searches and gain candidates x archive).
+        Simulations the design loops may spend in all (attack searches and gain candidates x archive;
+        default 80,000: three loops and the refinement, 20,000 each).
     inner_evaluations : int
         Candidate attacks per fresh search of the loop, at first: x2, then x4
         (:data:`~rmfac.analysis.robust.search.LEVELS`) when two searches in a row no longer raise the
         worst case.
     verify_evaluations : int, optional
-        Candidate attacks of each verification search (default 4 x ``inner_evaluations``).
+        Candidate attacks of each verification search (default :data:`VERIFY_EVALUATIONS`, 20,000:
+        the effort of a default attack search, so that the design reports what such a search finds).
     seed : int
         Seeds CMA-ES on the gains (restart j: seed + j; the r-th attack search of the design, counted over
         the restarts: seed + 1 + r; the verification searches: seed + 1000).
@@ -435,7 +447,13 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         attacks found on the scenario's gains are in the archive). Each loop's incumbent then gets a
         selection search of ``select_evaluations`` attacks, whose attacks join the archive, and the
         design chooses the incumbent with the lowest worst case over the whole archive (within the limit
-        of ``own_slack``). Default 1: one loop, no selection search.
+        of ``own_slack``). Default :data:`RESTARTS` (3).
+    refine : bool
+        After the selection, one more loop (a share of ``evaluations`` like the others) from the chosen
+        incumbent with the step ``sigma0`` / :data:`REFINE_STEP`, on the whole archive; its incumbent
+        gets a selection search too, and the choice is made again over all the loops' incumbents
+        against the final archive (default True). With ``restarts`` = 1 and ``refine`` False: one loop,
+        no selection search.
     select_evaluations : int, optional
         Candidate attacks of each selection search (default ``verify_evaluations``; only with
         ``restarts`` > 1).
@@ -498,13 +516,16 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     box = GainBox(names, within)
     evaluations = check_count(evaluations, "evaluations", 1)
     inner = check_count(inner_evaluations, "inner_evaluations", 1)
-    verify = 4 * inner if verify_evaluations is None else check_count(verify_evaluations, "verify_evaluations", 1)
+    verify = VERIFY_EVALUATIONS if verify_evaluations is None else \
+        check_count(verify_evaluations, "verify_evaluations", 1)
     seed = check_count(seed, "seed", 0)
     restarts = check_count(restarts, "restarts", 1)
-    if restarts > evaluations:
-        raise ValueError(f"restarts: got {restarts}, expected at most evaluations = {evaluations} (each loop needs "
-                         f"simulations of its own)")
-    select = 0 if restarts == 1 else verify if select_evaluations is None else \
+    refine = check_flag(refine, "refine")
+    loops = restarts + (1 if refine else 0)
+    if loops > evaluations:
+        raise ValueError(f"restarts: got {restarts}{' and a refinement' if refine else ''}, expected at most "
+                         f"evaluations = {evaluations} loops (each loop needs simulations of its own)")
+    select = 0 if loops == 1 else verify if select_evaluations is None else \
         check_count(select_evaluations, "select_evaluations", 1)
     generations = check_count(generations, "generations", 1)
     population = None if population is None else check_count(population, "population", 2)
@@ -526,17 +547,17 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
                          "FDI bound is 0); expected a budget with some attack")
     base_gains = current_gains(scenario, box.names)
     check_sendable(executor, evaluate_attacks, (scenario, [], chunk_size))     # before anything is written
-    total = evaluations + restarts * select + 2 * verify
+    total = evaluations + loops * select + 2 * verify
     chunks = chunk_sequence(checkpoint, resume, "design", lambda: {
         "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
         "box": box.describe(), "within": within, "evaluations": evaluations, "inner_evaluations": inner,
         "verify_evaluations": verify, "seed": seed, "generations": generations, "population": population,
         "sigma0": sigma0, "patience": patience, "tol": tol, "own_slack": to_json(own_slack),
-        "search": to_json(search), "restarts": restarts, "select_evaluations": select}, total + 16)
+        "search": to_json(search), "restarts": restarts, "refine": refine, "select_evaluations": select}, total + 16)
     stages = Stages(progress, total)
     if progress is not None:
         progress(0, total)
-    loop_sims = evaluations + restarts * select
+    loop_sims = evaluations + loops * select
     ev = Evaluator(scenario, objective, executor, tasks, chunk_size, stages.stage(loop_sims), loop_sims, chunks)
 
     own_in = _quiet(budget.check_scenario, scenario)["ok"]
@@ -581,36 +602,63 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         return best.attack, best.value, best.history[-1][0]
 
     limit = None if math.isinf(own_slack) else (1, own_slack)
+    loops = restarts + (1 if refine else 0)
     runs, spent, rounds, history, candidates = [], 0, [], [], []
-    for j in range(restarts):
-        share = evaluations // restarts + (1 if j < evaluations % restarts else 0)
-        run = minmax(evaluate, fresh, x0, archive, counted, evaluations=share, inner=inner, levels=LEVELS,
-                     generations=generations, population=population, sigma0=sigma0, seed=seed + j,
-                     patience=patience, tol=tol, limit=limit, first_search=j == 0)
+
+    def loop(j, start, step, lim):
+        """Design loop j from the point ``start`` on the archive so far (its records in the design's)."""
+        nonlocal archive, counted, spent
+        share = evaluations // loops + (1 if j < evaluations % loops else 0)
+        run = minmax(evaluate, fresh, start, archive, counted, evaluations=share, inner=inner, levels=LEVELS,
+                     generations=generations, population=population, sigma0=step, seed=seed + j,
+                     patience=patience, tol=tol, limit=lim, first_search=j == 0)
         archive, counted = run.archive, run.counted
-        rounds += [{**r, "evaluations": spent + r["evaluations"], "restart": j} for r in run.rounds]
-        history += [(spent + e, v) for e, v in run.history]
-        candidates += [{**c, "evaluations": spent + c["evaluations"], "restart": j} for c in run.candidates]
+        rounds.extend({**r, "evaluations": spent + r["evaluations"], "restart": j} for r in run.rounds)
+        history.extend((spent + e, v) for e, v in run.history)
+        candidates.extend({**c, "evaluations": spent + c["evaluations"], "restart": j} for c in run.candidates)
         spent += run.evaluations
         runs.append(run)
-    chosen_run, picks = runs[0], []
-    if restarts > 1:
-        # the selection: a fresh search on each loop's incumbent (its attacks join the archive), then every
-        # incumbent against the whole archive; the lowest worst case within the limit is chosen
-        for j, r in enumerate(runs):
-            attack, value, cost = fresh(r.incumbent, archive, r.row, 0, select)
-            spent += int(cost)
-            archive.append(attack)
-            counted.append(True)
-            picks.append({"restart": j, "seed": seed + j, "loop_worst": r.worst, "selection_value": float(value)})
-        U = np.array([r.incumbent for r in runs])
-        F = evaluate(U, archive)
+
+    def select_search(j):
+        """The selection search on loop j's incumbent: its attack joins the archive."""
+        nonlocal spent
+        r = runs[j]
+        attack, value, cost = fresh(r.incumbent, archive, r.row, 0, select)
+        spent += int(cost)
+        archive.append(attack)
+        counted.append(True)
+        picks.append({"restart": j, "seed": seed + j, "loop_worst": r.worst, "selection_value": float(value),
+                      "refined": j == restarts})
+
+    def rank():
+        """Every loop's incumbent against the whole archive: the index of the lowest worst case within the
+        limit, and the rows."""
+        nonlocal spent
+        F = evaluate(np.array([r.incumbent for r in runs]), archive)
         spent += F.size
         bound = runs[0].bound
         keys = [(0 if not math.isfinite(bound) or f[1] <= bound else 1, _max_counted(f, counted)) for f in F]
-        best = min(range(restarts), key=keys.__getitem__)
-        for j, f in enumerate(F):
-            picks[j].update(worst=_max_counted(f, counted), within=keys[j][0] == 0, chosen=j == best,
+        return min(range(len(runs)), key=keys.__getitem__), F, keys
+
+    picks = []
+    for j in range(restarts):
+        loop(j, x0, sigma0, limit)
+    chosen_run = runs[0]
+    if loops > 1:
+        # the selection: a fresh search on each loop's incumbent (its attack joins the archive), then every
+        # incumbent against the whole archive; the lowest worst case within the limit is chosen
+        for j in range(restarts):
+            select_search(j)
+        if refine:
+            # the refinement: one more loop from the chosen incumbent with a smaller step, its limit that of the
+            # scenario's own gains, and its incumbent's selection search
+            best, _, _ = rank()
+            ref = None if limit is None else (1, own_slack, runs[0].candidates[0]["row"][1])
+            loop(restarts, runs[best].incumbent, sigma0 / REFINE_STEP, ref)
+            select_search(restarts)
+        best, F, keys = rank()
+        for j in range(len(F)):
+            picks[j].update(worst=keys[j][1], within=keys[j][0] == 0, chosen=j == best,
                             gains=gains_of(runs[j].incumbent))
         chosen_run = runs[best]
         chosen_run.row, chosen_run.worst = F[best], keys[best][1]
@@ -627,7 +675,7 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     base_ver = attack_search.run(scenario, executor, stages.stage(verify), chunks)
     stages.finish()
     tradeoff = [{"gains": gains_of(c["u"]), "worst": c["worst"], "nominal": c["row"][0], "own": c["row"][1],
-                 "within": c["within"], "round": c["round"], "evaluations": c["evaluations"]}
+                 "within": c["within"], "restart": c["restart"], "round": c["round"], "evaluations": c["evaluations"]}
                 for c in candidates]
     cert = _certificate(designed, box.names, budget)
     from rmfac import __version__
@@ -638,7 +686,8 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
                 "verify_evaluations": verify, "seed": seed, "generations": generations,
                 "population": population or max(8, 4 + int(3 * math.log(max(box.dim, 2)))), "sigma0": sigma0,
                 "patience": patience, "tol": tol, "own_slack": own_slack, "own_limit": run.bound,
-                "search": to_json(search), "spent": spent, "restarts": restarts, "select_evaluations": select,
+                "search": to_json(search), "spent": spent, "restarts": restarts, "refine": refine,
+                "select_evaluations": select,
                 "selection": picks, "stopped": ", ".join(r.stopped for r in runs), "archive": len(archive),
                 "own_attack_counted": bool(own_in),
                 "attack_space": space.describe(), "elapsed_design_s": t_loop,
