@@ -8,7 +8,8 @@ scheme and the two remedies against DoS windup for the gains whose worst case wi
 smallest, keeping the value under the scenario's own attack within 10 % of the paper gains', then
 attacks the chosen gains and the paper gains again with a fresh search (another seed).
 The effort here is small (a few hundred simulations per part) so that the page builds quickly;
-``rmfac design`` uses 20,000 by default (:doc:`/robust`). The script prints the numbers and writes
+``rmfac design`` uses 80,000 simulations for its four loops and searches of 20,000 attacks for the
+selection and the verification by default (:doc:`/robust`). The script prints the numbers and writes
 the folder of ``rmfac design`` (``design.toml``, ``worst.toml``, the report and its figures).
 
 Run it as a script::
@@ -27,12 +28,12 @@ import rmfac
 SCENARIO = os.path.join(os.path.dirname(os.path.abspath(__file__)), "scenarios", "leader_follower.toml")
 
 
-def main(steps=300, out="out/robust_design", evaluations=1200, inner=96):
+def main(steps=300, out="out/robust_design", evaluations=1200, inner=96, verify=192):
     sc = rmfac.load_scenario(SCENARIO, steps=steps)
     budget = AttackBudget.of(sc, tau_d=100, t_a=10)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", rmfac.GainRangeWarning)     # the remedies lie outside the theorem
-        res = design(sc, budget, evaluations=evaluations, inner_evaluations=inner, seed=0)
+        res = design(sc, budget, evaluations=evaluations, inner_evaluations=inner, verify_evaluations=verify, seed=0)
         write_design(res, out)
     b = res.baseline
     print(f"{'':28s}{'paper gains':>14s}{'designed':>14s}")

@@ -149,6 +149,9 @@ def convergence_figure(res):
     re = [r["evaluations"] for r in res.rounds]
     rv = [r["fresh_value"] if math.isfinite(r["fresh_value"]) else np.nan for r in res.rounds]
     a.plot(re, rv, "o", color="tab:red", ms=5, mfc="none", label="fresh attack search on the incumbent")
+    starts = sorted({p["restart"]: p["evaluations"] for p in reversed(res.tradeoff)}.items())[1:]
+    for j, (_, e0) in enumerate(starts):
+        a.axvline(e0, color="0.6", lw=0.8, ls=":", label="the next design loop begins" if j == 0 else None)
     ver = res.verification["best_value"]
     if math.isfinite(ver):
         a.axhline(ver, color="tab:orange", ls="--", lw=1.2, label=f"verification search ({value_text(ver)})")
@@ -183,6 +186,11 @@ def xi_figure(res, runs):
 
 
 # ============================================================================ the folder
+
+def _loop_name(j, res):
+    """The name of design loop j in the report's tables: 1, 2, ... and "refinement"."""
+    return "refinement" if res.settings.get("refine") and j == res.settings.get("restarts") else str(j + 1)
+
 
 def _tradeoff_csv(res):
     names = list(res.gains)
@@ -236,18 +244,36 @@ def _blocks(res, folder, figs, runs):
     fig("convergence.png", lambda: convergence_figure(res),
         "The incumbent's worst value over the archive versus the simulations of the design loop (it rises when a "
         "fresh search finds an attack that beats the archive, and falls when CMA-ES finds better gains); circles: "
-        "the value of each fresh attack search on the incumbent; dashed: the verification search.")
-    rrows = [[r["round"] + 1, fmt(r["evaluations"]), value_text(r["before"]), value_text(r["fresh_value"]),
-              "yes" if r["added"] else "no"] for r in res.rounds]
-    blocks.append(("table", ["round", "simulations", "incumbent's worst (archive)", "fresh search", "joined archive"],
-                   rrows))
+        "the value of each fresh attack search on the incumbent; dotted: where the next design loop begins "
+        "(from the file's gains, or the refinement); dashed: the verification search.")
+    sel = res.settings.get("selection") or []
+    if sel:
+        blocks.append(("p", "The design ran its loops one after the other on one archive of attacks: "
+                            f"{res.settings['restarts']} from the file's gains (each with its own seed)"
+                            + (", then the refinement from the best of them with a smaller step" if
+                               res.settings.get("refine") else "")
+                            + ". Each loop's best gains got a selection search of "
+                            f"{res.settings['select_evaluations']:,} attacks, whose attack joined the archive; the "
+                            "design chose the gains with the lowest worst case over the final archive."))
+        blocks.append(("table", ["loop", "start", "loop's worst (its archive)", "selection search",
+                                 "worst over the final archive", "within the limit", "chosen"],
+                       [[_loop_name(p["restart"], res), "the best loop's gains" if p["refined"] else "the file's gains",
+                         value_text(p["loop_worst"]), value_text(p["selection_value"]), value_text(p["worst"]),
+                         "yes" if p["within"] else "no", "yes" if p["chosen"] else ""] for p in sel]))
+    rrows = [[_loop_name(r.get("restart", 0), res), r["round"] + 1, fmt(r["evaluations"]), value_text(r["before"]),
+              value_text(r["fresh_value"]), "yes" if r["added"] else "no"] for r in res.rounds]
+    blocks.append(("table", ["loop", "round", "simulations", "incumbent's worst (archive)", "fresh search",
+                             "joined archive"], rrows))
     s = res.settings
     blocks.append(("h", "Budget and settings"))
     blocks.append(("list", describe_budget(res.budget) + [f"budget: {s.get('budget_mode', '-')}"]))
     blocks.append(("list", [f"scenario file: {s.get('scenario_file') or '-'}", f"steps: {res.scenario.steps}",
                             f"gains searched: {', '.join(s['gains'])} (within {s['within']})",
-                            f"design loop: {s['spent']:,} of {s['evaluations']:,} simulations, stopped: "
-                            f"{s['stopped']}, archive of {s['archive']} attacks (the null attack and the scenario's "
+                            f"design loops: {s.get('restarts', 1)} from the file's gains"
+                            f"{' and the refinement' if s.get('refine') else ''}, {s['spent']:,} simulations "
+                            f"(loops {s['evaluations']:,}, selection searches "
+                            f"{s.get('select_evaluations', 0):,} each), stopped: "
+                            f"{s['stopped']}; archive of {s['archive']} attacks (the null attack and the scenario's "
                             f"own first; the own attack "
                             f"{'counts' if s['own_attack_counted'] else 'is outside the budget: reference only'})",
                             f"fresh searches: {s['inner_evaluations']:,} attacks each; verification: "
