@@ -156,7 +156,7 @@ def convergence_figure(res):
     if math.isfinite(ver):
         a.axhline(ver, color="tab:orange", ls="--", lw=1.2, label=f"verification search ({value_text(ver)})")
     set_scale(a, v, rv, [ver] if math.isfinite(ver) else [])
-    a.set_xlabel("simulations (design loop)")
+    a.set_xlabel("simulations (design loops and selection searches)")
     a.set_ylabel(f"worst {_label(res.objective)}")
     a.set_title("design convergence", fontsize=9)
     a.grid(alpha=0.3)

@@ -436,8 +436,9 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         (:data:`~rmfac.analysis.robust.search.LEVELS`) when two searches in a row no longer raise the
         worst case.
     verify_evaluations : int, optional
-        Candidate attacks of each verification search (default :data:`VERIFY_EVALUATIONS`, 20,000:
-        the effort of a default attack search, so that the design reports what such a search finds).
+        Candidate attacks of each verification search (default
+        :data:`~rmfac.analysis.robust.search.VERIFY_EVALUATIONS`, 20,000: the effort of a default attack
+        search, so that the design reports what such a search finds).
     seed : int
         Seeds CMA-ES on the gains (restart j: seed + j; the r-th attack search of the design, counted over
         the restarts: seed + 1 + r; the verification searches: seed + 1000).
@@ -447,13 +448,13 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         attacks found on the scenario's gains are in the archive). Each loop's incumbent then gets a
         selection search of ``select_evaluations`` attacks, whose attacks join the archive, and the
         design chooses the incumbent with the lowest worst case over the whole archive (within the limit
-        of ``own_slack``). Default :data:`RESTARTS` (3).
+        of ``own_slack``). Default :data:`~rmfac.analysis.robust.search.RESTARTS` (3).
     refine : bool
         After the selection, one more loop (a share of ``evaluations`` like the others) from the chosen
-        incumbent with the step ``sigma0`` / :data:`REFINE_STEP`, on the whole archive; its incumbent
-        gets a selection search too, and the choice is made again over all the loops' incumbents
-        against the final archive (default True). With ``restarts`` = 1 and ``refine`` False: one loop,
-        no selection search.
+        incumbent with the step ``sigma0`` / :data:`~rmfac.analysis.robust.search.REFINE_STEP`, on the
+        whole archive; its incumbent gets a selection search too, and the choice is made again over all
+        the loops' incumbents against the final archive (default True). With ``restarts`` = 1 and
+        ``refine`` False: one loop, no selection search.
     select_evaluations : int, optional
         Candidate attacks of each selection search (default ``verify_evaluations``; only with
         ``restarts`` > 1).
