@@ -115,7 +115,7 @@ def test_attack_zoo_engines_agree():
 
 @pytest.mark.filterwarnings("ignore::rmfac.errors.GainRangeWarning")
 def test_robust_design_example(tmp_path, capsys):
-    res = _load("robust_design").main(steps=200, out=str(tmp_path / "d"), evaluations=150, inner=12)
+    res = _load("robust_design").main(steps=200, out=str(tmp_path / "d"), evaluations=150, inner=12, verify=48)
     assert res.scenario.steps == 200 and res.verification["evaluations"] == 48
     assert {"design.toml", "worst.toml", "tradeoff.png", "index.html"} <= set(os.listdir(tmp_path / "d"))
     out = capsys.readouterr().out
