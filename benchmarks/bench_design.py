@@ -94,9 +94,9 @@ def main():
         load = _load()
         b = res.baseline
         s = res.settings
-        print(f"whole run: {el:.1f} s (design loop {s['elapsed_design_s']:.1f} s, {s['spent']} of {s['evaluations']} "
-              f"design evaluations, stopped: {s['stopped']}, archive {s['archive']}, workers {a.workers}); "
-              f"load average after: {load}")
+        print(f"whole run: {el:.1f} s (design loop {s['elapsed_design_s']:.1f} s, {s['spent']} simulations spent by "
+              f"the loops ({s['evaluations']}) and the selection searches, stopped: {s['stopped']}, archive "
+              f"{s['archive']}, workers {a.workers}); load average after: {load}")
         print(f"designed gains: {json.dumps({k: round(v, 4) for k, v in res.gains.items()})}")
         print(f"designed: worst case {res.design_value:.4g} (design), {res.verification['best_value']:.4g} "
               f"(verification, {res.verification['evaluations']} evaluations, seed {res.verification['seed']}); "
