@@ -156,7 +156,7 @@ def design_command(args):
     from rmfac.analysis.attack.cli import run_command, say
     from rmfac.analysis.report.attack import value_text
     from rmfac.analysis.report.design import answer, write_design
-    from rmfac.analysis.robust.search import VERIFY_EVALUATIONS, design
+    from rmfac.analysis.robust.search import design, efforts
 
     from rmfac.cli.commands import fail
 
@@ -165,10 +165,9 @@ def design_command(args):
     except BadOption as e:
         return fail(str(e))
     sc, budget, kw = p["scenario"], p["budget"], p["kwargs"]
-    verify = kw["verify_evaluations"] or VERIFY_EVALUATIONS
-    r = kw["restarts"] + kw["refine"]
-    select = 0 if r == 1 else kw["select_evaluations"] or verify
-    total = kw["evaluations"] + r * select + 2 * verify
+    effort = efforts(kw["evaluations"], kw["restarts"], kw["refine"], kw["select_evaluations"],
+                     kw["verify_evaluations"])
+    r, select, verify, total = effort["loops"], effort["select"], effort["verify"], effort["total"]
     what = f"{kw['restarts']} design loops" + (" and the refinement" if kw["refine"] else "")
     loops = f"{what}: {kw['evaluations']:,} in all, {r} selection searches of {select:,}" if r > 1 \
         else f"design loop {kw['evaluations']:,}"

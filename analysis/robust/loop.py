@@ -112,15 +112,56 @@ class MinMaxRun:
     bound: float = math.inf
 
 
-def _worst(row, counted):
+def worst_of(row, counted) -> float:
+    """The worst value of a row of values against the archive, over the attacks that count.
+
+    Parameters
+    ----------
+    row : array_like
+        Values against the archive's attacks.
+    counted : sequence of bool
+        Per attack, whether it counts in the worst case.
+
+    Returns
+    -------
+    float
+        The largest counted value (-inf when none counts).
+
+    Examples
+    --------
+    >>> worst_of([1.0, 9.0, 3.0], [True, False, True]), worst_of([2.0], [False])
+    (3.0, -inf)
+    """
     v = np.asarray(row, dtype=float)[np.asarray(counted, dtype=bool)]
     return float(np.max(v)) if v.size else -math.inf
 
 
-def _key(row, counted, column, bound):
-    """The rank of a candidate: (0, worst) within the limit, (1, excess over the bound) outside it."""
+def rank_key(row, counted, column, bound) -> tuple:
+    """The rank of a candidate, smaller first: (0, worst) within the limit, (1, excess over the bound)
+    outside it.
+
+    Parameters
+    ----------
+    row : array_like
+        Its values against the archive's attacks.
+    counted : sequence of bool
+        Per attack, whether it counts in the worst case.
+    column : int or None
+        The archive attack of the limit (None: no limit).
+    bound : float
+        The limit on the value against ``column``.
+
+    Returns
+    -------
+    tuple
+
+    Examples
+    --------
+    >>> rank_key([1.0, 2.0], [True, False], 1, 2.5), rank_key([1.0, 3.0], [True, False], 1, 2.5)
+    ((0, 1.0), (1, 0.5))
+    """
     if column is None or row[column] <= bound:
-        return (0, _worst(row, counted))
+        return (0, worst_of(row, counted))
     excess = row[column] - bound
     return (1, excess if excess == excess else math.inf)     # NaN (a run that diverged): as far as can be
 
@@ -213,9 +254,9 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
         spent += len(U) * len(archive)
         out = []
         for u, f in zip(U, F):
-            k = _key(f, counted, column, bound)
+            k = rank_key(f, counted, column, bound)
             out.append(k)
-            run.candidates.append({"u": np.asarray(u).tolist(), "row": f.tolist(), "worst": _worst(f, counted),
+            run.candidates.append({"u": np.asarray(u).tolist(), "row": f.tolist(), "worst": worst_of(f, counted),
                                    "within": k[0] == 0, "evaluations": spent, "round": rnd})
         return F, out
 
@@ -225,7 +266,7 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
     if column is not None:
         bound = (1.0 + float(limit[1])) * abs(float(row[column] if len(limit) < 3 else limit[2]))
         run.candidates[0]["within"] = True
-    run.history.append((spent, _worst(row, counted)))
+    run.history.append((spent, worst_of(row, counted)))
     opts = {"CMA_diagonal": False, **(cma_options or {})}
     es = IpopCMA(x0, sigma0, lam, seed, opts)
     levels = [int(v) for v in levels]
@@ -234,7 +275,7 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
     stalls, rnd, level = 0, 0, 0
     while spent < evaluations:
         if rnd > 0 or first_search:
-            before = _worst(row, counted)
+            before = worst_of(row, counted)
             left = evaluations - spent
             size = left if inner is None else min(int(inner) * levels[level], left)
             attack, value, cost = search(inc, archive, row, rnd, size)
@@ -248,7 +289,7 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
                 row = np.append(row, value)
             run.rounds.append({"round": rnd, "evaluations": spent, "fresh_value": value, "before": before,
                                "size": int(size), "added": bool(added), "raised": bool(raised)})
-            run.history.append((spent, _worst(row, counted)))
+            run.history.append((spent, worst_of(row, counted)))
             stalls = 0 if raised else stalls + 1
             if stalls >= patience:
                 if level == len(levels) - 1:
@@ -264,13 +305,13 @@ def minmax(evaluate, search, x0, archive, counted=None, *, evaluations, inner=No
             F, K = run_points([x[:d] for x in X], rnd)
             es.tell(X, [_value(k) for k in K])
             j = min(range(len(K)), key=K.__getitem__)
-            if K[j] < _key(row, counted, column, bound):
+            if K[j] < rank_key(row, counted, column, bound):
                 inc, row = np.asarray(X[j][:d], dtype=float), F[j]
-            run.history.append((spent, _worst(row, counted)))
+            run.history.append((spent, worst_of(row, counted)))
         else:
             rnd += 1
             continue
         break
-    run.incumbent, run.row, run.worst, run.evaluations = inc, np.asarray(row), _worst(row, counted), spent
+    run.incumbent, run.row, run.worst, run.evaluations = inc, np.asarray(row), worst_of(row, counted), spent
     run.bound = bound
     return run

@@ -48,7 +48,7 @@ from rmfac.analysis.attack.evaluate import Evaluator, check_objective, chunk_seq
 from rmfac.analysis.attack.search import SETTINGS, AttackResult, AttackSearch, IpopCMA, optimize
 from rmfac.analysis.attack.study import Stages
 from rmfac.analysis.robust.box import WITHIN, GainBox, scheme_gains
-from rmfac.analysis.robust.loop import minmax
+from rmfac.analysis.robust.loop import minmax, rank_key, worst_of
 from rmfac.analysis.serialize import to_json
 
 from rmfac._checks import check_count, check_flag, check_real
@@ -361,11 +361,6 @@ class _FixedGains:
         return self.evaluator.collect(handle)
 
 
-def _max_counted(row, counted):
-    """The worst value of a row of values against the archive, over the attacks that count."""
-    return max(float(v) for v, c in zip(row, counted) if c)
-
-
 def _quiet(fn, *args, **kwargs):
     """``fn(*args, **kwargs)`` without RuntimeWarnings, nor GainRangeWarnings: gains outside the theorem's
     intervals are what a design may choose, and its certificate names them."""
@@ -397,6 +392,39 @@ def _certificate(sc, names, budget):
     out["verdict"] = cert.verdict
     out["note"] = f"rmfac certify of design.toml (its own attack; tau_D = {tau_d:g}, T_a = {t_a:g})"
     return out
+
+
+def efforts(evaluations, restarts=RESTARTS, refine=True, select_evaluations=None, verify_evaluations=None) -> dict:
+    """The simulations a :func:`design` may spend, by part (the arguments as :func:`design` takes them,
+    already checked).
+
+    Parameters
+    ----------
+    evaluations : int
+        The design loops' simulations in all.
+    restarts : int
+    refine : bool
+    select_evaluations, verify_evaluations : int, optional
+        None: the defaults of :func:`design`.
+
+    Returns
+    -------
+    dict
+        ``loops`` (design loops, the refinement included), ``select`` (attacks per selection search; 0
+        for a single loop, which has none), ``verify`` (attacks per verification search) and ``total``
+        (at most: the loops, one selection search per loop and the two verification searches).
+
+    Examples
+    --------
+    >>> efforts(80000)
+    {'loops': 4, 'select': 20000, 'verify': 20000, 'total': 200000}
+    >>> efforts(300, restarts=1, refine=False, verify_evaluations=50)
+    {'loops': 1, 'select': 0, 'verify': 50, 'total': 400}
+    """
+    verify = VERIFY_EVALUATIONS if verify_evaluations is None else verify_evaluations
+    loops = restarts + (1 if refine else 0)
+    select = 0 if loops == 1 else verify if select_evaluations is None else select_evaluations
+    return {"loops": loops, "select": select, "verify": verify, "total": evaluations + loops * select + 2 * verify}
 
 
 def design(scenario, budget, gains=None, objective="tail_max_xi", within="accepted", evaluations=80000,
@@ -517,17 +545,18 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
     box = GainBox(names, within)
     evaluations = check_count(evaluations, "evaluations", 1)
     inner = check_count(inner_evaluations, "inner_evaluations", 1)
-    verify = VERIFY_EVALUATIONS if verify_evaluations is None else \
-        check_count(verify_evaluations, "verify_evaluations", 1)
+    if verify_evaluations is not None:
+        verify_evaluations = check_count(verify_evaluations, "verify_evaluations", 1)
     seed = check_count(seed, "seed", 0)
     restarts = check_count(restarts, "restarts", 1)
     refine = check_flag(refine, "refine")
-    loops = restarts + (1 if refine else 0)
-    if loops > evaluations:
+    if restarts + refine > evaluations:
         raise ValueError(f"restarts: got {restarts}{' and a refinement' if refine else ''}, expected at most "
                          f"evaluations = {evaluations} loops (each loop needs simulations of its own)")
-    select = 0 if loops == 1 else verify if select_evaluations is None else \
-        check_count(select_evaluations, "select_evaluations", 1)
+    if restarts + refine > 1 and select_evaluations is not None:
+        select_evaluations = check_count(select_evaluations, "select_evaluations", 1)
+    effort = efforts(evaluations, restarts, refine, select_evaluations, verify_evaluations)
+    loops, select, verify, total = effort["loops"], effort["select"], effort["verify"], effort["total"]
     generations = check_count(generations, "generations", 1)
     population = None if population is None else check_count(population, "population", 2)
     sigma0 = check_real(sigma0, "sigma0", 0, lo_open=True)
@@ -548,7 +577,6 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
                          "FDI bound is 0); expected a budget with some attack")
     base_gains = current_gains(scenario, box.names)
     check_sendable(executor, evaluate_attacks, (scenario, [], chunk_size))     # before anything is written
-    total = evaluations + loops * select + 2 * verify
     chunks = chunk_sequence(checkpoint, resume, "design", lambda: {
         "scenario": scenario.to_dict(), "budget": to_json(budget.describe()), "objective": objective,
         "box": box.describe(), "within": within, "evaluations": evaluations, "inner_evaluations": inner,
@@ -603,7 +631,6 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         return best.attack, best.value, best.history[-1][0]
 
     limit = None if math.isinf(own_slack) else (1, own_slack)
-    loops = restarts + (1 if refine else 0)
     runs, spent, rounds, history, candidates = [], 0, [], [], []
 
     def loop(j, start, step, lim):
@@ -637,8 +664,7 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
         nonlocal spent
         F = evaluate(np.array([r.incumbent for r in runs]), archive)
         spent += F.size
-        bound = runs[0].bound
-        keys = [(0 if not math.isfinite(bound) or f[1] <= bound else 1, _max_counted(f, counted)) for f in F]
+        keys = [rank_key(f, counted, None if limit is None else 1, runs[0].bound) for f in F]
         return min(range(len(runs)), key=keys.__getitem__), F, keys
 
     picks = []
@@ -659,17 +685,17 @@ def design(scenario, budget, gains=None, objective="tail_max_xi", within="accept
             select_search(restarts)
         best, F, keys = rank()
         for j in range(len(F)):
-            picks[j].update(worst=keys[j][1], within=keys[j][0] == 0, chosen=j == best,
+            picks[j].update(worst=worst_of(F[j], counted), within=keys[j][0] == 0, chosen=j == best,
                             gains=gains_of(runs[j].incumbent))
         chosen_run = runs[best]
-        chosen_run.row, chosen_run.worst = F[best], keys[best][1]
+        chosen_run.row, chosen_run.worst = F[best], worst_of(F[best], counted)
         history.append((spent, chosen_run.worst))
     run = chosen_run
     chosen = gains_of(run.incumbent)
     designed = _quiet(scenario.with_gains, chosen)
     # the baseline (the scenario's own gains, as they are) over the final archive
     _, base_row = ev(archive, {n: np.full(len(archive), v) for n, v in base_gains.items()})
-    base_design = _max_counted(base_row, counted)
+    base_design = worst_of(base_row, counted)
     t_loop = time.perf_counter() - t0
     # the verification: a fresh, independent search (another seed, more evaluations) on each
     ver = _quiet(attack_search.run, designed, executor, stages.stage(verify), chunks)
