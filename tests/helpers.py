@@ -2,6 +2,13 @@
 import importlib
 
 import numpy as np
+from rmfac.analysis.attack.budget import AttackBudget, DosBudget
+
+#: an attack budget with every kind of bound: two DoS groups (onsets, durations, an interval count, one
+#: component only), FDI amplitude per component, a rate bound, on two agents
+RICH = AttackBudget(dos=[DosBudget(agents=[0, 1, 2], kappa=1.5, tau_d=50, xi0=20, t_a=5, max_intervals=3),
+                         DosBudget(agents=[3, 4, 5], components=[0], xi0=30)],
+                    fdi_amplitude=[0.3, 0.2], fdi_rate=0.25, fdi_agents=[1, 4])
 
 
 def assert_results_equal(a, b, rtol=1e-12):

@@ -8,6 +8,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
+from helpers import RICH
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from rmfac.analysis.attack.baselines import compare_schemes, constant_bias_baseline, robustness_curve
@@ -86,9 +87,6 @@ def budget(sc):
     return AttackBudget.of(sc, tau_d=100, t_a=10)
 
 
-RICH = AttackBudget(dos=[DosBudget(agents=[0, 1, 2], kappa=1.5, tau_d=50, xi0=20, t_a=5, max_intervals=3),
-                         DosBudget(agents=[3, 4, 5], components=[0], xi0=30)],
-                    fdi_amplitude=[0.3, 0.2], fdi_rate=0.25, fdi_agents=[1, 4])
 BUDGETS = [
     RICH,
     AttackBudget(dos={"kappa": 0.99, "tau_d": 100, "xi0": 36, "t_a": 10}, fdi_amplitude=0.5),

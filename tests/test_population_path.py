@@ -10,7 +10,7 @@ import warnings
 
 import numpy as np
 import pytest
-from helpers import system_plant_scenario
+from helpers import RICH, system_plant_scenario
 from rmfac.analysis.attack.baselines import constant_bias_baseline
 from rmfac.analysis.attack.budget import BUDGET_SLACK, AttackBudget, DosBudget, repair_all, repair_dos_group
 from rmfac.analysis.attack.evaluate import OBJECTIVES, evaluate_attacks
@@ -21,9 +21,6 @@ from rmfac.model.attacks import BiasFDI, FDISum
 from rmfac.sim.batch import METRICS
 from rmfac.sim.prepared import PreparedScenario
 
-RICH = AttackBudget(dos=[DosBudget(agents=[0, 1, 2], kappa=1.5, tau_d=50, xi0=20, t_a=5, max_intervals=3),
-                         DosBudget(agents=[3, 4, 5], components=[0], xi0=30)],
-                    fdi_amplitude=[0.3, 0.2], fdi_rate=0.25, fdi_agents=[1, 4])
 BUDGETS = [
     RICH,
     AttackBudget(dos={"kappa": 0.99, "tau_d": 100, "xi0": 36, "t_a": 10}, fdi_amplitude=0.5),
